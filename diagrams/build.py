@@ -1,0 +1,268 @@
+"""Build and simulate the diagram a scenario describes.
+
+``build_diagram(scenario)`` wires, in one ``DiagramBuilder``:
+
+- the continuous plant of the robot with gravity off (``diagrams.robot``);
+- ideal measurements: the robot's true state, sampled at ``sample_rate``
+  by a ``ZeroOrderHold`` (``sample_rate: 0`` skips it), split by
+  ``FreeFloatingStateSensor`` into joint angles and rates, base attitude
+  and base velocities in B;
+- a joint PD (Drake ``PidController``) holding ``joint_targets_deg`` and a
+  base attitude PD with zero base force (``diagrams.controllers``), whose
+  commands are also the observers' "measured" torques and base actuation;
+- the contact force sources, into the plant's applied spatial force port;
+- every observer and wrench estimator of the scenario;
+- loggers (``LogVectorOutput``) for everything ``SimulationResult`` holds.
+
+``simulate(scenario)`` runs it and returns the logged signals.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.controllers import PidController
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    FirstOrderLowPassFilter,
+    LogVectorOutput,
+    ZeroOrderHold,
+)
+
+from diagrams.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce
+from diagrams.controllers import BaseActuator, BaseAttitudeController, base_attitude_gains, joint_pd_gains
+from diagrams.measurements import FreeFloatingStateSensor
+from diagrams.robot import add_orbital_plant
+from diagrams.scenario import Scenario, validate_scenario
+from observers import OBSERVER_KINDS, FreeFloatingDynamics
+from observers.wrench_estimator import WrenchEstimator
+
+OBSERVER_INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity",
+                   "base_linear_velocity")
+
+
+def connect_observer(builder: DiagramBuilder, observer, sensor, joint_torques, base_force,
+                     base_moment) -> None:
+    """Wire an observer's seven inputs: four from the sensor, three actuation ports."""
+    for name in OBSERVER_INPUTS:
+        builder.Connect(sensor.GetOutputPort(name), observer.GetInputPort(name))
+    builder.Connect(joint_torques, observer.GetInputPort("joint_torques"))
+    builder.Connect(base_force, observer.GetInputPort("base_force"))
+    builder.Connect(base_moment, observer.GetInputPort("base_moment"))
+
+
+def connect_estimator(builder: DiagramBuilder, estimator, observer, sensor) -> None:
+    builder.Connect(observer.GetOutputPort("residuals"), estimator.GetInputPort("residuals"))
+    builder.Connect(sensor.GetOutputPort("joint_positions"), estimator.GetInputPort("joint_positions"))
+    builder.Connect(sensor.GetOutputPort("base_attitude"), estimator.GetInputPort("base_attitude"))
+
+
+def latch_sample_holds(diagram: Diagram, root_context) -> None:
+    """Set every ``ZeroOrderHold`` of ``diagram`` to its current input.
+
+    Drake's holds output zero until their first periodic update, while the
+    observers read their inputs in an initialization event; call this after
+    setting the initial plant state and before ``Simulator.Initialize``.
+    """
+    for system in diagram.GetSystems():
+        if isinstance(system, Diagram):
+            latch_sample_holds(system, root_context)
+        elif isinstance(system, ZeroOrderHold):
+            context = system.GetMyMutableContextFromRoot(root_context)
+            system.SetVectorState(context, system.get_input_port().Eval(context))
+
+
+@dataclasses.dataclass
+class OrbitalRobotDiagram:
+    """A built diagram and handles to the parts a user or test needs."""
+
+    scenario: Scenario
+    diagram: Diagram
+    plant: object
+    robot: object
+    dynamics: FreeFloatingDynamics
+    sensor: FreeFloatingStateSensor
+    contacts: list
+    observers: dict
+    estimators: dict
+    loggers: dict  # signal name -> VectorLogSink
+
+    def set_initial_state(self, context) -> None:
+        """Initial plant state from the scenario, then latch the sample holds."""
+        s, plant, robot = self.scenario, self.plant, self.robot
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        q = np.radians(s.initial_joint_positions_deg)
+        qd = np.radians(s.initial_joint_velocities_deg) if s.initial_joint_velocities_deg else np.zeros(len(q))
+        for joint, angle, rate in zip(robot.joints, q, qd):
+            joint.set_angle(plant_context, angle)
+            joint.set_angular_rate(plant_context, rate)
+        # Base at the world origin with identity attitude, so B and W agree at t = 0.
+        v = plant.GetVelocities(plant_context)
+        vs = robot.base.floating_velocities_start_in_v()
+        v[vs:vs + 3] = s.initial_base_angular_velocity
+        v[vs + 3:vs + 6] = s.initial_base_linear_velocity
+        plant.SetVelocities(plant_context, v)
+        latch_sample_holds(self.diagram, context)
+
+
+def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalRobotDiagram:
+    """The diagram of ``scenario``.
+
+    ``ground_truth=True`` adds, per observer, the true external generalized
+    force in that observer's coordinates and its first-order filtering by
+    the observer gains (eqs. 6, 21): what ideal residuals must equal. It is
+    logged as ``<observer>_filtered_truth``.
+    """
+    validate_scenario(scenario)
+    s = scenario
+    builder = DiagramBuilder()
+    plant, _, robot = add_orbital_plant(builder, s.model)
+    dynamics = FreeFloatingDynamics(plant, robot)
+    n = len(robot.joints)
+    q0 = np.radians(s.initial_joint_positions_deg)
+    sample_period = 1.0 / s.sample_rate if s.sample_rate > 0 else 0.0
+
+    # Measurements.
+    sensor = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
+    state_port = plant.get_state_output_port(robot.instance)
+    if sample_period > 0:
+        hold = builder.AddNamedSystem("measurement_hold", ZeroOrderHold(sample_period, state_port.size()))
+        builder.Connect(state_port, hold.get_input_port())
+        builder.Connect(hold.get_output_port(), sensor.robot_state_port)
+    else:
+        builder.Connect(state_port, sensor.robot_state_port)
+
+    # Joint control.
+    kp, kd = joint_pd_gains(dynamics, q0, s.joint_control.frequency_hz, s.joint_control.damping_ratio)
+    pid = builder.AddNamedSystem("joint_pd", PidController(kp, np.zeros(n), kd))
+    targets = np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0
+    reference = builder.AddNamedSystem("joint_reference",
+                                       ConstantVectorSource(np.concatenate([targets, np.zeros(n)])))
+    builder.Connect(sensor.GetOutputPort("joint_state"), pid.get_input_port_estimated_state())
+    builder.Connect(reference.get_output_port(), pid.get_input_port_desired_state())
+    builder.Connect(pid.get_output_port_control(), plant.get_actuation_input_port(robot.instance))
+    joint_torques = pid.get_output_port_control()
+
+    # Base control and actuation.
+    if s.base_control.mode == "attitude_pd":
+        bkp, bkd = base_attitude_gains(dynamics, q0, s.base_control.frequency_hz, s.base_control.damping_ratio)
+        base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd))
+        builder.Connect(sensor.GetOutputPort("base_attitude"), base_controller.GetInputPort("base_attitude"))
+        builder.Connect(sensor.GetOutputPort("base_angular_velocity"),
+                        base_controller.GetInputPort("base_angular_velocity"))
+        base_force = base_controller.GetOutputPort("base_force")
+        base_moment = base_controller.GetOutputPort("base_moment")
+    else:
+        base_force = builder.AddNamedSystem("zero_base_force", ConstantVectorSource(np.zeros(3))).get_output_port()
+        base_moment = builder.AddNamedSystem("zero_base_moment", ConstantVectorSource(np.zeros(3))).get_output_port()
+    actuator = builder.AddSystem(BaseActuator(plant, robot))
+    builder.Connect(base_force, actuator.GetInputPort("base_force"))
+    builder.Connect(base_moment, actuator.GetInputPort("base_moment"))
+    builder.Connect(state_port, actuator.GetInputPort("robot_state"))
+    builder.Connect(actuator.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
+
+    # Contacts.
+    contacts = [Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
+                        force=np.array(c.force, float), torque=np.array(c.torque, float),
+                        start=c.start, end=c.end) for c in s.contacts]
+    source = builder.AddSystem(ContactForceSource(contacts))
+    builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+
+    loggers = {}
+
+    def log(name, port):
+        logger = LogVectorOutput(port, builder, s.log_period)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+
+    log("true_wrench", source.true_wrench_port)
+    log("robot_state", state_port)
+    log("joint_torques", joint_torques)
+    log("base_moment", base_moment)
+
+    # Observers and estimators.
+    observers, estimators = {}, {}
+    for o in s.observers:
+        observer = builder.AddSystem(OBSERVER_KINDS[o.kind](
+            plant, robot, o.gains, sample_period=sample_period, dynamics=dynamics))
+        observer.set_name(o.name)
+        connect_observer(builder, observer, sensor, joint_torques, base_force, base_moment)
+        observers[o.name] = observer
+        log(f"{o.name}_residuals", observer.residuals_port)
+        if ground_truth:
+            truth = builder.AddSystem(ExternalGeneralizedForce(plant, robot, o.kind))
+            truth.set_name(f"{o.name}_truth")
+            builder.Connect(plant.get_state_output_port(), truth.GetInputPort("plant_state"))
+            builder.Connect(source.spatial_forces_port, truth.GetInputPort("spatial_forces"))
+            lowpass = builder.AddNamedSystem(
+                f"{o.name}_truth_filter", FirstOrderLowPassFilter(1.0 / o.gains.diagonal(n)))
+            builder.Connect(truth.get_output_port(), lowpass.get_input_port())
+            log(f"{o.name}_truth", truth.get_output_port())
+            log(f"{o.name}_filtered_truth", lowpass.get_output_port())
+    kinds = {o.name: o.kind for o in s.observers}
+    for e in s.estimates:
+        estimator = builder.AddSystem(WrenchEstimator(
+            plant, plant.GetBodyByName(e.body, robot.instance), e.point, coordinates=kinds[e.observer],
+            residuals=e.residuals, dynamics=dynamics))
+        estimator.set_name(e.name)
+        connect_estimator(builder, estimator, observers[e.observer], sensor)
+        estimators[e.name] = estimator
+        log(e.name, estimator.wrench_in_world_port)
+
+    diagram = builder.Build()
+    diagram.set_name("orbital_robot")
+    return OrbitalRobotDiagram(scenario=s, diagram=diagram, plant=plant, robot=robot, dynamics=dynamics,
+                               sensor=sensor, contacts=contacts, observers=observers,
+                               estimators=estimators, loggers=loggers)
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """Logged signals of one run, all on the common log times ``t``."""
+
+    scenario: Scenario
+    t: np.ndarray
+    signals: dict  # name -> (len(t), size) array
+    wall_time: float  # s, simulation only
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+
+def make_simulator(built: OrbitalRobotDiagram) -> Simulator:
+    """A simulator of ``built`` with the scenario's integrator and initial state."""
+    s = built.scenario
+    simulator = Simulator(built.diagram)
+    ApplySimulatorConfig(SimulatorConfig(
+        integration_scheme=s.integrator.scheme, max_step_size=s.integrator.max_step,
+        accuracy=s.integrator.accuracy, use_error_control=True, target_realtime_rate=0.0,
+        publish_every_time_step=False), simulator)
+    built.set_initial_state(simulator.get_mutable_context())
+    return simulator
+
+
+def simulate(scenario: Scenario, *, ground_truth: bool = False,
+             built: OrbitalRobotDiagram | None = None) -> SimulationResult:
+    """Simulate ``scenario`` for its duration and return the logged signals."""
+    import time
+
+    built = build_diagram(scenario, ground_truth=ground_truth) if built is None else built
+    simulator = make_simulator(built)
+    start = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(scenario.duration)
+    wall = time.perf_counter() - start
+    context = simulator.get_context()
+    signals, t = {}, None
+    for name, logger in built.loggers.items():
+        log = logger.FindLog(context)
+        if t is None:
+            t = log.sample_times().copy()
+        signals[name] = log.data().T.copy()
+        if not math.isclose(len(log.sample_times()), len(t)):
+            raise RuntimeError(f"logger {name} has {len(log.sample_times())} samples, expected {len(t)}")
+    return SimulationResult(scenario=scenario, t=t, signals=signals, wall_time=wall)

@@ -1,0 +1,105 @@
+"""Controllers and actuators of the simulated robot (paper Sect. 6.1).
+
+- ``BaseAttitudeController``: PD on the base attitude error, zero base
+  force (the base is free to translate, ``f_b = 0``).
+- ``BaseActuator``: applies the commanded base force and moment, given in
+  B, to the plant's floating joint.
+- ``joint_pd_gains``: per-joint PD gains that place every joint at the same
+  natural frequency, using the reduced inertia ``M*`` of eq. 16 (the
+  inertia a joint sees on a free-floating base); fed to Drake's
+  ``PidController``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import LeafSystem
+
+from models import RobotHandles
+from observers.dynamics import FreeFloatingDynamics, centroidal_terms
+
+
+def joint_pd_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
+                   damping_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(kp, kd)`` with ``kp_i = I_i w^2`` and ``kd_i = 2 zeta w I_i``, ``I_i = M*_ii(q0)``."""
+    inertia = np.diag(centroidal_terms(dynamics.mass_matrix(q0)).M_star)
+    w = 2 * np.pi * frequency_hz
+    return inertia * w**2, 2 * damping_ratio * w * inertia
+
+
+def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
+                        damping_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis ``(kp, kd)`` from the system inertia about its CM, ``diag(I_c(q0))``."""
+    inertia = np.diag(centroidal_terms(dynamics.mass_matrix(q0)).I_c)
+    w = 2 * np.pi * frequency_hz
+    return inertia * w**2, 2 * damping_ratio * w * inertia
+
+
+class BaseAttitudeController(LeafSystem):
+    """PD on the base attitude: ``m_b = -kp * theta - kd * w_b``, ``f_b = 0``.
+
+    ``theta`` is the rotation vector of ``R_target^T R_WB`` (expressed in B).
+
+    Input ports: ``base_attitude`` (4, quaternion ``[w, x, y, z]`` of
+    ``R_WB``), ``base_angular_velocity`` (3, rad/s, in B).
+    Output ports: ``base_force`` (3, N, in B, always zero),
+    ``base_moment`` (3, N m, about B, in B).
+    """
+
+    def __init__(self, target_attitude, kp, kd):
+        super().__init__()
+        self.set_name("base_attitude_controller")
+        quat = np.asarray(target_attitude, dtype=float)
+        self._R_target = RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
+        self._kp = np.broadcast_to(np.asarray(kp, float), (3,)).copy()
+        self._kd = np.broadcast_to(np.asarray(kd, float), (3,)).copy()
+        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
+        self.DeclareVectorOutputPort("base_force", 3, lambda c, o: o.SetFromVector(np.zeros(3)),
+                                     prerequisites_of_calc={self.nothing_ticket()})
+        self.DeclareVectorOutputPort("base_moment", 3, self._calc_moment)
+
+    def _calc_moment(self, context, output) -> None:
+        quat = self.base_attitude_port.Eval(context)
+        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
+        error = self._R_target.inverse().multiply(R).ToAngleAxis()
+        theta = error.axis() * error.angle()
+        w = self.base_angular_velocity_port.Eval(context)
+        output.SetFromVector(-self._kp * theta - self._kd * w)
+
+
+class BaseActuator(LeafSystem):
+    """Applies the base force and moment commanded in B to the floating joint.
+
+    Input ports: ``base_force`` (3, N, in B), ``base_moment`` (3, N m, about
+    the B origin, in B), ``robot_state`` (the plant's true state of the
+    robot, for ``R_WB``).
+    Output port: ``generalized_force`` (plant nv), for
+    ``plant.get_applied_generalized_force_input_port()``.
+    """
+
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles):
+        super().__init__()
+        self.set_name("base_actuator")
+        self._nv = plant.num_velocities()
+        self._v_start = robot.base.floating_velocities_start_in_v()
+        q_index = plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions()))
+        self._quat = [int(np.flatnonzero(q_index == robot.base.floating_positions_start() + k)[0])
+                      for k in range(4)]
+        self.base_force_port = self.DeclareVectorInputPort("base_force", 3)
+        self.base_moment_port = self.DeclareVectorInputPort("base_moment", 3)
+        self.robot_state_port = self.DeclareVectorInputPort(
+            "robot_state", plant.num_multibody_states(robot.instance))
+        self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc)
+
+    def _calc(self, context, output) -> None:
+        quat = self.robot_state_port.Eval(context)[self._quat]
+        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        tau = np.zeros(self._nv)
+        # Drake's floating-joint generalized force: [torque; force] in W.
+        tau[self._v_start:self._v_start + 3] = R @ self.base_moment_port.Eval(context)
+        tau[self._v_start + 3:self._v_start + 6] = R @ self.base_force_port.Eval(context)
+        output.SetFromVector(tau)

@@ -1,0 +1,80 @@
+"""Ideal measurements of a free-floating robot, in the paper's frames."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import LeafSystem
+
+from models import RobotHandles
+
+
+class FreeFloatingStateSensor(LeafSystem):
+    """Splits a robot's plant state into the signals the observers read.
+
+    Input port ``robot_state``: ``plant.get_state_output_port(robot.instance)``
+    (or a zero-order hold of it, for sampled measurements).
+
+    Output ports:
+
+    - ``joint_positions`` (n, rad), ``joint_velocities`` (n, rad/s),
+      ``joint_state`` (2n, ``[q; qdot]``, for joint controllers)
+    - ``base_attitude`` (4): unit quaternion ``[w, x, y, z]`` of ``R_WB``
+    - ``base_angular_velocity`` (3, rad/s, in B)
+    - ``base_linear_velocity`` (3, m/s, of the B origin, in B)
+    - ``base_position`` (3, m, B origin in W)
+
+    The outputs have no state: sampling is done upstream.
+    """
+
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles):
+        super().__init__()
+        self.set_name("state_sensor")
+        nq_i = plant.num_positions(robot.instance)
+        nv_i = plant.num_velocities(robot.instance)
+        # Full-plant position/velocity index -> index inside this instance's state.
+        q_local = {int(i): k for k, i in enumerate(
+            plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions())))}
+        v_local = {int(i): k for k, i in enumerate(
+            plant.GetVelocitiesFromArray(robot.instance, np.arange(plant.num_velocities())))}
+        floating = robot.base.floating_positions_start(), robot.base.floating_velocities_start_in_v()
+        self._quat = np.array([q_local[floating[0] + k] for k in range(4)])
+        self._pos = np.array([q_local[floating[0] + 4 + k] for k in range(3)])
+        self._w = np.array([nq_i + v_local[floating[1] + k] for k in range(3)])
+        self._v = np.array([nq_i + v_local[floating[1] + 3 + k] for k in range(3)])
+        self._q = np.array([q_local[j.position_start()] for j in robot.joints])
+        self._qd = np.array([nq_i + v_local[j.velocity_start()] for j in robot.joints])
+        n = len(robot.joints)
+
+        self.robot_state_port = self.DeclareVectorInputPort("robot_state", nq_i + nv_i)
+        ticket = {self.input_port_ticket(self.robot_state_port.get_index())}
+        self.DeclareVectorOutputPort("joint_positions", n, lambda c, o: o.SetFromVector(self._x(c)[self._q]),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("joint_velocities", n, lambda c, o: o.SetFromVector(self._x(c)[self._qd]),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "joint_state", 2 * n,
+            lambda c, o: o.SetFromVector(self._x(c)[np.concatenate([self._q, self._qd])]),
+            prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("base_attitude", 4, lambda c, o: o.SetFromVector(self._quaternion(c)),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("base_position", 3, lambda c, o: o.SetFromVector(self._x(c)[self._pos]),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "base_angular_velocity", 3,
+            lambda c, o: o.SetFromVector(self._R(c).T @ self._x(c)[self._w]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "base_linear_velocity", 3,
+            lambda c, o: o.SetFromVector(self._R(c).T @ self._x(c)[self._v]), prerequisites_of_calc=ticket)
+
+    def _x(self, context) -> np.ndarray:
+        return self.robot_state_port.Eval(context)
+
+    def _quaternion(self, context) -> np.ndarray:
+        quat = self._x(context)[self._quat]
+        return quat / np.linalg.norm(quat)
+
+    def _R(self, context) -> np.ndarray:
+        return RotationMatrix(Quaternion(self._quaternion(context))).matrix()

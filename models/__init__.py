@@ -1,0 +1,102 @@
+"""Robot models shipped with the toolkit, and the helper that loads them.
+
+``add_robot(plant, "paper_robot")`` parses a shipped model into a
+``MultibodyPlant`` and returns its handles. Shipped models:
+
+- ``paper_robot``: Cavenago et al. (2021), Table 1: a 375 kg base (1.2 m
+  box, inertia diag(280, 165, 250) kg m^2) with a 7-DoF arm mounted at the
+  centre of its +z face. Joint axes z, y, z, y, z, y, z (our choice; the
+  paper gives none). Link radii (collision cylinders, ours): 0.10, 0.08,
+  0.08, 0.06, 0.06, 0.05 m, and a 0.05 m sphere for the zero-length link 7.
+  The ``ee`` frame is the tip of link 7.
+- ``three_link_robot``: a 40 kg base with a 3-DoF x-y-z arm whose joints
+  are laterally offset; it exists so tests do not rely on the paper layout.
+
+Any free-floating tree of revolute joints loaded this way works with the
+observers. The base body frame is the paper's frame B; put its origin at
+the base centre of mass, as these models do.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    Body,
+    Frame,
+    ModelInstanceIndex,
+    RevoluteJoint,
+)
+
+MODELS_DIR = Path(__file__).resolve().parent
+SHIPPED_MODELS = {
+    "paper_robot": MODELS_DIR / "paper_robot.urdf",
+    "three_link_robot": MODELS_DIR / "three_link_robot.urdf",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotHandles:
+    """What a loaded robot is made of, in the plant it was added to."""
+
+    model: str  # shipped model name
+    instance: ModelInstanceIndex
+    base: Body
+    joints: tuple[RevoluteJoint, ...]  # the paper's q order
+    links: tuple[Body, ...]  # the child body of each joint, same order
+    ee_frame: Frame
+
+
+def model_path(model: str) -> Path:
+    try:
+        return SHIPPED_MODELS[model]
+    except KeyError:
+        raise ValueError(
+            f"unknown model {model!r}; shipped models: {sorted(SHIPPED_MODELS)}"
+        ) from None
+
+
+def add_robot(plant: MultibodyPlant, model: str = "paper_robot",
+              name: str | None = None) -> RobotHandles:
+    """Parse a shipped model into ``plant`` (not yet finalized).
+
+    ``name`` renames the model instance (default: the model name), so two
+    copies can live in one plant.
+    """
+    parser = Parser(plant)
+    path = model_path(model)
+    if name is None or name == model:
+        (instance,) = parser.AddModels(str(path))
+    else:
+        text = path.read_text().replace(f'<robot name="{model}">', f'<robot name="{name}">', 1)
+        (instance,) = parser.AddModelsFromString(text, "urdf")
+    return robot_handles(plant, instance, model)
+
+
+def robot_handles(plant: MultibodyPlant, instance: ModelInstanceIndex,
+                  model: str = "") -> RobotHandles:
+    """Handles of a free-floating revolute tree already in ``plant``.
+
+    Works before and after ``Finalize``. The joints are in declaration
+    order, which for the shipped models is also the actuator order of
+    ``plant.get_actuation_input_port(instance)``.
+    """
+    joints = []
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if isinstance(joint, RevoluteJoint):
+            joints.append(joint)
+        elif joint.num_velocities() > 0 and joint.type_name() != "quaternion_floating":
+            raise ValueError(
+                f"joint {joint.name()!r} is a {joint.type_name()} joint; the observers "
+                "support free-floating trees of revolute joints only")
+    if not joints:
+        raise ValueError(f"model instance {plant.GetModelInstanceName(instance)!r} has no revolute joints")
+    bodies = plant.GetBodyIndices(instance)
+    base = plant.get_body(bodies[0])
+    links = tuple(j.child_body() for j in joints)
+    return RobotHandles(model=model, instance=instance, base=base, joints=tuple(joints),
+                        links=links, ee_frame=plant.GetFrameByName("ee", instance))

@@ -1,0 +1,161 @@
+"""Common machinery of the generalized-momentum observers (eqs. 5 and 20).
+
+Both observers have the form ``r = K (p - p(0) - integral(beta + r))`` where
+``p`` is a generalized momentum and ``beta`` its rate without the external
+forces, so that ``dr/dt = K (Q_ext - r)`` (eqs. 6 and 21). We keep the
+continuous state ``x = p(0) + integral(beta + r)``, the observer's own
+estimate of the momentum: ``dx/dt = beta + r`` and ``r = K (p - x)``. An
+initialization event sets ``x = p`` at the start, so the residuals start
+at zero.
+
+Sampled measurements. When the inputs come from zero-order holds of
+period ``h``, ``p`` and ``beta`` are piecewise constant while ``x`` keeps
+integrating, and the naive residual ``K (p_k - x(t))`` saws by about
+``K |beta + r| h`` within every sample. Given ``sample_period = h``, the
+observer instead latches ``x_k = x(t_k)`` at each sample (a discrete
+state, updated by a periodic event of period ``h``) and outputs
+``r = K (p_k - x_k)``, constant between samples, while the continuous
+state integrates ``dx/dt = beta_k + r`` exactly. At the sample instants
+this is the classic discrete momentum observer,
+``r_{k+1} = (1 - K h) r_k + K (p_{k+1} - p_k - beta_k h)``: no ripple, and
+without contact the residual is bounded by ``max|dbeta/dt| h / 2`` (the
+rectangle rule's error on the momentum rate). ``sample_period`` must equal
+the period (zero offset) of the holds that feed the observer;
+``sample_period = 0`` means continuous inputs, ``r = K (p - x)``.
+
+Before simulating a diagram whose holds feed an observer, latch the holds
+to their initial inputs (``diagrams.latch_sample_holds``): a Drake
+``ZeroOrderHold`` outputs zero until its first update, and the
+initialization event would read that zero.
+"""
+
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.common.value import AbstractValue
+
+from models import RobotHandles
+from observers.dynamics import FreeFloatingDynamics
+
+
+@dataclasses.dataclass
+class ObserverGains:
+    """Diagonal observer gains per residual group, 1/s (paper default 30)."""
+
+    force: float = 30.0
+    moment: float = 30.0
+    joints: float = 30.0
+
+    def validate(self, where: str = "gains") -> None:
+        for name in ("force", "moment", "joints"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{where}.{name} must be a positive finite number (1/s), got {value!r}")
+
+    def diagonal(self, n: int) -> np.ndarray:
+        return np.concatenate([np.full(3, float(self.force)), np.full(3, float(self.moment)),
+                               np.full(n, float(self.joints))])
+
+
+class MomentumObserver(LeafSystem):
+    """Base class: ports, state and residual of a momentum observer.
+
+    Input ports (all vectors, paper conventions):
+
+    - ``joint_positions`` (n, rad), ``joint_velocities`` (n, rad/s)
+    - ``base_angular_velocity`` (3, rad/s, base frame B)
+    - ``base_linear_velocity`` (3, m/s, velocity of the B origin, in B)
+    - ``joint_torques`` (n, N m, measured applied joint torques)
+    - ``base_force`` (3, N, in B), ``base_moment`` (3, N m, about B, in B):
+      the commanded base actuation ``f_b``, ``m_b`` of eq. 2
+
+    Output port ``residuals`` (6+n): ``[force (N); moment (N m); joints (N m)]``.
+
+    Subclasses implement ``_momentum_and_rate(context) -> (p, beta)``.
+    """
+
+    def __init__(self, plant, robot: RobotHandles | None = None,
+                 gains: ObserverGains | None = None, sample_period: float = 0.0,
+                 dynamics: FreeFloatingDynamics | None = None):
+        super().__init__()
+        gains = ObserverGains() if gains is None else gains
+        gains.validate()
+        if not math.isfinite(sample_period) or sample_period < 0:
+            raise ValueError(f"sample_period must be >= 0 s, got {sample_period!r}")
+        self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
+        self.robot = self.dynamics.robot
+        n = self.n = self.dynamics.n
+        self.gains = gains
+        self.sample_period = float(sample_period)
+        self._K = gains.diagonal(n)
+
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
+        self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
+        self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
+        self.base_linear_velocity_port = self.DeclareVectorInputPort("base_linear_velocity", 3)
+        self.joint_torques_port = self.DeclareVectorInputPort("joint_torques", n)
+        self.base_force_port = self.DeclareVectorInputPort("base_force", 3)
+        self.base_moment_port = self.DeclareVectorInputPort("base_moment", 3)
+
+        self._x_index = self.DeclareContinuousState(6 + n)
+        self._momentum_cache = self.DeclareCacheEntry(
+            "momentum_and_rate",
+            ValueProducer(allocate=lambda: AbstractValue.Make((np.zeros(6 + n), np.zeros(6 + n))),
+                          calc=self._calc_momentum_and_rate),
+            prerequisites_of_calc={self.all_input_ports_ticket()})
+        if self.sample_period > 0:
+            self._xk_index = self.DeclareDiscreteState(6 + n)
+            self.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0, self._latch_momentum_estimate)
+            state_ticket = self.xd_ticket()
+        else:
+            state_ticket = self.xc_ticket()
+        self.residuals_port = self.DeclareVectorOutputPort(
+            "residuals", 6 + n, self._calc_residuals,
+            prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_momentum)
+
+    # -- subclass hook ---------------------------------------------------------
+    def _momentum_and_rate(self, context) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    # -- common inputs --------------------------------------------------------
+    def _inputs(self, context):
+        return (self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context),
+                self.base_angular_velocity_port.Eval(context))
+
+    def _calc_momentum_and_rate(self, context, value) -> None:
+        p, beta = self._momentum_and_rate(context)
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(beta))):
+            raise RuntimeError(
+                f"{self.get_name()}: non-finite momentum or rate at t={context.get_time()}; "
+                "check the observer inputs for NaN or inf")
+        value.set_value((p, beta))
+
+    # -- Drake callbacks -----------------------------------------------------------
+    def _momentum_estimate(self, context) -> np.ndarray:
+        """``x`` (continuous inputs) or its value latched at the last sample."""
+        if self.sample_period > 0:
+            return context.get_discrete_state(self._xk_index).get_value()
+        return context.get_continuous_state_vector().CopyToVector()
+
+    def _initialize_momentum(self, context, state) -> None:
+        p, _ = self._momentum_cache.Eval(context)
+        state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(p)
+        if self.sample_period > 0:
+            state.get_mutable_discrete_state(self._xk_index).SetFromVector(p)
+
+    def _latch_momentum_estimate(self, context, discrete_state) -> None:
+        discrete_state.get_mutable_vector(self._xk_index).SetFromVector(
+            context.get_continuous_state_vector().CopyToVector())
+
+    def _calc_residuals(self, context, output: BasicVector) -> None:
+        p, _ = self._momentum_cache.Eval(context)
+        output.SetFromVector(self._K * (p - self._momentum_estimate(context)))
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        _, beta = self._momentum_cache.Eval(context)
+        r = self.residuals_port.Eval(context)
+        derivatives.get_mutable_vector().SetFromVector(beta + r)

@@ -1,0 +1,120 @@
+"""Reconstruction of a contact wrench at a known point (Sect. 4).
+
+For a wrench ``F = [f; m]`` (force, moment about the contact point P, both
+in B) the external generalized force is ``Q_ext = J_P^T F`` (eq. 3, with
+``J_P`` the 6 x (6+n) point Jacobian in paper coordinates). The observers
+estimate ``Q_ext`` (base-joints, eq. 6) or ``W Q_ext`` (centroid-joints,
+eqs. 21-23, ``W`` from ``CentroidalTerms.force_map``). The estimator
+solves the linear least-squares problem of the rows it is told to use:
+
+- ``residuals="all"``: every row, the pseudo-inverse of eq. 3 (base-joints)
+  or eq. 24 (centroid-joints);
+- ``residuals="decoupled"``: without the three force rows, i.e. eq. 3
+  without its first block row, or eq. 25 (centroid-joints: moment about
+  the CM and joint rows only, no dependence on the base linear velocity).
+
+Weighting: the plain Moore-Penrose pseudo-inverse over the rows in the
+paper's residual units (N, N m about the reference point, N m), as the
+paper does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RotationMatrix
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.multibody.tree import Body
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from observers.dynamics import FreeFloatingDynamics, centroidal_terms
+
+RESIDUAL_SETS = ("all", "decoupled")
+COORDINATES = ("base_joints", "centroid_joints")
+
+
+def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
+                p_BoP_B: np.ndarray, coordinates: str) -> np.ndarray:
+    """(6+n) x 6 map from a wrench at P (in B) to an observer's residual target.
+
+    ``coordinates="base_joints"``: eq. 3, ``[A_pb^T; J_p^T]``.
+    ``coordinates="centroid_joints"``: eq. 22, ``[A_pc^T; J_p*^T]``.
+    """
+    A = dynamics.point_jacobian(q, body, p_BoP_B).T
+    if coordinates == "base_joints":
+        return A
+    if coordinates == "centroid_joints":
+        return centroidal_terms(dynamics.mass_matrix(q)).force_map() @ A
+    raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+
+
+class WrenchEstimator(LeafSystem):
+    """Estimate of the contact wrench at a known point from observer residuals.
+
+    Input ports:
+
+    - ``residuals`` (6+n): an observer's output, of the kind ``coordinates``
+    - ``joint_positions`` (n, rad)
+    - ``base_attitude`` (4): unit quaternion ``[w, x, y, z]`` of ``R_WB``
+
+    Output ports:
+
+    - ``wrench_in_base`` (6): ``[f (N); m (N m, about P)]`` in B
+    - ``wrench_in_world`` (6): the same wrench expressed in the world frame
+    - ``condition_number`` (1): of the least-squares matrix used; large
+      values mean the point's wrench is poorly observable at this
+      configuration
+    """
+
+    def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
+                 residuals: str = "decoupled", robot=None,
+                 dynamics: FreeFloatingDynamics | None = None):
+        super().__init__()
+        if coordinates not in COORDINATES:
+            raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+        if residuals not in RESIDUAL_SETS:
+            raise ValueError(f"residuals must be one of {RESIDUAL_SETS}, got {residuals!r}")
+        self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
+        n = self.dynamics.n
+        self.body, self.point = body, np.asarray(point, dtype=float).reshape(3)
+        self.coordinates, self.residuals = coordinates, residuals
+        self._rows = slice(0, 6 + n) if residuals == "all" else slice(3, 6 + n)
+
+        self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
+        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self._solver_cache = self.DeclareCacheEntry(
+            "least_squares_solver",
+            ValueProducer(allocate=lambda: AbstractValue.Make((np.zeros((6, 6 + n)), 0.0)),
+                          calc=self._calc_solver),
+            prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
+        self.wrench_in_base_port = self.DeclareVectorOutputPort(
+            "wrench_in_base", 6, self._calc_wrench_in_base,
+            prerequisites_of_calc={self._solver_cache.ticket(),
+                                   self.input_port_ticket(self.residuals_port.get_index())})
+        self.wrench_in_world_port = self.DeclareVectorOutputPort(
+            "wrench_in_world", 6, self._calc_wrench_in_world,
+            prerequisites_of_calc={self._solver_cache.ticket(),
+                                   self.input_port_ticket(self.residuals_port.get_index()),
+                                   self.input_port_ticket(self.base_attitude_port.get_index())})
+        self.condition_number_port = self.DeclareVectorOutputPort(
+            "condition_number", 1,
+            lambda context, out: out.SetAtIndex(0, self._solver_cache.Eval(context)[1]),
+            prerequisites_of_calc={self._solver_cache.ticket()})
+
+    def _calc_solver(self, context, value) -> None:
+        q = self.joint_positions_port.Eval(context)
+        A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows]
+        U, s, Vt = np.linalg.svd(A, full_matrices=False)
+        condition = s[0] / s[-1] if s[-1] > 0 else np.inf
+        value.set_value(((Vt.T / s) @ U.T, condition))
+
+    def _calc_wrench_in_base(self, context, output: BasicVector) -> None:
+        solver, _ = self._solver_cache.Eval(context)
+        output.SetFromVector(solver @ self.residuals_port.Eval(context)[self._rows])
+
+    def _calc_wrench_in_world(self, context, output: BasicVector) -> None:
+        F = self.wrench_in_base_port.Eval(context)
+        quat = self.base_attitude_port.Eval(context)
+        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        output.SetFromVector(np.concatenate([R @ F[:3], R @ F[3:]]))
