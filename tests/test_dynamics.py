@@ -1,0 +1,112 @@
+"""Paper-coordinate dynamics against Pinocchio (free-flyer, local frame)."""
+
+import numpy as np
+import pytest
+
+from observers import centroidal_terms
+from oracle import central_difference, random_rotation
+
+
+def random_state(rng, n, v_scale=1.0):
+    q = rng.uniform(-np.pi, np.pi, n)
+    nu = rng.normal(size=6 + n) * v_scale
+    return q, nu
+
+
+def test_gravity_must_be_off():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from models import add_robot
+    from observers import FreeFloatingDynamics
+
+    plant = MultibodyPlant(0.0)
+    add_robot(plant, "three_link_robot")
+    plant.Finalize()
+    with pytest.raises(ValueError, match="gravity"):
+        FreeFloatingDynamics(plant)
+
+
+def test_mass_matrix_matches_pinocchio(robot_model, rng):
+    _, _, _, dyn, pin_robot = robot_model
+    for _ in range(10):
+        q, _ = random_state(rng, dyn.n)
+        M_pin = pin_robot.mass_matrix(q, base_rotation=random_rotation(rng),
+                                      base_position=rng.normal(size=3))
+        np.testing.assert_allclose(dyn.mass_matrix(q), M_pin, rtol=0, atol=1e-9 * np.abs(M_pin).max())
+
+
+def test_bias_and_transposed_coriolis_match_pinocchio(robot_model, rng):
+    _, _, _, dyn, pin_robot = robot_model
+    for _ in range(10):
+        q, nu = random_state(rng, dyn.n)
+        R = random_rotation(rng)
+        c = dyn.bias(q, nu)
+        c_pin = pin_robot.nonlinear_effects(q, nu, base_rotation=R)
+        np.testing.assert_allclose(c, c_pin, rtol=0, atol=1e-9 * max(1.0, np.abs(c_pin).max()))
+        M, dM = dyn.mass_matrix_and_derivatives(q)
+        CT_nu = np.einsum("k,kij->ij", nu[6:], dM) @ nu - c
+        CT_nu_pin = pin_robot.coriolis_matrix(q, nu, base_rotation=R).T @ nu
+        np.testing.assert_allclose(CT_nu, CT_nu_pin, rtol=0, atol=1e-9 * max(1.0, np.abs(CT_nu_pin).max()))
+
+
+def test_mass_matrix_derivatives_are_exact(robot_model, rng):
+    _, _, _, dyn, pin_robot = robot_model
+    q, _ = random_state(rng, dyn.n)
+    _, dM = dyn.mass_matrix_and_derivatives(q)
+    scale = np.abs(dyn.mass_matrix(q)).max()
+    for k in range(dyn.n):
+        fd = central_difference(lambda x: pin_robot.mass_matrix(x), q, k)
+        np.testing.assert_allclose(dM[k], fd, rtol=0, atol=1e-8 * scale)
+
+
+def test_point_jacobian_matches_pinocchio(robot_model, rng):
+    _, plant, robot, dyn, pin_robot = robot_model
+    for link in robot.links:
+        point = rng.uniform(-0.1, 0.3, 3)
+        q, _ = random_state(rng, dyn.n)
+        R = random_rotation(rng)
+        np.testing.assert_allclose(dyn.point_jacobian(q, link, point),
+                                   pin_robot.point_jacobian(q, link.name(), point, R), atol=1e-12)
+
+
+def test_centroidal_quantities_match_pinocchio(robot_model, rng):
+    _, _, _, dyn, pin_robot = robot_model
+    for _ in range(5):
+        q, _ = random_state(rng, dyn.n)
+        t = centroidal_terms(dyn.mass_matrix(q))
+        m, p_bc, I_c, J_v, J_w = pin_robot.centroidal(q, random_rotation(rng))
+        assert t.m == pytest.approx(m, rel=1e-12)
+        np.testing.assert_allclose(t.p_bc, p_bc, atol=1e-12)
+        np.testing.assert_allclose(t.I_c, I_c, atol=1e-9 * np.abs(I_c).max())
+        np.testing.assert_allclose(t.J_v, J_v, atol=1e-12)
+        np.testing.assert_allclose(t.J_w, J_w, atol=1e-10)
+
+
+def test_gamma_block_diagonalizes_the_mass_matrix(robot_model, rng):
+    """Gamma^-T M Gamma^-1 = blockdiag(m E, I_c^-1, M*) (conventions.md)."""
+    _, _, _, dyn, _ = robot_model
+    q, _ = random_state(rng, dyn.n)
+    M = dyn.mass_matrix(q)
+    t = centroidal_terms(M)
+    G_inv = np.linalg.inv(t.Gamma)
+    D = G_inv.T @ M @ G_inv
+    expected = np.zeros_like(M)
+    expected[:3, :3] = t.m * np.eye(3)
+    expected[3:6, 3:6] = t.I_c_inv
+    expected[6:, 6:] = t.M_star
+    np.testing.assert_allclose(D, expected, rtol=0, atol=1e-10 * np.abs(M).max())
+    # Eq. 16 Schur-complement form of M*.
+    X = M[:6, 6:]
+    np.testing.assert_allclose(t.M_star, M[6:, 6:] - X.T @ np.linalg.solve(M[:6, :6], X), atol=1e-10)
+
+
+def test_centroidal_derivatives_are_exact(robot_model, rng):
+    _, _, _, dyn, pin_robot = robot_model
+    q, _ = random_state(rng, dyn.n)
+    t = centroidal_terms(*dyn.mass_matrix_and_derivatives(q))
+    oracle = lambda x: centroidal_terms(pin_robot.mass_matrix(x))  # noqa: E731
+    for k in range(dyn.n):
+        np.testing.assert_allclose(t.dM_star[k], central_difference(lambda x: oracle(x).M_star, q, k), atol=1e-7)
+        np.testing.assert_allclose(t.dJ_w[k], central_difference(lambda x: oracle(x).J_w, q, k), atol=1e-8)
+        np.testing.assert_allclose(t.dI_c_inv[k], central_difference(lambda x: oracle(x).I_c_inv, q, k),
+                                   atol=1e-10)
