@@ -7,7 +7,7 @@
   by a ``ZeroOrderHold`` (``sample_rate: 0`` skips it), split by
   ``FreeFloatingStateSensor`` into joint angles and rates, base attitude
   and base velocities in B;
-- a joint PD (Drake ``PidController``) holding ``joint_targets_deg`` and a
+- a joint PD holding ``joint_targets_deg`` and a
   base attitude PD with zero base force (``diagrams.controllers``), whose
   commands are also the observers' "measured" torques and base actuation;
 - the contact force sources, into the plant's applied spatial force port;
@@ -24,17 +24,21 @@ import math
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
-    ConstantVectorSource,
     FirstOrderLowPassFilter,
     LogVectorOutput,
     ZeroOrderHold,
 )
 
 from diagrams.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce
-from diagrams.controllers import BaseActuator, BaseAttitudeController, base_attitude_gains, joint_pd_gains
+from diagrams.controllers import (
+    BaseActuator,
+    BaseAttitudeController,
+    JointPdController,
+    base_attitude_gains,
+    joint_pd_gains,
+)
 from diagrams.measurements import FreeFloatingStateSensor
 from diagrams.robot import add_orbital_plant
 from diagrams.scenario import Scenario, validate_scenario
@@ -81,7 +85,6 @@ class OrbitalRobotDiagram:
     """A built diagram and handles to the parts a user or test needs."""
 
     scenario: Scenario
-    diagram: Diagram
     plant: object
     robot: object
     dynamics: FreeFloatingDynamics
@@ -90,6 +93,16 @@ class OrbitalRobotDiagram:
     observers: dict
     estimators: dict
     loggers: dict  # signal name -> VectorLogSink
+    joint_torques_port: object  # commanded = measured joint torques
+    base_force_port: object
+    base_moment_port: object
+    diagram: Diagram | None = None  # set by build_diagram, or by the caller of add_scenario
+
+    def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
+        """Log ``port`` at the scenario's log period as signal ``name``."""
+        logger = LogVectorOutput(port, builder, self.scenario.log_period)
+        logger.set_name(f"log_{name}")
+        self.loggers[name] = logger
 
     def set_initial_state(self, context) -> None:
         """Initial plant state from the scenario, then latch the sample holds."""
@@ -110,7 +123,17 @@ class OrbitalRobotDiagram:
 
 
 def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalRobotDiagram:
-    """The diagram of ``scenario``.
+    """The diagram of ``scenario``; see ``add_scenario`` for ``ground_truth``."""
+    builder = DiagramBuilder()
+    built = add_scenario(builder, scenario, ground_truth=ground_truth)
+    built.diagram = builder.Build()
+    built.diagram.set_name("orbital_robot")
+    return built
+
+
+def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
+                 ground_truth: bool = False) -> OrbitalRobotDiagram:
+    """Add the systems of ``scenario`` to ``builder``; the caller builds.
 
     ``ground_truth=True`` adds, per observer, the true external generalized
     force in that observer's coordinates and its first-order filtering by
@@ -119,7 +142,6 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
     """
     validate_scenario(scenario)
     s = scenario
-    builder = DiagramBuilder()
     plant, _, robot = add_orbital_plant(builder, s.model)
     dynamics = FreeFloatingDynamics(plant, robot)
     n = len(robot.joints)
@@ -138,27 +160,23 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
 
     # Joint control.
     kp, kd = joint_pd_gains(dynamics, q0, s.joint_control.frequency_hz, s.joint_control.damping_ratio)
-    pid = builder.AddNamedSystem("joint_pd", PidController(kp, np.zeros(n), kd))
     targets = np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0
-    reference = builder.AddNamedSystem("joint_reference",
-                                       ConstantVectorSource(np.concatenate([targets, np.zeros(n)])))
-    builder.Connect(sensor.GetOutputPort("joint_state"), pid.get_input_port_estimated_state())
-    builder.Connect(reference.get_output_port(), pid.get_input_port_desired_state())
-    builder.Connect(pid.get_output_port_control(), plant.get_actuation_input_port(robot.instance))
-    joint_torques = pid.get_output_port_control()
+    joint_pd = builder.AddSystem(JointPdController(kp, kd, np.concatenate([targets, np.zeros(n)])))
+    builder.Connect(sensor.GetOutputPort("joint_state"), joint_pd.joint_state_port)
+    builder.Connect(joint_pd.joint_torques_port, plant.get_actuation_input_port(robot.instance))
+    joint_torques = joint_pd.joint_torques_port
 
     # Base control and actuation.
     if s.base_control.mode == "attitude_pd":
         bkp, bkd = base_attitude_gains(dynamics, q0, s.base_control.frequency_hz, s.base_control.damping_ratio)
-        base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd))
-        builder.Connect(sensor.GetOutputPort("base_attitude"), base_controller.GetInputPort("base_attitude"))
-        builder.Connect(sensor.GetOutputPort("base_angular_velocity"),
-                        base_controller.GetInputPort("base_angular_velocity"))
-        base_force = base_controller.GetOutputPort("base_force")
-        base_moment = base_controller.GetOutputPort("base_moment")
-    else:
-        base_force = builder.AddNamedSystem("zero_base_force", ConstantVectorSource(np.zeros(3))).get_output_port()
-        base_moment = builder.AddNamedSystem("zero_base_moment", ConstantVectorSource(np.zeros(3))).get_output_port()
+    else:  # a free base: zero gains, zero commands
+        bkp, bkd = np.zeros(3), np.zeros(3)
+    base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd))
+    builder.Connect(sensor.GetOutputPort("base_attitude"), base_controller.GetInputPort("base_attitude"))
+    builder.Connect(sensor.GetOutputPort("base_angular_velocity"),
+                    base_controller.GetInputPort("base_angular_velocity"))
+    base_force = base_controller.GetOutputPort("base_force")
+    base_moment = base_controller.GetOutputPort("base_moment")
     actuator = builder.AddSystem(BaseActuator(plant, robot))
     builder.Connect(base_force, actuator.GetInputPort("base_force"))
     builder.Connect(base_moment, actuator.GetInputPort("base_moment"))
@@ -172,12 +190,13 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
     source = builder.AddSystem(ContactForceSource(contacts))
     builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
 
-    loggers = {}
+    built = OrbitalRobotDiagram(
+        scenario=s, plant=plant, robot=robot, dynamics=dynamics, sensor=sensor, contacts=contacts,
+        observers={}, estimators={}, loggers={}, joint_torques_port=joint_torques,
+        base_force_port=base_force, base_moment_port=base_moment)
 
     def log(name, port):
-        logger = LogVectorOutput(port, builder, s.log_period)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
+        built.add_log(builder, name, port)
 
     log("true_wrench", source.true_wrench_port)
     log("robot_state", state_port)
@@ -185,7 +204,7 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
     log("base_moment", base_moment)
 
     # Observers and estimators.
-    observers, estimators = {}, {}
+    observers, estimators = built.observers, built.estimators
     for o in s.observers:
         observer = builder.AddSystem(OBSERVER_KINDS[o.kind](
             plant, robot, o.gains, sample_period=sample_period, dynamics=dynamics))
@@ -213,11 +232,7 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
         estimators[e.name] = estimator
         log(e.name, estimator.wrench_in_world_port)
 
-    diagram = builder.Build()
-    diagram.set_name("orbital_robot")
-    return OrbitalRobotDiagram(scenario=s, diagram=diagram, plant=plant, robot=robot, dynamics=dynamics,
-                               sensor=sensor, contacts=contacts, observers=observers,
-                               estimators=estimators, loggers=loggers)
+    return built
 
 
 @dataclasses.dataclass

@@ -4,10 +4,15 @@
   force (the base is free to translate, ``f_b = 0``).
 - ``BaseActuator``: applies the commanded base force and moment, given in
   B, to the plant's floating joint.
+- ``JointPdController``: stateless joint PD on measured angles and rates.
 - ``joint_pd_gains``: per-joint PD gains that place every joint at the same
   natural frequency, using the reduced inertia ``M*`` of eq. 16 (the
-  inertia a joint sees on a free-floating base); fed to Drake's
-  ``PidController``.
+  inertia a joint sees on a free-floating base).
+
+The controllers have no state: fed by sampled measurements, their commands
+are piecewise constant, and the observers that read the commands keep
+their cached dynamics for a whole sample. (Drake's ``PidController``
+carries an integral state that would change at every integrator stage.)
 """
 
 from __future__ import annotations
@@ -38,10 +43,37 @@ def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequenc
     return inertia * w**2, 2 * damping_ratio * w * inertia
 
 
+class JointPdController(LeafSystem):
+    """``tau = kp (q_ref - q) + kd (qdot_ref - qdot)`` about a fixed reference.
+
+    Input port: ``joint_state`` (2n, ``[q; qdot]``, rad, rad/s).
+    Output port: ``joint_torques`` (n, N m).
+    ``reference``: ``[q_ref; qdot_ref]`` (2n). It is a parameter rather than
+    a port fed by a ``ConstantVectorSource``, whose output Drake ties to
+    the time and would recompute the torques at every integrator stage.
+    """
+
+    def __init__(self, kp, kd, reference):
+        super().__init__()
+        self.set_name("joint_pd")
+        self._kp, self._kd = np.asarray(kp, float), np.asarray(kd, float)
+        n = self._n = len(self._kp)
+        self._reference = np.asarray(reference, float).reshape(2 * n)
+        self.joint_state_port = self.DeclareVectorInputPort("joint_state", 2 * n)
+        self.joint_torques_port = self.DeclareVectorOutputPort(
+            "joint_torques", n, self._calc, prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _calc(self, context, output) -> None:
+        error = self._reference - self.joint_state_port.Eval(context)
+        n = self._n
+        output.SetFromVector(self._kp * error[:n] + self._kd * error[n:])
+
+
 class BaseAttitudeController(LeafSystem):
     """PD on the base attitude: ``m_b = -kp * theta - kd * w_b``, ``f_b = 0``.
 
     ``theta`` is the rotation vector of ``R_target^T R_WB`` (expressed in B).
+    Zero gains leave the base free (``m_b = 0``).
 
     Input ports: ``base_attitude`` (4, quaternion ``[w, x, y, z]`` of
     ``R_WB``), ``base_angular_velocity`` (3, rad/s, in B).
@@ -60,7 +92,8 @@ class BaseAttitudeController(LeafSystem):
         self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
         self.DeclareVectorOutputPort("base_force", 3, lambda c, o: o.SetFromVector(np.zeros(3)),
                                      prerequisites_of_calc={self.nothing_ticket()})
-        self.DeclareVectorOutputPort("base_moment", 3, self._calc_moment)
+        self.DeclareVectorOutputPort("base_moment", 3, self._calc_moment,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
 
     def _calc_moment(self, context, output) -> None:
         quat = self.base_attitude_port.Eval(context)
@@ -93,7 +126,8 @@ class BaseActuator(LeafSystem):
         self.base_moment_port = self.DeclareVectorInputPort("base_moment", 3)
         self.robot_state_port = self.DeclareVectorInputPort(
             "robot_state", plant.num_multibody_states(robot.instance))
-        self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc)
+        self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
 
     def _calc(self, context, output) -> None:
         quat = self.robot_state_port.Eval(context)[self._quat]

@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
-from observers.dynamics import CentroidalTerms, centroidal_terms
+from observers.dynamics import CentroidalTerms, centroidal_terms, cross
 from observers.momentum_observer import MomentumObserver
 
 
@@ -19,7 +19,7 @@ def centroid_joint_rates(terms: CentroidalTerms, qdot: np.ndarray, w_b: np.ndarr
     transformed actuation only: no base linear velocity.
     """
     h = terms.I_c @ (w_b + terms.J_w @ qdot)
-    h_rate = m_c - np.cross(w_b, h)
+    h_rate = m_c - cross(w_b, h)
     # Rows of eq. 18 applied to a vector: (M*_{m/q} qdot)_k = qdot^T dM*_k qdot,
     # (I_{c/q}^{-T} h)_k = h^T dI_c^-1_k h, (J_w_{/q}^T h)_k = h^T dJ_w_k qdot.
     Mq = np.einsum("i,kij,j->k", qdot, terms.dM_star, qdot)
@@ -27,7 +27,7 @@ def centroid_joint_rates(terms: CentroidalTerms, qdot: np.ndarray, w_b: np.ndarr
     Jq = np.einsum("i,kij,j->k", h, terms.dJ_w, qdot)
     J_w_dot = np.einsum("k,kij->ij", qdot, terms.dJ_w)
     joint_rate = (tau_bar + 0.5 * Mq
-                  - (J_w_dot.T @ h - terms.J_w.T @ np.cross(w_b, h) + 0.5 * Iq - Jq))
+                  - (J_w_dot.T @ h - terms.J_w.T @ cross(w_b, h) + 0.5 * Iq - Jq))
     return h, h_rate, terms.M_star @ qdot, joint_rate
 
 
@@ -68,7 +68,7 @@ class CentroidJointsObserver(MomentumObserver):
             self.joint_torques_port.Eval(context))
         h, h_rate, hj, hj_rate = centroid_joint_rates(terms, qdot, w, m_c, tau_bar)
         # Force row (eqs. 19a/20a): the only place the base linear velocity enters.
-        v_c = self.base_linear_velocity_port.Eval(context) + np.cross(w, terms.p_bc) + terms.J_v @ qdot
+        v_c = self.base_linear_velocity_port.Eval(context) + cross(w, terms.p_bc) + terms.J_v @ qdot
         p = np.concatenate([terms.m * v_c, h, hj])
-        beta = np.concatenate([f_c - terms.m * np.cross(w, v_c), h_rate, hj_rate])
+        beta = np.concatenate([f_c - terms.m * cross(w, v_c), h_rate, hj_rate])
         return p, beta

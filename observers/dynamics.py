@@ -39,6 +39,11 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for 3-vectors (``np.cross`` costs ~40 us a call in numpy 2)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def vee(S: np.ndarray) -> np.ndarray:
     """Inverse of ``skew`` (uses the skew-symmetric part of ``S``)."""
     return 0.5 * np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
@@ -133,7 +138,7 @@ class FreeFloatingDynamics:
         c = self.plant.CalcBiasTerm(self._context)
         M = self.plant.CalcMassMatrix(self._context)
         tdot_nu = np.zeros(self.plant.num_velocities())
-        tdot_nu[self.v_index[:3]] = np.cross(nu[3:6], nu[0:3])
+        tdot_nu[self.v_index[:3]] = cross(nu[3:6], nu[0:3])
         return (c + M @ tdot_nu)[self.v_index]
 
     # -- contact maps ------------------------------------------------------------
@@ -207,7 +212,7 @@ class CentroidalTerms:
 
     def transform_forces(self, f_b: np.ndarray, m_b: np.ndarray, tau: np.ndarray):
         """``(f_c, m_c, tau_bar)`` from base force, base moment about B, joint torques."""
-        m_c = m_b - np.cross(self.p_bc, f_b)
+        m_c = m_b - cross(self.p_bc, f_b)
         return f_b, m_c, tau - self.J_v.T @ f_b - self.J_w.T @ m_c
 
 
