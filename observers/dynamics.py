@@ -97,6 +97,7 @@ class FreeFloatingDynamics:
         seed[self.q_index, np.arange(self.n)] = 1.0
         self._seed = seed
         self._world = plant.world_frame()
+        self._last_q, self._last_M_dM = None, None
 
     # -- configuration -----------------------------------------------------
     def _set_q(self, q: np.ndarray) -> None:
@@ -118,14 +119,24 @@ class FreeFloatingDynamics:
         return M[np.ix_(self.v_index, self.v_index)]
 
     def mass_matrix_and_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``M(q)`` and ``dM/dq`` as an (n, 6+n, 6+n) array, exact (AutoDiff)."""
+        """``M(q)`` and ``dM/dq`` as an (n, 6+n, 6+n) array, exact (AutoDiff).
+
+        The last result is kept: every block sharing this object (both
+        observers of a diagram, say) pays for one AutoDiff evaluation per
+        configuration. The returned arrays are read-only.
+        """
+        if self._last_q is not None and np.array_equal(q, self._last_q):
+            return self._last_M_dM
         positions = self._q0.copy()
         positions[self.q_index] = q
         self._plant_ad.SetPositions(self._context_ad, InitializeAutoDiff(positions, self._seed))
         M_ad = self._plant_ad.CalcMassMatrix(self._context_ad)[np.ix_(self.v_index, self.v_index)]
         size = 6 + self.n
         dM = ExtractGradient(M_ad.reshape(-1)).reshape(size, size, self.n)
-        return ExtractValue(M_ad), np.ascontiguousarray(dM.transpose(2, 0, 1))
+        M, dM = ExtractValue(M_ad), np.ascontiguousarray(dM.transpose(2, 0, 1))
+        M.flags.writeable = dM.flags.writeable = False
+        self._last_q, self._last_M_dM = np.array(q, dtype=float), (M, dM)
+        return M, dM
 
     # -- velocity-dependent terms -------------------------------------------------
     def bias(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:

@@ -72,7 +72,11 @@ class MomentumObserver(LeafSystem):
     - ``base_force`` (3, N, in B), ``base_moment`` (3, N m, about B, in B):
       the commanded base actuation ``f_b``, ``m_b`` of eq. 2
 
-    Output port ``residuals`` (6+n): ``[force (N); moment (N m); joints (N m)]``.
+    Output ports:
+
+    - ``residuals`` (6+n): ``[force (N); moment (N m); joints (N m)]``
+    - ``momentum`` (6+n): the measured generalized momentum ``p``
+    - ``momentum_rate`` (6+n): its rate without external forces, ``beta``
 
     Subclasses implement ``_momentum_and_rate(context) -> (p, beta)``.
     """
@@ -115,6 +119,12 @@ class MomentumObserver(LeafSystem):
         self.residuals_port = self.DeclareVectorOutputPort(
             "residuals", 6 + n, self._calc_residuals,
             prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+        self.momentum_port = self.DeclareVectorOutputPort(
+            "momentum", 6 + n, lambda c, o: o.SetFromVector(self._momentum_cache.Eval(c)[0]),
+            prerequisites_of_calc={self._momentum_cache.ticket()})
+        self.momentum_rate_port = self.DeclareVectorOutputPort(
+            "momentum_rate", 6 + n, lambda c, o: o.SetFromVector(self._momentum_cache.Eval(c)[1]),
+            prerequisites_of_calc={self._momentum_cache.ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_momentum)
 
     # -- subclass hook ---------------------------------------------------------
