@@ -226,7 +226,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     for e in s.estimates:
         estimator = builder.AddSystem(WrenchEstimator(
             plant, plant.GetBodyByName(e.body, robot.instance), e.point, coordinates=kinds[e.observer],
-            residuals=e.residuals, dynamics=dynamics))
+            residuals=e.residuals, force_only=e.force_only, dynamics=dynamics))
         estimator.set_name(e.name)
         connect_estimator(builder, estimator, observers[e.observer], sensor)
         estimators[e.name] = estimator

@@ -5,9 +5,12 @@
 - ``BaseActuator``: applies the commanded base force and moment, given in
   B, to the plant's floating joint.
 - ``JointPdController``: stateless joint PD on measured angles and rates.
-- ``joint_pd_gains``: per-joint PD gains that place every joint at the same
-  natural frequency, using the reduced inertia ``M*`` of eq. 16 (the
-  inertia a joint sees on a free-floating base).
+- ``joint_pd_gains``: inertia-shaped PD gain matrices ``w^2 M*(q0)`` and
+  ``2 zeta w M*(q0)``, with ``M*`` the reduced inertia of eq. 16 (what the
+  joints see on a free-floating base): every mode of the arm near ``q0``
+  gets the natural frequency ``w``. Diagonal gains sized per joint would
+  not do: ``M*`` couples a heavy shoulder with a light wrist, and the
+  sampled loop goes unstable.
 
 The controllers have no state: fed by sampled measurements, their commands
 are piecewise constant, and the observers that read the commands keep
@@ -29,8 +32,8 @@ from observers.dynamics import FreeFloatingDynamics, centroidal_terms
 
 def joint_pd_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
                    damping_ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(kp, kd)`` with ``kp_i = I_i w^2`` and ``kd_i = 2 zeta w I_i``, ``I_i = M*_ii(q0)``."""
-    inertia = np.diag(centroidal_terms(dynamics.mass_matrix(q0)).M_star)
+    """``(Kp, Kd) = (w^2 M*(q0), 2 zeta w M*(q0))``, n x n matrices."""
+    inertia = centroidal_terms(dynamics.mass_matrix(q0)).M_star
     w = 2 * np.pi * frequency_hz
     return inertia * w**2, 2 * damping_ratio * w * inertia
 
@@ -44,7 +47,9 @@ def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequenc
 
 
 class JointPdController(LeafSystem):
-    """``tau = kp (q_ref - q) + kd (qdot_ref - qdot)`` about a fixed reference.
+    """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)`` about a fixed reference.
+
+    ``kp``, ``kd``: n x n gain matrices (or length-n diagonals).
 
     Input port: ``joint_state`` (2n, ``[q; qdot]``, rad, rad/s).
     Output port: ``joint_torques`` (n, N m).
@@ -56,7 +61,7 @@ class JointPdController(LeafSystem):
     def __init__(self, kp, kd, reference):
         super().__init__()
         self.set_name("joint_pd")
-        self._kp, self._kd = np.asarray(kp, float), np.asarray(kd, float)
+        self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
         n = self._n = len(self._kp)
         self._reference = np.asarray(reference, float).reshape(2 * n)
         self.joint_state_port = self.DeclareVectorInputPort("joint_state", 2 * n)
@@ -66,7 +71,7 @@ class JointPdController(LeafSystem):
     def _calc(self, context, output) -> None:
         error = self._reference - self.joint_state_port.Eval(context)
         n = self._n
-        output.SetFromVector(self._kp * error[:n] + self._kd * error[n:])
+        output.SetFromVector(self._kp @ error[:n] + self._kd @ error[n:])
 
 
 class BaseAttitudeController(LeafSystem):

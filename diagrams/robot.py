@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
@@ -14,12 +15,21 @@ from models import RobotHandles, add_robot
 def add_orbital_plant(builder: DiagramBuilder, model: str = "paper_robot"):
     """Add a continuous plant (``time_step=0``) with the robot and zero gravity.
 
+    The robot's collision geometry is for contact isolation and display;
+    collisions among its own bodies are filtered out, so the only external
+    forces are the ones fed to the applied spatial force port (a
+    self-collision would otherwise be a real, unscripted contact that the
+    observers duly report).
+
     Returns ``(plant, scene_graph, robot)``; the plant is finalized.
     """
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     robot = add_robot(plant, model)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     plant.Finalize()
+    bodies = [plant.get_body(b) for b in plant.GetBodyIndices(robot.instance)]
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(plant.CollectRegisteredGeometries(bodies)))
     return plant, scene_graph, robot
 
 

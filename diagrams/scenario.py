@@ -52,6 +52,7 @@ class EstimateConfig:
     name: str = ""
     observer: str = ""  # name of an observer of this scenario
     residuals: str = "decoupled"  # all | decoupled
+    force_only: bool = False  # estimate a pure force at the point (eq. 27)
     body: str = "link7"
     point: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
@@ -114,6 +115,8 @@ def _type_name(t) -> str:
         return "an integer"
     if t is str:
         return "a string"
+    if t is bool:
+        return "a boolean"
     if typing.get_origin(t) in (list, typing.List):
         return f"a list of {_type_name(typing.get_args(t)[0]).split(' ', 1)[1]}s"
     return "a mapping"
@@ -145,6 +148,9 @@ def _check(value, t, path: str) -> None:
     elif t is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ScenarioError(f"{path}: expected an integer, got {value!r}")
+    elif t is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{path}: expected true or false, got {value!r}")
     elif t is str:
         if not isinstance(value, str):
             raise ScenarioError(f"{path}: expected a string, got {value!r}")

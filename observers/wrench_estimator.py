@@ -63,11 +63,15 @@ class WrenchEstimator(LeafSystem):
     - ``wrench_in_world`` (6): the same wrench expressed in the world frame
     - ``condition_number`` (1): of the least-squares matrix used; large
       values mean the point's wrench is poorly observable at this
-      configuration
+      configuration, ``inf`` that part of it is not observable at all (the
+      estimate is then the minimum-norm one)
+
+    ``force_only=True`` estimates a pure force at P (``m = 0``, the
+    assumption of eq. 27): three unknowns instead of six.
     """
 
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
-                 residuals: str = "decoupled", robot=None,
+                 residuals: str = "decoupled", force_only: bool = False, robot=None,
                  dynamics: FreeFloatingDynamics | None = None):
         super().__init__()
         if coordinates not in COORDINATES:
@@ -79,13 +83,15 @@ class WrenchEstimator(LeafSystem):
         self.body, self.point = body, np.asarray(point, dtype=float).reshape(3)
         self.coordinates, self.residuals = coordinates, residuals
         self._rows = slice(0, 6 + n) if residuals == "all" else slice(3, 6 + n)
+        self._columns = slice(0, 3) if force_only else slice(0, 6)
+        self._rcond = 1e-12
 
         self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self._solver_cache = self.DeclareCacheEntry(
             "least_squares_solver",
-            ValueProducer(allocate=lambda: AbstractValue.Make((np.zeros((6, 6 + n)), 0.0)),
+            ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
                           calc=self._calc_solver),
             prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
@@ -104,14 +110,19 @@ class WrenchEstimator(LeafSystem):
 
     def _calc_solver(self, context, value) -> None:
         q = self.joint_positions_port.Eval(context)
-        A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows]
+        A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows, self._columns]
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
-        condition = s[0] / s[-1] if s[-1] > 0 else np.inf
-        value.set_value(((Vt.T / s) @ U.T, condition))
+        # Moore-Penrose: directions with singular values below the
+        # round-off level get no weight (and the condition number says so).
+        keep = s > s[0] * self._rcond
+        condition = s[0] / s[-1] if keep.all() else np.inf
+        value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], condition))
 
     def _calc_wrench_in_base(self, context, output: BasicVector) -> None:
         solver, _ = self._solver_cache.Eval(context)
-        output.SetFromVector(solver @ self.residuals_port.Eval(context)[self._rows])
+        wrench = np.zeros(6)
+        wrench[self._columns] = solver @ self.residuals_port.Eval(context)[self._rows]
+        output.SetFromVector(wrench)
 
     def _calc_wrench_in_world(self, context, output: BasicVector) -> None:
         F = self.wrench_in_base_port.Eval(context)
