@@ -1,0 +1,88 @@
+"""``orbital-contact run``: outputs on success, exit 2 and nothing written on a bad scenario."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "diagrams" / "scenarios" / "smoke.yaml"
+
+
+def run_cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-m", "diagrams", *args], capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "smoke"
+    proc = run_cli("run", str(SMOKE), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+def test_run_writes_timeseries_metrics_and_plot(smoke_run):
+    out, proc = smoke_run
+    assert sorted(p.name for p in out.iterdir()) == ["forces.png", "metrics.json", "timeseries.csv"]
+    with open(out / "timeseries.csv") as f:
+        rows = list(csv.reader(f))
+    header = rows[0]
+    expected = (["t"] + [f"true_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]
+                + [f"bj_all_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]
+                + [f"cj_decoupled_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]
+                + [f"base_joints_r{i}" for i in range(13)] + [f"centroid_joints_r{i}" for i in range(13)])
+    assert header == expected
+    data = np.array(rows[1:], float)
+    assert np.all(np.isfinite(data))
+    t = data[:, 0]
+    np.testing.assert_allclose(t[-1], 1.0)
+    in_contact = (t >= 0.3) & (t < 0.7)
+    np.testing.assert_array_equal(data[in_contact, 1:4], np.tile([-10, 5, 8], (in_contact.sum(), 1)))
+    assert np.all(data[~in_contact, 1:7] == 0)
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    for name in ("bj_all", "cj_decoupled"):
+        m = metrics["estimates"][name]
+        assert set(m["rms"]) == {"fx", "fy", "fz", "mx", "my", "mz"}
+        # Noiseless, true velocity: the estimate is exact once settled.
+        assert m["force_rms_norm"] < 0.01 * np.linalg.norm([-10, 5, 8])
+        assert max(m["max_abs"][c] for c in ("fx", "fy", "fz")) < 0.1
+        assert m["peak_force_outside_contact"] < 0.1
+    assert (out / "forces.png").stat().st_size > 10_000
+    assert "force error RMS" in proc.stdout
+
+
+BAD_CASES = {
+    "unknown key": ("duration: 1.0\nfoo: 1\n", "foo: unknown field"),
+    "wrong type": ("duration: fast\n", "duration: expected a number"),
+    "unknown body": ("contacts: [{body: link8, force: [1, 0, 0], start: 0.1, end: 0.2}]\n", "contacts[0].body: unknown body 'link8'"),
+    "unknown observer": ("observers: [{name: a}]\nestimates: [{name: e, observer: b}]\n", "estimates[0].observer: unknown observer 'b'"),
+    "negative gain": ("observers: [{name: a, gains: {moment: -3}}]\n", "observers[0].gains.moment must be a positive"),
+    "contact outside the run": ("duration: 1.0\ncontacts: [{body: link7, force: [1, 0, 0], start: 0.5, end: 1.5}]\n",
+                                "contacts[0].end: 1.5 s is after the end of the run"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CASES))
+def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, case):
+    text, message = BAD_CASES[case]
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(text)
+    out = tmp_path / "out"
+    proc = run_cli("run", str(scenario), "--out", str(out))
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
+
+
+def test_usage_error_exits_2(tmp_path):
+    proc = run_cli("run", str(SMOKE))
+    assert proc.returncode == 2 and "--out" in proc.stderr

@@ -1,0 +1,72 @@
+"""Scenario loading: shipped files load, mistakes name their field."""
+
+from pathlib import Path
+
+import pytest
+
+from diagrams.scenario import Scenario, ScenarioError, load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"
+
+VALID = """
+duration: 2.0
+contacts:
+  - {body: link7, point: [0, 0, 0], force: [-10, 5, 8], torque: [0, 0, 0], start: 0.5, end: 1.5}
+observers:
+  - {name: cj, kind: centroid_joints, gains: {force: 30, moment: 30, joints: 30}}
+estimates:
+  - {name: e, observer: cj, residuals: decoupled, body: link7, point: [0, 0, 0]}
+"""
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_scenarios_load(path):
+    s = load_scenario(path)
+    assert s.observers and s.estimates and s.contacts
+
+
+def test_defaults_and_valid_string():
+    s = load_scenario(data=VALID)
+    assert s.sample_rate == 200.0 and s.random_seed == 0
+    assert s.observers[0].gains.joints == 30.0
+    assert load_scenario(data="{}") == Scenario()
+
+
+BAD = {
+    "unknown top-level key": ("durration: 3", r"durration: unknown field; allowed fields: model, duration"),
+    "unknown nested key": (VALID.replace("moment: 30,", "momentum: 30,"), r"observers\[0\]\.gains\.momentum: unknown field"),
+    "wrong type": (VALID.replace("duration: 2.0", "duration: two"), r"duration: expected a number, got 'two'"),
+    "wrong list type": (VALID.replace("point: [0, 0, 0], force", "point: 3, force"), r"contacts\[0\]\.point: expected a list of numbers"),
+    "short vector": (VALID.replace("force: [-10, 5, 8]", "force: [-10, 5]"), r"contacts\[0\]\.force: expected 3 numbers, got 2"),
+    "nan": (VALID.replace("duration: 2.0", "duration: .nan"), r"duration: must be finite"),
+    "unknown body": (VALID.replace("{body: link7, point: [0, 0, 0], force", "{body: link9, point: [0, 0, 0], force"),
+                     r"contacts\[0\]\.body: unknown body 'link9'; bodies of 'paper_robot': base, link1"),
+    "unknown estimate body": (VALID.replace("decoupled, body: link7", "decoupled, body: gripper"), r"estimates\[0\]\.body: unknown body 'gripper'"),
+    "unknown observer": (VALID.replace("observer: cj", "observer: bj"), r"estimates\[0\]\.observer: unknown observer 'bj'; observers: cj"),
+    "unknown kind": (VALID.replace("kind: centroid_joints", "kind: centroid"), r"observers\[0\]\.kind: must be one of base_joints, centroid_joints"),
+    "unknown residuals": (VALID.replace("residuals: decoupled", "residuals: some"), r"estimates\[0\]\.residuals: must be one of all, decoupled"),
+    "negative gain": (VALID.replace("force: 30,", "force: -30,"), r"observers\[0\]\.gains\.force must be a positive"),
+    "zero gain": (VALID.replace("joints: 30", "joints: 0"), r"observers\[0\]\.gains\.joints must be a positive"),
+    "contact after the run": (VALID.replace("end: 1.5", "end: 2.5"), r"contacts\[0\]\.end: 2.5 s is after the end of the run \(duration 2.0 s\)"),
+    "contact before the run": (VALID.replace("start: 0.5", "start: -0.5"), r"contacts\[0\]\.start: -0.5 s is before the start"),
+    "contact ends before it starts": (VALID.replace("end: 1.5", "end: 0.2"), r"contacts\[0\]\.end: 0.2 s must be after start"),
+    "wrong joint count": ("initial_joint_positions_deg: [0, 0, 0]", r"initial_joint_positions_deg: model 'paper_robot' has 7 joints, got 3"),
+    "negative sample rate": ("sample_rate: -200", r"sample_rate: must be >= 0 Hz"),
+    "unknown model": ("model: hubble", r"model: unknown model 'hubble'; shipped models"),
+    "duplicate observer": (VALID.replace("estimates:", "  - {name: cj, kind: base_joints}\nestimates:"), r"observers\[1\]\.name: 'cj' is used twice"),
+    "not a mapping": ("- 1\n- 2", r"scenario: expected a mapping"),
+    "bad yaml": ("duration: [1, 2", r"not valid YAML"),
+    "bad scheme": ("integrator: {scheme: euler}", r"integrator\.scheme: must be one of"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_scenario_names_the_field(case):
+    text, message = BAD[case]
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(data=text)
+
+
+def test_missing_file():
+    with pytest.raises(ScenarioError, match="cannot read the scenario file"):
+        load_scenario("/nonexistent/scenario.yaml")
