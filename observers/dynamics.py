@@ -15,8 +15,10 @@ measured joint angles, joint rates and base velocities:
 
 - ``M(q)`` and its exact partial derivatives ``dM/dq_k`` (Drake AutoDiff),
 - the bias ``c`` of eq. 2 and ``C^T nu = Mdot nu - c`` (eq. 5 integrand),
+- the momentum ``h_b`` of eq. 4,
 - the point Jacobian that maps ``nu`` to the velocity of a point on any
-  body, whose transpose is the contact map of eq. 3.
+  body, whose transpose is the contact map of eq. 3; ``contact_map`` gives
+  it in either observer's coordinates (eqs. 3, 22-23).
 
 ``centroidal_terms`` turns ``M`` and ``dM/dq`` into the centroid-joints
 quantities of Sect. 3.2 (eqs. 7-18, 54) and their partial derivatives.
@@ -166,6 +168,10 @@ class FreeFloatingDynamics:
             np.asarray(p_BoP_B, dtype=float), self._world, self._world)
         return np.vstack([J[3:6], J[0:3]])[:, self.v_index]
 
+    def base_momentum(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """``h_b = [h_b^t; h_b^r]`` of eq. 4: momentum about the base origin, in B."""
+        return self.mass_matrix(q)[:6] @ nu
+
     def point_position(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray) -> np.ndarray:
         """Position of point P of ``body`` from the base origin, in B."""
         self._set_q(q)
@@ -263,3 +269,21 @@ def centroidal_terms(M: np.ndarray, dM: np.ndarray | None = None) -> CentroidalT
                + np.einsum("ji,kjl->kil", J_w, np.einsum("kij,jl->kil", dI_c, J_w)))
     terms.dI_c_inv, terms.dJ_w, terms.dM_star = dI_c_inv, dJ_w, dM_star
     return terms
+
+
+COORDINATES = ("base_joints", "centroid_joints")
+
+
+def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
+                p_BoP_B: np.ndarray, coordinates: str) -> np.ndarray:
+    """(6+n) x 6 map from a wrench at P (in B) to an observer's residual target.
+
+    ``coordinates="base_joints"``: eq. 3, ``[A_pb^T; J_p^T]``.
+    ``coordinates="centroid_joints"``: eq. 22, ``[A_pc^T; J_p*^T]``.
+    """
+    A = dynamics.point_jacobian(q, body, p_BoP_B).T
+    if coordinates == "base_joints":
+        return A
+    if coordinates == "centroid_joints":
+        return centroidal_terms(dynamics.mass_matrix(q)).force_map() @ A
+    raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")

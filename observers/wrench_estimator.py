@@ -27,25 +27,9 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.multibody.tree import Body
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from observers.dynamics import FreeFloatingDynamics, centroidal_terms
+from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 
 RESIDUAL_SETS = ("all", "decoupled")
-COORDINATES = ("base_joints", "centroid_joints")
-
-
-def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
-                p_BoP_B: np.ndarray, coordinates: str) -> np.ndarray:
-    """(6+n) x 6 map from a wrench at P (in B) to an observer's residual target.
-
-    ``coordinates="base_joints"``: eq. 3, ``[A_pb^T; J_p^T]``.
-    ``coordinates="centroid_joints"``: eq. 22, ``[A_pc^T; J_p*^T]``.
-    """
-    A = dynamics.point_jacobian(q, body, p_BoP_B).T
-    if coordinates == "base_joints":
-        return A
-    if coordinates == "centroid_joints":
-        return centroidal_terms(dynamics.mass_matrix(q)).force_map() @ A
-    raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
 
 
 class WrenchEstimator(LeafSystem):

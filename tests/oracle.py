@@ -67,6 +67,14 @@ class PinocchioRobot:
         return m, R.T @ com, I_c, R.T @ Jcom[:, 6:], J_w
 
 
+def centroidal_momentum(pin_robot, q_joints, nu, base_rotation):
+    """[linear; angular about the CM] in the base frame (Pinocchio's hg rotated)."""
+    q = pin_robot.configuration(q_joints, base_rotation=base_rotation)
+    hg = pin.computeCentroidalMomentum(pin_robot.model, pin_robot.data, q, nu)
+    R = base_rotation
+    return np.concatenate([R.T @ hg.linear, R.T @ hg.angular])
+
+
 def central_difference(f, q, k, h=1e-4):
     """Fourth-order central difference of f along q_k."""
     e = np.zeros_like(q)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from observers import centroidal_terms
-from oracle import central_difference, random_rotation
+from oracle import central_difference, centroidal_momentum, random_rotation
 
 
 def random_state(rng, n, v_scale=1.0):
@@ -110,3 +110,29 @@ def test_centroidal_derivatives_are_exact(robot_model, rng):
         np.testing.assert_allclose(t.dJ_w[k], central_difference(lambda x: oracle(x).J_w, q, k), atol=1e-8)
         np.testing.assert_allclose(t.dI_c_inv[k], central_difference(lambda x: oracle(x).I_c_inv, q, k),
                                    atol=1e-10)
+
+
+def test_force_map_is_gamma_inverse_transpose_with_the_moment_about_the_cm(robot_model, rng):
+    """W Q = [f_c; I_c a_c; tau_bar] with [f_c; a_c; tau_bar] = Gamma^-T Q (eqs. 13-14)."""
+    _, _, _, dyn, _ = robot_model
+    q, _ = random_state(rng, dyn.n)
+    t = centroidal_terms(dyn.mass_matrix(q))
+    Q = rng.normal(size=6 + dyn.n)
+    transformed = np.linalg.solve(t.Gamma.T, Q)
+    transformed[3:6] = t.I_c @ transformed[3:6]
+    np.testing.assert_allclose(t.force_map() @ Q, transformed, atol=1e-10)
+    np.testing.assert_allclose(np.concatenate(t.transform_forces(Q[:3], Q[3:6], Q[6:])), transformed, atol=1e-10)
+
+
+def test_base_momentum_matches_pinocchio_centroidal_momentum(robot_model, rng):
+    """h_b (eq. 4) shifted to the system CM is Pinocchio's centroidal momentum (eq. 7)."""
+    _, _, _, dyn, pin_robot = robot_model
+    q, nu = random_state(rng, dyn.n)
+    h_b = dyn.base_momentum(q, nu)
+    t = centroidal_terms(dyn.mass_matrix(q))
+    h_c = centroidal_momentum(pin_robot, q, nu, random_rotation(rng))
+    np.testing.assert_allclose(h_b[:3], h_c[:3], atol=1e-9)
+    np.testing.assert_allclose(h_b[3:] - np.cross(t.p_bc, h_b[:3]), h_c[3:], atol=1e-9)
+    # and the Gamma rows of eq. 7/12: [m v_c; h_c^r]
+    np.testing.assert_allclose((t.Gamma @ nu)[3:6], h_c[3:], atol=1e-9)
+    np.testing.assert_allclose(t.m * (t.Gamma @ nu)[:3], h_c[:3], atol=1e-9)
