@@ -3,13 +3,14 @@
 ``build_diagram(scenario)`` wires, in one ``DiagramBuilder``:
 
 - the continuous plant of the robot with gravity off (``diagrams.robot``);
-- ideal measurements: the robot's true state, sampled at ``sample_rate``
-  by a ``ZeroOrderHold`` (``sample_rate: 0`` skips it), split by
-  ``FreeFloatingStateSensor`` into joint angles and rates, base attitude
-  and base velocities in B;
-- a joint PD holding ``joint_targets_deg`` and a
-  base attitude PD with zero base force (``diagrams.controllers``), whose
-  commands are also the observers' "measured" torques and base actuation;
+- the measurements (``diagrams.measurement_chain``): with
+  ``sample_rate: 0`` the true state itself; otherwise sensors with their
+  noise at their rates, the attitude MEKF and the base-velocity Kalman
+  filter as the scenario asks;
+- a joint PD tracking the (sampled) joint reference, trapezoidal moves
+  about the initial angles, and a base attitude PD with zero base force
+  (``diagrams.controllers``); their commands are the base actuation the
+  observers read, and the joint torque sensors measure the joint command;
 - the contact force sources, into the plant's applied spatial force port;
 - every observer and wrench estimator of the scenario;
 - loggers (``LogVectorOutput``) for everything ``SimulationResult`` holds.
@@ -23,6 +24,7 @@ import dataclasses
 import math
 
 import numpy as np
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -39,45 +41,44 @@ from diagrams.controllers import (
     base_attitude_gains,
     joint_pd_gains,
 )
+from diagrams.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
 from diagrams.measurements import FreeFloatingStateSensor
 from diagrams.robot import add_orbital_plant
-from diagrams.scenario import Scenario, validate_scenario
+from diagrams.scenario import Scenario, sensor_parameters, validate_scenario
+from diagrams.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
 from observers.wrench_estimator import WrenchEstimator
 
-OBSERVER_INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity",
-                   "base_linear_velocity")
+def connect_observer(builder: DiagramBuilder, observer, measurements: Measurements) -> None:
+    """Wire an observer's seven inputs from ``measurements``."""
+    measurements.connect_observer(builder, observer)
 
 
-def connect_observer(builder: DiagramBuilder, observer, sensor, joint_torques, base_force,
-                     base_moment) -> None:
-    """Wire an observer's seven inputs: four from the sensor, three actuation ports."""
-    for name in OBSERVER_INPUTS:
-        builder.Connect(sensor.GetOutputPort(name), observer.GetInputPort(name))
-    builder.Connect(joint_torques, observer.GetInputPort("joint_torques"))
-    builder.Connect(base_force, observer.GetInputPort("base_force"))
-    builder.Connect(base_moment, observer.GetInputPort("base_moment"))
-
-
-def connect_estimator(builder: DiagramBuilder, estimator, observer, sensor) -> None:
-    builder.Connect(observer.GetOutputPort("residuals"), estimator.GetInputPort("residuals"))
-    builder.Connect(sensor.GetOutputPort("joint_positions"), estimator.GetInputPort("joint_positions"))
-    builder.Connect(sensor.GetOutputPort("base_attitude"), estimator.GetInputPort("base_attitude"))
+def connect_estimator(builder: DiagramBuilder, estimator, observer, measurements: Measurements) -> None:
+    """Wire a wrench estimator to its observer and to the measurements."""
+    measurements.connect_estimator(builder, estimator, observer)
 
 
 def latch_sample_holds(diagram: Diagram, root_context) -> None:
-    """Set every ``ZeroOrderHold`` of ``diagram`` to its current input.
+    """Set every sampled system of ``diagram`` to a sample of its current input.
 
-    Drake's holds output zero until their first periodic update, while the
-    observers read their inputs in an initialization event; call this after
-    setting the initial plant state and before ``Simulator.Initialize``.
+    Drake's ``ZeroOrderHold`` outputs zero until its first periodic update,
+    and so would our sensors and filters, while the observers read their
+    inputs in an initialization event. Call this after setting the initial
+    plant state and before ``Simulator.Initialize``. Systems are latched
+    in the order they were added (sensors before the filters that read
+    them); a second pass settles any other order.
     """
-    for system in diagram.GetSystems():
-        if isinstance(system, Diagram):
-            latch_sample_holds(system, root_context)
-        elif isinstance(system, ZeroOrderHold):
+    for _ in range(2):
+        for system in diagram.GetSystems():
+            if isinstance(system, Diagram):
+                latch_sample_holds(system, root_context)
+                continue
             context = system.GetMyMutableContextFromRoot(root_context)
-            system.SetVectorState(context, system.get_input_port().Eval(context))
+            if isinstance(system, ZeroOrderHold):
+                system.SetVectorState(context, system.get_input_port().Eval(context))
+            elif hasattr(system, "latch"):
+                system.latch(context)
 
 
 @dataclasses.dataclass
@@ -88,14 +89,12 @@ class OrbitalRobotDiagram:
     plant: object
     robot: object
     dynamics: FreeFloatingDynamics
-    sensor: FreeFloatingStateSensor
+    measurements: Measurements
     contacts: list
     observers: dict
     estimators: dict
     loggers: dict  # signal name -> VectorLogSink
-    joint_torques_port: object  # commanded = measured joint torques
-    base_force_port: object
-    base_moment_port: object
+    joint_command_port: object  # the joint torques applied to the plant
     diagram: Diagram | None = None  # set by build_diagram, or by the caller of add_scenario
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
@@ -149,22 +148,36 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     sample_period = 1.0 / s.sample_rate if s.sample_rate > 0 else 0.0
 
     # Measurements.
-    sensor = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
+    truth = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
+    truth.set_name("true_state")
     state_port = plant.get_state_output_port(robot.instance)
+    builder.Connect(state_port, truth.robot_state_port)
     if sample_period > 0:
-        hold = builder.AddNamedSystem("measurement_hold", ZeroOrderHold(sample_period, state_port.size()))
-        builder.Connect(state_port, hold.get_input_port())
-        builder.Connect(hold.get_output_port(), sensor.robot_state_port)
+        measurements = add_measurement_chain(builder, plant, robot, s, truth)
     else:
-        builder.Connect(state_port, sensor.robot_state_port)
+        measurements = Measurements.from_state_sensor(truth)
 
     # Joint control.
     kp, kd = joint_pd_gains(dynamics, q0, s.joint_control.frequency_hz, s.joint_control.damping_ratio)
     targets = np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0
-    joint_pd = builder.AddSystem(JointPdController(kp, kd, np.concatenate([targets, np.zeros(n)])))
-    builder.Connect(sensor.GetOutputPort("joint_state"), joint_pd.joint_state_port)
+    moves = [TrapezoidalMove(joint=m.joint - 1, start=m.start, displacement=np.radians(m.displacement_deg),
+                             max_velocity=np.radians(m.max_velocity_deg),
+                             acceleration=np.radians(m.acceleration_deg)) for m in s.joint_motions]
+    if sample_period > 0:
+        joint_pd = builder.AddSystem(JointPdController(kp, kd))
+        reference = builder.AddSystem(SampledJointReference(targets, moves, sample_period))
+        builder.Connect(reference.joint_reference_port, joint_pd.joint_reference_port)
+    else:
+        joint_pd = builder.AddSystem(JointPdController(kp, kd, np.concatenate([targets, np.zeros(n)])))
+    builder.Connect(measurements.joint_positions, joint_pd.joint_positions_port)
+    builder.Connect(measurements.joint_velocities, joint_pd.joint_velocities_port)
     builder.Connect(joint_pd.joint_torques_port, plant.get_actuation_input_port(robot.instance))
-    joint_torques = joint_pd.joint_torques_port
+    joint_command = joint_pd.joint_torques_port
+    if sample_period > 0:
+        measurements.joint_torques = add_torque_sensor(
+            builder, joint_command, sensor_parameters(s).joint_torques.sigma, sample_period)
+    else:
+        measurements.joint_torques = joint_command
 
     # Base control and actuation.
     if s.base_control.mode == "attitude_pd":
@@ -172,14 +185,13 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     else:  # a free base: zero gains, zero commands
         bkp, bkd = np.zeros(3), np.zeros(3)
     base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd))
-    builder.Connect(sensor.GetOutputPort("base_attitude"), base_controller.GetInputPort("base_attitude"))
-    builder.Connect(sensor.GetOutputPort("base_angular_velocity"),
-                    base_controller.GetInputPort("base_angular_velocity"))
-    base_force = base_controller.GetOutputPort("base_force")
-    base_moment = base_controller.GetOutputPort("base_moment")
+    builder.Connect(measurements.base_attitude, base_controller.GetInputPort("base_attitude"))
+    builder.Connect(measurements.base_angular_velocity, base_controller.GetInputPort("base_angular_velocity"))
+    measurements.base_force = base_controller.GetOutputPort("base_force")
+    measurements.base_moment = base_controller.GetOutputPort("base_moment")
     actuator = builder.AddSystem(BaseActuator(plant, robot))
-    builder.Connect(base_force, actuator.GetInputPort("base_force"))
-    builder.Connect(base_moment, actuator.GetInputPort("base_moment"))
+    builder.Connect(measurements.base_force, actuator.GetInputPort("base_force"))
+    builder.Connect(measurements.base_moment, actuator.GetInputPort("base_moment"))
     builder.Connect(state_port, actuator.GetInputPort("robot_state"))
     builder.Connect(actuator.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
 
@@ -191,17 +203,18 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
 
     built = OrbitalRobotDiagram(
-        scenario=s, plant=plant, robot=robot, dynamics=dynamics, sensor=sensor, contacts=contacts,
-        observers={}, estimators={}, loggers={}, joint_torques_port=joint_torques,
-        base_force_port=base_force, base_moment_port=base_moment)
+        scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements, contacts=contacts,
+        observers={}, estimators={}, loggers={}, joint_command_port=joint_command)
 
     def log(name, port):
         built.add_log(builder, name, port)
 
     log("true_wrench", source.true_wrench_port)
     log("robot_state", state_port)
-    log("joint_torques", joint_torques)
-    log("base_moment", base_moment)
+    log("joint_torques", joint_command)
+    log("base_moment", measurements.base_moment)
+    for name, port in measurements.extra.items():
+        log(name, port)
 
     # Observers and estimators.
     observers, estimators = built.observers, built.estimators
@@ -209,7 +222,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         observer = builder.AddSystem(OBSERVER_KINDS[o.kind](
             plant, robot, o.gains, sample_period=sample_period, dynamics=dynamics))
         observer.set_name(o.name)
-        connect_observer(builder, observer, sensor, joint_torques, base_force, base_moment)
+        measurements.connect_observer(builder, observer)
         observers[o.name] = observer
         log(f"{o.name}_residuals", observer.residuals_port)
         if ground_truth:
@@ -228,7 +241,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
             plant, plant.GetBodyByName(e.body, robot.instance), e.point, coordinates=kinds[e.observer],
             residuals=e.residuals, force_only=e.force_only, dynamics=dynamics))
         estimator.set_name(e.name)
-        connect_estimator(builder, estimator, observers[e.observer], sensor)
+        measurements.connect_estimator(builder, estimator, observers[e.observer])
         estimators[e.name] = estimator
         log(e.name, estimator.wrench_in_world_port)
 
@@ -252,6 +265,8 @@ def make_simulator(built: OrbitalRobotDiagram) -> Simulator:
     """A simulator of ``built`` with the scenario's integrator and initial state."""
     s = built.scenario
     simulator = Simulator(built.diagram)
+    # Every random number (sensor noise) comes from the scenario's seed.
+    built.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(s.random_seed))
     ApplySimulatorConfig(SimulatorConfig(
         integration_scheme=s.integrator.scheme, max_step_size=s.integrator.max_step,
         accuracy=s.integrator.accuracy, use_error_control=True, target_realtime_rate=0.0,

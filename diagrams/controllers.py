@@ -47,31 +47,38 @@ def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequenc
 
 
 class JointPdController(LeafSystem):
-    """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)`` about a fixed reference.
+    """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)``.
 
     ``kp``, ``kd``: n x n gain matrices (or length-n diagonals).
-
-    Input port: ``joint_state`` (2n, ``[q; qdot]``, rad, rad/s).
-    Output port: ``joint_torques`` (n, N m).
-    ``reference``: ``[q_ref; qdot_ref]`` (2n). It is a parameter rather than
-    a port fed by a ``ConstantVectorSource``, whose output Drake ties to
-    the time and would recompute the torques at every integrator stage.
+    Input ports: ``joint_positions`` (n, rad), ``joint_velocities`` (n,
+    rad/s) and, unless a fixed ``reference`` ``[q_ref; qdot_ref]`` is
+    given, ``joint_reference`` (2n). Output port: ``joint_torques`` (n, N m).
+    (A fixed reference is a parameter rather than a ``ConstantVectorSource``,
+    whose output Drake ties to the time and would recompute the torques at
+    every integrator stage.)
     """
 
-    def __init__(self, kp, kd, reference):
+    def __init__(self, kp, kd, reference=None):
         super().__init__()
         self.set_name("joint_pd")
         self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
         n = self._n = len(self._kp)
-        self._reference = np.asarray(reference, float).reshape(2 * n)
-        self.joint_state_port = self.DeclareVectorInputPort("joint_state", 2 * n)
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
+        self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
+        if reference is None:
+            self._reference = None
+            self.joint_reference_port = self.DeclareVectorInputPort("joint_reference", 2 * n)
+        else:
+            self._reference = np.asarray(reference, float).reshape(2 * n)
         self.joint_torques_port = self.DeclareVectorOutputPort(
             "joint_torques", n, self._calc, prerequisites_of_calc={self.all_input_ports_ticket()})
 
     def _calc(self, context, output) -> None:
-        error = self._reference - self.joint_state_port.Eval(context)
         n = self._n
-        output.SetFromVector(self._kp @ error[:n] + self._kd @ error[n:])
+        reference = self._reference if self._reference is not None else self.joint_reference_port.Eval(context)
+        e_q = reference[:n] - self.joint_positions_port.Eval(context)
+        e_qd = reference[n:] - self.joint_velocities_port.Eval(context)
+        output.SetFromVector(self._kp @ e_q + self._kd @ e_qd)
 
 
 class BaseAttitudeController(LeafSystem):

@@ -19,8 +19,7 @@ class FreeFloatingStateSensor(LeafSystem):
 
     Output ports:
 
-    - ``joint_positions`` (n, rad), ``joint_velocities`` (n, rad/s),
-      ``joint_state`` (2n, ``[q; qdot]``, for joint controllers)
+    - ``joint_positions`` (n, rad), ``joint_velocities`` (n, rad/s)
     - ``base_attitude`` (4): unit quaternion ``[w, x, y, z]`` of ``R_WB``
     - ``base_angular_velocity`` (3, rad/s, in B)
     - ``base_linear_velocity`` (3, m/s, of the B origin, in B)
@@ -54,10 +53,6 @@ class FreeFloatingStateSensor(LeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("joint_velocities", n, lambda c, o: o.SetFromVector(self._x(c)[self._qd]),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "joint_state", 2 * n,
-            lambda c, o: o.SetFromVector(self._x(c)[np.concatenate([self._q, self._qd])]),
-            prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("base_attitude", 4, lambda c, o: o.SetFromVector(self._quaternion(c)),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("base_position", 3, lambda c, o: o.SetFromVector(self._x(c)[self._pos]),

@@ -20,8 +20,14 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_data, yaml_load_typed
 
+from diagrams.sensors import SENSOR_PRESETS, SensorParameters
 from observers import OBSERVER_KINDS, ObserverGains
+from observers.attitude_mekf import AttitudeFilterParameters
+from observers.base_velocity_kalman import KalmanFilterParameters
 from observers.wrench_estimator import RESIDUAL_SETS
+
+BASE_VELOCITY_SOURCES = ("truth", "kalman", "white_noise")
+ATTITUDE_SOURCES = ("truth", "mekf")
 
 PAPER_Q0_DEG = [-3.0, 30.0, 0.0, 130.0, 0.0, -60.0, 0.0]
 
@@ -75,6 +81,38 @@ class BaseControlConfig:
 
 
 @dataclasses.dataclass
+class JointMotionConfig:
+    """A trapezoidal-velocity move of one joint about its initial angle."""
+
+    joint: int = 1  # 1-based joint number
+    start: float = 0.0  # s
+    displacement_deg: float = 0.0
+    max_velocity_deg: float = 10.0  # deg/s
+    acceleration_deg: float = 20.0  # deg/s^2
+
+
+@dataclasses.dataclass
+class KalmanFilterConfig:
+    """Base-velocity filter. Noise levels left out (null) are the sensors'."""
+
+    camera_sigma: typing.Optional[float] = None  # m
+    accelerometer_white_noise: typing.Optional[float] = None  # m/s^(3/2)
+    accelerometer_bias_random_walk: typing.Optional[float] = None  # m/s^(5/2)
+    initial_velocity_sigma: float = 0.05  # m/s
+    initial_accelerometer_bias_sigma: float = 0.005  # m/s^2
+
+
+@dataclasses.dataclass
+class AttitudeFilterConfig:
+    """Attitude MEKF. Noise levels left out (null) are the sensors'."""
+
+    star_tracker_sigma: typing.Optional[float] = None  # rad
+    gyro_white_noise: typing.Optional[float] = None  # rad/s^(1/2)
+    gyro_bias_random_walk: typing.Optional[float] = None  # rad/s^(3/2)
+    initial_gyro_bias_sigma: float = 1e-5  # rad/s
+
+
+@dataclasses.dataclass
 class IntegratorConfig:
     """Passed to Drake's ``SimulatorConfig``."""
 
@@ -98,6 +136,16 @@ class Scenario:
         default_factory=lambda: [0.0, 0.0, 0.0])  # rad/s, in B
     initial_base_linear_velocity: typing.List[float] = dataclasses.field(
         default_factory=lambda: [0.0, 0.0, 0.0])  # m/s, in B
+    joint_motions: typing.List[JointMotionConfig] = dataclasses.field(default_factory=list)
+    sensors: str = "ideal"  # preset: ideal | paper
+    # Sensor parameters; a scenario file gives only what it changes from the
+    # preset. None (in Python) means the preset's.
+    sensor_parameters: typing.Optional[SensorParameters] = None
+    base_velocity: str = "truth"  # truth | kalman | white_noise
+    base_velocity_white_noise: float = 1e-3  # m/s, sigma for base_velocity: white_noise
+    attitude: str = "truth"  # truth | mekf
+    kalman_filter: KalmanFilterConfig = dataclasses.field(default_factory=KalmanFilterConfig)
+    attitude_filter: AttitudeFilterConfig = dataclasses.field(default_factory=AttitudeFilterConfig)
     joint_control: JointControlConfig = dataclasses.field(default_factory=JointControlConfig)
     base_control: BaseControlConfig = dataclasses.field(default_factory=BaseControlConfig)
     integrator: IntegratorConfig = dataclasses.field(default_factory=IntegratorConfig)
@@ -123,6 +171,11 @@ def _type_name(t) -> str:
 
 
 def _check(value, t, path: str) -> None:
+    if typing.get_origin(t) is typing.Union:
+        inner = [a for a in typing.get_args(t) if a is not type(None)]
+        if value is None:
+            return
+        (t,) = inner
     if dataclasses.is_dataclass(t):
         if not isinstance(value, dict):
             raise ScenarioError(f"{path or 'scenario'}: expected a mapping with fields "
@@ -175,12 +228,99 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
     if raw is None:
         raw = {}
     _check(raw, Scenario, "")
-    scenario = yaml_load_typed(schema=Scenario, data=data)
+    preset = raw.get("sensors", "ideal")
+    if preset not in SENSOR_PRESETS:
+        raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {preset!r}")
+    # The file's sensor_parameters override the preset field by field.
+    defaults = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
+    scenario = yaml_load_typed(schema=Scenario, data=data, defaults=defaults)
     validate_scenario(scenario)
     return scenario
 
 
+# -- resolved parameters -------------------------------------------------------------
+
+def sensor_parameters(s: Scenario) -> SensorParameters:
+    if s.sensors not in SENSOR_PRESETS:
+        raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {s.sensors!r}")
+    return s.sensor_parameters if s.sensor_parameters is not None else SENSOR_PRESETS[s.sensors]()
+
+
+def kalman_filter_parameters(s: Scenario) -> KalmanFilterParameters:
+    sp, k = sensor_parameters(s), s.kalman_filter
+    pick = lambda value, default: default if value is None else value  # noqa: E731
+    return KalmanFilterParameters(
+        camera_sigma=pick(k.camera_sigma, sp.camera.sigma),
+        accelerometer_white_noise=pick(k.accelerometer_white_noise, sp.accelerometer.white_noise),
+        accelerometer_bias_random_walk=pick(k.accelerometer_bias_random_walk, sp.accelerometer.bias_random_walk),
+        initial_velocity_sigma=k.initial_velocity_sigma,
+        initial_accelerometer_bias_sigma=k.initial_accelerometer_bias_sigma)
+
+
+def attitude_filter_parameters(s: Scenario) -> AttitudeFilterParameters:
+    sp, a = sensor_parameters(s), s.attitude_filter
+    pick = lambda value, default: default if value is None else value  # noqa: E731
+    return AttitudeFilterParameters(
+        star_tracker_sigma=pick(a.star_tracker_sigma, sp.star_tracker.sigma),
+        gyro_white_noise=pick(a.gyro_white_noise, sp.gyro.white_noise),
+        gyro_bias_random_walk=pick(a.gyro_bias_random_walk, sp.gyro.bias_random_walk),
+        initial_gyro_bias_sigma=a.initial_gyro_bias_sigma)
+
+
+def _validate_sensors(s: Scenario) -> None:
+    sp = sensor_parameters(s)
+    for name in ("gyro", "accelerometer"):
+        imu = getattr(sp, name)
+        for field in ("white_noise", "bias_random_walk"):
+            _non_negative(getattr(imu, field), f"sensor_parameters.{name}.{field}")
+        _vector3(imu.initial_bias, f"sensor_parameters.{name}.initial_bias")
+    for name in ("joint_encoders", "joint_rates", "joint_torques"):
+        _non_negative(getattr(sp, name).sigma, f"sensor_parameters.{name}.sigma")
+    for name in ("camera", "star_tracker"):
+        c = getattr(sp, name)
+        _positive(c.rate, f"sensor_parameters.{name}.rate", "Hz")
+        if s.sample_rate > 0 and c.rate > s.sample_rate:
+            raise ScenarioError(f"sensor_parameters.{name}.rate: {c.rate} Hz is above the sample rate "
+                                f"({s.sample_rate} Hz) of the filters that read it")
+        _non_negative(c.sigma, f"sensor_parameters.{name}.sigma")
+        _positive(c.correlation_time, f"sensor_parameters.{name}.correlation_time", "s")
+    _vector3(sp.camera.target_position, "sensor_parameters.camera.target_position")
+
+    if s.base_velocity not in BASE_VELOCITY_SOURCES:
+        raise ScenarioError(f"base_velocity: must be one of {', '.join(BASE_VELOCITY_SOURCES)}; got {s.base_velocity!r}")
+    if s.attitude not in ATTITUDE_SOURCES:
+        raise ScenarioError(f"attitude: must be one of {', '.join(ATTITUDE_SOURCES)}; got {s.attitude!r}")
+    _non_negative(s.base_velocity_white_noise, "base_velocity_white_noise")
+    if s.sample_rate == 0:
+        noisy = sp != SENSOR_PRESETS["ideal"]()
+        if noisy or s.base_velocity != "truth" or s.attitude != "truth" or s.joint_motions:
+            raise ScenarioError("sample_rate: 0 (continuous) needs sensors: ideal, base_velocity: truth, "
+                                "attitude: truth and no joint_motions; set a sample rate")
+    if s.base_velocity == "kalman":
+        k = kalman_filter_parameters(s)
+        for field, source in (("camera_sigma", "camera.sigma"), ("accelerometer_white_noise", "accelerometer.white_noise")):
+            if not getattr(k, field) > 0:
+                raise ScenarioError(f"kalman_filter.{field}: the filter needs a positive noise level and "
+                                    f"sensor_parameters.{source} is {getattr(k, field)}; set kalman_filter.{field}")
+        _non_negative(k.accelerometer_bias_random_walk, "kalman_filter.accelerometer_bias_random_walk")
+        _positive(k.initial_velocity_sigma, "kalman_filter.initial_velocity_sigma", "m/s")
+        _positive(k.initial_accelerometer_bias_sigma, "kalman_filter.initial_accelerometer_bias_sigma", "m/s^2")
+    if s.attitude == "mekf":
+        a = attitude_filter_parameters(s)
+        for field, source in (("star_tracker_sigma", "star_tracker.sigma"), ("gyro_white_noise", "gyro.white_noise")):
+            if not getattr(a, field) > 0:
+                raise ScenarioError(f"attitude_filter.{field}: the filter needs a positive noise level and "
+                                    f"sensor_parameters.{source} is {getattr(a, field)}; set attitude_filter.{field}")
+        _non_negative(a.gyro_bias_random_walk, "attitude_filter.gyro_bias_random_walk")
+        _positive(a.initial_gyro_bias_sigma, "attitude_filter.initial_gyro_bias_sigma", "rad/s")
+
+
 # -- semantic check ---------------------------------------------------------------
+
+def _non_negative(value, path: str) -> None:
+    if not math.isfinite(value) or value < 0:
+        raise ScenarioError(f"{path}: must be >= 0, got {value!r}")
+
 
 def _vector3(value, path: str) -> None:
     if len(value) != 3:
@@ -218,6 +358,15 @@ def validate_scenario(s: Scenario) -> None:
                                 "values (or leave it empty)")
     _vector3(s.initial_base_angular_velocity, "initial_base_angular_velocity")
     _vector3(s.initial_base_linear_velocity, "initial_base_linear_velocity")
+    for i, m in enumerate(s.joint_motions):
+        path = f"joint_motions[{i}]"
+        if not 1 <= m.joint <= n:
+            raise ScenarioError(f"{path}.joint: must be a joint number from 1 to {n}, got {m.joint}")
+        if m.start < 0:
+            raise ScenarioError(f"{path}.start: must be >= 0 s, got {m.start}")
+        _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
+        _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
+    _validate_sensors(s)
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):

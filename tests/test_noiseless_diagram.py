@@ -156,10 +156,7 @@ def test_sampled_observer_has_no_hold_ripple():
     naive = builder.AddSystem(CentroidJointsObserver(built.plant, built.robot, GAINS,
                                                      sample_period=0.0, dynamics=built.dynamics))
     naive.set_name("naive")
-    from diagrams.build import connect_observer
-
-    connect_observer(builder, naive, built.sensor, built.joint_torques_port, built.base_force_port,
-                     built.base_moment_port)
+    built.measurements.connect_observer(builder, naive)
     built.add_log(builder, "naive_residuals", naive.residuals_port)
     ours = built.observers["ours"]
     built.add_log(builder, "ours_momentum", ours.momentum_port)

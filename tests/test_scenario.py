@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from diagrams.scenario import Scenario, ScenarioError, load_scenario
+from diagrams.sensors import ideal_sensors
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"
 
@@ -29,7 +30,7 @@ def test_defaults_and_valid_string():
     s = load_scenario(data=VALID)
     assert s.sample_rate == 200.0 and s.random_seed == 0
     assert s.observers[0].gains.joints == 30.0
-    assert load_scenario(data="{}") == Scenario()
+    assert load_scenario(data="{}") == Scenario(sensor_parameters=ideal_sensors())
 
 
 BAD = {

@@ -1,0 +1,177 @@
+"""What the observers and controllers read: sensors, filters, and the chosen sources.
+
+``add_measurement_chain`` wires, for a sampled scenario (``sample_rate > 0``):
+
+- the ideal signals: Drake ``Gyroscope`` and ``Accelerometer`` on the base
+  (sensor frame = base frame), the plant's true state, and a 200 Hz
+  ``ZeroOrderHold`` of it for the ``truth`` sources;
+- the noisy sensors of ``diagrams.sensors`` with their ``RandomSource``s:
+  gyro, accelerometer, joint encoders and rates at the sample rate, camera
+  and star tracker at their own rate;
+- the ``AttitudeMEKF`` (``attitude: mekf``) and the
+  ``BaseVelocityKalmanFilter`` (``base_velocity: kalman``), at the sample
+  rate;
+- the sources the observers use: base attitude and angular velocity
+  (truth: held truth attitude and the gyro; mekf: the filter's attitude
+  and bias-corrected gyro), base linear velocity (truth, kalman, or truth
+  plus white noise).
+
+``add_torque_sensor`` then measures the controller's command.
+
+Timing: every sensor samples its ideal signal at ``t_k`` and holds it; the
+filters update at ``t_k`` from the samples of ``t_{k-1}`` (Drake evaluates
+simultaneous updates on the state before them), i.e. they predict over
+``[t_{k-1}, t_k]`` with the samples taken at its start, and their outputs
+in ``[t_k, t_{k+1})`` are estimates for ``t_k``: every observer input in
+one sample interval refers to the same instant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.common import RandomDistribution
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import ZeroOrderHold
+from pydrake.systems.sensors import Accelerometer, Gyroscope
+
+from diagrams.measurements import FreeFloatingStateSensor
+from diagrams.scenario import Scenario, attitude_filter_parameters, kalman_filter_parameters, sensor_parameters
+from diagrams.sensors import (
+    ImuNoise,
+    StarTracker,
+    TargetCamera,
+    UniformNoiseAdder,
+    WhiteNoiseSampler,
+    add_random_source,
+)
+from observers.attitude_mekf import AttitudeMEKF
+from observers.base_velocity_kalman import BaseVelocityKalmanFilter
+
+OBSERVER_INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
+                   "joint_torques", "base_force", "base_moment")
+
+
+@dataclasses.dataclass
+class Measurements:
+    """Output ports of the signals observers, estimators and controllers read."""
+
+    joint_positions: OutputPort
+    joint_velocities: OutputPort
+    base_angular_velocity: OutputPort  # rad/s, B
+    base_linear_velocity: OutputPort  # m/s, B
+    base_attitude: OutputPort  # quaternion of R_WB
+    joint_torques: OutputPort | None = None  # measured
+    base_force: OutputPort | None = None  # commanded, B
+    base_moment: OutputPort | None = None  # commanded, B
+    extra: dict = dataclasses.field(default_factory=dict)  # more signals worth logging
+
+    @classmethod
+    def from_state_sensor(cls, sensor: FreeFloatingStateSensor, **actuation) -> "Measurements":
+        """Ideal measurements straight from a ``FreeFloatingStateSensor``."""
+        return cls(**{name: sensor.GetOutputPort(name) for name in (
+            "joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
+            "base_attitude")}, **actuation)
+
+    def connect_observer(self, builder: DiagramBuilder, observer) -> None:
+        for name in OBSERVER_INPUTS:
+            builder.Connect(getattr(self, name), observer.GetInputPort(name))
+
+    def connect_estimator(self, builder: DiagramBuilder, estimator, observer) -> None:
+        builder.Connect(observer.GetOutputPort("residuals"), estimator.GetInputPort("residuals"))
+        builder.Connect(self.joint_positions, estimator.GetInputPort("joint_positions"))
+        builder.Connect(self.base_attitude, estimator.GetInputPort("base_attitude"))
+
+
+def _noisy(builder, system, ideal_port, size, period, distribution=RandomDistribution.kGaussian):
+    system = builder.AddSystem(system)
+    builder.Connect(ideal_port, system.GetInputPort("ideal"))
+    builder.Connect(add_random_source(builder, size, period, distribution).get_output_port(),
+                    system.GetInputPort("random"))
+    return system
+
+
+def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scenario,
+                          truth: FreeFloatingStateSensor) -> Measurements:
+    """Sensors, filters and source selection of a sampled scenario (see module doc)."""
+    s = scenario
+    h = 1.0 / s.sample_rate
+    sp = sensor_parameters(s)
+    n = len(robot.joints)
+
+    held_state = builder.AddNamedSystem("truth_hold", ZeroOrderHold(h, truth.robot_state_port.size()))
+    builder.Connect(plant.get_state_output_port(robot.instance), held_state.get_input_port())
+    held = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
+    held.set_name("held_truth")
+    builder.Connect(held_state.get_output_port(), held.robot_state_port)
+
+    gyro_ideal = builder.AddSystem(Gyroscope(robot.base, RigidTransform()))
+    accel_ideal = builder.AddSystem(Accelerometer(robot.base, RigidTransform(), np.zeros(3)))
+    for sensor in (gyro_ideal, accel_ideal):
+        builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
+    builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel_ideal.get_body_accelerations_input_port())
+    gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro"), gyro_ideal.get_measurement_output_port(), 6, h)
+    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer"),
+                   accel_ideal.get_measurement_output_port(), 6, h)
+    encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders"),
+                      truth.GetOutputPort("joint_positions"), n, h)
+    rates = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors"),
+                   truth.GetOutputPort("joint_velocities"), n, h)
+
+    extra = {"gyro": gyro.measurement_port, "gyro_bias": gyro.bias_port,
+             "accelerometer": accel.measurement_port, "true_base_linear_velocity": held.GetOutputPort("base_linear_velocity"),
+             "true_base_attitude": held.GetOutputPort("base_attitude")}
+
+    # Attitude and angular velocity.
+    if s.attitude == "mekf":
+        tracker = builder.AddSystem(StarTracker(sp.star_tracker))
+        builder.Connect(truth.GetOutputPort("base_attitude"), tracker.GetInputPort("base_attitude"))
+        builder.Connect(add_random_source(builder, 3, tracker.period).get_output_port(), tracker.random_port)
+        mekf = builder.AddSystem(AttitudeMEKF(h, attitude_filter_parameters(s)))
+        builder.Connect(gyro.measurement_port, mekf.gyro_port)
+        builder.Connect(tracker.attitude_port, mekf.star_tracker_attitude_port)
+        builder.Connect(tracker.sample_time_port, mekf.star_tracker_sample_time_port)
+        attitude, angular_velocity = mekf.attitude_port, mekf.angular_velocity_port
+        extra.update(star_tracker=tracker.attitude_port, mekf_gyro_bias=mekf.GetOutputPort("gyro_bias"),
+                     mekf_attitude_covariance=mekf.GetOutputPort("attitude_covariance"))
+    else:
+        attitude, angular_velocity = held.GetOutputPort("base_attitude"), gyro.measurement_port
+
+    # Base linear velocity.
+    if s.base_velocity == "kalman":
+        camera = builder.AddSystem(TargetCamera(sp.camera))
+        builder.Connect(truth.GetOutputPort("base_attitude"), camera.base_attitude_port)
+        builder.Connect(truth.GetOutputPort("base_position"), camera.base_position_port)
+        builder.Connect(add_random_source(builder, 3, camera.period).get_output_port(), camera.random_port)
+        kalman = builder.AddSystem(BaseVelocityKalmanFilter(h, kalman_filter_parameters(s)))
+        builder.Connect(gyro.measurement_port, kalman.angular_velocity_port)
+        builder.Connect(accel.measurement_port, kalman.acceleration_port)
+        builder.Connect(camera.position_port, kalman.camera_position_port)
+        builder.Connect(camera.sample_time_port, kalman.camera_sample_time_port)
+        linear_velocity = kalman.base_linear_velocity_port
+        extra.update(camera=camera.position_port, kalman_velocity=linear_velocity,
+                     kalman_velocity_covariance=kalman.GetOutputPort("velocity_covariance"),
+                     kalman_accelerometer_bias=kalman.GetOutputPort("accelerometer_bias"))
+    elif s.base_velocity == "white_noise":
+        noisy = _noisy(builder, WhiteNoiseSampler(3, h, s.base_velocity_white_noise, "base_velocity_noise"),
+                       truth.GetOutputPort("base_linear_velocity"), 3, h)
+        linear_velocity = noisy.measurement_port
+    else:
+        linear_velocity = held.GetOutputPort("base_linear_velocity")
+
+    return Measurements(joint_positions=encoders.measurement_port, joint_velocities=rates.measurement_port,
+                        base_angular_velocity=angular_velocity, base_linear_velocity=linear_velocity,
+                        base_attitude=attitude, extra=extra)
+
+
+def add_torque_sensor(builder: DiagramBuilder, command: OutputPort, sigma: float, period: float) -> OutputPort:
+    """Joint torque sensors: the (already sampled) command plus uniform noise."""
+    size = command.size()
+    adder = builder.AddSystem(UniformNoiseAdder(size, sigma, "joint_torque_sensors"))
+    builder.Connect(command, adder.signal_port)
+    builder.Connect(add_random_source(builder, size, period, RandomDistribution.kUniform).get_output_port(),
+                    adder.random_port)
+    return adder.measurement_port

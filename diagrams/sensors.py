@@ -1,0 +1,302 @@
+"""Sensor noise models and the sensors of the paper's Sect. 6.2.
+
+Ideal signals come from Drake (``Gyroscope``, ``Accelerometer`` on the base,
+the plant's joint state); each noisy sensor is a discrete system with its
+own rate that samples its ideal input and adds noise drawn from a Drake
+``RandomSource`` (seeded by ``diagram.SetRandomContext``, so a scenario's
+seed fixes every number). Models:
+
+- gyro and accelerometer, eq. 36, white noise ``sigma_v`` plus a bias
+  random walk ``sigma_u``, discretized as Crassidis and Markley:
+  ``b[k+1] = b[k] + sigma_u sqrt(dt) N``,
+  ``y[k+1] = x[k+1] + (b[k+1] + b[k]) / 2 + sqrt(sigma_v^2/dt + sigma_u^2 dt/12) N``;
+- joint encoders and joint rates: white Gaussian;
+- joint torque sensors: uniform noise of standard deviation ``sigma``
+  (``[-sigma sqrt 3, sigma sqrt 3]``), added to the commanded torque, which
+  is already piecewise constant;
+- camera (position of the target frame T from the base, in B) and star
+  tracker (base attitude): exponentially correlated error, eq. 39,
+  ``e[k+1] = K e[k] + sqrt(1 - K^2) N(0, sigma)``, ``K = exp(-1/(f T))``.
+  The star tracker's error is a small rotation in B:
+  ``q_meas = q (x) exp(e / 2)``.
+
+Presets: ``ideal`` (no noise) and ``paper`` (Table 2). The paper gives no
+correlation times; we use 0.1 s for both the camera and the star tracker
+(``K`` = 0.036 at 3 Hz: nearly white at the sensor rate, which is what the
+filters assume), settable per scenario.
+
+Every sampled system here has ``latch(context)``, which sets its state to
+a measurement of its current input (``diagrams.build.latch_sample_holds``
+calls it before a run), so the first sample does not read zero.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+
+import numpy as np
+from pydrake.common import RandomDistribution
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import RandomSource
+
+from observers.attitude_mekf import quaternion_multiply, rotation_quaternion
+
+# -- parameters --------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class ImuNoiseParameters:
+    """Eq. 36 noise: ``white_noise`` sigma_v (unit/s^1/2), ``bias_random_walk``
+    sigma_u (unit/s^3/2), ``initial_bias`` (unit) per axis of the sensor frame."""
+
+    white_noise: float = 0.0
+    bias_random_walk: float = 0.0
+    initial_bias: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclasses.dataclass
+class WhiteNoiseParameters:
+    sigma: float = 0.0  # standard deviation per sample
+
+
+@dataclasses.dataclass
+class CorrelatedNoiseParameters:
+    rate: float = 3.0  # Hz
+    sigma: float = 0.0  # stationary standard deviation
+    correlation_time: float = 0.1  # s, T of eq. 39
+
+
+@dataclasses.dataclass
+class CameraParameters(CorrelatedNoiseParameters):
+    target_position: typing.List[float] = dataclasses.field(
+        default_factory=lambda: [3.0, 0.0, 0.0])  # p_WT: the target frame T in the world, m
+
+
+@dataclasses.dataclass
+class SensorParameters:
+    gyro: ImuNoiseParameters = dataclasses.field(default_factory=ImuNoiseParameters)  # rad/s
+    accelerometer: ImuNoiseParameters = dataclasses.field(default_factory=ImuNoiseParameters)  # m/s^2
+    joint_encoders: WhiteNoiseParameters = dataclasses.field(default_factory=WhiteNoiseParameters)  # rad
+    joint_rates: WhiteNoiseParameters = dataclasses.field(default_factory=WhiteNoiseParameters)  # rad/s
+    joint_torques: WhiteNoiseParameters = dataclasses.field(default_factory=WhiteNoiseParameters)  # N m, uniform
+    camera: CameraParameters = dataclasses.field(default_factory=CameraParameters)  # m
+    star_tracker: CorrelatedNoiseParameters = dataclasses.field(default_factory=CorrelatedNoiseParameters)  # rad
+
+
+def ideal_sensors() -> SensorParameters:
+    return SensorParameters()
+
+
+def paper_sensors() -> SensorParameters:
+    """Table 2 of the paper (standard deviations and initial biases)."""
+    b_w0 = 0.0017 / 3600.0  # 0.0017 rad/hr in rad/s
+    return SensorParameters(
+        gyro=ImuNoiseParameters(white_noise=0.316e-6, bias_random_walk=3.162e-10, initial_bias=[b_w0] * 3),
+        accelerometer=ImuNoiseParameters(white_noise=9.81e-5, bias_random_walk=6.0e-5, initial_bias=[0.003] * 3),
+        joint_encoders=WhiteNoiseParameters(sigma=5e-5),
+        joint_rates=WhiteNoiseParameters(sigma=1e-4),
+        joint_torques=WhiteNoiseParameters(sigma=0.2),
+        camera=CameraParameters(rate=3.0, sigma=0.01, correlation_time=0.1),
+        star_tracker=CorrelatedNoiseParameters(rate=3.0, sigma=1.04e-4, correlation_time=0.1),
+    )
+
+
+SENSOR_PRESETS = {"ideal": ideal_sensors, "paper": paper_sensors}
+
+
+# -- the noise steps, shared by the systems and their statistical tests -----------
+
+def imu_noise_step(x, b, w_bias, w_white, p: ImuNoiseParameters, dt: float):
+    """One sample of eq. 36: returns ``(y[k+1], b[k+1])``."""
+    b_next = b + p.bias_random_walk * math.sqrt(dt) * w_bias
+    sigma = math.sqrt(p.white_noise**2 / dt + p.bias_random_walk**2 * dt / 12.0)
+    return x + 0.5 * (b_next + b) + sigma * w_white, b_next
+
+
+def correlation_factor(rate: float, correlation_time: float) -> float:
+    """``K = exp(-1 / (f T))`` of eq. 39."""
+    return math.exp(-1.0 / (rate * correlation_time))
+
+
+def correlated_noise_step(e, w, sigma: float, K: float):
+    """One sample of eq. 39 (``w`` standard normal)."""
+    return K * e + math.sqrt(1.0 - K * K) * sigma * w
+
+
+def uniform_noise(u, sigma: float):
+    """Zero-mean uniform noise of standard deviation ``sigma`` from ``u`` in [0, 1)."""
+    return sigma * math.sqrt(3.0) * (2.0 * u - 1.0)
+
+
+# -- systems -------------------------------------------------------------------------
+
+def add_random_source(builder, size: int, period: float, distribution=RandomDistribution.kGaussian):
+    """A ``RandomSource`` drawing ``size`` numbers every ``period``."""
+    return builder.AddSystem(RandomSource(distribution, size, period))
+
+
+class ImuNoise(LeafSystem):
+    """Gyro or accelerometer noise of eq. 36, sampled every ``period``.
+
+    Input ports: ``ideal`` (3, the ideal sensor output), ``random`` (6,
+    standard normal: 3 for the bias walk, 3 for the white noise).
+    Output ports: ``measurement`` (3), ``bias`` (3, the true current bias,
+    for analysis).
+    """
+
+    def __init__(self, period: float, params: ImuNoiseParameters, name: str):
+        super().__init__()
+        self.set_name(name)
+        self.period, self.params = period, params
+        self.ideal_port = self.DeclareVectorInputPort("ideal", 3)
+        self.random_port = self.DeclareVectorInputPort("random", 6)
+        self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(3), params.initial_bias]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.measurement_port = self.DeclareVectorOutputPort(
+            "measurement", 3, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[:3]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.bias_port = self.DeclareVectorOutputPort(
+            "bias", 3, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[3:]),
+            prerequisites_of_calc={self.xd_ticket()})
+
+    def _update(self, context, discrete_state) -> None:
+        b = context.get_discrete_state(self._state).get_value()[3:]
+        w = self.random_port.Eval(context)
+        y, b_next = imu_noise_step(self.ideal_port.Eval(context), b, w[:3], w[3:], self.params, self.period)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([y, b_next]))
+
+    def latch(self, context) -> None:
+        b = np.asarray(self.params.initial_bias, float)
+        context.SetDiscreteState(self._state, np.concatenate([self.ideal_port.Eval(context) + b, b]))
+
+
+class WhiteNoiseSampler(LeafSystem):
+    """Samples a vector every ``period`` and adds white Gaussian noise ``sigma``.
+
+    Input ports: ``ideal`` (size), ``random`` (size, standard normal).
+    Output port: ``measurement`` (size).
+    """
+
+    def __init__(self, size: int, period: float, sigma: float, name: str):
+        super().__init__()
+        self.set_name(name)
+        self.period, self.sigma = period, sigma
+        self.ideal_port = self.DeclareVectorInputPort("ideal", size)
+        self.random_port = self.DeclareVectorInputPort("random", size)
+        self._state = self.DeclareDiscreteState(size)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.measurement_port = self.DeclareStateOutputPort("measurement", self._state)
+
+    def _update(self, context, discrete_state) -> None:
+        discrete_state.get_mutable_vector(self._state).SetFromVector(
+            self.ideal_port.Eval(context) + self.sigma * self.random_port.Eval(context))
+
+    def latch(self, context) -> None:
+        context.SetDiscreteState(self._state, self.ideal_port.Eval(context))
+
+
+class UniformNoiseAdder(LeafSystem):
+    """``signal + uniform noise`` of standard deviation ``sigma``, no state.
+
+    For a signal that is already sampled (the commanded joint torques), fed
+    by a ``RandomSource`` of the same period (uniform on [0, 1)).
+    Input ports: ``signal``, ``random``. Output port: ``measurement``.
+    """
+
+    def __init__(self, size: int, sigma: float, name: str):
+        super().__init__()
+        self.set_name(name)
+        self.sigma = sigma
+        self.signal_port = self.DeclareVectorInputPort("signal", size)
+        self.random_port = self.DeclareVectorInputPort("random", size)
+        self.measurement_port = self.DeclareVectorOutputPort(
+            "measurement", size,
+            lambda c, o: o.SetFromVector(self.signal_port.Eval(c) + uniform_noise(self.random_port.Eval(c), self.sigma)),
+            prerequisites_of_calc={self.all_input_ports_ticket()})
+
+
+class _CorrelatedSampler(LeafSystem):
+    """Common part of the camera and the star tracker: eq. 39 error state,
+    a measurement, and the time it was taken."""
+
+    def __init__(self, params: CorrelatedNoiseParameters, measurement_size: int, name: str):
+        super().__init__()
+        self.set_name(name)
+        self.params = params
+        self.period = 1.0 / params.rate
+        self._K = correlation_factor(params.rate, params.correlation_time)
+        self.random_port = self.DeclareVectorInputPort("random", 3)
+        m = self._m = measurement_size
+        # [measurement (m); error e (3); sample time (1)]
+        self._state = self.DeclareDiscreteState(m + 4)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+        self.sample_time_port = self.DeclareVectorOutputPort(
+            "sample_time", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._state).get_value()[-1]),
+            prerequisites_of_calc={self.xd_ticket()})
+
+    def _measure(self, context, e) -> np.ndarray:
+        raise NotImplementedError
+
+    def _store(self, context, discrete_state, e) -> None:
+        value = np.concatenate([self._measure(context, e), e, [context.get_time()]])
+        discrete_state.get_mutable_vector(self._state).SetFromVector(value)
+
+    def _update(self, context, discrete_state) -> None:
+        e = context.get_discrete_state(self._state).get_value()[self._m:self._m + 3]
+        e_next = correlated_noise_step(e, self.random_port.Eval(context), self.params.sigma, self._K)
+        self._store(context, discrete_state, e_next)
+
+    def latch(self, context) -> None:
+        # Start the error in its stationary distribution.
+        self._store(context, context.get_mutable_discrete_state(), self.params.sigma * self.random_port.Eval(context))
+
+    def _measurement(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state).get_value()[:self._m]
+
+
+class TargetCamera(_CorrelatedSampler):
+    """Camera: position ``p_bt`` of the target frame T from the base, in B.
+
+    Input ports: ``base_attitude`` (4, ``R_WB``), ``base_position`` (3, m,
+    in W), ``random`` (3, standard normal).
+    Output ports: ``position`` (3, m, in B), ``sample_time`` (1, s).
+    """
+
+    def __init__(self, params: CameraParameters):
+        super().__init__(params, 3, "camera")
+        self._p_WT = np.asarray(params.target_position, float)
+        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
+        self.position_port = self.DeclareVectorOutputPort(
+            "position", 3, lambda c, o: o.SetFromVector(self._measurement(c)),
+            prerequisites_of_calc={self.xd_ticket()})
+
+    def _measure(self, context, e):
+        quat = self.base_attitude_port.Eval(context)
+        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        return R.T @ (self._p_WT - self.base_position_port.Eval(context)) + e
+
+
+class StarTracker(_CorrelatedSampler):
+    """Star tracker: base attitude with a small correlated rotation error in B.
+
+    Input ports: ``base_attitude`` (4, true ``R_WB`` quaternion),
+    ``random`` (3). Output ports: ``attitude`` (4, measured quaternion
+    ``[w, x, y, z]``), ``sample_time`` (1, s).
+    """
+
+    def __init__(self, params: CorrelatedNoiseParameters):
+        super().__init__(params, 4, "star_tracker")
+        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self.attitude_port = self.DeclareVectorOutputPort(
+            "attitude", 4, lambda c, o: o.SetFromVector(self._measurement(c)),
+            prerequisites_of_calc={self.xd_ticket()})
+
+    def _measure(self, context, e):
+        quat = self.base_attitude_port.Eval(context)
+        measured = quaternion_multiply(quat / np.linalg.norm(quat), rotation_quaternion(e))
+        return measured / np.linalg.norm(measured)
