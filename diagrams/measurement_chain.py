@@ -135,7 +135,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         builder.Connect(tracker.attitude_port, mekf.star_tracker_attitude_port)
         builder.Connect(tracker.sample_time_port, mekf.star_tracker_sample_time_port)
         attitude, angular_velocity = mekf.attitude_port, mekf.angular_velocity_port
-        extra.update(star_tracker=tracker.attitude_port, mekf_gyro_bias=mekf.GetOutputPort("gyro_bias"),
+        extra.update(star_tracker=tracker.attitude_port, mekf_attitude=attitude, mekf_gyro_bias=mekf.GetOutputPort("gyro_bias"),
                      mekf_attitude_covariance=mekf.GetOutputPort("attitude_covariance"))
     else:
         attitude, angular_velocity = held.GetOutputPort("base_attitude"), gyro.measurement_port

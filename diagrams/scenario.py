@@ -194,6 +194,11 @@ def _check(value, t, path: str) -> None:
         for i, item in enumerate(value):
             _check(item, inner, f"{path}[{i}]")
     elif t is float:
+        if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string; so does Drake's loader
+            try:
+                value = float(value)
+            except ValueError:
+                raise ScenarioError(f"{path}: expected a number, got {value!r}") from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(f"{path}: expected a number, got {value!r}")
         if not math.isfinite(value):

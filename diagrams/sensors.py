@@ -30,7 +30,6 @@ a measurement of its current input (``diagrams.build.latch_sample_holds``
 calls it before a run), so the first sample does not read zero.
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math

@@ -78,7 +78,7 @@ class AttitudeMEKF(LeafSystem):
         self.star_tracker_attitude_port = self.DeclareVectorInputPort("star_tracker_attitude", 4)
         self.star_tracker_sample_time_port = self.DeclareVectorInputPort("star_tracker_sample_time", 1)
         # [q (4); b (3); P (36); time of the last star-tracker sample used (1)]
-        self._state = self.DeclareDiscreteState(np.concatenate([[1.0], np.zeros(3 + 36 + 1)]))
+        self._state = self.DeclareDiscreteState(np.concatenate([[1.0], np.zeros(3 + 3 + 36 + 1)]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         ticket = {self.xd_ticket()}
         self.attitude_port = self.DeclareVectorOutputPort(
