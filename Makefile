@@ -1,4 +1,4 @@
-# make demo: simulate the paper's Sect. 6.3 set-up and write out/paper_sect6_3/
+# make demo: the paper's observer comparison (Sect. 6.3, Figs. 3-4), written to out/paper_fig3_fig4/
 # make test: the whole test suite, notebooks included
 # Both create .venv on first use and install the project into it.
 
@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/orbital-contact run diagrams/scenarios/paper_sect6_3.yaml --out out/paper_sect6_3
+	$(BIN)/orbital-contact run diagrams/scenarios/paper_fig3_fig4.yaml --out out/paper_fig3_fig4
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -44,7 +44,10 @@ def compute_metrics(result: SimulationResult) -> dict:
 
     Errors are estimate minus the true wrench at the contact point, in the
     world frame (``true_wrench``). ``rms``/``max_abs`` per component;
-    ``force_rms_norm`` is the RMS of the force error norm.
+    ``force_rms_norm`` is the RMS of the force error norm. Outside contact
+    the true wrench is zero, so the peaks there are peak error norms.
+    ``comparison``: the ratio of the base-joints to the centroid-joints
+    force RMS for each residual set.
     """
     true = result["true_wrench"]
     metrics = {"duration": result.scenario.duration, "wall_time_s": result.wall_time, "estimates": {}}
@@ -62,7 +65,30 @@ def compute_metrics(result: SimulationResult) -> dict:
             entry["peak_force_outside_contact"] = float(np.linalg.norm(result[e.name][outside, :3], axis=1).max())
             entry["peak_moment_outside_contact"] = float(np.linalg.norm(result[e.name][outside, 3:], axis=1).max())
         metrics["estimates"][e.name] = entry
+    metrics["comparison"] = compare_observers(result.scenario, metrics["estimates"])
     return metrics
+
+
+def compare_observers(scenario, estimates: dict) -> dict:
+    """Base-joints over centroid-joints force RMS, per residual set, when both exist.
+
+    Pairs the first estimate of each observer kind that uses the same
+    residual set, body and point.
+    """
+    kinds = {o.name: o.kind for o in scenario.observers}
+    comparison = {}
+    for residuals in ("all", "decoupled"):
+        pick = {}
+        for e in scenario.estimates:
+            if e.residuals == residuals and "force_rms_norm" in estimates[e.name]:
+                pick.setdefault(kinds[e.observer], e)
+        if {"base_joints", "centroid_joints"} <= pick.keys():
+            bj, cj = pick["base_joints"], pick["centroid_joints"]
+            if bj.body == cj.body and list(bj.point) == list(cj.point):
+                comparison[residuals] = {
+                    "base_joints": bj.name, "centroid_joints": cj.name,
+                    "force_rms_ratio": estimates[bj.name]["force_rms_norm"] / estimates[cj.name]["force_rms_norm"]}
+    return comparison
 
 
 def write_timeseries(result: SimulationResult, path: Path) -> None:

@@ -1,8 +1,8 @@
-# Paper Sect. 6.3 (Figs. 3 and 4): force [-10, 5, 8] N at the end-effector
+# Paper Sect. 6.3 set-up, noiseless: force [-10, 5, 8] N at the end-effector
 # from 2.5 s to 3.5 s, all gains 30 1/s, both observers, all and decoupled
-# residuals. Noiseless measurements and true base velocity for now; the
-# paper's sensor noise and the base-velocity Kalman filter, and the
-# trapezoidal motion of joints 1 and 4, come with the measurement chain.
+# residuals, ideal measurements and the true base velocity: every estimate
+# is then exact once settled. paper_fig3_fig4.yaml is the same contact
+# with the paper's sensors, filters and joint motion.
 duration: 6.0
 random_seed: 0
 sample_rate: 200.0

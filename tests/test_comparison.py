@@ -1,0 +1,34 @@
+"""The paper's observer comparison (Sect. 6.3, Figs. 3-4)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from diagrams.build import simulate
+from diagrams.outputs import compute_metrics
+from diagrams.scenario import load_scenario
+
+COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_centroid_decoupled_beats_base_joints_decoupled(seed):
+    s = dataclasses.replace(load_scenario(COMPARISON), random_seed=seed)
+    m = compute_metrics(simulate(s))["estimates"]
+    bj, cj = m["bj_decoupled"], m["cj_decoupled"]
+    assert cj["force_rms_norm"] < bj["force_rms_norm"], (seed, cj["force_rms_norm"], bj["force_rms_norm"])
+    assert cj["peak_force_outside_contact"] < bj["peak_force_outside_contact"]
+
+
+def test_with_true_velocity_and_ideal_sensors_all_four_estimates_agree():
+    s = load_scenario(data=open(COMPARISON).read().replace("sensors: paper", "sensors: ideal")
+                      .replace("base_velocity: kalman", "base_velocity: truth").replace("attitude: mekf", "attitude: truth"))
+    r = simulate(s)
+    settled = (r.t >= 2.5 + 5 / 30) & (r.t < 3.5)
+    force = np.linalg.norm([-10, 5, 8])
+    estimates = [r[e.name][settled, :3] for e in s.estimates]
+    for a in estimates:
+        for b in estimates:
+            assert np.linalg.norm(a - b, axis=1).max() <= 0.01 * force
+        assert np.linalg.norm(a - [-10, 5, 8], axis=1).max() <= 0.01 * force

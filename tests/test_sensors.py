@@ -1,0 +1,106 @@
+"""Sensor noise systems: statistics of long runs, and seeding."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from pydrake.common import RandomDistribution, RandomGenerator
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from diagrams.sensors import (
+    CameraParameters,
+    ImuNoise,
+    ImuNoiseParameters,
+    TargetCamera,
+    UniformNoiseAdder,
+    WhiteNoiseSampler,
+    add_random_source,
+    correlation_factor,
+)
+
+
+def run(system, inputs, random_size, period, duration, outputs, seed=0,
+        distribution=RandomDistribution.kGaussian):
+    """Simulate ``system`` alone with constant inputs; return logged outputs."""
+    builder = DiagramBuilder()
+    system = builder.AddSystem(system)
+    for name, value in inputs.items():
+        builder.Connect(builder.AddSystem(ConstantVectorSource(value)).get_output_port(), system.GetInputPort(name))
+    source = add_random_source(builder, random_size, period, distribution)
+    builder.Connect(source.get_output_port(), system.GetInputPort("random"))
+    logs = {name: LogVectorOutput(system.GetOutputPort(name), builder, period) for name in outputs}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    diagram.SetRandomContext(context, RandomGenerator(seed))
+    simulator.AdvanceTo(duration)
+    return {name: log.FindLog(context).data().T[2:] for name, log in logs.items()}  # skip the initial samples
+
+
+def test_imu_white_noise_standard_deviation():
+    dt = 1 / 200.0
+    params = ImuNoiseParameters(white_noise=0.316e-6, bias_random_walk=0.0, initial_bias=[0, 0, 0])
+    x = np.array([1e-3, -2e-3, 0.5e-3])
+    out = run(ImuNoise(dt, params, "gyro"), {"ideal": x}, 6, dt, 100.0, ["measurement"])["measurement"]
+    sigma = params.white_noise / math.sqrt(dt)  # per-sample standard deviation
+    assert np.allclose(np.std(out - x, axis=0), sigma, rtol=0.1)
+    assert np.all(np.abs(np.mean(out - x, axis=0)) < 4 * sigma / math.sqrt(len(out)))
+
+
+def test_imu_bias_random_walk_variance_grows_linearly():
+    dt = 1 / 200.0
+    params = ImuNoiseParameters(white_noise=1e-6, bias_random_walk=6e-5, initial_bias=[0.003] * 3)
+    bias = run(ImuNoise(dt, params, "accelerometer"), {"ideal": np.zeros(3)}, 6, dt, 200.0, ["bias"])["bias"]
+    # Structure function: Var(b(t + L) - b(t)) = sigma_u^2 L, from non-overlapping windows.
+    lags = np.array([0.5, 1.0, 2.0, 4.0])
+    variances = []
+    for lag in lags:
+        step = int(round(lag / dt))
+        increments = bias[step::step] - bias[:-step:step][: len(bias[step::step])]
+        variances.append(np.mean(increments**2))
+    slope = np.sum(np.array(variances) * lags) / np.sum(lags**2)
+    assert slope == pytest.approx(params.bias_random_walk**2, rel=0.2)
+
+
+def test_correlated_camera_error_has_the_eq39_autocorrelation():
+    params = CameraParameters(rate=3.0, sigma=0.01, correlation_time=1.0, target_position=[3, 0, 0])
+    camera = TargetCamera(params)
+    out = run(camera, {"base_attitude": [1, 0, 0, 0], "base_position": [0, 0, 0]}, 3, 1 / 3.0, 3000.0,
+              ["position"])["position"]
+    e = out - [3, 0, 0]
+    K = correlation_factor(3.0, 1.0)
+    lag1 = np.mean([np.corrcoef(e[:-1, i], e[1:, i])[0, 1] for i in range(3)])
+    assert lag1 == pytest.approx(K, abs=0.05)
+    assert np.allclose(np.std(e, axis=0), params.sigma, rtol=0.1)
+
+
+def test_uniform_torque_noise_bounds_and_standard_deviation():
+    sigma = 0.2
+    out = run(UniformNoiseAdder(7, sigma, "joint_torque_sensors"), {"signal": np.full(7, 5.0)}, 7, 0.005, 50.0,
+              ["measurement"], distribution=RandomDistribution.kUniform)["measurement"]
+    noise = out - 5.0
+    assert np.all(np.abs(noise) <= sigma * math.sqrt(3))
+    assert np.allclose(np.std(noise, axis=0), sigma, rtol=0.1)
+    assert np.abs(noise).max() > 0.95 * sigma * math.sqrt(3)  # it does fill its range
+
+
+def test_white_gaussian_sampler_standard_deviation():
+    out = run(WhiteNoiseSampler(7, 0.005, 5e-5, "joint_encoders"), {"ideal": np.zeros(7)}, 7, 0.005, 50.0,
+              ["measurement"])["measurement"]
+    assert np.allclose(np.std(out, axis=0), 5e-5, rtol=0.1)
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers():
+    from diagrams.build import simulate
+    from diagrams.scenario import load_scenario
+
+    s = load_scenario("diagrams/scenarios/paper_fig3_fig4.yaml")
+    s = dataclasses.replace(s, duration=0.4, contacts=[])
+    a, b = simulate(s), simulate(s)
+    c = simulate(dataclasses.replace(s, random_seed=1))
+    for name in ("cj_decoupled", "bj_all", "kalman_velocity", "gyro", "centroid_joints_residuals"):
+        np.testing.assert_array_equal(a[name], b[name])
+        assert not np.array_equal(a[name], c[name]), name
