@@ -110,26 +110,40 @@ def write_timeseries(result: SimulationResult, path: Path) -> None:
         writer.writerows([[repr(float(v)) for v in row] for row in data])
 
 
+def plot_force_estimates(result: SimulationResult, estimates=None, components=(0, 1, 2), title=None):
+    """Figure: true force and the named estimates, one panel per world-frame component.
+
+    Contact windows are shaded. Returns the matplotlib figure.
+    """
+    import matplotlib.pyplot as plt
+
+    names = [e.name for e in result.scenario.estimates] if estimates is None else list(estimates)
+    residuals = {e.name: e.residuals for e in result.scenario.estimates}
+    fig, axes = plt.subplots(len(components), 1, sharex=True, figsize=(8, 2.3 * len(components) + 0.6),
+                             squeeze=False)
+    for ax, k in zip(axes[:, 0], components):
+        for c in result.scenario.contacts:
+            ax.axvspan(c.start, c.end, color="0.92", lw=0)
+        ax.plot(result.t, result["true_wrench"][:, k], "k", lw=2, label="true")
+        for name in names:
+            ax.plot(result.t, result[name][:, k], lw=1, label=f"{name} ({residuals[name]})")
+        ax.set_ylabel(f"$f_{'xyz'[k]}$ [N]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper left", fontsize=8, ncol=2)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title or "Contact force in the world frame: true vs estimates")
+    fig.tight_layout()
+    return fig
+
+
 def plot_forces(result: SimulationResult, path: Path) -> None:
-    """True and estimated contact force, one panel per world-frame component."""
+    """``plot_force_estimates`` of every estimate, saved to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-    for k, ax in enumerate(axes):
-        for c in result.scenario.contacts:
-            ax.axvspan(c.start, c.end, color="0.92", lw=0)
-        ax.plot(result.t, result["true_wrench"][:, k], "k", lw=2, label="true")
-        for e in result.scenario.estimates:
-            ax.plot(result.t, result[e.name][:, k], lw=1, label=f"{e.name} ({e.residuals})")
-        ax.set_ylabel(f"$f_{'xyz'[k]}$ [N]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper left", fontsize=8, ncol=2)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle("Contact force in the world frame: true vs estimates")
-    fig.tight_layout()
+    fig = plot_force_estimates(result)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -58,6 +58,23 @@ BAD = {
     "not a mapping": ("- 1\n- 2", r"scenario: expected a mapping"),
     "bad yaml": ("duration: [1, 2", r"not valid YAML"),
     "bad scheme": ("integrator: {scheme: euler}", r"integrator\.scheme: must be one of"),
+    "unknown sensor preset": ("sensors: realistic", r"sensors: must be one of ideal, paper"),
+    "negative sensor sigma": ("sensors: paper\nsensor_parameters: {joint_encoders: {sigma: -1.0e-5}}",
+                              r"sensor_parameters\.joint_encoders\.sigma: must be >= 0"),
+    "negative gyro noise": ("sensor_parameters: {gyro: {white_noise: -1}}", r"sensor_parameters\.gyro\.white_noise: must be >= 0"),
+    "zero camera rate": ("sensor_parameters: {camera: {rate: 0}}", r"sensor_parameters\.camera\.rate: must be a positive number"),
+    "camera above the sample rate": ("sample_rate: 100\nsensor_parameters: {camera: {rate: 150}}",
+                                     r"sensor_parameters\.camera\.rate: 150.0 Hz is above the sample rate"),
+    "zero star tracker correlation time": ("sensor_parameters: {star_tracker: {correlation_time: 0}}",
+                                           r"sensor_parameters\.star_tracker\.correlation_time: must be a positive"),
+    "unknown sensor field": ("sensor_parameters: {gyro: {noise: 1}}", r"sensor_parameters\.gyro\.noise: unknown field"),
+    "unknown velocity source": ("base_velocity: camera", r"base_velocity: must be one of truth, kalman, white_noise"),
+    "unknown attitude source": ("attitude: gps", r"attitude: must be one of truth, mekf"),
+    "kalman without noise levels": ("base_velocity: kalman", r"kalman_filter\.camera_sigma: the filter needs a positive noise level"),
+    "mekf without noise levels": ("attitude: mekf", r"attitude_filter\.star_tracker_sigma: the filter needs a positive"),
+    "noisy continuous run": ("sample_rate: 0\nsensors: paper", r"sample_rate: 0 \(continuous\) needs sensors: ideal"),
+    "bad joint number": ("joint_motions: [{joint: 8, displacement_deg: 10}]", r"joint_motions\[0\]\.joint: must be a joint number from 1 to 7"),
+    "zero joint speed": ("joint_motions: [{joint: 1, max_velocity_deg: 0}]", r"joint_motions\[0\]\.max_velocity_deg: must be a positive"),
 }
 
 
@@ -66,6 +83,15 @@ def test_bad_scenario_names_the_field(case):
     text, message = BAD[case]
     with pytest.raises(ScenarioError, match=message):
         load_scenario(data=text)
+
+
+def test_sensor_overrides_apply_on_top_of_the_preset():
+    s = load_scenario(data="sensors: paper\nsensor_parameters: {camera: {sigma: 0.02}, gyro: {white_noise: 1.0e-6}}")
+    assert s.sensor_parameters.camera.sigma == 0.02
+    assert s.sensor_parameters.gyro.white_noise == 1e-6
+    assert s.sensor_parameters.star_tracker.sigma == 1.04e-4  # untouched: the preset's
+    assert s.sensor_parameters.joint_torques.sigma == 0.2
+    assert load_scenario(data="sensors: ideal").sensor_parameters.camera.sigma == 0.0
 
 
 def test_missing_file():
