@@ -251,25 +251,27 @@ def sensor_parameters(s: Scenario) -> SensorParameters:
     return s.sensor_parameters if s.sensor_parameters is not None else SENSOR_PRESETS[s.sensors]()
 
 
+def _filter_parameters(config, cls, sensor_values: dict):
+    """``cls`` from a filter config whose ``None`` noise levels take the sensors' values."""
+    values = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    for name, value in sensor_values.items():
+        if values[name] is None:
+            values[name] = value
+    return cls(**values)
+
+
 def kalman_filter_parameters(s: Scenario) -> KalmanFilterParameters:
-    sp, k = sensor_parameters(s), s.kalman_filter
-    pick = lambda value, default: default if value is None else value  # noqa: E731
-    return KalmanFilterParameters(
-        camera_sigma=pick(k.camera_sigma, sp.camera.sigma),
-        accelerometer_white_noise=pick(k.accelerometer_white_noise, sp.accelerometer.white_noise),
-        accelerometer_bias_random_walk=pick(k.accelerometer_bias_random_walk, sp.accelerometer.bias_random_walk),
-        initial_velocity_sigma=k.initial_velocity_sigma,
-        initial_accelerometer_bias_sigma=k.initial_accelerometer_bias_sigma)
+    sp = sensor_parameters(s)
+    return _filter_parameters(s.kalman_filter, KalmanFilterParameters, {
+        "camera_sigma": sp.camera.sigma, "accelerometer_white_noise": sp.accelerometer.white_noise,
+        "accelerometer_bias_random_walk": sp.accelerometer.bias_random_walk})
 
 
 def attitude_filter_parameters(s: Scenario) -> AttitudeFilterParameters:
-    sp, a = sensor_parameters(s), s.attitude_filter
-    pick = lambda value, default: default if value is None else value  # noqa: E731
-    return AttitudeFilterParameters(
-        star_tracker_sigma=pick(a.star_tracker_sigma, sp.star_tracker.sigma),
-        gyro_white_noise=pick(a.gyro_white_noise, sp.gyro.white_noise),
-        gyro_bias_random_walk=pick(a.gyro_bias_random_walk, sp.gyro.bias_random_walk),
-        initial_gyro_bias_sigma=a.initial_gyro_bias_sigma)
+    sp = sensor_parameters(s)
+    return _filter_parameters(s.attitude_filter, AttitudeFilterParameters, {
+        "star_tracker_sigma": sp.star_tracker.sigma, "gyro_white_noise": sp.gyro.white_noise,
+        "gyro_bias_random_walk": sp.gyro.bias_random_walk})
 
 
 def _validate_sensors(s: Scenario) -> None:
@@ -301,23 +303,24 @@ def _validate_sensors(s: Scenario) -> None:
         if noisy or s.base_velocity != "truth" or s.attitude != "truth" or s.joint_motions:
             raise ScenarioError("sample_rate: 0 (continuous) needs sensors: ideal, base_velocity: truth, "
                                 "attitude: truth and no joint_motions; set a sample rate")
+    filters = []
     if s.base_velocity == "kalman":
-        k = kalman_filter_parameters(s)
-        for field, source in (("camera_sigma", "camera.sigma"), ("accelerometer_white_noise", "accelerometer.white_noise")):
-            if not getattr(k, field) > 0:
-                raise ScenarioError(f"kalman_filter.{field}: the filter needs a positive noise level and "
-                                    f"sensor_parameters.{source} is {getattr(k, field)}; set kalman_filter.{field}")
-        _non_negative(k.accelerometer_bias_random_walk, "kalman_filter.accelerometer_bias_random_walk")
-        _positive(k.initial_velocity_sigma, "kalman_filter.initial_velocity_sigma", "m/s")
-        _positive(k.initial_accelerometer_bias_sigma, "kalman_filter.initial_accelerometer_bias_sigma", "m/s^2")
+        filters.append(("kalman_filter", kalman_filter_parameters(s),
+                        {"camera_sigma": "camera.sigma", "accelerometer_white_noise": "accelerometer.white_noise"}))
     if s.attitude == "mekf":
-        a = attitude_filter_parameters(s)
-        for field, source in (("star_tracker_sigma", "star_tracker.sigma"), ("gyro_white_noise", "gyro.white_noise")):
-            if not getattr(a, field) > 0:
-                raise ScenarioError(f"attitude_filter.{field}: the filter needs a positive noise level and "
-                                    f"sensor_parameters.{source} is {getattr(a, field)}; set attitude_filter.{field}")
-        _non_negative(a.gyro_bias_random_walk, "attitude_filter.gyro_bias_random_walk")
-        _positive(a.initial_gyro_bias_sigma, "attitude_filter.initial_gyro_bias_sigma", "rad/s")
+        filters.append(("attitude_filter", attitude_filter_parameters(s),
+                        {"star_tracker_sigma": "star_tracker.sigma", "gyro_white_noise": "gyro.white_noise"}))
+    for name, params, from_sensors in filters:
+        for field, source in from_sensors.items():
+            if not getattr(params, field) > 0:
+                raise ScenarioError(f"{name}.{field}: the filter needs a positive noise level and "
+                                    f"sensor_parameters.{source} is {getattr(params, field)}; set {name}.{field}")
+        for field in dataclasses.fields(params):
+            if field.name not in from_sensors:
+                _non_negative(getattr(params, field.name), f"{name}.{field.name}")
+                if field.name.startswith("initial_") and not getattr(params, field.name) > 0:
+                    raise ScenarioError(f"{name}.{field.name}: must be a positive number, "
+                                        f"got {getattr(params, field.name)!r}")
 
 
 # -- semantic check ---------------------------------------------------------------
