@@ -1,0 +1,213 @@
+"""Contact isolation on any link (paper Sect. 5), and force at the isolated point.
+
+Both methods assume a pure force (eq. 27) at a point that does not move on
+its link during the contact.
+
+``all_residuals`` (Sect. 5.1): the force and moment residuals give the line
+of action (eqs. 28-30), ``s = (-[f]^)^# m + d f/|f|`` about the observer's
+moment reference (the system CM for the centroid-joints observer, the
+base origin for the base-joints one). It is intersected with every link;
+the candidate whose joint torques ``J^T f`` best match the joint residuals
+wins.
+
+``decoupled`` (Sect. 5.2): for each link i in turn, the moment and joint
+residuals give the wrench at the link frame origin (eq. 32), hence a line
+of action in that link (eqs. 33-34), intersected with that link only;
+candidates are ranked by the mismatch of eq. 35. No base linear velocity
+is involved. A link with only one joint between it and the base gives 4
+equations for a line's 5 parameters and is never a candidate (link 1 of
+the paper's robot). Where eq. 32 has rank 5 (link 2), the pure-force
+condition ``f . m = 0`` picks the solutions on the null line.
+
+At the chosen point the force is re-estimated from the decoupled rows
+(eq. 25 with ``m = 0``). Status:
+
+- ``isolated``: a candidate explains the residuals (mismatch below
+  ``mismatch_tolerance`` of the residual norm plus ``mismatch_floor``)
+  and the eq. 25/26 map at the point has a condition number below
+  ``max_condition``;
+- ``ill_conditioned``: the point's map, or eq. 32 for a link that could not
+  be ruled out, is rank-deficient or badly conditioned at this
+  configuration: no point is given;
+- ``no_intersection``: no line meets a link where the residuals can be
+  explained.
+
+Of the two intersections of a line with a convex link, the entry point
+along the force direction is kept: there the force pushes into the
+surface (``IsolationResult.surface == "entry"``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from observers.dynamics import FreeFloatingDynamics, centroidal_terms, contact_map, cross
+from observers.geometry import entry_point, link_primitives
+
+METHODS = ("all_residuals", "decoupled")
+STATUS = {"not_run": 0, "isolated": 1, "no_intersection": 2, "ill_conditioned": 3}
+
+
+@dataclasses.dataclass
+class IsolationResult:
+    status: str
+    link: int = -1  # index into robot.links
+    link_name: str = ""
+    point_in_link: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
+    point_in_base: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
+    force_in_base: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
+    mismatch: float = np.nan
+    condition_number: float = np.nan
+    surface: str = "entry"
+    ill_conditioned_links: tuple = ()
+
+
+def _line(f, m):
+    """Point of the line of action closest to the moment reference, and its direction."""
+    f2 = f @ f
+    return cross(f, m) / f2, f / np.sqrt(f2)
+
+
+def _svd_solve(A, b):
+    """Least squares ``A x = b`` and the condition number of ``A``."""
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    if s[-1] <= 0:
+        return np.full(A.shape[1], np.nan), np.inf
+    return Vt.T @ ((U.T @ b) / s), s[0] / s[-1]
+
+
+class ContactLocator:
+    """Isolates a contact from one observer's residuals.
+
+    ``coordinates``: the observer kind (``base_joints`` or
+    ``centroid_joints``). The geometry is the plant's collision geometry,
+    read from ``scene_graph``.
+    """
+
+    def __init__(self, plant, scene_graph, robot=None, coordinates: str = "centroid_joints",
+                 dynamics: FreeFloatingDynamics | None = None, max_condition: float = 1e3,
+                 mismatch_tolerance: float = 0.1, mismatch_floor: float = 0.05,
+                 min_force: float = 0.5):
+        self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
+        self.robot = self.dynamics.robot
+        self.coordinates = coordinates
+        self.max_condition = max_condition
+        self.mismatch_tolerance, self.mismatch_floor, self.min_force = mismatch_tolerance, mismatch_floor, min_force
+        self.shapes = [link_primitives(plant, scene_graph, link) for link in self.robot.links]
+        # Joints between each link and the base (the link's own joint included).
+        self._joints_below = [self._count_ancestor_joints(plant, link) for link in self.robot.links]
+
+    def _count_ancestor_joints(self, plant, link) -> int:
+        joint_bodies = {j.child_body().index(): j for j in self.robot.joints}
+        count, body = 0, link
+        while body.index() in joint_bodies:
+            count += 1
+            body = joint_bodies[body.index()].parent_body()
+        return count
+
+    # -- helpers ------------------------------------------------------------------
+    def _link_pose(self, q, i):
+        """(R_BL, p_BL): link i's frame in the base frame at joint angles q."""
+        dyn = self.dynamics
+        dyn._set_q(q)
+        X = dyn.plant.EvalBodyPoseInWorld(dyn._context, self.robot.links[i])
+        return X.rotation().matrix(), X.translation()
+
+    def _point_fit(self, q, i, p_L, residuals):
+        """Force-only eq. 25 at point ``p_L`` of link i: (force in B, mismatch, condition number)."""
+        A = contact_map(self.dynamics, q, self.robot.links[i], p_L, self.coordinates)[3:, :3]
+        r = residuals[3:]
+        f, condition = _svd_solve(A, r)
+        return f, float(np.linalg.norm(A @ f - r)), condition
+
+    def _candidate(self, q, i, line_point_B, direction_B, residuals, joint_rows_only):
+        R, p = self._link_pose(q, i)
+        point = entry_point(R.T @ (line_point_B - p), R.T @ direction_B, self.shapes[i])
+        if point is None:
+            return None
+        f, mismatch, condition = self._point_fit(q, i, point, residuals)
+        if joint_rows_only:  # Sect. 5.1 ranks by the joint residuals alone
+            A = contact_map(self.dynamics, q, self.robot.links[i], point, self.coordinates)[6:, :3]
+            mismatch = float(np.linalg.norm(A @ residuals[:3] - residuals[6:]))
+        return dict(link=i, point_in_link=point, point_in_base=R @ point + p, force=f,
+                    mismatch=mismatch, condition=condition)
+
+    # -- the two methods ------------------------------------------------------------
+    def isolate(self, residuals: np.ndarray, q: np.ndarray, method: str = "decoupled") -> IsolationResult:
+        residuals = np.asarray(residuals, float)
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        candidates, ill = [], []
+        if method == "all_residuals":
+            f, m = residuals[:3], residuals[3:6]
+            if np.linalg.norm(f) < self.min_force:
+                return IsolationResult("no_intersection")
+            ref = (centroidal_terms(self.dynamics.mass_matrix(q)).p_bc
+                   if self.coordinates == "centroid_joints" else np.zeros(3))
+            p0, u = _line(f, m)
+            for i in range(len(self.robot.links)):
+                c = self._candidate(q, i, ref + p0, u, residuals, joint_rows_only=True)
+                if c is not None:
+                    candidates.append(c)
+            scale = np.linalg.norm(residuals[6:])
+        else:
+            for i, link in enumerate(self.robot.links):
+                if self._joints_below[i] + 3 < 5:
+                    continue  # structurally unobservable line (see module doc)
+                R, p = self._link_pose(q, i)
+                A = contact_map(self.dynamics, q, link, np.zeros(3), self.coordinates)[3:]
+                wrenches = self._link_wrenches(A, residuals[3:])
+                if wrenches is None:
+                    ill.append(i)
+                    continue
+                for f, m in wrenches:
+                    if np.linalg.norm(f) < self.min_force:
+                        continue
+                    p0, u = _line(f, m)
+                    c = self._candidate(q, i, p + p0, u, residuals, joint_rows_only=False)
+                    if c is not None:
+                        candidates.append(c)
+            scale = np.linalg.norm(residuals[3:])
+        return self._choose(candidates, ill, scale)
+
+    def _link_wrenches(self, A, r):
+        """Wrenches [f; m] at a link origin (in B) explaining the rows (eq. 32).
+
+        Rank 6: least squares. Rank 5: the solutions on the null line with
+        f . m = 0 (pure force). Otherwise None (ill-conditioned).
+        """
+        U, s, Vt = np.linalg.svd(A, full_matrices=False)
+        if s[-1] > s[0] / self.max_condition:
+            F = Vt.T @ ((U.T @ r) / s)
+            return [(F[:3], F[3:])]
+        if s[-2] <= s[0] / self.max_condition:
+            return None
+        F0 = Vt[:5].T @ ((U[:, :5].T @ r) / s[:5])
+        n = Vt[5]
+        a = n[:3] @ n[3:]
+        b = F0[:3] @ n[3:] + n[:3] @ F0[3:]
+        c = F0[:3] @ F0[3:]
+        if abs(a) < 1e-12:
+            alphas = [-c / b] if abs(b) > 1e-12 else []
+        else:
+            disc = b * b - 4 * a * c
+            alphas = [] if disc < 0 else [(-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a)]
+        return [((F0 + al * n)[:3], (F0 + al * n)[3:]) for al in alphas] or []
+
+    def _choose(self, candidates, ill, scale) -> IsolationResult:
+        names = tuple(self.robot.links[i].name() for i in ill)
+        accepted = [c for c in candidates if c["mismatch"] <= self.mismatch_tolerance * scale + self.mismatch_floor]
+        if not accepted:
+            return IsolationResult("ill_conditioned" if ill else "no_intersection", ill_conditioned_links=names)
+        best = min(accepted, key=lambda c: c["mismatch"])
+        i = best["link"]
+        result = IsolationResult(
+            "isolated", link=i, link_name=self.robot.links[i].name(), point_in_link=best["point_in_link"],
+            point_in_base=best["point_in_base"], force_in_base=best["force"], mismatch=best["mismatch"],
+            condition_number=best["condition"], ill_conditioned_links=names)
+        if best["condition"] > self.max_condition:
+            return dataclasses.replace(result, status="ill_conditioned", point_in_link=np.full(3, np.nan),
+                                       point_in_base=np.full(3, np.nan), force_in_base=np.full(3, np.nan))
+        return result
