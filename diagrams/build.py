@@ -12,7 +12,8 @@
   (``diagrams.controllers``); their commands are the base actuation the
   observers read, and the joint torque sensors measure the joint command;
 - the contact force sources, into the plant's applied spatial force port;
-- every observer and wrench estimator of the scenario;
+- every observer and wrench estimator of the scenario, and the contact
+  detector and isolator if the scenario has them;
 - loggers (``LogVectorOutput``) for everything ``SimulationResult`` holds.
 
 ``simulate(scenario)`` runs it and returns the logged signals.
@@ -47,6 +48,8 @@ from diagrams.robot import add_orbital_plant
 from diagrams.scenario import Scenario, sensor_parameters, validate_scenario
 from diagrams.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
+from observers.contact_detector import ContactDetector
+from observers.contact_isolation import ContactIsolator, ContactLocator
 from observers.wrench_estimator import WrenchEstimator
 
 def connect_observer(builder: DiagramBuilder, observer, measurements: Measurements) -> None:
@@ -96,6 +99,8 @@ class OrbitalRobotDiagram:
     loggers: dict  # signal name -> VectorLogSink
     joint_command_port: object  # the joint torques applied to the plant
     diagram: Diagram | None = None  # set by build_diagram, or by the caller of add_scenario
+    detector: object = None
+    isolator: object = None
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
         """Log ``port`` at the scenario's log period as signal ``name``."""
@@ -141,7 +146,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     """
     validate_scenario(scenario)
     s = scenario
-    plant, _, robot = add_orbital_plant(builder, s.model)
+    plant, scene_graph, robot = add_orbital_plant(builder, s.model)
     dynamics = FreeFloatingDynamics(plant, robot)
     n = len(robot.joints)
     q0 = np.radians(s.initial_joint_positions_deg)
@@ -244,6 +249,36 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         measurements.connect_estimator(builder, estimator, observers[e.observer])
         estimators[e.name] = estimator
         log(e.name, estimator.wrench_in_world_port)
+
+    if s.detector is not None:
+        d = s.detector
+        observer = observers[d.observer]
+        detector = builder.AddSystem(ContactDetector(
+            n, sample_period, d.channels, thresholds=d.thresholds or None, threshold_multiple=d.threshold_multiple,
+            calibration_window=(d.calibration_start, d.calibration_end), min_duration=d.min_duration,
+            release_fraction=d.release_fraction))
+        builder.Connect(observer.residuals_port, detector.residuals_port)
+        built.detector = detector
+        for name in ("contact", "detection_time", "fired_channels", "thresholds"):
+            log(f"detector_{name}", detector.GetOutputPort(name))
+    if s.isolator is not None:
+        iso = s.isolator
+        observer = observers[s.detector.observer]
+        locator = ContactLocator(plant, scene_graph, robot, coordinates=kinds[s.detector.observer],
+                                 dynamics=dynamics, max_condition=iso.max_condition)
+        gains = observer.gains
+        isolator = builder.AddSystem(ContactIsolator(
+            locator, iso.method, settling_time=iso.settling_time_constants / min(gains.force, gains.moment, gains.joints),
+            period=iso.period))
+        builder.Connect(observer.residuals_port, isolator.residuals_port)
+        builder.Connect(measurements.joint_positions, isolator.joint_positions_port)
+        builder.Connect(measurements.base_attitude, isolator.base_attitude_port)
+        builder.Connect(measurements.base_position, isolator.base_position_port)
+        builder.Connect(detector.contact_port, isolator.contact_port)
+        builder.Connect(detector.detection_time_port, isolator.detection_time_port)
+        built.isolator = isolator
+        for name in ("status", "link", "point_in_link", "point_in_world", "force_in_world", "mismatch"):
+            log(f"isolator_{name}", isolator.GetOutputPort(name))
 
     return built
 

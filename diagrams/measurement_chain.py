@@ -63,6 +63,7 @@ class Measurements:
     base_angular_velocity: OutputPort  # rad/s, B
     base_linear_velocity: OutputPort  # m/s, B
     base_attitude: OutputPort  # quaternion of R_WB
+    base_position: OutputPort  # m, in W: the truth (held), for reporting points in the world
     joint_torques: OutputPort | None = None  # measured
     base_force: OutputPort | None = None  # commanded, B
     base_moment: OutputPort | None = None  # commanded, B
@@ -73,7 +74,7 @@ class Measurements:
         """Ideal measurements straight from a ``FreeFloatingStateSensor``."""
         return cls(**{name: sensor.GetOutputPort(name) for name in (
             "joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
-            "base_attitude")}, **actuation)
+            "base_attitude", "base_position")}, **actuation)
 
     def connect_observer(self, builder: DiagramBuilder, observer) -> None:
         for name in OBSERVER_INPUTS:
@@ -164,7 +165,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
 
     return Measurements(joint_positions=encoders.measurement_port, joint_velocities=rates.measurement_port,
                         base_angular_velocity=angular_velocity, base_linear_velocity=linear_velocity,
-                        base_attitude=attitude, extra=extra)
+                        base_attitude=attitude, base_position=held.GetOutputPort("base_position"), extra=extra)
 
 
 def add_torque_sensor(builder: DiagramBuilder, command: OutputPort, sigma: float, period: float) -> OutputPort:

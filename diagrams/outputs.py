@@ -66,7 +66,82 @@ def compute_metrics(result: SimulationResult) -> dict:
             entry["peak_moment_outside_contact"] = float(np.linalg.norm(result[e.name][outside, 3:], axis=1).max())
         metrics["estimates"][e.name] = entry
     metrics["comparison"] = compare_observers(result.scenario, metrics["estimates"])
+    if result.scenario.detector is not None:
+        metrics["detection"] = detection_metrics(result)
+    if result.scenario.isolator is not None:
+        metrics["isolation"] = isolation_metrics(result)
     return metrics
+
+
+def _detector_time_constant(scenario) -> float:
+    gains = next(o.gains for o in scenario.observers if o.name == scenario.detector.observer)
+    return 1.0 / min(gains.force, gains.moment, gains.joints)
+
+
+def detection_metrics(result: SimulationResult) -> dict:
+    """Detection time and delay per contact; rises of the flag outside every contact.
+
+    A rise counts for a contact in ``[start, end)``; outside
+    ``[start, end + 5 tau)`` of every contact it is a false alarm.
+    """
+    s, t = result.scenario, result.t
+    flag = result["detector_contact"][:, 0]
+    rises = t[1:][np.diff(flag) > 0.5]
+    tau = _detector_time_constant(s)
+    contacts = []
+    for c in s.contacts:
+        hits = rises[(rises >= c.start) & (rises < c.end)]
+        contacts.append({"start": c.start, "detected_at": float(hits[0]) if len(hits) else None,
+                         "delay_s": float(hits[0] - c.start) if len(hits) else None})
+    false = [float(x) for x in rises
+             if not any(c.start <= x < c.end + SETTLING_TIME_CONSTANTS * tau for c in s.contacts)]
+    return {"observer": s.detector.observer, "contacts": contacts, "false_alarms": len(false),
+            "false_alarm_times": false}
+
+
+def isolation_metrics(result: SimulationResult) -> dict:
+    """Per contact: the isolator's last answer before the contact ends, and its errors.
+
+    Point error: in the link frame when the link is right, else between
+    world points. Force error: norm of the world-frame force error.
+    """
+    from diagrams.contact_forces import true_point_in_world
+    from diagrams.robot import robot_summary
+    from observers.contact_isolation import STATUS
+
+    s, t = result.scenario, result.t
+    names = {v: k for k, v in STATUS.items()}
+    link_names = robot_summary(s.model).body_names[1:]
+    status = result["isolator_status"][:, 0]
+    out = []
+    for c in s.contacts:
+        during = np.flatnonzero((t >= c.start) & (t < c.end) & (status > 0))
+        entry = {"start": c.start, "true_link": c.body}
+        if len(during) == 0:
+            out.append(entry | {"status": "not_run"})
+            continue
+        i = during[-1]
+        entry["status"] = names[int(status[i])]
+        found = int(result["isolator_link"][i, 0])
+        entry["link"] = link_names[found] if found >= 0 else None
+        entry["correct_link"] = entry["link"] == c.body
+        errors = []
+        for k in during[status[during] == STATUS["isolated"]]:
+            if link_names[int(result["isolator_link"][k, 0])] == c.body:
+                errors.append(float(np.linalg.norm(result["isolator_point_in_link"][k] - c.point)))
+            else:
+                truth = true_point_in_world(s.model, result["robot_state"][k], c.body, c.point)
+                errors.append(float(np.linalg.norm(result["isolator_point_in_world"][k] - truth)))
+        if entry["status"] == "isolated":
+            entry["point_error_m"] = errors[-1]
+            force_error = np.linalg.norm(result["isolator_force_in_world"][i] - c.force)
+            entry["force_error_N"] = float(force_error)
+            entry["force_error_relative"] = float(force_error / np.linalg.norm(c.force))
+        if errors:
+            entry["max_point_error_m"] = max(errors)
+        entry["isolated_fraction"] = float(np.mean(status[during] == STATUS["isolated"]))
+        out.append(entry)
+    return {"method": s.isolator.method, "contacts": out}
 
 
 def compare_observers(scenario, estimates: dict) -> dict:

@@ -113,6 +113,30 @@ class AttitudeFilterConfig:
 
 
 @dataclasses.dataclass
+class DetectorConfig:
+    """Contact detection on one observer's residuals (``observers.contact_detector``)."""
+
+    observer: str = ""  # name of an observer of this scenario
+    channels: str = "decoupled"  # decoupled (moment and joints) | all
+    threshold_multiple: float = 10.0  # times the calibration RMS
+    thresholds: typing.List[float] = dataclasses.field(default_factory=list)  # 6+n values instead of calibrating
+    calibration_start: float = 0.5  # s, contact-free window for the noise level
+    calibration_end: float = 2.0  # s
+    min_duration: float = 0.01  # s above threshold before the flag rises (and below before it falls)
+    release_fraction: float = 0.5  # hysteresis: release below this fraction of the threshold
+
+
+@dataclasses.dataclass
+class IsolatorConfig:
+    """Contact isolation on the detector's observer (``observers.contact_isolation``)."""
+
+    method: str = "decoupled"  # decoupled (Sect. 5.2) | all_residuals (Sect. 5.1)
+    settling_time_constants: float = 3.0  # wait after detection, in time constants of the slowest gain
+    period: float = 0.05  # s between isolations while the contact lasts
+    max_condition: float = 1000.0  # above it a point is ill_conditioned
+
+
+@dataclasses.dataclass
 class IntegratorConfig:
     """Passed to Drake's ``SimulatorConfig``."""
 
@@ -152,6 +176,8 @@ class Scenario:
     contacts: typing.List[ContactConfig] = dataclasses.field(default_factory=list)
     observers: typing.List[ObserverConfig] = dataclasses.field(default_factory=list)
     estimates: typing.List[EstimateConfig] = dataclasses.field(default_factory=list)
+    detector: typing.Optional[DetectorConfig] = None
+    isolator: typing.Optional[IsolatorConfig] = None
 
 
 # -- structural check of raw YAML against the dataclasses ---------------------
@@ -434,3 +460,45 @@ def validate_scenario(s: Scenario) -> None:
             raise ScenarioError(f"{path}.residuals: must be one of {', '.join(RESIDUAL_SETS)}; got {e.residuals!r}")
         body_ok(e.body, f"{path}.body")
         _vector3(e.point, f"{path}.point")
+    _validate_detection(s, names, n)
+
+
+def _validate_detection(s: Scenario, observer_names, n: int) -> None:
+    d, iso = s.detector, s.isolator
+    if iso is not None and d is None:
+        raise ScenarioError("isolator: needs a detector (it runs once a contact is detected)")
+    if d is None:
+        return
+    if s.sample_rate <= 0:
+        raise ScenarioError("detector: needs a sample rate (sample_rate > 0)")
+    if d.observer not in observer_names:
+        raise ScenarioError(f"detector.observer: unknown observer {d.observer!r}; observers: "
+                            f"{', '.join(sorted(observer_names)) or '(none)'}")
+    if d.channels not in ("decoupled", "all"):
+        raise ScenarioError(f"detector.channels: must be one of decoupled, all; got {d.channels!r}")
+    _positive(d.threshold_multiple, "detector.threshold_multiple", "-")
+    _non_negative(d.min_duration, "detector.min_duration")
+    if not 0 < d.release_fraction < 1:
+        raise ScenarioError(f"detector.release_fraction: must be in (0, 1), got {d.release_fraction}")
+    if d.thresholds:
+        if len(d.thresholds) != 6 + n:
+            raise ScenarioError(f"detector.thresholds: expected {6 + n} values (force, moment, joints), "
+                                f"got {len(d.thresholds)}")
+        if any(not t > 0 for t in d.thresholds[3 if d.channels == "decoupled" else 0:]):
+            raise ScenarioError("detector.thresholds: must be positive on the monitored channels")
+    else:
+        if not 0 <= d.calibration_start < d.calibration_end <= s.duration:
+            raise ScenarioError(f"detector.calibration_end: the window [{d.calibration_start}, {d.calibration_end}) s "
+                                f"must lie in the run (0 to {s.duration} s)")
+        for i, c in enumerate(s.contacts):
+            if c.start < d.calibration_end and c.end > d.calibration_start:
+                raise ScenarioError(f"detector.calibration_end: the calibration window overlaps contacts[{i}] "
+                                    f"({c.start} to {c.end} s); it must be contact-free")
+    if iso is not None:
+        from observers.contact_isolation import METHODS
+
+        if iso.method not in METHODS:
+            raise ScenarioError(f"isolator.method: must be one of {', '.join(METHODS)}; got {iso.method!r}")
+        _non_negative(iso.settling_time_constants, "isolator.settling_time_constants")
+        _positive(iso.period, "isolator.period", "s")
+        _positive(iso.max_condition, "isolator.max_condition", "-")

@@ -42,6 +42,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.systems.framework import LeafSystem
 
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms, contact_map, cross
 from observers.geometry import entry_point, link_primitives
@@ -211,3 +214,65 @@ class ContactLocator:
             return dataclasses.replace(result, status="ill_conditioned", point_in_link=np.full(3, np.nan),
                                        point_in_base=np.full(3, np.nan), force_in_base=np.full(3, np.nan))
         return result
+
+
+class ContactIsolator(LeafSystem):
+    """Runs ``ContactLocator.isolate`` during a detected contact.
+
+    Every ``period`` (default 0.05 s), once the detector's flag has been up
+    for ``settling_time`` (default 3 time constants of the slowest gain:
+    the residuals are then within 5% of their final value), and again at
+    every period while it stays up. The last result is held after the
+    contact.
+
+    Input ports: ``residuals`` (6+n), ``joint_positions`` (n, rad),
+    ``base_attitude`` (4, ``R_WB``), ``base_position`` (3, m, in W; for
+    reporting the point in the world), ``contact`` (1), ``detection_time`` (1).
+    Output ports: ``status`` (1: 0 not run, 1 isolated, 2 no_intersection,
+    3 ill_conditioned), ``link`` (1: index into the robot's links, -1 for
+    none), ``point_in_link`` (3, m), ``point_in_world`` (3, m),
+    ``force_in_world`` (3, N; eq. 25 at the point), ``mismatch`` (1, eq. 35).
+    Points and force are NaN unless the status is ``isolated``: no number
+    stands in for a point that was not found.
+    """
+
+    def __init__(self, locator: ContactLocator, method: str = "decoupled", settling_time: float = 0.1,
+                 period: float = 0.05):
+        super().__init__()
+        self.set_name("contact_isolator")
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        self.locator, self.method = locator, method
+        self.settling_time, self.period = settling_time, period
+        n = locator.dynamics.n
+        self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
+        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
+        self.contact_port = self.DeclareVectorInputPort("contact", 1)
+        self.detection_time_port = self.DeclareVectorInputPort("detection_time", 1)
+        # [status, link, point in link (3), point in world (3), force in world (3), mismatch]
+        initial = np.concatenate([[0.0, -1.0], np.full(9, np.nan), [np.nan]])
+        self._state = self.DeclareDiscreteState(initial)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        layout = {"status": (0, 1), "link": (1, 2), "point_in_link": (2, 5), "point_in_world": (5, 8),
+                  "force_in_world": (8, 11), "mismatch": (11, 12)}
+        for name, (a, b) in layout.items():
+            self.DeclareVectorOutputPort(
+                name, b - a, lambda c, o, a=a, b=b: o.SetFromVector(c.get_discrete_state(self._state).get_value()[a:b]),
+                prerequisites_of_calc={self.xd_ticket()})
+
+    def _update(self, context, discrete_state) -> None:
+        if self.contact_port.Eval(context)[0] < 0.5:
+            return
+        if context.get_time() - self.detection_time_port.Eval(context)[0] < self.settling_time - 1e-12:
+            return
+        result = self.locator.isolate(self.residuals_port.Eval(context), self.joint_positions_port.Eval(context),
+                                      self.method)
+        quat = self.base_attitude_port.Eval(context)
+        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        value = np.concatenate([
+            [STATUS[result.status], result.link], result.point_in_link,
+            R @ result.point_in_base + self.base_position_port.Eval(context), R @ result.force_in_base,
+            [result.mismatch]])
+        discrete_state.get_mutable_vector(self._state).SetFromVector(value)
