@@ -41,14 +41,47 @@ FIELDS = ["case", "seed", "true_link", "found_link", "status", "point_error_m", 
           "force_error_relative", "detection_delay_s"]
 
 
+def surface_contact(rng, plant, scene_graph, link, max_tilt_deg: float = 60.0):
+    """A random point on ``link``'s collision surface and a unit force direction
+    pushing into it, both in the link frame."""
+    from observers.geometry import link_primitives
+
+    (shape,) = link_primitives(plant, scene_graph, link)
+    if shape.kind == "sphere":
+        normal_G = rng.normal(size=3)
+        normal_G /= np.linalg.norm(normal_G)
+        point_G = shape.radius * normal_G
+    elif shape.kind == "cylinder":  # the side, away from the end caps
+        angle = rng.uniform(0, 2 * np.pi)
+        normal_G = np.array([np.cos(angle), np.sin(angle), 0.0])
+        point_G = shape.radius * normal_G + [0, 0, rng.uniform(-0.4, 0.4) * shape.length]
+    else:
+        raise ValueError(f"surface_contact: {shape.kind} links are not sampled")
+    normal_L = shape.R_LG @ normal_G
+    tilt = rng.uniform(0, np.radians(max_tilt_deg))
+    side = rng.normal(size=3)
+    side -= (side @ normal_L) * normal_L
+    side /= np.linalg.norm(side)
+    return shape.R_LG @ point_G + shape.p_LG, -np.cos(tilt) * normal_L + np.sin(tilt) * side
+
+
+def link_rotation_in_world(link_name: str, q_deg) -> np.ndarray:
+    """``R_WL`` of a link of the paper robot with the base at the identity pose."""
+    from diagrams.robot import make_orbital_plant
+
+    plant, robot = make_orbital_plant("paper_robot")
+    context = plant.CreateDefaultContext()
+    for joint, angle in zip(robot.joints, np.radians(q_deg)):
+        joint.set_angle(context, angle)
+    return plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(link_name)).rotation().matrix()
+
+
 def random_scenario(case: int, seed: int) -> Scenario:
     """The scenario of case ``case`` of a study seeded with ``seed``."""
-    from diagrams.robot import make_orbital_plant
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
     from models import add_robot
-    from observers.geometry import link_primitives
 
     rng = np.random.default_rng([seed, case])
     builder = DiagramBuilder()
@@ -56,31 +89,9 @@ def random_scenario(case: int, seed: int) -> Scenario:
     robot = add_robot(plant)
     plant.Finalize()
     link_name = LINKS[rng.integers(len(LINKS))]
-    link = plant.GetBodyByName(link_name, robot.instance)
-    (shape,) = link_primitives(plant, scene_graph, link)
-    if shape.kind == "sphere":
-        normal_G = rng.normal(size=3)
-        normal_G /= np.linalg.norm(normal_G)
-        point_G = shape.radius * normal_G
-    else:  # cylinder side
-        angle = rng.uniform(0, 2 * np.pi)
-        normal_G = np.array([np.cos(angle), np.sin(angle), 0.0])
-        point_G = shape.radius * normal_G + [0, 0, rng.uniform(-0.4, 0.4) * shape.length]
-    point_L = shape.R_LG @ point_G + shape.p_LG
-    normal_L = shape.R_LG @ normal_G
-    # A direction within 60 degrees of the inward normal.
-    tilt = rng.uniform(0, np.radians(60))
-    side = rng.normal(size=3)
-    side -= (side @ normal_L) * normal_L
-    side /= np.linalg.norm(side)
-    direction_L = -np.cos(tilt) * normal_L + np.sin(tilt) * side
+    point_L, direction_L = surface_contact(rng, plant, scene_graph, plant.GetBodyByName(link_name, robot.instance))
     q_deg = np.array(Q0_DEG) + rng.normal(scale=5.0, size=len(Q0_DEG))
-    plant_only, handles = make_orbital_plant("paper_robot")
-    context = plant_only.CreateDefaultContext()
-    for joint, angle in zip(handles.joints, np.radians(q_deg)):
-        joint.set_angle(context, angle)
-    R_WL = plant_only.EvalBodyPoseInWorld(context, plant_only.GetBodyByName(link_name)).rotation().matrix()
-    force_W = rng.uniform(5.0, 20.0) * (R_WL @ direction_L)
+    force_W = rng.uniform(5.0, 20.0) * (link_rotation_in_world(link_name, q_deg) @ direction_L)
     gains = ObserverGains(20.0, 20.0, 20.0)
     return Scenario(
         duration=DURATION, random_seed=int(seed * 100_003 + case), sample_rate=200.0, sensors="paper",

@@ -14,10 +14,12 @@ wins.
 residuals give the wrench at the link frame origin (eq. 32), hence a line
 of action in that link (eqs. 33-34), intersected with that link only;
 candidates are ranked by the mismatch of eq. 35. No base linear velocity
-is involved. A link with only one joint between it and the base gives 4
-equations for a line's 5 parameters and is never a candidate (link 1 of
-the paper's robot). Where eq. 32 has rank 5 (link 2), the pure-force
-condition ``f . m = 0`` picks the solutions on the null line.
+is involved. Where eq. 32 has rank 5 (link 2 of the paper's robot: 3
+moment rows and 2 joint rows), the pure-force condition ``f . m = 0`` picks
+the solutions on the null line. Where it has rank 4 or less (link 1
+always; other links at some configurations) the link cannot be located
+on: if some wrench on it fits the residuals it cannot be ruled out either,
+and the answer is ``ill_conditioned``; otherwise it is ruled out.
 
 At the chosen point the force is re-estimated from the decoupled rows
 (eq. 25 with ``m = 0``). Status:
@@ -26,9 +28,9 @@ At the chosen point the force is re-estimated from the decoupled rows
   ``mismatch_tolerance`` of the residual norm plus ``mismatch_floor``)
   and the eq. 25/26 map at the point has a condition number below
   ``max_condition``;
-- ``ill_conditioned``: the point's map, or eq. 32 for a link that could not
-  be ruled out, is rank-deficient or badly conditioned at this
-  configuration: no point is given;
+- ``ill_conditioned``: eq. 32 for a link that fits the residuals, or the
+  eq. 25/26 map at the chosen point, is rank-deficient or badly
+  conditioned at this configuration: no point is given;
 - ``no_intersection``: no line meets a link where the residuals can be
   explained.
 
@@ -99,16 +101,6 @@ class ContactLocator:
         self.max_condition = max_condition
         self.mismatch_tolerance, self.mismatch_floor, self.min_force = mismatch_tolerance, mismatch_floor, min_force
         self.shapes = [link_primitives(plant, scene_graph, link) for link in self.robot.links]
-        # Joints between each link and the base (the link's own joint included).
-        self._joints_below = [self._count_ancestor_joints(plant, link) for link in self.robot.links]
-
-    def _count_ancestor_joints(self, plant, link) -> int:
-        joint_bodies = {j.child_body().index(): j for j in self.robot.joints}
-        count, body = 0, link
-        while body.index() in joint_bodies:
-            count += 1
-            body = joint_bodies[body.index()].parent_body()
-        return count
 
     # -- helpers ------------------------------------------------------------------
     def _link_pose(self, q, i):
@@ -156,12 +148,11 @@ class ContactLocator:
                     candidates.append(c)
             scale = np.linalg.norm(residuals[6:])
         else:
+            scale = np.linalg.norm(residuals[3:])
             for i, link in enumerate(self.robot.links):
-                if self._joints_below[i] + 3 < 5:
-                    continue  # structurally unobservable line (see module doc)
                 R, p = self._link_pose(q, i)
                 A = contact_map(self.dynamics, q, link, np.zeros(3), self.coordinates)[3:]
-                wrenches = self._link_wrenches(A, residuals[3:])
+                wrenches = self._link_wrenches(A, residuals[3:], self._tolerance(scale))
                 if wrenches is None:
                     ill.append(i)
                     continue
@@ -172,21 +163,27 @@ class ContactLocator:
                     c = self._candidate(q, i, p + p0, u, residuals, joint_rows_only=False)
                     if c is not None:
                         candidates.append(c)
-            scale = np.linalg.norm(residuals[3:])
         return self._choose(candidates, ill, scale)
 
-    def _link_wrenches(self, A, r):
+    def _tolerance(self, scale: float) -> float:
+        return self.mismatch_tolerance * scale + self.mismatch_floor
+
+    def _link_wrenches(self, A, r, tolerance):
         """Wrenches [f; m] at a link origin (in B) explaining the rows (eq. 32).
 
         Rank 6: least squares. Rank 5: the solutions on the null line with
-        f . m = 0 (pure force). Otherwise None (ill-conditioned).
+        f . m = 0 (pure force). Lower rank: if some wrench on the link still
+        fits the residuals, the link can be neither located on nor ruled
+        out: None (ill-conditioned); if none fits, the link is ruled out: [].
         """
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
-        if s[-1] > s[0] / self.max_condition:
+        rank = int(np.sum(s > s[0] / self.max_condition))
+        if rank == 6:
             F = Vt.T @ ((U.T @ r) / s)
             return [(F[:3], F[3:])]
-        if s[-2] <= s[0] / self.max_condition:
-            return None
+        if rank < 5:
+            fit = np.linalg.norm(r - U[:, :rank] @ (U[:, :rank].T @ r))
+            return None if fit <= tolerance else []
         F0 = Vt[:5].T @ ((U[:, :5].T @ r) / s[:5])
         n = Vt[5]
         a = n[:3] @ n[3:]
@@ -197,13 +194,15 @@ class ContactLocator:
         else:
             disc = b * b - 4 * a * c
             alphas = [] if disc < 0 else [(-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a)]
-        return [((F0 + al * n)[:3], (F0 + al * n)[3:]) for al in alphas] or []
+        return [((F0 + al * n)[:3], (F0 + al * n)[3:]) for al in alphas]
 
     def _choose(self, candidates, ill, scale) -> IsolationResult:
         names = tuple(self.robot.links[i].name() for i in ill)
-        accepted = [c for c in candidates if c["mismatch"] <= self.mismatch_tolerance * scale + self.mismatch_floor]
+        if ill:  # a link that fits the residuals but cannot be located on: ambiguous
+            return IsolationResult("ill_conditioned", ill_conditioned_links=names)
+        accepted = [c for c in candidates if c["mismatch"] <= self._tolerance(scale)]
         if not accepted:
-            return IsolationResult("ill_conditioned" if ill else "no_intersection", ill_conditioned_links=names)
+            return IsolationResult("no_intersection")
         best = min(accepted, key=lambda c: c["mismatch"])
         i = best["link"]
         result = IsolationResult(
