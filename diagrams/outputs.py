@@ -229,3 +229,46 @@ def write_outputs(result: SimulationResult, directory: Path) -> list[Path]:
     (directory / "metrics.json").write_text(json.dumps(compute_metrics(result), indent=2) + "\n")
     plot_forces(result, directory / "forces.png")
     return [directory / name for name in ("timeseries.csv", "metrics.json", "forces.png")]
+
+
+def plot_isolation_3d(result: SimulationResult, time: float, ax=None):
+    """3D view of the arm at ``time`` with the true and the isolated contact points.
+
+    The arm is drawn as the polyline through its joint origins, in the world
+    frame; the true point comes from the plant's kinematics, the isolated
+    one from the isolator's output.
+    """
+    import matplotlib.pyplot as plt
+
+    from diagrams.contact_forces import _analysis_plant, true_point_in_world
+
+    s = result.scenario
+    i = min(np.searchsorted(result.t, time), len(result.t) - 1)
+    plant, robot = _analysis_plant(s.model)
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][i])
+    chain = [plant.EvalBodyPoseInWorld(context, robot.base).translation()]
+    chain += [plant.CalcRelativeTransform(context, plant.world_frame(), j.frame_on_child()).translation()
+              for j in robot.joints]
+    chain.append(plant.CalcRelativeTransform(context, plant.world_frame(), robot.ee_frame).translation())
+    chain = np.array(chain)
+    if ax is None:
+        ax = plt.figure(figsize=(6, 6)).add_subplot(projection="3d")
+    ax.plot(*chain.T, "-o", color="0.4", lw=3, ms=4, label="arm (joint origins)")
+    for c in s.contacts:
+        if c.start <= result.t[i] < c.end:
+            p = true_point_in_world(s.model, result["robot_state"][i], c.body, c.point)
+            ax.scatter(*p, color="k", s=60, marker="x", label=f"true point ({c.body})")
+            arrow = 0.03 * np.asarray(c.force)  # m per N: the force, ending at its point
+            ax.quiver(*(p - arrow), *arrow, color="k")
+    if "isolator_point_in_world" in result.signals and result["isolator_status"][i, 0] == 1:
+        ax.scatter(*result["isolator_point_in_world"][i], color="C3", s=40, label="isolated point")
+    span = np.ptp(chain, axis=0).max() / 2
+    centre = chain.mean(axis=0)
+    for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+        set_lim(centre[k] - span, centre[k] + span)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(fontsize=8)
+    return ax
