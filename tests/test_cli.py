@@ -86,3 +86,24 @@ def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, case):
 def test_usage_error_exits_2(tmp_path):
     proc = run_cli("run", str(SMOKE))
     assert proc.returncode == 2 and "--out" in proc.stderr
+
+
+def test_isolation_study_writes_cases_summary_and_histogram(tmp_path):
+    out = tmp_path / "study"
+    proc = run_cli("isolation-study", "--cases", "2", "--seed", "3", "--workers", "1", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    with open(out / "cases.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2
+    assert set(rows[0]) >= {"true_link", "found_link", "point_error_m", "force_error_N", "detection_delay_s", "status"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["cases"] == 2 and 0.0 <= summary["correct_link_rate"] <= 1.0
+    assert {"median_point_error_m", "p95_point_error_m", "median_force_error_relative"} <= set(summary)
+    assert (out / "histogram.png").stat().st_size > 5_000
+    assert "2/2 cases" in proc.stderr  # the progress line
+
+
+def test_isolation_study_rejects_bad_arguments(tmp_path):
+    proc = run_cli("isolation-study", "--cases", "0", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--cases" in proc.stderr
+    assert not (tmp_path / "x").exists()

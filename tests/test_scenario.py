@@ -74,6 +74,14 @@ BAD = {
     "mekf without noise levels": ("attitude: mekf", r"attitude_filter\.star_tracker_sigma: the filter needs a positive"),
     "noisy continuous run": ("sample_rate: 0\nsensors: paper", r"sample_rate: 0 \(continuous\) needs sensors: ideal"),
     "bad joint number": ("joint_motions: [{joint: 8, displacement_deg: 10}]", r"joint_motions\[0\]\.joint: must be a joint number from 1 to 7"),
+    "unknown detector observer": (VALID + "detector: {observer: nope}", r"detector\.observer: unknown observer 'nope'; observers: cj"),
+    "calibration over a contact": (VALID + "detector: {observer: cj, calibration_start: 0.2, calibration_end: 1.0}",
+                                   r"detector\.calibration_end: the calibration window overlaps contacts\[0\]"),
+    "isolator without detector": (VALID + "isolator: {method: decoupled}", r"isolator: needs a detector"),
+    "unknown isolation method": (VALID.replace("start: 0.5, end: 1.5", "start: 1.6, end: 1.9") +
+                                 "detector: {observer: cj, calibration_start: 0.2, calibration_end: 1.0}\nisolator: {method: guess}",
+                                 r"isolator\.method: must be one of all_residuals, decoupled"),
+    "wrong threshold count": (VALID + "detector: {observer: cj, thresholds: [1, 2]}", r"detector\.thresholds: expected 13 values"),
     "zero joint speed": ("joint_motions: [{joint: 1, max_velocity_deg: 0}]", r"joint_motions\[0\]\.max_velocity_deg: must be a positive"),
 }
 
