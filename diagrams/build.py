@@ -52,16 +52,6 @@ from observers.contact_detector import ContactDetector
 from observers.contact_isolation import ContactIsolator, ContactLocator
 from observers.wrench_estimator import WrenchEstimator
 
-def connect_observer(builder: DiagramBuilder, observer, measurements: Measurements) -> None:
-    """Wire an observer's seven inputs from ``measurements``."""
-    measurements.connect_observer(builder, observer)
-
-
-def connect_estimator(builder: DiagramBuilder, estimator, observer, measurements: Measurements) -> None:
-    """Wire a wrench estimator to its observer and to the measurements."""
-    measurements.connect_estimator(builder, estimator, observer)
-
-
 def latch_sample_holds(diagram: Diagram, root_context) -> None:
     """Set every sampled system of ``diagram`` to a sample of its current input.
 

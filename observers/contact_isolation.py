@@ -88,7 +88,12 @@ class ContactLocator:
 
     ``coordinates``: the observer kind (``base_joints`` or
     ``centroid_joints``). The geometry is the plant's collision geometry,
-    read from ``scene_graph``.
+    read from ``scene_graph``. A candidate is accepted when its mismatch is
+    at most ``mismatch_tolerance`` (fraction) of the norm of the residuals
+    it is compared with plus ``mismatch_floor`` (N m, about the noise of
+    paper-grade residuals); matrices with a condition number above
+    ``max_condition`` count as rank-deficient; a line whose force is below
+    ``min_force`` (N) is not followed.
     """
 
     def __init__(self, plant, scene_graph, robot=None, coordinates: str = "centroid_joints",
@@ -105,9 +110,7 @@ class ContactLocator:
     # -- helpers ------------------------------------------------------------------
     def _link_pose(self, q, i):
         """(R_BL, p_BL): link i's frame in the base frame at joint angles q."""
-        dyn = self.dynamics
-        dyn._set_q(q)
-        X = dyn.plant.EvalBodyPoseInWorld(dyn._context, self.robot.links[i])
+        X = self.dynamics.body_pose_in_base(q, self.robot.links[i])
         return X.rotation().matrix(), X.translation()
 
     def _point_fit(self, q, i, p_L, residuals):
@@ -231,6 +234,8 @@ class ContactIsolator(LeafSystem):
     3 ill_conditioned), ``link`` (1: index into the robot's links, -1 for
     none), ``point_in_link`` (3, m), ``point_in_world`` (3, m),
     ``force_in_world`` (3, N; eq. 25 at the point), ``mismatch`` (1, eq. 35).
+    The point is where the line of action enters the link along the force:
+    where the force pushes into the surface.
     Points and force are NaN unless the status is ``isolated``: no number
     stands in for a point that was not found.
     """

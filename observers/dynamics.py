@@ -172,6 +172,11 @@ class FreeFloatingDynamics:
         """``h_b = [h_b^t; h_b^r]`` of eq. 4: momentum about the base origin, in B."""
         return self.mass_matrix(q)[:6] @ nu
 
+    def body_pose_in_base(self, q: np.ndarray, body: Body):
+        """``X_B,body`` (a ``RigidTransform``): the body frame in the base frame B."""
+        self._set_q(q)
+        return self.plant.EvalBodyPoseInWorld(self._context, body)
+
     def point_position(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray) -> np.ndarray:
         """Position of point P of ``body`` from the base origin, in B."""
         self._set_q(q)

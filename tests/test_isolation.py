@@ -80,8 +80,7 @@ def test_mismatch_picks_the_right_one_of_two_crossed_links(paper_geometry):
     """A line of action through link 2 and then link 4; the contact is on link 4."""
     plant, scene_graph, robot, dyn = paper_geometry
     q = np.radians(Q0_DEG)
-    dyn._set_q(q)
-    pose = {name: dyn.plant.EvalBodyPoseInWorld(dyn._context, plant.GetBodyByName(name)) for name in ("link2", "link4")}
+    pose = {name: dyn.body_pose_in_base(q, plant.GetBodyByName(name)) for name in ("link2", "link4")}
     through = pose["link2"].multiply(np.array([0, 0, 0.65]))  # on link 2's axis, mid-length
     axis4, origin4 = pose["link4"].rotation().matrix()[:, 2], pose["link4"].translation()
     centre4 = origin4 + 0.65 * axis4
@@ -129,8 +128,7 @@ def test_rank_deficient_eq32_gives_ill_conditioned_not_a_point(paper_geometry):
     ratio, q = best
     assert ratio < 1 / locator.max_condition  # the search found a rank-deficient configuration
     point, direction = surface_contact(np.random.default_rng(2), plant, scene_graph, link)
-    dyn._set_q(q)
-    R_BL = dyn.plant.EvalBodyPoseInWorld(dyn._context, link).rotation().matrix()
+    R_BL = dyn.body_pose_in_base(q, link).rotation().matrix()
     residuals = contact_map(dyn, q, link, point, "centroid_joints") @ np.r_[10.0 * R_BL @ direction, 0, 0, 0]
     result = locator.isolate(residuals, q, "decoupled")
     assert result.status == "ill_conditioned", result
