@@ -91,6 +91,8 @@ class OrbitalRobotDiagram:
     diagram: Diagram | None = None  # set by build_diagram, or by the caller of add_scenario
     detector: object = None
     isolator: object = None
+    scene_graph: object = None
+    contact_source: object = None
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
         """Log ``port`` at the scenario's log period as signal ``name``."""
@@ -199,7 +201,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
 
     built = OrbitalRobotDiagram(
         scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements, contacts=contacts,
-        observers={}, estimators={}, loggers={}, joint_command_port=joint_command)
+        observers={}, estimators={}, loggers={}, joint_command_port=joint_command, scene_graph=scene_graph,
+        contact_source=source)
 
     def log(name, port):
         built.add_log(builder, name, port)
@@ -286,7 +289,7 @@ class SimulationResult:
         return self.signals[name]
 
 
-def make_simulator(built: OrbitalRobotDiagram) -> Simulator:
+def make_simulator(built: OrbitalRobotDiagram, target_realtime_rate: float = 0.0) -> Simulator:
     """A simulator of ``built`` with the scenario's integrator and initial state."""
     s = built.scenario
     simulator = Simulator(built.diagram)
@@ -294,19 +297,19 @@ def make_simulator(built: OrbitalRobotDiagram) -> Simulator:
     built.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(s.random_seed))
     ApplySimulatorConfig(SimulatorConfig(
         integration_scheme=s.integrator.scheme, max_step_size=s.integrator.max_step,
-        accuracy=s.integrator.accuracy, use_error_control=True, target_realtime_rate=0.0,
+        accuracy=s.integrator.accuracy, use_error_control=True, target_realtime_rate=target_realtime_rate,
         publish_every_time_step=False), simulator)
     built.set_initial_state(simulator.get_mutable_context())
     return simulator
 
 
-def simulate(scenario: Scenario, *, ground_truth: bool = False,
-             built: OrbitalRobotDiagram | None = None) -> SimulationResult:
+def simulate(scenario: Scenario, *, ground_truth: bool = False, built: OrbitalRobotDiagram | None = None,
+             target_realtime_rate: float = 0.0) -> SimulationResult:
     """Simulate ``scenario`` for its duration and return the logged signals."""
     import time
 
     built = build_diagram(scenario, ground_truth=ground_truth) if built is None else built
-    simulator = make_simulator(built)
+    simulator = make_simulator(built, target_realtime_rate)
     start = time.perf_counter()
     simulator.Initialize()
     simulator.AdvanceTo(scenario.duration)

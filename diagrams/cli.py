@@ -1,6 +1,7 @@
-"""Command line: ``orbital-contact run SCENARIO.yaml --out DIR``.
+"""Command line: ``orbital-contact run | diagram | isolation-study``.
 
-Exit codes: 0 done, 2 bad scenario or arguments (nothing is written).
+Exit codes: 0 done, 2 bad scenario or arguments (nothing is written),
+3 a needed external program (Graphviz) is missing or failed.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import argparse
 import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -29,13 +31,39 @@ def _run(args) -> int:
     if out.exists() and not out.is_dir():
         print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
         return 2
-    result = simulate(scenario)
+    meshcat = None
+    if args.html or args.meshcat:
+        from pydrake.systems.framework import DiagramBuilder
+
+        from diagrams.build import add_scenario
+        from diagrams.visualization import add_visualization, make_meshcat
+
+        meshcat = make_meshcat(args.host)
+        builder = DiagramBuilder()
+        built = add_scenario(builder, scenario)
+        add_visualization(builder, built, meshcat)
+        built.diagram = builder.Build()
+        if args.meshcat:
+            print(f"live view: {meshcat.web_url()}", flush=True)
+        if args.html:
+            meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=bool(args.meshcat))
+        result = simulate(scenario, built=built, target_realtime_rate=1.0 if args.meshcat else 0.0)
+    else:
+        result = simulate(scenario)
     # Write everything next to the target, then move it in: an interrupted
     # run leaves no half-written files in DIR.
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
         files = write_outputs(result, staging)
+        if args.html:
+            from diagrams.visualization import force_scale, replay_html
+
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            (staging / "replay.html").write_text(
+                replay_html(meshcat, scenario, force_scale(scenario), isolated_point=scenario.isolator is not None))
+            files.append(staging / "replay.html")
         out.mkdir(exist_ok=True)
         for f in files:
             os.replace(f, out / f.name)
@@ -59,6 +87,31 @@ def _run(args) -> int:
             if "force_rms_norm" in m:
                 print(f"  {name:>24s}: force error RMS {m['force_rms_norm']:.4f} N during contact"
                       + (f", peak {m['peak_force_outside_contact']:.4f} N outside" if "peak_force_outside_contact" in m else ""))
+    return 0
+
+
+def _diagram(args) -> int:
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    dot = shutil.which("dot")
+    if dot is None:
+        print("error: the diagram picture needs Graphviz's `dot` program, which is not installed "
+              "(Debian/Ubuntu: apt-get install graphviz; macOS: brew install graphviz)", file=sys.stderr)
+        return 3
+    from diagrams.build import build_diagram
+
+    graph = build_diagram(scenario).diagram.GetGraphvizString(max_depth=1)
+    out = Path(args.out)
+    fmt = out.suffix.lstrip(".") or "svg"
+    proc = subprocess.run([dot, f"-T{fmt}", "-o", str(out)], input=graph, text=True, capture_output=True)
+    if proc.returncode != 0:
+        print(f"error: dot failed: {proc.stderr.strip()}", file=sys.stderr)
+        return 3
+    if not args.quiet:
+        print(f"wrote {out}")
     return 0
 
 
@@ -86,7 +139,16 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scenario", help="scenario YAML file")
     run.add_argument("--out", required=True, help="output directory")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    run.add_argument("--html", action="store_true", help="also write DIR/replay.html, a self-contained 3D replay")
+    run.add_argument("--meshcat", action="store_true", help="serve a live 3D view while the run goes (real time)")
+    run.add_argument("--host", default=None,
+                     help="interface the live view binds to (default: localhost only; '*' for every interface)")
     run.set_defaults(handler=_run)
+    diagram = commands.add_parser("diagram", help="draw the scenario's block diagram (needs Graphviz)")
+    diagram.add_argument("scenario", help="scenario YAML file")
+    diagram.add_argument("--out", required=True, help="picture file, format from its suffix (.svg, .png, .pdf)")
+    diagram.add_argument("--quiet", action="store_true")
+    diagram.set_defaults(handler=_diagram)
     study = commands.add_parser("isolation-study", help="isolation accuracy over random contacts (Sect. 5.2)")
     study.add_argument("--cases", type=int, required=True, help="number of random contacts")
     study.add_argument("--seed", type=int, default=0, help="seed of the whole study")

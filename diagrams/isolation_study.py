@@ -157,6 +157,11 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    from diagrams.plots import plot_isolation_scatter
+
+    fig = plot_isolation_scatter(rows)
+    fig.savefig(path.with_name("scatter.png"), dpi=110)
+    plt.close(fig)
 
 
 class Progress:

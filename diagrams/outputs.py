@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.build import SimulationResult
+from diagrams.plots import plot_force_estimates
 
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 SETTLING_TIME_CONSTANTS = 5.0
@@ -185,32 +186,6 @@ def write_timeseries(result: SimulationResult, path: Path) -> None:
         writer.writerows([[repr(float(v)) for v in row] for row in data])
 
 
-def plot_force_estimates(result: SimulationResult, estimates=None, components=(0, 1, 2), title=None):
-    """Figure: true force and the named estimates, one panel per world-frame component.
-
-    Contact windows are shaded. Returns the matplotlib figure.
-    """
-    import matplotlib.pyplot as plt
-
-    names = [e.name for e in result.scenario.estimates] if estimates is None else list(estimates)
-    residuals = {e.name: e.residuals for e in result.scenario.estimates}
-    fig, axes = plt.subplots(len(components), 1, sharex=True, figsize=(8, 2.3 * len(components) + 0.6),
-                             squeeze=False)
-    for ax, k in zip(axes[:, 0], components):
-        for c in result.scenario.contacts:
-            ax.axvspan(c.start, c.end, color="0.92", lw=0)
-        ax.plot(result.t, result["true_wrench"][:, k], "k", lw=2, label="true")
-        for name in names:
-            ax.plot(result.t, result[name][:, k], lw=1, label=f"{name} ({residuals[name]})")
-        ax.set_ylabel(f"$f_{'xyz'[k]}$ [N]")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper left", fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title or "Contact force in the world frame: true vs estimates")
-    fig.tight_layout()
-    return fig
-
-
 def plot_forces(result: SimulationResult, path: Path) -> None:
     """``plot_force_estimates`` of every estimate, saved to ``path``."""
     import matplotlib
@@ -229,46 +204,3 @@ def write_outputs(result: SimulationResult, directory: Path) -> list[Path]:
     (directory / "metrics.json").write_text(json.dumps(compute_metrics(result), indent=2) + "\n")
     plot_forces(result, directory / "forces.png")
     return [directory / name for name in ("timeseries.csv", "metrics.json", "forces.png")]
-
-
-def plot_isolation_3d(result: SimulationResult, time: float, ax=None):
-    """3D view of the arm at ``time`` with the true and the isolated contact points.
-
-    The arm is drawn as the polyline through its joint origins, in the world
-    frame; the true point comes from the plant's kinematics, the isolated
-    one from the isolator's output.
-    """
-    import matplotlib.pyplot as plt
-
-    from diagrams.contact_forces import _analysis_plant, true_point_in_world
-
-    s = result.scenario
-    i = min(np.searchsorted(result.t, time), len(result.t) - 1)
-    plant, robot = _analysis_plant(s.model)
-    context = plant.CreateDefaultContext()
-    plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][i])
-    chain = [plant.EvalBodyPoseInWorld(context, robot.base).translation()]
-    chain += [plant.CalcRelativeTransform(context, plant.world_frame(), j.frame_on_child()).translation()
-              for j in robot.joints]
-    chain.append(plant.CalcRelativeTransform(context, plant.world_frame(), robot.ee_frame).translation())
-    chain = np.array(chain)
-    if ax is None:
-        ax = plt.figure(figsize=(6, 6)).add_subplot(projection="3d")
-    ax.plot(*chain.T, "-o", color="0.4", lw=3, ms=4, label="arm (joint origins)")
-    for c in s.contacts:
-        if c.start <= result.t[i] < c.end:
-            p = true_point_in_world(s.model, result["robot_state"][i], c.body, c.point)
-            ax.scatter(*p, color="k", s=60, marker="x", label=f"true point ({c.body})")
-            arrow = 0.03 * np.asarray(c.force)  # m per N: the force, ending at its point
-            ax.quiver(*(p - arrow), *arrow, color="k")
-    if "isolator_point_in_world" in result.signals and result["isolator_status"][i, 0] == 1:
-        ax.scatter(*result["isolator_point_in_world"][i], color="C3", s=40, label="isolated point")
-    span = np.ptp(chain, axis=0).max() / 2
-    centre = chain.mean(axis=0)
-    for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
-        set_lim(centre[k] - span, centre[k] + span)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    ax.legend(fontsize=8)
-    return ax

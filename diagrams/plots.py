@@ -1,0 +1,150 @@
+"""Paper-style figures, one place for the command line and the notebooks.
+
+Colours are fixed per observer kind and residual set, in every figure:
+base-joints blue (all) and green (decoupled), centroid-joints orange (all)
+and red (decoupled); the truth is black. Functions return matplotlib
+figures (or axes) and take a ``SimulationResult``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+COLORS = {
+    ("base_joints", "all"): (0.12, 0.47, 0.71),
+    ("base_joints", "decoupled"): (0.17, 0.63, 0.17),
+    ("centroid_joints", "all"): (1.0, 0.50, 0.05),
+    ("centroid_joints", "decoupled"): (0.84, 0.15, 0.16),
+}
+OBSERVER_COLORS = {"base_joints": COLORS[("base_joints", "all")], "centroid_joints": COLORS[("centroid_joints", "decoupled")]}
+
+
+def estimate_color(scenario, name: str):
+    """RGB of an estimate: by its observer's kind and its residual set."""
+    estimate = next(e for e in scenario.estimates if e.name == name)
+    kind = next(o.kind for o in scenario.observers if o.name == estimate.observer)
+    return COLORS[(kind, estimate.residuals)]
+
+
+def plot_force_estimates(result: SimulationResult, estimates=None, components=(0, 1, 2), title=None):
+    """Figure: true force and the named estimates, one panel per world-frame component.
+
+    Contact windows are shaded. Returns the matplotlib figure.
+    """
+    import matplotlib.pyplot as plt
+
+    names = [e.name for e in result.scenario.estimates] if estimates is None else list(estimates)
+    residuals = {e.name: e.residuals for e in result.scenario.estimates}
+    fig, axes = plt.subplots(len(components), 1, sharex=True, figsize=(8, 2.3 * len(components) + 0.6),
+                             squeeze=False)
+    for ax, k in zip(axes[:, 0], components):
+        for c in result.scenario.contacts:
+            ax.axvspan(c.start, c.end, color="0.92", lw=0)
+        ax.plot(result.t, result["true_wrench"][:, k], "k", lw=2, label="true")
+        for name in names:
+            ax.plot(result.t, result[name][:, k], lw=1, color=estimate_color(result.scenario, name),
+                    label=f"{name} ({residuals[name]})")
+        ax.set_ylabel(f"$f_{'xyz'[k]}$ [N]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper left", fontsize=8, ncol=2)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title or "Contact force in the world frame: true vs estimates")
+    fig.tight_layout()
+    return fig
+
+
+def plot_isolation_3d(result: SimulationResult, time: float, ax=None):
+    """3D view of the arm at ``time`` with the true and the isolated contact points.
+
+    The arm is drawn as the polyline through its joint origins, in the world
+    frame; the true point comes from the plant's kinematics, the isolated
+    one from the isolator's output.
+    """
+    import matplotlib.pyplot as plt
+
+    from diagrams.contact_forces import _analysis_plant, true_point_in_world
+
+    s = result.scenario
+    i = min(np.searchsorted(result.t, time), len(result.t) - 1)
+    plant, robot = _analysis_plant(s.model)
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][i])
+    chain = [plant.EvalBodyPoseInWorld(context, robot.base).translation()]
+    chain += [plant.CalcRelativeTransform(context, plant.world_frame(), j.frame_on_child()).translation()
+              for j in robot.joints]
+    chain.append(plant.CalcRelativeTransform(context, plant.world_frame(), robot.ee_frame).translation())
+    chain = np.array(chain)
+    if ax is None:
+        ax = plt.figure(figsize=(6, 6)).add_subplot(projection="3d")
+    ax.plot(*chain.T, "-o", color="0.4", lw=3, ms=4, label="arm (joint origins)")
+    for c in s.contacts:
+        if c.start <= result.t[i] < c.end:
+            p = true_point_in_world(s.model, result["robot_state"][i], c.body, c.point)
+            ax.scatter(*p, color="k", s=60, marker="x", label=f"true point ({c.body})")
+            arrow = 0.03 * np.asarray(c.force)  # m per N: the force, ending at its point
+            ax.quiver(*(p - arrow), *arrow, color="k")
+    if "isolator_point_in_world" in result.signals and result["isolator_status"][i, 0] == 1:
+        ax.scatter(*result["isolator_point_in_world"][i], color="C3", s=40, label="isolated point")
+    span = np.ptp(chain, axis=0).max() / 2
+    centre = chain.mean(axis=0)
+    for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+        set_lim(centre[k] - span, centre[k] + span)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_residuals(result, observer: str, title=None):
+    """An observer's residual channels (force, moment, joints), the contact windows
+    shaded, the detector's thresholds and detections marked when it watched this observer."""
+    import matplotlib.pyplot as plt
+
+    s, t = result.scenario, result.t
+    r = result[f"{observer}_residuals"]
+    groups = [("force [N]", range(0, 3)), ("moment [N m]", range(3, 6)), ("joints [N m]", range(6, r.shape[1]))]
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    watched = s.detector is not None and s.detector.observer == observer
+    for ax, (label, channels) in zip(axes, groups):
+        for c in s.contacts:
+            ax.axvspan(c.start, c.end, color="0.92", lw=0)
+        for k in channels:
+            line, = ax.plot(t, r[:, k], lw=1, label=f"r{k}")
+            if watched and result["detector_thresholds"][-1, k] > 0:
+                ax.axhline(result["detector_thresholds"][-1, k], ls=":", lw=0.8, color=line.get_color())
+        if watched:
+            flag = result["detector_contact"][:, 0]
+            for rise in t[1:][np.diff(flag) > 0.5]:
+                ax.axvline(rise, color="k", lw=0.8)
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7, ncol=7, loc="upper left")
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or f"Residuals of {observer}" + (" (detections: vertical lines)" if watched else ""))
+    fig.tight_layout()
+    return fig
+
+
+def plot_isolation_scatter(rows, title=None):
+    """Isolation study: point error against force, one colour per true link, wrong links hollow."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    links = sorted({r["true_link"] for r in rows})
+    for k, link in enumerate(links):
+        for right in (True, False):
+            pick = [r for r in rows if r["true_link"] == link and r["point_error_m"] not in (None, "")
+                    and (r["found_link"] == r["true_link"]) == right]
+            if not pick:
+                continue
+            x = [float(r["force_error_relative"]) * 100 for r in pick]
+            y = [float(r["point_error_m"]) * 100 for r in pick]
+            ax.scatter(x, y, s=18, color=f"C{k}", facecolors=None if right else "none",
+                       label=link if right else None)
+    ax.set_xlabel("force error [% of |f|]")
+    ax.set_ylabel("point error [cm]")
+    ax.set_yscale("log")
+    ax.legend(fontsize=8, title="true link (hollow: wrong link)")
+    ax.set_title(title or "Isolation accuracy")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,125 @@
+"""3D replay in a real browser, live-view binding, diagram picture, plot functions."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "diagrams" / "scenarios" / "smoke.yaml"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+# Flags that work on a closed network as root (see the machine notes); WebGL through SwiftShader.
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync", "--use-angle=swiftshader",
+                  "--enable-unsafe-swiftshader", "--window-size=1024,768"]
+
+
+def cli(*args, timeout=300):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-m", "diagrams", *args], capture_output=True, text=True, env=env,
+                          timeout=timeout)
+
+
+def chromium(url, profile, *args):
+    return subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args, url],
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def replay(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "smoke"
+    proc = cli("run", str(SMOKE), "--out", str(out), "--html", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    return out / "replay.html"
+
+
+def test_replay_is_self_contained(replay):
+    page = replay.read_text()
+    assert "orbital-contact-legend" in page and "m per N" in page
+    # Everything is inline: no script or stylesheet tag that fetches a file.
+    import re
+
+    assert not re.search(r"<script[^>]*\bsrc=", page) and not re.search(r"<link[^>]*\bhref=", page)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian: apt-get install chromium); "
+                                               ".ci/run installs it, so CI always runs this test")
+def test_replay_renders_in_headless_chromium(replay, tmp_path):
+    from PIL import Image
+
+    shot = tmp_path / "replay.png"
+    proc = chromium(replay.as_uri(), tmp_path / "profile-a", "--virtual-time-budget=1500", f"--screenshot={shot}")
+    assert shot.exists(), proc.stderr[-2000:]
+    pixels = np.asarray(Image.open(shot).convert("RGB")).reshape(-1, 3)
+    assert len(np.unique(pixels, axis=0)) > 100  # a rendered scene, not a blank page
+    dom = chromium(replay.as_uri(), tmp_path / "profile-b", "--virtual-time-budget=6000", "--dump-dom").stdout
+    # One arrow for the true force and one per estimate of the smoke scenario (two).
+    assert 'data-arrows-in-scene="3"' in dom
+
+
+def test_live_view_binds_to_localhost_unless_a_host_is_given():
+    from diagrams.visualization import make_meshcat
+
+    assert make_meshcat().web_url().startswith("http://localhost:")
+    assert make_meshcat(host="127.0.0.1").web_url().startswith("http://127.0.0.1:")
+
+
+def test_live_view_from_the_command_line(tmp_path):
+    proc = cli("run", str(SMOKE), "--out", str(tmp_path / "live"), "--meshcat", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "live view: http://localhost:" in proc.stdout
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed (Debian: apt-get install graphviz); "
+                                                         ".ci/run installs it")
+def test_diagram_picture_names_every_observer_and_estimator(tmp_path):
+    from diagrams.scenario import load_scenario
+
+    scenario = ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"
+    out = tmp_path / "diagram.svg"
+    proc = cli("diagram", str(scenario), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    svg = out.read_text()
+    s = load_scenario(scenario)
+    for name in [o.name for o in s.observers] + [e.name for e in s.estimates]:
+        assert f">{name}<" in svg or f">{name} " in svg or name in svg, name
+    assert "base_velocity_kalman_filter" in svg and "attitude_mekf" in svg
+
+
+def test_diagram_without_graphviz_fails_clearly(tmp_path):
+    env = dict(os.environ, PATH=str(Path(sys.executable).parent), PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-m", "diagrams", "diagram", str(SMOKE), "--out", str(tmp_path / "d.svg")],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 3 and "Graphviz" in proc.stderr
+    assert not (tmp_path / "d.svg").exists()
+
+
+def test_every_plot_function_writes_a_png(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from diagrams.build import simulate
+    from diagrams.isolation_study import run_case
+    from diagrams.plots import plot_force_estimates, plot_isolation_3d, plot_isolation_scatter, plot_residuals
+    from diagrams.scenario import load_scenario
+
+    s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
+    s.duration = 3.6
+    r = simulate(s)
+    figures = {
+        "forces": plot_force_estimates(r),
+        "residuals": plot_residuals(r, "centroid_joints"),
+        "isolation_3d": plot_isolation_3d(r, 3.4).figure,
+        "scatter": plot_isolation_scatter([run_case((0, 5))]),
+    }
+    for name, fig in figures.items():
+        path = tmp_path / f"{name}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        assert path.stat().st_size > 10_000, name
