@@ -148,3 +148,28 @@ def plot_isolation_scatter(rows, title=None):
     ax.set_title(title or "Isolation accuracy")
     fig.tight_layout()
     return fig
+
+
+def plot_isolated_force(result, reference_estimate=None, title=None):
+    """Paper Fig. 5: the force reconstructed at the isolated point (isolator output)
+    against the truth, and optionally an estimate at the true point."""
+    import matplotlib.pyplot as plt
+
+    t = result.t
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 6))
+    for k, ax in enumerate(axes):
+        for c in result.scenario.contacts:
+            ax.axvspan(c.start, c.end, color="0.92", lw=0)
+        ax.plot(t, result["true_wrench"][:, k], "k", lw=2, label="true")
+        if reference_estimate is not None:
+            ax.plot(t, result[reference_estimate][:, k], lw=1, color=estimate_color(result.scenario, reference_estimate),
+                    alpha=0.6, label=f"{reference_estimate} (at the true point)")
+        ax.plot(t, result["isolator_force_in_world"][:, k], ".", ms=3, color=(0.55, 0.0, 0.0),
+                label="eq. 25 at the isolated point")
+        ax.set_ylabel(f"$f_{'xyz'[k]}$ [N]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or "Force at the isolated contact point (Fig. 5)")
+    fig.tight_layout()
+    return fig

@@ -106,7 +106,13 @@ def test_every_plot_function_writes_a_png(tmp_path):
 
     from diagrams.build import simulate
     from diagrams.isolation_study import run_case
-    from diagrams.plots import plot_force_estimates, plot_isolation_3d, plot_isolation_scatter, plot_residuals
+    from diagrams.plots import (
+        plot_force_estimates,
+        plot_isolated_force,
+        plot_isolation_3d,
+        plot_isolation_scatter,
+        plot_residuals,
+    )
     from diagrams.scenario import load_scenario
 
     s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
@@ -116,6 +122,7 @@ def test_every_plot_function_writes_a_png(tmp_path):
         "forces": plot_force_estimates(r),
         "residuals": plot_residuals(r, "centroid_joints"),
         "isolation_3d": plot_isolation_3d(r, 3.4).figure,
+        "isolated_force": plot_isolated_force(r, "cj_decoupled_true_point"),
         "scatter": plot_isolation_scatter([run_case((0, 5))]),
     }
     for name, fig in figures.items():
