@@ -18,11 +18,18 @@ from pathlib import Path
 from diagrams.scenario import ScenarioError, load_scenario
 
 
-def _run(args) -> int:
+def _load(path):
+    """The scenario at ``path``, or None after printing what is wrong with it."""
     try:
-        scenario = load_scenario(args.scenario)
+        return load_scenario(path)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
+        return None
+
+
+def _run(args) -> int:
+    scenario = _load(args.scenario)
+    if scenario is None:
         return 2
     from diagrams.build import simulate
     from diagrams.outputs import compute_metrics, write_outputs
@@ -91,10 +98,8 @@ def _run(args) -> int:
 
 
 def _diagram(args) -> int:
-    try:
-        scenario = load_scenario(args.scenario)
-    except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
+    scenario = _load(args.scenario)
+    if scenario is None:
         return 2
     dot = shutil.which("dot")
     if dot is None:
