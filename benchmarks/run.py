@@ -1,8 +1,8 @@
-"""Timing of the demo simulation and of the per-sample dynamics, on one core.
+"""Timing of the shipped scenarios, the per-sample dynamics and one isolation, on one core.
 
     python benchmarks/run.py [--repeats 5]
 
-Writes benchmarks/results/demo.json and prints a table. Each figure is the
+Writes benchmarks/results/timing.json and prints a table. Each figure is the
 median of the repeats, with the min-max spread.
 """
 
@@ -29,18 +29,40 @@ def per_call_us(fn, calls):
     return (time.perf_counter() - start) / calls * 1e6
 
 
+def isolation_case():
+    """A locator and the noiseless residuals of a contact on link 4 (paper_fig5's)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.robot import add_orbital_plant
+    from observers.contact_isolation import ContactLocator
+    from observers.dynamics import contact_map
+
+    builder = DiagramBuilder()
+    plant, scene_graph, robot = add_orbital_plant(builder)
+    locator = ContactLocator(plant, scene_graph, robot)
+    q = np.radians([0, 40, 0, 110, 0, 45, 0])
+    point = np.array([-0.0409, -0.0439, 0.65])
+    residuals = contact_map(locator.dynamics, q, plant.GetBodyByName("link4"), point, "centroid_joints") @ np.r_[
+        -10.0, 5.0, 8.0, 0.0, 0.0, 0.0]
+    return locator, residuals, q
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    scenario = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_sect6_3.yaml")
-    walls = []
-    for _ in range(args.repeats):
-        walls.append(simulate(scenario, built=build_diagram(scenario)).wall_time)
+    runs = {}
+    for name in ("paper_sect6_3", "paper_fig3_fig4", "paper_fig5"):
+        scenario = load_scenario(ROOT / "diagrams" / "scenarios" / f"{name}.yaml")
+        walls = [simulate(scenario, built=build_diagram(scenario)).wall_time for _ in range(args.repeats)]
+        runs[name] = {"simulated_s": scenario.duration, "wall_s": {"median": float(np.median(walls)),
+                      "min": min(walls), "max": max(walls)},
+                      "real_time_factor": float(scenario.duration / np.median(walls))}
     plant, robot = make_orbital_plant("paper_robot")
     dyn = FreeFloatingDynamics(plant, robot)
     rng = np.random.default_rng(0)
     context = plant.CreateDefaultContext()
+    locator, residuals, q_iso = isolation_case()
     costs = {"mass_matrix_and_derivatives (AutoDiff)": [], "centroidal_terms": [],
              "drake CalcMassMatrix + CalcBiasTerm": []}
     for _ in range(args.repeats):
@@ -52,16 +74,21 @@ def main():
         costs["centroidal_terms"].append(per_call_us(lambda: centroidal_terms(M, dM), 200))
         costs["drake CalcMassMatrix + CalcBiasTerm"].append(
             per_call_us(lambda: (plant.CalcMassMatrix(context), plant.CalcBiasTerm(context)), 200))
+        costs.setdefault("isolation, decoupled, 7 links", []).append(
+            per_call_us(lambda: locator.isolate(residuals, q_iso, "decoupled"), 20))
+        costs.setdefault("isolation, all_residuals", []).append(
+            per_call_us(lambda: locator.isolate(residuals, q_iso, "all_residuals"), 20))
     results = {
         "machine": platform.platform(), "python": platform.python_version(), "repeats": args.repeats,
-        "demo_wall_s": {"median": float(np.median(walls)), "min": min(walls), "max": max(walls)},
-        "demo_real_time_factor": float(scenario.duration / np.median(walls)),
+        "scenarios": runs,
         "per_call_us": {k: {"median": float(np.median(v)), "min": min(v), "max": max(v)} for k, v in costs.items()},
     }
-    out = ROOT / "benchmarks" / "results" / "demo.json"
+    out = ROOT / "benchmarks" / "results" / "timing.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"demo (paper_sect6_3, {scenario.duration:g} s): median {results['demo_wall_s']['median']:.2f} s wall "
-          f"[{min(walls):.2f}, {max(walls):.2f}], {results['demo_real_time_factor']:.1f}x real time")
+    for name, run in runs.items():
+        w = run["wall_s"]
+        print(f"{name:>16s} ({run['simulated_s']:g} s): median {w['median']:.2f} s wall [{w['min']:.2f}, {w['max']:.2f}], "
+              f"{run['real_time_factor']:.1f}x real time")
     for k, v in results["per_call_us"].items():
         print(f"  {k:>42s}: {v['median']:8.1f} us [{v['min']:.1f}, {v['max']:.1f}]")
     print(f"wrote {out}")
