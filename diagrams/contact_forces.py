@@ -12,7 +12,7 @@ from pydrake.multibody.tree import Body, MultibodyForces
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
-from observers.dynamics import FreeFloatingDynamics, centroidal_terms
+from observers.dynamics import FreeFloatingDynamics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,5 +145,5 @@ class ExternalGeneralizedForce(LeafSystem):
         Q_paper = np.concatenate([R.T @ Q[self._lin], R.T @ Q[self._ang], Q[self._joints]])
         if self._coordinates == "centroid_joints":
             q = x[self._q_index]
-            Q_paper = centroidal_terms(self._dynamics.mass_matrix(q)).force_map() @ Q_paper
+            Q_paper = self._dynamics.centroidal(q).force_map() @ Q_paper
         output.SetFromVector(Q_paper)

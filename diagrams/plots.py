@@ -26,7 +26,7 @@ def estimate_color(scenario, name: str):
     return COLORS[(kind, estimate.residuals)]
 
 
-def plot_force_estimates(result: SimulationResult, estimates=None, components=(0, 1, 2), title=None):
+def plot_force_estimates(result, estimates=None, components=(0, 1, 2), title=None):
     """Figure: true force and the named estimates, one panel per world-frame component.
 
     Contact windows are shaded. Returns the matplotlib figure.
@@ -53,7 +53,7 @@ def plot_force_estimates(result: SimulationResult, estimates=None, components=(0
     return fig
 
 
-def plot_isolation_3d(result: SimulationResult, time: float, ax=None):
+def plot_isolation_3d(result, time: float, ax=None):
     """3D view of the arm at ``time`` with the true and the isolated contact points.
 
     The arm is drawn as the polyline through its joint origins, in the world

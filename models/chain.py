@@ -59,7 +59,7 @@ def chain_urdf(
     """
     if joint_offsets is not None and len(joint_offsets) != len(links) - 1:
         raise ValueError("joint_offsets needs one entry per link after the first")
-    out = [f'<?xml version="1.0"?>', f'<robot name="{name}">']
+    out = ['<?xml version="1.0"?>', f'<robot name="{name}">']
     ix, iy, iz = base.inertia
     sx, sy, sz = base.size
     out += [

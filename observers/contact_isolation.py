@@ -48,7 +48,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from observers.dynamics import FreeFloatingDynamics, centroidal_terms, contact_map, cross
+from observers.dynamics import FreeFloatingDynamics, contact_map, cross
 from observers.geometry import entry_point, link_primitives
 
 METHODS = ("all_residuals", "decoupled")
@@ -142,7 +142,7 @@ class ContactLocator:
             f, m = residuals[:3], residuals[3:6]
             if np.linalg.norm(f) < self.min_force:
                 return IsolationResult("no_intersection")
-            ref = (centroidal_terms(self.dynamics.mass_matrix(q)).p_bc
+            ref = (self.dynamics.centroidal(q).p_bc
                    if self.coordinates == "centroid_joints" else np.zeros(3))
             p0, u = _line(f, m)
             for i in range(len(self.robot.links)):

@@ -100,6 +100,7 @@ class FreeFloatingDynamics:
         self._seed = seed
         self._world = plant.world_frame()
         self._last_q, self._last_M_dM = None, None
+        self._last_M_q, self._last_M, self._last_terms = None, None, None
 
     # -- configuration -----------------------------------------------------
     def _set_q(self, q: np.ndarray) -> None:
@@ -115,10 +116,21 @@ class FreeFloatingDynamics:
 
     # -- inertia -------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """``M(q)`` of eq. 2, paper order, (6+n) x (6+n)."""
+        """``M(q)`` of eq. 2, paper order, (6+n) x (6+n). Read-only; the last one is kept."""
+        if self._last_M_q is not None and np.array_equal(q, self._last_M_q):
+            return self._last_M
         self._set_q(q)
-        M = self.plant.CalcMassMatrix(self._context)
-        return M[np.ix_(self.v_index, self.v_index)]
+        M = self.plant.CalcMassMatrix(self._context)[np.ix_(self.v_index, self.v_index)]
+        M.flags.writeable = False
+        self._last_M_q, self._last_M, self._last_terms = np.array(q, dtype=float), M, None
+        return M
+
+    def centroidal(self, q: np.ndarray) -> "CentroidalTerms":
+        """``centroidal_terms(M(q))`` (no derivatives), kept for the last configuration."""
+        M = self.mass_matrix(q)
+        if self._last_terms is None:
+            self._last_terms = centroidal_terms(M)
+        return self._last_terms
 
     def mass_matrix_and_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``M(q)`` and ``dM/dq`` as an (n, 6+n, 6+n) array, exact (AutoDiff).
@@ -290,5 +302,5 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
     if coordinates == "base_joints":
         return A
     if coordinates == "centroid_joints":
-        return centroidal_terms(dynamics.mass_matrix(q)).force_map() @ A
+        return dynamics.centroidal(q).force_map() @ A
     raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")

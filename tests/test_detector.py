@@ -11,7 +11,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from diagrams.build import simulate
 from diagrams.outputs import compute_metrics
-from diagrams.scenario import DetectorConfig, JointMotionConfig, ObserverConfig, load_scenario
+from diagrams.scenario import JointMotionConfig, load_scenario
 from observers.contact_detector import ContactDetector
 
 H = 0.005

@@ -46,7 +46,7 @@ def test_total_mass_cm_and_inertia_at_stretched_configuration(paper):
     plant, robot, context = paper
     assert plant.CalcTotalMass(context) == pytest.approx(sum(v[1] for v in TABLE_1.values()))
     # q = 0: arm straight up the base z axis from the +z face centre (z = 0.6 m).
-    z, moments, inertia_zz, inertia_xx = 0.6, 0.0, 250.0, 280.0
+    z, moments, inertia_zz = 0.6, 0.0, 250.0
     total = 375.0
     for name in [f"link{i}" for i in range(1, 8)]:
         length, mass, ix, iy, iz = TABLE_1[name]

@@ -1,6 +1,5 @@
 """Every notebook runs top to bottom (short durations via ORBITAL_CONTACT_QUICK)."""
 
-import os
 from pathlib import Path
 
 import nbformat

@@ -10,7 +10,6 @@ velocity.
 
 import numpy as np
 import pytest
-from pydrake.systems.framework import BasicVector
 
 from observers import BaseJointsObserver, CentroidJointsObserver, ObserverGains, centroidal_terms
 from observers.centroid_joints_observer import centroid_joint_rates
