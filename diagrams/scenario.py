@@ -256,8 +256,8 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
         raw = yaml_load_data(data)
     except Exception as e:  # a YAML syntax error
         raise ScenarioError(f"{where}: not valid YAML: {e}") from None
-    if raw is None:
-        raw = {}
+    if raw is None:  # an empty document: every field at its default
+        raw, data = {}, "{}"
     _check(raw, Scenario, "")
     preset = raw.get("sensors", "ideal")
     if preset not in SENSOR_PRESETS:

@@ -53,7 +53,7 @@ class ObserverGains:
         for name in ("force", "moment", "joints"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"{where}.{name} must be a positive finite number (1/s), got {value!r}")
+                raise ValueError(f"{where}.{name}: must be a positive finite number (1/s), got {value!r}")
 
     def diagonal(self, n: int) -> np.ndarray:
         return np.concatenate([np.full(3, float(self.force)), np.full(3, float(self.moment)),

@@ -64,7 +64,7 @@ BAD_CASES = {
     "wrong type": ("duration: fast\n", "duration: expected a number"),
     "unknown body": ("contacts: [{body: link8, force: [1, 0, 0], start: 0.1, end: 0.2}]\n", "contacts[0].body: unknown body 'link8'"),
     "unknown observer": ("observers: [{name: a}]\nestimates: [{name: e, observer: b}]\n", "estimates[0].observer: unknown observer 'b'"),
-    "negative gain": ("observers: [{name: a, gains: {moment: -3}}]\n", "observers[0].gains.moment must be a positive"),
+    "negative gain": ("observers: [{name: a, gains: {moment: -3}}]\n", "observers[0].gains.moment: must be a positive"),
     "contact outside the run": ("duration: 1.0\ncontacts: [{body: link7, force: [1, 0, 0], start: 0.5, end: 1.5}]\n",
                                 "contacts[0].end: 1.5 s is after the end of the run"),
 }
@@ -107,3 +107,18 @@ def test_isolation_study_rejects_bad_arguments(tmp_path):
     proc = run_cli("isolation-study", "--cases", "0", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--cases" in proc.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_same_scenario_and_seed_give_identical_files_in_two_processes(tmp_path):
+    text = (ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml").read_text()
+    text = text.replace("duration: 6.0", "duration: 1.0").replace("start: 2.5, end: 3.5", "start: 0.4, end: 0.8")
+    scenario = tmp_path / "noisy.yaml"
+    scenario.write_text(text)
+    outputs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        proc = run_cli("run", str(scenario), "--out", str(out), "--quiet")
+        assert proc.returncode == 0, proc.stderr
+        outputs.append((out / "timeseries.csv").read_bytes())
+    assert outputs[0] == outputs[1]
+    assert len(outputs[0]) > 100_000

@@ -1,0 +1,77 @@
+"""Property tests: random mutations of valid scenario files either load or fail with
+``ScenarioError`` naming a field; never another exception."""
+
+import copy
+import math
+from pathlib import Path
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pydrake.common.yaml import yaml_dump, yaml_load_data
+
+from diagrams.scenario import Scenario, ScenarioError, load_scenario
+
+SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml"))
+BASES = [yaml_load_data(p.read_text()) for p in SCENARIOS]
+
+values = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**6, 10**6),
+    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+    st.lists(st.floats(-1e3, 1e3), max_size=8), st.dictionaries(st.text(max_size=5), st.integers(), max_size=3))
+
+
+def paths(node, prefix=()):
+    """Every key/index path of a nested YAML structure."""
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from paths(v, prefix + (i,))
+
+
+def mutate(data, path, action, value, key):
+    data = copy.deepcopy(data)
+    if not path:
+        return value if action == "replace" else data
+    parent = data
+    for p in path[:-1]:
+        parent = parent[p]
+    last = path[-1]
+    if action == "replace":
+        parent[last] = value
+    elif action == "delete":
+        del parent[last]
+    elif action == "add_key" and isinstance(parent[last], dict):
+        parent[last][key] = value
+    return data
+
+
+@st.composite
+def mutated_scenarios(draw):
+    base = draw(st.sampled_from(BASES))
+    data = base
+    for _ in range(draw(st.integers(1, 3))):
+        all_paths = list(paths(data))
+        path = draw(st.sampled_from(all_paths))
+        action = draw(st.sampled_from(["replace", "delete", "add_key"]))
+        data = mutate(data, path, action, draw(values), draw(st.text(min_size=1, max_size=6)))
+    return data
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mutated_scenarios())
+def test_mutated_scenarios_load_or_fail_with_a_named_field(data):
+    try:
+        text = yaml_dump(data)
+    except Exception:  # not representable as YAML at all (e.g. a non-string key): nothing to load
+        return
+    try:
+        scenario = load_scenario(data=text)
+    except ScenarioError as e:
+        message = str(e)
+        assert ":" in message and message.split(":")[0].strip(), message
+        return
+    assert isinstance(scenario, Scenario)
+    assert math.isfinite(scenario.duration) and scenario.duration > 0
