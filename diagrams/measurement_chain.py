@@ -86,6 +86,11 @@ class Measurements:
         builder.Connect(self.base_attitude, estimator.GetInputPort("base_attitude"))
 
 
+def outages(scenario: Scenario, kind: str):
+    """The ``(start, end)`` windows of the scenario's faults of ``kind``."""
+    return [(f.start, f.end) for f in scenario.faults if f.kind == kind]
+
+
 def _noisy(builder, system, ideal_port, size, period, distribution=RandomDistribution.kGaussian):
     system = builder.AddSystem(system)
     builder.Connect(ideal_port, system.GetInputPort("ideal"))
@@ -128,7 +133,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
 
     # Attitude and angular velocity.
     if s.attitude == "mekf":
-        tracker = builder.AddSystem(StarTracker(sp.star_tracker))
+        tracker = builder.AddSystem(StarTracker(sp.star_tracker, outages(s, "star_tracker_outage")))
         builder.Connect(truth.GetOutputPort("base_attitude"), tracker.GetInputPort("base_attitude"))
         builder.Connect(add_random_source(builder, 3, tracker.period).get_output_port(), tracker.random_port)
         mekf = builder.AddSystem(AttitudeMEKF(h, attitude_filter_parameters(s)))
@@ -143,7 +148,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
 
     # Base linear velocity.
     if s.base_velocity == "kalman":
-        camera = builder.AddSystem(TargetCamera(sp.camera))
+        camera = builder.AddSystem(TargetCamera(sp.camera, outages(s, "camera_outage")))
         builder.Connect(truth.GetOutputPort("base_attitude"), camera.base_attitude_port)
         builder.Connect(truth.GetOutputPort("base_position"), camera.base_position_port)
         builder.Connect(add_random_source(builder, 3, camera.period).get_output_port(), camera.random_port)

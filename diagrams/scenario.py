@@ -137,6 +137,19 @@ class IsolatorConfig:
 
 
 @dataclasses.dataclass
+class FaultConfig:
+    """A sensor fault during ``[start, end)``. Kinds so far: ``camera_outage``
+    and ``star_tracker_outage`` (no measurements; the filters only predict)."""
+
+    kind: str = ""
+    start: float = 0.0  # s
+    end: float = 0.0  # s
+
+
+FAULT_KINDS = ("camera_outage", "star_tracker_outage")
+
+
+@dataclasses.dataclass
 class IntegratorConfig:
     """Passed to Drake's ``SimulatorConfig``."""
 
@@ -178,6 +191,7 @@ class Scenario:
     estimates: typing.List[EstimateConfig] = dataclasses.field(default_factory=list)
     detector: typing.Optional[DetectorConfig] = None
     isolator: typing.Optional[IsolatorConfig] = None
+    faults: typing.List[FaultConfig] = dataclasses.field(default_factory=list)
 
 
 # -- structural check of raw YAML against the dataclasses ---------------------
@@ -401,6 +415,12 @@ def validate_scenario(s: Scenario) -> None:
         _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
         _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
     _validate_sensors(s)
+    for i, f in enumerate(s.faults):
+        path = f"faults[{i}]"
+        if f.kind not in FAULT_KINDS:
+            raise ScenarioError(f"{path}.kind: must be one of {', '.join(FAULT_KINDS)}; got {f.kind!r}")
+        if not 0 <= f.start < f.end <= s.duration:
+            raise ScenarioError(f"{path}.end: the window [{f.start}, {f.end}) s must lie in the run (0 to {s.duration} s)")
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):

@@ -220,12 +220,18 @@ class UniformNoiseAdder(LeafSystem):
 
 class _CorrelatedSampler(LeafSystem):
     """Common part of the camera and the star tracker: eq. 39 error state,
-    a measurement, and the time it was taken."""
+    a measurement, and the time it was taken.
 
-    def __init__(self, params: CorrelatedNoiseParameters, measurement_size: int, name: str):
+    ``outages``: ``(start, end)`` windows (s) with no measurement: the last
+    sample and its time are kept, so the filters see nothing new and only
+    predict.
+    """
+
+    def __init__(self, params: CorrelatedNoiseParameters, measurement_size: int, name: str, outages=()):
         super().__init__()
         self.set_name(name)
         self.params = params
+        self.outages = [(float(a), float(b)) for a, b in outages]
         self.period = 1.0 / params.rate
         self._K = correlation_factor(params.rate, params.correlation_time)
         self.random_port = self.DeclareVectorInputPort("random", 3)
@@ -245,6 +251,9 @@ class _CorrelatedSampler(LeafSystem):
         discrete_state.get_mutable_vector(self._state).SetFromVector(value)
 
     def _update(self, context, discrete_state) -> None:
+        t = context.get_time()
+        if any(start <= t < end for start, end in self.outages):
+            return
         e = context.get_discrete_state(self._state).get_value()[self._m:self._m + 3]
         e_next = correlated_noise_step(e, self.random_port.Eval(context), self.params.sigma, self._K)
         self._store(context, discrete_state, e_next)
@@ -265,8 +274,8 @@ class TargetCamera(_CorrelatedSampler):
     Output ports: ``position`` (3, m, in B), ``sample_time`` (1, s).
     """
 
-    def __init__(self, params: CameraParameters):
-        super().__init__(params, 3, "camera")
+    def __init__(self, params: CameraParameters, outages=()):
+        super().__init__(params, 3, "camera", outages)
         self._p_WT = np.asarray(params.target_position, float)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
@@ -288,8 +297,8 @@ class StarTracker(_CorrelatedSampler):
     ``[w, x, y, z]``), ``sample_time`` (1, s).
     """
 
-    def __init__(self, params: CorrelatedNoiseParameters):
-        super().__init__(params, 4, "star_tracker")
+    def __init__(self, params: CorrelatedNoiseParameters, outages=()):
+        super().__init__(params, 4, "star_tracker", outages)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.attitude_port = self.DeclareVectorOutputPort(
             "attitude", 4, lambda c, o: o.SetFromVector(self._measurement(c)),

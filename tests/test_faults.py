@@ -1,0 +1,60 @@
+"""Sensor faults: a camera outage through the contact (paper Sect. 6.3's remark)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from diagrams.build import simulate
+from diagrams.outputs import compute_metrics
+from diagrams.scenario import FaultConfig, ScenarioError, load_scenario
+
+COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
+OUTAGE = (1.5, 4.5)  # 3 s, spanning the contact at 2.5-3.5 s
+
+
+@pytest.fixture(scope="module")
+def runs():
+    base = load_scenario(COMPARISON)
+    outage = dataclasses.replace(base, faults=[FaultConfig("camera_outage", *OUTAGE)])
+    return simulate(base), simulate(outage)
+
+
+def rms_change(a, b, name, mask):
+    return np.sqrt(np.mean(np.sum((a[name][mask, :3] - b[name][mask, :3]) ** 2, axis=1)))
+
+
+def test_camera_outage_leaves_the_centroid_decoupled_estimate_alone(runs):
+    """The velocity estimate degrades without the camera; the centroid-joints decoupled
+    estimate does not read it. The base-joints estimates do: they change with it. (Over
+    3 s they even improve, because what hurts them is the jump at each camera update,
+    not a slowly drifting velocity: the residuals see d/dt of the velocity error.)"""
+    normal, outage = runs
+    settled = (normal.t >= 2.5 + 5 / 30) & (normal.t < 3.5)
+    m_normal = compute_metrics(normal)["estimates"]
+    assert rms_change(outage, normal, "cj_decoupled", settled) < 0.02 * m_normal["cj_decoupled"]["force_rms_norm"]
+    for name in ("bj_decoupled", "bj_all"):
+        assert rms_change(outage, normal, name, settled) > 0.5 * m_normal[name]["force_rms_norm"], name
+    error = {k: np.linalg.norm(r["kalman_velocity"] - r["true_base_linear_velocity"], axis=1)
+             for k, r in (("normal", normal), ("outage", outage))}
+    end = np.searchsorted(normal.t, OUTAGE[1] - 0.05)
+    assert error["outage"][end] > 1.5 * error["normal"][end]
+
+
+def test_kalman_covariance_grows_during_the_outage_and_recovers(runs):
+    normal, outage = runs
+    variance = outage["kalman_velocity_covariance"][:, [0, 4, 8]].sum(axis=1)
+    t = outage.t
+    at = lambda time: variance[np.searchsorted(t, time)]  # noqa: E731
+    assert at(4.45) > 2 * at(1.45)  # grows while the camera is out
+    assert np.all(np.diff(variance[(t >= OUTAGE[0] + 0.01) & (t < OUTAGE[1])]) >= -1e-15)  # only predictions
+    assert at(5.9) < 0.5 * at(4.45)  # and comes back once it sees again
+    normal_variance = normal["kalman_velocity_covariance"][:, [0, 4, 8]].sum(axis=1)
+    np.testing.assert_allclose(variance[t < OUTAGE[0]], normal_variance[t < OUTAGE[0]])
+
+
+def test_unknown_fault_kind_is_rejected():
+    with pytest.raises(ScenarioError, match=r"faults\[0\]\.kind: must be one of camera_outage, star_tracker_outage"):
+        load_scenario(data="faults: [{kind: gremlins, start: 0.1, end: 0.2}]")
+    with pytest.raises(ScenarioError, match=r"faults\[0\]\.end: the window"):
+        load_scenario(data="duration: 1.0\nfaults: [{kind: camera_outage, start: 0.5, end: 2.0}]")
