@@ -45,7 +45,7 @@ from diagrams.controllers import (
 from diagrams.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
 from diagrams.measurements import FreeFloatingStateSensor
 from diagrams.robot import add_orbital_plant
-from diagrams.scenario import Scenario, sensor_parameters, validate_scenario
+from diagrams.scenario import Scenario, sensor_faults, sensor_parameters, validate_scenario
 from diagrams.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
 from observers.contact_detector import ContactDetector
@@ -172,7 +172,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     joint_command = joint_pd.joint_torques_port
     if sample_period > 0:
         measurements.joint_torques = add_torque_sensor(
-            builder, joint_command, sensor_parameters(s).joint_torques.sigma, sample_period)
+            builder, joint_command, sensor_parameters(s).joint_torques.sigma, sample_period,
+            sensor_faults(s, "joint_torques"))
     else:
         measurements.joint_torques = joint_command
 

@@ -38,7 +38,13 @@ from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from diagrams.measurements import FreeFloatingStateSensor
-from diagrams.scenario import Scenario, attitude_filter_parameters, kalman_filter_parameters, sensor_parameters
+from diagrams.scenario import (
+    Scenario,
+    attitude_filter_parameters,
+    kalman_filter_parameters,
+    sensor_faults,
+    sensor_parameters,
+)
 from diagrams.sensors import (
     ImuNoise,
     StarTracker,
@@ -86,11 +92,6 @@ class Measurements:
         builder.Connect(self.base_attitude, estimator.GetInputPort("base_attitude"))
 
 
-def outages(scenario: Scenario, kind: str):
-    """The ``(start, end)`` windows of the scenario's faults of ``kind``."""
-    return [(f.start, f.end) for f in scenario.faults if f.kind == kind]
-
-
 def _noisy(builder, system, ideal_port, size, period, distribution=RandomDistribution.kGaussian):
     system = builder.AddSystem(system)
     builder.Connect(ideal_port, system.GetInputPort("ideal"))
@@ -119,12 +120,15 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
     builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel_ideal.get_body_accelerations_input_port())
-    gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro"), gyro_ideal.get_measurement_output_port(), 6, h)
-    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer"),
+    gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro", sensor_faults(s, "gyro")),
+                  gyro_ideal.get_measurement_output_port(), 6, h)
+    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", sensor_faults(s, "accelerometer")),
                    accel_ideal.get_measurement_output_port(), 6, h)
-    encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders"),
+    encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders",
+                                                 sensor_faults(s, "joint_encoders")),
                       truth.GetOutputPort("joint_positions"), n, h)
-    rates = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors"),
+    rates = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors",
+                                              sensor_faults(s, "joint_rates")),
                    truth.GetOutputPort("joint_velocities"), n, h)
 
     extra = {"gyro": gyro.measurement_port, "gyro_bias": gyro.bias_port,
@@ -133,7 +137,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
 
     # Attitude and angular velocity.
     if s.attitude == "mekf":
-        tracker = builder.AddSystem(StarTracker(sp.star_tracker, outages(s, "star_tracker_outage")))
+        tracker = builder.AddSystem(StarTracker(sp.star_tracker, sensor_faults(s, "star_tracker")))
         builder.Connect(truth.GetOutputPort("base_attitude"), tracker.GetInputPort("base_attitude"))
         builder.Connect(add_random_source(builder, 3, tracker.period).get_output_port(), tracker.random_port)
         mekf = builder.AddSystem(AttitudeMEKF(h, attitude_filter_parameters(s)))
@@ -148,7 +152,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
 
     # Base linear velocity.
     if s.base_velocity == "kalman":
-        camera = builder.AddSystem(TargetCamera(sp.camera, outages(s, "camera_outage")))
+        camera = builder.AddSystem(TargetCamera(sp.camera, sensor_faults(s, "camera")))
         builder.Connect(truth.GetOutputPort("base_attitude"), camera.base_attitude_port)
         builder.Connect(truth.GetOutputPort("base_position"), camera.base_position_port)
         builder.Connect(add_random_source(builder, 3, camera.period).get_output_port(), camera.random_port)
@@ -173,10 +177,11 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
                         base_attitude=attitude, base_position=held.GetOutputPort("base_position"), extra=extra)
 
 
-def add_torque_sensor(builder: DiagramBuilder, command: OutputPort, sigma: float, period: float) -> OutputPort:
+def add_torque_sensor(builder: DiagramBuilder, command: OutputPort, sigma: float, period: float,
+                      faults=()) -> OutputPort:
     """Joint torque sensors: the (already sampled) command plus uniform noise."""
     size = command.size()
-    adder = builder.AddSystem(UniformNoiseAdder(size, sigma, "joint_torque_sensors"))
+    adder = builder.AddSystem(UniformNoiseAdder(size, sigma, "joint_torque_sensors", faults, period))
     builder.Connect(command, adder.signal_port)
     builder.Connect(add_random_source(builder, size, period, RandomDistribution.kUniform).get_output_port(),
                     adder.random_port)

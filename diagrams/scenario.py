@@ -138,15 +138,24 @@ class IsolatorConfig:
 
 @dataclasses.dataclass
 class FaultConfig:
-    """A sensor fault during ``[start, end)``. Kinds so far: ``camera_outage``
-    and ``star_tracker_outage`` (no measurements; the filters only predict)."""
+    """A sensor fault during ``[start, end)`` (``diagrams.sensors.Fault``).
+
+    ``camera_outage`` / ``star_tracker_outage``: no measurements (the filters
+    only predict). On any ``sensor``: ``freeze`` (repeats its last sample),
+    ``spike`` (adds ``magnitude``), ``nan`` (NaN samples), ``failure`` (reads
+    zero); ``channel`` picks one component (-1: all).
+    """
 
     kind: str = ""
     start: float = 0.0  # s
     end: float = 0.0  # s
+    sensor: str = ""  # gyro | accelerometer | joint_encoders | joint_rates | joint_torques | camera | star_tracker
+    channel: int = -1
+    magnitude: float = 0.0  # for spike, in the sensor's unit
 
 
-FAULT_KINDS = ("camera_outage", "star_tracker_outage")
+FAULT_KINDS = ("camera_outage", "star_tracker_outage", "freeze", "spike", "nan", "failure")
+SENSOR_NAMES = ("gyro", "accelerometer", "joint_encoders", "joint_rates", "joint_torques", "camera", "star_tracker")
 
 
 @dataclasses.dataclass
@@ -285,6 +294,19 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
 
 # -- resolved parameters -------------------------------------------------------------
 
+def sensor_faults(s: "Scenario", sensor: str):
+    """The ``diagrams.sensors.Fault``s of the scenario on ``sensor``."""
+    from diagrams.sensors import Fault
+
+    out = []
+    for f in s.faults:
+        if f.kind == f"{sensor}_outage":
+            out.append(Fault("outage", f.start, f.end))
+        elif f.sensor == sensor and not f.kind.endswith("_outage"):
+            out.append(Fault(f.kind, f.start, f.end, f.channel, f.magnitude))
+    return out
+
+
 def sensor_parameters(s: Scenario) -> SensorParameters:
     if s.sensors not in SENSOR_PRESETS:
         raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {s.sensors!r}")
@@ -415,12 +437,24 @@ def validate_scenario(s: Scenario) -> None:
         _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
         _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
     _validate_sensors(s)
+    sizes = {"gyro": 3, "accelerometer": 3, "joint_encoders": n, "joint_rates": n, "joint_torques": n,
+             "camera": 3, "star_tracker": 4}
     for i, f in enumerate(s.faults):
         path = f"faults[{i}]"
         if f.kind not in FAULT_KINDS:
             raise ScenarioError(f"{path}.kind: must be one of {', '.join(FAULT_KINDS)}; got {f.kind!r}")
         if not 0 <= f.start < f.end <= s.duration:
             raise ScenarioError(f"{path}.end: the window [{f.start}, {f.end}) s must lie in the run (0 to {s.duration} s)")
+        if s.sample_rate <= 0:
+            raise ScenarioError(f"{path}: sensor faults need sampled sensors (sample_rate > 0)")
+        if f.kind.endswith("_outage"):
+            continue
+        if f.sensor not in SENSOR_NAMES:
+            raise ScenarioError(f"{path}.sensor: must be one of {', '.join(SENSOR_NAMES)}; got {f.sensor!r}")
+        if not -1 <= f.channel < sizes[f.sensor]:
+            raise ScenarioError(f"{path}.channel: {f.sensor} has channels 0 to {sizes[f.sensor] - 1} (-1: all); got {f.channel}")
+        if f.sensor == "joint_torques" and f.kind == "freeze":
+            raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, nan or spike")
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):

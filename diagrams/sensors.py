@@ -131,6 +131,47 @@ def uniform_noise(u, sigma: float):
     return sigma * math.sqrt(3.0) * (2.0 * u - 1.0)
 
 
+# -- faults -------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Fault:
+    """A sensor fault during ``[start, end)`` (s), on one channel or all (``channel=-1``).
+
+    Kinds: ``outage`` (no sample is taken: camera, star tracker), ``freeze``
+    (the sensor repeats its last sample), ``spike`` (adds ``magnitude``),
+    ``nan`` (NaN samples), ``failure`` (reads zero).
+    """
+
+    kind: str
+    start: float
+    end: float
+    channel: int = -1
+    magnitude: float = 0.0
+
+    def active(self, t: float) -> bool:
+        return self.start <= t < self.end
+
+
+def apply_faults(faults, t: float, value: np.ndarray, last: np.ndarray):
+    """``(value, frozen)``: the sample after the faults active at ``t``."""
+    value = np.array(value, dtype=float)
+    frozen = False
+    for f in faults:
+        if not f.active(t):
+            continue
+        idx = slice(None) if f.channel < 0 else f.channel
+        if f.kind in ("freeze", "outage"):
+            value[idx] = np.asarray(last, float)[idx]
+            frozen = True
+        elif f.kind == "spike":
+            value[idx] += f.magnitude
+        elif f.kind == "nan":
+            value[idx] = np.nan
+        elif f.kind == "failure":
+            value[idx] = 0.0
+    return value, frozen
+
+
 # -- systems -------------------------------------------------------------------------
 
 def add_random_source(builder, size: int, period: float, distribution=RandomDistribution.kGaussian):
@@ -147,10 +188,10 @@ class ImuNoise(LeafSystem):
     for analysis).
     """
 
-    def __init__(self, period: float, params: ImuNoiseParameters, name: str):
+    def __init__(self, period: float, params: ImuNoiseParameters, name: str, faults=()):
         super().__init__()
         self.set_name(name)
-        self.period, self.params = period, params
+        self.period, self.params, self.faults = period, params, list(faults)
         self.ideal_port = self.DeclareVectorInputPort("ideal", 3)
         self.random_port = self.DeclareVectorInputPort("random", 6)
         self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(3), params.initial_bias]))
@@ -163,9 +204,10 @@ class ImuNoise(LeafSystem):
             prerequisites_of_calc={self.xd_ticket()})
 
     def _update(self, context, discrete_state) -> None:
-        b = context.get_discrete_state(self._state).get_value()[3:]
+        last = context.get_discrete_state(self._state).get_value()
         w = self.random_port.Eval(context)
-        y, b_next = imu_noise_step(self.ideal_port.Eval(context), b, w[:3], w[3:], self.params, self.period)
+        y, b_next = imu_noise_step(self.ideal_port.Eval(context), last[3:], w[:3], w[3:], self.params, self.period)
+        y, _ = apply_faults(self.faults, context.get_time(), y, last[:3])
         discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([y, b_next]))
 
     def latch(self, context) -> None:
@@ -180,10 +222,10 @@ class WhiteNoiseSampler(LeafSystem):
     Output port: ``measurement`` (size).
     """
 
-    def __init__(self, size: int, period: float, sigma: float, name: str):
+    def __init__(self, size: int, period: float, sigma: float, name: str, faults=()):
         super().__init__()
         self.set_name(name)
-        self.period, self.sigma = period, sigma
+        self.period, self.sigma, self.faults = period, sigma, list(faults)
         self.ideal_port = self.DeclareVectorInputPort("ideal", size)
         self.random_port = self.DeclareVectorInputPort("random", size)
         self._state = self.DeclareDiscreteState(size)
@@ -191,8 +233,9 @@ class WhiteNoiseSampler(LeafSystem):
         self.measurement_port = self.DeclareStateOutputPort("measurement", self._state)
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            self.ideal_port.Eval(context) + self.sigma * self.random_port.Eval(context))
+        y = self.ideal_port.Eval(context) + self.sigma * self.random_port.Eval(context)
+        y, _ = apply_faults(self.faults, context.get_time(), y, context.get_discrete_state(self._state).get_value())
+        discrete_state.get_mutable_vector(self._state).SetFromVector(y)
 
     def latch(self, context) -> None:
         context.SetDiscreteState(self._state, self.ideal_port.Eval(context))
@@ -206,32 +249,44 @@ class UniformNoiseAdder(LeafSystem):
     Input ports: ``signal``, ``random``. Output port: ``measurement``.
     """
 
-    def __init__(self, size: int, sigma: float, name: str):
+    def __init__(self, size: int, sigma: float, name: str, faults=(), period: float = 0.0):
         super().__init__()
         self.set_name(name)
-        self.sigma = sigma
+        self.sigma, self.faults, self.period = sigma, list(faults), period
+        if self.faults and not period > 0:
+            raise ValueError("faults on a sampled signal need its sample period")
         self.signal_port = self.DeclareVectorInputPort("signal", size)
         self.random_port = self.DeclareVectorInputPort("random", size)
-        self.measurement_port = self.DeclareVectorOutputPort(
-            "measurement", size,
-            lambda c, o: o.SetFromVector(self.signal_port.Eval(c) + uniform_noise(self.random_port.Eval(c), self.sigma)),
-            prerequisites_of_calc={self.all_input_ports_ticket()})
+        # Faults switch at sample instants, so the measurement stays constant over each sample.
+        tickets = {self.all_input_ports_ticket()} | ({self.time_ticket()} if self.faults else set())
+        self.measurement_port = self.DeclareVectorOutputPort("measurement", size, self._calc,
+                                                             prerequisites_of_calc=tickets)
+
+    def _calc(self, context, output) -> None:
+        y = self.signal_port.Eval(context) + uniform_noise(self.random_port.Eval(context), self.sigma)
+        if self.faults:
+            t_k = np.floor(context.get_time() / self.period + 1e-9) * self.period
+            if any(f.kind == "freeze" for f in self.faults):
+                raise ValueError("joint torque sensors: a freeze fault needs a sampled sensor; use failure or nan")
+            y, _ = apply_faults(self.faults, t_k, y, y)
+        output.SetFromVector(y)
 
 
 class _CorrelatedSampler(LeafSystem):
     """Common part of the camera and the star tracker: eq. 39 error state,
     a measurement, and the time it was taken.
 
-    ``outages``: ``(start, end)`` windows (s) with no measurement: the last
-    sample and its time are kept, so the filters see nothing new and only
-    predict.
+    ``faults`` (``Fault``): an ``outage`` takes no sample (the last one and
+    its time are kept, so the filters see nothing new and only predict); a
+    ``freeze`` repeats the last measurement as if new; ``spike``, ``nan`` and
+    ``failure`` change the measurement.
     """
 
-    def __init__(self, params: CorrelatedNoiseParameters, measurement_size: int, name: str, outages=()):
+    def __init__(self, params: CorrelatedNoiseParameters, measurement_size: int, name: str, faults=()):
         super().__init__()
         self.set_name(name)
         self.params = params
-        self.outages = [(float(a), float(b)) for a, b in outages]
+        self.faults = list(faults)
         self.period = 1.0 / params.rate
         self._K = correlation_factor(params.rate, params.correlation_time)
         self.random_port = self.DeclareVectorInputPort("random", 3)
@@ -247,12 +302,14 @@ class _CorrelatedSampler(LeafSystem):
         raise NotImplementedError
 
     def _store(self, context, discrete_state, e) -> None:
-        value = np.concatenate([self._measure(context, e), e, [context.get_time()]])
+        last = context.get_discrete_state(self._state).get_value()[:self._m]
+        measured, _ = apply_faults(self.faults, context.get_time(), self._measure(context, e), last)
+        value = np.concatenate([measured, e, [context.get_time()]])
         discrete_state.get_mutable_vector(self._state).SetFromVector(value)
 
     def _update(self, context, discrete_state) -> None:
         t = context.get_time()
-        if any(start <= t < end for start, end in self.outages):
+        if any(f.kind == "outage" and f.active(t) for f in self.faults):
             return
         e = context.get_discrete_state(self._state).get_value()[self._m:self._m + 3]
         e_next = correlated_noise_step(e, self.random_port.Eval(context), self.params.sigma, self._K)
@@ -274,8 +331,8 @@ class TargetCamera(_CorrelatedSampler):
     Output ports: ``position`` (3, m, in B), ``sample_time`` (1, s).
     """
 
-    def __init__(self, params: CameraParameters, outages=()):
-        super().__init__(params, 3, "camera", outages)
+    def __init__(self, params: CameraParameters, faults=()):
+        super().__init__(params, 3, "camera", faults)
         self._p_WT = np.asarray(params.target_position, float)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
@@ -297,8 +354,8 @@ class StarTracker(_CorrelatedSampler):
     ``[w, x, y, z]``), ``sample_time`` (1, s).
     """
 
-    def __init__(self, params: CorrelatedNoiseParameters, outages=()):
-        super().__init__(params, 4, "star_tracker", outages)
+    def __init__(self, params: CorrelatedNoiseParameters, faults=()):
+        super().__init__(params, 4, "star_tracker", faults)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.attitude_port = self.DeclareVectorOutputPort(
             "attitude", 4, lambda c, o: o.SetFromVector(self._measurement(c)),

@@ -75,7 +75,12 @@ class MomentumObserver(LeafSystem):
     Output ports:
 
     - ``residuals`` (6+n): ``[force (N); moment (N m); joints (N m)]``
-    - ``momentum`` (6+n): the measured generalized momentum ``p``
+    - ``valid`` (1): 1 while the observer integrates good inputs; 0 while
+      an input is not finite and in the sample after (the residual is then
+      held at its last good value and the integral frozen)
+    - ``input_health`` (7): 1 per finite input, in the input port order
+    - ``momentum`` (6+n): the measured generalized momentum ``p`` (NaN
+      while an input is not finite)
     - ``momentum_rate`` (6+n): its rate without external forces, ``beta``
 
     Subclasses implement ``_momentum_and_rate(context) -> (p, beta)``.
@@ -104,26 +109,39 @@ class MomentumObserver(LeafSystem):
         self.base_force_port = self.DeclareVectorInputPort("base_force", 3)
         self.base_moment_port = self.DeclareVectorInputPort("base_moment", 3)
 
+        self._input_ports = [self.joint_positions_port, self.joint_velocities_port, self.base_angular_velocity_port,
+                             self.base_linear_velocity_port, self.joint_torques_port, self.base_force_port,
+                             self.base_moment_port]
         self._x_index = self.DeclareContinuousState(6 + n)
+        # (p, beta, health): health has one flag per input port, p and beta are None when
+        # an input is not finite.
         self._momentum_cache = self.DeclareCacheEntry(
             "momentum_and_rate",
-            ValueProducer(allocate=lambda: AbstractValue.Make((np.zeros(6 + n), np.zeros(6 + n))),
+            ValueProducer(allocate=lambda: AbstractValue.Make((None, None, np.ones(7, bool))),
                           calc=self._calc_momentum_and_rate),
             prerequisites_of_calc={self.all_input_ports_ticket()})
         if self.sample_period > 0:
-            self._xk_index = self.DeclareDiscreteState(6 + n)
-            self.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0, self._latch_momentum_estimate)
+            # [x_k (6+n); residual held while inputs are bad (6+n); recovering (1)]
+            self._xk_index = self.DeclareDiscreteState(2 * (6 + n) + 1)
+            self.DeclarePeriodicUnrestrictedUpdateEvent(self.sample_period, 0.0, self._on_sample)
             state_ticket = self.xd_ticket()
         else:
             state_ticket = self.xc_ticket()
         self.residuals_port = self.DeclareVectorOutputPort(
             "residuals", 6 + n, self._calc_residuals,
             prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+        self.valid_port = self.DeclareVectorOutputPort(
+            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._integrating(c))),
+            prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+        self.input_health_port = self.DeclareVectorOutputPort(
+            "input_health", 7, lambda c, o: o.SetFromVector(self._momentum_cache.Eval(c)[2].astype(float)),
+            prerequisites_of_calc={self._momentum_cache.ticket()})
+        nan = np.full(6 + n, np.nan)
         self.momentum_port = self.DeclareVectorOutputPort(
-            "momentum", 6 + n, lambda c, o: o.SetFromVector(self._momentum_cache.Eval(c)[0]),
+            "momentum", 6 + n, lambda c, o: o.SetFromVector(self._momentum_or(c, 0, nan)),
             prerequisites_of_calc={self._momentum_cache.ticket()})
         self.momentum_rate_port = self.DeclareVectorOutputPort(
-            "momentum_rate", 6 + n, lambda c, o: o.SetFromVector(self._momentum_cache.Eval(c)[1]),
+            "momentum_rate", 6 + n, lambda c, o: o.SetFromVector(self._momentum_or(c, 1, nan)),
             prerequisites_of_calc={self._momentum_cache.ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_momentum)
 
@@ -137,35 +155,84 @@ class MomentumObserver(LeafSystem):
                 self.base_angular_velocity_port.Eval(context))
 
     def _calc_momentum_and_rate(self, context, value) -> None:
+        health = np.array([np.all(np.isfinite(port.Eval(context))) for port in self._input_ports])
+        if not health.all():
+            value.set_value((None, None, health))
+            return
         p, beta = self._momentum_and_rate(context)
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(beta))):
-            raise RuntimeError(
-                f"{self.get_name()}: non-finite momentum or rate at t={context.get_time()}; "
-                "check the observer inputs for NaN or inf")
-        value.set_value((p, beta))
+            raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
+                               f"t={context.get_time()}")
+        value.set_value((p, beta, health))
+
+    def _momentum_or(self, context, index, fallback):
+        value = self._momentum_cache.Eval(context)[index]
+        return fallback if value is None else value
+
+    # -- health ------------------------------------------------------------------
+    def _xd(self, context):
+        return context.get_discrete_state(self._xk_index).get_value()
+
+    def _integrating(self, context) -> bool:
+        """Inputs finite, and not in the sample right after a fault (see ``_on_sample``)."""
+        if self._momentum_cache.Eval(context)[0] is None:
+            return False
+        return self.sample_period == 0 or self._xd(context)[-1] == 0.0
 
     # -- Drake callbacks -----------------------------------------------------------
     def _momentum_estimate(self, context) -> np.ndarray:
         """``x`` (continuous inputs) or its value latched at the last sample."""
         if self.sample_period > 0:
-            return context.get_discrete_state(self._xk_index).get_value()
+            return self._xd(context)[:6 + self.n]
         return context.get_continuous_state_vector().CopyToVector()
 
     def _initialize_momentum(self, context, state) -> None:
-        p, _ = self._momentum_cache.Eval(context)
+        p, _, health = self._momentum_cache.Eval(context)
+        if p is None:
+            names = [port.get_name() for port, ok in zip(self._input_ports, health) if not ok]
+            raise RuntimeError(f"{self.get_name()}: non-finite inputs at the start: {', '.join(names)}")
         state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(p)
         if self.sample_period > 0:
-            state.get_mutable_discrete_state(self._xk_index).SetFromVector(p)
+            state.get_mutable_discrete_state(self._xk_index).SetFromVector(
+                np.concatenate([p, np.zeros(6 + self.n), [0.0]]))
 
-    def _latch_momentum_estimate(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector(self._xk_index).SetFromVector(
-            context.get_continuous_state_vector().CopyToVector())
+    def _on_sample(self, context, state) -> None:
+        """At ``t_k``, with the inputs of the sample that ends: latch ``x``, or deal with a fault.
+
+        While an input is not finite the observer does not integrate and holds
+        its last residual. In the first good sample after a fault it still
+        holds ("recovering"); at the end of it, ``x`` restarts from that sample's
+        momentum predicted to ``t_k``, so the residual starts again from zero
+        instead of carrying the momentum the fault hid.
+        """
+        m = 6 + self.n
+        xd = self._xd(context).copy()
+        p, beta, _ = self._momentum_cache.Eval(context)
+        x = context.get_continuous_state_vector().CopyToVector()
+        if p is None:
+            xd[-1] = 1.0  # a fault: hold, and recover later
+        elif xd[-1] == 1.0:
+            restart = p + beta * self.sample_period
+            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(restart)
+            xd[:m], xd[-1] = restart, 0.0
+        else:
+            xd[m:2 * m] = self._K * (p - xd[:m])  # the residual of the sample that ends
+            xd[:m] = x
+        state.get_mutable_discrete_state(self._xk_index).SetFromVector(xd)
 
     def _calc_residuals(self, context, output: BasicVector) -> None:
-        p, _ = self._momentum_cache.Eval(context)
-        output.SetFromVector(self._K * (p - self._momentum_estimate(context)))
+        if self._integrating(context):
+            p = self._momentum_cache.Eval(context)[0]
+            output.SetFromVector(self._K * (p - self._momentum_estimate(context)))
+        elif self.sample_period > 0:
+            output.SetFromVector(self._xd(context)[6 + self.n:2 * (6 + self.n)])
+        else:  # continuous inputs keep no residual to hold
+            output.SetFromVector(np.zeros(6 + self.n))
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
-        _, beta = self._momentum_cache.Eval(context)
+        if not self._integrating(context):
+            derivatives.get_mutable_vector().SetZero()
+            return
+        beta = self._momentum_cache.Eval(context)[1]
         r = self.residuals_port.Eval(context)
         derivatives.get_mutable_vector().SetFromVector(beta + r)

@@ -119,10 +119,13 @@ def test_bad_gains_and_sample_period_are_rejected(robot_model):
         BaseJointsObserver(plant, robot, sample_period=-0.01, dynamics=dyn)
 
 
-def test_non_finite_input_raises_with_the_time(robot_model):
+def test_non_finite_input_is_flagged_not_integrated(robot_model):
     _, plant, robot, dyn, _ = robot_model
     observer = CentroidJointsObserver(plant, robot, dynamics=dyn)
     context, _ = fixed_inputs(observer, np.random.default_rng(1))
+    assert observer.valid_port.Eval(context)[0] == 1.0
     observer.GetInputPort("joint_torques").FixValue(context, np.full(dyn.n, np.nan))
-    with pytest.raises(RuntimeError, match="non-finite"):
-        observer.residuals_port.Eval(context)
+    assert observer.valid_port.Eval(context)[0] == 0.0
+    np.testing.assert_array_equal(observer.input_health_port.Eval(context), [1, 1, 1, 1, 0, 1, 1])
+    assert np.all(np.isfinite(observer.residuals_port.Eval(context)))
+    np.testing.assert_array_equal(observer.EvalTimeDerivatives(context).CopyToVector(), 0.0)
