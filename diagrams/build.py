@@ -161,7 +161,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
                              max_velocity=np.radians(m.max_velocity_deg),
                              acceleration=np.radians(m.acceleration_deg)) for m in s.joint_motions]
     if sample_period > 0:
-        joint_pd = builder.AddSystem(JointPdController(kp, kd))
+        joint_pd = builder.AddSystem(JointPdController(kp, kd, period=sample_period))
         reference = builder.AddSystem(SampledJointReference(targets, moves, sample_period))
         builder.Connect(reference.joint_reference_port, joint_pd.joint_reference_port)
     else:
@@ -182,7 +182,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         bkp, bkd = base_attitude_gains(dynamics, q0, s.base_control.frequency_hz, s.base_control.damping_ratio)
     else:  # a free base: zero gains, zero commands
         bkp, bkd = np.zeros(3), np.zeros(3)
-    base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd))
+    base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd, period=sample_period))
     builder.Connect(measurements.base_attitude, base_controller.GetInputPort("base_attitude"))
     builder.Connect(measurements.base_angular_velocity, base_controller.GetInputPort("base_angular_velocity"))
     measurements.base_force = base_controller.GetOutputPort("base_force")
@@ -224,6 +224,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         measurements.connect_observer(builder, observer)
         observers[o.name] = observer
         log(f"{o.name}_residuals", observer.residuals_port)
+        log(f"{o.name}_valid", observer.valid_port)
         if ground_truth:
             truth = builder.AddSystem(ExternalGeneralizedForce(plant, robot, o.kind))
             truth.set_name(f"{o.name}_truth")
@@ -238,7 +239,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     for e in s.estimates:
         estimator = builder.AddSystem(WrenchEstimator(
             plant, plant.GetBodyByName(e.body, robot.instance), e.point, coordinates=kinds[e.observer],
-            residuals=e.residuals, force_only=e.force_only, dynamics=dynamics))
+            residuals=e.residuals, force_only=e.force_only, dynamics=dynamics, sample_period=sample_period))
         estimator.set_name(e.name)
         measurements.connect_estimator(builder, estimator, observers[e.observer])
         estimators[e.name] = estimator

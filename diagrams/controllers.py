@@ -28,6 +28,7 @@ from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms
+from observers.health import LastGoodValue, finite
 
 
 def joint_pd_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
@@ -49,7 +50,9 @@ def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequenc
 class JointPdController(LeafSystem):
     """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)``.
 
-    ``kp``, ``kd``: n x n gain matrices (or length-n diagonals).
+    ``kp``, ``kd``: n x n gain matrices (or length-n diagonals). With
+    ``period > 0``, while a measurement is not finite the last good command is
+    held (output ``valid`` is then 0).
     Input ports: ``joint_positions`` (n, rad), ``joint_velocities`` (n,
     rad/s) and, unless a fixed ``reference`` ``[q_ref; qdot_ref]`` is
     given, ``joint_reference`` (2n). Output port: ``joint_torques`` (n, N m).
@@ -58,7 +61,7 @@ class JointPdController(LeafSystem):
     every integrator stage.)
     """
 
-    def __init__(self, kp, kd, reference=None):
+    def __init__(self, kp, kd, reference=None, period: float = 0.0):
         super().__init__()
         self.set_name("joint_pd")
         self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
@@ -70,15 +73,23 @@ class JointPdController(LeafSystem):
             self.joint_reference_port = self.DeclareVectorInputPort("joint_reference", 2 * n)
         else:
             self._reference = np.asarray(reference, float).reshape(2 * n)
+        self._held = LastGoodValue(self, n, self._command, period)
         self.joint_torques_port = self.DeclareVectorOutputPort(
-            "joint_torques", n, self._calc, prerequisites_of_calc={self.all_input_ports_ticket()})
+            "joint_torques", n, lambda c, o: o.SetFromVector(self._held.value(c)),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
+        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
 
-    def _calc(self, context, output) -> None:
+    def _command(self, context):
         n = self._n
         reference = self._reference if self._reference is not None else self.joint_reference_port.Eval(context)
-        e_q = reference[:n] - self.joint_positions_port.Eval(context)
-        e_qd = reference[n:] - self.joint_velocities_port.Eval(context)
-        output.SetFromVector(self._kp @ e_q + self._kd @ e_qd)
+        q, qd = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)
+        if not finite(q, qd, reference):
+            return None
+        return self._kp @ (reference[:n] - q) + self._kd @ (reference[n:] - qd)
+
+    def latch(self, context) -> None:
+        self._held.latch(context)
 
 
 class BaseAttitudeController(LeafSystem):
@@ -93,7 +104,7 @@ class BaseAttitudeController(LeafSystem):
     ``base_moment`` (3, N m, about B, in B).
     """
 
-    def __init__(self, target_attitude, kp, kd):
+    def __init__(self, target_attitude, kp, kd, period: float = 0.0):
         super().__init__()
         self.set_name("base_attitude_controller")
         quat = np.asarray(target_attitude, dtype=float)
@@ -104,16 +115,21 @@ class BaseAttitudeController(LeafSystem):
         self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
         self.DeclareVectorOutputPort("base_force", 3, lambda c, o: o.SetFromVector(np.zeros(3)),
                                      prerequisites_of_calc={self.nothing_ticket()})
-        self.DeclareVectorOutputPort("base_moment", 3, self._calc_moment,
-                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+        self._held = LastGoodValue(self, 3, self._moment, period)
+        self.DeclareVectorOutputPort("base_moment", 3, lambda c, o: o.SetFromVector(self._held.value(c)),
+                                     prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
 
-    def _calc_moment(self, context, output) -> None:
+    def _moment(self, context):
         quat = self.base_attitude_port.Eval(context)
+        w = self.base_angular_velocity_port.Eval(context)
+        if not finite(quat, w) or np.linalg.norm(quat) == 0:
+            return None
         R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
         error = self._R_target.inverse().multiply(R).ToAngleAxis()
-        theta = error.axis() * error.angle()
-        w = self.base_angular_velocity_port.Eval(context)
-        output.SetFromVector(-self._kp * theta - self._kd * w)
+        return -self._kp * error.axis() * error.angle() - self._kd * w
+
+    def latch(self, context) -> None:
+        self._held.latch(context)
 
 
 class BaseActuator(LeafSystem):

@@ -146,6 +146,7 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         builder.Connect(tracker.sample_time_port, mekf.star_tracker_sample_time_port)
         attitude, angular_velocity = mekf.attitude_port, mekf.angular_velocity_port
         extra.update(star_tracker=tracker.attitude_port, mekf_attitude=attitude, mekf_gyro_bias=mekf.GetOutputPort("gyro_bias"),
+                     mekf_valid=mekf.GetOutputPort("valid"),
                      mekf_attitude_covariance=mekf.GetOutputPort("attitude_covariance"))
     else:
         attitude, angular_velocity = held.GetOutputPort("base_attitude"), gyro.measurement_port
@@ -164,7 +165,8 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         linear_velocity = kalman.base_linear_velocity_port
         extra.update(camera=camera.position_port, kalman_velocity=linear_velocity,
                      kalman_velocity_covariance=kalman.GetOutputPort("velocity_covariance"),
-                     kalman_accelerometer_bias=kalman.GetOutputPort("accelerometer_bias"))
+                     kalman_accelerometer_bias=kalman.GetOutputPort("accelerometer_bias"),
+                     kalman_valid=kalman.GetOutputPort("valid"))
     elif s.base_velocity == "white_noise":
         noisy = _noisy(builder, WhiteNoiseSampler(3, h, s.base_velocity_white_noise, "base_velocity_noise"),
                        truth.GetOutputPort("base_linear_velocity"), 3, h)

@@ -62,7 +62,11 @@ class AttitudeMEKF(LeafSystem):
     ``star_tracker_sample_time`` (1, s).
     Output ports: ``attitude`` (4, ``R_WB`` as ``[w, x, y, z]``),
     ``angular_velocity`` (3, rad/s, the current gyro sample minus the
-    estimated bias), ``gyro_bias`` (3), ``attitude_covariance`` (9, rad^2).
+    estimated bias; a non-finite sample stays non-finite, for the blocks
+    that read it to see and flag), ``gyro_bias`` (3), ``attitude_covariance`` (9, rad^2),
+    ``valid`` (1: 0 after a step that met a non-finite input; a non-finite
+    gyro sample is replaced by the last finite one, a non-finite star-tracker
+    sample is skipped).
     """
 
     def __init__(self, period: float, params: AttitudeFilterParameters):
@@ -77,8 +81,9 @@ class AttitudeMEKF(LeafSystem):
         self.gyro_port = self.DeclareVectorInputPort("gyro", 3)
         self.star_tracker_attitude_port = self.DeclareVectorInputPort("star_tracker_attitude", 4)
         self.star_tracker_sample_time_port = self.DeclareVectorInputPort("star_tracker_sample_time", 1)
-        # [q (4); b (3); P (36); time of the last star-tracker sample used (1)]
-        self._state = self.DeclareDiscreteState(np.concatenate([[1.0], np.zeros(3 + 3 + 36 + 1)]))
+        # [q (4); b (3); P (36); time of the last star-tracker sample used (1);
+        #  last finite gyro sample (3); inputs finite? (1)]
+        self._state = self.DeclareDiscreteState(np.concatenate([[1.0], np.zeros(3 + 3 + 36 + 1 + 3), [1.0]]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         ticket = {self.xd_ticket()}
         self.attitude_port = self.DeclareVectorOutputPort(
@@ -87,6 +92,8 @@ class AttitudeMEKF(LeafSystem):
             "angular_velocity", 3, lambda c, o: o.SetFromVector(self.gyro_port.Eval(c) - self._value(c)[4:7]),
             prerequisites_of_calc={self.xd_ticket(), self.input_port_ticket(self.gyro_port.get_index())})
         self.DeclareVectorOutputPort("gyro_bias", 3, lambda c, o: o.SetFromVector(self._value(c)[4:7]),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, self._value(c)[47]),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "attitude_covariance", 9, lambda c, o: o.SetFromVector(self._value(c)[7:43].reshape(6, 6)[:3, :3].ravel()),
@@ -100,18 +107,26 @@ class AttitudeMEKF(LeafSystem):
     def _value(self, context):
         return context.get_discrete_state(self._state).get_value()
 
+
     def latch(self, context) -> None:
         """Start at the current star-tracker sample with zero bias."""
         p = self.params
         P0 = np.diag([p.star_tracker_sigma**2] * 3 + [p.initial_gyro_bias_sigma**2] * 3)
         q = self.star_tracker_attitude_port.Eval(context)
+        if not np.all(np.isfinite(q)):
+            raise RuntimeError("attitude_mekf: the first star-tracker sample is not finite")
+        w = self.gyro_port.Eval(context)
         context.SetDiscreteState(self._state, np.concatenate([
-            q / np.linalg.norm(q), np.zeros(3), P0.ravel(), self.star_tracker_sample_time_port.Eval(context)]))
+            q / np.linalg.norm(q), np.zeros(3), P0.ravel(), self.star_tracker_sample_time_port.Eval(context),
+            np.where(np.isfinite(w), w, 0.0), [1.0]]))
 
     def _update(self, context, discrete_state) -> None:
         value = self._value(context)
         q, b, P, t_last = value[0:4], value[4:7].copy(), value[7:43].reshape(6, 6), value[43]
-        w = self.gyro_port.Eval(context) - b
+        w_measured = self.gyro_port.Eval(context)
+        ok = bool(np.all(np.isfinite(w_measured)))
+        w_measured = w_measured if ok else value[44:47]  # the last finite sample stands in
+        w = w_measured - b
         dt = self.period
         F = np.zeros((6, 6))
         F[:3, :3] = -skew(w)
@@ -121,14 +136,18 @@ class AttitudeMEKF(LeafSystem):
         P = Phi @ P @ Phi.T + Q
         t_meas = self.star_tracker_sample_time_port.Eval(context)[0]
         if t_meas > t_last:
-            # The attitude the filter predicts for the sample's time.
-            q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
-            residual = attitude_error(q_meas_time, self.star_tracker_attitude_port.Eval(context))
-            H = np.hstack([np.eye(3), np.zeros((3, 3))])
-            dx, P = joseph_update(np.zeros(6), P, residual, H, self._R)
-            q = quaternion_multiply(q, rotation_quaternion(dx[:3]))
-            b = b + dx[3:]
+            measured = self.star_tracker_attitude_port.Eval(context)
+            if np.all(np.isfinite(measured)):  # a non-finite sample is skipped
+                # The attitude the filter predicts for the sample's time.
+                q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
+                residual = attitude_error(q_meas_time, measured)
+                H = np.hstack([np.eye(3), np.zeros((3, 3))])
+                dx, P = joseph_update(np.zeros(6), P, residual, H, self._R)
+                q = quaternion_multiply(q, rotation_quaternion(dx[:3]))
+                b = b + dx[3:]
+            else:
+                ok = False
             t_last = t_meas
         q = q / np.linalg.norm(q)
         discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([q, b, (0.5 * (P + P.T)).ravel(), [t_last]]))
+            np.concatenate([q, b, (0.5 * (P + P.T)).ravel(), [t_last], w_measured, [float(ok)]]))

@@ -63,7 +63,10 @@ class BaseVelocityKalmanFilter(LeafSystem):
     ``camera_sample_time`` (1, s).
     Output ports: ``base_linear_velocity`` (3, m/s, B), ``target_position``
     (3, m, B), ``accelerometer_bias`` (3, m/s^2), ``velocity_covariance``
-    (9, row-major 3x3, (m/s)^2).
+    (9, row-major 3x3, (m/s)^2), ``valid`` (1: 0 after a step that met a
+    non-finite input; such IMU samples are replaced by the last finite ones
+    and such camera samples skipped, so the filter only predicts through
+    them and its covariance says so).
     """
 
     def __init__(self, period: float, params: KalmanFilterParameters, initial_velocity=(0.0, 0.0, 0.0)):
@@ -81,8 +84,9 @@ class BaseVelocityKalmanFilter(LeafSystem):
         self.acceleration_port = self.DeclareVectorInputPort("acceleration", 3)
         self.camera_position_port = self.DeclareVectorInputPort("camera_position", 3)
         self.camera_sample_time_port = self.DeclareVectorInputPort("camera_sample_time", 1)
-        # [x = (p, v, b) (9); P (81); time of the last camera sample used (1)]
-        self._state = self.DeclareDiscreteState(9 + 81 + 1)
+        # [x = (p, v, b) (9); P (81); time of the last camera sample used (1);
+        #  last finite gyro and accelerometer samples (6); inputs finite? (1)]
+        self._state = self.DeclareDiscreteState(9 + 81 + 1 + 6 + 1)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         ticket = {self.xd_ticket()}
         self.DeclareVectorOutputPort("target_position", 3, lambda c, o: o.SetFromVector(self._x(c)[0:3]),
@@ -93,6 +97,9 @@ class BaseVelocityKalmanFilter(LeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "velocity_covariance", 9, lambda c, o: o.SetFromVector(self._P(c)[3:6, 3:6].ravel()),
+            prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "valid", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._state).get_value()[97]),
             prerequisites_of_calc=ticket)
         E = np.eye(3)
         self._Qc = np.zeros((9, 9))
@@ -106,22 +113,30 @@ class BaseVelocityKalmanFilter(LeafSystem):
     def _P(self, context):
         return context.get_discrete_state(self._state).get_value()[9:90].reshape(9, 9)
 
-    def _pack(self, x, P, t_last):
-        return np.concatenate([x, P.ravel(), [t_last]])
+    def _pack(self, x, P, t_last, imu, ok):
+        return np.concatenate([x, P.ravel(), [t_last], imu, [float(ok)]])
 
     def latch(self, context) -> None:
         """Start at the current camera sample, ``v_b = initial_velocity``, zero bias."""
         p = self.params
         P0 = np.diag([p.camera_sigma**2] * 3 + [p.initial_velocity_sigma**2] * 3
                      + [p.initial_accelerometer_bias_sigma**2] * 3)
-        x0 = np.concatenate([self.camera_position_port.Eval(context), self._v0, np.zeros(3)])
-        context.SetDiscreteState(self._state, self._pack(x0, P0, self.camera_sample_time_port.Eval(context)[0]))
+        camera = self.camera_position_port.Eval(context)
+        if not np.all(np.isfinite(camera)):
+            raise RuntimeError("base_velocity_kalman_filter: the first camera sample is not finite")
+        x0 = np.concatenate([camera, self._v0, np.zeros(3)])
+        imu = np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
+        imu = np.where(np.isfinite(imu), imu, 0.0)
+        context.SetDiscreteState(self._state, self._pack(x0, P0, self.camera_sample_time_port.Eval(context)[0], imu, True))
 
     def _update(self, context, discrete_state) -> None:
         value = context.get_discrete_state(self._state).get_value()
         x, P, t_last = value[:9].copy(), value[9:90].reshape(9, 9), value[90]
-        w = self.angular_velocity_port.Eval(context)
-        a = self.acceleration_port.Eval(context)
+        # A non-finite IMU sample is not used: the last finite one stands in for it.
+        imu = np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
+        ok = bool(np.all(np.isfinite(imu)))
+        imu = imu if ok else value[91:97]
+        w, a = imu[:3], imu[3:]
         W = skew(w)
         E, Z = np.eye(3), np.zeros((3, 3))
         F = np.block([[-W, -E, Z], [Z, -W, -E], [Z, Z, Z]])
@@ -133,8 +148,12 @@ class BaseVelocityKalmanFilter(LeafSystem):
         P = Phi @ P @ Phi.T + Q
         t_meas = self.camera_sample_time_port.Eval(context)[0]
         if t_meas > t_last:
-            lag = context.get_time() - t_meas
-            H = np.hstack([E + lag * W, lag * E, Z])
-            x, P = joseph_update(x, P, self.camera_position_port.Eval(context) - H @ x, H, self._R)
+            camera = self.camera_position_port.Eval(context)
+            if np.all(np.isfinite(camera)):  # a non-finite sample is skipped
+                lag = context.get_time() - t_meas
+                H = np.hstack([E + lag * W, lag * E, Z])
+                x, P = joseph_update(x, P, camera - H @ x, H, self._R)
+            else:
+                ok = False
             t_last = t_meas
-        discrete_state.get_mutable_vector(self._state).SetFromVector(self._pack(x, 0.5 * (P + P.T), t_last))
+        discrete_state.get_mutable_vector(self._state).SetFromVector(self._pack(x, 0.5 * (P + P.T), t_last, imu, ok))

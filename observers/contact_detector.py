@@ -91,6 +91,8 @@ class ContactDetector(LeafSystem):
         x = self._x(context).copy()
         size, h, t = self._size, self.period, context.get_time()
         r = np.abs(self.residuals_port.Eval(context))
+        if not np.all(np.isfinite(r)):
+            return  # nothing to judge: hold the state
         squares, thresholds, fired = x[6:6 + size], x[6 + size:6 + 2 * size], x[6 + 2 * size:]
         if x[5] == 0.0:  # calibrating
             start, end = self._window

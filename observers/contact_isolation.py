@@ -271,6 +271,9 @@ class ContactIsolator(LeafSystem):
             return
         if context.get_time() - self.detection_time_port.Eval(context)[0] < self.settling_time - 1e-12:
             return
+        if not all(np.all(np.isfinite(port.Eval(context))) for port in (
+                self.residuals_port, self.joint_positions_port, self.base_attitude_port, self.base_position_port)):
+            return  # keep the last answer
         result = self.locator.isolate(self.residuals_port.Eval(context), self.joint_positions_port.Eval(context),
                                       self.method)
         quat = self.base_attitude_port.Eval(context)

@@ -121,9 +121,9 @@ class MomentumObserver(LeafSystem):
                           calc=self._calc_momentum_and_rate),
             prerequisites_of_calc={self.all_input_ports_ticket()})
         if self.sample_period > 0:
-            # [x_k (6+n); residual held while inputs are bad (6+n); recovering (1)]
-            self._xk_index = self.DeclareDiscreteState(2 * (6 + n) + 1)
-            self.DeclarePeriodicUnrestrictedUpdateEvent(self.sample_period, 0.0, self._on_sample)
+            # [x_k (6+n); residual held while inputs are bad (6+n); offset of x (6+n); recovering (1)]
+            self._xk_index = self.DeclareDiscreteState(3 * (6 + n) + 1)
+            self.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0, self._on_sample)
             state_ticket = self.xd_ticket()
         else:
             state_ticket = self.xc_ticket()
@@ -194,16 +194,18 @@ class MomentumObserver(LeafSystem):
         state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(p)
         if self.sample_period > 0:
             state.get_mutable_discrete_state(self._xk_index).SetFromVector(
-                np.concatenate([p, np.zeros(6 + self.n), [0.0]]))
+                np.concatenate([p, np.zeros(2 * (6 + self.n)), [0.0]]))
 
-    def _on_sample(self, context, state) -> None:
+    def _on_sample(self, context, discrete_state) -> None:
         """At ``t_k``, with the inputs of the sample that ends: latch ``x``, or deal with a fault.
 
         While an input is not finite the observer does not integrate and holds
         its last residual. In the first good sample after a fault it still
-        holds ("recovering"); at the end of it, ``x`` restarts from that sample's
-        momentum predicted to ``t_k``, so the residual starts again from zero
-        instead of carrying the momentum the fault hid.
+        holds ("recovering"); at the end of it the momentum estimate restarts
+        from that sample's momentum predicted to ``t_k``, so the residual
+        starts again from zero instead of carrying the momentum the fault hid.
+        The restart is an offset on ``x`` kept in the discrete state, so this
+        stays a discrete update, simultaneous with the other samplers.
         """
         m = 6 + self.n
         xd = self._xd(context).copy()
@@ -213,12 +215,12 @@ class MomentumObserver(LeafSystem):
             xd[-1] = 1.0  # a fault: hold, and recover later
         elif xd[-1] == 1.0:
             restart = p + beta * self.sample_period
-            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(restart)
+            xd[2 * m:3 * m] = restart - x
             xd[:m], xd[-1] = restart, 0.0
         else:
             xd[m:2 * m] = self._K * (p - xd[:m])  # the residual of the sample that ends
-            xd[:m] = x
-        state.get_mutable_discrete_state(self._xk_index).SetFromVector(xd)
+            xd[:m] = x + xd[2 * m:3 * m]
+        discrete_state.get_mutable_vector(self._xk_index).SetFromVector(xd)
 
     def _calc_residuals(self, context, output: BasicVector) -> None:
         if self._integrating(context):

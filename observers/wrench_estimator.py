@@ -28,6 +28,7 @@ from pydrake.multibody.tree import Body
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
+from observers.health import LastGoodValue, finite
 
 RESIDUAL_SETS = ("all", "decoupled")
 
@@ -45,6 +46,8 @@ class WrenchEstimator(LeafSystem):
 
     - ``wrench_in_base`` (6): ``[f (N); m (N m, about P)]`` in B
     - ``wrench_in_world`` (6): the same wrench expressed in the world frame
+    - ``valid`` (1): 0 while an input is not finite; the wrench outputs then
+      hold their last good value (with ``sample_period > 0``; zeros otherwise)
     - ``condition_number`` (1): of the least-squares matrix used; large
       values mean the point's wrench is poorly observable at this
       configuration, ``inf`` that part of it is not observable at all (the
@@ -56,7 +59,7 @@ class WrenchEstimator(LeafSystem):
 
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
                  residuals: str = "decoupled", force_only: bool = False, robot=None,
-                 dynamics: FreeFloatingDynamics | None = None):
+                 dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0):
         super().__init__()
         if coordinates not in COORDINATES:
             raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
@@ -78,15 +81,18 @@ class WrenchEstimator(LeafSystem):
             ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
                           calc=self._calc_solver),
             prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
+        inputs = self.all_input_ports_ticket()
+        self._held_base = LastGoodValue(self, 6, self._wrench_in_base, sample_period)
+        self._held_world = LastGoodValue(self, 6, self._wrench_in_world, sample_period)
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
-            "wrench_in_base", 6, self._calc_wrench_in_base,
-            prerequisites_of_calc={self._solver_cache.ticket(),
-                                   self.input_port_ticket(self.residuals_port.get_index())})
+            "wrench_in_base", 6, lambda c, o: o.SetFromVector(self._held_base.value(c)),
+            prerequisites_of_calc={self._solver_cache.ticket(), inputs, self._held_base.ticket})
         self.wrench_in_world_port = self.DeclareVectorOutputPort(
-            "wrench_in_world", 6, self._calc_wrench_in_world,
-            prerequisites_of_calc={self._solver_cache.ticket(),
-                                   self.input_port_ticket(self.residuals_port.get_index()),
-                                   self.input_port_ticket(self.base_attitude_port.get_index())})
+            "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held_world.value(c)),
+            prerequisites_of_calc={self._solver_cache.ticket(), inputs, self._held_world.ticket})
+        self.valid_port = self.DeclareVectorOutputPort(
+            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held_world.fresh(c))),
+            prerequisites_of_calc={self._solver_cache.ticket(), inputs})
         self.condition_number_port = self.DeclareVectorOutputPort(
             "condition_number", 1,
             lambda context, out: out.SetAtIndex(0, self._solver_cache.Eval(context)[1]),
@@ -94,6 +100,9 @@ class WrenchEstimator(LeafSystem):
 
     def _calc_solver(self, context, value) -> None:
         q = self.joint_positions_port.Eval(context)
+        if not finite(q):
+            value.set_value((None, np.inf))
+            return
         A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows, self._columns]
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         # Moore-Penrose: directions with singular values below the
@@ -102,14 +111,23 @@ class WrenchEstimator(LeafSystem):
         condition = s[0] / s[-1] if keep.all() else np.inf
         value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], condition))
 
-    def _calc_wrench_in_base(self, context, output: BasicVector) -> None:
+    def _wrench_in_base(self, context):
         solver, _ = self._solver_cache.Eval(context)
+        r = self.residuals_port.Eval(context)
+        if solver is None or not finite(r):
+            return None
         wrench = np.zeros(6)
-        wrench[self._columns] = solver @ self.residuals_port.Eval(context)[self._rows]
-        output.SetFromVector(wrench)
+        wrench[self._columns] = solver @ r[self._rows]
+        return wrench
 
-    def _calc_wrench_in_world(self, context, output: BasicVector) -> None:
-        F = self.wrench_in_base_port.Eval(context)
+    def _wrench_in_world(self, context):
+        F = self._wrench_in_base(context)
         quat = self.base_attitude_port.Eval(context)
+        if F is None or not finite(quat) or np.linalg.norm(quat) == 0:
+            return None
         R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
-        output.SetFromVector(np.concatenate([R @ F[:3], R @ F[3:]]))
+        return np.concatenate([R @ F[:3], R @ F[3:]])
+
+    def latch(self, context) -> None:
+        self._held_base.latch(context)
+        self._held_world.latch(context)

@@ -58,3 +58,47 @@ def test_unknown_fault_kind_is_rejected():
         load_scenario(data="faults: [{kind: gremlins, start: 0.1, end: 0.2}]")
     with pytest.raises(ScenarioError, match=r"faults\[0\]\.end: the window"):
         load_scenario(data="duration: 1.0\nfaults: [{kind: camera_outage, start: 0.5, end: 2.0}]")
+
+
+NAN_START, NAN_END = 2.3, 2.35  # 50 ms, after the contact, in contact-free motion
+TAU = 1 / 30.0
+
+
+@pytest.fixture(scope="module")
+def reference():
+    s = dataclasses.replace(load_scenario(COMPARISON), duration=3.0, contacts=[
+        dataclasses.replace(load_scenario(COMPARISON).contacts[0], start=1.0, end=1.8)])
+    return s, simulate(s)
+
+
+@pytest.mark.parametrize("sensor, observer_input", [
+    ("joint_encoders", True), ("joint_rates", True), ("gyro", True), ("joint_torques", True),
+    ("accelerometer", False), ("camera", False), ("star_tracker", False)])
+def test_nan_samples_for_50_ms_are_flagged_held_and_recovered(reference, sensor, observer_input):
+    base, normal = reference
+    s = dataclasses.replace(base, faults=[FaultConfig("nan", NAN_START, NAN_END, sensor=sensor, channel=0)])
+    r = simulate(s)
+    for name, signal in r.signals.items():
+        if name == sensor:  # the faulty sensor's own log shows the fault
+            continue
+        assert np.all(np.isfinite(signal)), f"NaN reached {name}"
+    t = r.t
+    during = (t > NAN_START + 0.006) & (t <= NAN_END)
+    after = t > NAN_END + TAU
+    for o in ("base_joints", "centroid_joints"):
+        valid = r[f"{o}_valid"][:, 0]
+        if observer_input:
+            assert np.all(valid[during] == 0), (o, sensor)
+            assert np.all(valid[after] == 1), (o, sensor)  # back within one time constant
+        else:
+            assert np.all(valid == 1)
+        # Residuals back to the noise level: within the no-fault run's range over the same span.
+        res, ref = r[f"{o}_residuals"], normal[f"{o}_residuals"]
+        quiet = (t > NAN_END + 3 * TAU) & (t < 3.0)
+        level = np.abs(ref[(t > 2.0) & (t < 3.0)]).max(axis=0)
+        assert np.all(np.abs(res[quiet]).max(axis=0) <= 1.5 * level + 1e-9), (o, sensor)
+    filters = {"accelerometer": "kalman_valid", "camera": "kalman_valid", "star_tracker": "mekf_valid",
+               "gyro": "mekf_valid"}
+    if sensor in filters:
+        flag = r[filters[sensor]][:, 0]
+        assert flag[during].min() == 0 and flag[t > NAN_END + 0.4].min() == 1
