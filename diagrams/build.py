@@ -159,7 +159,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     targets = np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0
     moves = [TrapezoidalMove(joint=m.joint - 1, start=m.start, displacement=np.radians(m.displacement_deg),
                              max_velocity=np.radians(m.max_velocity_deg),
-                             acceleration=np.radians(m.acceleration_deg)) for m in s.joint_motions]
+                             acceleration=np.radians(m.acceleration_deg), repeat_every=m.repeat_every)
+             for m in s.joint_motions]
     if sample_period > 0:
         joint_pd = builder.AddSystem(JointPdController(kp, kd, period=sample_period))
         reference = builder.AddSystem(SampledJointReference(targets, moves, sample_period))

@@ -46,6 +46,7 @@ from diagrams.scenario import (
     sensor_parameters,
 )
 from diagrams.sensors import (
+    FrozenSensorMonitor,
     ImuNoise,
     StarTracker,
     TargetCamera,
@@ -131,7 +132,17 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
                                               sensor_faults(s, "joint_rates")),
                    truth.GetOutputPort("joint_velocities"), n, h)
 
-    extra = {"gyro": gyro.measurement_port, "gyro_bias": gyro.bias_port,
+    monitored = {"gyro": (gyro.measurement_port, sp.gyro.white_noise), "accelerometer":
+                 (accel.measurement_port, sp.accelerometer.white_noise),
+                 "joint_encoders": (encoders.measurement_port, sp.joint_encoders.sigma),
+                 "joint_rates": (rates.measurement_port, sp.joint_rates.sigma)}
+    extra = {}
+    for name, (port, sigma) in monitored.items():
+        if sigma > 0:  # only a noisy sensor is expected never to repeat a sample
+            monitor = builder.AddSystem(FrozenSensorMonitor(port.size(), h, name))
+            builder.Connect(port, monitor.measurement_port)
+            extra[f"{name}_frozen"] = monitor.GetOutputPort("frozen_channels")
+    extra |= {"gyro": gyro.measurement_port, "gyro_bias": gyro.bias_port,
              "accelerometer": accel.measurement_port, "true_base_linear_velocity": held.GetOutputPort("base_linear_velocity"),
              "true_base_attitude": held.GetOutputPort("base_attitude")}
 

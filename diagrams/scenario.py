@@ -89,6 +89,7 @@ class JointMotionConfig:
     displacement_deg: float = 0.0
     max_velocity_deg: float = 10.0  # deg/s
     acceleration_deg: float = 20.0  # deg/s^2
+    repeat_every: float = 0.0  # s; > 0: the move goes back and forth, one every repeat_every seconds
 
 
 @dataclasses.dataclass
@@ -436,6 +437,14 @@ def validate_scenario(s: Scenario) -> None:
             raise ScenarioError(f"{path}.start: must be >= 0 s, got {m.start}")
         _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
         _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
+        _non_negative(m.repeat_every, f"{path}.repeat_every")
+        if m.repeat_every > 0:
+            from diagrams.trajectories import TrapezoidalMove
+
+            once = TrapezoidalMove(0, 0.0, math.radians(m.displacement_deg), math.radians(m.max_velocity_deg),
+                                   math.radians(m.acceleration_deg))
+            if m.repeat_every < once.end:
+                raise ScenarioError(f"{path}.repeat_every: {m.repeat_every} s is shorter than one move ({once.end:.3f} s)")
     _validate_sensors(s)
     sizes = {"gyro": 3, "accelerometer": 3, "joint_encoders": n, "joint_rates": n, "joint_torques": n,
              "camera": 3, "star_tracker": 4}

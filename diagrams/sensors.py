@@ -365,3 +365,39 @@ class StarTracker(_CorrelatedSampler):
         quat = self.base_attitude_port.Eval(context)
         measured = quaternion_multiply(quat / np.linalg.norm(quat), rotation_quaternion(e))
         return measured / np.linalg.norm(measured)
+
+
+class FrozenSensorMonitor(LeafSystem):
+    """Flags a sensor whose samples repeat exactly: a noisy sensor never does.
+
+    Every ``period`` it compares the sensor's sample with the previous one,
+    channel by channel; ``repeats`` identical samples in a row (default 3)
+    flag the channel. Meant for sensors with noise (an ideal sensor on a
+    still robot repeats legitimately).
+
+    Input port: ``measurement``. Output ports: ``frozen`` (1), ``frozen_channels`` (size).
+    """
+
+    def __init__(self, size: int, period: float, name: str, repeats: int = 3):
+        super().__init__()
+        self.set_name(f"{name}_freeze_monitor")
+        self._size, self._repeats = size, repeats
+        self.measurement_port = self.DeclareVectorInputPort("measurement", size)
+        # [last sample (size); identical repeats per channel (size)]
+        self._state = self.DeclareDiscreteState(np.concatenate([np.full(size, np.nan), np.zeros(size)]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("frozen_channels", size, lambda c, o: o.SetFromVector(self._flags(c)),
+                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort("frozen", 1, lambda c, o: o.SetAtIndex(0, float(self._flags(c).any())),
+                                     prerequisites_of_calc={self.xd_ticket()})
+
+    def _flags(self, context) -> np.ndarray:
+        counts = context.get_discrete_state(self._state).get_value()[self._size:]
+        return (counts >= self._repeats - 1).astype(float)
+
+    def _update(self, context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state).get_value()
+        y = self.measurement_port.Eval(context)
+        same = (y == x[:self._size])
+        counts = np.where(same, x[self._size:] + 1, 0.0)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([y, counts]))

@@ -23,6 +23,7 @@ class TrapezoidalMove:
     displacement: float
     max_velocity: float
     acceleration: float
+    repeat_every: float = 0.0  # s; > 0: back and forth, a move every repeat_every seconds
 
     def __post_init__(self):
         if self.max_velocity <= 0 or self.acceleration <= 0:
@@ -38,6 +39,9 @@ class TrapezoidalMove:
             self._t_cruise = (d - self.acceleration * t_acc**2) / self.max_velocity
         self._t_acc = t_acc
         self._sign = 1.0 if self.displacement >= 0 else -1.0
+        if self.repeat_every and self.repeat_every < self.end - self.start:
+            raise ValueError(f"repeat_every ({self.repeat_every} s) is shorter than one move "
+                             f"({self.end - self.start:.3f} s)")
 
     @property
     def end(self) -> float:
@@ -45,6 +49,15 @@ class TrapezoidalMove:
 
     def __call__(self, t: float) -> tuple[float, float]:
         """``(offset, rate)`` at time ``t``."""
+        if self.repeat_every > 0 and t > self.start:
+            k = int((t - self.start) // self.repeat_every)
+            pos, vel = self._once(self.start + (t - self.start) - k * self.repeat_every)
+            if k % 2:  # on the way back
+                return self.displacement - pos, -vel
+            return pos, vel
+        return self._once(t)
+
+    def _once(self, t: float) -> tuple[float, float]:
         a, ta, tc, v = self.acceleration, self._t_acc, self._t_cruise, self._v
         s = t - self.start
         if s <= 0:

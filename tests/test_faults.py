@@ -102,3 +102,16 @@ def test_nan_samples_for_50_ms_are_flagged_held_and_recovered(reference, sensor,
     if sensor in filters:
         flag = r[filters[sensor]][:, 0]
         assert flag[during].min() == 0 and flag[t > NAN_END + 0.4].min() == 1
+
+
+def test_a_frozen_encoder_is_flagged_only_while_frozen(reference):
+    base, normal = reference
+    assert normal["joint_encoders_frozen"].max() == 0  # noisy sensors never repeat by chance
+    assert normal["gyro_frozen"].max() == 0 and normal["joint_rates_frozen"].max() == 0
+    s = dataclasses.replace(base, faults=[FaultConfig("freeze", 2.0, 2.5, sensor="joint_encoders", channel=2)])
+    r = simulate(s)
+    t, flags = r.t, r["joint_encoders_frozen"]
+    assert np.all(flags[(t > 2.0 + 0.03) & (t < 2.5), 2] == 1)  # within a few samples
+    assert flags[:, [0, 1, 3, 4, 5, 6]].max() == 0  # only the frozen channel
+    assert flags[t > 2.5 + 0.02, 2].max() == 0  # and released once it moves again
+    assert np.all(r["centroid_joints_valid"] == 1)  # frozen data is finite: flagged, not an invalid input
