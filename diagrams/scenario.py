@@ -234,7 +234,7 @@ def _check(value, t, path: str) -> None:
         for key, item in value.items():
             if key not in hints:
                 raise ScenarioError(
-                    f"{path + '.' if path else ''}{key}: unknown field; allowed fields: "
+                    f"{path + '.' if path else ''}{key if key not in ('', None) else repr(key)}: unknown field; allowed fields: "
                     f"{', '.join(f.name for f in dataclasses.fields(t))}")
             _check(item, hints[key], f"{path + '.' if path else ''}{key}")
     elif typing.get_origin(t) in (list, typing.List):

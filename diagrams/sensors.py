@@ -242,10 +242,15 @@ class WhiteNoiseSampler(LeafSystem):
 
 
 class UniformNoiseAdder(LeafSystem):
-    """``signal + uniform noise`` of standard deviation ``sigma``, no state.
+    """``signal + uniform noise`` of standard deviation ``sigma``.
 
     For a signal that is already sampled (the commanded joint torques), fed
-    by a ``RandomSource`` of the same period (uniform on [0, 1)).
+    by a ``RandomSource`` of the same period (uniform on [0, 1)). With
+    ``period > 0`` the noise sample is latched by a discrete update at each
+    sample instant: a ``RandomSource`` draws in the unrestricted-update
+    phase, before the discrete updates that change the signal, and without
+    the latch the output would briefly mix a new noise sample with the old
+    signal (and downstream blocks would compute twice per sample).
     Input ports: ``signal``, ``random``. Output port: ``measurement``.
     """
 
@@ -257,13 +262,31 @@ class UniformNoiseAdder(LeafSystem):
             raise ValueError("faults on a sampled signal need its sample period")
         self.signal_port = self.DeclareVectorInputPort("signal", size)
         self.random_port = self.DeclareVectorInputPort("random", size)
+        tickets = {self.input_port_ticket(self.signal_port.get_index())}
+        if period > 0:
+            self._noise_index = self.DeclareDiscreteState(size)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._latch_noise)
+            tickets.add(self.xd_ticket())
+        else:
+            self._noise_index = None
+            tickets.add(self.input_port_ticket(self.random_port.get_index()))
         # Faults switch at sample instants, so the measurement stays constant over each sample.
-        tickets = {self.all_input_ports_ticket()} | ({self.time_ticket()} if self.faults else set())
+        if self.faults:
+            tickets.add(self.time_ticket())
         self.measurement_port = self.DeclareVectorOutputPort("measurement", size, self._calc,
                                                              prerequisites_of_calc=tickets)
 
+    def _latch_noise(self, context, discrete_state) -> None:
+        discrete_state.get_mutable_vector(self._noise_index).SetFromVector(
+            uniform_noise(self.random_port.Eval(context), self.sigma))
+
+    def _noise(self, context) -> np.ndarray:
+        if self._noise_index is not None:
+            return context.get_discrete_state(self._noise_index).get_value()
+        return uniform_noise(self.random_port.Eval(context), self.sigma)
+
     def _calc(self, context, output) -> None:
-        y = self.signal_port.Eval(context) + uniform_noise(self.random_port.Eval(context), self.sigma)
+        y = self.signal_port.Eval(context) + self._noise(context)
         if self.faults:
             t_k = np.floor(context.get_time() / self.period + 1e-9) * self.period
             if any(f.kind == "freeze" for f in self.faults):

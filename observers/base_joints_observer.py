@@ -44,8 +44,8 @@ class BaseJointsObserver(MomentumObserver):
     def _calc_terms(self, context, value) -> None:
         q, nu = self._nu(context)
         M, dM = self.dynamics.mass_matrix_and_derivatives(q)
-        M_dot = np.einsum("k,kij->ij", nu[6:], dM)
-        CT_nu = M_dot @ nu - self.dynamics.bias(q, nu)
+        # Mdot nu = sum_k qdot_k (dM/dq_k) nu
+        CT_nu = nu[6:] @ (dM @ nu) - self.dynamics.bias(q, nu)
         value.set_value((M, CT_nu))
 
     def _momentum_and_rate(self, context):

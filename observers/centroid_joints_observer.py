@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
-from observers.dynamics import CentroidalTerms, centroidal_terms, cross
+from observers.dynamics import CentroidalTerms, cross
 from observers.momentum_observer import MomentumObserver
 
 
@@ -22,10 +22,12 @@ def centroid_joint_rates(terms: CentroidalTerms, qdot: np.ndarray, w_b: np.ndarr
     h_rate = m_c - cross(w_b, h)
     # Rows of eq. 18 applied to a vector: (M*_{m/q} qdot)_k = qdot^T dM*_k qdot,
     # (I_{c/q}^{-T} h)_k = h^T dI_c^-1_k h, (J_w_{/q}^T h)_k = h^T dJ_w_k qdot.
-    Mq = np.einsum("i,kij,j->k", qdot, terms.dM_star, qdot)
-    Iq = np.einsum("i,kij,j->k", h, terms.dI_c_inv, h)
-    Jq = np.einsum("i,kij,j->k", h, terms.dJ_w, qdot)
-    J_w_dot = np.einsum("k,kij->ij", qdot, terms.dJ_w)
+    n = len(qdot)
+    Mq = (terms.dM_star @ qdot) @ qdot
+    Iq = (terms.dI_c_inv @ h) @ h
+    dJ_w_qdot = terms.dJ_w @ qdot  # (n, 3): row k is (dJ_w / dq_k) qdot
+    Jq = dJ_w_qdot @ h
+    J_w_dot = (qdot @ terms.dJ_w.reshape(n, -1)).reshape(3, n)
     joint_rate = (tau_bar + 0.5 * Mq
                   - (J_w_dot.T @ h - terms.J_w.T @ cross(w_b, h) + 0.5 * Iq - Jq))
     return h, h_rate, terms.M_star @ qdot, joint_rate
@@ -58,7 +60,7 @@ class CentroidJointsObserver(MomentumObserver):
 
     def _calc_terms(self, context, value) -> None:
         q = self.joint_positions_port.Eval(context)
-        value.set_value(centroidal_terms(*self.dynamics.mass_matrix_and_derivatives(q)))
+        value.set_value(self.dynamics.centroidal(q, derivatives=True))
 
     def _momentum_and_rate(self, context):
         _, qdot, w = self._inputs(context)

@@ -93,14 +93,11 @@ class FreeFloatingDynamics:
         self._q0[ps:ps + 7] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self._v0 = np.zeros(plant.num_velocities())
 
-        self._plant_ad = plant.ToAutoDiffXd()
-        self._context_ad = self._plant_ad.CreateDefaultContext()
-        seed = np.zeros((plant.num_positions(), self.n))
-        seed[self.q_index, np.arange(self.n)] = 1.0
-        self._seed = seed
         self._world = plant.world_frame()
-        self._last_q, self._last_M_dM = None, None
-        self._last_M_q, self._last_M, self._last_terms = None, None, None
+        self._tree = _TreeStructure(plant, robot, self.v_index)
+        self._plant_ad = self._context_ad = None  # AutoDiff copy, built on first use only
+        # Everything computed at the last configuration, shared by all blocks using this object.
+        self._at_q, self._at = None, {}
 
     # -- configuration -----------------------------------------------------
     def _set_q(self, q: np.ndarray) -> None:
@@ -115,42 +112,84 @@ class FreeFloatingDynamics:
         self.plant.SetVelocities(self._context, v)
 
     # -- inertia -------------------------------------------------------------
+    def _memo(self, q: np.ndarray) -> dict:
+        """The results kept for configuration ``q`` (cleared when ``q`` changes)."""
+        if self._at_q is None or not np.array_equal(q, self._at_q):
+            self._at_q, self._at = np.array(q, dtype=float), {}
+        return self._at
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)`` of eq. 2, paper order, (6+n) x (6+n). Read-only; the last one is kept."""
-        if self._last_M_q is not None and np.array_equal(q, self._last_M_q):
-            return self._last_M
-        self._set_q(q)
-        M = self.plant.CalcMassMatrix(self._context)[np.ix_(self.v_index, self.v_index)]
-        M.flags.writeable = False
-        self._last_M_q, self._last_M, self._last_terms = np.array(q, dtype=float), M, None
-        return M
+        memo = self._memo(q)
+        if "M" not in memo:
+            self._set_q(q)
+            M = self.plant.CalcMassMatrix(self._context)[np.ix_(self.v_index, self.v_index)]
+            M.flags.writeable = False
+            memo["M"] = M
+        return memo["M"]
 
-    def centroidal(self, q: np.ndarray) -> "CentroidalTerms":
-        """``centroidal_terms(M(q))`` (no derivatives), kept for the last configuration."""
-        M = self.mass_matrix(q)
-        if self._last_terms is None:
-            self._last_terms = centroidal_terms(M)
-        return self._last_terms
+    def centroidal(self, q: np.ndarray, derivatives: bool = False) -> "CentroidalTerms":
+        """``centroidal_terms`` at ``q``, with the partial derivatives if asked.
+
+        Kept for the last configuration: the terms with derivatives serve
+        later calls without them, so an observer and the estimators reading
+        the same joint angles share one computation.
+        """
+        memo = self._memo(q)
+        if "terms_d" in memo:
+            return memo["terms_d"]
+        if derivatives:
+            memo["terms_d"] = centroidal_terms(*self.mass_matrix_and_derivatives(q))
+            return memo["terms_d"]
+        if "terms" not in memo:
+            memo["terms"] = centroidal_terms(self.mass_matrix(q))
+        return memo["terms"]
 
     def mass_matrix_and_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``M(q)`` and ``dM/dq`` as an (n, 6+n, 6+n) array, exact (AutoDiff).
+        """``M(q)`` and ``dM/dq`` as an (n, 6+n, 6+n) array, exact and in closed form.
 
-        The last result is kept: every block sharing this object (both
-        observers of a diagram, say) pays for one AutoDiff evaluation per
-        configuration. The returned arrays are read-only.
+        A revolute joint ``k`` rotates its subtree rigidly about its axis, so
+        (spatial algebra, world = base frame, Plucker coordinates at the
+        base origin; ``S_j`` the joint axes, ``Ic_j`` the composite inertia
+        of the subtree of joint ``j``, ``Phi = [base columns, S_1..S_n]``,
+        ``X = S_k x`` the motion cross product, ``A_k`` the base and the
+        strict ancestors of ``k``):
+
+        - ``dM_ab = -Phi_a^T (X^T Ic_k + Ic_k X) Phi_b`` for ``a, b`` in ``A_k``,
+        - ``dM_ja = dM_aj = -S_j^T Ic_j X Phi_a`` for ``j`` in the subtree of
+          ``k``, ``a`` in ``A_k``,
+        - zero elsewhere (the subtree's own block does not change).
+
+        This is the product rule on ``M = sum J_i^T I_i J_i`` with
+        ``dI_i = -X^T I_i - I_i X`` and ``dS_j = X S_j`` in the subtree; it
+        matches Drake AutoDiff to round-off (``tests/test_dynamics.py``).
+
+        Kept for the last configuration; the returned arrays are read-only.
         """
-        if self._last_q is not None and np.array_equal(q, self._last_q):
-            return self._last_M_dM
+        memo = self._memo(q)
+        if "dM" not in memo:
+            self.mass_matrix(q)
+            self._set_q(q)  # other queries may have moved the context since M was kept
+            S, Ic = self._tree.axes_and_composite_inertias(self.plant, self._context)
+            dM = _mass_matrix_derivatives(S, Ic, self._tree)
+            dM.flags.writeable = False
+            memo["dM"] = dM
+        return memo["M"], memo["dM"]
+
+    def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The same as ``mass_matrix_and_derivatives`` by Drake AutoDiff (slow: a check)."""
+        if self._plant_ad is None:
+            self._plant_ad = self.plant.ToAutoDiffXd()
+            self._context_ad = self._plant_ad.CreateDefaultContext()
+        seed = np.zeros((self.plant.num_positions(), self.n))
+        seed[self.q_index, np.arange(self.n)] = 1.0
         positions = self._q0.copy()
         positions[self.q_index] = q
-        self._plant_ad.SetPositions(self._context_ad, InitializeAutoDiff(positions, self._seed))
+        self._plant_ad.SetPositions(self._context_ad, InitializeAutoDiff(positions, seed))
         M_ad = self._plant_ad.CalcMassMatrix(self._context_ad)[np.ix_(self.v_index, self.v_index)]
         size = 6 + self.n
         dM = ExtractGradient(M_ad.reshape(-1)).reshape(size, size, self.n)
-        M, dM = ExtractValue(M_ad), np.ascontiguousarray(dM.transpose(2, 0, 1))
-        M.flags.writeable = dM.flags.writeable = False
-        self._last_q, self._last_M_dM = np.array(q, dtype=float), (M, dM)
-        return M, dM
+        return ExtractValue(M_ad), np.ascontiguousarray(dM.transpose(2, 0, 1))
 
     # -- velocity-dependent terms -------------------------------------------------
     def bias(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -160,11 +199,8 @@ class FreeFloatingDynamics:
         ``Tdot nu`` is ``w_b x v_b`` in the linear rows (conventions.md).
         """
         self._set_q_nu(q, nu)
-        c = self.plant.CalcBiasTerm(self._context)
-        M = self.plant.CalcMassMatrix(self._context)
-        tdot_nu = np.zeros(self.plant.num_velocities())
-        tdot_nu[self.v_index[:3]] = cross(nu[3:6], nu[0:3])
-        return (c + M @ tdot_nu)[self.v_index]
+        c = self.plant.CalcBiasTerm(self._context)[self.v_index]
+        return c + self.mass_matrix(q)[:, 0:3] @ cross(nu[3:6], nu[0:3])
 
     # -- contact maps ------------------------------------------------------------
     def point_jacobian(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray) -> np.ndarray:
@@ -195,6 +231,92 @@ class FreeFloatingDynamics:
         return self.plant.CalcPointsPositions(
             self._context, body.body_frame(), np.asarray(p_BoP_B, float).reshape(3, 1),
             self._world).ravel()
+
+
+# Entries of the motion cross product [w; v] x (6 x 6, Drake's [w; v] order) as
+# (row, column, component of [w; v], sign): [[w^, 0], [v^, w^]].
+_CROSS_ENTRIES = [(r0 + i, c0 + j, s0 + k, sign) for r0, c0, s0 in ((0, 0, 0), (3, 3, 0), (3, 0, 3))
+                  for i, j, k, sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 0, 2, 1), (1, 2, 0, -1),
+                                        (2, 0, 1, -1), (2, 1, 0, 1))]
+_CROSS_FLAT = np.array([6 * r + c for r, c, _, _ in _CROSS_ENTRIES])
+_CROSS_COMPONENT = np.array([k for _, _, k, _ in _CROSS_ENTRIES])
+_CROSS_SIGN = np.array([sign for _, _, _, sign in _CROSS_ENTRIES], dtype=float)
+
+
+def motion_cross(S: np.ndarray) -> np.ndarray:
+    """Stack (len(S), 6, 6) of motion cross-product matrices ``[w; v] x`` = ``[[w^, 0], [v^, w^]]``."""
+    S = np.atleast_2d(S)
+    X = np.zeros((len(S), 36))
+    X[:, _CROSS_FLAT] = S[:, _CROSS_COMPONENT] * _CROSS_SIGN
+    return X.reshape(-1, 6, 6)
+
+
+class _TreeStructure:
+    """What the closed-form ``dM/dq`` needs to know of the kinematic tree, found once.
+
+    ``subtree[k, j]``: joint ``j`` is joint ``k`` or below it. ``A_k`` (the
+    base columns and the strict ancestors of joint ``k``) and the subtree
+    give the masks of the two non-zero parts of ``dM/dq_k``.
+    """
+
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, v_index: np.ndarray):
+        n = len(robot.joints)
+        moved = [plant.GetBodiesKinematicallyAffectedBy([j.index()]) for j in robot.joints]
+        # Every body a joint moves (links, and anything welded to them).
+        self.subtree_bodies = [sorted(b) for b in moved]
+        self.subtree = np.array([[robot.joints[j].child_body().index() in moved[k] for j in range(n)]
+                                 for k in range(n)])
+        affected = np.ones((n, 6 + n), bool)
+        affected[:, 6:] = self.subtree.T & ~np.eye(n, dtype=bool)
+        self.mask_ancestors = (affected[:, :, None] & affected[:, None, :]).astype(float)
+        self.mask_subtree = (self.subtree[:, :, None] & affected[:, None, :]).astype(float)
+        # One Jacobian per leaf body gives the axes of every joint above it.
+        self.leaves = []  # (body, the joints (paper numbers) whose axes it gives, their Drake v)
+        given = np.zeros(n, bool)
+        for j in reversed(range(n)):
+            if not given[j]:
+                leaf = robot.joints[j].child_body()
+                above = np.array([a for a in range(n) if leaf.index() in moved[a]])
+                self.leaves.append((leaf, above, v_index[6:][above]))
+                given[above] = True
+        # Paper base columns in Plucker coordinates [w; v] at the base origin.
+        self.phi_base = np.zeros((6, 6))
+        self.phi_base[3:6, 0:3] = np.eye(3)
+        self.phi_base[0:3, 3:6] = np.eye(3)
+
+    def axes_and_composite_inertias(self, plant: MultibodyPlant, context) -> tuple[np.ndarray, np.ndarray]:
+        """Joint axes ``S`` (n, 6) and subtree inertias ``Ic`` (n, 6, 6), Plucker at the base origin.
+
+        ``context`` has the base at the identity pose, so world = B.
+        """
+        world = plant.world_frame()
+        S = np.empty((len(self.subtree), 6))
+        for leaf, joints, columns in self.leaves:
+            # The leaf's point at the world (= base) origin: its velocity is the Plucker v.
+            at_origin = plant.EvalBodyPoseInWorld(context, leaf).inverse().translation()
+            J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, leaf.body_frame(),
+                                                  at_origin, world, world)
+            S[joints] = J[:, columns].T
+        Ic = np.array([plant.CalcSpatialInertia(context, world, bodies).CopyToFullMatrix6()
+                       for bodies in self.subtree_bodies])
+        return S, Ic
+
+
+def _mass_matrix_derivatives(S: np.ndarray, Ic: np.ndarray, tree: _TreeStructure) -> np.ndarray:
+    """``dM/dq`` (n, 6+n, 6+n) in paper order from axes and composite inertias (see above)."""
+    n = len(S)
+    Phi = np.concatenate([tree.phi_base, S.T], axis=1)  # 6 x (6+n)
+    X = motion_cross(S)
+    H = Ic @ X
+    G = H + H.transpose(0, 2, 1)  # X^T Ic + Ic X (Ic is symmetric)
+    dM = -(Phi.T @ G @ Phi)
+    dM *= tree.mask_ancestors
+    P = np.einsum("ja,jab->jb", S, Ic)  # S_j^T Ic_j
+    R = -(P[None] @ (X @ Phi))  # (k, j, column)
+    R *= tree.mask_subtree
+    dM[:, 6:, :] += R
+    dM[:, :, 6:] += R.transpose(0, 2, 1)
+    return dM
 
 
 @dataclasses.dataclass
@@ -257,9 +379,9 @@ def centroidal_terms(M: np.ndarray, dM: np.ndarray | None = None) -> CentroidalT
     their exact derivatives by the product rule and
     ``d(A^-1) = -A^-1 dA A^-1``.
     """
-    M_t, M_tr, M_r = M[0:3, 0:3], M[0:3, 3:6], M[3:6, 3:6]
+    M_tr, M_r = M[0:3, 3:6], M[3:6, 3:6]
     M_tm, M_rm, M_m = M[0:3, 6:], M[3:6, 6:], M[6:, 6:]
-    m = M_t[0, 0]
+    m = M[0, 0]
     p_bc = vee(-M_tr / m)
     I_c = M_r - M_tr.T @ M_tr / m
     I_c_inv = np.linalg.inv(I_c)
@@ -271,19 +393,19 @@ def centroidal_terms(M: np.ndarray, dM: np.ndarray | None = None) -> CentroidalT
                             M_star=M_star)
     if dM is None:
         return terms
+    # Stacks over k of the blocks' derivatives; T() transposes each matrix of a stack.
+    T = lambda A: A.transpose(0, 2, 1)  # noqa: E731
     dM_tr, dM_r = dM[:, 0:3, 3:6], dM[:, 3:6, 3:6]
     dM_tm, dM_rm, dM_m = dM[:, 0:3, 6:], dM[:, 3:6, 6:], dM[:, 6:, 6:]
-    sym = lambda A: A + A.transpose(0, 2, 1)  # noqa: E731
-    dI_c = dM_r - sym(np.einsum("kji,jl->kil", dM_tr, M_tr)) / m
-    dI_c_inv = -np.einsum("ij,kjl,lm->kim", I_c_inv, dI_c, I_c_inv)
-    dN = dM_rm - (np.einsum("kji,jl->kil", dM_tr, M_tm) + np.einsum("ji,kjl->kil", M_tr, dM_tm)) / m
-    dJ_w = np.einsum("kij,jl->kil", dI_c_inv, N) + np.einsum("ij,kjl->kil", I_c_inv, dN)
-    dJ_v = dM_tm / m
+    A = T(dM_tr) @ M_tr
+    dI_c = dM_r - (A + T(A)) / m
+    dI_c_inv = -(I_c_inv @ dI_c @ I_c_inv)
+    dN = dM_rm - (T(dM_tr) @ M_tm + M_tr.T @ dM_tm) / m
+    dJ_w = dI_c_inv @ N + I_c_inv @ dN
     # M* = M_m - m J_v^T J_v - N^T I_c^-1 N, and d(N^T I_c^-1 N)
-    # = sym(dN^T J_w) - J_w^T dI_c J_w.
-    dM_star = (dM_m - m * sym(np.einsum("kji,jl->kil", dJ_v, J_v))
-               - sym(np.einsum("kji,jl->kil", dN, J_w))
-               + np.einsum("ji,kjl->kil", J_w, np.einsum("kij,jl->kil", dI_c, J_w)))
+    # = sym(dN^T J_w) - J_w^T dI_c J_w, with sym(X) = X + X^T.
+    B = T(dM_tm) @ J_v + T(dN) @ J_w
+    dM_star = dM_m - (B + T(B)) + J_w.T @ (dI_c @ J_w)
     terms.dI_c_inv, terms.dJ_w, terms.dM_star = dI_c_inv, dJ_w, dM_star
     return terms
 
@@ -298,9 +420,14 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
     ``coordinates="base_joints"``: eq. 3, ``[A_pb^T; J_p^T]``.
     ``coordinates="centroid_joints"``: eq. 22, ``[A_pc^T; J_p*^T]``.
     """
-    A = dynamics.point_jacobian(q, body, p_BoP_B).T
-    if coordinates == "base_joints":
-        return A
-    if coordinates == "centroid_joints":
-        return dynamics.centroidal(q).force_map() @ A
-    raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+    if coordinates not in COORDINATES:
+        raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+    point = np.asarray(p_BoP_B, dtype=float)
+    # Kept with the configuration: estimators at the same point share it.
+    memo = dynamics._memo(q)
+    key = ("contact_map", int(body.index()), point.tobytes(), coordinates)
+    if key not in memo:
+        A = dynamics.point_jacobian(q, body, point).T
+        memo[key] = A if coordinates == "base_joints" else dynamics.centroidal(q).force_map() @ A
+        memo[key].flags.writeable = False
+    return memo[key]

@@ -81,18 +81,18 @@ class WrenchEstimator(LeafSystem):
             ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
                           calc=self._calc_solver),
             prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
-        inputs = self.all_input_ports_ticket()
-        self._held_base = LastGoodValue(self, 6, self._wrench_in_base, sample_period)
-        self._held_world = LastGoodValue(self, 6, self._wrench_in_world, sample_period)
+        # [wrench in B; wrench in W], computed once per change of the inputs.
+        self._held = LastGoodValue(self, 12, self._wrenches, sample_period)
+        tickets = {self._held.fresh_ticket, self._held.ticket}
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
-            "wrench_in_base", 6, lambda c, o: o.SetFromVector(self._held_base.value(c)),
-            prerequisites_of_calc={self._solver_cache.ticket(), inputs, self._held_base.ticket})
+            "wrench_in_base", 6, lambda c, o: o.SetFromVector(self._held.value(c)[:6]),
+            prerequisites_of_calc=tickets)
         self.wrench_in_world_port = self.DeclareVectorOutputPort(
-            "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held_world.value(c)),
-            prerequisites_of_calc={self._solver_cache.ticket(), inputs, self._held_world.ticket})
+            "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held.value(c)[6:]),
+            prerequisites_of_calc=tickets)
         self.valid_port = self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held_world.fresh(c))),
-            prerequisites_of_calc={self._solver_cache.ticket(), inputs})
+            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
+            prerequisites_of_calc={self._held.fresh_ticket})
         self.condition_number_port = self.DeclareVectorOutputPort(
             "condition_number", 1,
             lambda context, out: out.SetAtIndex(0, self._solver_cache.Eval(context)[1]),
@@ -111,23 +111,18 @@ class WrenchEstimator(LeafSystem):
         condition = s[0] / s[-1] if keep.all() else np.inf
         value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], condition))
 
-    def _wrench_in_base(self, context):
+    def _wrenches(self, context):
+        """``[f; m]`` in B and in W, or None if an input is not finite."""
         solver, _ = self._solver_cache.Eval(context)
         r = self.residuals_port.Eval(context)
-        if solver is None or not finite(r):
+        quat = self.base_attitude_port.Eval(context)
+        if solver is None or not finite(r, quat) or not quat @ quat > 0:
             return None
-        wrench = np.zeros(6)
+        wrench = np.zeros(12)
         wrench[self._columns] = solver @ r[self._rows]
+        R = RotationMatrix(Quaternion(quat / np.sqrt(quat @ quat))).matrix()
+        wrench[6:9], wrench[9:12] = R @ wrench[0:3], R @ wrench[3:6]
         return wrench
 
-    def _wrench_in_world(self, context):
-        F = self._wrench_in_base(context)
-        quat = self.base_attitude_port.Eval(context)
-        if F is None or not finite(quat) or np.linalg.norm(quat) == 0:
-            return None
-        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
-        return np.concatenate([R @ F[:3], R @ F[3:]])
-
     def latch(self, context) -> None:
-        self._held_base.latch(context)
-        self._held_world.latch(context)
+        self._held.latch(context)

@@ -136,3 +136,63 @@ def test_base_momentum_matches_pinocchio_centroidal_momentum(robot_model, rng):
     # and the Gamma rows of eq. 7/12: [m v_c; h_c^r]
     np.testing.assert_allclose((t.Gamma @ nu)[3:6], h_c[3:], atol=1e-9)
     np.testing.assert_allclose(t.m * (t.Gamma @ nu)[:3], h_c[:3], atol=1e-9)
+
+
+BRANCHED_URDF = """<?xml version="1.0"?>
+<robot name="branched">
+  <link name="base"><inertial><mass value="40"/><inertia ixx="3" iyy="4" izz="5" ixy="0.1" ixz="0" iyz="0"/></inertial></link>
+  <link name="a1"><inertial><origin xyz="0.02 0 0.2" rpy="0.1 0 0"/><mass value="4"/>
+    <inertia ixx="0.1" iyy="0.12" izz="0.02" ixy="0.01" ixz="0" iyz="0.003"/></inertial></link>
+  <link name="a2"><inertial><origin xyz="0 0.03 0.15"/><mass value="3"/>
+    <inertia ixx="0.05" iyy="0.06" izz="0.01" ixy="0" ixz="0.002" iyz="0"/></inertial></link>
+  <link name="a_tip"><inertial><origin xyz="0 0 0.05"/><mass value="1.5"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.005" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="ee"/>
+  <link name="b1"><inertial><origin xyz="0.1 0 0"/><mass value="2"/>
+    <inertia ixx="0.01" iyy="0.03" izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="ja1" type="revolute"><parent link="base"/><child link="a1"/>
+    <origin xyz="0.1 0.2 0.5" rpy="0.2 -0.1 0.3"/><axis xyz="0 0 1"/><limit effort="100" velocity="10" lower="-3" upper="3"/></joint>
+  <joint name="ja2" type="revolute"><parent link="a1"/><child link="a2"/>
+    <origin xyz="0 0.05 0.4" rpy="0 0.4 0"/><axis xyz="0.6 0.8 0"/><limit effort="100" velocity="10" lower="-3" upper="3"/></joint>
+  <joint name="tip_weld" type="fixed"><parent link="a2"/><child link="a_tip"/><origin xyz="0 0 0.3" rpy="0.5 0 0"/></joint>
+  <joint name="ee_weld" type="fixed"><parent link="a2"/><child link="ee"/><origin xyz="0 0 0.35"/></joint>
+  <joint name="jb1" type="revolute"><parent link="base"/><child link="b1"/>
+    <origin xyz="-0.3 0 0.1" rpy="0 0 1.0"/><axis xyz="1 0 0"/><limit effort="100" velocity="10" lower="-3" upper="3"/></joint>
+</robot>
+"""
+
+
+@pytest.fixture(scope="module")
+def branched_dynamics():
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from models import robot_handles
+    from observers import FreeFloatingDynamics
+
+    plant = MultibodyPlant(0.0)
+    (instance,) = Parser(plant).AddModelsFromString(BRANCHED_URDF, "urdf")
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    return FreeFloatingDynamics(plant, robot_handles(plant, instance))
+
+
+def check_closed_form_derivatives(dyn, rng):
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, dyn.n)
+        M, dM = dyn.mass_matrix_and_derivatives(q)
+        M_ad, dM_ad = dyn.mass_matrix_and_derivatives_autodiff(q)
+        np.testing.assert_allclose(M, M_ad, rtol=0, atol=1e-13 * np.abs(M_ad).max())
+        np.testing.assert_allclose(dM, dM_ad, rtol=0, atol=1e-12 * np.abs(dM_ad).max())
+        assert np.abs(dM_ad).max() > 0
+
+
+def test_closed_form_mass_matrix_derivatives_match_autodiff(robot_model, rng):
+    """The closed form (subtree rotations) against Drake AutoDiff of its own CRBA."""
+    check_closed_form_derivatives(robot_model[3], rng)
+
+
+def test_closed_form_derivatives_on_a_branched_tree(branched_dynamics, rng):
+    """Two branches off the base, a welded tip mass and a massless frame."""
+    assert branched_dynamics.n == 3
+    check_closed_form_derivatives(branched_dynamics, rng)

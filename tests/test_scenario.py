@@ -23,7 +23,9 @@ estimates:
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.name)
 def test_shipped_scenarios_load(path):
     s = load_scenario(path)
-    assert s.observers and s.estimates and s.contacts
+    # Every shipped scenario observes something: estimates of its contacts, or a detector
+    # watching for contacts that should not be there (the long contact-free run).
+    assert s.observers and ((s.contacts and s.estimates) or (not s.contacts and s.detector))
 
 
 def test_defaults_and_valid_string():

@@ -1,0 +1,29 @@
+"""The comparison scenario's outputs against stored reference outputs.
+
+``data/paper_fig3_fig4_reference.npz`` holds the residuals and the four
+estimates of ``paper_fig3_fig4.yaml`` (every 4th sample) as computed before
+the performance work (AutoDiff mass-matrix derivatives, commit ede6d40).
+Speed-ups must not change the numbers beyond round-off: every signal
+agrees to 1e-12 of its own largest magnitude.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from diagrams.build import simulate
+from diagrams.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_comparison_outputs_match_the_stored_reference():
+    reference = np.load(ROOT / "tests" / "data" / "paper_fig3_fig4_reference.npz")
+    r = simulate(load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"))
+    np.testing.assert_array_equal(r.t[::4], reference["t"])
+    for name in reference.files:
+        if name == "t":
+            continue
+        expected = reference[name]
+        np.testing.assert_allclose(r[name][::4], expected, rtol=0, atol=1e-12 * np.abs(expected).max(),
+                                   err_msg=name)
