@@ -1,36 +1,226 @@
-"""Timing of the shipped scenarios, the per-sample dynamics and one isolation, on one core.
+"""Speed of the simulation, of the observers per sensor sample, and of isolation, on one core.
 
-    python benchmarks/run.py [--repeats 5]
+    python benchmarks/run.py [--repeats 5] [--out benchmarks/results/timing.json]
 
-Writes benchmarks/results/timing.json and prints a table. Each figure is the
-median of the repeats, with the min-max spread.
+Measures (each the median of ``--repeats`` runs, with the min-max spread;
+times are the process's CPU time, which is what one core delivers even when
+the machine is shared):
+
+1. real-time factor (simulated s per wall s) of the Sect. 6.3 comparison
+   diagram with the paper's sensors (``paper_fig3_fig4.yaml``: plant, both
+   observers, four estimates, all sensors, both filters, controllers), and
+   of the same plant with its controllers only (ideal, noiseless feedback;
+   no observers, estimators, sensors or filters), in the same process;
+2. per-sample cost of both observers with their four estimates: a harness
+   diagram of just those blocks, fed a new sample every step (the inputs
+   fixed on its ports), through what a simulation asks of them per sample:
+   the sample-instant discrete update, three derivative evaluations (the
+   integrator's stages) and every output. The cost of fixing the inputs
+   alone is measured and subtracted. Against Drake's own
+   ``CalcMassMatrix`` + ``CalcBiasTerm`` in the same process;
+3. the same per-sample cost for generated chain arms of 3, 7, 14 and 28
+   joints, with the fitted growth exponent (least squares on log-log);
+4. one isolation call on the 7-joint robot, both methods.
+
+Writes the JSON file and prints a table. Runs the same on older commits of
+the project (it uses only long-standing public entry points), so a before
+and after table comes from one script.
 """
 
+from __future__ import annotations
+
 import argparse
+import dataclasses
 import json
 import platform
+import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 
-from diagrams.build import build_diagram, simulate
-from diagrams.robot import make_orbital_plant
-from diagrams.scenario import load_scenario
-from observers import FreeFloatingDynamics, centroidal_terms
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def per_call_us(fn, calls):
-    start = time.perf_counter()
-    for _ in range(calls):
-        fn()
-    return (time.perf_counter() - start) / calls * 1e6
+def spread(values) -> dict:
+    return {"median": float(np.median(values)), "min": float(min(values)), "max": float(max(values))}
 
 
-def isolation_case():
-    """A locator and the noiseless residuals of a contact on link 4 (paper_fig5's)."""
+def real_time_factors(repeats: int) -> dict:
+    from diagrams.build import build_diagram, make_simulator
+    from diagrams.scenario import load_scenario
+
+    full = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
+    variants = {
+        "comparison diagram (paper_fig3_fig4)": full,
+        "plant and controllers only": dataclasses.replace(
+            full, observers=[], estimates=[], sensors="ideal", base_velocity="truth", attitude="truth"),
+    }
+    out = {}
+    for name, scenario in variants.items():
+        factors = []
+        for _ in range(repeats):
+            simulator = make_simulator(build_diagram(scenario))
+            start = time.process_time()
+            simulator.Initialize()
+            simulator.AdvanceTo(scenario.duration)
+            factors.append(scenario.duration / (time.process_time() - start))
+        out[name] = spread(factors)
+    return out
+
+
+def chain_plant(n: int):
+    """A generated free-floating chain of ``n`` joints (axes z, y, x, ... with lateral offsets)."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from models import robot_handles
+    from models.chain import BaseSpec, LinkSpec, chain_urdf
+
+    links = [LinkSpec(0.3, 4.0 - 3.0 * k / n, (0.03, 0.03, 0.01), "zyx"[k % 3], 0.04) for k in range(n)]
+    offsets = [(0.02 * ((k % 2) * 2 - 1), 0.01, 0.0) for k in range(n - 1)]
+    urdf = chain_urdf(f"chain{n}", BaseSpec(300.0, (200.0, 150.0, 180.0), (1.0, 1.0, 1.0)), links,
+                      (0.0, 0.0, 0.5), offsets)
+    plant = MultibodyPlant(0.0)
+    (instance,) = Parser(plant).AddModelsFromString(urdf, "urdf")
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    return plant, robot_handles(plant, instance)
+
+
+class ObserverHarness:
+    """Both observers and their four estimates (all/decoupled at the tip), inputs on ports."""
+
+    INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
+              "joint_torques", "base_force", "base_moment")
+
+    def __init__(self, plant, robot, period: float = 0.005):
+        from pydrake.systems.framework import DiagramBuilder
+
+        from observers import BaseJointsObserver, CentroidJointsObserver, FreeFloatingDynamics, WrenchEstimator
+
+        builder = DiagramBuilder()
+        dynamics = FreeFloatingDynamics(plant, robot)
+        observers = [builder.AddSystem(kind(plant, robot, sample_period=period, dynamics=dynamics))
+                     for kind in (BaseJointsObserver, CentroidJointsObserver)]
+        tip = robot.links[-1]
+        estimators = [builder.AddSystem(WrenchEstimator(
+            plant, tip, np.zeros(3), coordinates=coordinates, residuals=residuals, dynamics=dynamics,
+            sample_period=period))
+            for coordinates in ("base_joints", "centroid_joints") for residuals in ("all", "decoupled")]
+        self.ports = {}
+        for name in self.INPUTS:
+            index = builder.ExportInput(observers[0].GetInputPort(name), name)
+            builder.ConnectInput(index, observers[1].GetInputPort(name))
+            self.ports[name] = index
+        for estimator in estimators:
+            builder.ConnectInput(self.ports["joint_positions"], estimator.GetInputPort("joint_positions"))
+        self.ports["base_attitude"] = builder.ExportInput(estimators[0].GetInputPort("base_attitude"),
+                                                          "base_attitude")
+        for k, estimator in enumerate(estimators):
+            if k:
+                builder.ConnectInput(self.ports["base_attitude"], estimator.GetInputPort("base_attitude"))
+            builder.Connect(observers[k // 2].GetOutputPort("residuals"), estimator.GetInputPort("residuals"))
+        outputs = [(system, "residuals") for system in observers]
+        outputs += [(system, name) for system in estimators for name in ("wrench_in_world", "valid")]
+        indices = [builder.ExportOutput(system.GetOutputPort(name), f"{system.get_name()}_{k}_{name}")
+                   for k, (system, name) in enumerate(outputs)]
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.outputs = [self.diagram.get_output_port(i) for i in indices]
+        self.n = len(robot.joints)
+        self.period = period
+
+    def samples(self, count: int, seed: int = 0) -> list[dict]:
+        rng = np.random.default_rng(seed)
+        n = self.n
+        q0 = rng.uniform(-1, 1, n)
+        out = []
+        for k in range(count):
+            t = k * self.period
+            out.append({
+                "joint_positions": q0 + 0.3 * np.sin(0.5 * t + np.arange(n)),
+                "joint_velocities": 0.15 * np.cos(0.5 * t + np.arange(n)) + rng.normal(0, 1e-3, n),
+                "base_angular_velocity": rng.normal(0, 1e-3, 3),
+                "base_linear_velocity": rng.normal(0, 1e-3, 3),
+                "joint_torques": rng.normal(0, 1.0, n),
+                "base_force": np.zeros(3), "base_moment": rng.normal(0, 0.1, 3),
+                "base_attitude": np.array([1.0, 0.0, 0.0, 0.0]),
+            })
+        return out
+
+    def _fix(self, sample: dict) -> None:
+        for name, index in self.ports.items():
+            self.diagram.get_input_port(index).FixValue(self.context, sample[name])
+
+    def run(self, samples: list[dict]) -> tuple[float, float]:
+        """(us per sample including fixing the inputs, us per sample for fixing them alone)."""
+        diagram, context = self.diagram, self.context
+        self._fix(samples[0])
+        diagram.ExecuteInitializationEvents(context)
+        discrete = diagram.AllocateDiscreteVariables()
+        derivatives = diagram.AllocateTimeDerivatives()
+        start = time.process_time()
+        for k, sample in enumerate(samples):
+            # The update at t_k sees the sample that ends; then the new sample arrives.
+            diagram.CalcForcedDiscreteVariableUpdate(context, discrete)
+            context.SetDiscreteState(discrete)
+            context.SetTime(k * self.period)
+            self._fix(sample)
+            for _ in range(3):
+                diagram.CalcTimeDerivatives(context, derivatives)
+            for port in self.outputs:
+                port.Eval(context)
+        total = time.process_time() - start
+        start = time.process_time()
+        for sample in samples:
+            self._fix(sample)
+        fixing = time.process_time() - start
+        return total / len(samples) * 1e6, fixing / len(samples) * 1e6
+
+
+def per_sample_costs(repeats: int, joints=(3, 7, 14, 28), count: int = 400) -> dict:
+    out = {}
+    for n in joints:
+        plant, robot = chain_plant(n)
+        harness = ObserverHarness(plant, robot)
+        samples = harness.samples(count)
+        net, fixing = [], []
+        for _ in range(repeats):
+            total, fix = harness.run(samples)
+            net.append(total - fix)
+            fixing.append(fix)
+        context = plant.CreateDefaultContext()
+        drake = []
+        for _ in range(repeats):
+            start = time.process_time()
+            for _ in range(count):
+                plant.CalcMassMatrix(context)
+                plant.CalcBiasTerm(context)
+            drake.append((time.process_time() - start) / count * 1e6)
+        out[n] = {"observers_and_estimates_us": spread(net), "fixing_inputs_us": spread(fixing),
+                  "drake_mass_matrix_and_bias_us": spread(drake),
+                  "ratio": float(np.median(net) / np.median(drake))}
+    ns = np.array(sorted(out))
+    costs = np.array([out[n]["observers_and_estimates_us"]["median"] for n in ns])
+    exponent = float(np.polyfit(np.log(ns), np.log(costs), 1)[0])
+    return {"by_joints": {str(n): v for n, v in out.items()}, "growth_exponent": exponent}
+
+
+def paper_robot_per_sample(repeats: int, count: int = 400) -> dict:
+    from diagrams.robot import make_orbital_plant
+
+    plant, robot = make_orbital_plant("paper_robot")
+    harness = ObserverHarness(plant, robot)
+    samples = harness.samples(count)
+    net = []
+    for _ in range(repeats):
+        total, fix = harness.run(samples)
+        net.append(total - fix)
+    return spread(net)
+
+
+def isolation_costs(repeats: int) -> dict:
     from pydrake.systems.framework import DiagramBuilder
 
     from diagrams.robot import add_orbital_plant
@@ -44,54 +234,57 @@ def isolation_case():
     point = np.array([-0.0409, -0.0439, 0.65])
     residuals = contact_map(locator.dynamics, q, plant.GetBodyByName("link4"), point, "centroid_joints") @ np.r_[
         -10.0, 5.0, 8.0, 0.0, 0.0, 0.0]
-    return locator, residuals, q
+    out = {}
+    for method in ("decoupled", "all_residuals"):
+        times = []
+        for _ in range(repeats):
+            start = time.process_time()
+            for _ in range(20):
+                locator.isolate(residuals, q, method)
+            times.append((time.process_time() - start) / 20 * 1e6)
+        out[method] = spread(times)
+    return out
 
 
-def main():
-    parser = argparse.ArgumentParser()
+def commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "timing.json")
     args = parser.parse_args()
-    runs = {}
-    for name in ("paper_sect6_3", "paper_fig3_fig4", "paper_fig5"):
-        scenario = load_scenario(ROOT / "diagrams" / "scenarios" / f"{name}.yaml")
-        walls = [simulate(scenario, built=build_diagram(scenario)).wall_time for _ in range(args.repeats)]
-        runs[name] = {"simulated_s": scenario.duration, "wall_s": {"median": float(np.median(walls)),
-                      "min": min(walls), "max": max(walls)},
-                      "real_time_factor": float(scenario.duration / np.median(walls))}
-    plant, robot = make_orbital_plant("paper_robot")
-    dyn = FreeFloatingDynamics(plant, robot)
-    rng = np.random.default_rng(0)
-    context = plant.CreateDefaultContext()
-    locator, residuals, q_iso = isolation_case()
-    costs = {"mass_matrix_and_derivatives (AutoDiff)": [], "centroidal_terms": [],
-             "drake CalcMassMatrix + CalcBiasTerm": []}
-    for _ in range(args.repeats):
-        qs = rng.uniform(-2, 2, (200, dyn.n))
-        it = iter(qs)
-        costs["mass_matrix_and_derivatives (AutoDiff)"].append(
-            per_call_us(lambda: dyn.mass_matrix_and_derivatives(next(it)), len(qs)))
-        M, dM = dyn.mass_matrix_and_derivatives(qs[0])
-        costs["centroidal_terms"].append(per_call_us(lambda: centroidal_terms(M, dM), 200))
-        costs["drake CalcMassMatrix + CalcBiasTerm"].append(
-            per_call_us(lambda: (plant.CalcMassMatrix(context), plant.CalcBiasTerm(context)), 200))
-        costs.setdefault("isolation, decoupled, 7 links", []).append(
-            per_call_us(lambda: locator.isolate(residuals, q_iso, "decoupled"), 20))
-        costs.setdefault("isolation, all_residuals", []).append(
-            per_call_us(lambda: locator.isolate(residuals, q_iso, "all_residuals"), 20))
+    if args.repeats < 1:
+        parser.error(f"--repeats must be >= 1, got {args.repeats}")
     results = {
-        "machine": platform.platform(), "python": platform.python_version(), "repeats": args.repeats,
-        "scenarios": runs,
-        "per_call_us": {k: {"median": float(np.median(v)), "min": min(v), "max": max(v)} for k, v in costs.items()},
+        "commit": commit(), "machine": platform.platform(), "python": platform.python_version(),
+        "repeats": args.repeats,
+        "real_time_factor": real_time_factors(args.repeats),
+        "per_sample_paper_robot_us": paper_robot_per_sample(args.repeats),
+        "scaling": per_sample_costs(args.repeats),
+        "isolation_us": isolation_costs(args.repeats),
     }
-    out = ROOT / "benchmarks" / "results" / "timing.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    for name, run in runs.items():
-        w = run["wall_s"]
-        print(f"{name:>16s} ({run['simulated_s']:g} s): median {w['median']:.2f} s wall [{w['min']:.2f}, {w['max']:.2f}], "
-              f"{run['real_time_factor']:.1f}x real time")
-    for k, v in results["per_call_us"].items():
-        print(f"  {k:>42s}: {v['median']:8.1f} us [{v['min']:.1f}, {v['max']:.1f}]")
-    print(f"wrote {out}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"commit {results['commit']}, {args.repeats} repeats (median [min, max])")
+    for name, v in results["real_time_factor"].items():
+        print(f"  real-time factor, {name:38s}: {v['median']:7.2f}x [{v['min']:.2f}, {v['max']:.2f}]")
+    v = results["per_sample_paper_robot_us"]
+    print(f"  per sample, both observers + 4 estimates, paper robot: {v['median']:7.1f} us "
+          f"[{v['min']:.1f}, {v['max']:.1f}]")
+    for n, v in results["scaling"]["by_joints"].items():
+        c, d = v["observers_and_estimates_us"], v["drake_mass_matrix_and_bias_us"]
+        print(f"  per sample, chain of {n:>2s} joints: {c['median']:8.1f} us [{c['min']:.1f}, {c['max']:.1f}]"
+              f"   Drake M + bias {d['median']:6.1f} us   ratio {v['ratio']:6.1f}")
+    print(f"  growth exponent (3-28 joints): {results['scaling']['growth_exponent']:.2f}")
+    for method, v in results["isolation_us"].items():
+        print(f"  isolation, {method:13s}: {v['median']:8.1f} us [{v['min']:.1f}, {v['max']:.1f}]")
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -21,14 +21,13 @@ carries an integral state that would change at every integrator stage.)
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms
 from observers.health import LastGoodValue, finite
+from observers.quaternions import attitude_error, rotation_matrix
 
 
 def joint_pd_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
@@ -108,7 +107,7 @@ class BaseAttitudeController(LeafSystem):
         super().__init__()
         self.set_name("base_attitude_controller")
         quat = np.asarray(target_attitude, dtype=float)
-        self._R_target = RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
+        self._q_target = quat / np.linalg.norm(quat)
         self._kp = np.broadcast_to(np.asarray(kp, float), (3,)).copy()
         self._kd = np.broadcast_to(np.asarray(kd, float), (3,)).copy()
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
@@ -124,9 +123,8 @@ class BaseAttitudeController(LeafSystem):
         w = self.base_angular_velocity_port.Eval(context)
         if not finite(quat, w) or np.linalg.norm(quat) == 0:
             return None
-        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
-        error = self._R_target.inverse().multiply(R).ToAngleAxis()
-        return -self._kp * error.axis() * error.angle() - self._kd * w
+        # Rotation vector of R_target^T R_WB, in B.
+        return -self._kp * attitude_error(self._q_target, quat) - self._kd * w
 
     def latch(self, context) -> None:
         self._held.latch(context)
@@ -159,7 +157,7 @@ class BaseActuator(LeafSystem):
 
     def _calc(self, context, output) -> None:
         quat = self.robot_state_port.Eval(context)[self._quat]
-        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        R = rotation_matrix(quat)
         tau = np.zeros(self._nv)
         # Drake's floating-joint generalized force: [torque; force] in W.
         tau[self._v_start:self._v_start + 3] = R @ self.base_moment_port.Eval(context)

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
+from observers.quaternions import rotation_matrix
 
 
 class FreeFloatingStateSensor(LeafSystem):
@@ -72,4 +71,4 @@ class FreeFloatingStateSensor(LeafSystem):
         return quat / np.linalg.norm(quat)
 
     def _R(self, context) -> np.ndarray:
-        return RotationMatrix(Quaternion(self._quaternion(context))).matrix()
+        return rotation_matrix(self._quaternion(context))

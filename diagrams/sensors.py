@@ -37,12 +37,10 @@ import typing
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import RandomSource
 
-from observers.attitude_mekf import quaternion_multiply, rotation_quaternion
+from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
 # -- parameters --------------------------------------------------------------------
 
@@ -365,7 +363,7 @@ class TargetCamera(_CorrelatedSampler):
 
     def _measure(self, context, e):
         quat = self.base_attitude_port.Eval(context)
-        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        R = rotation_matrix(quat)
         return R.T @ (self._p_WT - self.base_position_port.Eval(context)) + e
 
 

@@ -9,31 +9,7 @@ from pydrake.systems.framework import LeafSystem
 
 from observers.base_velocity_kalman import discretize, joseph_update
 from observers.dynamics import skew
-
-
-def quaternion_multiply(a, b) -> np.ndarray:
-    """Hamilton product ``a (x) b`` of ``[w, x, y, z]`` quaternions."""
-    w1, v1 = a[0], np.asarray(a[1:])
-    w2, v2 = b[0], np.asarray(b[1:])
-    return np.concatenate([[w1 * w2 - v1 @ v2], w1 * v2 + w2 * v1 + np.cross(v1, v2)])
-
-
-def rotation_quaternion(theta) -> np.ndarray:
-    """``exp(theta / 2)``: the rotation by the vector ``theta`` (rad) as ``[w, x, y, z]``."""
-    angle = float(np.linalg.norm(theta))
-    if angle < 1e-12:
-        q = np.concatenate([[1.0], 0.5 * np.asarray(theta, float)])
-        return q / np.linalg.norm(q)
-    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * np.asarray(theta, float) / angle])
-
-
-def attitude_error(q_ref, q) -> np.ndarray:
-    """Rotation vector ``theta`` (in the body frame) with ``q = q_ref (x) exp(theta/2)``."""
-    dq = quaternion_multiply(np.concatenate([[q_ref[0]], -np.asarray(q_ref[1:])]), q)
-    if dq[0] < 0:
-        dq = -dq
-    s = np.linalg.norm(dq[1:])
-    return np.zeros(3) if s < 1e-15 else 2 * np.arctan2(s, dq[0]) * dq[1:] / s
+from observers.quaternions import attitude_error, quaternion_multiply, rotation_quaternion  # noqa: F401
 
 
 @dataclasses.dataclass

@@ -44,12 +44,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from observers.dynamics import FreeFloatingDynamics, contact_map, cross
 from observers.geometry import entry_point, link_primitives
+from observers.quaternions import rotation_matrix
 
 METHODS = ("all_residuals", "decoupled")
 STATUS = {"not_run": 0, "isolated": 1, "no_intersection": 2, "ill_conditioned": 3}
@@ -277,7 +276,7 @@ class ContactIsolator(LeafSystem):
         result = self.locator.isolate(self.residuals_port.Eval(context), self.joint_positions_port.Eval(context),
                                       self.method)
         quat = self.base_attitude_port.Eval(context)
-        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        R = rotation_matrix(quat)
         value = np.concatenate([
             [STATUS[result.status], result.link], result.point_in_link,
             R @ result.point_in_base + self.base_position_port.Eval(context), R @ result.force_in_base,

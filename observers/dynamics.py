@@ -87,6 +87,8 @@ class FreeFloatingDynamics:
             + [j.velocity_start() for j in robot.joints])
         self.q_index = np.array([j.position_start() for j in robot.joints])
         self._base_q_start = ps
+        nv = plant.num_velocities()
+        self._M_index = self.v_index[:, None] * nv + self.v_index[None, :]  # M_paper = M_drake.take(this)
 
         self._context = plant.CreateDefaultContext()
         self._q0 = plant.GetPositions(self._context).copy()
@@ -114,8 +116,9 @@ class FreeFloatingDynamics:
     # -- inertia -------------------------------------------------------------
     def _memo(self, q: np.ndarray) -> dict:
         """The results kept for configuration ``q`` (cleared when ``q`` changes)."""
-        if self._at_q is None or not np.array_equal(q, self._at_q):
-            self._at_q, self._at = np.array(q, dtype=float), {}
+        key = np.asarray(q, dtype=float).tobytes()
+        if key != self._at_q:
+            self._at_q, self._at = key, {}
         return self._at
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -123,7 +126,7 @@ class FreeFloatingDynamics:
         memo = self._memo(q)
         if "M" not in memo:
             self._set_q(q)
-            M = self.plant.CalcMassMatrix(self._context)[np.ix_(self.v_index, self.v_index)]
+            M = self.plant.CalcMassMatrix(self._context).take(self._M_index)
             M.flags.writeable = False
             memo["M"] = M
         return memo["M"]
@@ -304,7 +307,6 @@ class _TreeStructure:
 
 def _mass_matrix_derivatives(S: np.ndarray, Ic: np.ndarray, tree: _TreeStructure) -> np.ndarray:
     """``dM/dq`` (n, 6+n, 6+n) in paper order from axes and composite inertias (see above)."""
-    n = len(S)
     Phi = np.concatenate([tree.phi_base, S.T], axis=1)  # 6 x (6+n)
     X = motion_cross(S)
     H = Ic @ X

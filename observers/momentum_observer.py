@@ -39,6 +39,7 @@ from pydrake.common.value import AbstractValue
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
+from observers.health import finite
 
 
 @dataclasses.dataclass
@@ -144,6 +145,12 @@ class MomentumObserver(LeafSystem):
             "momentum_rate", 6 + n, lambda c, o: o.SetFromVector(self._momentum_or(c, 1, nan)),
             prerequisites_of_calc={self._momentum_cache.ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_momentum)
+        # dx/dt: with sampled inputs it is constant between samples, so the
+        # integrator's stages read it from the cache.
+        self._derivative_cache = self.DeclareCacheEntry(
+            "momentum_estimate_rate",
+            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6 + n)), calc=self._calc_derivative),
+            prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
 
     # -- subclass hook ---------------------------------------------------------
     def _momentum_and_rate(self, context) -> tuple[np.ndarray, np.ndarray]:
@@ -155,12 +162,15 @@ class MomentumObserver(LeafSystem):
                 self.base_angular_velocity_port.Eval(context))
 
     def _calc_momentum_and_rate(self, context, value) -> None:
-        health = np.array([np.all(np.isfinite(port.Eval(context))) for port in self._input_ports])
-        if not health.all():
+        inputs = [port.Eval(context) for port in self._input_ports]
+        if finite(np.concatenate(inputs)):
+            health = np.ones(len(inputs), bool)
+        else:
+            health = np.array([finite(u) for u in inputs])
             value.set_value((None, None, health))
             return
         p, beta = self._momentum_and_rate(context)
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(beta))):
+        if not finite(p, beta):
             raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
                                f"t={context.get_time()}")
         value.set_value((p, beta, health))
@@ -231,10 +241,11 @@ class MomentumObserver(LeafSystem):
         else:  # continuous inputs keep no residual to hold
             output.SetFromVector(np.zeros(6 + self.n))
 
-    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+    def _calc_derivative(self, context, value) -> None:
         if not self._integrating(context):
-            derivatives.get_mutable_vector().SetZero()
+            value.set_value(np.zeros(6 + self.n))
             return
-        beta = self._momentum_cache.Eval(context)[1]
-        r = self.residuals_port.Eval(context)
-        derivatives.get_mutable_vector().SetFromVector(beta + r)
+        value.set_value(self._momentum_cache.Eval(context)[1] + self.residuals_port.Eval(context))
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        derivatives.get_mutable_vector().SetFromVector(self._derivative_cache.Eval(context))

@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RotationMatrix
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.multibody.tree import Body
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 from observers.health import LastGoodValue, finite
+from observers.quaternions import rotation_matrix
 
 RESIDUAL_SETS = ("all", "decoupled")
 
@@ -120,7 +119,7 @@ class WrenchEstimator(LeafSystem):
             return None
         wrench = np.zeros(12)
         wrench[self._columns] = solver @ r[self._rows]
-        R = RotationMatrix(Quaternion(quat / np.sqrt(quat @ quat))).matrix()
+        R = rotation_matrix(quat)
         wrench[6:9], wrench[9:12] = R @ wrench[0:3], R @ wrench[3:6]
         return wrench
 

@@ -7,7 +7,7 @@ import pytest
 
 from diagrams.build import simulate
 from diagrams.scenario import load_scenario
-from observers.attitude_mekf import attitude_error
+from observers.quaternions import attitude_error
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 CHI2_3_975 = 9.348  # 97.5% point of chi-square with 3 degrees of freedom
