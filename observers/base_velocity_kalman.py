@@ -139,7 +139,10 @@ class BaseVelocityKalmanFilter(LeafSystem):
         w, a = imu[:3], imu[3:]
         W = skew(w)
         E, Z = np.eye(3), np.zeros((3, 3))
-        F = np.block([[-W, -E, Z], [Z, -W, -E], [Z, Z, Z]])
+        # F = [[-W, -1, 0], [0, -W, -1], [0, 0, 0]]
+        F = np.zeros((9, 9))
+        F[0:3, 0:3] = F[3:6, 3:6] = -W
+        F[0:3, 3:6] = F[3:6, 6:9] = -E
         Phi, Q = discretize(F, self._Qc, self.period)
         B = np.zeros((9, 3))
         B[3:6] = E
