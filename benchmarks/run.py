@@ -9,8 +9,9 @@ the machine is shared):
 1. real-time factor (simulated s per wall s) of the Sect. 6.3 comparison
    diagram with the paper's sensors (``paper_fig3_fig4.yaml``: plant, both
    observers, four estimates, all sensors, both filters, controllers), and
-   of the same plant with its controllers only (ideal, noiseless feedback;
-   no observers, estimators, sensors or filters), in the same process;
+   of the same plant with its controllers only (fed by noiseless 200 Hz
+   sample holds: no observers, estimators, noisy sensors or filters), in
+   the same process;
 2. per-sample cost of both observers with their four estimates: a harness
    diagram of just those blocks, fed a new sample every step (the inputs
    fixed on its ports), through what a simulation asks of them per sample:
@@ -48,13 +49,14 @@ def spread(values) -> dict:
 
 def real_time_factors(repeats: int) -> dict:
     from diagrams.build import build_diagram, make_simulator
-    from diagrams.scenario import load_scenario
+    from diagrams.scenario import SENSOR_PRESETS, load_scenario
 
     full = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
     variants = {
         "comparison diagram (paper_fig3_fig4)": full,
         "plant and controllers only": dataclasses.replace(
-            full, observers=[], estimates=[], sensors="ideal", base_velocity="truth", attitude="truth"),
+            full, observers=[], estimates=[], sensors="ideal", sensor_parameters=SENSOR_PRESETS["ideal"](),
+            base_velocity="truth", attitude="truth"),
     }
     out = {}
     for name, scenario in variants.items():

@@ -262,31 +262,30 @@ class UniformNoiseAdder(LeafSystem):
         self.random_port = self.DeclareVectorInputPort("random", size)
         tickets = {self.input_port_ticket(self.signal_port.get_index())}
         if period > 0:
-            self._noise_index = self.DeclareDiscreteState(size)
+            # [noise sample; its time t_k]: faults switch with the sample, so the
+            # measurement stays constant over each sample, to its very end.
+            self._noise_index = self.DeclareDiscreteState(size + 1)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._latch_noise)
             tickets.add(self.xd_ticket())
         else:
             self._noise_index = None
             tickets.add(self.input_port_ticket(self.random_port.get_index()))
-        # Faults switch at sample instants, so the measurement stays constant over each sample.
-        if self.faults:
-            tickets.add(self.time_ticket())
         self.measurement_port = self.DeclareVectorOutputPort("measurement", size, self._calc,
                                                              prerequisites_of_calc=tickets)
 
     def _latch_noise(self, context, discrete_state) -> None:
         discrete_state.get_mutable_vector(self._noise_index).SetFromVector(
-            uniform_noise(self.random_port.Eval(context), self.sigma))
-
-    def _noise(self, context) -> np.ndarray:
-        if self._noise_index is not None:
-            return context.get_discrete_state(self._noise_index).get_value()
-        return uniform_noise(self.random_port.Eval(context), self.sigma)
+            np.append(uniform_noise(self.random_port.Eval(context), self.sigma), context.get_time()))
 
     def _calc(self, context, output) -> None:
-        y = self.signal_port.Eval(context) + self._noise(context)
+        if self._noise_index is None:
+            output.SetFromVector(self.signal_port.Eval(context)
+                                 + uniform_noise(self.random_port.Eval(context), self.sigma))
+            return
+        latched = context.get_discrete_state(self._noise_index).get_value()
+        y = self.signal_port.Eval(context) + latched[:-1]
         if self.faults:
-            t_k = np.floor(context.get_time() / self.period + 1e-9) * self.period
+            t_k = latched[-1]
             if any(f.kind == "freeze" for f in self.faults):
                 raise ValueError("joint torque sensors: a freeze fault needs a sampled sensor; use failure or nan")
             y, _ = apply_faults(self.faults, t_k, y, y)

@@ -7,7 +7,7 @@ import pytest
 
 from diagrams.build import simulate
 from diagrams.outputs import compute_metrics
-from diagrams.scenario import FaultConfig, ScenarioError, load_scenario
+from diagrams.scenario import FaultConfig, ScenarioError, load_scenario, sensor_parameters
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 OUTAGE = (1.5, 4.5)  # 3 s, spanning the contact at 2.5-3.5 s
@@ -115,3 +115,53 @@ def test_a_frozen_encoder_is_flagged_only_while_frozen(reference):
     assert flags[:, [0, 1, 3, 4, 5, 6]].max() == 0  # only the frozen channel
     assert flags[t > 2.5 + 0.02, 2].max() == 0  # and released once it moves again
     assert np.all(r["centroid_joints_valid"] == 1)  # frozen data is finite: flagged, not an invalid input
+
+
+def test_a_torque_spike_gives_the_exact_first_order_response(reference):
+    """One spiked torque sample (5 N m on joint 1) changes only that joint's residual, by
+    the discrete observer's exact response: -K h 5 at the next sample, then a factor
+    (1 - K h) per sample. The plant never sees the measurement, so the run with the spike
+    differs from the one without by that response alone."""
+    base, normal = reference
+    h, K, magnitude, start = 1 / base.sample_rate, 30.0, 5.0, 2.0
+    s = dataclasses.replace(base, faults=[FaultConfig("spike", start, start + h / 2, sensor="joint_torques",
+                                                      channel=0, magnitude=magnitude)])
+    r = simulate(s)
+    # The spiked sample [t, t + h) is integrated by t + h; that residual holds over the next
+    # sample, and a log at t_k shows the outputs just before t_k.
+    k0 = int(np.flatnonzero(np.isclose(r.t, start + 2 * h))[0])
+    steps = np.arange(60)
+    expected = -K * h * magnitude * (1 - K * h) ** steps
+    for o in ("base_joints", "centroid_joints"):
+        difference = r[f"{o}_residuals"] - normal[f"{o}_residuals"]
+        np.testing.assert_allclose(difference[k0 + steps, 6], expected, rtol=0, atol=1e-12, err_msg=o)
+        assert np.abs(difference[:k0]).max() == 0.0  # nothing before
+        others = np.delete(difference, 6, axis=1)
+        assert np.abs(others).max() < 1e-12, o  # and no other channel
+        assert np.all(r[f"{o}_valid"] == 1)  # a spike is finite: it is not flagged as a bad input
+
+
+def test_a_failed_torque_sensor_shows_as_the_missing_torque(reference):
+    """A torque sensor that reads zero hides the motor's torque from the observers: that
+    joint's residual takes up the missing torque (eq. 6; for eq. 21 too, W's joint block
+    being the identity) by the discrete observer's exact recursion
+    ``d_{k+1} = (1 - K h) d_k + K h tau_k``, and no other channel moves. The missing
+    measurement is the command plus the sensor's uniform noise, at most sqrt(3) sigma,
+    and the recursion's gains sum to one: that bounds the difference."""
+    base, normal = reference
+    h, K, start, end, joint = 1 / base.sample_rate, 30.0, 2.0, 2.6, 3
+    s = dataclasses.replace(base, faults=[FaultConfig("failure", start, end, sensor="joint_torques", channel=joint)])
+    r = simulate(s)
+    t, command = r.t, r["joint_torques"][:, joint]  # logs at t_k: what held over the sample before
+    expected = np.zeros(len(t))
+    for k in range(1, len(t)):
+        missing = command[k] if start <= t[k - 1] < end else 0.0  # the sample [t_k-1, t_k)
+        expected[k] = (1 - K * h) * expected[k - 1] + K * h * missing
+    expected = np.concatenate([[0.0], expected[:-1]])  # a residual shows a sample after its input
+    noise_bound = np.sqrt(3) * sensor_parameters(base).joint_torques.sigma
+    assert np.abs(expected).max() > 10 * noise_bound  # a real torque to find
+    for o in ("base_joints", "centroid_joints"):
+        difference = r[f"{o}_residuals"] - normal[f"{o}_residuals"]
+        np.testing.assert_allclose(difference[:, 6 + joint], expected, rtol=0, atol=noise_bound, err_msg=o)
+        assert np.all(difference[t <= start + h, 6 + joint] == 0)
+        assert np.abs(np.delete(difference, 6 + joint, axis=1)).max() < 1e-9, o
