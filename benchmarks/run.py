@@ -132,6 +132,7 @@ class ObserverHarness:
         self.outputs = [self.diagram.get_output_port(i) for i in indices]
         self.n = len(robot.joints)
         self.period = period
+        self._fixed = None
 
     def samples(self, count: int, seed: int = 0) -> list[dict]:
         rng = np.random.default_rng(seed)
@@ -152,8 +153,13 @@ class ObserverHarness:
         return out
 
     def _fix(self, sample: dict) -> None:
-        for name, index in self.ports.items():
-            self.diagram.get_input_port(index).FixValue(self.context, sample[name])
+        # Writing into fixed values (rather than fixing new ones) invalidates what depends
+        # on them, as a sample hold's update does, without allocating.
+        if not self._fixed:
+            self._fixed = {name: self.diagram.get_input_port(index).FixValue(self.context, sample[name])
+                           for name, index in self.ports.items()}
+        for name, fixed in self._fixed.items():
+            fixed.GetMutableData().get_mutable_value().SetFromVector(sample[name])
 
     def run(self, samples: list[dict]) -> tuple[float, float]:
         """(us per sample including fixing the inputs, us per sample for fixing them alone)."""
