@@ -107,8 +107,10 @@ class WrenchEstimator(LeafSystem):
         # Moore-Penrose: directions with singular values below the
         # round-off level get no weight (and the condition number says so).
         keep = s > s[0] * self._rcond
-        condition = s[0] / s[-1] if keep.all() else np.inf
-        value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], condition))
+        if keep.all():
+            value.set_value(((Vt.T / s) @ U.T, s[0] / s[-1]))
+        else:
+            value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf))
 
     def _wrenches(self, context):
         """``[f; m]`` in B and in W, or None if an input is not finite."""
