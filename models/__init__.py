@@ -11,6 +11,12 @@
   The ``ee`` frame is the tip of link 7.
 - ``three_link_robot``: a 40 kg base with a 3-DoF x-y-z arm whose joints
   are laterally offset; it exists so tests do not rely on the paper layout.
+- ``lwr_satellite``: the paper's Sect. 7 set-up: a 150 kg satellite,
+  inertia diag(21.8, 15.0, 18.88) kg m^2, with a KUKA LWR 4+ class arm
+  (DH table, masses, CMs and inertias of Gaz, Flacco, De Luca, ICRA 2014;
+  sources and our own choices listed in ``models/chain.py``) and a 1.2 kg
+  gripper-with-container lumped into link 7; ``ee`` at the gripper's far
+  face, axes of DH frame 7.
 
 Any free-floating tree of revolute joints loaded this way works with the
 observers. The base body frame is the paper's frame B; put its origin at
@@ -35,6 +41,7 @@ MODELS_DIR = Path(__file__).resolve().parent
 SHIPPED_MODELS = {
     "paper_robot": MODELS_DIR / "paper_robot.urdf",
     "three_link_robot": MODELS_DIR / "three_link_robot.urdf",
+    "lwr_satellite": MODELS_DIR / "lwr_satellite.urdf",
 }
 
 

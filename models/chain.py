@@ -124,6 +124,176 @@ def chain_urdf(
     return "\n".join(out) + "\n"
 
 
+
+# -- Denavit-Hartenberg chains (the Sect. 7 satellite arm) -----------------------
+
+@dataclasses.dataclass(frozen=True)
+class DhLinkSpec:
+    """One revolute joint and its link, standard Denavit-Hartenberg.
+
+    Frame i of the link sits on the axis of joint i+1; from frame i-1 it is
+    ``Rz(q_i) Tz(d) Tx(a) Rx(alpha)``. ``com`` (m) and ``inertia`` (kg m^2,
+    about the CM, axes of frame i) are in frame i, as identified parameter
+    sets give them. ``shape`` is the collision/visual geometry in the URDF
+    link frame (frame i-1 rotated by ``q_i``): ``("cylinder", radius,
+    z_from, z_to)`` along that frame's z axis, or ``("sphere", radius)``.
+    """
+
+    d: float  # m
+    a: float  # m
+    alpha: float  # rad
+    mass: float  # kg
+    com: tuple[float, float, float]  # m, in DH frame i
+    inertia: tuple[float, float, float]  # kg m^2, principal about the CM, DH frame i axes
+    shape: tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class TipSpec:
+    """A rigid payload (gripper, container) lumped into the last link, and the ee frame.
+
+    Given in the last DH frame: its mass (kg), CM (m), principal inertia
+    about its CM (kg m^2), a box of collision geometry ``size`` centred at
+    ``box_center``, and the end-effector frame origin ``ee``.
+    """
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float]
+    size: tuple[float, float, float]
+    box_center: tuple[float, float, float]
+    ee: tuple[float, float, float]
+
+
+def _rot_x(alpha: float):
+    import math
+
+    c, s = math.cos(alpha), math.sin(alpha)
+    return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+
+
+def _apply(R, v):
+    return tuple(sum(R[i][k] * v[k] for k in range(3)) for i in range(3))
+
+
+def lumped_inertia(parts):
+    """Mass, CM and inertia (3x3 about the CM) of rigid parts in one frame.
+
+    ``parts``: ``(mass, com, I_cm)`` with ``I_cm`` a 3x3 nested sequence;
+    parallel-axis theorem.
+    """
+    mass = sum(m for m, _, _ in parts)
+    com = tuple(sum(m * c[i] for m, c, _ in parts) / mass for i in range(3))
+    inertia = [[0.0] * 3 for _ in range(3)]
+    for m, c, I in parts:
+        r = [c[i] - com[i] for i in range(3)]
+        r2 = sum(x * x for x in r)
+        for i in range(3):
+            for j in range(3):
+                inertia[i][j] += I[i][j] + m * ((r2 if i == j else 0.0) - r[i] * r[j])
+    return mass, com, inertia
+
+
+def _shape_xml(shape) -> tuple[str, float]:
+    if shape[0] == "cylinder":
+        _, radius, z0, z1 = shape
+        return f'<cylinder radius="{radius}" length="{abs(z1 - z0)}"/>', 0.5 * (z0 + z1)
+    if shape[0] == "sphere":
+        return f'<sphere radius="{shape[1]}"/>', 0.0
+    raise ValueError(f"shape must be a cylinder or a sphere, got {shape!r}")
+
+
+def dh_chain_urdf(name: str, base: BaseSpec, links: Sequence[DhLinkSpec], mount_xyz,
+                  tip: TipSpec, comment: str = "") -> str:
+    """URDF of a free-floating arm given by standard DH parameters.
+
+    URDF link i is the DH frame i-1 rotated by ``q_i`` about its z axis (the
+    joint axis); DH frame i is then fixed in it at ``Tz(d) Tx(a) Rx(alpha)``,
+    which is where the CM and inertia of the parameter set are given and
+    where joint i+1 sits. ``mount_xyz`` places DH frame 0 (joint 1) in the
+    base frame, axes parallel to the base's. The tip payload is lumped into
+    the last link; the ``ee`` frame is a massless fixed link.
+    """
+    out = ['<?xml version="1.0"?>']
+    if comment:
+        out.append("<!--\n" + comment.strip("\n") + "\n-->")
+    out.append(f'<robot name="{name}">')
+    ix, iy, iz = base.inertia
+    sx, sy, sz = base.size
+    out += [
+        '  <link name="base">',
+        "    <inertial>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f'      <mass value="{base.mass}"/>',
+        f'      <inertia ixx="{ix}" ixy="0" ixz="0" iyy="{iy}" iyz="0" izz="{iz}"/>',
+        "    </inertial>",
+        f'    <visual><geometry><box size="{sx} {sy} {sz}"/></geometry></visual>',
+        f'    <collision><geometry><box size="{sx} {sy} {sz}"/></geometry></collision>',
+        "  </link>",
+    ]
+    parent, origin, rpy = "base", tuple(mount_xyz), (0.0, 0.0, 0.0)
+    for i, link in enumerate(links, start=1):
+        R = _rot_x(link.alpha)
+        offset = (link.a, 0.0, link.d)
+        # CM and inertia from DH frame i to the URDF link frame.
+        com = tuple(o + c for o, c in zip(offset, _apply(R, link.com)))
+        I = [[(R[r][0] * R[c][0] * link.inertia[0] + R[r][1] * R[c][1] * link.inertia[1]
+               + R[r][2] * R[c][2] * link.inertia[2]) for c in range(3)] for r in range(3)]
+        mass = link.mass
+        shapes = [link.shape]
+        if i == len(links):
+            tip_com = tuple(o + c for o, c in zip(offset, _apply(R, tip.com)))
+            tip_I = [[(R[r][0] * R[c][0] * tip.inertia[0] + R[r][1] * R[c][1] * tip.inertia[1]
+                       + R[r][2] * R[c][2] * tip.inertia[2]) for c in range(3)] for r in range(3)]
+            mass, com, I = lumped_inertia([(mass, com, I), (tip.mass, tip_com, tip_I)])
+        out += [
+            f'  <link name="link{i}">',
+            "    <inertial>",
+            f'      <origin xyz="{com[0]!r} {com[1]!r} {com[2]!r}" rpy="0 0 0"/>',
+            f'      <mass value="{mass!r}"/>',
+            f'      <inertia ixx="{I[0][0]!r}" ixy="{I[0][1]!r}" ixz="{I[0][2]!r}" '
+            f'iyy="{I[1][1]!r}" iyz="{I[1][2]!r}" izz="{I[2][2]!r}"/>',
+            "    </inertial>",
+        ]
+        for shape in shapes:
+            xml, z = _shape_xml(shape)
+            out += [f'    <visual><origin xyz="0 0 {z}"/><geometry>{xml}</geometry></visual>',
+                    f'    <collision><origin xyz="0 0 {z}"/><geometry>{xml}</geometry></collision>']
+        if i == len(links):
+            c = tuple(o + v for o, v in zip(offset, _apply(R, tip.box_center)))
+            out += [
+                f'    <visual><origin xyz="{c[0]!r} {c[1]!r} {c[2]!r}" rpy="{link.alpha!r} 0 0"/>'
+                f'<geometry><box size="{tip.size[0]} {tip.size[1]} {tip.size[2]}"/></geometry></visual>',
+                f'    <collision><origin xyz="{c[0]!r} {c[1]!r} {c[2]!r}" rpy="{link.alpha!r} 0 0"/>'
+                f'<geometry><box size="{tip.size[0]} {tip.size[1]} {tip.size[2]}"/></geometry></collision>']
+        out += [
+            "  </link>",
+            f'  <joint name="joint{i}" type="revolute">',
+            f'    <parent link="{parent}"/>',
+            f'    <child link="link{i}"/>',
+            f'    <origin xyz="{origin[0]!r} {origin[1]!r} {origin[2]!r}" rpy="{rpy[0]!r} {rpy[1]!r} {rpy[2]!r}"/>',
+            '    <axis xyz="0 0 1"/>',
+            '    <limit lower="-12.56" upper="12.56" effort="1e6" velocity="1e3"/>',
+            "  </joint>",
+            f'  <transmission name="transmission{i}">',
+            "    <type>transmission_interface/SimpleTransmission</type>",
+            f'    <joint name="joint{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>',
+            f'    <actuator name="motor{i}"><mechanicalReduction>1</mechanicalReduction></actuator>',
+            "  </transmission>",
+        ]
+        parent, origin, rpy = f"link{i}", offset, (link.alpha, 0.0, 0.0)
+    ee = tuple(o + v for o, v in zip(origin, _apply(_rot_x(rpy[0]), tip.ee)))
+    out += [
+        '  <link name="ee"/>',
+        '  <joint name="ee_joint" type="fixed">',
+        f'    <parent link="{parent}"/>',
+        '    <child link="ee"/>',
+        f'    <origin xyz="{ee[0]!r} {ee[1]!r} {ee[2]!r}" rpy="{rpy[0]!r} 0 0"/>',
+        "  </joint>",
+        "</robot>",
+    ]
+    return "\n".join(out) + "\n"
+
 # Paper Table 1. Axes and radii are ours (the paper gives neither): an
 # anthropomorphic z-y-z-y-z-y-z layout, and radii that make slender links.
 PAPER_BASE = BaseSpec(mass=375.0, inertia=(280.0, 165.0, 250.0), size=(1.2, 1.2, 1.2))
@@ -150,12 +320,72 @@ THREE_LINK_MOUNT = (0.1, -0.05, 0.2)
 THREE_LINK_OFFSETS = ((0.05, 0.0, 0.0), (0.0, -0.04, 0.0))
 
 
+# The Sect. 7 robot: the OOS-Sim satellite (paper Sect. 7: 150 kg,
+# diag(21.8, 15.0, 18.88) kg m^2) carrying a KUKA LWR 4+ class arm.
+#
+# Arm parameters: C. Gaz, F. Flacco, A. De Luca, "Identifying the dynamic
+# model used by the KUKA LWR: a reverse engineering approach", IEEE ICRA
+# 2014, pp. 1386-1392: standard DH table (a = 0; alpha = pi/2, -pi/2,
+# -pi/2, pi/2, pi/2, -pi/2, 0; d3 = 0.4 m, d5 = 0.39 m, other d = 0, frame
+# 0 at the shoulder) and, per link, mass, CM in the DH frame and principal
+# inertia about the CM. Transcribed from the RobCoGen model generated from
+# that set in github.com/lasithagt/admm,
+# plant-models/RobCodGen/generated/inertia_properties.impl.h; Peter Corke's
+# Robotics Toolbox for MATLAB (models/mdl_LWR.m, dynamic version citing the
+# same paper) agrees on every value but link 1's inertia and link 4's CM y,
+# which it lists as (0.0038, 0.0038, 0.0036) kg m^2 and 0.007 m (we keep
+# the RobCoGen values, 0.1/0.09/0.02 and 0.067). Combined with the usual
+# LWR 4+ link lengths (0.31 / 0.4 / 0.39 / 0.078 m): base flange to
+# shoulder 0.31 m, wrist to flange 0.078 m.
+# Ours (no published source): the satellite as a uniform box whose edges
+# give exactly the paper's inertias at 150 kg, the arm mounted at the centre
+# of its +z face, the collision radii, and the gripper-with-container
+# payload (1.2 kg, a uniform 0.08 x 0.08 x 0.12 m box on the flange) with
+# the ee frame at its far face, axes of DH frame 7.
+def _box_edges(mass: float, inertia: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Edges of the uniform box of ``mass`` with principal ``inertia`` (Ix = m (b^2 + c^2) / 12...)."""
+    ix, iy, iz = (12.0 * i / mass for i in inertia)
+    half = 0.5 * (ix + iy + iz)
+    return tuple(round((half - i) ** 0.5, 6) for i in (ix, iy, iz))
+
+
+_HALF_PI = 1.5707963267948966
+LWR_SATELLITE_BASE = BaseSpec(mass=150.0, inertia=(21.8, 15.0, 18.88),
+                              size=_box_edges(150.0, (21.8, 15.0, 18.88)))
+LWR_LINKS = (
+    DhLinkSpec(0.0, 0.0, _HALF_PI, 4.0, (0.0, -0.03, 0.12), (0.1, 0.09, 0.02), ("cylinder", 0.07, -0.31, 0.0)),
+    DhLinkSpec(0.0, 0.0, -_HALF_PI, 4.0, (0.0003, 0.059, 0.042), (0.05, 0.018, 0.044), ("sphere", 0.07)),
+    DhLinkSpec(0.4, 0.0, -_HALF_PI, 3.0, (0.0, 0.03, 0.13), (0.08, 0.075, 0.01), ("cylinder", 0.06, 0.0, 0.4)),
+    DhLinkSpec(0.0, 0.0, _HALF_PI, 2.7, (0.0, 0.067, 0.034), (0.03, 0.01, 0.029), ("sphere", 0.06)),
+    DhLinkSpec(0.39, 0.0, _HALF_PI, 1.7, (0.0001, 0.021, 0.076), (0.02, 0.018, 0.005), ("cylinder", 0.055, 0.0, 0.39)),
+    DhLinkSpec(0.0, 0.0, -_HALF_PI, 1.8, (0.0, 0.0006, 0.0004), (0.005, 0.0036, 0.0047), ("sphere", 0.05)),
+    DhLinkSpec(0.0, 0.0, 0.0, 0.3, (0.0, 0.0, 0.02), (0.001, 0.001, 0.001), ("cylinder", 0.04, 0.0, 0.078)),
+)
+_GRIPPER_MASS, _GRIPPER_BOX = 1.2, (0.08, 0.08, 0.12)
+LWR_TIP = TipSpec(
+    mass=_GRIPPER_MASS, com=(0.0, 0.0, 0.078 + 0.06),
+    inertia=tuple(_GRIPPER_MASS * (_GRIPPER_BOX[j] ** 2 + _GRIPPER_BOX[k] ** 2) / 12.0
+                  for j, k in ((1, 2), (0, 2), (0, 1))),
+    size=_GRIPPER_BOX, box_center=(0.0, 0.0, 0.078 + 0.06), ee=(0.0, 0.0, 0.078 + 0.12))
+LWR_MOUNT = (0.0, 0.0, 0.5 * LWR_SATELLITE_BASE.size[2] + 0.31)  # shoulder above the +z face centre
+LWR_COMMENT = """
+lwr_satellite: the paper's Sect. 7 set-up (OOS-Sim): a 150 kg satellite,
+inertia diag(21.8, 15.0, 18.88) kg m^2, carrying a 7-DoF KUKA LWR 4+ class
+arm and a gripper with a container. Generated by models/chain.py (see the
+comment above LWR_LINKS there for every number's source): arm DH table,
+masses, CMs and inertias from Gaz, Flacco, De Luca, ICRA 2014 (the
+dynamic model used by the KUKA LWR). Do not edit by hand.
+"""
+
+
 def write_shipped_models(directory: Path = Path(__file__).parent) -> None:
     (directory / "paper_robot.urdf").write_text(
         chain_urdf("paper_robot", PAPER_BASE, PAPER_LINKS, PAPER_MOUNT))
     (directory / "three_link_robot.urdf").write_text(
         chain_urdf("three_link_robot", THREE_LINK_BASE, THREE_LINK_LINKS,
                    THREE_LINK_MOUNT, THREE_LINK_OFFSETS))
+    (directory / "lwr_satellite.urdf").write_text(
+        dh_chain_urdf("lwr_satellite", LWR_SATELLITE_BASE, LWR_LINKS, LWR_MOUNT, LWR_TIP, LWR_COMMENT))
 
 
 if __name__ == "__main__":
