@@ -8,12 +8,15 @@
   noise at their rates, the attitude MEKF and the base-velocity Kalman
   filter as the scenario asks;
 - a joint PD tracking the (sampled) joint reference, trapezoidal moves
-  about the initial angles, and a base attitude PD with zero base force
+  about the initial angles, or (``cartesian_impedance``) the end-effector
+  impedance of Sect. 7, and a base attitude PD with zero base force
   (``diagrams.controllers``); their commands are the base actuation the
   observers read, and the joint torque sensors measure the joint command;
-- the contact force sources, into the plant's applied spatial force port;
-- every observer and wrench estimator of the scenario, and the contact
-  detector and isolator if the scenario has them;
+- the contact force sources, into the plant's applied spatial force port,
+  and the unmodelled joint torques of ``model_error.joint_torque_error``;
+- every observer and wrench estimator of the scenario (on a perturbed copy
+  of the model when ``model_error`` changes the inertial data), and the
+  contact detector and isolator if the scenario has them;
 - loggers (``LogVectorOutput``) for everything ``SimulationResult`` holds.
 
 ``simulate(scenario)`` runs it and returns the logged signals.
@@ -29,22 +32,25 @@ from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
+    Adder,
     FirstOrderLowPassFilter,
     LogVectorOutput,
     ZeroOrderHold,
 )
 
-from diagrams.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce
+from diagrams.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce, JointTorqueError
 from diagrams.controllers import (
     BaseActuator,
     BaseAttitudeController,
+    CartesianImpedanceController,
     JointPdController,
     base_attitude_gains,
+    cartesian_impedance_gains,
     joint_pd_gains,
 )
 from diagrams.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
 from diagrams.measurements import FreeFloatingStateSensor
-from diagrams.robot import add_orbital_plant
+from diagrams.robot import add_orbital_plant, make_model_plant
 from diagrams.scenario import Scenario, sensor_faults, sensor_parameters, validate_scenario
 from diagrams.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
@@ -93,6 +99,7 @@ class OrbitalRobotDiagram:
     isolator: object = None
     scene_graph: object = None
     contact_source: object = None
+    observer_dynamics: FreeFloatingDynamics | None = None  # the observers' model (model_error), else dynamics
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
         """Log ``port`` at the scenario's log period as signal ``name``."""
@@ -161,7 +168,14 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
                              max_velocity=np.radians(m.max_velocity_deg),
                              acceleration=np.radians(m.acceleration_deg), repeat_every=m.repeat_every)
              for m in s.joint_motions]
-    if sample_period > 0:
+    if s.cartesian_impedance is not None:
+        ee_body = robot.ee_frame.body()
+        p_ee = robot.ee_frame.GetFixedPoseInBodyFrame().translation()
+        K, D = cartesian_impedance_gains(dynamics, q0, ee_body, p_ee, s.cartesian_impedance.frequency_hz,
+                                         s.cartesian_impedance.damping_ratio)
+        joint_pd = builder.AddSystem(CartesianImpedanceController(
+            dynamics, ee_body, p_ee, targets, K, D, kp, kd, period=sample_period))
+    elif sample_period > 0:
         joint_pd = builder.AddSystem(JointPdController(kp, kd, period=sample_period))
         reference = builder.AddSystem(SampledJointReference(targets, moves, sample_period))
         builder.Connect(reference.joint_reference_port, joint_pd.joint_reference_port)
@@ -192,19 +206,39 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     builder.Connect(measurements.base_force, actuator.GetInputPort("base_force"))
     builder.Connect(measurements.base_moment, actuator.GetInputPort("base_moment"))
     builder.Connect(state_port, actuator.GetInputPort("robot_state"))
-    builder.Connect(actuator.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
+    error = s.model_error
+    if error is not None and error.joint_torque_error.gravity_fraction > 0:
+        torque_error = builder.AddSystem(JointTorqueError(
+            plant, robot, error.joint_torque_error.gravity_fraction, error.joint_torque_error.gravity))
+        builder.Connect(state_port, torque_error.robot_state_port)
+        total = builder.AddNamedSystem("applied_generalized_force", Adder(2, plant.num_velocities()))
+        builder.Connect(actuator.GetOutputPort("generalized_force"), total.get_input_port(0))
+        builder.Connect(torque_error.get_output_port(), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
+    else:
+        builder.Connect(actuator.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
 
     # Contacts.
     contacts = [Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
                         force=np.array(c.force, float), torque=np.array(c.torque, float),
-                        start=c.start, end=c.end) for c in s.contacts]
+                        start=c.start, end=c.end, profile=c.profile,
+                        expressed_in=robot.ee_frame if c.frame == "end_effector" else None) for c in s.contacts]
     source = builder.AddSystem(ContactForceSource(contacts))
     builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+    if source.body_poses_port is not None:
+        builder.Connect(plant.get_body_poses_output_port(), source.body_poses_port)
+
+    # The observers' model of the robot.
+    if error is not None and (error.mass_scale or error.inertia_scale or any(error.com_offset)):
+        model_plant, model_robot = make_model_plant(s.model, error.mass_scale, error.inertia_scale, error.com_offset)
+        observer_dynamics = FreeFloatingDynamics(model_plant, model_robot)
+    else:
+        model_plant, model_robot, observer_dynamics = plant, robot, dynamics
 
     built = OrbitalRobotDiagram(
         scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements, contacts=contacts,
         observers={}, estimators={}, loggers={}, joint_command_port=joint_command, scene_graph=scene_graph,
-        contact_source=source)
+        contact_source=source, observer_dynamics=observer_dynamics)
 
     def log(name, port):
         built.add_log(builder, name, port)
@@ -220,7 +254,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     observers, estimators = built.observers, built.estimators
     for o in s.observers:
         observer = builder.AddSystem(OBSERVER_KINDS[o.kind](
-            plant, robot, o.gains, sample_period=sample_period, dynamics=dynamics))
+            model_plant, model_robot, o.gains, sample_period=sample_period, dynamics=observer_dynamics,
+            dynamics_period=s.dynamics_period))
         observer.set_name(o.name)
         measurements.connect_observer(builder, observer)
         observers[o.name] = observer
@@ -239,12 +274,17 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     kinds = {o.name: o.kind for o in s.observers}
     for e in s.estimates:
         estimator = builder.AddSystem(WrenchEstimator(
-            plant, plant.GetBodyByName(e.body, robot.instance), e.point, coordinates=kinds[e.observer],
-            residuals=e.residuals, force_only=e.force_only, dynamics=dynamics, sample_period=sample_period))
+            model_plant, model_plant.GetBodyByName(e.body, model_robot.instance), e.point,
+            coordinates=kinds[e.observer], residuals=e.residuals, force_only=e.force_only,
+            dynamics=observer_dynamics, sample_period=sample_period,
+            frame=model_robot.ee_frame if e.frame == "end_effector" else None, dynamics_period=s.dynamics_period))
         estimator.set_name(e.name)
         measurements.connect_estimator(builder, estimator, observers[e.observer])
         estimators[e.name] = estimator
         log(e.name, estimator.wrench_in_world_port)
+        if e.frame != "world":
+            log(f"{e.name}_in_{e.frame}", estimator.wrench_in_frame_port if e.frame == "end_effector"
+                else estimator.wrench_in_base_port)
 
     if s.detector is not None:
         d = s.detector

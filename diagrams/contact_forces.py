@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import Body, MultibodyForces
@@ -20,7 +21,11 @@ class Contact:
     """A wrench applied at a point of a body during ``[start, end)``.
 
     ``point`` in the body frame (m); ``force`` (N) and ``torque`` (N m)
-    fixed in the world frame.
+    fixed in the world frame, or, with ``expressed_in`` a frame of the
+    plant (the end-effector frame E), fixed in that frame and turning with
+    it. ``profile``: ``constant`` (a step on ``[start, end)``) or
+    ``half_sine`` (scaled by ``sin(pi (t - start) / (end - start))``, the
+    shape of a short impact).
     """
 
     body: Body
@@ -29,13 +34,27 @@ class Contact:
     torque: np.ndarray
     start: float
     end: float
+    expressed_in: object = None  # a Frame, or None for the world frame
+    profile: str = "constant"
 
     def active(self, t: float) -> bool:
         return self.start <= t < self.end
 
+    def scale(self, t: float) -> float:
+        """The profile's factor at ``t`` (0 outside ``[start, end)``)."""
+        if not self.active(t):
+            return 0.0
+        if self.profile == "half_sine":
+            return float(np.sin(np.pi * (t - self.start) / (self.end - self.start)))
+        return 1.0
+
 
 class ContactForceSource(LeafSystem):
     """Switched contact wrenches, fed to the plant's applied spatial force port.
+
+    Input port ``body_poses`` (the plant's ``get_body_poses_output_port()``),
+    declared only when a contact is expressed in a body-fixed frame: it
+    rotates that contact's force and torque to the world frame.
 
     Output ports:
 
@@ -50,30 +69,48 @@ class ContactForceSource(LeafSystem):
         super().__init__()
         self.set_name("contact_forces")
         self.contacts = list(contacts)
+        tickets = {self.time_ticket()}
+        self.body_poses_port = None
+        if any(c.expressed_in is not None for c in self.contacts):
+            self.body_poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+            tickets.add(self.input_port_ticket(self.body_poses_port.get_index()))
         self.spatial_forces_port = self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc_forces, prerequisites_of_calc={self.time_ticket()})
+            self._calc_forces, prerequisites_of_calc=tickets)
         self.true_wrench_port = self.DeclareVectorOutputPort(
-            "true_wrench", 6, self._calc_true_wrench, prerequisites_of_calc={self.time_ticket()})
+            "true_wrench", 6, self._calc_true_wrench, prerequisites_of_calc=tickets)
+
+    def _world_wrenches(self, context):
+        """``(contact, force_W, torque_W)`` of every active contact at this time."""
+        t = context.get_time()
+        out = []
+        for contact in self.contacts:
+            if not contact.active(t):
+                continue
+            k = contact.scale(t)
+            f, m = k * contact.force, k * contact.torque
+            if contact.expressed_in is not None:
+                frame = contact.expressed_in
+                X_WF = self.body_poses_port.Eval(context)[int(frame.body().index())] @ frame.GetFixedPoseInBodyFrame()
+                R = X_WF.rotation().matrix()
+                f, m = R @ f, R @ m
+            out.append((contact, f, m))
+        return out
 
     def _calc_forces(self, context, value) -> None:
-        t = context.get_time()
         forces = []
-        for contact in self.contacts:
-            if contact.active(t):
-                force = ExternallyAppliedSpatialForce()
-                force.body_index = contact.body.index()
-                force.p_BoBq_B = contact.point
-                force.F_Bq_W = SpatialForce(tau=contact.torque, f=contact.force)
-                forces.append(force)
+        for contact, f, m in self._world_wrenches(context):
+            force = ExternallyAppliedSpatialForce()
+            force.body_index = contact.body.index()
+            force.p_BoBq_B = contact.point
+            force.F_Bq_W = SpatialForce(tau=m, f=f)
+            forces.append(force)
         value.set_value(forces)
 
     def _calc_true_wrench(self, context, output) -> None:
-        t = context.get_time()
         wrench = np.zeros(6)
-        for contact in self.contacts:
-            if contact.active(t):
-                wrench += np.concatenate([contact.force, contact.torque])
+        for _, f, m in self._world_wrenches(context):
+            wrench += np.concatenate([f, m])
         output.SetFromVector(wrench)
 
 
@@ -147,3 +184,52 @@ class ExternalGeneralizedForce(LeafSystem):
             q = x[self._q_index]
             Q_paper = self._dynamics.centroidal(q).force_map() @ Q_paper
         output.SetFromVector(Q_paper)
+
+
+class JointTorqueError(LeafSystem):
+    """Unmodelled joint torques ``tau_err(q) = fraction * tau_g(q)`` (Sect. 7.1's facility).
+
+    ``tau_g(q)`` is the joint part of the generalized gravity force of the
+    robot in a uniform field ``gravity`` (m/s^2) fixed in the base frame B,
+    computed by Drake (``CalcGravityGeneralizedForces``) on a copy of the
+    model with the base at the identity pose, where it equals the
+    fixed-base arm's gravity torques. The OOS-Sim compensates the test arm's
+    gravity with an identified model; ``fraction`` is the relative error of
+    that compensation, so ``tau_err`` is what is left acting on the joints.
+    The torque sensors measure the commanded torques only, so the observers
+    see ``tau_err`` as an external joint torque that no contact wrench
+    explains.
+
+    Input port ``robot_state`` (the plant's state of the robot).
+    Output port ``generalized_force`` (plant nv, N m on the joints, zero on
+    the base), for the plant's applied generalized force port.
+    """
+
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, fraction: float, gravity):
+        super().__init__()
+        self.set_name("joint_torque_error")
+        from diagrams.robot import make_orbital_plant
+
+        self._plant_g, self._robot_g = make_orbital_plant(robot.model, gravity=np.asarray(gravity, float))
+        self._context_g = self._plant_g.CreateDefaultContext()
+        self._fraction = float(fraction)
+        self._nv = plant.num_velocities()
+        q_local = plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions()))
+        self._q = np.array([int(np.flatnonzero(q_local == j.position_start())[0]) for j in robot.joints])
+        self._v_out = np.array([j.velocity_start() for j in robot.joints])
+        self._v_g = np.array([j.velocity_start() for j in self._robot_g.joints])
+        self.robot_state_port = self.DeclareVectorInputPort(
+            "robot_state", plant.num_multibody_states(robot.instance))
+        self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def joint_torques(self, q: np.ndarray) -> np.ndarray:
+        """``tau_err(q)`` (n, N m)."""
+        for joint, angle in zip(self._robot_g.joints, q):
+            joint.set_angle(self._context_g, angle)
+        return self._fraction * self._plant_g.CalcGravityGeneralizedForces(self._context_g)[self._v_g]
+
+    def _calc(self, context, output) -> None:
+        tau = np.zeros(self._nv)
+        tau[self._v_out] = self.joint_torques(self.robot_state_port.Eval(context)[self._q])
+        output.SetFromVector(tau)

@@ -5,6 +5,8 @@
 - ``BaseActuator``: applies the commanded base force and moment, given in
   B, to the plant's floating joint.
 - ``JointPdController``: stateless joint PD on measured angles and rates.
+- ``CartesianImpedanceController``: end-effector position impedance with
+  the fixed-base Jacobian in the base frame, plus a joint PD (Sect. 7).
 - ``joint_pd_gains``: inertia-shaped PD gain matrices ``w^2 M*(q0)`` and
   ``2 zeta w M*(q0)``, with ``M*`` the reduced inertia of eq. 16 (what the
   joints see on a free-floating base): every mode of the arm near ``q0``
@@ -165,3 +167,76 @@ class BaseActuator(LeafSystem):
         tau[self._v_start:self._v_start + 3] = R @ self.base_moment_port.Eval(context)
         tau[self._v_start + 3:self._v_start + 6] = R @ self.base_force_port.Eval(context)
         output.SetFromVector(tau)
+
+
+def cartesian_impedance_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, ee_body, p_ee,
+                              frequency_hz: float, damping_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(K, D) = (w^2 Lambda, 2 zeta w Lambda)`` with ``Lambda = (J M*^-1 J^T)^-1`` at ``q0``.
+
+    ``Lambda`` is the end-effector's apparent translational mass on the
+    free-floating robot (``M*`` the reduced inertia of eq. 16, ``J`` the
+    fixed-base linear Jacobian of the end-effector point in B), so the
+    end-effector, pushed at ``q0``, rings at ``frequency_hz`` with
+    ``damping_ratio`` in every direction. 3 x 3 matrices, N/m and N s/m.
+    """
+    J = dynamics.point_jacobian(q0, ee_body, p_ee)[0:3, 6:]
+    M_star = centroidal_terms(dynamics.mass_matrix(q0)).M_star
+    Lambda = np.linalg.inv(J @ np.linalg.solve(M_star, J.T))
+    w = 2 * np.pi * frequency_hz
+    return w**2 * Lambda, 2 * damping_ratio * w * Lambda
+
+
+class CartesianImpedanceController(LeafSystem):
+    """End-effector position impedance plus a joint PD (the arm of paper Sect. 7).
+
+    ``tau = J^T (K (x_d - x) - D J qdot) + Kp (q_0 - q) - Kd qdot``
+
+    with ``x`` the end-effector point's position from the base origin in
+    the base frame B (forward kinematics of the measured joint angles),
+    ``J`` its fixed-base linear Jacobian (3 x n: ``d x / d q`` in B, the
+    joint block of ``FreeFloatingDynamics.point_jacobian``), ``x_d`` the
+    position at ``q_0``, ``K``, ``D`` (3 x 3, N/m, N s/m) from
+    ``cartesian_impedance_gains`` and ``Kp``, ``Kd`` (n x n) the joint PD
+    of ``joint_pd_gains``, which holds the posture in the directions the
+    end-effector position leaves free. Relative to the base, the law is
+    the fixed-base impedance law; the base attitude has its own PD
+    (``BaseAttitudeController``) and the system CM is left free (no base
+    force: the CM control of the paper's ref. 27 is not modelled).
+
+    Runs at ``period`` (s; the sample period of its measurements, 1 kHz in
+    the Sect. 7 scenarios). Input ports: ``joint_positions`` (n, rad),
+    ``joint_velocities`` (n, rad/s). Output ports: ``joint_torques`` (n,
+    N m), holding the last good command while a measurement is not finite,
+    and ``valid`` (1).
+    """
+
+    def __init__(self, dynamics: FreeFloatingDynamics, ee_body, p_ee, q0, K, D, kp, kd, period: float):
+        super().__init__()
+        self.set_name("cartesian_impedance")
+        n = self._n = dynamics.n
+        self._dynamics, self._body = dynamics, ee_body
+        self._p_ee = np.asarray(p_ee, float).reshape(3)
+        self._q0 = np.asarray(q0, float).reshape(n)
+        self._x_d = dynamics.point_position(self._q0, ee_body, self._p_ee)
+        self._K, self._D = np.asarray(K, float), np.asarray(D, float)
+        self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
+        self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
+        self._held = LastGoodValue(self, n, self._command, period)
+        self.joint_torques_port = self.DeclareVectorOutputPort(
+            "joint_torques", n, lambda c, o: o.SetFromVector(self._held.value(c)),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
+        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _command(self, context):
+        q, qd = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)
+        if not finite(q, qd):
+            return None
+        x = self._dynamics.point_position(q, self._body, self._p_ee)
+        J = self._dynamics.point_jacobian(q, self._body, self._p_ee)[0:3, 6:]
+        force = self._K @ (self._x_d - x) - self._D @ (J @ qd)
+        return J.T @ force + self._kp @ (self._q0 - q) - self._kd @ qd
+
+    def latch(self, context) -> None:
+        self._held.latch(context)

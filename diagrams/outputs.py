@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
@@ -40,6 +41,29 @@ def contact_windows(result: SimulationResult, tau: float):
     return settled, ~busy
 
 
+def true_wrench_in_frame(result: SimulationResult, frame: str = "end_effector") -> np.ndarray:
+    """The logged true wrench (``true_wrench``, in W) expressed in ``frame``, per log sample.
+
+    ``frame``: ``world``, ``base`` (B) or ``end_effector`` (the model's ee
+    frame), at the true logged state: what an estimate's ``<name>_in_<frame>``
+    signal is compared with. The moment keeps its reference point.
+    """
+    from diagrams.contact_forces import _analysis_plant
+
+    wrench = result["true_wrench"]
+    if frame == "world":
+        return wrench.copy()
+    plant, robot = _analysis_plant(result.scenario.model)
+    target = robot.ee_frame if frame == "end_effector" else robot.base.body_frame()
+    context = plant.CreateDefaultContext()
+    out = np.empty_like(wrench)
+    for k, state in enumerate(result["robot_state"]):
+        plant.SetPositionsAndVelocities(context, robot.instance, state)
+        R = plant.CalcRelativeTransform(context, plant.world_frame(), target).rotation().matrix()
+        out[k] = np.concatenate([R.T @ wrench[k, :3], R.T @ wrench[k, 3:]])
+    return out
+
+
 def compute_metrics(result: SimulationResult) -> dict:
     """Per estimate: error statistics during settled contact, peak outside contact.
 
@@ -62,11 +86,17 @@ def compute_metrics(result: SimulationResult) -> dict:
             entry["rms"] = dict(zip(COMPONENTS, np.sqrt(np.mean(error[settled] ** 2, axis=0)).tolist()))
             entry["max_abs"] = dict(zip(COMPONENTS, np.abs(error[settled]).max(axis=0).tolist()))
             entry["force_rms_norm"] = float(np.sqrt(np.mean(np.sum(error[settled, :3] ** 2, axis=1))))
+            true_rms = float(np.sqrt(np.mean(np.sum(true[settled, :3] ** 2, axis=1))))
+            entry["force_rms_relative"] = entry["force_rms_norm"] / true_rms if true_rms > 0 else None
+            entry["force_mean_error"] = np.mean(error[settled, :3], axis=0).tolist()
         if outside.any():
             entry["peak_force_outside_contact"] = float(np.linalg.norm(result[e.name][outside, :3], axis=1).max())
             entry["peak_moment_outside_contact"] = float(np.linalg.norm(result[e.name][outside, 3:], axis=1).max())
         metrics["estimates"][e.name] = entry
     metrics["comparison"] = compare_observers(result.scenario, metrics["estimates"])
+    metrics["residual_sets"] = compare_residual_sets(result.scenario, metrics["estimates"])
+    if result.scenario.model_error is not None:
+        metrics["model_error"] = dataclasses.asdict(result.scenario.model_error)
     if result.scenario.detector is not None:
         metrics["detection"] = detection_metrics(result)
     if result.scenario.isolator is not None:
@@ -83,17 +113,31 @@ def detection_metrics(result: SimulationResult) -> dict:
     """Detection time and delay per contact; rises of the flag outside every contact.
 
     A rise counts for a contact in ``[start, end)``; outside
-    ``[start, end + 5 tau)`` of every contact it is a false alarm.
+    ``[start, end + 5 tau)`` of every contact it is a false alarm. Per
+    detected contact also: ``released_at`` (the flag's next fall, None if it
+    stays up to the end of the run; the logged flag lags the detector's
+    decision by one log period) and ``fired_channels`` (the residual
+    channels above their thresholds while that detection's flag was up).
     """
     s, t = result.scenario, result.t
     flag = result["detector_contact"][:, 0]
-    rises = t[1:][np.diff(flag) > 0.5]
+    rise_index = np.flatnonzero(np.diff(flag) > 0.5) + 1
+    fall_index = np.flatnonzero(np.diff(flag) < -0.5) + 1
+    rises = t[rise_index]
     tau = _detector_time_constant(s)
     contacts = []
     for c in s.contacts:
-        hits = rises[(rises >= c.start) & (rises < c.end)]
-        contacts.append({"start": c.start, "detected_at": float(hits[0]) if len(hits) else None,
-                         "delay_s": float(hits[0] - c.start) if len(hits) else None})
+        hits = np.flatnonzero((rises >= c.start) & (rises < c.end))
+        entry = {"start": c.start, "end": c.end, "detected_at": None, "delay_s": None,
+                 "released_at": None, "fired_channels": None}
+        if len(hits):
+            i = rise_index[hits[0]]
+            falls = fall_index[fall_index > i]
+            last = falls[0] - 1 if len(falls) else len(t) - 1
+            entry.update(detected_at=float(t[i]), delay_s=float(t[i] - c.start),
+                         released_at=float(t[falls[0]]) if len(falls) else None,
+                         fired_channels=np.flatnonzero(result["detector_fired_channels"][last] > 0.5).tolist())
+        contacts.append(entry)
     false = [float(x) for x in rises
              if not any(c.start <= x < c.end + SETTLING_TIME_CONSTANTS * tau for c in s.contacts)]
     return {"observer": s.detector.observer, "contacts": contacts, "false_alarms": len(false),
@@ -165,6 +209,28 @@ def compare_observers(scenario, estimates: dict) -> dict:
                     "base_joints": bj.name, "centroid_joints": cj.name,
                     "force_rms_ratio": estimates[bj.name]["force_rms_norm"] / estimates[cj.name]["force_rms_norm"]}
     return comparison
+
+
+def compare_residual_sets(scenario, estimates: dict) -> dict:
+    """Per observer: relative force RMS error with ``all`` and ``decoupled`` residuals.
+
+    Pairs the first estimate of each residual set of an observer at the same
+    body and point; ``decoupled_over_all`` is the ratio (paper Sect. 7.1:
+    model errors in the joint torques hurt the decoupled estimate more).
+    """
+    out = {}
+    for o in scenario.observers:
+        pick = {}
+        for e in scenario.estimates:
+            if e.observer == o.name and estimates[e.name].get("force_rms_relative") is not None:
+                pick.setdefault(e.residuals, e)
+        if {"all", "decoupled"} <= pick.keys():
+            a, d = pick["all"], pick["decoupled"]
+            if a.body == d.body and list(a.point) == list(d.point):
+                ra, rd = estimates[a.name]["force_rms_relative"], estimates[d.name]["force_rms_relative"]
+                out[o.name] = {"all": a.name, "decoupled": d.name, "all_force_rms_relative": ra,
+                               "decoupled_force_rms_relative": rd, "decoupled_over_all": rd / ra}
+    return out
 
 
 def write_timeseries(result: SimulationResult, path: Path) -> None:

@@ -33,13 +33,62 @@ def add_orbital_plant(builder: DiagramBuilder, model: str = "paper_robot"):
     return plant, scene_graph, robot
 
 
-def make_orbital_plant(model: str = "paper_robot") -> tuple[MultibodyPlant, RobotHandles]:
-    """A standalone finalized plant of the robot (no diagram), gravity off."""
+def make_orbital_plant(model: str = "paper_robot", gravity=None) -> tuple[MultibodyPlant, RobotHandles]:
+    """A standalone finalized plant of the robot (no diagram), gravity off.
+
+    ``gravity`` (m/s^2, in W) turns it on, for computing gravity torques only.
+    """
     plant = MultibodyPlant(time_step=0.0)
     robot = add_robot(plant, model)
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0] if gravity is None else gravity)
     plant.Finalize()
     return plant, robot
+
+
+def perturbed_urdf(model: str, mass_scale=(), inertia_scale=(), com_offset=(0.0, 0.0, 0.0)) -> str:
+    """The URDF text of a shipped model with its arm links' inertial data changed.
+
+    Per arm link ``link<i>`` (i = 1..n): mass times ``mass_scale[i-1]``,
+    rotational inertia about the CM times ``inertia_scale[i-1]`` (empty: 1),
+    CM moved by ``com_offset`` (m, link frame). The base is unchanged.
+    """
+    import xml.etree.ElementTree as ET
+
+    from models import model_path
+
+    root = ET.fromstring(model_path(model).read_text())
+    for link in root.iter("link"):
+        name = link.get("name", "")
+        inertial = link.find("inertial")
+        if not name.startswith("link") or not name[4:].isdigit() or inertial is None:
+            continue
+        i = int(name[4:]) - 1
+        ms = mass_scale[i] if len(mass_scale) else 1.0
+        js = inertia_scale[i] if len(inertia_scale) else 1.0
+        mass = inertial.find("mass")
+        mass.set("value", repr(float(mass.get("value")) * ms))
+        tensor = inertial.find("inertia")
+        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            tensor.set(key, repr(float(tensor.get(key, "0")) * js))
+        origin = inertial.find("origin")
+        xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()]
+        origin.set("xyz", " ".join(repr(a + b) for a, b in zip(xyz, com_offset)))
+    return ET.tostring(root, encoding="unicode")
+
+
+def make_model_plant(model: str, mass_scale=(), inertia_scale=(),
+                     com_offset=(0.0, 0.0, 0.0)) -> tuple[MultibodyPlant, RobotHandles]:
+    """A finalized gravity-free plant of ``perturbed_urdf(...)``: the observers' model of the robot."""
+    from pydrake.multibody.parsing import Parser
+
+    from models import robot_handles
+
+    plant = MultibodyPlant(time_step=0.0)
+    (instance,) = Parser(plant).AddModelsFromString(
+        perturbed_urdf(model, mass_scale, inertia_scale, com_offset), "urdf")
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    return plant, robot_handles(plant, instance, model)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -36,6 +36,11 @@ class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the field."""
 
 
+CONTACT_FRAMES = ("world", "end_effector")
+CONTACT_PROFILES = ("constant", "half_sine")
+ESTIMATE_FRAMES = ("world", "base", "end_effector")
+
+
 @dataclasses.dataclass
 class ContactConfig:
     body: str = "link7"
@@ -44,6 +49,11 @@ class ContactConfig:
     torque: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     start: float = 0.0  # s
     end: float = 0.0  # s
+    # world: force/torque fixed in W; end_effector: fixed in the model's ee frame (turning with it)
+    frame: str = "world"
+    # constant: a step on [start, end); half_sine: sin(pi (t - start) / (end - start)) times the
+    # force, a short impact's shape
+    profile: str = "constant"
 
 
 @dataclasses.dataclass
@@ -61,6 +71,53 @@ class EstimateConfig:
     force_only: bool = False  # estimate a pure force at the point (eq. 27)
     body: str = "link7"
     point: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Also log the estimate expressed in this frame, as <name>_in_<frame> (the world-frame
+    # estimate <name> is always logged): world | base | end_effector (the model's ee frame,
+    # rotated with the measured joint angles)
+    frame: str = "world"
+
+
+@dataclasses.dataclass
+class CartesianImpedanceConfig:
+    """End-effector position impedance (``diagrams.controllers.CartesianImpedanceController``).
+
+    Stiffness and damping shaped by the end-effector's apparent mass at the
+    initial configuration: ``K = w^2 Lambda``, ``D = 2 zeta w Lambda``. The
+    joint PD of ``joint_control`` about the initial angles is added to it, so
+    the arm's four redundant directions keep their posture.
+    """
+
+    frequency_hz: float = 2.0
+    damping_ratio: float = 1.0
+
+
+@dataclasses.dataclass
+class JointTorqueErrorConfig:
+    """Unmodelled joint torques ``tau_err(q) = gravity_fraction * tau_g(q)``.
+
+    ``tau_g(q)`` is the arm's joint gravity torque in a uniform field
+    ``gravity`` (m/s^2, fixed in the base frame B): the residual of an
+    imperfect gravity compensation (the OOS-Sim facility's, paper Sect. 7.1).
+    It acts on the plant; neither the torque sensors nor the observers know it.
+    """
+
+    gravity_fraction: float = 0.0
+    gravity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, -9.81])
+
+
+@dataclasses.dataclass
+class ModelErrorConfig:
+    """The observers' model differs from the plant (the plant stays exact).
+
+    ``mass_scale`` and ``inertia_scale``: one factor per arm link (empty:
+    1); ``com_offset`` (m): added to every arm link's CM, in the link frame;
+    ``joint_torque_error``: unmodelled configuration-dependent joint torques.
+    """
+
+    mass_scale: typing.List[float] = dataclasses.field(default_factory=list)
+    inertia_scale: typing.List[float] = dataclasses.field(default_factory=list)
+    com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    joint_torque_error: JointTorqueErrorConfig = dataclasses.field(default_factory=JointTorqueErrorConfig)
 
 
 @dataclasses.dataclass
@@ -174,6 +231,10 @@ class Scenario:
     duration: float = 6.0  # s
     random_seed: int = 0
     sample_rate: float = 200.0  # Hz of the measurement holds; 0 = continuous
+    # s; the observers and estimators evaluate their configuration-dependent matrices from
+    # joint angles latched every dynamics_period (a multiple of the sample period);
+    # 0 = every sample
+    dynamics_period: float = 0.0
     log_period: float = 0.005  # s
     initial_joint_positions_deg: typing.List[float] = dataclasses.field(
         default_factory=lambda: list(PAPER_Q0_DEG))
@@ -195,6 +256,9 @@ class Scenario:
     attitude_filter: AttitudeFilterConfig = dataclasses.field(default_factory=AttitudeFilterConfig)
     joint_control: JointControlConfig = dataclasses.field(default_factory=JointControlConfig)
     base_control: BaseControlConfig = dataclasses.field(default_factory=BaseControlConfig)
+    # End-effector impedance instead of the joint PD (None: joint PD)
+    cartesian_impedance: typing.Optional[CartesianImpedanceConfig] = None
+    model_error: typing.Optional[ModelErrorConfig] = None
     integrator: IntegratorConfig = dataclasses.field(default_factory=IntegratorConfig)
     contacts: typing.List[ContactConfig] = dataclasses.field(default_factory=list)
     observers: typing.List[ObserverConfig] = dataclasses.field(default_factory=list)
@@ -464,6 +528,7 @@ def validate_scenario(s: Scenario) -> None:
             raise ScenarioError(f"{path}.channel: {f.sensor} has channels 0 to {sizes[f.sensor] - 1} (-1: all); got {f.channel}")
         if f.sensor == "joint_torques" and f.kind == "freeze":
             raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, nan or spike")
+    _validate_sect7(s, n)
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):
@@ -484,6 +549,10 @@ def validate_scenario(s: Scenario) -> None:
     for i, c in enumerate(s.contacts):
         path = f"contacts[{i}]"
         body_ok(c.body, f"{path}.body")
+        if c.frame not in CONTACT_FRAMES:
+            raise ScenarioError(f"{path}.frame: must be one of {', '.join(CONTACT_FRAMES)}; got {c.frame!r}")
+        if c.profile not in CONTACT_PROFILES:
+            raise ScenarioError(f"{path}.profile: must be one of {', '.join(CONTACT_PROFILES)}; got {c.profile!r}")
         for field in ("point", "force", "torque"):
             _vector3(getattr(c, field), f"{path}.{field}")
         if c.start < 0:
@@ -523,7 +592,42 @@ def validate_scenario(s: Scenario) -> None:
             raise ScenarioError(f"{path}.residuals: must be one of {', '.join(RESIDUAL_SETS)}; got {e.residuals!r}")
         body_ok(e.body, f"{path}.body")
         _vector3(e.point, f"{path}.point")
+        if e.frame not in ESTIMATE_FRAMES:
+            raise ScenarioError(f"{path}.frame: must be one of {', '.join(ESTIMATE_FRAMES)}; got {e.frame!r}")
     _validate_detection(s, names, n)
+
+
+def _validate_sect7(s: Scenario, n: int) -> None:
+    """``dynamics_period``, ``cartesian_impedance`` and ``model_error``."""
+    if not math.isfinite(s.dynamics_period) or s.dynamics_period < 0:
+        raise ScenarioError(f"dynamics_period: must be >= 0 s (0 = every sample), got {s.dynamics_period!r}")
+    if s.dynamics_period > 0:
+        if s.sample_rate <= 0:
+            raise ScenarioError("dynamics_period: needs sampled measurements (sample_rate > 0)")
+        ratio = s.dynamics_period * s.sample_rate
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ScenarioError(f"dynamics_period: must be a positive multiple of the sample period "
+                                f"({1.0 / s.sample_rate} s), got {s.dynamics_period!r}")
+    if s.cartesian_impedance is not None:
+        _positive(s.cartesian_impedance.frequency_hz, "cartesian_impedance.frequency_hz", "Hz")
+        _positive(s.cartesian_impedance.damping_ratio, "cartesian_impedance.damping_ratio", "-")
+        if s.joint_motions:
+            raise ScenarioError("cartesian_impedance: holds the initial end-effector position; "
+                                "it cannot follow joint_motions (remove one of them)")
+    e = s.model_error
+    if e is None:
+        return
+    for name in ("mass_scale", "inertia_scale"):
+        values = getattr(e, name)
+        if values and len(values) != n:
+            raise ScenarioError(f"model_error.{name}: model {s.model!r} has {n} links, got {len(values)} "
+                                "values (or leave it empty)")
+        for i, v in enumerate(values):
+            if not v > 0:
+                raise ScenarioError(f"model_error.{name}[{i}]: must be a positive factor, got {v!r}")
+    _vector3(e.com_offset, "model_error.com_offset")
+    _non_negative(e.joint_torque_error.gravity_fraction, "model_error.joint_torque_error.gravity_fraction")
+    _vector3(e.joint_torque_error.gravity, "model_error.joint_torque_error.gravity")
 
 
 def _validate_detection(s: Scenario, observer_names, n: int) -> None:

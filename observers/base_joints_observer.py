@@ -23,18 +23,17 @@ class BaseJointsObserver(MomentumObserver):
     """
 
     def __init__(self, plant, robot=None, gains=None, sample_period: float = 0.0,
-                 dynamics=None):
-        super().__init__(plant, robot, gains, sample_period, dynamics)
+                 dynamics=None, dynamics_period: float = 0.0):
+        super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("base_joints_observer")
         size = 6 + self.n
         self._terms_cache = self.DeclareCacheEntry(
             "mass_matrix_and_transposed_coriolis",
             ValueProducer(allocate=lambda: AbstractValue.Make((np.zeros((size, size)), np.zeros(size))),
                           calc=self._calc_terms),
-            prerequisites_of_calc={
+            prerequisites_of_calc={self._matrix_q.ticket} | {
                 self.input_port_ticket(port.get_index()) for port in (
-                    self.joint_positions_port, self.joint_velocities_port,
-                    self.base_angular_velocity_port, self.base_linear_velocity_port)})
+                    self.joint_velocities_port, self.base_angular_velocity_port, self.base_linear_velocity_port)})
 
     def _nu(self, context) -> tuple[np.ndarray, np.ndarray]:
         q, qdot, w = self._inputs(context)
@@ -42,7 +41,8 @@ class BaseJointsObserver(MomentumObserver):
         return q, np.concatenate([v, w, qdot])
 
     def _calc_terms(self, context, value) -> None:
-        q, nu = self._nu(context)
+        _, nu = self._nu(context)
+        q = self.matrix_q(context)
         M, dM = self.dynamics.mass_matrix_and_derivatives(q)
         M_dot = np.einsum("k,kij->ij", nu[6:], dM)
         CT_nu = M_dot @ nu - self.dynamics.bias(q, nu)

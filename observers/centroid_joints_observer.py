@@ -8,6 +8,7 @@ from pydrake.systems.framework import ValueProducer
 
 from observers.dynamics import CentroidalTerms, centroidal_terms, cross
 from observers.momentum_observer import MomentumObserver
+from observers.sampling import LastResult
 
 
 def centroid_joint_rates(terms: CentroidalTerms, qdot: np.ndarray, w_b: np.ndarray,
@@ -48,17 +49,17 @@ class CentroidJointsObserver(MomentumObserver):
     """
 
     def __init__(self, plant, robot=None, gains=None, sample_period: float = 0.0,
-                 dynamics=None):
-        super().__init__(plant, robot, gains, sample_period, dynamics)
+                 dynamics=None, dynamics_period: float = 0.0):
+        super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("centroid_joints_observer")
+        self._terms_at = LastResult(lambda q: centroidal_terms(*self.dynamics.mass_matrix_and_derivatives(q)))
         self._terms_cache = self.DeclareCacheEntry(
             "centroidal_terms",
             ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_terms),
-            prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
+            prerequisites_of_calc={self._matrix_q.ticket})
 
     def _calc_terms(self, context, value) -> None:
-        q = self.joint_positions_port.Eval(context)
-        value.set_value(centroidal_terms(*self.dynamics.mass_matrix_and_derivatives(q)))
+        value.set_value(self._terms_at(self.matrix_q(context)))
 
     def _momentum_and_rate(self, context):
         _, qdot, w = self._inputs(context)

@@ -39,6 +39,7 @@ from pydrake.common.value import AbstractValue
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
+from observers.sampling import LatchedInput
 
 
 @dataclasses.dataclass
@@ -83,12 +84,18 @@ class MomentumObserver(LeafSystem):
       while an input is not finite)
     - ``momentum_rate`` (6+n): its rate without external forces, ``beta``
 
-    Subclasses implement ``_momentum_and_rate(context) -> (p, beta)``.
+    Subclasses implement ``_momentum_and_rate(context) -> (p, beta)`` and
+    evaluate their configuration-dependent matrices at ``matrix_q(context)``:
+    the measured joint angles or, with ``dynamics_period`` longer than
+    ``sample_period`` (a multiple of it), the angles latched every
+    ``dynamics_period`` (the paper's facility: matrices every 5 ms, 1 ms
+    loop; Sect. 7). Momenta and rates still use every sample's rates and
+    torques.
     """
 
     def __init__(self, plant, robot: RobotHandles | None = None,
                  gains: ObserverGains | None = None, sample_period: float = 0.0,
-                 dynamics: FreeFloatingDynamics | None = None):
+                 dynamics: FreeFloatingDynamics | None = None, dynamics_period: float = 0.0):
         super().__init__()
         gains = ObserverGains() if gains is None else gains
         gains.validate()
@@ -112,6 +119,7 @@ class MomentumObserver(LeafSystem):
         self._input_ports = [self.joint_positions_port, self.joint_velocities_port, self.base_angular_velocity_port,
                              self.base_linear_velocity_port, self.joint_torques_port, self.base_force_port,
                              self.base_moment_port]
+        self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, self.sample_period)
         self._x_index = self.DeclareContinuousState(6 + n)
         # (p, beta, health): health has one flag per input port, p and beta are None when
         # an input is not finite.
@@ -119,7 +127,7 @@ class MomentumObserver(LeafSystem):
             "momentum_and_rate",
             ValueProducer(allocate=lambda: AbstractValue.Make((None, None, np.ones(7, bool))),
                           calc=self._calc_momentum_and_rate),
-            prerequisites_of_calc={self.all_input_ports_ticket()})
+            prerequisites_of_calc={self.all_input_ports_ticket(), self._matrix_q.ticket})
         if self.sample_period > 0:
             # [x_k (6+n); residual held while inputs are bad (6+n); offset of x (6+n); recovering (1)]
             self._xk_index = self.DeclareDiscreteState(3 * (6 + n) + 1)
@@ -150,6 +158,14 @@ class MomentumObserver(LeafSystem):
         raise NotImplementedError
 
     # -- common inputs --------------------------------------------------------
+    def matrix_q(self, context) -> np.ndarray:
+        """Joint angles for the configuration-dependent matrices (see the class doc)."""
+        return self._matrix_q.value(context)
+
+    def latch(self, context) -> None:
+        """Initial latched joint angles (``diagrams.build.latch_sample_holds``)."""
+        self._matrix_q.latch(context)
+
     def _inputs(self, context):
         return (self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context),
                 self.base_angular_velocity_port.Eval(context))

@@ -29,6 +29,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 from observers.health import LastGoodValue, finite
+from observers.sampling import LastResult, LatchedInput
 
 RESIDUAL_SETS = ("all", "decoupled")
 
@@ -53,13 +54,21 @@ class WrenchEstimator(LeafSystem):
       configuration, ``inf`` that part of it is not observable at all (the
       estimate is then the minimum-norm one)
 
+    - ``wrench_in_frame`` (6), with ``frame`` given: the same wrench (moment
+      still about P) expressed in that frame of the plant, e.g. the
+      end-effector frame E; the rotation ``R_FB`` comes from the measured
+      joint angles (forward kinematics of the observers' model)
+
     ``force_only=True`` estimates a pure force at P (``m = 0``, the
     assumption of eq. 27): three unknowns instead of six.
+    ``dynamics_period`` (s, a multiple of ``sample_period``): the contact
+    map is evaluated at joint angles latched that often (``LatchedInput``).
     """
 
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
                  residuals: str = "decoupled", force_only: bool = False, robot=None,
-                 dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0):
+                 dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0,
+                 frame=None, dynamics_period: float = 0.0):
         super().__init__()
         if coordinates not in COORDINATES:
             raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
@@ -76,11 +85,13 @@ class WrenchEstimator(LeafSystem):
         self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, sample_period)
+        self._solver_at = LastResult(self._solve)
         self._solver_cache = self.DeclareCacheEntry(
             "least_squares_solver",
             ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
                           calc=self._calc_solver),
-            prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
+            prerequisites_of_calc={self._matrix_q.ticket})
         inputs = self.all_input_ports_ticket()
         self._held_base = LastGoodValue(self, 6, self._wrench_in_base, sample_period)
         self._held_world = LastGoodValue(self, 6, self._wrench_in_world, sample_period)
@@ -93,23 +104,34 @@ class WrenchEstimator(LeafSystem):
         self.valid_port = self.DeclareVectorOutputPort(
             "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held_world.fresh(c))),
             prerequisites_of_calc={self._solver_cache.ticket(), inputs})
+        if frame is not None:
+            self._frame = frame
+            self._R_FB_at = LastResult(lambda q: (self.dynamics.body_pose_in_base(q, frame.body())
+                                                  @ frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
+            self._held_frame = LastGoodValue(self, 6, self._wrench_in_frame, sample_period)
+            self.wrench_in_frame_port = self.DeclareVectorOutputPort(
+                "wrench_in_frame", 6, lambda c, o: o.SetFromVector(self._held_frame.value(c)),
+                prerequisites_of_calc={self._solver_cache.ticket(), inputs, self._held_frame.ticket})
         self.condition_number_port = self.DeclareVectorOutputPort(
             "condition_number", 1,
             lambda context, out: out.SetAtIndex(0, self._solver_cache.Eval(context)[1]),
             prerequisites_of_calc={self._solver_cache.ticket()})
 
     def _calc_solver(self, context, value) -> None:
-        q = self.joint_positions_port.Eval(context)
+        q = self._matrix_q.value(context)
         if not finite(q):
             value.set_value((None, np.inf))
             return
+        value.set_value(self._solver_at(q))
+
+    def _solve(self, q):
         A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows, self._columns]
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         # Moore-Penrose: directions with singular values below the
         # round-off level get no weight (and the condition number says so).
         keep = s > s[0] * self._rcond
         condition = s[0] / s[-1] if keep.all() else np.inf
-        value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], condition))
+        return (Vt.T[:, keep] / s[keep]) @ U.T[keep], condition
 
     def _wrench_in_base(self, context):
         solver, _ = self._solver_cache.Eval(context)
@@ -128,6 +150,17 @@ class WrenchEstimator(LeafSystem):
         R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
         return np.concatenate([R @ F[:3], R @ F[3:]])
 
+    def _wrench_in_frame(self, context):
+        F = self._wrench_in_base(context)
+        q = self.joint_positions_port.Eval(context)
+        if F is None or not finite(q):
+            return None
+        R_FB = self._R_FB_at(q)
+        return np.concatenate([R_FB @ F[:3], R_FB @ F[3:]])
+
     def latch(self, context) -> None:
+        self._matrix_q.latch(context)
         self._held_base.latch(context)
         self._held_world.latch(context)
+        if hasattr(self, "_held_frame"):
+            self._held_frame.latch(context)

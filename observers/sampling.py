@@ -1,0 +1,82 @@
+"""Inputs latched at a slower rate than the block's own (the dynamics-matrix update period)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def check_dynamics_period(dynamics_period: float, sample_period: float) -> bool:
+    """True when ``dynamics_period`` asks for latching (longer than the sample period).
+
+    ``0`` or the sample period itself mean: every sample. Otherwise it must be
+    a positive multiple of ``sample_period``; raises ``ValueError`` if not.
+    """
+    if not math.isfinite(dynamics_period) or dynamics_period < 0:
+        raise ValueError(f"dynamics_period must be >= 0 s, got {dynamics_period!r}")
+    if dynamics_period == 0:
+        return False
+    if sample_period <= 0:
+        raise ValueError("dynamics_period needs sampled inputs (sample_period > 0)")
+    ratio = dynamics_period / sample_period
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        raise ValueError(f"dynamics_period ({dynamics_period} s) must be a positive multiple of the "
+                         f"sample period ({sample_period} s)")
+    return round(ratio) > 1
+
+
+class LatchedInput:
+    """An input port's value, latched every ``dynamics_period`` when that is slower.
+
+    The paper's facility computed the observers' dynamics matrices every 5 ms
+    with a 1 ms controller (Sect. 7). A block that keeps its own rate but
+    evaluates its configuration-dependent matrices at joint angles latched
+    every ``dynamics_period`` reads them from here: a discrete state updated
+    by a periodic event (which, like every simultaneous sampler, sees the
+    input of the sample that ends) and ``latch`` for the initial value (called
+    by ``diagrams.build.latch_sample_holds``). A non-finite input is not
+    latched: the last good value stays. With ``dynamics_period`` 0 or equal
+    to the sample period it is the live input. ``ticket`` is the narrow cache
+    prerequisite of ``value``.
+    """
+
+    def __init__(self, system, port, dynamics_period: float, sample_period: float):
+        self._port = port
+        self.latching = check_dynamics_period(dynamics_period, sample_period)
+        if self.latching:
+            self._index = system.DeclareDiscreteState(np.zeros(port.size()))
+            system.DeclarePeriodicDiscreteUpdateEvent(dynamics_period, 0.0, self._update)
+            self.ticket = system.discrete_state_ticket(self._index)
+        else:
+            self._index, self.ticket = None, system.input_port_ticket(port.get_index())
+
+    def _update(self, context, discrete_state) -> None:
+        value = self._port.Eval(context)
+        if np.all(np.isfinite(value)):
+            discrete_state.get_mutable_vector(self._index).SetFromVector(value)
+
+    def latch(self, context) -> None:
+        if self.latching:
+            value = self._port.Eval(context)
+            if np.all(np.isfinite(value)):
+                context.SetDiscreteState(self._index, value)
+
+    def value(self, context) -> np.ndarray:
+        if self.latching:
+            return context.get_discrete_state(self._index).get_value()
+        return self._port.Eval(context)
+
+
+class LastResult:
+    """``compute(key)``, kept for the last ``key`` (an array): a latched input changes
+    every ``dynamics_period`` but Drake invalidates caches on any discrete update, so
+    blocks keep their last matrices themselves."""
+
+    def __init__(self, compute):
+        self._compute, self._key, self._value = compute, None, None
+
+    def __call__(self, key: np.ndarray):
+        if self._key is None or not np.array_equal(key, self._key):
+            self._value, self._key = self._compute(key), np.array(key, dtype=float)
+        return self._value
