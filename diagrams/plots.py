@@ -26,29 +26,38 @@ def estimate_color(scenario, name: str):
     return COLORS[(kind, estimate.residuals)]
 
 
-def plot_force_estimates(result, estimates=None, components=(0, 1, 2), title=None):
-    """Figure: true force and the named estimates, one panel per world-frame component.
+def plot_force_estimates(result, estimates=None, components=(0, 1, 2), title=None, frame="world"):
+    """Figure: true force and the named estimates, one panel per component.
 
-    Contact windows are shaded. Returns the matplotlib figure.
+    ``frame``: ``world`` (default) or the frame the estimates were also
+    logged in (``base``, ``end_effector``: their ``<name>_in_<frame>``
+    signals; the truth rotated by ``outputs.true_wrench_in_frame``), as
+    the paper's Figs. 7-9 show the end-effector frame E. Contact windows
+    are shaded. Returns the matplotlib figure.
     """
     import matplotlib.pyplot as plt
 
+    from diagrams.outputs import true_wrench_in_frame
+
     names = [e.name for e in result.scenario.estimates] if estimates is None else list(estimates)
+    true = result["true_wrench"] if frame == "world" else true_wrench_in_frame(result, frame)
+    signal = (lambda name: result[name]) if frame == "world" else (lambda name: result[f"{name}_in_{frame}"])
     residuals = {e.name: e.residuals for e in result.scenario.estimates}
     fig, axes = plt.subplots(len(components), 1, sharex=True, figsize=(8, 2.3 * len(components) + 0.6),
                              squeeze=False)
     for ax, k in zip(axes[:, 0], components):
         for c in result.scenario.contacts:
             ax.axvspan(c.start, c.end, color="0.92", lw=0)
-        ax.plot(result.t, result["true_wrench"][:, k], "k", lw=2, label="true")
+        ax.plot(result.t, true[:, k], "k", lw=2, label="true")
         for name in names:
-            ax.plot(result.t, result[name][:, k], lw=1, color=estimate_color(result.scenario, name),
+            ax.plot(result.t, signal(name)[:, k], lw=1, color=estimate_color(result.scenario, name),
                     label=f"{name} ({residuals[name]})")
         ax.set_ylabel(f"$f_{'xyz'[k]}$ [N]")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper left", fontsize=8, ncol=2)
     axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title or "Contact force in the world frame: true vs estimates")
+    where = {"world": "the world frame", "base": "the base frame B", "end_effector": "the end-effector frame E"}
+    fig.suptitle(title or f"Contact force in {where.get(frame, frame)}: true vs estimates")
     fig.tight_layout()
     return fig
 
@@ -97,8 +106,9 @@ def plot_isolation_3d(result, time: float, ax=None):
 
 
 def plot_residuals(result, observer: str, title=None):
-    """An observer's residual channels (force, moment, joints), the contact windows
-    shaded, the detector's thresholds and detections marked when it watched this observer."""
+    """An observer's residual channels (force and moment per axis, joints), the contact
+    windows shaded, the detector's thresholds (dotted), detections (solid vertical lines)
+    and releases (dashed) marked when it watched this observer."""
     import matplotlib.pyplot as plt
 
     s, t = result.scenario, result.t
@@ -110,13 +120,16 @@ def plot_residuals(result, observer: str, title=None):
         for c in s.contacts:
             ax.axvspan(c.start, c.end, color="0.92", lw=0)
         for k in channels:
-            line, = ax.plot(t, r[:, k], lw=1, label=f"r{k}")
+            name = ("$f_x$", "$f_y$", "$f_z$", "$m_x$", "$m_y$", "$m_z$")[k] if k < 6 else f"joint {k - 5}"
+            line, = ax.plot(t, r[:, k], lw=1, label=name)
             if watched and result["detector_thresholds"][-1, k] > 0:
                 ax.axhline(result["detector_thresholds"][-1, k], ls=":", lw=0.8, color=line.get_color())
         if watched:
             flag = result["detector_contact"][:, 0]
             for rise in t[1:][np.diff(flag) > 0.5]:
                 ax.axvline(rise, color="k", lw=0.8)
+            for fall in t[1:][np.diff(flag) < -0.5]:  # the flag's release
+                ax.axvline(fall, color="k", lw=0.8, ls="--")
         ax.set_ylabel(label)
         ax.legend(fontsize=7, ncol=7, loc="upper left")
     axes[-1].set_xlabel("t [s]")

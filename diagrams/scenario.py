@@ -359,6 +359,18 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
 
 # -- resolved parameters -------------------------------------------------------------
 
+def with_contacts_moved(s: "Scenario", moves: dict, duration: float) -> "Scenario":
+    """A shorter copy of ``s``: only the contacts ``moves`` names (index -> new start, s,
+    keeping its length; or -> ``(start, end)``), everything else as is, and ``duration``
+    (s). For quick runs of the long shipped scenarios (tests, notebooks)."""
+    contacts = []
+    for i, t in moves.items():
+        c = s.contacts[i]
+        start, end = (t, t + c.end - c.start) if isinstance(t, (int, float)) else t
+        contacts.append(dataclasses.replace(c, start=start, end=end))
+    return dataclasses.replace(s, contacts=contacts, duration=duration)
+
+
 def sensor_faults(s: "Scenario", sensor: str):
     """The ``diagrams.sensors.Fault``s of the scenario on ``sensor``."""
     from diagrams.sensors import Fault

@@ -76,7 +76,7 @@ from pathlib import Path  # noqa: E402
 from diagrams.build import simulate  # noqa: E402
 from diagrams.contact_forces import JointTorqueError  # noqa: E402
 from diagrams.outputs import compute_metrics, true_wrench_in_frame  # noqa: E402
-from diagrams.scenario import ScenarioError, load_scenario  # noqa: E402
+from diagrams.scenario import ScenarioError, load_scenario, with_contacts_moved  # noqa: E402
 from observers.dynamics import contact_map  # noqa: E402
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"
@@ -87,11 +87,9 @@ STEP_START, STEP_END, DURATION = 0.3, 1.3, 1.5
 def known_force(**changes):
     """The shipped known-force scenario, shortened: the mass sits in the container
     from 0.3 s to 1.3 s (the lay-down impact kept), 1.5 s in all."""
-    s = load_scenario(SCENARIOS / "paper_sect7_known_force.yaml")
-    step, laid = s.contacts[0], s.contacts[1]
-    contacts = [dataclasses.replace(step, start=STEP_START, end=STEP_END),
-                dataclasses.replace(laid, start=STEP_START, end=STEP_START + (laid.end - laid.start))]
-    return dataclasses.replace(s, duration=DURATION, contacts=contacts, **changes)
+    s = with_contacts_moved(load_scenario(SCENARIOS / "paper_sect7_known_force.yaml"),
+                            {0: (STEP_START, STEP_END), 1: STEP_START}, DURATION)
+    return dataclasses.replace(s, **changes)
 
 
 @pytest.fixture(scope="module")
@@ -240,11 +238,8 @@ def test_contact_and_estimate_frames_are_checked():
 def impacts():
     """The shipped impacts scenario, shortened: its two z impacts 0.5 s apart, then its
     two y impacts (the second 50 ms long, opposite), 3.4 s in all."""
-    s = load_scenario(SCENARIOS / "paper_sect7_impacts.yaml")
-    c = s.contacts
-    moved = [dataclasses.replace(c[i], start=t, end=t + c[i].end - c[i].start)
-             for i, t in ((0, 1.4), (1, 1.9), (3, 2.4), (4, 2.9))]
-    return dataclasses.replace(s, duration=3.4, contacts=moved)
+    return with_contacts_moved(load_scenario(SCENARIOS / "paper_sect7_impacts.yaml"),
+                               {0: 1.4, 1: 1.9, 3: 2.4, 4: 2.9}, 3.4)
 
 
 def filtered_peak(gain: float, contact) -> float:
