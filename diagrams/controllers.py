@@ -49,6 +49,17 @@ def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequenc
     return inertia * w**2, 2 * damping_ratio * w * inertia
 
 
+def _declare_command_outputs(system: LeafSystem, n: int, period: float) -> None:
+    """``joint_torques`` (n, N m) from ``system._command`` (None while a measurement is
+    not finite: the last good command is held) and ``valid`` (1)."""
+    system._held = LastGoodValue(system, n, system._command, period)
+    system.joint_torques_port = system.DeclareVectorOutputPort(
+        "joint_torques", n, lambda c, o: o.SetFromVector(system._held.value(c)),
+        prerequisites_of_calc={system.all_input_ports_ticket(), system._held.ticket})
+    system.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(system._held.fresh(c))),
+                                   prerequisites_of_calc={system.all_input_ports_ticket()})
+
+
 class JointPdController(LeafSystem):
     """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)``.
 
@@ -75,12 +86,7 @@ class JointPdController(LeafSystem):
             self.joint_reference_port = self.DeclareVectorInputPort("joint_reference", 2 * n)
         else:
             self._reference = np.asarray(reference, float).reshape(2 * n)
-        self._held = LastGoodValue(self, n, self._command, period)
-        self.joint_torques_port = self.DeclareVectorOutputPort(
-            "joint_torques", n, lambda c, o: o.SetFromVector(self._held.value(c)),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
-        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
-                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+        _declare_command_outputs(self, n, period)
 
     def _command(self, context):
         n = self._n
@@ -222,12 +228,7 @@ class CartesianImpedanceController(LeafSystem):
         self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
-        self._held = LastGoodValue(self, n, self._command, period)
-        self.joint_torques_port = self.DeclareVectorOutputPort(
-            "joint_torques", n, lambda c, o: o.SetFromVector(self._held.value(c)),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
-        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
-                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+        _declare_command_outputs(self, n, period)
 
     def _command(self, context):
         q, qd = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)

@@ -611,15 +611,12 @@ def validate_scenario(s: Scenario) -> None:
 
 def _validate_sect7(s: Scenario, n: int) -> None:
     """``dynamics_period``, ``cartesian_impedance`` and ``model_error``."""
-    if not math.isfinite(s.dynamics_period) or s.dynamics_period < 0:
-        raise ScenarioError(f"dynamics_period: must be >= 0 s (0 = every sample), got {s.dynamics_period!r}")
-    if s.dynamics_period > 0:
-        if s.sample_rate <= 0:
-            raise ScenarioError("dynamics_period: needs sampled measurements (sample_rate > 0)")
-        ratio = s.dynamics_period * s.sample_rate
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ScenarioError(f"dynamics_period: must be a positive multiple of the sample period "
-                                f"({1.0 / s.sample_rate} s), got {s.dynamics_period!r}")
+    from observers.sampling import check_dynamics_period
+
+    try:
+        check_dynamics_period(s.dynamics_period, 1.0 / s.sample_rate if s.sample_rate > 0 else 0.0)
+    except ValueError as e:
+        raise ScenarioError(f"dynamics_period: {e}") from None
     if s.cartesian_impedance is not None:
         _positive(s.cartesian_impedance.frequency_hz, "cartesian_impedance.frequency_hz", "Hz")
         _positive(s.cartesian_impedance.damping_ratio, "cartesian_impedance.damping_ratio", "-")

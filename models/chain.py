@@ -43,6 +43,43 @@ class LinkSpec:
     radius: float  # m, collision/visual cylinder radius
 
 
+def _base_link_xml(base: BaseSpec) -> list[str]:
+    """The base link: a box with its frame and CM at the box centre."""
+    ix, iy, iz = base.inertia
+    sx, sy, sz = base.size
+    return [
+        '  <link name="base">',
+        "    <inertial>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f'      <mass value="{base.mass}"/>',
+        f'      <inertia ixx="{ix}" ixy="0" ixz="0" iyy="{iy}" iyz="0" izz="{iz}"/>',
+        "    </inertial>",
+        f'    <visual><geometry><box size="{sx} {sy} {sz}"/></geometry></visual>',
+        f'    <collision><geometry><box size="{sx} {sy} {sz}"/></geometry></collision>',
+        "  </link>",
+    ]
+
+
+def _joint_xml(i: int, parent: str, origin, rpy: str, axis: str) -> list[str]:
+    """Revolute joint ``joint<i>`` from ``parent`` to ``link<i>``, and its transmission."""
+    return [
+        f'  <joint name="joint{i}" type="revolute">',
+        f'    <parent link="{parent}"/>',
+        f'    <child link="link{i}"/>',
+        f'    <origin xyz="{origin[0]!r} {origin[1]!r} {origin[2]!r}" rpy="{rpy}"/>',
+        f'    <axis xyz="{axis}"/>',
+        # Wide limits: the plant is continuous, where Drake does not
+        # enforce them; URDF requires them for revolute joints.
+        '    <limit lower="-12.56" upper="12.56" effort="1e6" velocity="1e3"/>',
+        "  </joint>",
+        f'  <transmission name="transmission{i}">',
+        "    <type>transmission_interface/SimpleTransmission</type>",
+        f'    <joint name="joint{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>',
+        f'    <actuator name="motor{i}"><mechanicalReduction>1</mechanicalReduction></actuator>',
+        "  </transmission>",
+    ]
+
+
 def chain_urdf(
     name: str,
     base: BaseSpec,
@@ -59,20 +96,7 @@ def chain_urdf(
     """
     if joint_offsets is not None and len(joint_offsets) != len(links) - 1:
         raise ValueError("joint_offsets needs one entry per link after the first")
-    out = ['<?xml version="1.0"?>', f'<robot name="{name}">']
-    ix, iy, iz = base.inertia
-    sx, sy, sz = base.size
-    out += [
-        '  <link name="base">',
-        "    <inertial>",
-        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-        f'      <mass value="{base.mass}"/>',
-        f'      <inertia ixx="{ix}" ixy="0" ixz="0" iyy="{iy}" iyz="0" izz="{iz}"/>',
-        "    </inertial>",
-        f'    <visual><geometry><box size="{sx} {sy} {sz}"/></geometry></visual>',
-        f'    <collision><geometry><box size="{sx} {sy} {sz}"/></geometry></collision>',
-        "  </link>",
-    ]
+    out = ['<?xml version="1.0"?>', f'<robot name="{name}">'] + _base_link_xml(base)
     parent = "base"
     origin = mount_xyz
     for i, link in enumerate(links, start=1):
@@ -93,21 +117,7 @@ def chain_urdf(
             f'    <visual><origin xyz="0 0 {half}"/><geometry>{shape}</geometry></visual>',
             f'    <collision><origin xyz="0 0 {half}"/><geometry>{shape}</geometry></collision>',
             "  </link>",
-            f'  <joint name="joint{i}" type="revolute">',
-            f'    <parent link="{parent}"/>',
-            f'    <child link="{child}"/>',
-            f'    <origin xyz="{origin[0]} {origin[1]} {origin[2]}" rpy="0 0 0"/>',
-            f'    <axis xyz="{_AXES[link.axis]}"/>',
-            # Wide limits: the plant is continuous, where Drake does not
-            # enforce them; URDF requires them for revolute joints.
-            '    <limit lower="-12.56" upper="12.56" effort="1e6" velocity="1e3"/>',
-            "  </joint>",
-            f'  <transmission name="transmission{i}">',
-            "    <type>transmission_interface/SimpleTransmission</type>",
-            f'    <joint name="joint{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>',
-            f'    <actuator name="motor{i}"><mechanicalReduction>1</mechanicalReduction></actuator>',
-            "  </transmission>",
-        ]
+        ] + _joint_xml(i, parent, origin, "0 0 0", _AXES[link.axis])
         offset = (0.0, 0.0, 0.0) if joint_offsets is None or i == len(links) else joint_offsets[i - 1]
         origin = (offset[0], offset[1], offset[2] + link.length)
         parent = child
@@ -218,19 +228,7 @@ def dh_chain_urdf(name: str, base: BaseSpec, links: Sequence[DhLinkSpec], mount_
     if comment:
         out.append("<!--\n" + comment.strip("\n") + "\n-->")
     out.append(f'<robot name="{name}">')
-    ix, iy, iz = base.inertia
-    sx, sy, sz = base.size
-    out += [
-        '  <link name="base">',
-        "    <inertial>",
-        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-        f'      <mass value="{base.mass}"/>',
-        f'      <inertia ixx="{ix}" ixy="0" ixz="0" iyy="{iy}" iyz="0" izz="{iz}"/>',
-        "    </inertial>",
-        f'    <visual><geometry><box size="{sx} {sy} {sz}"/></geometry></visual>',
-        f'    <collision><geometry><box size="{sx} {sy} {sz}"/></geometry></collision>',
-        "  </link>",
-    ]
+    out += _base_link_xml(base)
     parent, origin, rpy = "base", tuple(mount_xyz), (0.0, 0.0, 0.0)
     for i, link in enumerate(links, start=1):
         R = _rot_x(link.alpha)
@@ -266,21 +264,7 @@ def dh_chain_urdf(name: str, base: BaseSpec, links: Sequence[DhLinkSpec], mount_
                 f'<geometry><box size="{tip.size[0]} {tip.size[1]} {tip.size[2]}"/></geometry></visual>',
                 f'    <collision><origin xyz="{c[0]!r} {c[1]!r} {c[2]!r}" rpy="{link.alpha!r} 0 0"/>'
                 f'<geometry><box size="{tip.size[0]} {tip.size[1]} {tip.size[2]}"/></geometry></collision>']
-        out += [
-            "  </link>",
-            f'  <joint name="joint{i}" type="revolute">',
-            f'    <parent link="{parent}"/>',
-            f'    <child link="link{i}"/>',
-            f'    <origin xyz="{origin[0]!r} {origin[1]!r} {origin[2]!r}" rpy="{rpy[0]!r} {rpy[1]!r} {rpy[2]!r}"/>',
-            '    <axis xyz="0 0 1"/>',
-            '    <limit lower="-12.56" upper="12.56" effort="1e6" velocity="1e3"/>',
-            "  </joint>",
-            f'  <transmission name="transmission{i}">',
-            "    <type>transmission_interface/SimpleTransmission</type>",
-            f'    <joint name="joint{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>',
-            f'    <actuator name="motor{i}"><mechanicalReduction>1</mechanicalReduction></actuator>',
-            "  </transmission>",
-        ]
+        out += ["  </link>"] + _joint_xml(i, parent, origin, f"{rpy[0]!r} {rpy[1]!r} {rpy[2]!r}", "0 0 1")
         parent, origin, rpy = f"link{i}", offset, (link.alpha, 0.0, 0.0)
     ee = tuple(o + v for o, v in zip(origin, _apply(_rot_x(rpy[0]), tip.ee)))
     out += [

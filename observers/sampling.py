@@ -14,15 +14,15 @@ def check_dynamics_period(dynamics_period: float, sample_period: float) -> bool:
     a positive multiple of ``sample_period``; raises ``ValueError`` if not.
     """
     if not math.isfinite(dynamics_period) or dynamics_period < 0:
-        raise ValueError(f"dynamics_period must be >= 0 s, got {dynamics_period!r}")
+        raise ValueError(f"must be >= 0 s (0 = every sample), got {dynamics_period!r}")
     if dynamics_period == 0:
         return False
     if sample_period <= 0:
-        raise ValueError("dynamics_period needs sampled inputs (sample_period > 0)")
+        raise ValueError("needs sampled inputs (sample_rate > 0)")
     ratio = dynamics_period / sample_period
-    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-        raise ValueError(f"dynamics_period ({dynamics_period} s) must be a positive multiple of the "
-                         f"sample period ({sample_period} s)")
+    if not math.isfinite(ratio) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        raise ValueError(f"must be a positive multiple of the sample period ({sample_period} s), "
+                         f"got {dynamics_period!r}")
     return round(ratio) > 1
 
 

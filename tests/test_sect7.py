@@ -305,3 +305,41 @@ def test_fired_channels_are_the_ones_the_contact_map_predicts(impacts_run):
         fired_by_axis.setdefault(axis, set()).update(entry["fired_channels"])
     # Both axes are excited and fire different residual channels.
     assert fired_by_axis["z"] and fired_by_axis["y"] and fired_by_axis["z"] != fired_by_axis["y"]
+
+
+def test_cartesian_impedance_law_linearizes_to_its_documented_stiffness_and_damping(lwr):
+    from diagrams.controllers import CartesianImpedanceController, cartesian_impedance_gains, joint_pd_gains
+
+    plant, robot, _ = lwr
+    dynamics = FreeFloatingDynamics(plant, robot)
+    q0 = np.radians([0, 40, 0, 60, 0, 110, 90])
+    body, p = robot.ee_frame.body(), np.zeros(3)
+    K, D = cartesian_impedance_gains(dynamics, q0, body, p, 2.0, 1.0)
+    kp, kd = joint_pd_gains(dynamics, q0, 1.5, 1.0)
+    controller = CartesianImpedanceController(dynamics, body, p, q0, K, D, kp, kd, period=0.001)
+    context = controller.CreateDefaultContext()
+    J = dynamics.point_jacobian(q0, body, p)[0:3, 6:]
+    # K shaped by the apparent mass: J M*^-1 J^T K has the eigenvalues (2 pi 2 Hz)^2.
+    from observers.dynamics import centroidal_terms
+
+    M_star = centroidal_terms(dynamics.mass_matrix(q0)).M_star
+    np.testing.assert_allclose(np.linalg.eigvals(J @ np.linalg.solve(M_star, J.T) @ K).real, (4 * np.pi) ** 2,
+                               rtol=1e-9)
+
+    def torque(q, qd):
+        controller.joint_positions_port.FixValue(context, q)
+        controller.joint_velocities_port.FixValue(context, qd)
+        return controller.joint_torques_port.Eval(context)
+
+    np.testing.assert_allclose(torque(q0, np.zeros(7)), 0.0, atol=1e-12)
+    dq = 1e-6 * np.arange(1, 8)
+    # First order in dq: -(J^T K J + Kp) dq; the residual is second order (1e-12 relative).
+    np.testing.assert_allclose(torque(q0 + dq, np.zeros(7)), -(J.T @ K @ J + kp) @ dq, rtol=1e-4, atol=1e-10)
+    qd = np.linspace(-0.1, 0.1, 7)
+    np.testing.assert_allclose(torque(q0, qd), -(J.T @ D @ J + kd) @ qd, rtol=1e-12, atol=1e-12)
+    # A NaN measurement: the last good command is held and valid drops.
+    torque(q0 + dq, np.zeros(7))
+    controller.latch(context)
+    held = torque(np.full(7, np.nan), np.zeros(7))
+    np.testing.assert_allclose(held, -(J.T @ K @ J + kp) @ dq, rtol=1e-4, atol=1e-10)
+    assert controller.GetOutputPort("valid").Eval(context)[0] == 0.0
