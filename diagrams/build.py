@@ -9,7 +9,8 @@
   filter as the scenario asks;
 - a joint PD tracking the (sampled) joint reference, trapezoidal moves
   about the initial angles, or (``cartesian_impedance``) the end-effector
-  impedance of Sect. 7, and a base attitude PD with zero base force
+  impedance of Sect. 7, and a base attitude PD with zero base force or
+  (``base_control.cm_frequency_hz``) a base force holding the system CM
   (``diagrams.controllers``); their commands are the base actuation the
   observers read, and the joint torque sensors measure the joint command;
 - the contact force sources, into the plant's applied spatial force port,
@@ -44,9 +45,11 @@ from diagrams.controllers import (
     BaseAttitudeController,
     CartesianImpedanceController,
     JointPdController,
+    SystemCmController,
     base_attitude_gains,
     cartesian_impedance_gains,
     joint_pd_gains,
+    system_cm_gains,
 )
 from diagrams.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
 from diagrams.measurements import FreeFloatingStateSensor
@@ -202,6 +205,15 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     builder.Connect(measurements.base_angular_velocity, base_controller.GetInputPort("base_angular_velocity"))
     measurements.base_force = base_controller.GetOutputPort("base_force")
     measurements.base_moment = base_controller.GetOutputPort("base_moment")
+    if s.base_control.cm_frequency_hz > 0:
+        ckp, ckd = system_cm_gains(dynamics, q0, s.base_control.cm_frequency_hz, s.base_control.damping_ratio)
+        # The base starts at the world origin with identity attitude: the CM starts at p_bc(q0).
+        cm_controller = builder.AddSystem(SystemCmController(
+            dynamics, dynamics.centroidal(q0).p_bc, ckp, ckd, period=sample_period))
+        for name in ("joint_positions", "joint_velocities", "base_position", "base_attitude",
+                     "base_linear_velocity", "base_angular_velocity"):
+            builder.Connect(getattr(measurements, name), cm_controller.GetInputPort(name))
+        measurements.base_force = cm_controller.base_force_port
     actuator = builder.AddSystem(BaseActuator(plant, robot))
     builder.Connect(measurements.base_force, actuator.GetInputPort("base_force"))
     builder.Connect(measurements.base_moment, actuator.GetInputPort("base_moment"))

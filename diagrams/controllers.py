@@ -2,6 +2,8 @@
 
 - ``BaseAttitudeController``: PD on the base attitude error, zero base
   force (the base is free to translate, ``f_b = 0``).
+- ``SystemCmController``: PD on the system CM position with the base
+  force (the CM control of the paper's ref. 27, Sect. 7).
 - ``BaseActuator``: applies the commanded base force and moment, given in
   B, to the plant's floating joint.
 - ``JointPdController``: stateless joint PD on measured angles and rates.
@@ -29,7 +31,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
-from observers.dynamics import FreeFloatingDynamics, centroidal_terms
+from observers.dynamics import FreeFloatingDynamics, centroidal_terms, cross
 from observers.health import LastGoodValue, finite
 
 
@@ -138,6 +140,66 @@ class BaseAttitudeController(LeafSystem):
 
     def latch(self, context) -> None:
         self._held.latch(context)
+
+
+class SystemCmController(LeafSystem):
+    """Holds the system CM with the base force: ``f_b = R_WB^T (kp (r_c0 - r_c) - kd rdot_c)``.
+
+    ``r_c = r_B + R_WB p_bc(q)`` is the system CM in W and
+    ``rdot_c = R_WB v_c``, ``v_c = v_b + w_b x p_bc + J_v qdot`` (eqs. 9-10,
+    ``p_bc`` and ``J_v`` from the mass matrix, ``CentroidalTerms``), so the
+    whole robot's translation is a mass ``m`` on a spring: ``kp = m w^2``,
+    ``kd = 2 zeta w m`` (``system_cm_gains``). The paper's controller (its
+    ref. 27) controls the CM this way with the base actuators; the base
+    moment stays with ``BaseAttitudeController``. The force acts at the base
+    CM, so it has a moment ``-p_bc x f_b`` about the system CM that the
+    attitude PD takes.
+
+    Input ports: ``joint_positions`` (n, rad), ``joint_velocities`` (n,
+    rad/s), ``base_position`` (3, m, B origin in W), ``base_attitude`` (4,
+    quaternion of ``R_WB``), ``base_linear_velocity`` (3, m/s, in B),
+    ``base_angular_velocity`` (3, rad/s, in B). Output ports: ``base_force``
+    (3, N, in B; the last good value while an input is not finite),
+    ``valid`` (1).
+    """
+
+    def __init__(self, dynamics: FreeFloatingDynamics, target, kp: float, kd: float, period: float = 0.0):
+        super().__init__()
+        self.set_name("system_cm_controller")
+        n = dynamics.n
+        self._dynamics = dynamics
+        self._target = np.asarray(target, float).reshape(3)
+        self._kp, self._kd = float(kp), float(kd)
+        self._ports = [self.DeclareVectorInputPort(name, size) for name, size in (
+            ("joint_positions", n), ("joint_velocities", n), ("base_position", 3), ("base_attitude", 4),
+            ("base_linear_velocity", 3), ("base_angular_velocity", 3))]
+        self._held = LastGoodValue(self, 3, self._force, period)
+        self.base_force_port = self.DeclareVectorOutputPort(
+            "base_force", 3, lambda c, o: o.SetFromVector(self._held.value(c)),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
+        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _force(self, context):
+        q, qd, r_b, quat, v_b, w_b = (port.Eval(context) for port in self._ports)
+        if not finite(q, qd, r_b, quat, v_b, w_b) or np.linalg.norm(quat) == 0:
+            return None
+        terms = self._dynamics.centroidal(q)
+        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
+        r_c = r_b + R @ terms.p_bc
+        rdot_c = R @ (v_b + cross(w_b, terms.p_bc) + terms.J_v @ qd)
+        return R.T @ (self._kp * (self._target - r_c) - self._kd * rdot_c)
+
+    def latch(self, context) -> None:
+        self._held.latch(context)
+
+
+def system_cm_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
+                    damping_ratio: float) -> tuple[float, float]:
+    """``(kp, kd) = (m w^2, 2 zeta w m)`` with ``m`` the robot's total mass."""
+    m = centroidal_terms(dynamics.mass_matrix(q0)).m
+    w = 2 * np.pi * frequency_hz
+    return m * w**2, 2 * damping_ratio * w * m
 
 
 class BaseActuator(LeafSystem):

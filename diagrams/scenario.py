@@ -130,11 +130,17 @@ class JointControlConfig:
 
 @dataclasses.dataclass
 class BaseControlConfig:
-    """``mode: attitude_pd`` holds the initial attitude; ``none`` leaves the base free."""
+    """``mode: attitude_pd`` holds the initial attitude; ``none`` leaves the base free.
+
+    ``cm_frequency_hz > 0`` also holds the system CM at its initial position with the
+    base force (``diagrams.controllers.SystemCmController``, the paper's ref. 27); 0
+    leaves it free (``f_b = 0``).
+    """
 
     mode: str = "attitude_pd"
     frequency_hz: float = 0.5
     damping_ratio: float = 1.0
+    cm_frequency_hz: float = 0.0
 
 
 @dataclasses.dataclass
@@ -297,8 +303,8 @@ def _check(value, t, path: str) -> None:
         hints = typing.get_type_hints(t)
         for key, item in value.items():
             if key not in hints:
-                raise ScenarioError(
-                    f"{path + '.' if path else ''}{key}: unknown field; allowed fields: "
+                raise ScenarioError(  # an empty key is shown as '' so the message still names it
+                    f"{path + '.' if path else ''}{key if key else repr(key)}: unknown field; allowed fields: "
                     f"{', '.join(f.name for f in dataclasses.fields(t))}")
             _check(item, hints[key], f"{path + '.' if path else ''}{key}")
     elif typing.get_origin(t) in (list, typing.List):
@@ -547,6 +553,7 @@ def validate_scenario(s: Scenario) -> None:
         raise ScenarioError(f"base_control.mode: must be one of attitude_pd, none; got {s.base_control.mode!r}")
     _positive(s.base_control.frequency_hz, "base_control.frequency_hz", "Hz")
     _positive(s.base_control.damping_ratio, "base_control.damping_ratio", "-")
+    _non_negative(s.base_control.cm_frequency_hz, "base_control.cm_frequency_hz")
     schemes = ("runge_kutta2", "runge_kutta3", "runge_kutta5", "bogacki_shampine3",
                "radau3", "implicit_euler")
     if s.integrator.scheme not in schemes:

@@ -125,6 +125,32 @@ def test_known_force_is_reconstructed_by_both_observers_with_all_and_decoupled_r
         assert rms_ee < 0.03 * F_STEP, (name, rms_ee)
 
 
+def test_the_system_cm_is_held_like_a_critically_damped_mass_spring(runs):
+    """m r_c'' = f_ext + f_b is linear, and f_b = kp (r_c0 - r_c) - kd r_c' (ref. 27's CM
+    control) makes it a critically damped oscillator at cm_frequency_hz: under the step
+    (world -z) the CM's z follows the closed form; the free robot would drift F t^2 / 2m."""
+    from diagrams.contact_forces import _analysis_plant
+
+    result = run(runs, "exact", model_error=None)
+    s = result.scenario
+    assert s.base_control.cm_frequency_hz == 0.2 and s.base_control.damping_ratio == 1.0
+    plant, robot = _analysis_plant(s.model)
+    context = plant.CreateDefaultContext()
+    z = []
+    for state in result["robot_state"]:
+        plant.SetPositionsAndVelocities(context, robot.instance, state)
+        z.append(plant.CalcCenterOfMassPositionInWorld(context)[2])
+    z = np.array(z) - z[0]
+    m, w = plant.CalcTotalMass(context), 2 * np.pi * 0.2
+    tau = np.clip(result.t - STEP_START, 0.0, None)
+    expected = -F_STEP / (m * w * w) * (1 - (1 + w * tau) * np.exp(-w * tau))
+    during = result.t <= STEP_END
+    # 1% of the displacement: the base force acts on measurements one 1 ms sample old
+    # (w h ~ 1e-3) and is held for a sample; the lay-down impact is horizontal.
+    np.testing.assert_allclose(z[during], expected[during], atol=0.01 * np.abs(expected[during]).max())
+    assert abs(z[during][-1]) < 0.5 * F_STEP * (STEP_END - STEP_START) ** 2 / (2 * m)
+
+
 def test_matrices_every_5_ms_change_the_estimate_by_less_than_2_percent(runs):
     five = run(runs, "exact", model_error=None)
     one = run(runs, "exact_1ms", model_error=None, dynamics_period=0.001)

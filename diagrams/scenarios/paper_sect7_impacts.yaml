@@ -16,6 +16,7 @@ log_period: 0.002
 sensors: paper
 initial_joint_positions_deg: [0, 40, 0, 60, 0, 110, 90]
 cartesian_impedance: {frequency_hz: 2.0, damping_ratio: 1.0}
+base_control: {mode: attitude_pd, frequency_hz: 0.5, damping_ratio: 1.0, cm_frequency_hz: 0.2}
 contacts:
   - {body: ee, point: [0, 0, 0], force: [0, 0, 15], frame: end_effector, profile: half_sine, start: 1.5, end: 1.53}
   - {body: ee, point: [0, 0, 0], force: [0, 0, 15], frame: end_effector, profile: half_sine, start: 2.0, end: 2.03}

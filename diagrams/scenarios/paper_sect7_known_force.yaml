@@ -20,6 +20,7 @@ log_period: 0.005
 sensors: paper
 initial_joint_positions_deg: [0, 40, 0, 60, 0, 110, 90]
 cartesian_impedance: {frequency_hz: 2.0, damping_ratio: 1.0}
+base_control: {mode: attitude_pd, frequency_hz: 0.5, damping_ratio: 1.0, cm_frequency_hz: 0.2}
 model_error:
   joint_torque_error: {gravity_fraction: 0.01, gravity: [0, 0, -9.81]}
 contacts:
