@@ -79,9 +79,10 @@ def _run(args) -> int:
     metrics = compute_metrics(result)
     if not args.quiet:
         for contact in metrics.get("detection", {}).get("contacts", []):
-            delay = contact["delay_s"]
+            delay, released = contact["delay_s"], contact.get("released_at")
             print(f"  contact at {contact['start']:g} s: " + (f"detected after {1e3 * delay:.0f} ms" if delay is not None
-                                                           else "not detected"))
+                                                           else "not detected")
+                  + (f", released at {released:.3f} s" if released is not None else ""))
         for contact in metrics.get("isolation", {}).get("contacts", []):
             if contact["status"] == "isolated":
                 print(f"  isolated on {contact['link']} (true {contact['true_link']}), point error "
