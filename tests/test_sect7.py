@@ -369,3 +369,25 @@ def test_cartesian_impedance_law_linearizes_to_its_documented_stiffness_and_damp
     held = torque(np.full(7, np.nan), np.zeros(7))
     np.testing.assert_allclose(held, -(J.T @ K @ J + kp) @ dq, rtol=1e-4, atol=1e-10)
     assert controller.GetOutputPort("valid").Eval(context)[0] == 0.0
+
+
+def test_latched_matrices_give_the_same_run_with_caching_disabled():
+    """The latched joint angles and the blocks' kept matrices are cache-safe: a short
+    known-force run is identical with Drake's caching off (narrow prerequisites, no stale value)."""
+    from diagrams.build import build_diagram, make_simulator
+
+    s = with_contacts_moved(load_scenario(SCENARIOS / "paper_sect7_known_force.yaml"),
+                            {0: (0.01, 0.03)}, 0.03)
+    logs = []
+    for disable in (False, True):
+        built = build_diagram(s)
+        simulator = make_simulator(built)
+        if disable:
+            simulator.get_mutable_context().DisableCaching()
+        simulator.Initialize()
+        simulator.AdvanceTo(s.duration)
+        context = simulator.get_context()
+        logs.append({name: built.loggers[name].FindLog(context).data().copy()
+                     for name in ("cj_all", "bj_decoupled", "centroid_joints_residuals", "base_joints_residuals")})
+    for name, data in logs[0].items():
+        np.testing.assert_allclose(logs[1][name], data, rtol=1e-9, atol=1e-12, err_msg=name)
