@@ -1,11 +1,21 @@
-"""Paper Sect. 7 (OOS-Sim experiments) as simulated scenarios: the satellite-arm model."""
+"""Paper Sect. 7 (OOS-Sim experiments) as simulated scenarios: the satellite-arm model, its
+controller, the known-force experiment with and without model errors, the matrix update
+period, and the consecutive-contacts experiment."""
+
+import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from diagrams.build import simulate
+from diagrams.contact_forces import JointTorqueError
+from diagrams.outputs import compute_metrics, true_wrench_in_frame
 from diagrams.robot import make_orbital_plant
+from diagrams.scenario import ScenarioError, load_scenario, with_contacts_moved
 from models import chain
 from observers import FreeFloatingDynamics
+from observers.dynamics import contact_map
 
 from oracle import PinocchioRobot
 
@@ -69,15 +79,6 @@ def test_satellite_arm_dynamics_match_pinocchio(lwr, rng):
 
 
 # -- Sect. 7.1: known force ------------------------------------------------------------
-
-import dataclasses  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from diagrams.build import simulate  # noqa: E402
-from diagrams.contact_forces import JointTorqueError  # noqa: E402
-from diagrams.outputs import compute_metrics, true_wrench_in_frame  # noqa: E402
-from diagrams.scenario import ScenarioError, load_scenario, with_contacts_moved  # noqa: E402
-from observers.dynamics import contact_map  # noqa: E402
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"
 F_STEP = 8.373  # N, paper Sect. 7.1
@@ -189,8 +190,6 @@ def test_joint_torque_model_error_hurts_decoupled_estimates_more_than_all(runs):
     wrong = run(runs, "torque_error")
     error = wrong.scenario.model_error.joint_torque_error
     assert error.gravity_fraction == 0.01  # the shipped size: 1% of the arm's gravity torques in 1 g
-    from diagrams.robot import make_orbital_plant
-
     plant, robot = make_orbital_plant("lwr_satellite")
     torque_error = JointTorqueError(plant, robot, error.gravity_fraction, error.gravity)
     window = settled(exact)
