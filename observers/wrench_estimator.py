@@ -28,6 +28,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 from observers.health import LastGoodValue, finite
 from observers.quaternions import rotation_matrix
+from observers.sampling import LastResult, LatchedInput
 
 RESIDUAL_SETS = ("all", "decoupled")
 
@@ -52,13 +53,21 @@ class WrenchEstimator(LeafSystem):
       configuration, ``inf`` that part of it is not observable at all (the
       estimate is then the minimum-norm one)
 
+    - ``wrench_in_frame`` (6), with ``frame`` given: the same wrench (moment
+      still about P) expressed in that frame of the plant, e.g. the
+      end-effector frame E; the rotation ``R_FB`` comes from the measured
+      joint angles (forward kinematics of the observers' model)
+
     ``force_only=True`` estimates a pure force at P (``m = 0``, the
     assumption of eq. 27): three unknowns instead of six.
+    ``dynamics_period`` (s, a multiple of ``sample_period``): the contact
+    map is evaluated at joint angles latched that often (``LatchedInput``).
     """
 
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
                  residuals: str = "decoupled", force_only: bool = False, robot=None,
-                 dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0):
+                 dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0,
+                 frame=None, dynamics_period: float = 0.0):
         super().__init__()
         if coordinates not in COORDINATES:
             raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
@@ -75,55 +84,74 @@ class WrenchEstimator(LeafSystem):
         self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, sample_period)
+        self._solver_at = LastResult(self._solve)
         self._solver_cache = self.DeclareCacheEntry(
             "least_squares_solver",
             ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
                           calc=self._calc_solver),
-            prerequisites_of_calc={self.input_port_ticket(self.joint_positions_port.get_index())})
-        # [wrench in B; wrench in W], computed once per change of the inputs.
-        self._held = LastGoodValue(self, 12, self._wrenches, sample_period)
+            prerequisites_of_calc={self._matrix_q.ticket})
+        # [wrench in B; in W; in the frame, if any], computed once per change of the inputs.
+        self._frame = frame
+        if frame is not None:
+            self._R_FB_at = LastResult(lambda q: (self.dynamics.body_pose_in_base(q, frame.body())
+                                                  @ frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
+        self._held = LastGoodValue(self, 12 if frame is None else 18, self._wrenches, sample_period)
         tickets = {self._held.fresh_ticket, self._held.ticket}
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
             "wrench_in_base", 6, lambda c, o: o.SetFromVector(self._held.value(c)[:6]),
             prerequisites_of_calc=tickets)
         self.wrench_in_world_port = self.DeclareVectorOutputPort(
-            "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held.value(c)[6:]),
+            "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held.value(c)[6:12]),
             prerequisites_of_calc=tickets)
         self.valid_port = self.DeclareVectorOutputPort(
             "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
             prerequisites_of_calc={self._held.fresh_ticket})
+        if frame is not None:
+            self.wrench_in_frame_port = self.DeclareVectorOutputPort(
+                "wrench_in_frame", 6, lambda c, o: o.SetFromVector(self._held.value(c)[12:]),
+                prerequisites_of_calc=tickets)
         self.condition_number_port = self.DeclareVectorOutputPort(
             "condition_number", 1,
             lambda context, out: out.SetAtIndex(0, self._solver_cache.Eval(context)[1]),
             prerequisites_of_calc={self._solver_cache.ticket()})
 
     def _calc_solver(self, context, value) -> None:
-        q = self.joint_positions_port.Eval(context)
+        q = self._matrix_q.value(context)
         if not finite(q):
             value.set_value((None, np.inf))
             return
+        value.set_value(self._solver_at(q))
+
+    def _solve(self, q):
         A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows, self._columns]
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         # Moore-Penrose: directions with singular values below the
         # round-off level get no weight (and the condition number says so).
         keep = s > s[0] * self._rcond
         if keep.all():
-            value.set_value(((Vt.T / s) @ U.T, s[0] / s[-1]))
-        else:
-            value.set_value(((Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf))
+            return (Vt.T / s) @ U.T, s[0] / s[-1]
+        return (Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf
 
     def _wrenches(self, context):
-        """``[f; m]`` in B and in W, or None if an input is not finite."""
+        """``[f; m]`` in B, in W and in the frame (if any), or None if an input is not finite."""
         solver, _ = self._solver_cache.Eval(context)
         r = self.residuals_port.Eval(context)
         quat = self.base_attitude_port.Eval(context)
         if solver is None or not finite(r, quat) or not quat @ quat > 0:
             return None
-        wrench = np.zeros(12)
+        wrench = np.zeros(12 if self._frame is None else 18)
         wrench[self._columns] = solver @ r[self._rows]
         R = rotation_matrix(quat)
         wrench[6:9], wrench[9:12] = R @ wrench[0:3], R @ wrench[3:6]
+        if self._frame is not None:
+            q = self.joint_positions_port.Eval(context)
+            if not finite(q):
+                return None
+            R_FB = self._R_FB_at(q)
+            wrench[12:15], wrench[15:18] = R_FB @ wrench[0:3], R_FB @ wrench[3:6]
         return wrench
 
     def latch(self, context) -> None:
+        self._matrix_q.latch(context)
         self._held.latch(context)
