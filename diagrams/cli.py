@@ -1,7 +1,10 @@
-"""Command line: ``orbital-contact run | diagram | isolation-study``.
+"""Command line: ``orbital-contact run | diagram | isolation-study | campaign | report``.
 
-Exit codes: 0 done, 2 bad scenario or arguments (nothing is written),
-3 a needed external program (Graphviz) is missing or failed.
+Exit codes: 0 done, 1 a campaign finished but some of its cases raised
+(they are stored with their errors), 2 bad scenario, campaign or arguments
+(nothing is written), 3 a needed external program (Graphviz) is missing or
+failed or the Dask scheduler cannot be reached, 130 a campaign interrupted
+(its finished cases are stored; the same command completes it).
 """
 
 from __future__ import annotations
@@ -135,6 +138,67 @@ def _isolation_study(args) -> int:
     return 0
 
 
+def _campaign(args) -> int:
+    from diagrams.campaign import CampaignError, load_campaign
+
+    if args.workers is not None and args.workers < 1:
+        print(f"error: --workers must be at least 1, got {args.workers}", file=sys.stderr)
+        return 2
+    try:
+        loaded = load_campaign(args.campaign)
+    except CampaignError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
+        return 2
+    kind = args.executor or loaded.campaign.executor.kind
+    if kind == "dask" and not (args.address or loaded.campaign.executor.address):
+        print("error: --executor dask needs --address (or executor.address in the campaign file)", file=sys.stderr)
+        return 2
+    from diagrams.campaign_runner import run_campaign
+
+    try:
+        run = run_campaign(loaded, out, executor=args.executor, workers=args.workers, address=args.address,
+                           progress=not args.quiet, retry_errors=args.retry_errors)
+    except ValueError as e:  # the store holds another campaign
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # the Dask scheduler cannot be reached
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    if run.interrupted:
+        print(f"interrupted: {run.skipped + run.ran} of {run.total} cases stored in {out}/results.sqlite; "
+              "run the same command again to finish", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(f"{run.total} cases: {run.skipped} already stored, {run.ran} run in {run.wall_time_s:.1f} s"
+              f" ({run.errors} raised); results in {out}/results.sqlite")
+    from diagrams.campaign_store import ResultsStore
+
+    with ResultsStore(out) as store:
+        errors = sum(r["status"] != "ok" for r in store.cases())
+    if errors:
+        print(f"warning: {errors} stored cases raised; see `orbital-contact report {out}` (errors.csv)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _report(args) -> int:
+    from diagrams.campaign_report import write_report
+
+    try:
+        files = write_report(Path(args.directory))
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="orbital-contact",
@@ -161,6 +225,20 @@ def main(argv: list[str] | None = None) -> int:
     study.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     study.add_argument("--quiet", action="store_true", help="no progress line or summary")
     study.set_defaults(handler=_isolation_study)
+    campaign = commands.add_parser("campaign", help="run a campaign of many cases; results in DIR/results.sqlite")
+    campaign.add_argument("campaign", help="campaign YAML file")
+    campaign.add_argument("--out", required=True, help="output directory (results.sqlite; rerun to resume)")
+    campaign.add_argument("--executor", choices=("local", "dask"), default=None,
+                          help="override the campaign file's executor")
+    campaign.add_argument("--workers", type=int, default=None, help="local processes (default: every core)")
+    campaign.add_argument("--address", default=None, help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    campaign.add_argument("--retry-errors", action="store_true", help="run again the stored cases that raised")
+    campaign.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    campaign.set_defaults(handler=_campaign)
+    report = commands.add_parser("report", help="summary tables (CSV, JSON) and plots (PNG) of a campaign's results")
+    report.add_argument("directory", help="the campaign's --out directory")
+    report.add_argument("--quiet", action="store_true")
+    report.set_defaults(handler=_report)
     args = parser.parse_args(argv)
     return args.handler(args)
 

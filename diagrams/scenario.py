@@ -221,6 +221,8 @@ def _type_name(t) -> str:
 
 
 def _check(value, t, path: str) -> None:
+    if t is typing.Any:  # a free value (campaign grids); its target field checks it later
+        return
     if typing.get_origin(t) is typing.Union:
         inner = [a for a in typing.get_args(t) if a is not type(None)]
         if value is None:

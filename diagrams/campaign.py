@@ -1,0 +1,648 @@
+"""Campaigns: many runs of one base scenario with some of its fields varied.
+
+A campaign file (YAML, checked by the same schema walker as scenarios, so
+a mistake is a ``CampaignError`` naming the field) gives
+
+- ``scenario``: the base scenario file, relative to the campaign file;
+- ``parameters``: scenario fields to vary, each by a dotted path
+  (``observers[0].gains.force``, ``random_seed``, ``contacts[0].body``;
+  ``paths`` sets several fields to the same value). A parameter with
+  ``values`` or ``range`` is a grid axis; one with ``distribution`` is drawn
+  at random for every sample;
+- ``samples``: random samples per grid point (default 1);
+- ``seed``: the campaign seed; ``metrics``: paths into the metrics of
+  ``diagrams.outputs.compute_metrics`` to keep; ``executor``; ``plots``.
+
+Cases are the grid (first parameter slowest) times the samples (fastest).
+Sample ``k`` draws its random values, and the scenario's ``random_seed``
+unless that is a parameter, from ``SeedSequence(seed, spawn_key=(k,))``:
+every grid point sees the same ``samples`` draws, so comparisons across the
+grid are paired (common random numbers), and each case is a deterministic
+function of the campaign file. A case is identified by the hash of its
+scenario and its metric list (``Case.case_id``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import re
+import typing
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_data
+
+from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario
+
+
+class CampaignError(ScenarioError):
+    """A campaign that cannot be run; the message names the field."""
+
+
+@dataclasses.dataclass
+class RangeConfig:
+    """``num`` grid values from ``start`` to ``stop`` (both included), evenly or log spaced."""
+
+    start: float = 0.0
+    stop: float = 0.0
+    num: int = 0
+    scale: str = "linear"  # linear | log
+
+
+@dataclasses.dataclass
+class DistributionConfig:
+    """A random draw per sample.
+
+    ``uniform {low, high}``, ``log_uniform {low, high}`` (log of the value
+    uniform), ``normal {mean, std}`` (``mean`` a number or a list: a vector
+    with independent components), ``choice {values}``, ``integer {low, high}``
+    (both included), ``surface_contact {links, force_low, force_high,
+    max_tilt_deg}``: a contact mapping (body, point on the link's collision
+    surface, world-frame force of norm in ``[force_low, force_high]`` pushing
+    into the surface at the sample's joint angles), the isolation study's
+    contact (``diagrams.isolation_study.surface_contact``).
+    """
+
+    kind: str = ""
+    low: typing.Optional[float] = None
+    high: typing.Optional[float] = None
+    mean: typing.Any = None
+    std: typing.Optional[float] = None
+    values: typing.List[typing.Any] = dataclasses.field(default_factory=list)
+    links: typing.List[str] = dataclasses.field(default_factory=list)
+    force_low: float = 5.0  # N
+    force_high: float = 20.0  # N
+    max_tilt_deg: float = 60.0
+
+
+@dataclasses.dataclass
+class ParameterConfig:
+    name: str = ""  # column name in the results and plots; default the first path
+    path: str = ""
+    paths: typing.List[str] = dataclasses.field(default_factory=list)  # several fields, one value
+    values: typing.Optional[typing.List[typing.Any]] = None
+    range: typing.Optional[RangeConfig] = None
+    distribution: typing.Optional[DistributionConfig] = None
+
+    def targets(self) -> list[str]:
+        return ([self.path] if self.path else []) + list(self.paths)
+
+    @property
+    def column(self) -> str:
+        """The column name of this parameter: ``name``, or its first path."""
+        return self.name or self.targets()[0]
+
+    @property
+    def is_grid(self) -> bool:
+        return self.distribution is None
+
+
+@dataclasses.dataclass
+class ExecutorConfig:
+    kind: str = "local"  # local | dask
+    workers: int = 0  # local: processes; 0 = every core
+    address: str = ""  # dask: the scheduler, e.g. tcp://127.0.0.1:8786
+
+
+@dataclasses.dataclass
+class PlotConfig:
+    """A figure of ``orbital-contact report`` (``diagrams.campaign_plots``).
+
+    ``versus``: the mean (and standard deviation) of each metric in ``y``
+    against the parameter ``x``, one line per value of the parameter
+    ``group``. ``roc``: detection rate (metric ``detected`` not null) and
+    false-alarm rate (metric ``false_alarms`` > 0) over the values of the
+    parameter ``x`` (the threshold), one curve per ``group``.
+    ``isolation``: the isolation study's histograms and scatter.
+    """
+
+    kind: str = ""
+    name: str = ""  # file name without .png
+    x: str = ""
+    y: typing.List[str] = dataclasses.field(default_factory=list)
+    group: str = ""
+    log_x: bool = False
+    log_y: bool = False
+    detected: str = ""
+    false_alarms: str = ""
+    title: str = ""
+
+
+@dataclasses.dataclass
+class Campaign:
+    name: str = ""
+    description: str = ""
+    scenario: str = ""  # base scenario file, relative to the campaign file
+    seed: int = 0
+    samples: int = 1
+    parameters: typing.List[ParameterConfig] = dataclasses.field(default_factory=list)
+    metrics: typing.List[str] = dataclasses.field(default_factory=list)
+    executor: ExecutorConfig = dataclasses.field(default_factory=ExecutorConfig)
+    plots: typing.List[PlotConfig] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One run of a campaign: the scenario (as JSON text, what crosses processes)
+    and the values of the varied parameters."""
+
+    index: int
+    sample: int
+    parameters: dict  # parameter name -> value
+    scenario_json: str
+    metrics: tuple
+    seed: int  # the scenario's random_seed
+
+    @property
+    def case_id(self) -> str:
+        """Stable id: hash of the case's scenario and metric list."""
+        text = json.dumps({"scenario": json.loads(self.scenario_json), "metrics": list(self.metrics)},
+                          sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    def payload(self) -> dict:
+        """What a worker needs: plain data only."""
+        return {"case_id": self.case_id, "scenario_json": self.scenario_json, "metrics": list(self.metrics)}
+
+
+DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "integer", "surface_contact")
+PLOT_KINDS = ("versus", "roc", "isolation")
+EXECUTORS = ("local", "dask")
+ISOLATION_METRICS = ("isolation.contacts[0].true_link", "isolation.contacts[0].link",
+                     "isolation.contacts[0].status", "isolation.contacts[0].point_error_m",
+                     "isolation.contacts[0].force_error_relative", "detection.contacts[0].delay_s")
+
+
+# -- paths -----------------------------------------------------------------------
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
+def parse_path(path: str, where: str) -> list:
+    """``a.b[0].c`` -> ``['a', 'b', 0, 'c']``; ``CampaignError`` at ``where`` if malformed."""
+    if not isinstance(path, str) or not path:
+        raise CampaignError(f"{where}: expected a field path such as observers[0].gains.force, got {path!r}")
+    tokens, pos = [], 0
+    while pos < len(path):
+        if path[pos] == "[" and tokens:
+            m = _INDEX.match(path, pos)
+            token = int(m.group(1)) if m else None
+        else:
+            if tokens:
+                if path[pos] != ".":
+                    m = None
+                else:
+                    pos += 1
+            m = _NAME.match(path, pos) if (not tokens or path[pos - 1] == ".") else None
+            token = m.group(0) if m else None
+        if m is None:
+            raise CampaignError(f"{where}: malformed path {path!r} at character {pos}; "
+                                "expected names joined by dots with [index] on lists")
+        tokens.append(token)
+        pos = m.end()
+    return tokens
+
+
+def _format(tokens) -> str:
+    out = ""
+    for t in tokens:
+        out += f"[{t}]" if isinstance(t, int) else (f".{t}" if out else t)
+    return out
+
+
+def _unwrap_optional(t):
+    if typing.get_origin(t) is typing.Union:
+        (t,) = [a for a in typing.get_args(t) if a is not type(None)]
+    return t
+
+
+def check_scenario_path(tokens, base: Scenario, where: str):
+    """Check a parameter path against the Scenario dataclasses and the base
+    scenario's list lengths; return the field's type."""
+    t, obj = Scenario, base
+    for k, token in enumerate(tokens):
+        t = _unwrap_optional(t)
+        here = _format(tokens[:k]) or "scenario"
+        if isinstance(token, str):
+            if not dataclasses.is_dataclass(t):
+                raise CampaignError(f"{where}: {here} is not a mapping; it has no field {token!r}")
+            hints = typing.get_type_hints(t)
+            if token not in hints:
+                raise CampaignError(f"{where}: unknown field {token!r} in {here}; allowed: "
+                                    f"{', '.join(f.name for f in dataclasses.fields(t))}")
+            t = hints[token]
+            obj = getattr(obj, token) if obj is not None else None
+        else:
+            if typing.get_origin(t) not in (list, typing.List):
+                raise CampaignError(f"{where}: {here} is not a list; it cannot take index [{token}]")
+            size = len(obj) if obj is not None else 0
+            if token >= size:
+                raise CampaignError(f"{where}: index [{token}] is out of range: {here} of the base scenario "
+                                    f"has {size} entries")
+            (t,) = typing.get_args(t)
+            obj = obj[token]
+    return _unwrap_optional(t)
+
+
+def _raw(value):
+    """A dataclass value as plain YAML data."""
+    if dataclasses.is_dataclass(value):
+        return {k: _raw(v) for k, v in dataclasses.asdict(value).items()}
+    if isinstance(value, list):
+        return [_raw(v) for v in value]
+    return value
+
+
+def set_path(raw: dict, base: Scenario, tokens, value) -> None:
+    """Set the field at ``tokens`` in the raw scenario data ``raw``.
+
+    Nodes the file left out are filled from the loaded base scenario first,
+    so ``contacts[0].force`` works whether or not the file spelt out every
+    field. A mapping value on a mapping field is merged into it.
+    """
+    node, obj = raw, base
+    for token in tokens[:-1]:
+        child_obj = (getattr(obj, token) if isinstance(token, str) else obj[token]) if obj is not None else None
+        if isinstance(token, str) and (token not in node or node[token] is None):
+            node[token] = _raw(child_obj) if child_obj is not None else {}
+        node, obj = node[token], child_obj
+    last = tokens[-1]
+    if isinstance(value, dict) and isinstance(last, str) and isinstance(node.get(last), dict):
+        node[last] = node[last] | value
+    elif isinstance(value, dict) and isinstance(last, int):
+        node[last] = node[last] | value
+    else:
+        node[last] = value
+
+
+def get_metric(metrics: dict, tokens):
+    """The value at ``tokens`` in a metrics dict, or None where it is absent."""
+    node = metrics
+    for token in tokens:
+        if isinstance(token, int):
+            if not isinstance(node, list) or token >= len(node):
+                return None
+        elif not isinstance(node, dict) or token not in node:
+            return None
+        node = node[token]
+    return node
+
+
+# What compute_metrics can return: leaves are None; "*" a name from the scenario.
+_ESTIMATE = {k: None for k in ("observer", "residuals", "settling_time_s", "samples_in_contact",
+                                "samples_outside_contact", "force_rms_norm", "peak_force_outside_contact",
+                                "peak_moment_outside_contact")}
+_ESTIMATE |= {k: {c: None for c in ("fx", "fy", "fz", "mx", "my", "mz")} for k in ("rms", "max_abs")}
+METRICS_SCHEMA = {
+    "duration": None,
+    "estimates": {"*": _ESTIMATE},
+    "comparison": {r: {"base_joints": None, "centroid_joints": None, "force_rms_ratio": None}
+                   for r in ("all", "decoupled")},
+    "detection": {"observer": None, "false_alarms": None, "false_alarm_times": None,
+                  "contacts": [{"start": None, "detected_at": None, "delay_s": None}]},
+    "isolation": {"method": None, "contacts": [{k: None for k in (
+        "start", "true_link", "status", "link", "correct_link", "point_error_m", "force_error_N",
+        "force_error_relative", "max_point_error_m", "isolated_fraction")}]},
+}
+
+
+def check_metric_path(tokens, base: Scenario, where: str) -> None:
+    """Check a metric path against what ``compute_metrics`` returns for the base scenario."""
+    node = METRICS_SCHEMA
+    for k, token in enumerate(tokens):
+        here = _format(tokens[:k]) or "metrics"
+        if k == 0 and token == "detection" and base.detector is None:
+            raise CampaignError(f"{where}: detection metrics need a detector in the base scenario")
+        if k == 0 and token == "isolation" and base.isolator is None:
+            raise CampaignError(f"{where}: isolation metrics need an isolator in the base scenario")
+        if isinstance(node, list):
+            if not isinstance(token, int):
+                raise CampaignError(f"{where}: {here} is a list (one entry per contact); index it, e.g. {here}[0]")
+            if token >= len(base.contacts):
+                raise CampaignError(f"{where}: {here}[{token}]: the base scenario has {len(base.contacts)} contacts")
+            node = node[0]
+            continue
+        if not isinstance(node, dict) or isinstance(token, int):
+            raise CampaignError(f"{where}: {here} has no entry {token!r}")
+        if "*" in node:
+            names = [e.name for e in base.estimates]
+            if token not in names:
+                raise CampaignError(f"{where}: unknown estimate {token!r}; estimates of the base scenario: "
+                                    f"{', '.join(names) or '(none)'}")
+            node = node["*"]
+        elif token not in node:
+            raise CampaignError(f"{where}: unknown metric {token!r} in {here}; allowed: {', '.join(node)}")
+        else:
+            node = node[token]
+    if node is not None:
+        raise CampaignError(f"{where}: {_format(tokens)} is a group of metrics; name one of its entries")
+
+
+# -- values ------------------------------------------------------------------------
+
+def _number(value, where: str) -> float:
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise CampaignError(f"{where}: expected a number, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CampaignError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def grid_values(p: ParameterConfig, where: str) -> list:
+    """The grid values of parameter ``p``."""
+    if p.values is not None:
+        if not p.values:
+            raise CampaignError(f"{where}.values: empty; give at least one value")
+        return list(p.values)
+    r = p.range
+    start, stop = _number(r.start, f"{where}.range.start"), _number(r.stop, f"{where}.range.stop")
+    if r.num < 1:
+        raise CampaignError(f"{where}.range.num: must be at least 1, got {r.num}")
+    if r.num > 1 and start == stop:
+        raise CampaignError(f"{where}.range: empty range (start == stop == {start}) with num {r.num}")
+    if r.scale == "linear":
+        return [float(v) for v in np.linspace(start, stop, r.num)]
+    if r.scale == "log":
+        if start <= 0 or stop <= 0:
+            raise CampaignError(f"{where}.range: a log range needs start and stop > 0, got {start} and {stop}")
+        return [float(v) for v in np.geomspace(start, stop, r.num)]
+    raise CampaignError(f"{where}.range.scale: must be one of linear, log; got {r.scale!r}")
+
+
+def check_distribution(d: DistributionConfig, where: str, model_bodies) -> None:
+    """Reject a distribution whose kind or parameters are wrong, naming the field."""
+    if d.kind not in DISTRIBUTIONS:
+        raise CampaignError(f"{where}.kind: must be one of {', '.join(DISTRIBUTIONS)}; got {d.kind!r}")
+    if d.kind in ("uniform", "log_uniform", "integer"):
+        for name in ("low", "high"):
+            if getattr(d, name) is None:
+                raise CampaignError(f"{where}.{name}: {d.kind} needs low and high")
+            _number(getattr(d, name), f"{where}.{name}")
+        if not d.low < d.high and not (d.kind == "integer" and d.low == d.high):
+            raise CampaignError(f"{where}.high: must be above low ({d.low}), got {d.high}")
+        if d.kind == "log_uniform" and d.low <= 0:
+            raise CampaignError(f"{where}.low: log_uniform needs low > 0, got {d.low}")
+        if d.kind == "integer" and (d.low != int(d.low) or d.high != int(d.high)):
+            raise CampaignError(f"{where}.low: integer needs whole low and high, got {d.low} and {d.high}")
+    elif d.kind == "normal":
+        if d.mean is None:
+            raise CampaignError(f"{where}.mean: normal needs a mean (a number or a list of numbers)")
+        means = d.mean if isinstance(d.mean, list) else [d.mean]
+        if not means:
+            raise CampaignError(f"{where}.mean: empty list")
+        for i, m in enumerate(means):
+            _number(m, f"{where}.mean" + (f"[{i}]" if isinstance(d.mean, list) else ""))
+        if d.std is None or not _number(d.std, f"{where}.std") > 0:
+            raise CampaignError(f"{where}.std: normal needs a standard deviation > 0, got {d.std!r}")
+    elif d.kind == "choice":
+        if not d.values:
+            raise CampaignError(f"{where}.values: choice needs at least one value")
+    elif d.kind == "surface_contact":
+        if not d.links:
+            raise CampaignError(f"{where}.links: surface_contact needs at least one link")
+        for i, link in enumerate(d.links):
+            if link not in model_bodies:
+                raise CampaignError(f"{where}.links[{i}]: unknown body {link!r}; bodies: {', '.join(model_bodies)}")
+        if not 0 < d.force_low <= d.force_high or not math.isfinite(d.force_high):
+            raise CampaignError(f"{where}.force_high: need 0 < force_low <= force_high, got "
+                                f"{d.force_low} and {d.force_high}")
+        if not 0 <= d.max_tilt_deg < 90:
+            raise CampaignError(f"{where}.max_tilt_deg: must be in [0, 90), got {d.max_tilt_deg}")
+
+
+def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
+    """One value of ``d`` (``raw``: the sample's scenario so far, for surface_contact)."""
+    if d.kind == "uniform":
+        return float(rng.uniform(d.low, d.high))
+    if d.kind == "log_uniform":
+        return float(np.exp(rng.uniform(np.log(d.low), np.log(d.high))))
+    if d.kind == "integer":
+        return int(rng.integers(int(d.low), int(d.high), endpoint=True))
+    if d.kind == "normal":
+        if isinstance(d.mean, list):
+            return [float(v) for v in rng.normal(np.array(d.mean, float), d.std)]
+        return float(rng.normal(float(d.mean), d.std))
+    if d.kind == "choice":
+        return d.values[int(rng.integers(len(d.values)))]
+    return _surface_contact(d, rng, raw)
+
+
+def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
+    from diagrams.isolation_study import link_rotation_in_world, surface_contact
+
+    plant, scene_graph, robot = _geometry_plant(raw.get("model", "paper_robot"))
+    link = d.links[int(rng.integers(len(d.links)))]
+    point_L, direction_L = surface_contact(rng, plant, scene_graph, plant.GetBodyByName(link, robot.instance),
+                                           d.max_tilt_deg)
+    q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
+    force_W = rng.uniform(d.force_low, d.force_high) * (link_rotation_in_world(link, q_deg) @ direction_L)
+    return {"body": link, "point": point_L.tolist(), "force": force_W.tolist()}
+
+
+_PLANTS: dict = {}
+
+
+def _geometry_plant(model: str):
+    """A plant with its scene graph (collision shapes), built once per model."""
+    if model not in _PLANTS:
+        from pydrake.systems.framework import DiagramBuilder
+
+        from diagrams.robot import add_orbital_plant
+
+        _PLANTS[model] = add_orbital_plant(DiagramBuilder(), model)
+    return _PLANTS[model]
+
+
+# -- loading -------------------------------------------------------------------------
+
+def _build(t, value):
+    """Dataclass ``t`` from data already checked by ``_check``."""
+    t = _unwrap_optional(t)
+    if value is None:
+        return None
+    if dataclasses.is_dataclass(t):
+        hints = typing.get_type_hints(t)
+        return t(**{k: _build(hints[k], v) for k, v in value.items()})
+    if typing.get_origin(t) in (list, typing.List):
+        (inner,) = typing.get_args(t)
+        return [_build(inner, v) for v in value]
+    if t is float:
+        return float(value)
+    return value
+
+
+@dataclasses.dataclass
+class LoadedCampaign:
+    """A validated campaign, its base scenario and every case."""
+
+    campaign: Campaign
+    path: Path | None
+    text: str  # the campaign file as given
+    base: Scenario
+    base_raw: dict
+    cases: list
+
+
+def load_campaign(filename: str | Path | None = None, *, data: str | None = None,
+                  base_dir: str | Path | None = None) -> LoadedCampaign:
+    """Load a campaign, check every field, and expand and validate every case.
+
+    Raises ``CampaignError`` (a ``ScenarioError``) naming the field before
+    any case runs. ``base_dir``: where a campaign given as ``data`` finds
+    its scenario file (default: the working directory).
+    """
+    if (filename is None) == (data is None):
+        raise TypeError("give exactly one of filename or data")
+    where = str(filename) if filename is not None else "<string>"
+    if filename is not None:
+        try:
+            data = Path(filename).read_text()
+        except OSError as e:
+            raise CampaignError(f"{where}: cannot read the campaign file: {e.strerror}") from None
+        base_dir = Path(filename).resolve().parent
+    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
+    try:
+        raw = yaml_load_data(data)
+    except Exception as e:  # a YAML syntax error
+        raise CampaignError(f"{where}: not valid YAML: {e}") from None
+    if not isinstance(raw, dict):
+        raise CampaignError(f"campaign: expected a mapping with fields "
+                            f"{', '.join(f.name for f in dataclasses.fields(Campaign))}, got {raw!r}")
+    try:
+        _check(raw, Campaign, "")
+    except CampaignError:
+        raise
+    except ScenarioError as e:
+        raise CampaignError(str(e)) from None
+    campaign = _build(Campaign, raw)
+    base, base_raw = _load_base(campaign, base_dir)
+    _validate(campaign, base)
+    cases = expand(campaign, base, base_raw)
+    return LoadedCampaign(campaign, Path(filename) if filename is not None else None, data, base, base_raw, cases)
+
+
+def _load_base(campaign: Campaign, base_dir: Path):
+    if not campaign.scenario:
+        raise CampaignError("scenario: every campaign needs a base scenario file")
+    path = (base_dir / campaign.scenario) if not Path(campaign.scenario).is_absolute() else Path(campaign.scenario)
+    try:
+        base = load_scenario(path)
+        base_raw = yaml_load_data(path.read_text()) or {}
+    except ScenarioError as e:
+        raise CampaignError(f"scenario: {campaign.scenario}: {e}") from None
+    return base, base_raw
+
+
+def _validate(c: Campaign, base: Scenario) -> None:
+    from diagrams.robot import robot_summary
+
+    if c.seed < 0:
+        raise CampaignError(f"seed: must be >= 0, got {c.seed}")
+    if c.samples < 1:
+        raise CampaignError(f"samples: must be at least 1, got {c.samples}")
+    if c.executor.kind not in EXECUTORS:
+        raise CampaignError(f"executor.kind: must be one of {', '.join(EXECUTORS)}; got {c.executor.kind!r}")
+    if c.executor.workers < 0:
+        raise CampaignError(f"executor.workers: must be >= 0 (0: every core), got {c.executor.workers}")
+    if c.executor.kind == "dask" and not c.executor.address:
+        raise CampaignError("executor.address: the dask executor needs the scheduler's address")
+    bodies = robot_summary(base.model).body_names
+    seen, seen_names = set(), set()
+    for i, p in enumerate(c.parameters):
+        where = f"parameters[{i}]"
+        if not p.targets():
+            raise CampaignError(f"{where}.path: every parameter needs a path (or paths)")
+        for j, path in enumerate(p.targets()):
+            field = f"{where}.path" if (p.path and j == 0) else f"{where}.paths[{j - bool(p.path)}]"
+            tokens = parse_path(path, field)
+            check_scenario_path(tokens, base, field)
+            if path in seen:
+                raise CampaignError(f"{field}: {path} is varied twice")
+            seen.add(path)
+        if p.column in seen_names:
+            raise CampaignError(f"{where}.name: {p.column!r} names two parameters")
+        seen_names.add(p.column)
+        given = [k for k in ("values", "range", "distribution") if getattr(p, k) is not None]
+        if len(given) != 1:
+            raise CampaignError(f"{where}: give exactly one of values, range, distribution; got "
+                                f"{', '.join(given) or 'none'}")
+        if p.distribution is not None:
+            check_distribution(p.distribution, f"{where}.distribution", bodies)
+        else:
+            grid_values(p, where)
+    if not c.metrics:
+        raise CampaignError("metrics: name at least one metric to keep, e.g. estimates.<name>.force_rms_norm")
+    for i, m in enumerate(c.metrics):
+        check_metric_path(parse_path(m, f"metrics[{i}]"), base, f"metrics[{i}]")
+    if len(set(c.metrics)) != len(c.metrics):
+        raise CampaignError("metrics: a metric is listed twice")
+    names = [p.column for p in c.parameters]
+    for i, plot in enumerate(c.plots):
+        where = f"plots[{i}]"
+        if plot.kind not in PLOT_KINDS:
+            raise CampaignError(f"{where}.kind: must be one of {', '.join(PLOT_KINDS)}; got {plot.kind!r}")
+        if plot.kind in ("versus", "roc") and plot.x not in names:
+            raise CampaignError(f"{where}.x: must name a parameter (its name, or its first path); parameters: {', '.join(names)}")
+        if plot.group and plot.group not in names:
+            raise CampaignError(f"{where}.group: must name a parameter; parameters: {', '.join(names)}")
+        needed = {"versus": plot.y, "roc": [plot.detected, plot.false_alarms], "isolation": ISOLATION_METRICS}
+        if plot.kind == "versus" and not plot.y:
+            raise CampaignError(f"{where}.y: name at least one metric")
+        for m in needed[plot.kind]:
+            if m not in c.metrics:
+                raise CampaignError(f"{where}: uses metric {m!r}, which is not in metrics")
+
+
+def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
+    """Every case: grid points (first parameter slowest) times samples."""
+    grid = [p for p in c.parameters if p.is_grid]
+    axes = [grid_values(p, f"parameters[{c.parameters.index(p)}]") for p in grid]
+    seeded = any(t == "random_seed" for p in c.parameters for t in p.targets())
+    hints = {}
+    for p in c.parameters:
+        for path in p.targets():
+            hints[path] = check_scenario_path(parse_path(path, path), base, path)
+    cases = []
+    for point in itertools.product(*axes):
+        for sample in range(c.samples):
+            raw = json.loads(json.dumps(base_raw))
+            values = {p.column: value for p, value in zip(grid, point)}
+            # A fresh generator per case from the sample's seed sequence: every
+            # grid point gets the same draws (and scenario seed) for sample k.
+            rng = np.random.default_rng(np.random.SeedSequence(c.seed, spawn_key=(sample,)))
+            seed = int(rng.integers(2**31 - 1))
+            if not seeded:
+                raw["random_seed"] = seed
+            for i, p in enumerate(c.parameters):
+                if p.is_grid:
+                    value = values[p.column]
+                else:
+                    value = draw(p.distribution, rng, raw)
+                    values[p.column] = value
+                for path in p.targets():
+                    set_path(raw, base, parse_path(path, path), _coerce(value, hints[path]))
+            text = json.dumps(raw, sort_keys=True)
+            index = len(cases)
+            try:
+                scenario = load_scenario(data=text)
+            except ScenarioError as e:
+                shown = ", ".join(f"{k}={v!r}" for k, v in values.items())
+                raise CampaignError(f"parameters: case {index} ({shown}) is not a valid scenario: {e}") from None
+            cases.append(Case(index=index, sample=sample, parameters=values, scenario_json=text,
+                              metrics=tuple(c.metrics), seed=scenario.random_seed))
+    return cases
+
+
+def _coerce(value, t):
+    """A whole float on an int field becomes an int (a range of seeds)."""
+    if t is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value

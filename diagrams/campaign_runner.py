@@ -1,0 +1,197 @@
+"""Run a campaign's cases on a local process pool or a Dask cluster.
+
+Only plain data crosses processes: a case's payload (its scenario as JSON
+text and its metric list) goes to a worker, and the result (status,
+metrics, error, wall time) comes back. Each worker process builds the
+Drake diagram of a scenario once and reuses it for the cases that differ
+only in ``random_seed`` (a context value, not a part of the diagram);
+``simulate`` makes a fresh simulator and context per case, so a result is
+the same whichever worker ran it, and after whatever other cases.
+
+The parent process is the only writer of the results store; it stores
+each case as it completes, so an interrupted campaign loses no finished case
+and a rerun skips every stored case.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import json
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+from diagrams.campaign import LoadedCampaign, get_metric, parse_path
+from diagrams.campaign_store import ResultsStore
+
+_CACHE_SIZE = 4
+_local = threading.local()  # one diagram cache per worker thread (a Dask worker may run several)
+
+
+def _structure_key(raw: dict) -> str:
+    """The scenario without the parts that only change the context (the seed)."""
+    return json.dumps({k: v for k, v in raw.items() if k != "random_seed"}, sort_keys=True)
+
+
+def _built_diagram(scenario, raw: dict):
+    """The built diagram for ``scenario`` from this worker's cache (built on a miss)."""
+    from diagrams.build import build_diagram
+
+    cache = getattr(_local, "cache", None)
+    if cache is None:
+        cache = _local.cache = collections.OrderedDict()
+    key = _structure_key(raw)
+    if key in cache:
+        cache.move_to_end(key)
+        built = cache[key]
+    else:
+        built = cache[key] = build_diagram(scenario)
+        if len(cache) > _CACHE_SIZE:
+            cache.popitem(last=False)
+    # The same systems with this case's scenario: make_simulator reads its seed.
+    return dataclasses.replace(built, scenario=scenario)
+
+
+def run_case(payload: dict) -> dict:
+    """Simulate one case and return its result row (in a worker; plain data in and out).
+
+    A case that raises returns ``status: error`` with the exception and its
+    traceback's last lines instead of raising, so the campaign goes on.
+    """
+    from diagrams.build import simulate
+    from diagrams.outputs import compute_metrics
+    from diagrams.scenario import load_scenario
+
+    start = time.perf_counter()
+    result = {"case_id": payload["case_id"], "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    try:
+        raw = json.loads(payload["scenario_json"])
+        scenario = load_scenario(data=payload["scenario_json"])
+        metrics = compute_metrics(simulate(scenario, built=_built_diagram(scenario, raw)))
+        result |= {"status": "ok", "error": None,
+                   "metrics": {m: get_metric(metrics, parse_path(m, m)) for m in payload["metrics"]}}
+    except Exception as e:  # any failure of this case is its result, not the campaign's
+        tail = "".join(traceback.format_exception(e)[-3:])
+        result |= {"status": "error", "metrics": None, "error": f"{type(e).__name__}: {e}\n{tail}"}
+    result["wall_time_s"] = time.perf_counter() - start
+    return result
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C reaches the whole foreground process group; only the parent handles it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def local_results(payloads: list[dict], workers: int):
+    """Results as they complete on ``workers`` spawned processes (1: in this process)."""
+    if workers == 1:
+        for p in payloads:
+            yield run_case(p)
+        return
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    # spawn: a fresh interpreter per worker; no Drake state is inherited by fork.
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_ignore_sigint)
+    try:
+        futures = [pool.submit(run_case, p) for p in payloads]
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def dask_results(payloads: list[dict], address: str):
+    """Results as they complete on the Dask cluster at ``address``, one task per case."""
+    from distributed import Client, as_completed
+
+    client = Client(address, timeout=60, set_as_default=False)
+    try:
+        futures = [client.submit(run_case, p, key=f"case-{p['case_id']}-{os.getpid()}", pure=False)
+                   for p in payloads]
+        for future in as_completed(futures):
+            result = future.result()
+            future.release()
+            yield result
+    finally:
+        client.close()
+
+
+@dataclasses.dataclass
+class CampaignRun:
+    """What one run of the command did."""
+
+    total: int
+    skipped: int
+    ran: int
+    errors: int  # cases of this run that raised
+    interrupted: bool
+    wall_time_s: float
+
+
+def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | None = None,
+                 workers: int | None = None, address: str | None = None, progress: bool = True,
+                 retry_errors: bool = False) -> CampaignRun:
+    """Run every case of ``loaded`` not yet in ``out/results.sqlite`` and store each as it completes.
+
+    ``executor``, ``workers``, ``address`` override the campaign file's.
+    Stored cases are skipped (and cases that raised too, unless
+    ``retry_errors``). ``KeyboardInterrupt`` stops the run after the cases
+    already stored; the returned ``CampaignRun`` says so.
+    """
+    from tqdm.auto import tqdm
+
+    spec = loaded.campaign.executor
+    kind = executor or spec.kind
+    workers = workers or spec.workers or os.cpu_count() or 1
+    address = address or spec.address
+    if kind == "dask" and not address:
+        raise ValueError("the dask executor needs the scheduler's address")
+    start = time.perf_counter()
+    with ResultsStore(out) as store:
+        meta = store.meta()
+        if meta.get("campaign_name", loaded.campaign.name) != loaded.campaign.name:
+            raise ValueError(f"{out} holds the results of campaign {meta['campaign_name']!r}, "
+                             f"not {loaded.campaign.name!r}; choose another --out")
+        store.set_meta(campaign_name=loaded.campaign.name, campaign_text=loaded.text,
+                       campaign_path=str(loaded.path.resolve()) if loaded.path else "")
+        if retry_errors:
+            store.delete_errors()
+        done = store.finished_ids()
+        todo = [c for c in loaded.cases if c.case_id not in done]
+        by_id = {c.case_id: c for c in todo}
+        label = f"{kind}:{address}" if kind == "dask" else f"local:{min(workers, max(len(todo), 1))}"
+        run = store.start_run(label, len(loaded.cases), len(loaded.cases) - len(todo))
+        store.record_attempts(run, by_id)
+        payloads = [c.payload() for c in todo]
+        if kind == "dask":
+            results = dask_results(payloads, address)
+        else:
+            results = local_results(payloads, min(workers, max(len(todo), 1)))
+        bar = tqdm(total=len(loaded.cases), initial=len(loaded.cases) - len(todo), unit="case",
+                   desc=loaded.campaign.name or "campaign", disable=not progress, file=sys.stderr,
+                   dynamic_ncols=True)
+        ran = errors = 0
+        interrupted = False
+        try:
+            for result in results:
+                store.add_case(by_id[result["case_id"]], result)
+                ran += 1
+                errors += result["status"] != "ok"
+                bar.update(1)
+                if errors:
+                    bar.set_postfix(errors=errors)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            results.close()
+            bar.close()
+            store.finish_run(run, ran)
+    return CampaignRun(total=len(loaded.cases), skipped=len(loaded.cases) - len(todo), ran=ran, errors=errors,
+                       interrupted=interrupted, wall_time_s=time.perf_counter() - start)
