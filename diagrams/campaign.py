@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
-from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario
+from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario, scenario_from_data
 
 
 class CampaignError(ScenarioError):
@@ -169,6 +169,7 @@ class Case:
         return {"case_id": self.case_id, "scenario_json": self.scenario_json, "metrics": list(self.metrics)}
 
 
+MAX_CASES = 20_000  # a campaign larger than this is more likely a typo than a plan
 DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "integer", "surface_contact")
 PLOT_KINDS = ("versus", "roc", "isolation")
 EXECUTORS = ("local", "dask")
@@ -584,6 +585,11 @@ def _validate(c: Campaign, base: Scenario) -> None:
         check_metric_path(parse_path(m, f"metrics[{i}]"), base, f"metrics[{i}]")
     if len(set(c.metrics)) != len(c.metrics):
         raise CampaignError("metrics: a metric is listed twice")
+    total = c.samples * math.prod(len(grid_values(p, f"parameters[{i}]"))
+                                  for i, p in enumerate(c.parameters) if p.is_grid)
+    if total > MAX_CASES:
+        raise CampaignError(f"samples: the campaign has {total} cases (grid points times samples); "
+                            f"at most {MAX_CASES}")
     names = [p.column for p in c.parameters]
     for i, plot in enumerate(c.plots):
         where = f"plots[{i}]"
@@ -632,7 +638,7 @@ def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
             text = json.dumps(raw, sort_keys=True)
             index = len(cases)
             try:
-                scenario = load_scenario(data=text)
+                scenario = scenario_from_data(json.loads(text))
             except ScenarioError as e:
                 shown = ", ".join(f"{k}={v!r}" for k, v in values.items())
                 raise CampaignError(f"parameters: case {index} ({shown}) is not a valid scenario: {e}") from None

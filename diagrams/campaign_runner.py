@@ -66,13 +66,13 @@ def run_case(payload: dict) -> dict:
     """
     from diagrams.build import simulate
     from diagrams.outputs import compute_metrics
-    from diagrams.scenario import load_scenario
+    from diagrams.scenario import scenario_from_data
 
     start = time.perf_counter()
     result = {"case_id": payload["case_id"], "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
         raw = json.loads(payload["scenario_json"])
-        scenario = load_scenario(data=payload["scenario_json"])
+        scenario = scenario_from_data(raw)
         metrics = compute_metrics(simulate(scenario, built=_built_diagram(scenario, raw)))
         result |= {"status": "ok", "error": None,
                    "metrics": {m: get_metric(metrics, parse_path(m, m)) for m in payload["metrics"]}}

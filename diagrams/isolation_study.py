@@ -14,6 +14,7 @@ between processes.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import os
 import sys
@@ -65,11 +66,16 @@ def surface_contact(rng, plant, scene_graph, link, max_tilt_deg: float = 60.0):
     return shape.R_LG @ point_G + shape.p_LG, -np.cos(tilt) * normal_L + np.sin(tilt) * side
 
 
-def link_rotation_in_world(link_name: str, q_deg) -> np.ndarray:
-    """``R_WL`` of a link of the paper robot with the base at the identity pose."""
+@functools.lru_cache(maxsize=1)
+def _paper_plant():
     from diagrams.robot import make_orbital_plant
 
-    plant, robot = make_orbital_plant("paper_robot")
+    return make_orbital_plant("paper_robot")
+
+
+def link_rotation_in_world(link_name: str, q_deg) -> np.ndarray:
+    """``R_WL`` of a link of the paper robot with the base at the identity pose."""
+    plant, robot = _paper_plant()
     context = plant.CreateDefaultContext()
     for joint, angle in zip(robot.joints, np.radians(q_deg)):
         joint.set_angle(context, angle)
@@ -138,10 +144,8 @@ def summarize(rows: list[dict]) -> dict:
     }
 
 
-def plot_histograms(rows: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
+def isolation_histograms(rows: list[dict]):
+    """Figure: histograms of the point error and the relative force error of the isolated cases."""
     import matplotlib.pyplot as plt
 
     point = [100 * r["point_error_m"] for r in rows if r["point_error_m"] is not None]
@@ -155,13 +159,21 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
         ax.set_ylabel("cases")
     fig.suptitle(f"Isolation over {len(rows)} random contacts (decoupled method, paper noise)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def plot_histograms(rows: list[dict], path: Path) -> None:
+    """``isolation_histograms`` to ``path`` and ``plot_isolation_scatter`` to scatter.png beside it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     from diagrams.plots import plot_isolation_scatter
 
-    fig = plot_isolation_scatter(rows)
-    fig.savefig(path.with_name("scatter.png"), dpi=110)
-    plt.close(fig)
+    for fig, target in ((isolation_histograms(rows), path), (plot_isolation_scatter(rows), path.with_name("scatter.png"))):
+        fig.savefig(target, dpi=110)
+        plt.close(fig)
 
 
 class Progress:

@@ -13,12 +13,13 @@ Units: seconds, metres, newtons, degrees where the field name says
 """
 
 
+import copy
 import dataclasses
 import math
 import typing
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load_data, yaml_load_typed
+from pydrake.common.yaml import yaml_load_data
 
 from diagrams.sensors import SENSOR_PRESETS, SensorParameters
 from observers import OBSERVER_KINDS, ObserverGains
@@ -282,15 +283,30 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
         raw = yaml_load_data(data)
     except Exception as e:  # a YAML syntax error
         raise ScenarioError(f"{where}: not valid YAML: {e}") from None
+    return scenario_from_data(raw)
+
+
+def scenario_from_data(raw) -> Scenario:
+    """Check and load a scenario from parsed YAML data (what ``load_scenario`` parses).
+
+    The typed merge is Drake's ``yaml_load_typed`` without its text parsing
+    (campaigns load hundreds of generated scenarios).
+    """
+    from pydrake.common import yaml as drake_yaml
+
     if raw is None:  # an empty document: every field at its default
-        raw, data = {}, "{}"
+        raw = {}
     _check(raw, Scenario, "")
     preset = raw.get("sensors", "ideal")
     if preset not in SENSOR_PRESETS:
         raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {preset!r}")
     # The file's sensor_parameters override the preset field by field.
-    defaults = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
-    scenario = yaml_load_typed(schema=Scenario, data=data, defaults=defaults)
+    scenario = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
+    # The options of yaml_load_typed's defaults.
+    options = drake_yaml._LoadYamlOptions(allow_yaml_with_no_schema=False, allow_schema_with_no_yaml=True,
+                                          retain_map_defaults=True)
+    drake_yaml._merge_yaml_dict_into_target(options=options, yaml_dict=copy.deepcopy(raw), target=scenario,
+                                            target_schema=Scenario)
     validate_scenario(scenario)
     return scenario
 

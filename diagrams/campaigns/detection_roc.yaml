@@ -6,7 +6,7 @@
 # seeds. A contact is detected if the flag rises during it; a false alarm
 # is a rise outside every contact window (see diagrams/outputs.py).
 name: detection_roc
-scenario: ../scenarios/random_contact_detection.yaml
+scenario: scenarios/random_contact_detection.yaml
 seed: 7
 samples: 10
 parameters:

@@ -4,7 +4,7 @@
 # N(0, 5 deg) of q0 per joint, paper sensors, centroid-joints observer at
 # 20 1/s, decoupled isolation (random_contact_isolation.yaml).
 name: isolation_accuracy
-scenario: ../scenarios/random_contact_isolation.yaml
+scenario: scenarios/random_contact_isolation.yaml
 seed: 5
 samples: 200
 parameters:

@@ -1,0 +1,107 @@
+"""The figures of a campaign, for ``orbital-contact report`` and the notebooks.
+
+Each function takes the tables of ``diagrams.campaign_report`` and returns
+matplotlib figures; colours follow ``diagrams.plots`` (per observer kind and
+residual set).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from diagrams.plots import COLORS, OBSERVER_COLORS, estimate_color
+
+_ESTIMATE_METRIC = re.compile(r"estimates\.([^.]+)\.(.+)")
+
+
+def _metric_style(metric: str, scenario, k: int):
+    """Label and colour of a metric line: an estimate's metric gets its estimate's colour."""
+    m = _ESTIMATE_METRIC.fullmatch(metric)
+    if m and any(e.name == m.group(1) for e in scenario.estimates):
+        return m.group(1), estimate_color(scenario, m.group(1))
+    return metric, f"C{k}"
+
+
+def plot_versus(plot, summary: list[dict], scenario):
+    """Mean (markers, line) and standard deviation (band) of each metric of
+    ``plot.y`` against the parameter ``plot.x``; one line per metric and
+    value of ``plot.group``."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    groups = sorted({r.get(plot.group) for r in summary}, key=str) if plot.group else [None]
+    k = 0
+    for metric in plot.y:
+        for g in groups:
+            rows = sorted((r for r in summary if (not plot.group or r.get(plot.group) == g)
+                           and r.get(f"{metric} mean") is not None), key=lambda r: float(r[plot.x]))
+            if not rows:
+                continue
+            x = np.array([float(r[plot.x]) for r in rows])
+            mean = np.array([r[f"{metric} mean"] for r in rows])
+            std = np.array([r[f"{metric} std"] for r in rows])
+            label, color = _metric_style(metric, scenario, k)
+            if plot.group:
+                label = f"{label} ({g})"
+                color = OBSERVER_COLORS.get(g, f"C{k}") if len(plot.y) == 1 else color
+            ax.plot(x, mean, "o-", color=color, label=label, ms=4)
+            low = np.maximum(mean - std, mean * 0.05) if plot.log_y else mean - std
+            ax.fill_between(x, low, mean + std, color=color, alpha=0.15, lw=0)
+            k += 1
+    ax.set_xlabel(plot.x)
+    ax.set_ylabel(plot.title or ", ".join(plot.y))
+    if plot.log_x:
+        ax.set_xscale("log")
+    if plot.log_y:
+        ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(plot.title or plot.name, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_roc(plot, rates: list[dict]):
+    """Left: detection rate against false-alarm rate, one curve per group,
+    each point labelled with its threshold. Right: both rates against the
+    threshold."""
+    import matplotlib.pyplot as plt
+
+    fig, (roc, vs) = plt.subplots(1, 2, figsize=(10, 4))
+    key = plot.group or "group"
+    for k, g in enumerate(sorted({r[key] for r in rates}, key=str)):
+        rows = sorted((r for r in rates if r[key] == g), key=lambda r: float(r[plot.x]))
+        color = OBSERVER_COLORS.get(g, f"C{k}")
+        fa = [r["false_alarm_rate"] for r in rows]
+        det = [r["detection_rate"] for r in rows]
+        x = [float(r[plot.x]) for r in rows]
+        roc.plot(fa, det, "o-", color=color, label=str(g))
+        for xi, f, d in zip(x, fa, det):
+            roc.annotate(f"{xi:g}", (f, d), textcoords="offset points", xytext=(4, -10), fontsize=7, color=color)
+        vs.plot(x, det, "o-", color=color, label=f"{g}: detected")
+        vs.plot(x, fa, "s--", color=color, label=f"{g}: false alarm")
+    roc.set_xlabel("false-alarm rate (runs with a false alarm)")
+    roc.set_ylabel("detection rate")
+    roc.set_xlim(-0.05, 1.05)
+    roc.set_ylim(-0.05, 1.05)
+    roc.legend(fontsize=8, title="observer (labels: threshold)")
+    vs.set_xlabel(plot.x)
+    vs.set_ylabel("rate")
+    vs.set_xscale("log")
+    vs.set_ylim(-0.05, 1.05)
+    vs.legend(fontsize=7)
+    for ax in (roc, vs):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(plot.title or plot.name, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_isolation(rows: list[dict]):
+    """The isolation study's two figures (histograms, scatter) for rows of ``isolation_rows``."""
+    from diagrams.isolation_study import isolation_histograms
+    from diagrams.plots import plot_isolation_scatter
+
+    return isolation_histograms(rows), plot_isolation_scatter(rows)
