@@ -115,7 +115,7 @@ def dask_results(payloads: list[dict], address: str):
     try:
         futures = [client.submit(run_case, p, key=f"case-{p['case_id']}-{os.getpid()}", pure=False)
                    for p in payloads]
-        for future in as_completed(futures):
+        for future in as_completed(futures, loop=client.loop):
             result = future.result()
             future.release()
             yield result

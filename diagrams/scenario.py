@@ -236,8 +236,9 @@ def _check(value, t, path: str) -> None:
         hints = typing.get_type_hints(t)
         for key, item in value.items():
             if key not in hints:
+                shown = key if isinstance(key, str) and key.isidentifier() else repr(key)  # e.g. '' or 'a b'
                 raise ScenarioError(
-                    f"{path + '.' if path else ''}{key}: unknown field; allowed fields: "
+                    f"{path + '.' if path else ''}{shown}: unknown field; allowed fields: "
                     f"{', '.join(f.name for f in dataclasses.fields(t))}")
             _check(item, hints[key], f"{path + '.' if path else ''}{key}")
     elif typing.get_origin(t) in (list, typing.List):
@@ -456,11 +457,15 @@ def validate_scenario(s: Scenario) -> None:
         _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
         _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
         _non_negative(m.repeat_every, f"{path}.repeat_every")
-        if m.repeat_every > 0:
-            from diagrams.trajectories import TrapezoidalMove
+        from diagrams.trajectories import TrapezoidalMove
 
+        try:
             once = TrapezoidalMove(0, 0.0, math.radians(m.displacement_deg), math.radians(m.max_velocity_deg),
                                    math.radians(m.acceleration_deg))
+        except (ValueError, OverflowError) as e:  # a profile too extreme to time (e.g. 1e-195 deg/s^2)
+            raise ScenarioError(f"{path}.acceleration_deg: no trapezoidal profile with "
+                                f"{m.max_velocity_deg} deg/s and {m.acceleration_deg} deg/s^2: {e}") from None
+        if m.repeat_every > 0:
             if m.repeat_every < once.end:
                 raise ScenarioError(f"{path}.repeat_every: {m.repeat_every} s is shorter than one move ({once.end:.3f} s)")
     _validate_sensors(s)

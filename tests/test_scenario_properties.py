@@ -75,3 +75,57 @@ def test_mutated_scenarios_load_or_fail_with_a_named_field(data):
         return
     assert isinstance(scenario, Scenario)
     assert math.isfinite(scenario.duration) and scenario.duration > 0
+
+
+# -- campaign files ------------------------------------------------------------------
+
+CAMPAIGN_DIR = Path(__file__).resolve().parents[1] / "diagrams" / "campaigns"
+CAMPAIGN_FILES = sorted(CAMPAIGN_DIR.glob("*.yaml"))
+
+
+def _small(path):
+    """A shipped campaign with 2 samples, so an example expands a few dozen cases, not hundreds."""
+    data = yaml_load_data(path.read_text())
+    data["samples"] = 2
+    return data
+
+
+CAMPAIGN_BASES = [_small(p) for p in CAMPAIGN_FILES]
+
+
+@st.composite
+def mutated_campaigns(draw):
+    data = draw(st.sampled_from(CAMPAIGN_BASES))
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(list(paths(data))))
+        action = draw(st.sampled_from(["replace", "delete", "add_key"]))
+        data = mutate(data, path, action, draw(values), draw(st.text(min_size=1, max_size=6)))
+    return data
+
+
+def test_there_are_campaign_files():
+    assert {p.stem for p in CAMPAIGN_FILES} >= {"gain_tradeoff", "detection_roc", "isolation_accuracy"}
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mutated_campaigns())
+def test_mutated_campaigns_load_or_fail_with_a_named_field(data):
+    """Random mutations of every shipped campaign file load, or raise the project's
+    ``ScenarioError`` (``CampaignError`` is one) with a message that starts with a field."""
+    import diagrams.campaign as campaign
+
+    try:
+        text = yaml_dump(data)
+    except Exception:  # not representable as YAML at all: nothing to load
+        return
+    limit, campaign.MAX_CASES = campaign.MAX_CASES, 200  # a mutated grid must not expand thousands of cases
+    try:
+        loaded = campaign.load_campaign(data=text, base_dir=CAMPAIGN_DIR)
+    except ScenarioError as e:
+        message = str(e)
+        field = message.split(":")[0].strip()
+        assert ":" in message and field, message
+        return
+    finally:
+        campaign.MAX_CASES = limit
+    assert loaded.cases and all(isinstance(c.case_id, str) for c in loaded.cases)

@@ -1,0 +1,276 @@
+"""Campaigns: loading and rejection, executors that agree, a crash-safe store, failing cases.
+
+A tiny campaign (0.8 s runs, paper sensor noise, 2 gains x 2 samples, a
+random force component) runs in process, on a 2-process pool, on a Dask
+LocalCluster and in a campaign process killed mid-run; every run must give
+the same numbers per case.
+"""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pydrake.common.yaml import yaml_load_typed
+
+from diagrams import cli
+from diagrams.campaign import CampaignError, load_campaign
+from diagrams.campaign_runner import run_campaign
+from diagrams.campaign_store import ResultsStore
+from diagrams.scenario import Scenario, ScenarioError, scenario_from_data
+from diagrams.sensors import SENSOR_PRESETS
+
+ROOT = Path(__file__).resolve().parents[1]
+CAMPAIGNS = sorted((ROOT / "diagrams" / "campaigns").glob("*.yaml"))
+SCENARIOS = sorted((ROOT / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
+    (ROOT / "diagrams" / "campaigns" / "scenarios").glob("*.yaml"))
+
+BASE = """
+duration: 0.8
+sample_rate: 200.0
+sensors: paper
+initial_joint_positions_deg: [-3, 30, 0, 130, 0, -60, 0]
+contacts:
+  - {body: link7, point: [0, 0, 0], force: [-10, 5, 8], torque: [0, 0, 0], start: 0.3, end: 0.7}
+observers:
+  - {name: base_joints, kind: base_joints, gains: {force: 30, moment: 30, joints: 30}}
+  - {name: centroid_joints, kind: centroid_joints, gains: {force: 30, moment: 30, joints: 30}}
+estimates:
+  - {name: bj_all, observer: base_joints, residuals: all, body: link7, point: [0, 0, 0]}
+  - {name: cj_decoupled, observer: centroid_joints, residuals: decoupled, body: link7, point: [0, 0, 0]}
+"""
+
+TINY = """
+name: tiny
+scenario: base.yaml
+seed: 3
+samples: 2
+parameters:
+  - name: gain
+    paths: ["observers[0].gains.force", "observers[0].gains.moment", "observers[1].gains.moment"]
+    values: [20, 40]
+  - name: force_x
+    path: contacts[0].force[0]
+    distribution: {kind: uniform, low: -12, high: -8}
+metrics:
+  - estimates.bj_all.force_rms_norm
+  - estimates.cj_decoupled.force_rms_norm
+  - estimates.bj_all.peak_force_outside_contact
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The tiny campaign's file, and its results run in this process (the reference)."""
+    directory = tmp_path_factory.mktemp("tiny")
+    (directory / "base.yaml").write_text(BASE)
+    (directory / "tiny.yaml").write_text(TINY)
+    loaded = load_campaign(directory / "tiny.yaml")
+    run = run_campaign(loaded, directory / "reference", workers=1, progress=False)
+    assert (run.ran, run.errors) == (4, 0)
+    return directory / "tiny.yaml", loaded, stored_metrics(directory / "reference")
+
+
+def stored_metrics(out) -> dict:
+    with ResultsStore(out, create=False) as store:
+        return {r["case_id"]: r["metrics"] for r in store.cases()}
+
+
+def test_tiny_campaign_cases_are_paired_and_vary(tiny):
+    _, loaded, reference = tiny
+    cases = loaded.cases
+    assert [c.parameters["gain"] for c in cases] == [20, 20, 40, 40]
+    # Sample k has the same draws (and scenario seed) at every grid point.
+    assert cases[0].seed == cases[2].seed != cases[1].seed == cases[3].seed
+    assert cases[0].parameters["force_x"] == cases[2].parameters["force_x"] != cases[1].parameters["force_x"]
+    assert -12 <= cases[0].parameters["force_x"] <= -8
+    assert json.loads(cases[0].scenario_json)["contacts"][0]["force"][0] == cases[0].parameters["force_x"]
+    values = [reference[c.case_id]["estimates.bj_all.force_rms_norm"] for c in cases]
+    assert all(v > 0 for v in values) and len(set(values)) == 4  # the gain, the noise and the force all matter
+
+
+def test_local_pool_and_dask_give_the_same_results_as_one_worker(tiny, tmp_path):
+    from distributed import LocalCluster
+
+    path, loaded, reference = tiny
+    run = run_campaign(loaded, tmp_path / "pool", workers=2, progress=False)
+    assert (run.ran, run.errors) == (4, 0)
+    assert stored_metrics(tmp_path / "pool") == reference
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        run = run_campaign(loaded, tmp_path / "dask", executor="dask", address=cluster.scheduler_address,
+                           progress=False)
+    assert (run.ran, run.errors) == (4, 0)
+    assert stored_metrics(tmp_path / "dask") == reference
+    with ResultsStore(tmp_path / "dask") as store:
+        workers = {r["worker"].rsplit(":", 1)[1] for r in store.cases()}
+    assert str(os.getpid()) not in workers  # the cases ran in the cluster's worker processes
+
+
+def _count(out) -> int:
+    try:
+        with sqlite3.connect(f"file:{out / 'results.sqlite'}?mode=ro", uri=True, timeout=5) as db:
+            return db.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+    except sqlite3.OperationalError:  # not created yet
+        return 0
+
+
+def test_killed_campaign_resumes_without_losing_or_repeating_cases(tiny, tmp_path):
+    path, loaded, reference = tiny
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "diagrams", "campaign", str(path), "--out", str(out), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(command, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 180
+    while _count(out) < 1:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() < deadline, "no case finished"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the campaign process and its workers
+    proc.wait()
+    proc.stdout.close()
+    proc.stderr.close()
+    stored = stored_metrics(out)
+    assert 1 <= len(stored) < 4
+    rerun = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    with ResultsStore(out) as store:
+        rows, runs, attempts = store.cases(), store.runs(), store.attempts()
+    ids = [r["case_id"] for r in rows]
+    assert sorted(ids) == sorted(c.case_id for c in loaded.cases)  # every case, once
+    assert {r["case_id"]: r["metrics"] for r in rows} == reference
+    assert [r["cases_skipped"] for r in runs] == [0, len(stored)]
+    rerun_attempts = {case_id for run, case_id in attempts if run == runs[1]["run"]}
+    assert rerun_attempts == set(ids) - set(stored)  # nothing stored was run again
+    assert runs[1]["cases_run"] == 4 - len(stored)
+
+
+def test_a_case_that_raises_is_stored_with_its_error_and_the_others_complete(tiny, tmp_path, monkeypatch):
+    import diagrams.build
+
+    path, loaded, reference = tiny
+    bad = loaded.cases[3]
+    real = diagrams.build.simulate
+
+    def simulate(scenario, **kwargs):
+        if scenario.random_seed == bad.seed and scenario.observers[0].gains.force == 40:
+            raise RuntimeError("injected failure")
+        return real(scenario, **kwargs)
+
+    monkeypatch.setattr(diagrams.build, "simulate", simulate)
+    out = tmp_path / "errors"
+    assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 1
+    with ResultsStore(out) as store:
+        rows = {r["case_id"]: r for r in store.cases()}
+    assert len(rows) == 4
+    assert rows[bad.case_id]["status"] == "error" and rows[bad.case_id]["metrics"] is None
+    assert "RuntimeError: injected failure" in rows[bad.case_id]["error"]
+    assert all(r["status"] == "ok" and r["metrics"] == reference[i] for i, r in rows.items() if i != bad.case_id)
+    assert cli.main(["report", str(out), "--quiet"]) == 0
+    assert "injected failure" in (out / "errors.csv").read_text()
+    # Without the fault, --retry-errors runs that case alone.
+    monkeypatch.setattr(diagrams.build, "simulate", real)
+    assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet", "--retry-errors"]) == 0
+    assert stored_metrics(out) == reference
+
+
+def test_report_writes_tables_and_plots(tiny, tmp_path):
+    import shutil
+
+    path, loaded, reference = tiny
+    out = tmp_path / "report"
+    shutil.copytree(path.parent / "reference", out)
+    text = path.read_text() + """
+plots:
+  - {kind: versus, name: rms, x: gain, y: [estimates.bj_all.force_rms_norm, estimates.cj_decoupled.force_rms_norm]}
+"""
+    with ResultsStore(out) as store:  # the same cases, with a plot in the campaign
+        store.set_meta(campaign_text=text)
+    assert cli.main(["report", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["cases_stored"] == summary["cases_ok"] == 4
+    grid = {row["gain"]: row for row in summary["grid"]}
+    metric = "estimates.bj_all.force_rms_norm"
+    for gain in (20, 40):
+        values = [reference[c.case_id][metric] for c in loaded.cases if c.parameters["gain"] == gain]
+        assert grid[gain][f"{metric} mean"] == pytest.approx(sum(values) / 2)
+    best = summary["plots"]["rms"]["best"][metric]
+    assert best["mean"] == min(grid[g][f"{metric} mean"] for g in (20, 40))
+    assert (out / "rms.png").stat().st_size > 10_000
+    assert len((out / "cases.csv").read_text().splitlines()) == 5
+
+
+BAD = [
+    ("parameters[0].path: unknown field 'gainz' in observers[0].gains; allowed: force, moment, joints",
+     "parameters: [{path: 'observers[0].gains.gainz', values: [10]}]"),
+    ("parameters[0].path: index [5] is out of range", "parameters: [{path: 'contacts[5].body', values: [link3]}]"),
+    ("parameters[0].path: unknown field 'observer'", "parameters: [{path: observer.kind, values: [base_joints]}]"),
+    ("parameters[0].values: empty", "parameters: [{path: random_seed, values: []}]"),
+    ("parameters[0].range: empty range", "parameters: [{path: duration, range: {start: 1, stop: 1, num: 3}}]"),
+    ("parameters[0].range.num: must be at least 1", "parameters: [{path: duration, range: {start: 1, stop: 2}}]"),
+    ("parameters[0].range.scale: must be one of linear, log", "parameters: [{path: duration, range: {start: 1, stop: 2, num: 2, scale: cubic}}]"),
+    ("parameters[0].distribution.kind: must be one of", "parameters: [{path: duration, distribution: {kind: gaussian}}]"),
+    ("parameters[0].distribution.high: must be above low", "parameters: [{path: duration, distribution: {kind: uniform, low: 2, high: 1}}]"),
+    ("parameters[0].distribution.std: normal needs", "parameters: [{path: duration, distribution: {kind: normal, mean: 1}}]"),
+    ("parameters[0].distribution.low: log_uniform needs low > 0", "parameters: [{path: duration, distribution: {kind: log_uniform, low: 0, high: 1}}]"),
+    ("parameters[0]: give exactly one of values, range, distribution", "parameters: [{path: duration, values: [1], range: {start: 1, stop: 2, num: 2}}]"),
+    ("parameters[0].distribution.links[0]: unknown body 'link9'", "parameters: [{path: 'contacts[0]', distribution: {kind: surface_contact, links: [link9]}}]"),
+    ("parameters: case 0 (gain=-1) is not a valid scenario: observers[0].gains.force: must be a positive", "parameters: [{name: gain, path: 'observers[0].gains.force', values: [-1]}]"),
+    ("parameters[0].values: expected a list", "parameters: [{path: duration, values: 3}]"),
+    ("metrics[0]: unknown metric 'force_rms'", "metrics: [estimates.bj_all.force_rms]"),
+    ("metrics[0]: unknown estimate 'bj_dec'", "metrics: [estimates.bj_dec.force_rms_norm]"),
+    ("metrics[0]: detection metrics need a detector", "metrics: [detection.false_alarms]"),
+    ("parameterz: unknown field; allowed fields", "parameterz: []"),
+    ("samples: must be at least 1", "samples: 0"),
+    ("executor.kind: must be one of local, dask", "executor: {kind: slurm}"),
+    ("executor.address: the dask executor needs", "executor: {kind: dask}"),
+    ("plots[0].x: must name a parameter", "plots: [{kind: versus, x: gains, y: [estimates.bj_all.force_rms_norm]}]"),
+]
+
+
+@pytest.mark.parametrize("message, change", BAD, ids=[m.split(":")[0] + str(i) for i, (m, _) in enumerate(BAD)])
+def test_malformed_campaigns_are_rejected_naming_the_field(tiny, message, change):
+    path = tiny[0]
+    base = {"name: tiny", "scenario: base.yaml", "metrics: [estimates.bj_all.force_rms_norm]"}
+    key = change.split(":")[0]
+    lines = [line for line in base if line.split(":")[0] != key] + [change]
+    with pytest.raises(CampaignError) as e:
+        load_campaign(data="\n".join(lines), base_dir=path.parent)
+    assert str(e.value).startswith(message), str(e.value)
+    assert isinstance(e.value, ScenarioError)
+
+
+def test_bad_campaign_on_the_command_line_exits_2_and_writes_nothing(tiny, tmp_path, capsys):
+    path = tiny[0]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(path.read_text().replace("observers[0].gains.moment", "observers[0].gains.momentum")
+                   .replace("scenario: base.yaml", f"scenario: {path.parent / 'base.yaml'}"))
+    assert cli.main(["campaign", str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert "parameters[0].paths[1]: unknown field 'momentum' in observers[0].gains" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.name)
+def test_shipped_campaigns_load(path):
+    loaded = load_campaign(path)
+    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200}
+    assert len(loaded.cases) == sizes[loaded.campaign.name]
+    assert len({c.case_id for c in loaded.cases}) == len(loaded.cases)
+    assert loaded.campaign.plots
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.name)
+def test_scenario_from_data_is_drakes_typed_load(path):
+    """The one-parse loader gives exactly what yaml_load_typed gives."""
+    from pydrake.common.yaml import yaml_load_data
+
+    text = path.read_text()
+    raw = yaml_load_data(text)
+    preset = raw.get("sensors", "ideal")
+    expected = yaml_load_typed(schema=Scenario, data=text,
+                               defaults=Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]()))
+    assert scenario_from_data(raw) == expected
