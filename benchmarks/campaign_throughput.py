@@ -2,8 +2,8 @@
 
     python benchmarks/campaign_throughput.py [--samples 6]
 
-The campaign: the smoke scenario's end-effector contact with the paper's
-sensors, both observers, 1 s runs; 2 gains x ``--samples`` seeds. Each
+The campaign: ``campaigns/scenarios/smoke_paper_sensors.yaml`` (the smoke
+scenario with the paper's sensors, both observers, 1 s runs); 2 gains x ``--samples`` seeds. Each
 executor runs the same cases into a fresh store; the wall time is the whole
 ``run_campaign`` call (pool start-up and imports included, as a user sees
 it). Dask runs on a ``LocalCluster`` of 2 worker processes with 1 thread
@@ -22,24 +22,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-BASE = """
-duration: 1.0
-sample_rate: 200.0
-sensors: paper
-initial_joint_positions_deg: [-3, 30, 0, 130, 0, -60, 0]
-contacts:
-  - {body: link7, point: [0, 0, 0], force: [-10, 5, 8], torque: [0, 0, 0], start: 0.3, end: 0.7}
-observers:
-  - {name: base_joints, kind: base_joints, gains: {force: 30, moment: 30, joints: 30}}
-  - {name: centroid_joints, kind: centroid_joints, gains: {force: 30, moment: 30, joints: 30}}
-estimates:
-  - {name: bj_all, observer: base_joints, residuals: all, body: link7, point: [0, 0, 0]}
-  - {name: cj_decoupled, observer: centroid_joints, residuals: decoupled, body: link7, point: [0, 0, 0]}
-"""
-
 CAMPAIGN = """
 name: throughput
-scenario: base.yaml
+scenario: {base}
 seed: 11
 samples: {samples}
 parameters:
@@ -59,8 +44,8 @@ def main():
     parser.add_argument("--samples", type=int, default=6, help="seeds per gain (cases = 2 x samples)")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="campaign-throughput-"))
-    (work / "base.yaml").write_text(BASE)
-    (work / "campaign.yaml").write_text(CAMPAIGN.format(samples=args.samples))
+    base = ROOT / "diagrams" / "campaigns" / "scenarios" / "smoke_paper_sensors.yaml"
+    (work / "campaign.yaml").write_text(CAMPAIGN.format(samples=args.samples, base=base))
     loaded = load_campaign(work / "campaign.yaml")
     n = len(loaded.cases)
     runs, stored = {}, {}

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
-from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario, scenario_from_data
+from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario, read_yaml, scenario_from_data
 
 
 class CampaignError(ScenarioError):
@@ -486,6 +486,7 @@ class LoadedCampaign:
 
     campaign: Campaign
     path: Path | None
+    base_dir: Path  # where the scenario path is relative to
     text: str  # the campaign file as given
     base: Scenario
     base_raw: dict
@@ -500,20 +501,10 @@ def load_campaign(filename: str | Path | None = None, *, data: str | None = None
     any case runs. ``base_dir``: where a campaign given as ``data`` finds
     its scenario file (default: the working directory).
     """
-    if (filename is None) == (data is None):
-        raise TypeError("give exactly one of filename or data")
-    where = str(filename) if filename is not None else "<string>"
+    data, raw = read_yaml(filename, data, "campaign", CampaignError)
     if filename is not None:
-        try:
-            data = Path(filename).read_text()
-        except OSError as e:
-            raise CampaignError(f"{where}: cannot read the campaign file: {e.strerror}") from None
         base_dir = Path(filename).resolve().parent
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    try:
-        raw = yaml_load_data(data)
-    except Exception as e:  # a YAML syntax error
-        raise CampaignError(f"{where}: not valid YAML: {e}") from None
     if not isinstance(raw, dict):
         raise CampaignError(f"campaign: expected a mapping with fields "
                             f"{', '.join(f.name for f in dataclasses.fields(Campaign))}, got {raw!r}")
@@ -527,7 +518,8 @@ def load_campaign(filename: str | Path | None = None, *, data: str | None = None
     base, base_raw = _load_base(campaign, base_dir)
     _validate(campaign, base)
     cases = expand(campaign, base, base_raw)
-    return LoadedCampaign(campaign, Path(filename) if filename is not None else None, data, base, base_raw, cases)
+    return LoadedCampaign(campaign, Path(filename) if filename is not None else None, base_dir.resolve(), data,
+                          base, base_raw, cases)
 
 
 def _load_base(campaign: Campaign, base_dir: Path):

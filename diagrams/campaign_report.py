@@ -35,9 +35,7 @@ def load_results(directory: str | Path) -> tuple[LoadedCampaign, list[dict]]:
     """The campaign stored in ``directory`` and its stored cases (``ResultsStore.cases``)."""
     with ResultsStore(directory, create=False) as store:
         meta, rows = store.meta(), store.cases()
-    path = meta.get("campaign_path")
-    base_dir = Path(path).parent if path else Path(directory)
-    return load_campaign(data=meta["campaign_text"], base_dir=base_dir), rows
+    return load_campaign(data=meta["campaign_text"], base_dir=meta["campaign_base_dir"]), rows
 
 
 def _key(value) -> str:

@@ -160,7 +160,8 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
             raise ValueError(f"{out} holds the results of campaign {meta['campaign_name']!r}, "
                              f"not {loaded.campaign.name!r}; choose another --out")
         store.set_meta(campaign_name=loaded.campaign.name, campaign_text=loaded.text,
-                       campaign_path=str(loaded.path.resolve()) if loaded.path else "")
+                       campaign_path=str(loaded.path.resolve()) if loaded.path else "",
+                       campaign_base_dir=str(loaded.base_dir))
         if retry_errors:
             store.delete_errors()
         done = store.finished_ids()

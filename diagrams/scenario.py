@@ -270,8 +270,8 @@ def _check(value, t, path: str) -> None:
         raise TypeError(f"unsupported schema type {t!r} at {path}")
 
 
-def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
-    """Load and validate a scenario from a YAML file (or a YAML string)."""
+def read_yaml(filename, data, what: str = "scenario", error=ScenarioError):
+    """``(text, parsed data)`` of a YAML file or string; ``error`` if unreadable or not YAML."""
     if (filename is None) == (data is None):
         raise TypeError("give exactly one of filename or data")
     where = str(filename) if filename is not None else "<string>"
@@ -279,12 +279,16 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
         try:
             data = Path(filename).read_text()
         except OSError as e:
-            raise ScenarioError(f"{where}: cannot read the scenario file: {e.strerror}") from None
+            raise error(f"{where}: cannot read the {what} file: {e.strerror}") from None
     try:
-        raw = yaml_load_data(data)
+        return data, yaml_load_data(data)
     except Exception as e:  # a YAML syntax error
-        raise ScenarioError(f"{where}: not valid YAML: {e}") from None
-    return scenario_from_data(raw)
+        raise error(f"{where}: not valid YAML: {e}") from None
+
+
+def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
+    """Load and validate a scenario from a YAML file (or a YAML string)."""
+    return scenario_from_data(read_yaml(filename, data)[1])
 
 
 def scenario_from_data(raw) -> Scenario:

@@ -26,31 +26,18 @@ from diagrams.scenario import Scenario, ScenarioError, scenario_from_data
 from diagrams.sensors import SENSOR_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
+BASE = ROOT / "diagrams" / "campaigns" / "scenarios" / "smoke_paper_sensors.yaml"
 CAMPAIGNS = sorted((ROOT / "diagrams" / "campaigns").glob("*.yaml"))
 SCENARIOS = sorted((ROOT / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
     (ROOT / "diagrams" / "campaigns" / "scenarios").glob("*.yaml"))
 
-BASE = """
-duration: 0.8
-sample_rate: 200.0
-sensors: paper
-initial_joint_positions_deg: [-3, 30, 0, 130, 0, -60, 0]
-contacts:
-  - {body: link7, point: [0, 0, 0], force: [-10, 5, 8], torque: [0, 0, 0], start: 0.3, end: 0.7}
-observers:
-  - {name: base_joints, kind: base_joints, gains: {force: 30, moment: 30, joints: 30}}
-  - {name: centroid_joints, kind: centroid_joints, gains: {force: 30, moment: 30, joints: 30}}
-estimates:
-  - {name: bj_all, observer: base_joints, residuals: all, body: link7, point: [0, 0, 0]}
-  - {name: cj_decoupled, observer: centroid_joints, residuals: decoupled, body: link7, point: [0, 0, 0]}
-"""
-
-TINY = """
+TINY = f"""
 name: tiny
-scenario: base.yaml
+scenario: {BASE}
 seed: 3
 samples: 2
 parameters:
+  - {{name: duration, path: duration, values: [0.8]}}  # s: the contact ends at 0.7 s
   - name: gain
     paths: ["observers[0].gains.force", "observers[0].gains.moment", "observers[1].gains.moment"]
     values: [20, 40]
@@ -68,7 +55,6 @@ metrics:
 def tiny(tmp_path_factory):
     """The tiny campaign's file, and its results run in this process (the reference)."""
     directory = tmp_path_factory.mktemp("tiny")
-    (directory / "base.yaml").write_text(BASE)
     (directory / "tiny.yaml").write_text(TINY)
     loaded = load_campaign(directory / "tiny.yaml")
     run = run_campaign(loaded, directory / "reference", workers=1, progress=False)
@@ -85,6 +71,7 @@ def test_tiny_campaign_cases_are_paired_and_vary(tiny):
     _, loaded, reference = tiny
     cases = loaded.cases
     assert [c.parameters["gain"] for c in cases] == [20, 20, 40, 40]
+    assert all(json.loads(c.scenario_json)["duration"] == 0.8 for c in cases)
     # Sample k has the same draws (and scenario seed) at every grid point.
     assert cases[0].seed == cases[2].seed != cases[1].seed == cases[3].seed
     assert cases[0].parameters["force_x"] == cases[2].parameters["force_x"] != cases[1].parameters["force_x"]
@@ -235,7 +222,7 @@ BAD = [
 @pytest.mark.parametrize("message, change", BAD, ids=[m.split(":")[0] + str(i) for i, (m, _) in enumerate(BAD)])
 def test_malformed_campaigns_are_rejected_naming_the_field(tiny, message, change):
     path = tiny[0]
-    base = {"name: tiny", "scenario: base.yaml", "metrics: [estimates.bj_all.force_rms_norm]"}
+    base = {"name: tiny", f"scenario: {BASE}", "metrics: [estimates.bj_all.force_rms_norm]"}
     key = change.split(":")[0]
     lines = [line for line in base if line.split(":")[0] != key] + [change]
     with pytest.raises(CampaignError) as e:
@@ -247,10 +234,9 @@ def test_malformed_campaigns_are_rejected_naming_the_field(tiny, message, change
 def test_bad_campaign_on_the_command_line_exits_2_and_writes_nothing(tiny, tmp_path, capsys):
     path = tiny[0]
     bad = tmp_path / "bad.yaml"
-    bad.write_text(path.read_text().replace("observers[0].gains.moment", "observers[0].gains.momentum")
-                   .replace("scenario: base.yaml", f"scenario: {path.parent / 'base.yaml'}"))
+    bad.write_text(path.read_text().replace("observers[0].gains.moment", "observers[0].gains.momentum"))
     assert cli.main(["campaign", str(bad), "--out", str(tmp_path / "out")]) == 2
-    assert "parameters[0].paths[1]: unknown field 'momentum' in observers[0].gains" in capsys.readouterr().err
+    assert "parameters[1].paths[1]: unknown field 'momentum' in observers[0].gains" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

@@ -11,7 +11,8 @@ from pydrake.common.yaml import yaml_dump, yaml_load_data
 
 from diagrams.scenario import Scenario, ScenarioError, load_scenario
 
-SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml"))
+SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
+    (Path(__file__).resolve().parents[1] / "diagrams" / "campaigns" / "scenarios").glob("*.yaml"))
 BASES = [yaml_load_data(p.read_text()) for p in SCENARIOS]
 
 values = st.one_of(
