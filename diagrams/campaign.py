@@ -494,12 +494,13 @@ class LoadedCampaign:
 
 
 def load_campaign(filename: str | Path | None = None, *, data: str | None = None,
-                  base_dir: str | Path | None = None) -> LoadedCampaign:
+                  base_dir: str | Path | None = None, overrides: dict | None = None) -> LoadedCampaign:
     """Load a campaign, check every field, and expand and validate every case.
 
     Raises ``CampaignError`` (a ``ScenarioError``) naming the field before
     any case runs. ``base_dir``: where a campaign given as ``data`` finds
-    its scenario file (default: the working directory).
+    its scenario file (default: the working directory). ``overrides``:
+    top-level fields that replace the file's (e.g. ``samples``, ``seed``).
     """
     data, raw = read_yaml(filename, data, "campaign", CampaignError)
     if filename is not None:
@@ -508,6 +509,10 @@ def load_campaign(filename: str | Path | None = None, *, data: str | None = None
     if not isinstance(raw, dict):
         raise CampaignError(f"campaign: expected a mapping with fields "
                             f"{', '.join(f.name for f in dataclasses.fields(Campaign))}, got {raw!r}")
+    if overrides:
+        raw = raw | overrides
+        # The store keeps the campaign as text: keep the overridden one.
+        data = json.dumps(raw)
     try:
         _check(raw, Campaign, "")
     except CampaignError:

@@ -32,10 +32,16 @@ STATISTICS = ("mean", "std", "median", "min", "max")
 
 
 def load_results(directory: str | Path) -> tuple[LoadedCampaign, list[dict]]:
-    """The campaign stored in ``directory`` and its stored cases (``ResultsStore.cases``)."""
+    """The campaign last run into ``directory`` and its stored cases (``ResultsStore.cases``).
+
+    Only the cases of that campaign count: a store also holds the cases of
+    earlier versions of the file (another grid), which a rerun of them reuses.
+    """
     with ResultsStore(directory, create=False) as store:
         meta, rows = store.meta(), store.cases()
-    return load_campaign(data=meta["campaign_text"], base_dir=meta["campaign_base_dir"]), rows
+    loaded = load_campaign(data=meta["campaign_text"], base_dir=meta["campaign_base_dir"])
+    ids = {c.case_id for c in loaded.cases}
+    return loaded, [r for r in rows if r["case_id"] in ids]
 
 
 def _key(value) -> str:

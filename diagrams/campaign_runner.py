@@ -99,12 +99,17 @@ def local_results(payloads: list[dict], workers: int):
 
     # spawn: a fresh interpreter per worker; no Drake state is inherited by fork.
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_ignore_sigint)
+    finished = False
     try:
         futures = [pool.submit(run_case, p) for p in payloads]
         for future in as_completed(futures):
             yield future.result()
+        finished = True
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        if not finished:  # interrupted: stop the cases in flight now rather than wait for them
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+        pool.shutdown(wait=finished, cancel_futures=True)
 
 
 def dask_results(payloads: list[dict], address: str):
@@ -177,7 +182,9 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
             results = local_results(payloads, min(workers, max(len(todo), 1)))
         bar = tqdm(total=len(loaded.cases), initial=len(loaded.cases) - len(todo), unit="case",
                    desc=loaded.campaign.name or "campaign", disable=not progress, file=sys.stderr,
-                   dynamic_ncols=True)
+                   dynamic_ncols=True,
+                   bar_format="{desc}: {n_fmt}/{total_fmt} cases |{bar}| [{elapsed} elapsed, {remaining} left, "
+                              "{rate_fmt}{postfix}]")
         ran = errors = 0
         interrupted = False
         try:

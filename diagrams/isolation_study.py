@@ -6,9 +6,10 @@ a sphere), a force of 5-20 N whose direction is within 60 degrees of the
 inward normal (so it pushes into the surface), a configuration within
 N(0, 5 deg) of ``q0`` per joint, the paper's sensor noise, Kalman-filter
 velocity and MEKF attitude, the centroid-joints observer at 20 1/s, the
-default detector and the ``decoupled`` isolator. Cases run on a process
-pool (every core by default); only scenario data and result rows cross
-between processes.
+default detector and the ``decoupled`` isolator. The study is the campaign
+``campaigns/isolation_accuracy.yaml`` (its sampler ``surface_contact`` is
+below) run by ``diagrams.campaign_runner`` with ``--cases`` samples: a
+process pool, a results store in the output directory, resumable.
 """
 
 from __future__ import annotations
@@ -17,27 +18,11 @@ import csv
 import functools
 import json
 import os
-import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
-from diagrams.scenario import (
-    ContactConfig,
-    DetectorConfig,
-    EstimateConfig,
-    IsolatorConfig,
-    ObserverConfig,
-    Scenario,
-)
-from observers import ObserverGains
-
-Q0_DEG = [0.0, 40.0, 0.0, 110.0, 0.0, 45.0, 0.0]
-LINKS = ["link2", "link3", "link4", "link5", "link6", "link7"]
-CONTACT_START, CONTACT_END, DURATION = 2.0, 2.8, 3.0
+LINKS = ["link2", "link3", "link4", "link5", "link6", "link7"]  # the links the study samples
 FIELDS = ["case", "seed", "true_link", "found_link", "status", "point_error_m", "force_error_N",
           "force_error_relative", "detection_delay_s"]
 
@@ -82,47 +67,31 @@ def link_rotation_in_world(link_name: str, q_deg) -> np.ndarray:
     return plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(link_name)).rotation().matrix()
 
 
-def random_scenario(case: int, seed: int) -> Scenario:
-    """The scenario of case ``case`` of a study seeded with ``seed``."""
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.framework import DiagramBuilder
+CAMPAIGN = Path(__file__).resolve().parent / "campaigns" / "isolation_accuracy.yaml"
 
-    from models import add_robot
 
-    rng = np.random.default_rng([seed, case])
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    robot = add_robot(plant)
-    plant.Finalize()
-    link_name = LINKS[rng.integers(len(LINKS))]
-    point_L, direction_L = surface_contact(rng, plant, scene_graph, plant.GetBodyByName(link_name, robot.instance))
-    q_deg = np.array(Q0_DEG) + rng.normal(scale=5.0, size=len(Q0_DEG))
-    force_W = rng.uniform(5.0, 20.0) * (link_rotation_in_world(link_name, q_deg) @ direction_L)
-    gains = ObserverGains(20.0, 20.0, 20.0)
-    return Scenario(
-        duration=DURATION, random_seed=int(seed * 100_003 + case), sample_rate=200.0, sensors="paper",
-        base_velocity="kalman", attitude="mekf", initial_joint_positions_deg=q_deg.tolist(),
-        contacts=[ContactConfig(link_name, point_L.tolist(), force_W.tolist(), [0, 0, 0], CONTACT_START, CONTACT_END)],
-        observers=[ObserverConfig("centroid_joints", "centroid_joints", gains)],
-        estimates=[EstimateConfig("true_point", "centroid_joints", "decoupled", True, link_name, point_L.tolist())],
-        detector=DetectorConfig(observer="centroid_joints", calibration_start=0.5, calibration_end=1.8),
-        isolator=IsolatorConfig(method="decoupled"))
+def study_campaign(cases: int, seed: int):
+    """The isolation campaign with ``cases`` samples and campaign seed ``seed``.
+
+    Case ``k`` depends only on ``seed`` and ``k``, so a study with more cases
+    extends a smaller one (and its results store).
+    """
+    from diagrams.campaign import load_campaign
+
+    return load_campaign(CAMPAIGN, overrides={"samples": cases, "seed": seed})
 
 
 def run_case(args) -> dict:
-    """Simulate one case and return its row (runs in a worker process)."""
-    case, seed = args
-    from diagrams.build import simulate
-    from diagrams.outputs import compute_metrics
+    """Simulate case ``case`` of a study seeded with ``seed`` here; return its row (``FIELDS``)."""
+    from diagrams.campaign_report import isolation_rows
+    from diagrams.campaign_runner import run_case as run_campaign_case
 
-    scenario = random_scenario(case, seed)
-    metrics = compute_metrics(simulate(scenario))
-    iso = metrics["isolation"]["contacts"][0]
-    det = metrics["detection"]["contacts"][0]
-    return {"case": case, "seed": scenario.random_seed, "true_link": iso["true_link"],
-            "found_link": iso.get("link"), "status": iso["status"], "point_error_m": iso.get("point_error_m"),
-            "force_error_N": iso.get("force_error_N"), "force_error_relative": iso.get("force_error_relative"),
-            "detection_delay_s": det["delay_s"]}
+    case, seed = args
+    c = study_campaign(case + 1, seed).cases[case]
+    result = run_campaign_case(c.payload())
+    if result["status"] != "ok":
+        raise RuntimeError(f"isolation case {case}: {result['error']}")
+    return isolation_rows([{"case_index": c.index, "seed": c.seed, "status": "ok", "metrics": result["metrics"]}])[0]
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -176,44 +145,28 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
         plt.close(fig)
 
 
-class Progress:
-    """One status line on stderr: cases done, rate, time left."""
-
-    def __init__(self, total: int, stream=sys.stderr):
-        self.total, self.done, self.start, self.stream = total, 0, time.perf_counter(), stream
-
-    def step(self) -> None:
-        self.done += 1
-        elapsed = time.perf_counter() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = (self.total - self.done) / rate if rate > 0 else float("inf")
-        self.stream.write(f"\r{self.done}/{self.total} cases, {60 * rate:.1f}/min, {left:.0f} s left   ")
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def run_study(cases: int, seed: int, out: Path, workers: int | None = None, progress: bool = True) -> dict:
-    workers = workers or os.cpu_count() or 1
-    jobs = [(case, seed) for case in range(cases)]
-    bar = Progress(cases) if progress else None
-    rows = []
-    start = time.perf_counter()
-    if workers == 1:
-        for job in jobs:
-            rows.append(run_case(job))
-            bar and bar.step()
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            for row in pool.map(run_case, jobs):
-                rows.append(row)
-                bar and bar.step()
-    summary = summarize(rows) | {"seed": seed, "workers": workers, "wall_time_s": time.perf_counter() - start}
-    out.mkdir(parents=True, exist_ok=True)
+    """Run the isolation campaign (``campaigns/isolation_accuracy.yaml``) with ``cases``
+    samples into ``out/results.sqlite`` (a rerun resumes it), then write ``cases.csv``,
+    ``summary.json``, ``histogram.png`` and ``scatter.png``."""
+    from diagrams.campaign_report import isolation_rows
+    from diagrams.campaign_runner import run_campaign
+    from diagrams.campaign_store import ResultsStore
+
+    loaded = study_campaign(cases, seed)
+    run = run_campaign(loaded, out, workers=workers, progress=progress)
+    ids = {c.case_id for c in loaded.cases}
+    with ResultsStore(out) as store:
+        stored = [r for r in store.cases() if r["case_id"] in ids]
+    rows = isolation_rows(stored)
+    summary = (summarize(rows) if rows else {"cases": 0}) | {
+        "seed": seed, "workers": workers or os.cpu_count() or 1, "wall_time_s": run.wall_time_s,
+        "cases_that_raised": sum(r["status"] != "ok" for r in stored), "interrupted": run.interrupted}
     with open(out / "cases.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=FIELDS)
         writer.writeheader()
         writer.writerows(rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plot_histograms(rows, out / "histogram.png")
+    if rows:
+        plot_histograms(rows, out / "histogram.png")
     return summary

@@ -43,7 +43,7 @@ parameters:
     values: [20, 40]
   - name: force_x
     path: contacts[0].force[0]
-    distribution: {kind: uniform, low: -12, high: -8}
+    distribution: {{kind: uniform, low: -12, high: -8}}
 metrics:
   - estimates.bj_all.force_rms_norm
   - estimates.cj_decoupled.force_rms_norm
