@@ -378,8 +378,20 @@ def grid_values(p: ParameterConfig, where: str) -> list:
     raise CampaignError(f"{where}.range.scale: must be one of linear, log; got {r.scale!r}")
 
 
-def check_distribution(d: DistributionConfig, where: str, model_bodies) -> None:
+def _sampleable(model: str, link: str) -> bool:
+    """Whether ``surface_contact`` can sample ``link`` (one sphere or cylinder)."""
+    from observers.geometry import link_primitives
+
+    plant, scene_graph, robot = _geometry_plant(model)
+    shapes = link_primitives(plant, scene_graph, plant.GetBodyByName(link, robot.instance))
+    return len(shapes) == 1 and shapes[0].kind in ("sphere", "cylinder")
+
+
+def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
     """Reject a distribution whose kind or parameters are wrong, naming the field."""
+    from diagrams.robot import robot_summary
+
+    model_bodies = robot_summary(model).body_names
     if d.kind not in DISTRIBUTIONS:
         raise CampaignError(f"{where}.kind: must be one of {', '.join(DISTRIBUTIONS)}; got {d.kind!r}")
     if d.kind in ("uniform", "log_uniform", "integer"):
@@ -393,6 +405,8 @@ def check_distribution(d: DistributionConfig, where: str, model_bodies) -> None:
             raise CampaignError(f"{where}.low: log_uniform needs low > 0, got {d.low}")
         if d.kind == "integer" and (d.low != int(d.low) or d.high != int(d.high)):
             raise CampaignError(f"{where}.low: integer needs whole low and high, got {d.low} and {d.high}")
+        if d.kind == "integer" and not -2**62 <= d.low <= d.high <= 2**62:
+            raise CampaignError(f"{where}.high: integer needs low and high within +-2^62, got {d.low} and {d.high}")
     elif d.kind == "normal":
         if d.mean is None:
             raise CampaignError(f"{where}.mean: normal needs a mean (a number or a list of numbers)")
@@ -412,6 +426,9 @@ def check_distribution(d: DistributionConfig, where: str, model_bodies) -> None:
         for i, link in enumerate(d.links):
             if link not in model_bodies:
                 raise CampaignError(f"{where}.links[{i}]: unknown body {link!r}; bodies: {', '.join(model_bodies)}")
+            if not _sampleable(model, link):
+                raise CampaignError(f"{where}.links[{i}]: {link} has no single sphere or cylinder collision "
+                                    "shape to sample a surface point on")
         if not 0 < d.force_low <= d.force_high or not math.isfinite(d.force_high):
             raise CampaignError(f"{where}.force_high: need 0 < force_low <= force_high, got "
                                 f"{d.force_low} and {d.force_high}")
@@ -439,12 +456,13 @@ def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
 def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
     from diagrams.isolation_study import link_rotation_in_world, surface_contact
 
-    plant, scene_graph, robot = _geometry_plant(raw.get("model", "paper_robot"))
+    model = raw.get("model", "paper_robot")
+    plant, scene_graph, robot = _geometry_plant(model)
     link = d.links[int(rng.integers(len(d.links)))]
     point_L, direction_L = surface_contact(rng, plant, scene_graph, plant.GetBodyByName(link, robot.instance),
                                            d.max_tilt_deg)
     q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
-    force_W = rng.uniform(d.force_low, d.force_high) * (link_rotation_in_world(link, q_deg) @ direction_L)
+    force_W = rng.uniform(d.force_low, d.force_high) * (link_rotation_in_world(link, q_deg, model) @ direction_L)
     return {"body": link, "point": point_L.tolist(), "force": force_W.tolist()}
 
 
@@ -540,8 +558,6 @@ def _load_base(campaign: Campaign, base_dir: Path):
 
 
 def _validate(c: Campaign, base: Scenario) -> None:
-    from diagrams.robot import robot_summary
-
     if c.seed < 0:
         raise CampaignError(f"seed: must be >= 0, got {c.seed}")
     if c.samples < 1:
@@ -552,7 +568,6 @@ def _validate(c: Campaign, base: Scenario) -> None:
         raise CampaignError(f"executor.workers: must be >= 0 (0: every core), got {c.executor.workers}")
     if c.executor.kind == "dask" and not c.executor.address:
         raise CampaignError("executor.address: the dask executor needs the scheduler's address")
-    bodies = robot_summary(base.model).body_names
     seen, seen_names = set(), set()
     for i, p in enumerate(c.parameters):
         where = f"parameters[{i}]"
@@ -573,7 +588,7 @@ def _validate(c: Campaign, base: Scenario) -> None:
             raise CampaignError(f"{where}: give exactly one of values, range, distribution; got "
                                 f"{', '.join(given) or 'none'}")
         if p.distribution is not None:
-            check_distribution(p.distribution, f"{where}.distribution", bodies)
+            check_distribution(p.distribution, f"{where}.distribution", base.model)
         else:
             grid_values(p, where)
     if not c.metrics:

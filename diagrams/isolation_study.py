@@ -51,16 +51,16 @@ def surface_contact(rng, plant, scene_graph, link, max_tilt_deg: float = 60.0):
     return shape.R_LG @ point_G + shape.p_LG, -np.cos(tilt) * normal_L + np.sin(tilt) * side
 
 
-@functools.lru_cache(maxsize=1)
-def _paper_plant():
+@functools.lru_cache(maxsize=None)
+def _plant(model: str):
     from diagrams.robot import make_orbital_plant
 
-    return make_orbital_plant("paper_robot")
+    return make_orbital_plant(model)
 
 
-def link_rotation_in_world(link_name: str, q_deg) -> np.ndarray:
-    """``R_WL`` of a link of the paper robot with the base at the identity pose."""
-    plant, robot = _paper_plant()
+def link_rotation_in_world(link_name: str, q_deg, model: str = "paper_robot") -> np.ndarray:
+    """``R_WL`` of a link of ``model`` at joint angles ``q_deg``, the base at the identity pose."""
+    plant, robot = _plant(model)
     context = plant.CreateDefaultContext()
     for joint, angle in zip(robot.joints, np.radians(q_deg)):
         joint.set_angle(context, angle)
