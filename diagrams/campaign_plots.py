@@ -90,6 +90,9 @@ def plot_roc(plot, rates: list[dict]):
     vs.set_xlabel(plot.x)
     vs.set_ylabel("rate")
     vs.set_xscale("log")
+    thresholds = sorted({float(r[plot.x]) for r in rates})
+    vs.set_xticks(thresholds, [f"{x:g}" for x in thresholds])  # the grid values, not powers of ten
+    vs.minorticks_off()
     vs.set_ylim(-0.05, 1.05)
     vs.legend(fontsize=7)
     for ax in (roc, vs):
