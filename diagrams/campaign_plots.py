@@ -78,8 +78,12 @@ def plot_roc(plot, rates: list[dict]):
         det = [r["detection_rate"] for r in rows]
         x = [float(r[plot.x]) for r in rows]
         roc.plot(fa, det, "o-", color=color, label=str(g))
+        labels: dict = {}  # thresholds that land on the same point share one label
         for xi, f, d in zip(x, fa, det):
-            roc.annotate(f"{xi:g}", (f, d), textcoords="offset points", xytext=(4, -10), fontsize=7, color=color)
+            labels.setdefault((f, d), []).append(f"{xi:g}")
+        for (f, d), names in labels.items():
+            roc.annotate(",".join(names), (f, d), textcoords="offset points", xytext=(4, -10), fontsize=7,
+                         color=color)
         vs.plot(x, det, "o-", color=color, label=f"{g}: detected")
         vs.plot(x, fa, "s--", color=color, label=f"{g}: false alarm")
     roc.set_xlabel("false-alarm rate (runs with a false alarm)")
