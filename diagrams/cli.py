@@ -3,7 +3,8 @@
 Exit codes: 0 done, 1 a campaign finished but some of its cases raised
 (they are stored with their errors), 2 bad scenario, campaign or arguments
 (nothing is written), 3 a needed external program (Graphviz) is missing or
-failed or the Dask scheduler cannot be reached, 130 a campaign interrupted
+failed, the Dask scheduler cannot be reached or a campaign's worker process
+died, 130 a campaign interrupted
 (its finished cases are stored; the same command completes it).
 """
 
@@ -157,6 +158,8 @@ def _campaign(args) -> int:
     if kind == "dask" and not (args.address or loaded.campaign.executor.address):
         print("error: --executor dask needs --address (or executor.address in the campaign file)", file=sys.stderr)
         return 2
+    from concurrent.futures.process import BrokenProcessPool
+
     from diagrams.campaign_runner import run_campaign
 
     try:
@@ -165,6 +168,10 @@ def _campaign(args) -> int:
     except ValueError as e:  # the store holds another campaign
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except BrokenProcessPool as e:  # a worker process died (killed, out of memory, a crash in Drake)
+        print(f"error: a worker process died ({e}); the finished cases are stored in {out}/results.sqlite, "
+              "run the same command again to go on", file=sys.stderr)
+        return 3
     except OSError as e:  # the Dask scheduler cannot be reached
         print(f"error: {e}", file=sys.stderr)
         return 3

@@ -260,3 +260,24 @@ def test_scenario_from_data_is_drakes_typed_load(path):
     expected = yaml_load_typed(schema=Scenario, data=text,
                                defaults=Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]()))
     assert scenario_from_data(raw) == expected
+
+
+def test_a_worker_reuses_its_diagram_across_seeds_with_the_numbers_of_a_fresh_build(tiny):
+    """Cases that differ only in the seed share one built diagram in a worker; the
+    result is the one a freshly built diagram gives."""
+    import collections
+
+    from diagrams import campaign_runner
+
+    path, _, _ = tiny
+    text = path.read_text().split("  - name: force_x")[0] + "metrics: [estimates.bj_all.force_rms_norm]"
+    loaded = load_campaign(data=text, base_dir=path.parent)  # the tiny campaign without its random force
+    first, second = loaded.cases[0], loaded.cases[1]  # gain 20, samples 0 and 1
+    assert json.loads(first.scenario_json) | {"random_seed": 0} == json.loads(second.scenario_json) | {"random_seed": 0}
+    campaign_runner._local.cache = collections.OrderedDict()
+    reused = [campaign_runner.run_case(c.payload()) for c in (first, second)]
+    assert len(campaign_runner._local.cache) == 1  # one build for both seeds
+    campaign_runner._local.cache = collections.OrderedDict()
+    fresh = campaign_runner.run_case(second.payload())
+    assert reused[1]["metrics"] == fresh["metrics"]
+    assert reused[0]["metrics"] != reused[1]["metrics"]  # the seed does change the numbers
