@@ -190,21 +190,15 @@ def parse_path(path: str, where: str) -> list:
         raise CampaignError(f"{where}: expected a field path such as observers[0].gains.force, got {path!r}")
     tokens, pos = [], 0
     while pos < len(path):
-        if path[pos] == "[" and tokens:
+        m = None
+        if tokens and path[pos] == "[":
             m = _INDEX.match(path, pos)
-            token = int(m.group(1)) if m else None
-        else:
-            if tokens:
-                if path[pos] != ".":
-                    m = None
-                else:
-                    pos += 1
-            m = _NAME.match(path, pos) if (not tokens or path[pos - 1] == ".") else None
-            token = m.group(0) if m else None
+        elif not tokens or path[pos] == ".":
+            m = _NAME.match(path, pos + bool(tokens))  # after the dot
         if m is None:
             raise CampaignError(f"{where}: malformed path {path!r} at character {pos}; "
                                 "expected names joined by dots with [index] on lists")
-        tokens.append(token)
+        tokens.append(int(m.group(1)) if m.re is _INDEX else m.group(0))
         pos = m.end()
     return tokens
 
@@ -273,12 +267,8 @@ def set_path(raw: dict, base: Scenario, tokens, value) -> None:
             node[token] = _raw(child_obj) if child_obj is not None else {}
         node, obj = node[token], child_obj
     last = tokens[-1]
-    if isinstance(value, dict) and isinstance(last, str) and isinstance(node.get(last), dict):
-        node[last] = node[last] | value
-    elif isinstance(value, dict) and isinstance(last, int):
-        node[last] = node[last] | value
-    else:
-        node[last] = value
+    current = node.get(last) if isinstance(last, str) else node[last]
+    node[last] = current | value if isinstance(value, dict) and isinstance(current, dict) else value
 
 
 def get_metric(metrics: dict, tokens):
