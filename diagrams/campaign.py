@@ -6,9 +6,10 @@ a mistake is a ``CampaignError`` naming the field) gives
 - ``scenario``: the base scenario file, relative to the campaign file;
 - ``parameters``: scenario fields to vary, each by a dotted path
   (``observers[0].gains.force``, ``random_seed``, ``contacts[0].body``;
-  ``paths`` sets several fields to the same value). A parameter with
-  ``values`` or ``range`` is a grid axis; one with ``distribution`` is drawn
-  at random for every sample;
+  ``paths`` sets several fields to the same value; ``scale: true``
+  multiplies the base's value instead, e.g. noise scale factors). A
+  parameter with ``values`` or ``range`` is a grid axis; one with
+  ``distribution`` is drawn at random for every sample;
 - ``samples``: random samples per grid point (default 1);
 - ``seed``: the campaign seed; ``metrics``: paths into the metrics of
   ``diagrams.outputs.compute_metrics`` to keep; ``executor``; ``plots``.
@@ -87,6 +88,9 @@ class ParameterConfig:
     values: typing.Optional[typing.List[typing.Any]] = None
     range: typing.Optional[RangeConfig] = None
     distribution: typing.Optional[DistributionConfig] = None
+    # true: the value multiplies the base scenario's value at each path (a
+    # number or a list of numbers), e.g. noise scale factors on sensor sigmas
+    scale: bool = False
 
     def targets(self) -> list[str]:
         return ([self.path] if self.path else []) + list(self.paths)
@@ -251,6 +255,30 @@ def _raw(value):
     if isinstance(value, list):
         return [_raw(v) for v in value]
     return value
+
+
+def base_value(base: Scenario, tokens):
+    """The base scenario's value at ``tokens`` (a checked path)."""
+    obj = base
+    for token in tokens:
+        obj = getattr(obj, token) if isinstance(token, str) else obj[token]
+    return obj
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def scaled(factor, value, where: str):
+    """``factor`` times a number or each number of a list; ``CampaignError`` at ``where`` otherwise."""
+    if not _is_number(factor) or not math.isfinite(factor):
+        raise CampaignError(f"{where}: scale needs a finite number as the value, got {factor!r}")
+    if _is_number(value):
+        return factor * value
+    if isinstance(value, list) and value and all(_is_number(v) for v in value):
+        return [factor * v for v in value]
+    raise CampaignError(f"{where}: scale needs a number or a list of numbers in the base scenario, "
+                        f"which has {value!r}")
 
 
 def set_path(raw: dict, base: Scenario, tokens, value) -> None:
@@ -567,6 +595,8 @@ def _validate(c: Campaign, base: Scenario) -> None:
             field = f"{where}.path" if (p.path and j == 0) else f"{where}.paths[{j - bool(p.path)}]"
             tokens = parse_path(path, field)
             check_scenario_path(tokens, base, field)
+            if p.scale:
+                scaled(1.0, base_value(base, tokens), field)
             if path in seen:
                 raise CampaignError(f"{field}: {path} is varied twice")
             seen.add(path)
@@ -636,7 +666,12 @@ def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
                     value = draw(p.distribution, rng, raw)
                     values[p.column] = value
                 for path in p.targets():
-                    set_path(raw, base, parse_path(path, path), _coerce(value, hints[path]))
+                    tokens = parse_path(path, path)
+                    if p.scale:
+                        target = scaled(value, base_value(base, tokens), f"parameters[{i}]")
+                    else:
+                        target = _coerce(value, hints[path])
+                    set_path(raw, base, tokens, target)
             text = json.dumps(raw, sort_keys=True)
             index = len(cases)
             try:

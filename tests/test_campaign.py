@@ -281,3 +281,34 @@ def test_a_worker_reuses_its_diagram_across_seeds_with_the_numbers_of_a_fresh_bu
     fresh = campaign_runner.run_case(second.payload())
     assert reused[1]["metrics"] == fresh["metrics"]
     assert reused[0]["metrics"] != reused[1]["metrics"]  # the seed does change the numbers
+
+
+def test_scale_parameters_multiply_the_base_values(tiny):
+    """``scale: true``: noise scale factors on the preset's sigmas, vectors scaled componentwise."""
+    text = f"""
+name: noise
+scenario: {BASE}
+parameters:
+  - name: noise
+    paths: [sensor_parameters.gyro.white_noise, sensor_parameters.joint_encoders.sigma,
+            sensor_parameters.gyro.initial_bias]
+    values: [0.5, 3]
+    scale: true
+metrics: [estimates.bj_all.force_rms_norm]
+"""
+    loaded = load_campaign(data=text)
+    paper = SENSOR_PRESETS["paper"]()
+    for case, factor in zip(loaded.cases, (0.5, 3)):
+        sp = scenario_from_data(json.loads(case.scenario_json)).sensor_parameters
+        assert sp.gyro.white_noise == factor * paper.gyro.white_noise
+        assert sp.joint_encoders.sigma == factor * paper.joint_encoders.sigma
+        assert sp.gyro.initial_bias == [factor * b for b in paper.gyro.initial_bias]
+        assert sp.accelerometer == paper.accelerometer  # what no path names is the preset's
+    kind = f"""
+name: kind
+scenario: {BASE}
+parameters: [{{path: "observers[0].kind", values: [2], scale: true}}]
+metrics: [estimates.bj_all.force_rms_norm]
+"""
+    with pytest.raises(CampaignError, match=r"^parameters\[0\]\.path: scale needs a number .* 'base_joints'"):
+        load_campaign(data=kind)
