@@ -13,12 +13,13 @@ Units: seconds, metres, newtons, degrees where the field name says
 """
 
 
+import copy
 import dataclasses
 import math
 import typing
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load_data, yaml_load_typed
+from pydrake.common.yaml import yaml_load_data
 
 from diagrams.sensors import SENSOR_PRESETS, SensorParameters
 from observers import OBSERVER_KINDS, ObserverGains
@@ -291,6 +292,8 @@ def _type_name(t) -> str:
 
 
 def _check(value, t, path: str) -> None:
+    if t is typing.Any:  # a free value (campaign grids); its target field checks it later
+        return
     if typing.get_origin(t) is typing.Union:
         inner = [a for a in typing.get_args(t) if a is not type(None)]
         if value is None:
@@ -303,8 +306,9 @@ def _check(value, t, path: str) -> None:
         hints = typing.get_type_hints(t)
         for key, item in value.items():
             if key not in hints:
-                raise ScenarioError(  # an empty key is shown as '' so the message still names it
-                    f"{path + '.' if path else ''}{key if key else repr(key)}: unknown field; allowed fields: "
+                shown = key if isinstance(key, str) and key.isidentifier() else repr(key)  # e.g. '' or 'a b'
+                raise ScenarioError(
+                    f"{path + '.' if path else ''}{shown}: unknown field; allowed fields: "
                     f"{', '.join(f.name for f in dataclasses.fields(t))}")
             _check(item, hints[key], f"{path + '.' if path else ''}{key}")
     elif typing.get_origin(t) in (list, typing.List):
@@ -336,8 +340,8 @@ def _check(value, t, path: str) -> None:
         raise TypeError(f"unsupported schema type {t!r} at {path}")
 
 
-def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
-    """Load and validate a scenario from a YAML file (or a YAML string)."""
+def read_yaml(filename, data, what: str = "scenario", error=ScenarioError):
+    """``(text, parsed data)`` of a YAML file or string; ``error`` if unreadable or not YAML."""
     if (filename is None) == (data is None):
         raise TypeError("give exactly one of filename or data")
     where = str(filename) if filename is not None else "<string>"
@@ -345,20 +349,39 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
         try:
             data = Path(filename).read_text()
         except OSError as e:
-            raise ScenarioError(f"{where}: cannot read the scenario file: {e.strerror}") from None
+            raise error(f"{where}: cannot read the {what} file: {e.strerror}") from None
     try:
-        raw = yaml_load_data(data)
+        return data, yaml_load_data(data)
     except Exception as e:  # a YAML syntax error
-        raise ScenarioError(f"{where}: not valid YAML: {e}") from None
+        raise error(f"{where}: not valid YAML: {e}") from None
+
+
+def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
+    """Load and validate a scenario from a YAML file (or a YAML string)."""
+    return scenario_from_data(read_yaml(filename, data)[1])
+
+
+def scenario_from_data(raw) -> Scenario:
+    """Check and load a scenario from parsed YAML data (what ``load_scenario`` parses).
+
+    The typed merge is Drake's ``yaml_load_typed`` without its text parsing
+    (campaigns load hundreds of generated scenarios).
+    """
+    from pydrake.common import yaml as drake_yaml
+
     if raw is None:  # an empty document: every field at its default
-        raw, data = {}, "{}"
+        raw = {}
     _check(raw, Scenario, "")
     preset = raw.get("sensors", "ideal")
     if preset not in SENSOR_PRESETS:
         raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {preset!r}")
     # The file's sensor_parameters override the preset field by field.
-    defaults = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
-    scenario = yaml_load_typed(schema=Scenario, data=data, defaults=defaults)
+    scenario = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
+    # The options of yaml_load_typed's defaults.
+    options = drake_yaml._LoadYamlOptions(allow_yaml_with_no_schema=False, allow_schema_with_no_yaml=True,
+                                          retain_map_defaults=True)
+    drake_yaml._merge_yaml_dict_into_target(options=options, yaml_dict=copy.deepcopy(raw), target=scenario,
+                                            target_schema=Scenario)
     validate_scenario(scenario)
     return scenario
 
@@ -520,11 +543,15 @@ def validate_scenario(s: Scenario) -> None:
         _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
         _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
         _non_negative(m.repeat_every, f"{path}.repeat_every")
-        if m.repeat_every > 0:
-            from diagrams.trajectories import TrapezoidalMove
+        from diagrams.trajectories import TrapezoidalMove
 
+        try:
             once = TrapezoidalMove(0, 0.0, math.radians(m.displacement_deg), math.radians(m.max_velocity_deg),
                                    math.radians(m.acceleration_deg))
+        except (ValueError, OverflowError) as e:  # a profile too extreme to time (e.g. 1e-195 deg/s^2)
+            raise ScenarioError(f"{path}.acceleration_deg: no trapezoidal profile with "
+                                f"{m.max_velocity_deg} deg/s and {m.acceleration_deg} deg/s^2: {e}") from None
+        if m.repeat_every > 0:
             if m.repeat_every < once.end:
                 raise ScenarioError(f"{path}.repeat_every: {m.repeat_every} s is shorter than one move ({once.end:.3f} s)")
     _validate_sensors(s)
