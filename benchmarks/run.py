@@ -23,9 +23,9 @@ the machine is shared):
    joints, with the fitted growth exponent (least squares on log-log);
 4. one isolation call on the 7-joint robot, both methods.
 
-Writes the JSON file and prints a table. Runs the same on older commits of
-the project (it uses only long-standing public entry points), so a before
-and after table comes from one script.
+Writes the JSON file and prints a table. ``benchmarks/RESULTS.md`` holds the
+before/after table of the performance work (these measurements, run on
+both commits).
 """
 
 from __future__ import annotations
@@ -73,21 +73,14 @@ def real_time_factors(repeats: int) -> dict:
 
 def chain_plant(n: int):
     """A generated free-floating chain of ``n`` joints (axes z, y, x, ... with lateral offsets)."""
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from models import robot_handles
+    from diagrams.robot import orbital_plant_from_urdf
     from models.chain import BaseSpec, LinkSpec, chain_urdf
 
     links = [LinkSpec(0.3, 4.0 - 3.0 * k / n, (0.03, 0.03, 0.01), "zyx"[k % 3], 0.04) for k in range(n)]
     offsets = [(0.02 * ((k % 2) * 2 - 1), 0.01, 0.0) for k in range(n - 1)]
     urdf = chain_urdf(f"chain{n}", BaseSpec(300.0, (200.0, 150.0, 180.0), (1.0, 1.0, 1.0)), links,
                       (0.0, 0.0, 0.5), offsets)
-    plant = MultibodyPlant(0.0)
-    (instance,) = Parser(plant).AddModelsFromString(urdf, "urdf")
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    plant.Finalize()
-    return plant, robot_handles(plant, instance)
+    return orbital_plant_from_urdf(urdf, f"chain{n}")
 
 
 class ObserverHarness:

@@ -11,7 +11,7 @@ import re
 
 import numpy as np
 
-from diagrams.plots import COLORS, OBSERVER_COLORS, estimate_color
+from diagrams.plots import OBSERVER_COLORS, estimate_color
 
 _ESTIMATE_METRIC = re.compile(r"estimates\.([^.]+)\.(.+)")
 

@@ -76,19 +76,23 @@ def perturbed_urdf(model: str, mass_scale=(), inertia_scale=(), com_offset=(0.0,
     return ET.tostring(root, encoding="unicode")
 
 
-def make_model_plant(model: str, mass_scale=(), inertia_scale=(),
-                     com_offset=(0.0, 0.0, 0.0)) -> tuple[MultibodyPlant, RobotHandles]:
-    """A finalized gravity-free plant of ``perturbed_urdf(...)``: the observers' model of the robot."""
+def orbital_plant_from_urdf(text: str, model: str = "") -> tuple[MultibodyPlant, RobotHandles]:
+    """A standalone finalized plant (no diagram), gravity off, of a robot given as URDF text."""
     from pydrake.multibody.parsing import Parser
 
     from models import robot_handles
 
     plant = MultibodyPlant(time_step=0.0)
-    (instance,) = Parser(plant).AddModelsFromString(
-        perturbed_urdf(model, mass_scale, inertia_scale, com_offset), "urdf")
+    (instance,) = Parser(plant).AddModelsFromString(text, "urdf")
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     plant.Finalize()
     return plant, robot_handles(plant, instance, model)
+
+
+def make_model_plant(model: str, mass_scale=(), inertia_scale=(),
+                     com_offset=(0.0, 0.0, 0.0)) -> tuple[MultibodyPlant, RobotHandles]:
+    """A finalized gravity-free plant of ``perturbed_urdf(...)``: the observers' model of the robot."""
+    return orbital_plant_from_urdf(perturbed_urdf(model, mass_scale, inertia_scale, com_offset), model)
 
 
 @dataclasses.dataclass(frozen=True)

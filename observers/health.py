@@ -35,7 +35,6 @@ class LastGoodValue:
 
     def __init__(self, system, size: int, compute, period: float, initial=None, prerequisites=None):
         self._initial = np.zeros(size) if initial is None else np.asarray(initial, float)
-        self._period = period
         self._fresh = system.DeclareCacheEntry(
             "fresh_value", ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                          calc=lambda context, value: value.set_value(compute(context))),

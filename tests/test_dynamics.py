@@ -164,17 +164,10 @@ BRANCHED_URDF = """<?xml version="1.0"?>
 
 @pytest.fixture(scope="module")
 def branched_dynamics():
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from models import robot_handles
+    from diagrams.robot import orbital_plant_from_urdf
     from observers import FreeFloatingDynamics
 
-    plant = MultibodyPlant(0.0)
-    (instance,) = Parser(plant).AddModelsFromString(BRANCHED_URDF, "urdf")
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    plant.Finalize()
-    return FreeFloatingDynamics(plant, robot_handles(plant, instance))
+    return FreeFloatingDynamics(*orbital_plant_from_urdf(BRANCHED_URDF))
 
 
 def check_closed_form_derivatives(dyn, rng):
