@@ -21,7 +21,14 @@ the machine is shared):
    ``CalcMassMatrix`` + ``CalcBiasTerm`` in the same process;
 3. the same per-sample cost for generated chain arms of 3, 7, 14 and 28
    joints, with the fitted growth exponent (least squares on log-log);
-4. one isolation call on the 7-joint robot, both methods.
+4. one isolation call on the 7-joint robot, both methods;
+5. the framework floor of the design: the same two measurements with
+   every one of our blocks replaced by a block that computes nothing
+   (``NullBlock``: a periodic update copying its input, a state output, and
+   for the observers a continuous state with a zero derivative), so the
+   same number of Python ``LeafSystem``s, with the same sample rate,
+   continuous states and loggers, around the same plant. No arithmetic of
+   ours can make a diagram faster than its floor.
 
 Writes the JSON file and prints a table. ``benchmarks/RESULTS.md`` holds the
 before/after table of the performance work (these measurements, run on
@@ -39,6 +46,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.systems.framework import LeafSystem
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -68,7 +76,98 @@ def real_time_factors(repeats: int) -> dict:
             simulator.AdvanceTo(scenario.duration)
             factors.append(scenario.duration / (time.process_time() - start))
         out[name] = spread(factors)
+    structure = comparison_diagram_structure(full)
+    out[f"framework floor: plant, {structure['python_blocks']} null blocks, {structure['loggers']} loggers"] = \
+        null_diagram_real_time_factor(full, structure, repeats)
     return out
+
+
+class NullBlock(LeafSystem):
+    """A block that computes nothing, with the event structure of one of ours.
+
+    One input port per entry of ``input_sizes``; a periodic update copies
+    the inputs into the state, which is the output ``y``; ``flags`` more
+    outputs of one entry, calculated from the state (as our ``valid``
+    ports); with ``continuous_size`` also a continuous state of that size
+    with a zero derivative (as an observer's momentum estimate).
+    """
+
+    def __init__(self, input_sizes, period: float, continuous_size: int = 0, flags: int = 0):
+        super().__init__()
+        self.inputs = [self.DeclareVectorInputPort(f"u{k}", size) for k, size in enumerate(input_sizes)]
+        held = self.DeclareDiscreteState(sum(input_sizes))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
+        self.DeclareStateOutputPort("y", held)
+        self.flag_outputs = [self.DeclareVectorOutputPort(
+            f"flag{k}", 1, lambda context, out: out.SetAtIndex(0, context.get_discrete_state_vector()[0]),
+            prerequisites_of_calc={self.xd_ticket()}) for k in range(flags)]
+        if continuous_size:
+            self.DeclareContinuousState(continuous_size)
+        self._zero = np.zeros(continuous_size)
+
+    def _sample(self, context, discrete_state):
+        discrete_state.get_mutable_vector().SetFromVector(
+            np.concatenate([port.Eval(context) for port in self.inputs]))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetFromVector(self._zero)
+
+
+def comparison_diagram_structure(scenario) -> dict:
+    """How many of our (Python) blocks, continuous-state blocks and loggers the scenario's diagram has."""
+    from pydrake.systems.framework import Diagram
+
+    from diagrams.build import build_diagram
+
+    def leaves(diagram):
+        for system in diagram.GetSystems():
+            yield from leaves(system) if isinstance(system, Diagram) else [system]
+
+    systems = list(leaves(build_diagram(scenario).diagram))
+    ours = [s for s in systems if type(s).__module__.split(".")[0] in ("observers", "diagrams")]
+    return {"python_blocks": len(ours),
+            "continuous_blocks": sum(s.num_continuous_states() > 0 for s in ours),
+            "loggers": sum(type(s).__name__ == "VectorLogSink" for s in systems)}
+
+
+def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> dict:
+    """RTF of the plant with ``structure``'s count of ``NullBlock``s and loggers, same integrator."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
+
+    from diagrams.robot import add_orbital_plant
+
+    period = 1.0 / scenario.sample_rate
+    builder = DiagramBuilder()
+    plant, _, _ = add_orbital_plant(builder, scenario.model)
+    command = builder.AddSystem(ZeroOrderHold(period, plant.num_actuated_dofs()))
+    builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuated_dofs()))).get_output_port(),
+                    command.get_input_port())
+    builder.Connect(command.get_output_port(), plant.get_actuation_input_port())
+    state = plant.get_state_output_port()
+    blocks = [builder.AddSystem(NullBlock([state.size()], period,
+                                          state.size() if k < structure["continuous_blocks"] else 0))
+              for k in range(structure["python_blocks"])]
+    for block in blocks:
+        builder.Connect(state, block.inputs[0])
+    for k in range(structure["loggers"]):
+        LogVectorOutput(blocks[k % len(blocks)].get_output_port(), builder, scenario.log_period)
+    diagram = builder.Build()
+    factors = []
+    for _ in range(repeats):
+        simulator = Simulator(diagram)
+        ApplySimulatorConfig(SimulatorConfig(
+            integration_scheme=scenario.integrator.scheme, max_step_size=scenario.integrator.max_step,
+            accuracy=scenario.integrator.accuracy, use_error_control=True, publish_every_time_step=False),
+            simulator)
+        context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+        plant.SetVelocities(context, np.r_[np.zeros(6), np.full(plant.num_velocities() - 6, 0.05)])
+        start = time.process_time()
+        simulator.Initialize()
+        simulator.AdvanceTo(scenario.duration)
+        factors.append(scenario.duration / (time.process_time() - start))
+    return spread(factors)
 
 
 def chain_plant(n: int):
@@ -180,6 +279,46 @@ class ObserverHarness:
         return total / len(samples) * 1e6, fixing / len(samples) * 1e6
 
 
+class NullHarness(ObserverHarness):
+    """``ObserverHarness`` with its six blocks replaced by ``NullBlock``s with the same inputs.
+
+    The two observers keep a continuous state of ``6 + n``; each estimator
+    reads the joint angles, the attitude and its observer's output, and has
+    two outputs (as ``wrench_in_world`` and ``valid``). Run
+    through the same per-sample calls, it measures what the framework costs
+    before any computation of ours.
+    """
+
+    def __init__(self, n: int, period: float = 0.005):
+        from pydrake.systems.framework import DiagramBuilder
+
+        sizes = {"joint_positions": n, "joint_velocities": n, "base_angular_velocity": 3,
+                 "base_linear_velocity": 3, "joint_torques": n, "base_force": 3, "base_moment": 3,
+                 "base_attitude": 4}
+        builder = DiagramBuilder()
+        observers = [builder.AddSystem(NullBlock([sizes[name] for name in self.INPUTS], period, 6 + n))
+                     for _ in range(2)]
+        size = observers[0].get_output_port().size()
+        estimators = [builder.AddSystem(NullBlock([n, 4, size], period, flags=1)) for _ in range(4)]
+        self.ports = {name: builder.ExportInput(observers[0].inputs[k], name) for k, name in enumerate(self.INPUTS)}
+        self.ports["base_attitude"] = builder.ExportInput(estimators[0].inputs[1], "base_attitude")
+        for k, name in enumerate(self.INPUTS):
+            builder.ConnectInput(self.ports[name], observers[1].inputs[k])
+        for k, estimator in enumerate(estimators):
+            builder.ConnectInput(self.ports["joint_positions"], estimator.inputs[0])
+            if k:
+                builder.ConnectInput(self.ports["base_attitude"], estimator.inputs[1])
+            builder.Connect(observers[k // 2].get_output_port(), estimator.inputs[2])
+        # The same outputs as ObserverHarness evaluates: residuals; wrench_in_world and valid.
+        outputs = [block.get_output_port(0) for block in observers]
+        outputs += [port for block in estimators for port in (block.get_output_port(0), block.flag_outputs[0])]
+        indices = [builder.ExportOutput(port, f"y{k}") for k, port in enumerate(outputs)]
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.outputs = [self.diagram.get_output_port(i) for i in indices]
+        self.n, self.period, self._fixed = n, period, None
+
+
 def per_sample_costs(repeats: int, joints=(3, 7, 14, 28), count: int = 400) -> dict:
     out = {}
     for n in joints:
@@ -209,16 +348,20 @@ def per_sample_costs(repeats: int, joints=(3, 7, 14, 28), count: int = 400) -> d
 
 
 def paper_robot_per_sample(repeats: int, count: int = 400) -> dict:
+    """Per-sample cost on the paper robot, and the framework floor (``NullHarness``) of the same calls."""
     from diagrams.robot import make_orbital_plant
 
     plant, robot = make_orbital_plant("paper_robot")
-    harness = ObserverHarness(plant, robot)
-    samples = harness.samples(count)
-    net = []
-    for _ in range(repeats):
-        total, fix = harness.run(samples)
-        net.append(total - fix)
-    return spread(net)
+    out = {}
+    for name, harness in (("observers_and_estimates", ObserverHarness(plant, robot)),
+                          ("framework_floor", NullHarness(len(robot.joints)))):
+        samples = harness.samples(count)
+        net = []
+        for _ in range(repeats):
+            total, fix = harness.run(samples)
+            net.append(total - fix)
+        out[name] = spread(net)
+    return out
 
 
 def isolation_costs(repeats: int) -> dict:
@@ -274,10 +417,12 @@ def main() -> None:
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"commit {results['commit']}, {args.repeats} repeats (median [min, max])")
     for name, v in results["real_time_factor"].items():
-        print(f"  real-time factor, {name:38s}: {v['median']:7.2f}x [{v['min']:.2f}, {v['max']:.2f}]")
-    v = results["per_sample_paper_robot_us"]
+        print(f"  real-time factor, {name:52s}: {v['median']:7.2f}x [{v['min']:.2f}, {v['max']:.2f}]")
+    v, floor = (results["per_sample_paper_robot_us"][k] for k in ("observers_and_estimates", "framework_floor"))
     print(f"  per sample, both observers + 4 estimates, paper robot: {v['median']:7.1f} us "
           f"[{v['min']:.1f}, {v['max']:.1f}]")
+    print(f"  per sample, the same six blocks computing nothing: {floor['median']:11.1f} us "
+          f"[{floor['min']:.1f}, {floor['max']:.1f}]")
     for n, v in results["scaling"]["by_joints"].items():
         c, d = v["observers_and_estimates_us"], v["drake_mass_matrix_and_bias_us"]
         print(f"  per sample, chain of {n:>2s} joints: {c['median']:8.1f} us [{c['min']:.1f}, {c['max']:.1f}]"
