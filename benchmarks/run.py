@@ -28,7 +28,10 @@ the machine is shared):
    for the observers a continuous state with a zero derivative), so the
    same number of Python ``LeafSystem``s, with the same sample rate,
    continuous states and loggers, around the same plant. No arithmetic of
-   ours can make a diagram faster than its floor.
+   ours can make a diagram faster than its floor. Also the plant alone
+   (held actuation, no Python block), hence what one Python block costs
+   per sample, and the Drake dynamics queries the observers make per
+   sample, timed alone.
 
 Writes the JSON file and prints a table. ``benchmarks/RESULTS.md`` holds the
 before/after table of the performance work (these measurements, run on
@@ -55,7 +58,8 @@ def spread(values) -> dict:
     return {"median": float(np.median(values)), "min": float(min(values)), "max": float(max(values))}
 
 
-def real_time_factors(repeats: int) -> dict:
+def real_time_factors(repeats: int) -> tuple[dict, float]:
+    """The real-time factors, and what one Python block computing nothing costs per sample (us)."""
     from diagrams.build import build_diagram, make_simulator
     from diagrams.scenario import SENSOR_PRESETS, load_scenario
 
@@ -79,7 +83,16 @@ def real_time_factors(repeats: int) -> dict:
     structure = comparison_diagram_structure(full)
     out[f"framework floor: plant, {structure['python_blocks']} null blocks, {structure['loggers']} loggers"] = \
         null_diagram_real_time_factor(full, structure, repeats)
-    return out
+    out["plant alone (C++ only: held actuation, same integrator)"] = null_diagram_real_time_factor(
+        full, {"python_blocks": 0, "continuous_blocks": 0, "loggers": 0}, repeats)
+    return out, python_block_cost_us(out, structure["python_blocks"], 1.0 / full.sample_rate)
+
+
+def python_block_cost_us(factors: dict, blocks: int, period: float) -> float:
+    """What one null block adds per sample period: the floor's wall time over the plant's, per block."""
+    floor, plant = (next(v["median"] for k, v in factors.items() if k.startswith(prefix))
+                    for prefix in ("framework floor", "plant alone"))
+    return (1.0 / floor - 1.0 / plant) / blocks * period * 1e6
 
 
 class NullBlock(LeafSystem):
@@ -151,6 +164,8 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
               for k in range(structure["python_blocks"])]
     for block in blocks:
         builder.Connect(state, block.inputs[0])
+    if structure["loggers"] and not blocks:
+        raise ValueError("loggers need at least one null block to log")
     for k in range(structure["loggers"]):
         LogVectorOutput(blocks[k % len(blocks)].get_output_port(), builder, scenario.log_period)
     diagram = builder.Build()
@@ -319,6 +334,35 @@ class NullHarness(ObserverHarness):
         self.n, self.period, self._fixed = n, period, None
 
 
+def drake_queries_us(plant, robot, samples: list[dict], repeats: int) -> dict:
+    """Per sample, the Drake dynamics queries our blocks make, alone (C++ plus their pydrake calls).
+
+    Those of one ``FreeFloatingDynamics`` per new configuration: ``CalcMassMatrix``, the bias
+    (``SetVelocities``, ``CalcBiasTerm``), the joint axes and subtree inertias of the closed-form
+    ``dM/dq`` (a Jacobian per leaf, a ``CalcSpatialInertia`` per joint) and one point Jacobian
+    (the contact map), each after its ``SetPositions``.
+    """
+    from observers import FreeFloatingDynamics
+
+    dynamics = FreeFloatingDynamics(plant, robot)
+    tip, point = robot.links[-1], np.zeros(3)
+    times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        for sample in samples:
+            q = sample["joint_positions"]
+            nu = np.r_[sample["base_linear_velocity"], sample["base_angular_velocity"], sample["joint_velocities"]]
+            dynamics._set_q(q)
+            plant.CalcMassMatrix(dynamics._context)
+            dynamics._set_q_nu(q, nu)
+            plant.CalcBiasTerm(dynamics._context)
+            dynamics._set_q(q)
+            dynamics._tree.axes_and_composite_inertias(plant, dynamics._context)
+            dynamics.point_jacobian(q, tip, point)
+        times.append((time.process_time() - start) / len(samples) * 1e6)
+    return spread(times)
+
+
 def per_sample_costs(repeats: int, joints=(3, 7, 14, 28), count: int = 400) -> dict:
     out = {}
     for n in joints:
@@ -361,6 +405,7 @@ def paper_robot_per_sample(repeats: int, count: int = 400) -> dict:
             total, fix = harness.run(samples)
             net.append(total - fix)
         out[name] = spread(net)
+    out["drake_queries"] = drake_queries_us(plant, robot, samples, repeats)
     return out
 
 
@@ -405,10 +450,12 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeats < 1:
         parser.error(f"--repeats must be >= 1, got {args.repeats}")
+    factors, python_block = real_time_factors(args.repeats)
     results = {
         "commit": commit(), "machine": platform.platform(), "python": platform.python_version(),
         "repeats": args.repeats,
-        "real_time_factor": real_time_factors(args.repeats),
+        "real_time_factor": factors,
+        "python_block_us": python_block,
         "per_sample_paper_robot_us": paper_robot_per_sample(args.repeats),
         "scaling": per_sample_costs(args.repeats),
         "isolation_us": isolation_costs(args.repeats),
@@ -417,12 +464,16 @@ def main() -> None:
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"commit {results['commit']}, {args.repeats} repeats (median [min, max])")
     for name, v in results["real_time_factor"].items():
-        print(f"  real-time factor, {name:52s}: {v['median']:7.2f}x [{v['min']:.2f}, {v['max']:.2f}]")
-    v, floor = (results["per_sample_paper_robot_us"][k] for k in ("observers_and_estimates", "framework_floor"))
+        print(f"  real-time factor, {name:55s}: {v['median']:7.2f}x [{v['min']:.2f}, {v['max']:.2f}]")
+    print(f"  one Python block computing nothing, per sample: {results['python_block_us']:.1f} us")
+    v, floor, drake = (results["per_sample_paper_robot_us"][k]
+                       for k in ("observers_and_estimates", "framework_floor", "drake_queries"))
     print(f"  per sample, both observers + 4 estimates, paper robot: {v['median']:7.1f} us "
           f"[{v['min']:.1f}, {v['max']:.1f}]")
     print(f"  per sample, the same six blocks computing nothing: {floor['median']:11.1f} us "
           f"[{floor['min']:.1f}, {floor['max']:.1f}]")
+    print(f"  per sample, the Drake dynamics queries they make, alone: {drake['median']:5.1f} us "
+          f"[{drake['min']:.1f}, {drake['max']:.1f}]")
     for n, v in results["scaling"]["by_joints"].items():
         c, d = v["observers_and_estimates_us"], v["drake_mass_matrix_and_bias_us"]
         print(f"  per sample, chain of {n:>2s} joints: {c['median']:8.1f} us [{c['min']:.1f}, {c['max']:.1f}]"

@@ -425,11 +425,15 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
     if coordinates not in COORDINATES:
         raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
     point = np.asarray(p_BoP_B, dtype=float)
-    # Kept with the configuration: estimators at the same point share it.
+    # Kept with the configuration: estimators at the same point share it, and the
+    # centroid-joints map is W times the base-joints one.
     memo = dynamics._memo(q)
     key = ("contact_map", int(body.index()), point.tobytes(), coordinates)
     if key not in memo:
-        A = dynamics.point_jacobian(q, body, point).T
-        memo[key] = A if coordinates == "base_joints" else dynamics.centroidal(q).force_map() @ A
-        memo[key].flags.writeable = False
+        if coordinates == "base_joints":
+            A = dynamics.point_jacobian(q, body, point).T
+        else:
+            A = dynamics.centroidal(q).force_map() @ contact_map(dynamics, q, body, point, "base_joints")
+        A.flags.writeable = False
+        memo[key] = A
     return memo[key]
