@@ -7,7 +7,7 @@ import pytest
 
 from diagrams.build import simulate
 from diagrams.scenario import load_scenario
-from observers.quaternions import attitude_error
+from observers.quaternions import attitude_error, rotation_matrix
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 CHI2_3_975 = 9.348  # 97.5% point of chi-square with 3 degrees of freedom
@@ -63,3 +63,14 @@ attitude_filter: {initial_gyro_bias_sigma: 5.0e-4}
     bias_error = np.linalg.norm(r["mekf_gyro_bias"] - r["gyro_bias"], axis=1)
     assert bias_error[0] == pytest.approx(np.linalg.norm([2e-4, -1e-4, 1.5e-4]), rel=1e-3)
     assert bias_error[r.t > 15.0].max() < 0.05 * bias_error[0]
+
+
+def test_rotation_matrix_is_drakes_for_any_nonzero_quaternion():
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RotationMatrix
+
+    rng = np.random.default_rng(3)
+    for quat in rng.normal(size=(200, 4)) * rng.uniform(0.1, 10.0, size=(200, 1)):
+        unit = quat / np.linalg.norm(quat)
+        expected = RotationMatrix(Quaternion(unit)).matrix()
+        np.testing.assert_allclose(rotation_matrix(quat), expected, rtol=0, atol=2e-15)  # a few ulps of entries <= 1
