@@ -81,18 +81,14 @@ def real_time_factors(repeats: int) -> tuple[dict, float]:
             factors.append(scenario.duration / (time.process_time() - start))
         out[name] = spread(factors)
     structure = comparison_diagram_structure(full)
-    out[f"framework floor: plant, {structure['python_blocks']} null blocks, {structure['loggers']} loggers"] = \
+    blocks = structure["python_blocks"]
+    floor = out[f"framework floor: plant, {blocks} null blocks, {structure['loggers']} loggers"] = \
         null_diagram_real_time_factor(full, structure, repeats)
-    out["plant alone (C++ only: held actuation, same integrator)"] = null_diagram_real_time_factor(
+    plant = out["plant alone (C++ only: held actuation, same integrator)"] = null_diagram_real_time_factor(
         full, {"python_blocks": 0, "continuous_blocks": 0, "loggers": 0}, repeats)
-    return out, python_block_cost_us(out, structure["python_blocks"], 1.0 / full.sample_rate)
-
-
-def python_block_cost_us(factors: dict, blocks: int, period: float) -> float:
-    """What one null block adds per sample period: the floor's wall time over the plant's, per block."""
-    floor, plant = (next(v["median"] for k, v in factors.items() if k.startswith(prefix))
-                    for prefix in ("framework floor", "plant alone"))
-    return (1.0 / floor - 1.0 / plant) / blocks * period * 1e6
+    # What one null block adds per sample: the floor's CPU time over the plant's, per block.
+    block_us = (1.0 / floor["median"] - 1.0 / plant["median"]) / blocks / full.sample_rate * 1e6
+    return out, block_us
 
 
 class NullBlock(LeafSystem):
@@ -396,10 +392,11 @@ def paper_robot_per_sample(repeats: int, count: int = 400) -> dict:
     from diagrams.robot import make_orbital_plant
 
     plant, robot = make_orbital_plant("paper_robot")
+    harnesses = {"observers_and_estimates": ObserverHarness(plant, robot),
+                 "framework_floor": NullHarness(len(robot.joints))}
+    samples = harnesses["observers_and_estimates"].samples(count)  # the same inputs for all three
     out = {}
-    for name, harness in (("observers_and_estimates", ObserverHarness(plant, robot)),
-                          ("framework_floor", NullHarness(len(robot.joints)))):
-        samples = harness.samples(count)
+    for name, harness in harnesses.items():
         net = []
         for _ in range(repeats):
             total, fix = harness.run(samples)
