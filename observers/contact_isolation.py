@@ -1,42 +1,52 @@
-"""Contact isolation on any link (paper Sect. 5), and force at the isolated point.
+"""Contact isolation on any body (paper Sect. 5), with its uncertainty.
 
-Both methods assume a pure force (eq. 27) at a point that does not move on
-its link during the contact.
+A contact is a pure force (eq. 27) at a point that does not move on its
+body. Its residuals on the decoupled rows (moment and joints, eqs. 22-26;
+no base linear velocity for the centroid-joints observer) are
+``r = A_i(p) f``: ``A_i(p)`` is eq. 32's map for body ``i`` with the moment
+of ``f`` about ``p``. A force along its line of action gives the same ``r``
+at every point of the line, so the data fix a line; the contact point is
+where the line enters the body's surface along the force.
 
-``all_residuals`` (Sect. 5.1): the force and moment residuals give the line
-of action (eqs. 28-30), ``s = (-[f]^)^# m + d f/|f|`` about the observer's
-moment reference (the system CM for the centroid-joints observer, the
-base origin for the base-joints one). It is intersected with every link;
-the candidate whose joint torques ``J^T f`` best match the joint residuals
-wins.
+``ContactLocator.isolate`` fits, for every candidate body (the base and
+every link), a pushing force at a point of the body's *exposed* collision
+surface (not inside any other collision shape: no contact can happen
+there), minimising the eq. 35 mismatch in units of the residual noise,
 
-``decoupled`` (Sect. 5.2): for each link i in turn, the moment and joint
-residuals give the wrench at the link frame origin (eq. 32), hence a line
-of action in that link (eqs. 33-34), intersected with that link only;
-candidates are ranked by the mismatch of eq. 35. No base linear velocity
-is involved. Where eq. 32 has rank 5 (link 2 of the paper's robot: 3
-moment rows and 2 joint rows), the pure-force condition ``f . m = 0`` picks
-the solutions on the null line. Where it has rank 4 or less (link 1
-always; other links at some configurations) the link cannot be located
-on: if some wrench on it fits the residuals it cannot be ruled out either,
-and the answer is ``ill_conditioned``; otherwise it is ruled out.
+    chi2_i = min over exposed p, f with f . n(p) <= 0 of |W (A_i(p) f - r)|^2,
 
-At the chosen point the force is re-estimated from the decoupled rows
-(eq. 25 with ``m = 0``). Status:
+with ``W`` the inverse square root of the noise covariance of ``r``
+(``observers.residual_noise``), so directions the data observe weakly count
+for what they are worth. Methods:
 
-- ``isolated``: a candidate explains the residuals (mismatch below
-  ``mismatch_tolerance`` of the residual norm plus ``mismatch_floor``)
-  and the eq. 25/26 map at the point has a condition number below
-  ``max_condition``;
-- ``ill_conditioned``: eq. 32 for a link that fits the residuals, or the
-  eq. 25/26 map at the chosen point, is rank-deficient or badly
-  conditioned at this configuration: no point is given;
-- ``no_intersection``: no line meets a link where the residuals can be
-  explained.
+- ``surface_fit`` (default): seeds from a grid on each body's exposed
+  surface and from the eq. 32-34 line of action, refined by Gauss-Newton
+  on the surface;
+- ``decoupled`` (Sect. 5.2): only the entry point of the eq. 32-34 line of
+  action of each body (unweighted eq. 32, as in the paper);
+- ``all_residuals`` (Sect. 5.1): only the entry points of the eq. 30 line
+  from the force and moment residuals, on every body.
 
-Of the two intersections of a line with a convex link, the entry point
-along the force direction is kept: there the force pushes into the
-surface (``IsolationResult.surface == "entry"``).
+All three score their candidates with the same ``chi2``. The answer:
+
+- ``isolated``: the best body fits within the noise (``chi2`` below the
+  ``fit_quantile`` quantile of a chi-square with ``m - 5`` degrees of
+  freedom: 3 force and 2 surface parameters) and every other body misses by
+  a margin ``sqrt(chi2_other - chi2_best)`` of at least
+  ``ambiguity_margin`` noise standard deviations;
+- ``ambiguous``: the best body fits but others are within the margin: the
+  candidates within it are listed, best first, each with its point;
+- ``no_fit``: no body's pushing force fits the residuals within the noise
+  (a torque, two contacts, a model error larger than the noise).
+
+Ranks, as measured on the paper robot at the Fig. 5 ``q0``: with the
+centroid-joints rows eq. 32 has full rank 6 on every link (condition about
+17 on link 1, 31 on link 2, 61 on link 3), because the transformed torques
+of the joints beyond the contact also see the force. With the base-joints
+rows it has rank 3 on link 1 and 4 on link 2, so contacts there come out
+ambiguous, never as a wrong point. Links 2 and 3 have one or two weakly
+observed directions: a matter of noise, which the weighting and the margin
+account for.
 """
 
 from __future__ import annotations
@@ -44,241 +54,380 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
 
-from observers.dynamics import FreeFloatingDynamics, contact_map, cross
-from observers.geometry import entry_point, link_primitives
-from observers.quaternions import rotation_matrix
+from observers.dynamics import FreeFloatingDynamics, contact_map, cross, skew
+from observers.geometry import bounding_sphere, closest_surface_point, entry_point, link_primitives, \
+    signed_distance, surface_area, surface_grid
+from observers.residual_noise import chi2_quantile
 
-METHODS = ("all_residuals", "decoupled")
-STATUS = {"not_run": 0, "isolated": 1, "no_intersection": 2, "ill_conditioned": 3}
+METHODS = ("surface_fit", "decoupled", "all_residuals")
+STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
+SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
+class Candidate:
+    """A body's best pushing force at a point of its exposed surface."""
+
+    body: int  # index into ContactLocator.bodies
+    body_name: str
+    point_in_body: np.ndarray  # m, body frame
+    point_in_base: np.ndarray  # m, from the base origin, in B
+    force_in_base: np.ndarray  # N, in B
+    chi2: float  # eq. 35 mismatch squared, in noise units
+    point_sigma_m: float  # largest standard deviation of the point along the surface
+
+
+@dataclasses.dataclass(frozen=True)
 class IsolationResult:
+    """What the residuals support. Point and force are NaN unless ``status == "isolated"``."""
+
     status: str
-    link: int = -1  # index into robot.links
-    link_name: str = ""
-    point_in_link: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
+    body: int = -1
+    body_name: str = ""
+    point_in_body: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
     point_in_base: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
     force_in_base: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
-    mismatch: float = np.nan
-    condition_number: float = np.nan
-    surface: str = "entry"
-    ill_conditioned_links: tuple = ()
+    chi2: float = np.nan
+    margin: float = np.nan  # sqrt(chi2 of the runner-up - chi2 of the best), noise standard deviations
+    point_sigma_m: float = np.nan
+    candidates: tuple = ()  # every body that has a fit, best first
+    ambiguous: tuple = ()  # with status ambiguous: the candidates within the margin, best first
 
 
-def _line(f, m):
-    """Point of the line of action closest to the moment reference, and its direction."""
-    f2 = f @ f
-    return cross(f, m) / f2, f / np.sqrt(f2)
+@dataclasses.dataclass(frozen=True)
+class _Surface:
+    shapes: list  # Primitive, in the body frame
+    points: np.ndarray  # grid on the surface, body frame
+    normals: np.ndarray
+    shape_of_point: np.ndarray
+    centre: np.ndarray  # bounding sphere of the body, body frame
+    radius: float
+    spacing: float
 
 
-def _svd_solve(A, b):
-    """Least squares ``A x = b`` and the condition number of ``A``."""
-    U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    if s[-1] <= 0:
-        return np.full(A.shape[1], np.nan), np.inf
-    return Vt.T @ ((U.T @ b) / s), s[0] / s[-1]
+def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = a - np.sum(a * n, axis=1, keepdims=True) * n
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(n, t1)
 
 
 class ContactLocator:
-    """Isolates a contact from one observer's residuals.
+    """Isolates a contact from one observer's residuals (see the module docstring).
 
     ``coordinates``: the observer kind (``base_joints`` or
-    ``centroid_joints``). The geometry is the plant's collision geometry,
-    read from ``scene_graph``. A candidate is accepted when its mismatch is
-    at most ``mismatch_tolerance`` (fraction) of the norm of the residuals
-    it is compared with plus ``mismatch_floor`` (N m, about the noise of
-    paper-grade residuals); matrices with a condition number above
-    ``max_condition`` count as rank-deficient; a line whose force is below
-    ``min_force`` (N) is not followed.
+    ``centroid_joints``); ``dynamics``: the observer's model (the same,
+    possibly perturbed, model the observer runs on). The geometry is the
+    collision geometry of ``plant`` in ``scene_graph``; bodies are the base
+    and the robot's links (``bodies``). ``grid_spacing`` (m) is the finest
+    seed grid, coarsened on large bodies to at most ``max_grid_points`` a
+    body. A point counts as buried when it is within ``exposure_tolerance``
+    (m) of the inside of another shape.
     """
 
     def __init__(self, plant, scene_graph, robot=None, coordinates: str = "centroid_joints",
-                 dynamics: FreeFloatingDynamics | None = None, max_condition: float = 1e3,
-                 mismatch_tolerance: float = 0.1, mismatch_floor: float = 0.05,
-                 min_force: float = 0.5):
+                 dynamics: FreeFloatingDynamics | None = None, *, ambiguity_margin: float = 2.0,
+                 fit_quantile: float = 0.9999, grid_spacing: float = 0.03, max_grid_points: int = 300,
+                 exposure_tolerance: float = 1e-6, gauss_newton_iterations: int = 8):
         self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
         self.robot = self.dynamics.robot
         self.coordinates = coordinates
-        self.max_condition = max_condition
-        self.mismatch_tolerance, self.mismatch_floor, self.min_force = mismatch_tolerance, mismatch_floor, min_force
-        self.shapes = [link_primitives(plant, scene_graph, link) for link in self.robot.links]
+        if not ambiguity_margin >= 0 or not 0 < fit_quantile < 1:
+            raise ValueError("ambiguity_margin >= 0 and 0 < fit_quantile < 1 are required")
+        self.ambiguity_margin, self.fit_quantile = ambiguity_margin, fit_quantile
+        self.exposure_tolerance, self.iterations = exposure_tolerance, gauss_newton_iterations
+        self.bodies = (self.robot.base,) + tuple(self.robot.links)
+        self.body_names = tuple(b.name() for b in self.bodies)
+        self.m = 3 + self.dynamics.n
+        # Geometry is looked up by name: the observer's model plant (model errors) has none.
+        self.surfaces = [self._surface(link_primitives(plant, scene_graph, plant.GetBodyByName(
+            body.name(), plant.GetModelInstanceByName(plant.GetModelInstanceName(body.model_instance())))),
+            grid_spacing, max_grid_points) for body in self.bodies]
 
-    # -- helpers ------------------------------------------------------------------
-    def _link_pose(self, q, i):
-        """(R_BL, p_BL): link i's frame in the base frame at joint angles q."""
-        X = self.dynamics.body_pose_in_base(q, self.robot.links[i])
-        return X.rotation().matrix(), X.translation()
+    @staticmethod
+    def _surface(shapes, spacing, max_points) -> _Surface:
+        if not shapes:
+            return _Surface([], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(3), 0.0, spacing)
+        area = sum(surface_area(s) for s in shapes)
+        spacing = max(spacing, float(np.sqrt(area / max_points)))
+        points, normals, ids = [], [], []
+        for k, shape in enumerate(shapes):
+            p, n = surface_grid(shape, spacing)
+            points.append(p @ shape.R_LG.T + shape.p_LG)
+            normals.append(n @ shape.R_LG.T)
+            ids.append(np.full(len(p), k))
+        spheres = [bounding_sphere(s) for s in shapes]
+        lo = np.min([c - r for c, r in spheres], axis=0)
+        hi = np.max([c + r for c, r in spheres], axis=0)
+        centre = (lo + hi) / 2
+        radius = max(np.linalg.norm(c - centre) + r for c, r in spheres)
+        return _Surface(shapes, np.vstack(points), np.vstack(normals), np.concatenate(ids), centre, radius, spacing)
 
-    def _point_fit(self, q, i, p_L, residuals):
-        """Force-only eq. 25 at point ``p_L`` of link i: (force in B, mismatch, condition number)."""
-        A = contact_map(self.dynamics, q, self.robot.links[i], p_L, self.coordinates)[3:, :3]
-        r = residuals[3:]
-        f, condition = _svd_solve(A, r)
-        return f, float(np.linalg.norm(A @ f - r)), condition
+    # -- configuration -----------------------------------------------------------------
+    def _poses(self, q):
+        poses = [self.dynamics.body_pose_in_base(q, body) for body in self.bodies]
+        return [X.rotation().matrix() for X in poses], [X.translation() for X in poses]
 
-    def _candidate(self, q, i, line_point_B, direction_B, residuals, joint_rows_only):
-        R, p = self._link_pose(q, i)
-        point = entry_point(R.T @ (line_point_B - p), R.T @ direction_B, self.shapes[i])
-        if point is None:
-            return None
-        f, mismatch, condition = self._point_fit(q, i, point, residuals)
-        if joint_rows_only:  # Sect. 5.1 ranks by the joint residuals alone
-            A = contact_map(self.dynamics, q, self.robot.links[i], point, self.coordinates)[6:, :3]
-            mismatch = float(np.linalg.norm(A @ residuals[:3] - residuals[6:]))
-        return dict(link=i, point_in_link=point, point_in_base=R @ point + p, force=f,
-                    mismatch=mismatch, condition=condition)
+    def _neighbours(self, R, p) -> list:
+        """Per body, the shapes (in B) that can reach it at this configuration: (own shape id or -1, R_BG, p_BG, shape)."""
+        centres = [R[j] @ s.centre + p[j] for j, s in enumerate(self.surfaces)]
+        out = []
+        for i, surface in enumerate(self.surfaces):
+            near = []
+            for j, other in enumerate(self.surfaces):
+                if not other.shapes or not surface.shapes or (
+                        j != i and np.linalg.norm(centres[j] - centres[i]) > other.radius + surface.radius):
+                    continue
+                for k, shape in enumerate(other.shapes):
+                    if j == i and len(other.shapes) == 1:
+                        continue
+                    near.append((k if j == i else -1, R[j] @ shape.R_LG, R[j] @ shape.p_LG + p[j], shape))
+            out.append(near)
+        return out
 
-    # -- the two methods ------------------------------------------------------------
-    def isolate(self, residuals: np.ndarray, q: np.ndarray, method: str = "decoupled") -> IsolationResult:
-        residuals = np.asarray(residuals, float)
+    def _buried(self, i, points_L, shape_ids, R, p, neighbours) -> np.ndarray:
+        """Which points of body i (body frame) lie inside another collision shape at this configuration."""
+        buried = np.zeros(len(points_L), bool)
+        if not neighbours[i]:
+            return buried
+        x = points_L @ R[i].T + p[i]
+        for own, R_BG, p_BG, shape in neighbours[i]:
+            inside = signed_distance((x - p_BG) @ R_BG, shape) < self.exposure_tolerance
+            buried |= inside & (shape_ids != own) if own >= 0 else inside
+        return buried
+
+    def exposed(self, body: int, points_in_body: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Mask of the points of ``body`` (on its surface, body frame) not inside any other shape at ``q``."""
+        points = np.atleast_2d(np.asarray(points_in_body, float))
+        R, p = self._poses(q)
+        shapes = self.surfaces[body].shapes
+        own = np.argmin([np.abs(signed_distance((points - s.p_LG) @ s.R_LG, s)) for s in shapes], axis=0)
+        return ~self._buried(body, points, own, R, p, self._neighbours(R, p))
+
+    def _project(self, i, points_L):
+        """Closest points of body i's surface (body frame), their normals and shape ids."""
+        best = None
+        for k, shape in enumerate(self.surfaces[i].shapes):
+            g, n = closest_surface_point((points_L - shape.p_LG) @ shape.R_LG, shape)
+            g, n = g @ shape.R_LG.T + shape.p_LG, n @ shape.R_LG.T
+            d = np.linalg.norm(g - points_L, axis=1)
+            if best is None:
+                best = [g, n, np.full(len(g), k), d]
+            else:
+                closer = d < best[3]
+                best = [np.where(closer[:, None], g, best[0]), np.where(closer[:, None], n, best[1]),
+                        np.where(closer, k, best[2]), np.minimum(d, best[3])]
+        return best[0], best[1], best[2]
+
+    # -- the fit ------------------------------------------------------------------------
+    @staticmethod
+    def _fit(Af, Am, r, D, N):
+        """Pushing force at points ``D`` (from the body origin, in B) with normals ``N`` (in B).
+
+        ``Af``, ``Am``: the whitened rows of the body-origin wrench map for
+        force and moment. Returns (chi2, force in B, whitened error vectors).
+        """
+        A = Af[None] + np.einsum("ik,nkj->nij", Am, _skews(D))
+        G = np.einsum("nki,nkj->nij", A, A) + 1e-12 * np.eye(3)
+        g = np.einsum("nki,k->ni", A, r)
+        f = np.linalg.solve(G, g[..., None])[..., 0]
+        pull = np.sum(f * N, axis=1)
+        if np.any(pull > 0):  # the constrained optimum has the force in the tangent plane
+            y = np.linalg.solve(G, N[..., None])[..., 0]
+            step = (np.maximum(pull, 0.0) / np.sum(N * y, axis=1))[:, None]
+            f = f - step * y
+        e = np.einsum("nij,nj->ni", A, f) - r
+        return np.sum(e * e, axis=1), f, e
+
+    def _refine(self, i, Af, Am, r, seeds_L, R, p, near, exposed_only):
+        """Gauss-Newton on body i's surface from ``seeds_L``: (chi2, points, forces, point sigma).
+
+        ``exposed_only``: steps into buried points are refused (from exposed
+        seeds, it follows the burial boundary); otherwise the steps ignore
+        burial and buried end points get an infinite chi2.
+        """
+        Ri, pts = R[i], seeds_L
+        pts, normals, ids = self._project(i, pts)
+        chi2, f, e = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
+        if exposed_only:
+            chi2 = np.where(self._buried(i, pts, ids, R, p, near), np.inf, chi2)
+        h = 1e-5
+        sigma = np.full(len(pts), np.nan)
+        step_limit = self.surfaces[i].spacing
+        for _ in range(self.iterations):
+            t1, t2 = _tangents(normals)
+            n_B = normals @ Ri.T
+            _, _, e1 = self._fit(Af, Am, r, (pts + h * t1) @ Ri.T, n_B)
+            _, _, e2 = self._fit(Af, Am, r, (pts + h * t2) @ Ri.T, n_B)
+            J = np.stack([(e1 - e) / h, (e2 - e) / h], axis=2)
+            H = np.einsum("nki,nkj->nij", J, J)
+            sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(H))[:, -1], 0.0))
+            delta = -np.linalg.solve(H + 1e-9 * np.eye(2) * np.trace(H, axis1=1, axis2=2)[:, None, None] + 1e-18,
+                                     np.einsum("nki,nk->ni", J, e)[..., None])[..., 0]
+            norm = np.linalg.norm(delta, axis=1, keepdims=True)
+            delta *= np.minimum(1.0, step_limit / np.maximum(norm, 1e-300))
+            improved = np.zeros(len(pts), bool)
+            for scale in (1.0, 0.25):
+                trial, trial_n, trial_ids = self._project(i, pts + scale * (delta[:, :1] * t1 + delta[:, 1:] * t2))
+                c, tf, te = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)
+                if exposed_only:
+                    c = np.where(self._buried(i, trial, trial_ids, R, p, near), np.inf, c)
+                better = (c < chi2) & ~improved
+                pts, normals, ids = (np.where(better[:, None], trial, pts), np.where(better[:, None], trial_n, normals),
+                                     np.where(better, trial_ids, ids))
+                chi2, f, e = np.where(better, c, chi2), np.where(better[:, None], tf, f), np.where(better[:, None], te, e)
+                improved |= better
+            if not improved.any() or np.max(np.linalg.norm(delta, axis=1)) < 1e-6:
+                break
+        if not exposed_only:
+            chi2 = np.where(self._buried(i, pts, ids, R, p, near), np.inf, chi2)
+        return chi2, pts, f, sigma
+
+    def _whitening(self, noise_covariance):
+        if noise_covariance is None:
+            return np.eye(self.m)
+        S = np.asarray(noise_covariance, float)
+        if S.shape != (self.m, self.m) or not np.all(np.isfinite(S)):
+            raise ValueError(f"noise_covariance must be a finite {self.m} x {self.m} matrix")
+        return np.linalg.inv(np.linalg.cholesky(0.5 * (S + S.T)))
+
+    def isolate(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
+                method: str = "surface_fit") -> IsolationResult:
+        """Isolate from ``residuals`` (6+n, the observer's) at joint angles ``q``.
+
+        ``noise_covariance``: the (3+n) x (3+n) covariance of the noise of the
+        decoupled rows ``residuals[3:]`` (None: unit, unweighted).
+        """
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-        candidates, ill = [], []
+        residuals, q = np.asarray(residuals, float), np.asarray(q, float)
+        W = self._whitening(noise_covariance)
+        r = W @ residuals[3:]
+        R, p = self._poses(q)
+        near = self._neighbours(R, p)
+        maps, bounds = {}, {}
+        for i, body in enumerate(self.bodies):
+            if self.surfaces[i].shapes:
+                A = contact_map(self.dynamics, q, body, np.zeros(3), self.coordinates)[3:]
+                maps[i] = (A, W @ A)
+                # No pure force on body i fits better than the best wrench at its origin.
+                U = np.linalg.svd(maps[i][1], full_matrices=False)[0]
+                bounds[i] = float(r @ r - np.sum((U.T @ r) ** 2))
+        fits, skipped = [], []
+        for i in sorted(bounds, key=bounds.get):
+            if fits and bounds[i] > fits[0].chi2 + max(self.ambiguity_margin, 3.0) ** 2:
+                skipped.append(bounds[i])  # cannot be within the margin of the best
+                continue
+            fit = self._body_fit(i, maps[i], r, residuals, q, R, p, near, method)
+            if fit is not None:
+                fits.append(fit)
+                fits.sort(key=lambda c: c.chi2)
+        return self._decide(fits, min(skipped, default=np.inf))
+
+    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method) -> Candidate | None:
+        """Body i's best pushing force on its exposed surface, or None."""
+        surface = self.surfaces[i]
+        A, WA = maps
+        Af, Am = WA[:, :3], WA[:, 3:]
+        seeds = self._line_seeds(i, A, residuals, q, R, p, method)
+        if method == "surface_fit":
+            # Free steps from the lines of action and the best grid points find the optimum where it is
+            # exposed; steps that stay exposed, from the best exposed grid point, find it on the burial
+            # boundary otherwise.
+            grid = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, near))
+            exposed_seeds = []
+            if len(grid):
+                c, _, _ = self._fit(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)
+                order = np.argsort(c)
+                seeds += [surface.points[grid[k]] for k in order[:2]]
+                exposed_seeds = [surface.points[grid[order[0]]]]
+            if not seeds:
+                return None
+            runs = [self._refine(i, Af, Am, r, np.array(seeds), R, p, near, exposed_only=False)]
+            if exposed_seeds:
+                runs.append(self._refine(i, Af, Am, r, np.array(exposed_seeds), R, p, near, exposed_only=True))
+            chi2, pts, forces, sigma = (np.concatenate(parts) for parts in zip(*runs))
+        else:
+            if not seeds:
+                return None
+            pts, normals, ids = self._project(i, np.array(seeds))
+            chi2, forces, _ = self._fit(Af, Am, r, pts @ R[i].T, normals @ R[i].T)
+            chi2 = np.where(self._buried(i, pts, ids, R, p, near), np.inf, chi2)
+            sigma = np.full(len(pts), np.nan)
+        k = int(np.argmin(chi2))
+        if not np.isfinite(chi2[k]):
+            return None
+        return Candidate(i, self.body_names[i], pts[k], R[i] @ pts[k] + p[i], forces[k], float(chi2[k]), float(sigma[k]))
+
+    def _line_seeds(self, i, A, residuals, q, R, p, method) -> list:
+        """Entry points on body i (body frame) of the paper's lines of action (Sects. 5.1-5.2)."""
         if method == "all_residuals":
             f, m = residuals[:3], residuals[3:6]
-            if np.linalg.norm(f) < self.min_force:
-                return IsolationResult("no_intersection")
-            ref = (self.dynamics.centroidal(q).p_bc
-                   if self.coordinates == "centroid_joints" else np.zeros(3))
-            p0, u = _line(f, m)
-            for i in range(len(self.robot.links)):
-                c = self._candidate(q, i, ref + p0, u, residuals, joint_rows_only=True)
-                if c is not None:
-                    candidates.append(c)
-            scale = np.linalg.norm(residuals[6:])
+            if f @ f == 0:
+                return []
+            ref = self.dynamics.centroidal(q).p_bc if self.coordinates == "centroid_joints" else np.zeros(3)
+            lines = [(ref + cross(f, m) / (f @ f), f / np.linalg.norm(f))]
         else:
-            scale = np.linalg.norm(residuals[3:])
-            for i, link in enumerate(self.robot.links):
-                R, p = self._link_pose(q, i)
-                A = contact_map(self.dynamics, q, link, np.zeros(3), self.coordinates)[3:]
-                wrenches = self._link_wrenches(A, residuals[3:], self._tolerance(scale))
-                if wrenches is None:
-                    ill.append(i)
-                    continue
-                for f, m in wrenches:
-                    if np.linalg.norm(f) < self.min_force:
-                        continue
-                    p0, u = _line(f, m)
-                    c = self._candidate(q, i, p + p0, u, residuals, joint_rows_only=False)
-                    if c is not None:
-                        candidates.append(c)
-        return self._choose(candidates, ill, scale)
+            lines = [(p[i] + cross(f, m) / (f @ f), f / np.linalg.norm(f))
+                     for f, m in _pure_force_wrenches(A, residuals[3:]) if f @ f > 0]
+        seeds = []
+        surface = self.surfaces[i]
+        for point_B, u_B in lines:
+            p_L, u_L = R[i].T @ (point_B - p[i]), R[i].T @ u_B
+            hit = entry_point(p_L, u_L, surface.shapes)
+            if hit is not None:
+                seeds.append(hit)
+            elif method == "surface_fit" and len(surface.points):
+                # A noisy line can pass beside a thin link: start from the grid point nearest to it.
+                w = surface.points - p_L
+                seeds.append(surface.points[np.argmin(np.sum(w * w, axis=1) - (w @ u_L) ** 2)])
+        return seeds
 
-    def _tolerance(self, scale: float) -> float:
-        return self.mismatch_tolerance * scale + self.mismatch_floor
-
-    def _link_wrenches(self, A, r, tolerance):
-        """Wrenches [f; m] at a link origin (in B) explaining the rows (eq. 32).
-
-        Rank 6: least squares. Rank 5: the solutions on the null line with
-        f . m = 0 (pure force). Lower rank: if some wrench on the link still
-        fits the residuals, the link can be neither located on nor ruled
-        out: None (ill-conditioned); if none fits, the link is ruled out: [].
-        """
-        U, s, Vt = np.linalg.svd(A, full_matrices=False)
-        rank = int(np.sum(s > s[0] / self.max_condition))
-        if rank == 6:
-            F = Vt.T @ ((U.T @ r) / s)
-            return [(F[:3], F[3:])]
-        if rank < 5:
-            fit = np.linalg.norm(r - U[:, :rank] @ (U[:, :rank].T @ r))
-            return None if fit <= tolerance else []
-        F0 = Vt[:5].T @ ((U[:, :5].T @ r) / s[:5])
-        n = Vt[5]
-        a = n[:3] @ n[3:]
-        b = F0[:3] @ n[3:] + n[:3] @ F0[3:]
-        c = F0[:3] @ F0[3:]
-        if abs(a) < 1e-12:
-            alphas = [-c / b] if abs(b) > 1e-12 else []
-        else:
-            disc = b * b - 4 * a * c
-            alphas = [] if disc < 0 else [(-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a)]
-        return [((F0 + al * n)[:3], (F0 + al * n)[3:]) for al in alphas]
-
-    def _choose(self, candidates, ill, scale) -> IsolationResult:
-        names = tuple(self.robot.links[i].name() for i in ill)
-        if ill:  # a link that fits the residuals but cannot be located on: ambiguous
-            return IsolationResult("ill_conditioned", ill_conditioned_links=names)
-        accepted = [c for c in candidates if c["mismatch"] <= self._tolerance(scale)]
-        if not accepted:
-            return IsolationResult("no_intersection")
-        best = min(accepted, key=lambda c: c["mismatch"])
-        i = best["link"]
-        result = IsolationResult(
-            "isolated", link=i, link_name=self.robot.links[i].name(), point_in_link=best["point_in_link"],
-            point_in_base=best["point_in_base"], force_in_base=best["force"], mismatch=best["mismatch"],
-            condition_number=best["condition"], ill_conditioned_links=names)
-        if best["condition"] > self.max_condition:
-            return dataclasses.replace(result, status="ill_conditioned", point_in_link=np.full(3, np.nan),
-                                       point_in_base=np.full(3, np.nan), force_in_base=np.full(3, np.nan))
-        return result
+    def _decide(self, fits: list, unrefined: float) -> IsolationResult:
+        """Status from the fits, best first; ``unrefined``: the lowest lower bound of the bodies not fitted."""
+        if not fits:
+            return IsolationResult("no_fit")
+        best = fits[0]
+        margins = [np.sqrt(max(c.chi2 - best.chi2, 0.0)) for c in fits]
+        margin = min(margins[1] if len(fits) > 1 else np.inf, np.sqrt(max(unrefined - best.chi2, 0.0)))
+        common = dict(chi2=best.chi2, margin=float(margin), candidates=tuple(fits))
+        if best.chi2 > chi2_quantile(self.fit_quantile, max(1, self.m - SURFACE_PARAMETERS)):
+            return IsolationResult("no_fit", **common)
+        if margin < self.ambiguity_margin:
+            close = tuple(c for c, d in zip(fits, margins) if d < self.ambiguity_margin)
+            return IsolationResult("ambiguous", ambiguous=close, **common)
+        return IsolationResult("isolated", body=best.body, body_name=best.body_name, point_in_body=best.point_in_body,
+                               point_in_base=best.point_in_base, force_in_base=best.force_in_base,
+                               point_sigma_m=best.point_sigma_m, **common)
 
 
-class ContactIsolator(LeafSystem):
-    """Runs ``ContactLocator.isolate`` during a detected contact.
+def _skews(D: np.ndarray) -> np.ndarray:
+    S = np.zeros((len(D), 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -D[:, 2], D[:, 1], -D[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = D[:, 2], -D[:, 1], D[:, 0]
+    return S
 
-    Every ``period`` (default 0.05 s), once the detector's flag has been up
-    for ``settling_time`` (default 3 time constants of the slowest gain:
-    the residuals are then within 5% of their final value), and again at
-    every period while it stays up. The last result is held after the
-    contact.
 
-    Input ports: ``residuals`` (6+n), ``joint_positions`` (n, rad),
-    ``base_attitude`` (4, ``R_WB``), ``base_position`` (3, m, in W; for
-    reporting the point in the world), ``contact`` (1), ``detection_time`` (1).
-    Output ports: ``status`` (1: 0 not run, 1 isolated, 2 no_intersection,
-    3 ill_conditioned), ``link`` (1: index into the robot's links, -1 for
-    none), ``point_in_link`` (3, m), ``point_in_world`` (3, m),
-    ``force_in_world`` (3, N; eq. 25 at the point), ``mismatch`` (1, eq. 35).
-    The point is where the line of action enters the link along the force:
-    where the force pushes into the surface.
-    Points and force are NaN unless the status is ``isolated``: no number
-    stands in for a point that was not found.
+def _pure_force_wrenches(A: np.ndarray, r: np.ndarray, max_condition: float = 1e3) -> list:
+    """Pure-force wrenches [f; m] at a body origin (in B) that explain ``r`` (eq. 32, unweighted).
+
+    Rank 6: least squares. Rank 5: the solutions on the null line with
+    ``f . m = 0``. Lower rank: none (the paper's method cannot place a line).
     """
-
-    def __init__(self, locator: ContactLocator, method: str = "decoupled", settling_time: float = 0.1,
-                 period: float = 0.05):
-        super().__init__()
-        self.set_name("contact_isolator")
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-        self.locator, self.method = locator, method
-        self.settling_time, self.period = settling_time, period
-        n = locator.dynamics.n
-        self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
-        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
-        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
-        self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
-        self.contact_port = self.DeclareVectorInputPort("contact", 1)
-        self.detection_time_port = self.DeclareVectorInputPort("detection_time", 1)
-        # [status, link, point in link (3), point in world (3), force in world (3), mismatch]
-        initial = np.concatenate([[0.0, -1.0], np.full(9, np.nan), [np.nan]])
-        self._state = self.DeclareDiscreteState(initial)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        layout = {"status": (0, 1), "link": (1, 2), "point_in_link": (2, 5), "point_in_world": (5, 8),
-                  "force_in_world": (8, 11), "mismatch": (11, 12)}
-        for name, (a, b) in layout.items():
-            self.DeclareVectorOutputPort(
-                name, b - a, lambda c, o, a=a, b=b: o.SetFromVector(c.get_discrete_state(self._state).get_value()[a:b]),
-                prerequisites_of_calc={self.xd_ticket()})
-
-    def _update(self, context, discrete_state) -> None:
-        if self.contact_port.Eval(context)[0] < 0.5:
-            return
-        if context.get_time() - self.detection_time_port.Eval(context)[0] < self.settling_time - 1e-12:
-            return
-        if not all(np.all(np.isfinite(port.Eval(context))) for port in (
-                self.residuals_port, self.joint_positions_port, self.base_attitude_port, self.base_position_port)):
-            return  # keep the last answer
-        result = self.locator.isolate(self.residuals_port.Eval(context), self.joint_positions_port.Eval(context),
-                                      self.method)
-        quat = self.base_attitude_port.Eval(context)
-        R = rotation_matrix(quat)
-        value = np.concatenate([
-            [STATUS[result.status], result.link], result.point_in_link,
-            R @ result.point_in_base + self.base_position_port.Eval(context), R @ result.force_in_base,
-            [result.mismatch]])
-        discrete_state.get_mutable_vector(self._state).SetFromVector(value)
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    rank = int(np.sum(s > s[0] / max_condition))
+    if rank == 6:
+        F = Vt.T @ ((U.T @ r) / s)
+        return [(F[:3], F[3:])]
+    if rank < 5:
+        return []
+    F0 = Vt[:5].T @ ((U[:, :5].T @ r) / s[:5])
+    n = Vt[5]
+    a, b, c = n[:3] @ n[3:], F0[:3] @ n[3:] + n[:3] @ F0[3:], F0[:3] @ F0[3:]
+    if abs(a) < 1e-12:
+        alphas = [-c / b] if abs(b) > 1e-12 else []
+    else:
+        disc = b * b - 4 * a * c
+        alphas = [] if disc < 0 else [(-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a)]
+    return [((F0 + al * n)[:3], (F0 + al * n)[3:]) for al in alphas]

@@ -1,0 +1,60 @@
+"""The noise of averaged momentum residuals, measured on contact-free data.
+
+Isolation (``observers.contact_isolation``) compares the residuals averaged
+over a settled contact window with what a force at a candidate point would
+produce, in units of the noise of that average. The residuals are
+autocorrelated (the observer is a first-order filter of the sensor noise,
+eqs. 6 and 21), so the variance of a mean of ``N`` samples is not
+``Sigma_1 / N`` with ``Sigma_1`` the sample covariance: it is
+``Sigma_inf / N`` with ``Sigma_inf`` the long-run covariance, the sum of
+all autocovariances. ``long_run_covariance`` estimates it from a
+contact-free window with a Bartlett lag window (Newey-West), and shrinks
+the estimate towards its diagonal: a 10 x 10 covariance from ~1.5 s of
+correlated samples has noisy small eigenvalues, and whitening by them
+overstates the evidence. On the paper's set-up (Table-2 noise, Kalman
+velocity, MEKF, centroid-joints observer at 20 1/s, calibration 0.5-2.0 s),
+the whitened error of the settled-window mean has a mean chi-square of 13.9
+for 10 rows with the defaults here (bandwidth 3 time constants, shrinkage
+0.5) over 16 seeds, against 10 for an exact noise model: the noise is
+underestimated by about 1.2 in standard deviation. The full-covariance
+estimate (no shrinkage) gives 15.8; a white-noise model (bandwidth 0) 60
+and more.
+"""
+
+from __future__ import annotations
+
+from statistics import NormalDist
+
+import numpy as np
+
+
+def long_run_covariance(samples: np.ndarray, bandwidth: int, shrinkage: float = 0.5) -> np.ndarray:
+    """Long-run covariance of a stationary vector series, per sample.
+
+    ``samples``: (N, m), one row per sample. ``bandwidth``: the number of
+    lags kept, each weighted by the Bartlett window ``1 - l / (bandwidth + 1)``
+    (positive semi-definite by construction). ``shrinkage``: the fraction
+    ``lam`` of the result ``(1 - lam) S + lam diag(S)``. The variance of the
+    mean of ``N`` later samples of the same process is the result over ``N``.
+    """
+    x = np.asarray(samples, float)
+    if x.ndim != 2 or len(x) < 2:
+        raise ValueError(f"samples must be (N >= 2, m), got shape {x.shape}")
+    if not 0.0 <= shrinkage <= 1.0:
+        raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage}")
+    x = x - x.mean(axis=0)
+    count = len(x)
+    S = x.T @ x / count
+    for lag in range(1, min(int(bandwidth), count - 1) + 1):
+        G = x[lag:].T @ x[:-lag] / count
+        S += (1.0 - lag / (bandwidth + 1.0)) * (G + G.T)
+    return (1.0 - shrinkage) * S + shrinkage * np.diag(np.diag(S))
+
+
+def chi2_quantile(probability: float, dof: int) -> float:
+    """Quantile of the chi-square distribution (Wilson-Hilferty; within 1% for dof >= 3)."""
+    if not 0.0 < probability < 1.0 or dof < 1:
+        raise ValueError(f"need 0 < probability < 1 and dof >= 1, got {probability}, {dof}")
+    z = NormalDist().inv_cdf(probability)
+    a = 2.0 / (9.0 * dof)
+    return float(dof * max(0.0, 1.0 - a + z * np.sqrt(a)) ** 3)
