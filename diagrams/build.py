@@ -58,8 +58,14 @@ from diagrams.scenario import Scenario, sensor_faults, sensor_parameters, valida
 from diagrams.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
 from observers.contact_detector import ContactDetector
-from observers.contact_isolation import ContactIsolator, ContactLocator
+from observers.contact_isolation import ContactLocator
+from observers.contact_isolator import ContactIsolator
 from observers.wrench_estimator import WrenchEstimator
+
+ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
+                 "margin", "point_sigma", "window", "candidate_bodies", "candidate_points_in_world",
+                 "candidate_margins", "noise_covariance")
+
 
 def latch_sample_holds(diagram: Diagram, root_context) -> None:
     """Set every sampled system of ``diagram`` to a sample of its current input.
@@ -100,6 +106,7 @@ class OrbitalRobotDiagram:
     diagram: Diagram | None = None  # set by build_diagram, or by the caller of add_scenario
     detector: object = None
     isolator: object = None
+    locator: object = None  # the isolator's ContactLocator (its model and geometry)
     scene_graph: object = None
     contact_source: object = None
     observer_dynamics: FreeFloatingDynamics | None = None  # the observers' model (model_error), else dynamics
@@ -312,12 +319,15 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     if s.isolator is not None:
         iso = s.isolator
         observer = observers[s.detector.observer]
-        locator = ContactLocator(plant, scene_graph, robot, coordinates=kinds[s.detector.observer],
-                                 dynamics=dynamics, max_condition=iso.max_condition)
+        # The isolator reads the observer's residuals, so it uses the observer's (possibly perturbed) model.
+        locator = ContactLocator(plant, scene_graph, model_robot, coordinates=kinds[s.detector.observer],
+                                 dynamics=observer_dynamics, ambiguity_margin=iso.ambiguity_margin,
+                                 fit_quantile=iso.fit_quantile, max_condition=iso.max_condition)
         gains = observer.gains
+        slowest = 1.0 / min(gains.moment, gains.joints, gains.force)
         isolator = builder.AddSystem(ContactIsolator(
-            locator, iso.method, settling_time=iso.settling_time_constants / min(gains.force, gains.moment, gains.joints),
-            period=iso.period))
+            locator, sample_period, (s.detector.calibration_start, s.detector.calibration_end), iso.method,
+            settling_time=iso.settling_time_constants * slowest, period=iso.period, noise_bandwidth=3 * slowest))
         builder.Connect(observer.residuals_port, isolator.residuals_port)
         builder.Connect(measurements.joint_positions, isolator.joint_positions_port)
         builder.Connect(measurements.base_attitude, isolator.base_attitude_port)
@@ -325,7 +335,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         builder.Connect(detector.contact_port, isolator.contact_port)
         builder.Connect(detector.detection_time_port, isolator.detection_time_port)
         built.isolator = isolator
-        for name in ("status", "link", "point_in_link", "point_in_world", "force_in_world", "mismatch"):
+        built.locator = locator
+        for name in ISOLATOR_LOGS:
             log(f"isolator_{name}", isolator.GetOutputPort(name))
 
     return built
@@ -339,6 +350,7 @@ class SimulationResult:
     t: np.ndarray
     signals: dict  # name -> (len(t), size) array
     wall_time: float  # s, simulation only
+    locator: object = None  # the isolator's ContactLocator, for the isolation metrics
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name]
@@ -378,4 +390,4 @@ def simulate(scenario: Scenario, *, ground_truth: bool = False, built: OrbitalRo
         signals[name] = log.data().T.copy()
         if not math.isclose(len(log.sample_times()), len(t)):
             raise RuntimeError(f"logger {name} has {len(log.sample_times())} samples, expected {len(t)}")
-    return SimulationResult(scenario=scenario, t=t, signals=signals, wall_time=wall)
+    return SimulationResult(scenario=scenario, t=t, signals=signals, wall_time=wall, locator=built.locator)

@@ -62,10 +62,11 @@ class DistributionConfig:
     uniform), ``normal {mean, std}`` (``mean`` a number or a list: a vector
     with independent components), ``choice {values}``, ``integer {low, high}``
     (both included), ``surface_contact {links, force_low, force_high,
-    max_tilt_deg}``: a contact mapping (body, point on the link's collision
-    surface, world-frame force of norm in ``[force_low, force_high]`` pushing
-    into the surface at the sample's joint angles), the isolation study's
-    contact (``diagrams.isolation_study.surface_contact``).
+    max_tilt_deg}``: a contact mapping (a body of ``links``, which may name
+    the base, a point on its exposed collision surface at the sample's joint
+    angles, world-frame force of norm in ``[force_low, force_high]`` pushing
+    into the surface), the isolation study's contact
+    (``diagrams.isolation_study.surface_contact``).
     """
 
     kind: str = ""
@@ -177,9 +178,9 @@ MAX_CASES = 20_000  # a campaign larger than this is more likely a typo than a p
 DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "integer", "surface_contact")
 PLOT_KINDS = ("versus", "roc", "isolation")
 EXECUTORS = ("local", "dask")
-ISOLATION_METRICS = ("isolation.contacts[0].true_link", "isolation.contacts[0].link",
-                     "isolation.contacts[0].status", "isolation.contacts[0].point_error_m",
-                     "isolation.contacts[0].force_error_relative", "detection.contacts[0].delay_s")
+ISOLATION_METRICS = tuple(f"isolation.contacts[0].{k}" for k in (
+    "true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable", "point_error_m",
+    "point_sigma_m", "force_error_relative", "stability")) + ("detection.contacts[0].delay_s",)
 
 
 # -- paths -----------------------------------------------------------------------
@@ -325,8 +326,9 @@ METRICS_SCHEMA = {
     "detection": {"observer": None, "false_alarms": None, "false_alarm_times": None,
                   "contacts": [{"start": None, "detected_at": None, "delay_s": None}]},
     "isolation": {"method": None, "contacts": [{k: None for k in (
-        "start", "true_link", "status", "link", "correct_link", "point_error_m", "force_error_N",
-        "force_error_relative", "max_point_error_m", "isolated_fraction")}]},
+        "start", "end", "true_body", "status", "body", "candidates", "margin", "chi2", "point_sigma_m", "window_s",
+        "correct_body", "wrong_isolated", "true_body_in_candidates", "stability", "noiseless_margin",
+        "identifiable", "point_error_m", "point_error_world_m", "force_error_N", "force_error_relative")}]},
 }
 
 
@@ -396,13 +398,12 @@ def grid_values(p: ParameterConfig, where: str) -> list:
     raise CampaignError(f"{where}.range.scale: must be one of linear, log; got {r.scale!r}")
 
 
-def _sampleable(model: str, link: str) -> bool:
-    """Whether ``surface_contact`` can sample ``link`` (one sphere or cylinder)."""
-    from observers.geometry import link_primitives
+def _sampleable(model: str, body: str) -> bool:
+    """Whether ``surface_contact`` can sample ``body`` (it has collision shapes)."""
+    from diagrams.isolation_study import study_locator
 
-    plant, scene_graph, robot = _geometry_plant(model)
-    shapes = link_primitives(plant, scene_graph, plant.GetBodyByName(link, robot.instance))
-    return len(shapes) == 1 and shapes[0].kind in ("sphere", "cylinder")
+    locator = study_locator(model)
+    return bool(locator.surfaces[locator.body_names.index(body)].shapes)
 
 
 def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
@@ -445,8 +446,7 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
             if link not in model_bodies:
                 raise CampaignError(f"{where}.links[{i}]: unknown body {link!r}; bodies: {', '.join(model_bodies)}")
             if not _sampleable(model, link):
-                raise CampaignError(f"{where}.links[{i}]: {link} has no single sphere or cylinder collision "
-                                    "shape to sample a surface point on")
+                raise CampaignError(f"{where}.links[{i}]: {link} has no collision shape to sample a surface point on")
         if not 0 < d.force_low <= d.force_high or not math.isfinite(d.force_high):
             raise CampaignError(f"{where}.force_high: need 0 < force_low <= force_high, got "
                                 f"{d.force_low} and {d.force_high}")
@@ -472,30 +472,14 @@ def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
 
 
 def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
-    from diagrams.isolation_study import link_rotation_in_world, surface_contact
+    from diagrams.isolation_study import body_rotation_in_world, study_locator, surface_contact
 
     model = raw.get("model", "paper_robot")
-    plant, scene_graph, robot = _geometry_plant(model)
-    link = d.links[int(rng.integers(len(d.links)))]
-    point_L, direction_L = surface_contact(rng, plant, scene_graph, plant.GetBodyByName(link, robot.instance),
-                                           d.max_tilt_deg)
+    body = d.links[int(rng.integers(len(d.links)))]
     q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
-    force_W = rng.uniform(d.force_low, d.force_high) * (link_rotation_in_world(link, q_deg, model) @ direction_L)
-    return {"body": link, "point": point_L.tolist(), "force": force_W.tolist()}
-
-
-_PLANTS: dict = {}
-
-
-def _geometry_plant(model: str):
-    """A plant with its scene graph (collision shapes), built once per model."""
-    if model not in _PLANTS:
-        from pydrake.systems.framework import DiagramBuilder
-
-        from diagrams.robot import add_orbital_plant
-
-        _PLANTS[model] = add_orbital_plant(DiagramBuilder(), model)
-    return _PLANTS[model]
+    point_L, direction_L = surface_contact(rng, study_locator(model), body, np.radians(q_deg), d.max_tilt_deg)
+    force_W = rng.uniform(d.force_low, d.force_high) * (body_rotation_in_world(body, q_deg, model) @ direction_L)
+    return {"body": body, "point": point_L.tolist(), "force": force_W.tolist()}
 
 
 # -- loading -------------------------------------------------------------------------

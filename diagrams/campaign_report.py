@@ -144,12 +144,13 @@ def isolation_rows(rows: list[dict]) -> list[dict]:
         if r["status"] != "ok":
             continue
         m = r["metrics"]
-        out.append({"case": r["case_index"], "seed": r["seed"], "true_link": m["isolation.contacts[0].true_link"],
-                    "found_link": m["isolation.contacts[0].link"], "status": m["isolation.contacts[0].status"],
-                    "point_error_m": m["isolation.contacts[0].point_error_m"],
-                    "force_error_N": m.get("isolation.contacts[0].force_error_N"),
-                    "force_error_relative": m["isolation.contacts[0].force_error_relative"],
-                    "detection_delay_s": m["detection.contacts[0].delay_s"]})
+        row = {"case": r["case_index"], "seed": r["seed"]}
+        for field in ("true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
+                      "point_error_m", "point_sigma_m", "force_error_relative", "stability"):
+            row[field] = m.get(f"isolation.contacts[0].{field}")
+        row["candidates"] = row["candidates"] or []
+        row["detection_delay_s"] = m.get("detection.contacts[0].delay_s")
+        out.append(row)
     return out
 
 

@@ -89,10 +89,15 @@ def _run(args) -> int:
                   + (f", released at {released:.3f} s" if released is not None else ""))
         for contact in metrics.get("isolation", {}).get("contacts", []):
             if contact["status"] == "isolated":
-                print(f"  isolated on {contact['link']} (true {contact['true_link']}), point error "
-                      f"{100 * contact['point_error_m']:.1f} cm, force error {100 * contact['force_error_relative']:.1f}%")
+                print(f"  isolated on {contact['body']} (true {contact['true_body']}), margin {contact['margin']:.1f} "
+                      f"sigma, point error {100 * contact['point_error_m']:.1f} cm "
+                      f"(sigma {100 * contact['point_sigma_m']:.1f} cm), force error "
+                      f"{100 * contact['force_error_relative']:.1f}%")
+            elif contact["status"] == "ambiguous":
+                print(f"  isolation: ambiguous between {', '.join(contact['candidates'])} (true {contact['true_body']}), "
+                      f"margin {contact['margin']:.1f} sigma")
             else:
-                print(f"  isolation: {contact['status']}")
+                print(f"  isolation: {contact['status']} (true {contact['true_body']})")
         print(f"simulated {scenario.duration:g} s in {result.wall_time:.2f} s wall "
               f"({scenario.duration / result.wall_time:.1f}x real time); wrote {out}/")
         for name, m in metrics["estimates"].items():

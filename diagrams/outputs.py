@@ -144,47 +144,121 @@ def detection_metrics(result: SimulationResult) -> dict:
             "false_alarm_times": false}
 
 
-def isolation_metrics(result: SimulationResult) -> dict:
-    """Per contact: the isolator's last answer before the contact ends, and its errors.
+IDENTIFIABLE_MARGIN = 3.0  # noise standard deviations: a contact the data can tell apart from every other body
 
-    Point error: in the link frame when the link is right, else between
-    world points. Force error: norm of the world-frame force error.
+
+def _true_configuration(model: str, robot_state: np.ndarray):
+    """(R_WB, p_WB, joint angles) of a logged robot state."""
+    from diagrams.contact_forces import _analysis_plant
+
+    plant, robot = _analysis_plant(model)
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, robot.instance, robot_state)
+    X = plant.EvalBodyPoseInWorld(context, robot.base)
+    return X.rotation().matrix(), X.translation(), np.array([j.get_angle(context) for j in robot.joints])
+
+
+def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_covariance) -> float:
+    """How far, in noise standard deviations, the best other body's fit misses the noiseless
+    residuals of a pushing force ``force_in_base`` at ``point_in_body`` of ``body`` at joint angles ``q``.
+
+    The residuals come from ``locator``'s own model and its observer's contact map (eq. 22 or 3), so
+    the margin measures what the geometry and the noise let the data tell apart, not the noise draw.
+    """
+    from observers.dynamics import contact_map
+
+    i = locator.body_names.index(body)
+    wrench = np.r_[force_in_base, 0.0, 0.0, 0.0]
+    residuals = contact_map(locator.dynamics, q, locator.bodies[i], np.asarray(point_in_body, float),
+                            locator.coordinates) @ wrench
+    fit = locator.isolate(residuals, q, noise_covariance, "surface_fit")
+    if not fit.candidates or fit.candidates[0].body != i:
+        return 0.0  # another body fits the noiseless residuals as well as the true one
+    return float(fit.margin)
+
+
+def isolation_metrics(result: SimulationResult) -> dict:
+    """Per contact: the isolator's final answer and what it is worth.
+
+    The final answer is the one the isolator holds when the detector
+    releases the contact (or at the end of the run): it comes from all the
+    contact's settled data. Per contact:
+
+    - ``status`` (isolated | ambiguous | no_fit | not_run), ``body`` (the
+      best body, also for ambiguous), ``candidates`` (ambiguous: the bodies
+      within the margin, best first), ``margin`` and ``chi2`` (noise units),
+      ``point_sigma_m``, ``window_s`` (settled data averaged);
+    - ``correct_body`` (isolated on the true body), ``wrong_isolated``
+      (isolated on another body: the confident wrong answer),
+      ``true_body_in_candidates`` (ambiguous);
+    - ``point_error_m``: the distance between the isolated point and the
+      true one, in the world frame at the time of the final answer, with
+      the true base pose (the isolation's error; ``point_error_world_m``
+      uses the isolator's own world point, which adds the navigation error
+      of the measured base pose); ``force_error_N`` and
+      ``force_error_relative`` of the mean force over the window;
+    - ``noiseless_margin`` (``noiseless_margin`` of the true contact with the
+      noise covariance of the final answer) and ``identifiable`` (at least
+      ``IDENTIFIABLE_MARGIN``): contacts below it are ambiguous by geometry;
+    - ``stability``: the fraction of the isolation updates during the
+      window whose best body is the final one.
     """
     from diagrams.contact_forces import true_point_in_world
-    from diagrams.robot import robot_summary
     from observers.contact_isolation import STATUS
 
     s, t = result.scenario, result.t
+    locator = result.locator
     names = {v: k for k, v in STATUS.items()}
-    link_names = robot_summary(s.model).body_names[1:]
+    body_names = locator.body_names
     status = result["isolator_status"][:, 0]
+    best = result["isolator_candidate_bodies"][:, 0]
+    flag = result["detector_contact"][:, 0]
+    m = locator.m
     out = []
     for c in s.contacts:
-        during = np.flatnonzero((t >= c.start) & (t < c.end) & (status > 0))
-        entry = {"start": c.start, "true_link": c.body}
-        if len(during) == 0:
+        entry = {"start": c.start, "end": c.end, "true_body": c.body}
+        rises = np.flatnonzero((np.diff(flag) > 0.5) & (t[1:] >= c.start) & (t[1:] < c.end)) + 1
+        if len(rises) == 0:
             out.append(entry | {"status": "not_run"})
             continue
-        i = during[-1]
-        entry["status"] = names[int(status[i])]
-        found = int(result["isolator_link"][i, 0])
-        entry["link"] = link_names[found] if found >= 0 else None
-        entry["correct_link"] = entry["link"] == c.body
-        errors = []
-        for k in during[status[during] == STATUS["isolated"]]:
-            if link_names[int(result["isolator_link"][k, 0])] == c.body:
-                errors.append(float(np.linalg.norm(result["isolator_point_in_link"][k] - c.point)))
-            else:
-                truth = true_point_in_world(s.model, result["robot_state"][k], c.body, c.point)
-                errors.append(float(np.linalg.norm(result["isolator_point_in_world"][k] - truth)))
+        falls = np.flatnonzero((np.diff(flag) < -0.5) & (np.arange(1, len(t)) > rises[0])) + 1
+        # The logged answer lags the isolator's last update by one log period.
+        final = min(falls[0] + 1, len(t) - 1) if len(falls) else len(t) - 1
+        window = np.arange(rises[0], final + 1)
+        window = window[status[window] > 0]
+        if len(window) == 0:
+            out.append(entry | {"status": "not_run"})
+            continue
+        entry["status"] = names[int(status[final])]
+        found = int(best[final])
+        entry["body"] = body_names[found] if found >= 0 else None
+        entry["candidates"] = [body_names[int(b)] for b in result["isolator_candidate_bodies"][final] if b >= 0] \
+            if entry["status"] == "ambiguous" else []
+        for key in ("margin", "chi2", "point_sigma", "window"):
+            value = float(result[f"isolator_{key}"][final, 0])
+            entry[{"point_sigma": "point_sigma_m", "window": "window_s"}.get(key, key)] = value if np.isfinite(value) else None
+        entry["correct_body"] = entry["status"] == "isolated" and entry["body"] == c.body
+        entry["wrong_isolated"] = entry["status"] == "isolated" and entry["body"] != c.body
+        entry["true_body_in_candidates"] = c.body in entry["candidates"]
+        entry["stability"] = float(np.mean(best[window] == found)) if found >= 0 else 0.0
+        # The truth over the averaged window: mean force and joint angles while the contact acted.
+        settled = window[(t[window] >= c.start) & (t[window] < c.end)]
+        settled = settled if len(settled) else window
+        poses = [_true_configuration(s.model, result["robot_state"][k]) for k in settled]
+        f_B = np.mean([R.T @ result["true_wrench"][k, :3] for (R, _, _), k in zip(poses, settled)], axis=0)
+        q = np.mean([qj for _, _, qj in poses], axis=0)
+        covariance = result["isolator_noise_covariance"][final].reshape(m, m)
+        entry["noiseless_margin"] = noiseless_margin(locator, c.body, c.point, f_B, q, covariance)
+        entry["identifiable"] = entry["noiseless_margin"] >= IDENTIFIABLE_MARGIN
         if entry["status"] == "isolated":
-            entry["point_error_m"] = errors[-1]
-            force_error = np.linalg.norm(result["isolator_force_in_world"][i] - c.force)
+            R, p, _ = _true_configuration(s.model, result["robot_state"][final])
+            truth = true_point_in_world(s.model, result["robot_state"][final], c.body, c.point)
+            entry["point_error_m"] = float(np.linalg.norm(R @ result["isolator_point_in_base"][final] + p - truth))
+            entry["point_error_world_m"] = float(np.linalg.norm(result["isolator_point_in_world"][final] - truth))
+            force_error = np.linalg.norm(result["isolator_force_in_world"][final] - np.mean(
+                result["true_wrench"][settled, :3], axis=0))
             entry["force_error_N"] = float(force_error)
             entry["force_error_relative"] = float(force_error / np.linalg.norm(c.force))
-        if errors:
-            entry["max_point_error_m"] = max(errors)
-        entry["isolated_fraction"] = float(np.mean(status[during] == STATUS["isolated"]))
         out.append(entry)
     return {"method": s.isolator.method, "contacts": out}
 

@@ -139,25 +139,26 @@ def plot_residuals(result, observer: str, title=None):
 
 
 def plot_isolation_scatter(rows, title=None):
-    """Isolation study: point error against force, one colour per true link, wrong links hollow."""
+    """Isolation study: point error against force error of the isolated answers, one colour per
+    true body, isolated on a wrong body hollow."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    links = sorted({r["true_link"] for r in rows})
-    for k, link in enumerate(links):
+    bodies = sorted({r["true_body"] for r in rows}, key=lambda b: (b != "base", b))
+    for k, body in enumerate(bodies):
         for right in (True, False):
-            pick = [r for r in rows if r["true_link"] == link and r["point_error_m"] not in (None, "")
-                    and (r["found_link"] == r["true_link"]) == right]
+            pick = [r for r in rows if r["true_body"] == body and r["point_error_m"] not in (None, "")
+                    and (r["body"] == r["true_body"]) == right]
             if not pick:
                 continue
             x = [float(r["force_error_relative"]) * 100 for r in pick]
             y = [float(r["point_error_m"]) * 100 for r in pick]
             ax.scatter(x, y, s=18, color=f"C{k}", facecolors=None if right else "none",
-                       label=link if right else None)
+                       label=body if right else None)
     ax.set_xlabel("force error [% of |f|]")
     ax.set_ylabel("point error [cm]")
     ax.set_yscale("log")
-    ax.legend(fontsize=8, title="true link (hollow: wrong link)")
+    ax.legend(fontsize=8, title="true body (hollow: wrong body)")
     ax.set_title(title or "Isolation accuracy")
     fig.tight_layout()
     return fig

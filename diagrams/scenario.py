@@ -193,12 +193,15 @@ class DetectorConfig:
 
 @dataclasses.dataclass
 class IsolatorConfig:
-    """Contact isolation on the detector's observer (``observers.contact_isolation``)."""
+    """Contact isolation on the detector's observer (``observers.contact_isolator``)."""
 
-    method: str = "decoupled"  # decoupled (Sect. 5.2) | all_residuals (Sect. 5.1)
-    settling_time_constants: float = 3.0  # wait after detection, in time constants of the slowest gain
+    method: str = "surface_fit"  # surface_fit | decoupled (Sect. 5.2) | all_residuals (Sect. 5.1)
+    # isolation starts this many time constants of the slowest gain after the detection
+    settling_time_constants: float = 3.0
     period: float = 0.05  # s between isolations while the contact lasts
-    max_condition: float = 1000.0  # above it a point is ill_conditioned
+    ambiguity_margin: float = 2.0  # noise standard deviations to the runner-up for an isolated answer
+    fit_quantile: float = 0.9999  # chi-square quantile above which the best body does not fit (no_fit)
+    max_condition: float = 1000.0  # eq. 32 rank threshold of the paper's lines of action
 
 
 @dataclasses.dataclass
@@ -711,4 +714,19 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
             raise ScenarioError(f"isolator.method: must be one of {', '.join(METHODS)}; got {iso.method!r}")
         _non_negative(iso.settling_time_constants, "isolator.settling_time_constants")
         _positive(iso.period, "isolator.period", "s")
+        if iso.period < 1.0 / s.sample_rate - 1e-12:
+            raise ScenarioError(f"isolator.period: must be at least the sample period {1.0 / s.sample_rate} s, "
+                                f"got {iso.period}")
+        _non_negative(iso.ambiguity_margin, "isolator.ambiguity_margin")
+        if not 0 < iso.fit_quantile < 1:
+            raise ScenarioError(f"isolator.fit_quantile: must be in (0, 1), got {iso.fit_quantile}")
         _positive(iso.max_condition, "isolator.max_condition", "-")
+        # The isolator measures the residual noise in the detector's calibration window, even with
+        # given thresholds.
+        if not 0 <= d.calibration_start < d.calibration_end <= s.duration:
+            raise ScenarioError(f"detector.calibration_end: the window [{d.calibration_start}, {d.calibration_end}) s "
+                                f"must lie in the run (0 to {s.duration} s): the isolator measures the noise there")
+        for i, c in enumerate(s.contacts):
+            if c.start < d.calibration_end and c.end > d.calibration_start:
+                raise ScenarioError(f"detector.calibration_end: the calibration window overlaps contacts[{i}] "
+                                    f"({c.start} to {c.end} s); the isolator needs it contact-free")

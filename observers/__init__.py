@@ -7,6 +7,7 @@ from observers.base_velocity_kalman import BaseVelocityKalmanFilter, KalmanFilte
 from observers.centroid_joints_observer import CentroidJointsObserver
 from observers.contact_detector import ContactDetector
 from observers.contact_isolation import ContactLocator, IsolationResult
+from observers.contact_isolator import ContactIsolator
 from observers.dynamics import CentroidalTerms, FreeFloatingDynamics, centroidal_terms
 from observers.momentum_observer import MomentumObserver, ObserverGains
 from observers.wrench_estimator import WrenchEstimator
@@ -14,6 +15,6 @@ from observers.wrench_estimator import WrenchEstimator
 OBSERVER_KINDS = {"base_joints": BaseJointsObserver, "centroid_joints": CentroidJointsObserver}
 
 __all__ = ["AttitudeFilterParameters", "AttitudeMEKF", "BaseJointsObserver", "BaseVelocityKalmanFilter",
-           "CentroidJointsObserver", "CentroidalTerms", "ContactDetector", "ContactLocator",
+           "CentroidJointsObserver", "CentroidalTerms", "ContactDetector", "ContactIsolator", "ContactLocator",
            "FreeFloatingDynamics", "IsolationResult", "KalmanFilterParameters", "MomentumObserver",
            "OBSERVER_KINDS", "ObserverGains", "WrenchEstimator", "centroidal_terms"]

@@ -123,13 +123,14 @@ class ContactLocator:
     and the robot's links (``bodies``). ``grid_spacing`` (m) is the finest
     seed grid, coarsened on large bodies to at most ``max_grid_points`` a
     body. A point counts as buried when it is within ``exposure_tolerance``
-    (m) of the inside of another shape.
+    (m) of the inside of another shape. ``max_condition``: eq. 32 counts as
+    rank-deficient above this condition number (the paper's lines of action).
     """
 
     def __init__(self, plant, scene_graph, robot=None, coordinates: str = "centroid_joints",
                  dynamics: FreeFloatingDynamics | None = None, *, ambiguity_margin: float = 2.0,
                  fit_quantile: float = 0.9999, grid_spacing: float = 0.03, max_grid_points: int = 300,
-                 exposure_tolerance: float = 1e-6, gauss_newton_iterations: int = 8):
+                 exposure_tolerance: float = 1e-6, gauss_newton_iterations: int = 8, max_condition: float = 1e3):
         self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
         self.robot = self.dynamics.robot
         self.coordinates = coordinates
@@ -137,13 +138,13 @@ class ContactLocator:
             raise ValueError("ambiguity_margin >= 0 and 0 < fit_quantile < 1 are required")
         self.ambiguity_margin, self.fit_quantile = ambiguity_margin, fit_quantile
         self.exposure_tolerance, self.iterations = exposure_tolerance, gauss_newton_iterations
+        self.max_condition = max_condition  # rank threshold of eq. 32 for the paper's lines of action
         self.bodies = (self.robot.base,) + tuple(self.robot.links)
         self.body_names = tuple(b.name() for b in self.bodies)
         self.m = 3 + self.dynamics.n
         # Geometry is looked up by name: the observer's model plant (model errors) has none.
-        self.surfaces = [self._surface(link_primitives(plant, scene_graph, plant.GetBodyByName(
-            body.name(), plant.GetModelInstanceByName(plant.GetModelInstanceName(body.model_instance())))),
-            grid_spacing, max_grid_points) for body in self.bodies]
+        self.surfaces = [self._surface(link_primitives(plant, scene_graph, plant.GetBodyByName(body.name())),
+                                       grid_spacing, max_grid_points) for body in self.bodies]
 
     @staticmethod
     def _surface(shapes, spacing, max_points) -> _Surface:
@@ -370,7 +371,7 @@ class ContactLocator:
             lines = [(ref + cross(f, m) / (f @ f), f / np.linalg.norm(f))]
         else:
             lines = [(p[i] + cross(f, m) / (f @ f), f / np.linalg.norm(f))
-                     for f, m in _pure_force_wrenches(A, residuals[3:]) if f @ f > 0]
+                     for f, m in _pure_force_wrenches(A, residuals[3:], self.max_condition) if f @ f > 0]
         seeds = []
         surface = self.surfaces[i]
         for point_B, u_B in lines:

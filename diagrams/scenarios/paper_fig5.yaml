@@ -21,4 +21,4 @@ estimates:
   - {name: cj_decoupled_true_point, observer: centroid_joints, residuals: decoupled, force_only: true,
      body: link4, point: [-0.0409, -0.0439, 0.65]}
 detector: {observer: centroid_joints, channels: decoupled, calibration_start: 0.5, calibration_end: 2.0}
-isolator: {method: decoupled}
+isolator: {}

@@ -2,8 +2,9 @@
 # set-up of the isolation study (diagrams/isolation_study.py): paper
 # sensors, Kalman velocity, MEKF attitude, no joint motion, the
 # centroid-joints observer at 20 1/s, the default detector calibrated on
-# 0.5 to 1.8 s and the decoupled isolator. One contact from 2.0 to 2.8 s,
-# which the campaign replaces by a random one on a link's surface.
+# 0.5 to 1.8 s (the isolator measures the residual noise there too) and the
+# default isolator (surface_fit). One contact from 2.0 to 2.8 s, which the
+# campaign replaces by a random one on a body's exposed surface.
 duration: 3.0
 random_seed: 0
 sample_rate: 200.0
@@ -16,4 +17,4 @@ contacts:
 observers:
   - {name: centroid_joints, kind: centroid_joints, gains: {force: 20, moment: 20, joints: 20}}
 detector: {observer: centroid_joints, calibration_start: 0.5, calibration_end: 1.8}
-isolator: {method: decoupled}
+isolator: {}

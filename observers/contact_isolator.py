@@ -1,0 +1,191 @@
+"""The isolation block: averages the settled residuals of a detected contact and isolates on them."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from observers.contact_isolation import METHODS, STATUS, ContactLocator
+from observers.quaternions import rotation_matrix
+from observers.residual_noise import long_run_covariance
+
+
+class ContactIsolator(LeafSystem):
+    """Isolates a detected contact from all of its settled data (paper Sect. 5).
+
+    One residual sample is too noisy to tell neighbouring links apart (on
+    the paper's set-up the 10 decoupled rows err by about 0.4 N m at one
+    sample, 0.04-0.075 N m averaged over a settled contact), so this block
+    averages. Every ``sample_period``:
+
+    - during ``calibration_window`` (s; contact-free, the detector's), it
+      stores the decoupled rows ``residuals[3:]``; at its end it estimates
+      their long-run covariance per sample
+      (``observers.residual_noise.long_run_covariance``, Bartlett lag window
+      of ``noise_bandwidth`` s, shrinkage ``noise_shrinkage``);
+    - from ``settling_time`` (s) after the detector's flag rose until the
+      flag falls, it accumulates the residuals and the joint angles, except
+      samples whose decoupled rows project on their mean so far at less
+      than half of it: the decay after the contact ends (and the weak ends
+      of a force that varies) would bias the mean force low and carry
+      little about the point.
+
+    Every ``period`` (s) in that window it runs ``ContactLocator.isolate``
+    on the mean residuals at the mean joint angles, with the noise
+    covariance of the mean: the long-run covariance over the number of
+    samples averaged, plus ``noise_floor`` (residual units) squared on the
+    diagonal (so that noiseless runs stay finite). The answer held after
+    the flag falls is the contact's answer, from all its settled data (the
+    block isolates once more when the flag falls, on the whole window). A
+    new detection starts a new window. The instantaneous answers of the
+    earlier updates stay available in a log, for the stability of the answer.
+
+    Input ports: ``residuals`` (6+n, the observer's), ``joint_positions``
+    (n, rad), ``base_attitude`` (4, quaternion of ``R_WB``),
+    ``base_position`` (3, m, in W), ``contact`` (1, the detector's flag),
+    ``detection_time`` (1, s).
+    Output ports: ``status`` (1: ``STATUS``: 0 not run, 1 isolated,
+    2 ambiguous, 3 no_fit); ``body`` (1, index into ``locator.bodies``: 0
+    the base, i link i; -1 none); ``point_in_body`` (3, m, body frame),
+    ``point_in_base`` (3, m, in B), ``point_in_world`` (3, m, in W at the
+    measured base pose), ``force_in_world`` (3, N, the mean force over the
+    window): NaN unless isolated; ``chi2`` (1, the best body's mismatch
+    squared in noise units), ``margin`` (1, the runner-up's, in noise
+    standard deviations), ``point_sigma`` (1, m, largest standard deviation
+    of the point along the surface), ``window`` (1, s of data averaged);
+    ``candidate_bodies`` (b, the bodies of an ambiguous answer best first,
+    or the isolated body; -1 pads), ``candidate_points_in_world`` (3b, m),
+    ``candidate_margins`` (b); ``noise_covariance`` ((3+n)^2, the
+    covariance of the mean rows the last answer used, row-major).
+    """
+
+    def __init__(self, locator: ContactLocator, sample_period: float, calibration_window=(0.5, 2.0),
+                 method: str = "surface_fit", settling_time: float = 0.15, period: float = 0.05,
+                 noise_bandwidth: float = 0.15, noise_shrinkage: float = 0.5, noise_floor: float = 1e-4):
+        super().__init__()
+        self.set_name("contact_isolator")
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if not sample_period > 0 or not period >= sample_period:
+            raise ValueError(f"need sample_period > 0 and period >= sample_period, got {sample_period}, {period}")
+        start, end = calibration_window
+        if not 0 <= start < end:
+            raise ValueError(f"calibration_window must be [start, end) with 0 <= start < end, got {calibration_window}")
+        self.locator, self.method = locator, method
+        self.sample_period, self.period, self.settling_time = sample_period, period, settling_time
+        self._every = max(1, int(round(period / sample_period)))
+        self._window = (start, end)
+        self._bandwidth = max(0, int(round(noise_bandwidth / sample_period)))
+        self._shrinkage, self._floor = noise_shrinkage, noise_floor
+        n = locator.dynamics.n
+        m, b = 3 + n, len(locator.bodies)
+        self._n, self._m, self._b = n, m, b
+        self._capacity = int(np.ceil((end - start) / sample_period)) + 1
+        self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
+        self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
+        self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
+        self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
+        self.contact_port = self.DeclareVectorInputPort("contact", 1)
+        self.detection_time_port = self.DeclareVectorInputPort("detection_time", 1)
+        # One group per quantity.
+        self._calibration = self.DeclareDiscreteState(np.zeros(self._capacity * m + 1))  # samples, count
+        self._noise = self.DeclareDiscreteState(np.full(m * m + 1, np.nan))  # long-run covariance, then count
+        self._accumulated = self.DeclareDiscreteState(np.r_[-1.0, 0.0, np.zeros(6 + 2 * n)])  # t_detect, count, sums
+        self._answer = self.DeclareDiscreteState(np.r_[0.0, -1.0, np.full(12, np.nan), np.nan, np.nan, np.nan, 0.0])
+        self._candidates = self.DeclareDiscreteState(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
+        self._answer_noise = self.DeclareDiscreteState(np.full(m * m, np.nan))
+        self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
+        layout = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_base": (5, 8),
+                  "point_in_world": (8, 11), "force_in_world": (11, 14), "chi2": (14, 15), "margin": (15, 16),
+                  "point_sigma": (16, 17), "window": (17, 18)}
+        for name, (lo, hi) in layout.items():
+            self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._answer, lo, hi),
+                                         prerequisites_of_calc={self.discrete_state_ticket(self._answer)})
+        for name, (lo, hi) in {"candidate_bodies": (0, b), "candidate_points_in_world": (b, 4 * b),
+                               "candidate_margins": (4 * b, 5 * b)}.items():
+            self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._candidates, lo, hi),
+                                         prerequisites_of_calc={self.discrete_state_ticket(self._candidates)})
+        self.DeclareStateOutputPort("noise_covariance", self._answer_noise)
+
+    def _slice(self, group, lo, hi):
+        def calc(context, output):
+            output.SetFromVector(context.get_discrete_state(group).get_value()[lo:hi])
+        return calc
+
+    def calibrated_noise(self, context) -> np.ndarray | None:
+        """The long-run covariance per sample of the decoupled rows, once calibrated."""
+        x = context.get_discrete_state(self._noise).get_value()
+        return None if np.isnan(x[-1]) else x[:-1].reshape(self._m, self._m)
+
+    def _update(self, context, discrete_state) -> None:
+        t = context.get_time()
+        residuals = self.residuals_port.Eval(context)
+        start, end = self._window
+        noise = context.get_discrete_state(self._noise).get_value()
+        if np.isnan(noise[-1]):
+            cal = context.get_discrete_state(self._calibration).get_value()
+            count = int(cal[-1])
+            if start <= t < end and count < self._capacity and np.all(np.isfinite(residuals[3:])):
+                new = cal.copy()
+                new[count * self._m:(count + 1) * self._m] = residuals[3:]
+                new[-1] = count + 1
+                discrete_state.get_mutable_vector(self._calibration).SetFromVector(new)
+            elif t >= end:
+                if count < 2:
+                    raise RuntimeError("contact_isolator: fewer than two finite residual samples in the "
+                                       f"calibration window [{start}, {end}) s")
+                samples = cal[:count * self._m].reshape(count, self._m)
+                S = long_run_covariance(samples, self._bandwidth, self._shrinkage)
+                discrete_state.get_mutable_vector(self._noise).SetFromVector(np.r_[S.ravel(), count])
+                noise = np.r_[S.ravel(), count]
+        acc = context.get_discrete_state(self._accumulated).get_value().copy()
+        if self.contact_port.Eval(context)[0] < 0.5:
+            # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
+            used = context.get_discrete_state(self._answer).get_value()[17]
+            if acc[1] == 0 or round(used / self.sample_period) >= acc[1]:
+                return
+        else:
+            detected = self.detection_time_port.Eval(context)[0]
+            if t - detected < self.settling_time - 1e-12:
+                return
+            if np.isnan(noise[-1]):
+                raise RuntimeError(f"contact_isolator: a contact was detected at {detected} s, before the end of the "
+                                   f"calibration window [{start}, {end}) s that measures the residual noise")
+            q = self.joint_positions_port.Eval(context)
+            if not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
+                return  # a bad sample is left out of the mean
+            if acc[0] != detected:
+                acc[:] = 0.0
+                acc[0] = detected
+            if acc[1] > 0:
+                # The decay after the contact ends (and the weak ends of a varying force) would pull the mean
+                # force down and carry little about the point: samples below half the mean so far are left out.
+                mean = acc[5:8 + self._n] / acc[1]
+                if residuals[3:] @ mean < 0.5 * (mean @ mean):
+                    return
+            acc[1] += 1
+            acc[2:8 + self._n] += residuals
+            acc[8 + self._n:] += q
+            discrete_state.get_mutable_vector(self._accumulated).SetFromVector(acc)
+            if int(round((t - detected - self.settling_time) / self.sample_period)) % self._every:
+                return
+        quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
+        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(position))):
+            return
+        count = acc[1]
+        covariance = noise[:-1].reshape(self._m, self._m) / count + self._floor ** 2 * np.eye(self._m)
+        result = self.locator.isolate(acc[2:8 + self._n] / count, acc[8 + self._n:] / count, covariance, self.method)
+        R = rotation_matrix(quat)
+        answer = np.r_[STATUS[result.status], result.body, result.point_in_body, result.point_in_base,
+                       R @ result.point_in_base + position, R @ result.force_in_base, result.chi2, result.margin,
+                       result.point_sigma_m, count * self.sample_period]
+        discrete_state.get_mutable_vector(self._answer).SetFromVector(answer)
+        listed = result.ambiguous if result.status == "ambiguous" else (
+            result.candidates[:1] if result.status == "isolated" else ())
+        candidates = np.r_[np.full(self._b, -1.0), np.full(4 * self._b, np.nan)]
+        for k, c in enumerate(listed):
+            candidates[k] = c.body
+            candidates[self._b + 3 * k:self._b + 3 * k + 3] = R @ c.point_in_base + position
+            candidates[4 * self._b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
+        discrete_state.get_mutable_vector(self._candidates).SetFromVector(candidates)
+        discrete_state.get_mutable_vector(self._answer_noise).SetFromVector(covariance.ravel())
