@@ -21,7 +21,7 @@ the machine is shared):
    ``CalcMassMatrix`` + ``CalcBiasTerm`` in the same process;
 3. the same per-sample cost for generated chain arms of 3, 7, 14 and 28
    joints, with the fitted growth exponent (least squares on log-log);
-4. one isolation call on the 7-joint robot, both methods;
+4. one isolation update on the 7-joint robot (one contact per body, settled-window noise), per method;
 5. the framework floor of the design: the same two measurements with
    every one of our blocks replaced by a block that computes nothing
    (``NullBlock``: a periodic update copying its input, a state output, and
@@ -407,27 +407,37 @@ def paper_robot_per_sample(repeats: int, count: int = 400) -> dict:
 
 
 def isolation_costs(repeats: int) -> dict:
-    from pydrake.systems.framework import DiagramBuilder
+    """One isolation update on the paper robot, per method: microseconds per call.
 
-    from diagrams.robot import add_orbital_plant
-    from observers.contact_isolation import ContactLocator
+    Eight contacts, one on each body (the base and links 1-7), drawn by the
+    isolation study's sampler at the Fig. 5 ``q0``, with residual noise of
+    the settled-window mean (0.011 N m per row, about what the study's
+    windows average to) and that noise covariance.
+    """
+    from diagrams.isolation_study import study_locator, surface_contact
     from observers.dynamics import contact_map
 
-    builder = DiagramBuilder()
-    plant, scene_graph, robot = add_orbital_plant(builder)
-    locator = ContactLocator(plant, scene_graph, robot)
+    locator = study_locator("paper_robot")
     q = np.radians([0, 40, 0, 110, 0, 45, 0])
-    point = np.array([-0.0409, -0.0439, 0.65])
-    residuals = contact_map(locator.dynamics, q, plant.GetBodyByName("link4"), point, "centroid_joints") @ np.r_[
-        -10.0, 5.0, 8.0, 0.0, 0.0, 0.0]
+    rng = np.random.default_rng(0)
+    sigma = 0.011
+    covariance = sigma ** 2 * np.eye(locator.m)
+    cases = []
+    for i, name in enumerate(locator.body_names):
+        point, direction = surface_contact(rng, locator, name, q)
+        R = locator.dynamics.body_pose_in_base(q, locator.bodies[i]).rotation().matrix()
+        residuals = contact_map(locator.dynamics, q, locator.bodies[i], point, "centroid_joints") @ np.r_[
+            12.0 * R @ direction, 0.0, 0.0, 0.0]
+        residuals[3:] += rng.normal(0, sigma, locator.m)
+        cases.append(residuals)
     out = {}
-    for method in ("decoupled", "all_residuals"):
+    for method in ("surface_fit", "decoupled", "all_residuals"):
         times = []
         for _ in range(repeats):
             start = time.process_time()
-            for _ in range(20):
-                locator.isolate(residuals, q, method)
-            times.append((time.process_time() - start) / 20 * 1e6)
+            for residuals in cases:
+                locator.isolate(residuals, q, covariance, method)
+            times.append((time.process_time() - start) / len(cases) * 1e6)
         out[method] = spread(times)
     return out
 

@@ -63,7 +63,7 @@ from observers.contact_isolator import ContactIsolator
 from observers.wrench_estimator import WrenchEstimator
 
 ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
-                 "margin", "point_sigma", "window", "candidate_bodies", "candidate_points_in_world",
+                 "margin", "point_sigma", "window", "answer_time", "candidate_bodies", "candidate_points_in_world",
                  "candidate_margins", "noise_covariance")
 
 
@@ -326,7 +326,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         gains = observer.gains
         slowest = 1.0 / min(gains.moment, gains.joints, gains.force)
         isolator = builder.AddSystem(ContactIsolator(
-            locator, sample_period, (s.detector.calibration_start, s.detector.calibration_end), iso.method,
+            locator, sample_period, gains.joints, (s.detector.calibration_start, s.detector.calibration_end), iso.method,
             settling_time=iso.settling_time_constants * slowest, period=iso.period, noise_bandwidth=3 * slowest))
         builder.Connect(observer.residuals_port, isolator.residuals_port)
         builder.Connect(measurements.joint_positions, isolator.joint_positions_port)

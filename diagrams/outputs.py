@@ -251,8 +251,10 @@ def isolation_metrics(result: SimulationResult) -> dict:
         entry["noiseless_margin"] = noiseless_margin(locator, c.body, c.point, f_B, q, covariance)
         entry["identifiable"] = entry["noiseless_margin"] >= IDENTIFIABLE_MARGIN
         if entry["status"] == "isolated":
-            R, p, _ = _true_configuration(s.model, result["robot_state"][final])
-            truth = true_point_in_world(s.model, result["robot_state"][final], c.body, c.point)
+            # The true point where the body was when the isolator computed its answer.
+            at = min(int(np.searchsorted(t, result["isolator_answer_time"][final, 0] - 1e-9)), len(t) - 1)
+            R, p, _ = _true_configuration(s.model, result["robot_state"][at])
+            truth = true_point_in_world(s.model, result["robot_state"][at], c.body, c.point)
             entry["point_error_m"] = float(np.linalg.norm(R @ result["isolator_point_in_base"][final] + p - truth))
             entry["point_error_world_m"] = float(np.linalg.norm(result["isolator_point_in_world"][final] - truth))
             force_error = np.linalg.norm(result["isolator_force_in_world"][final] - np.mean(

@@ -63,6 +63,7 @@ from observers.residual_noise import chi2_quantile
 METHODS = ("surface_fit", "decoupled", "all_residuals")
 STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
 SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
+EXACT_MARGIN = 10.0  # noise standard deviations: margins up to this are exact, larger ones lower bounds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +91,7 @@ class IsolationResult:
     force_in_base: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
     chi2: float = np.nan
     margin: float = np.nan  # sqrt(chi2 of the runner-up - chi2 of the best), noise standard deviations
+    #                         (exact up to EXACT_MARGIN, a lower bound above)
     point_sigma_m: float = np.nan
     candidates: tuple = ()  # every body that has a fit, best first
     ambiguous: tuple = ()  # with status ambiguous: the candidates within the margin, best first
@@ -227,7 +229,8 @@ class ContactLocator:
         """Pushing force at points ``D`` (from the body origin, in B) with normals ``N`` (in B).
 
         ``Af``, ``Am``: the whitened rows of the body-origin wrench map for
-        force and moment. Returns (chi2, force in B, whitened error vectors).
+        force and moment. Returns (chi2, force in B, whitened error vectors,
+        the whitened force maps at the points, their normal matrices).
         """
         A = Af[None] + np.einsum("ik,nkj->nij", Am, _skews(D))
         G = np.einsum("nki,nkj->nij", A, A) + 1e-12 * np.eye(3)
@@ -239,29 +242,31 @@ class ContactLocator:
             step = (np.maximum(pull, 0.0) / np.sum(N * y, axis=1))[:, None]
             f = f - step * y
         e = np.einsum("nij,nj->ni", A, f) - r
-        return np.sum(e * e, axis=1), f, e
+        return np.sum(e * e, axis=1), f, e, A, G
 
-    def _refine(self, i, Af, Am, r, seeds_L, R, p, near, exposed_only):
+    def _refine(self, i, Af, Am, r, seeds_L, exposed_only, R, p, near):
         """Gauss-Newton on body i's surface from ``seeds_L``: (chi2, points, forces, point sigma).
 
-        ``exposed_only``: steps into buried points are refused (from exposed
-        seeds, it follows the burial boundary); otherwise the steps ignore
-        burial and buried end points get an infinite chi2.
+        Variable projection: the force is solved at each point, and the
+        steps move the point along the surface with the Jacobian of the
+        error projected off what a change of force explains. Seeds with
+        ``exposed_only`` refuse steps into buried points (from exposed seeds
+        they follow the burial boundary); the others step freely and get an
+        infinite chi2 if they end buried. ``point sigma``: the largest
+        standard deviation of the point along the surface, from the same
+        Jacobian.
         """
-        Ri, pts = R[i], seeds_L
-        pts, normals, ids = self._project(i, pts)
-        chi2, f, e = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
-        if exposed_only:
-            chi2 = np.where(self._buried(i, pts, ids, R, p, near), np.inf, chi2)
-        h = 1e-5
+        Ri = R[i]
+        pts, normals, ids = self._project(i, seeds_L)
+        chi2, f, e, A, G = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
+        chi2 = np.where(exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         sigma = np.full(len(pts), np.nan)
         step_limit = self.surfaces[i].spacing
         for _ in range(self.iterations):
             t1, t2 = _tangents(normals)
-            n_B = normals @ Ri.T
-            _, _, e1 = self._fit(Af, Am, r, (pts + h * t1) @ Ri.T, n_B)
-            _, _, e2 = self._fit(Af, Am, r, (pts + h * t2) @ Ri.T, n_B)
-            J = np.stack([(e1 - e) / h, (e2 - e) / h], axis=2)
+            # d e / d (point along t) = Am ((R t) x f), less what a change of force explains.
+            J = np.stack([np.cross(t @ Ri.T, f) @ Am.T for t in (t1, t2)], axis=2)
+            J -= np.einsum("nij,njk->nik", A, np.linalg.solve(G, np.einsum("nki,nkj->nij", A, J)))
             H = np.einsum("nki,nkj->nij", J, J)
             sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(H))[:, -1], 0.0))
             delta = -np.linalg.solve(H + 1e-9 * np.eye(2) * np.trace(H, axis1=1, axis2=2)[:, None, None] + 1e-18,
@@ -271,18 +276,19 @@ class ContactLocator:
             improved = np.zeros(len(pts), bool)
             for scale in (1.0, 0.25):
                 trial, trial_n, trial_ids = self._project(i, pts + scale * (delta[:, :1] * t1 + delta[:, 1:] * t2))
-                c, tf, te = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)
-                if exposed_only:
-                    c = np.where(self._buried(i, trial, trial_ids, R, p, near), np.inf, c)
+                c, tf, te, tA, tG = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)
+                c = np.where(exposed_only & self._buried(i, trial, trial_ids, R, p, near), np.inf, c)
                 better = (c < chi2) & ~improved
-                pts, normals, ids = (np.where(better[:, None], trial, pts), np.where(better[:, None], trial_n, normals),
-                                     np.where(better, trial_ids, ids))
-                chi2, f, e = np.where(better, c, chi2), np.where(better[:, None], tf, f), np.where(better[:, None], te, e)
+                keep = better[:, None]
+                pts, normals, ids = np.where(keep, trial, pts), np.where(keep, trial_n, normals), np.where(better, trial_ids, ids)
+                chi2, f, e = np.where(better, c, chi2), np.where(keep, tf, f), np.where(keep, te, e)
+                A, G = np.where(keep[..., None], tA, A), np.where(keep[..., None], tG, G)
                 improved |= better
-            if not improved.any() or np.max(np.linalg.norm(delta, axis=1)) < 1e-6:
+                if improved.all():
+                    break
+            if not improved.any() or np.max(np.linalg.norm(delta[improved], axis=1)) < 1e-7:
                 break
-        if not exposed_only:
-            chi2 = np.where(self._buried(i, pts, ids, R, p, near), np.inf, chi2)
+        chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         return chi2, pts, f, sigma
 
     def _whitening(self, noise_covariance):
@@ -318,13 +324,22 @@ class ContactLocator:
         fits, skipped = [], []
         for i in sorted(bounds, key=bounds.get):
             if fits and bounds[i] > fits[0].chi2 + max(self.ambiguity_margin, 3.0) ** 2:
-                skipped.append(bounds[i])  # cannot be within the margin of the best
+                skipped.append(i)  # it cannot be within the margin of the best
                 continue
             fit = self._body_fit(i, maps[i], r, residuals, q, R, p, near, method)
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
-        return self._decide(fits, min(skipped, default=np.inf))
+        # The margin is set by the runner-up: fit the skipped bodies that could still be it, as long as the
+        # margin is within EXACT_MARGIN (beyond, the reported margin is a lower bound).
+        while skipped and fits and bounds[skipped[0]] < min(fits[1].chi2 if len(fits) > 1 else np.inf,
+                                                            fits[0].chi2 + EXACT_MARGIN ** 2):
+            j = skipped.pop(0)
+            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method)
+            if fit is not None:
+                fits.append(fit)
+                fits.sort(key=lambda c: c.chi2)
+        return self._decide(fits, min((bounds[i] for i in skipped), default=np.inf))
 
     def _body_fit(self, i, maps, r, residuals, q, R, p, near, method) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None."""
@@ -339,21 +354,19 @@ class ContactLocator:
             grid = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, near))
             exposed_seeds = []
             if len(grid):
-                c, _, _ = self._fit(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)
+                c = self._fit(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)[0]
                 order = np.argsort(c)
                 seeds += [surface.points[grid[k]] for k in order[:2]]
                 exposed_seeds = [surface.points[grid[order[0]]]]
             if not seeds:
                 return None
-            runs = [self._refine(i, Af, Am, r, np.array(seeds), R, p, near, exposed_only=False)]
-            if exposed_seeds:
-                runs.append(self._refine(i, Af, Am, r, np.array(exposed_seeds), R, p, near, exposed_only=True))
-            chi2, pts, forces, sigma = (np.concatenate(parts) for parts in zip(*runs))
+            flags = np.r_[np.zeros(len(seeds), bool), np.ones(len(exposed_seeds), bool)]
+            chi2, pts, forces, sigma = self._refine(i, Af, Am, r, np.array(seeds + exposed_seeds), flags, R, p, near)
         else:
             if not seeds:
                 return None
             pts, normals, ids = self._project(i, np.array(seeds))
-            chi2, forces, _ = self._fit(Af, Am, r, pts @ R[i].T, normals @ R[i].T)
+            chi2, forces = self._fit(Af, Am, r, pts @ R[i].T, normals @ R[i].T)[:2]
             chi2 = np.where(self._buried(i, pts, ids, R, p, near), np.inf, chi2)
             sigma = np.full(len(pts), np.nan)
         k = int(np.argmin(chi2))

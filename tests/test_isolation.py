@@ -1,150 +1,285 @@
-"""Contact isolation (Sect. 5): accuracy, ambiguity between links, ill-conditioning."""
+"""Contact isolation (Sect. 5): every exposed point of every body, honest statuses, never a buried point."""
+
+import dataclasses
 
 import numpy as np
 import pytest
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.build import simulate
-from diagrams.isolation_study import LINKS, link_rotation_in_world, surface_contact
+from diagrams.build import build_diagram, simulate
+from diagrams.isolation_study import surface_contact
+from diagrams.outputs import compute_metrics
 from diagrams.robot import add_orbital_plant
-from diagrams.scenario import ContactConfig, ObserverConfig, Scenario, load_scenario
+from diagrams.scenario import (ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig,
+                               Scenario, load_scenario)
 from observers import FreeFloatingDynamics, ObserverGains
 from observers.contact_isolation import ContactLocator
 from observers.dynamics import contact_map
-from observers.geometry import entry_point
 
 Q0_DEG = [0, 40, 0, 110, 0, 45, 0]
-WINDOW, GAP = 0.4, 0.1  # each contact lasts 0.4 s (8 time constants at 20 1/s), 0.1 s apart
+TINY = 1e-4  # N m: a noise level at which only geometry can make two bodies fit alike
 
 
 @pytest.fixture(scope="module")
-def paper_geometry():
+def paper():
     builder = DiagramBuilder()
     plant, scene_graph, robot = add_orbital_plant(builder)
-    return plant, scene_graph, robot, FreeFloatingDynamics(plant, robot)
+    diagram = builder.Build()
+    dynamics = FreeFloatingDynamics(plant, robot)
+    locators = {c: ContactLocator(plant, scene_graph, robot, c, dynamics=dynamics)
+                for c in ("centroid_joints", "base_joints")}
+    return plant, scene_graph, robot, diagram, dynamics, locators
 
 
-@pytest.fixture(scope="module")
-def sequential_contacts(paper_geometry):
-    """Two contacts on every link 2-7, one after the other, ideal sensors and true velocity."""
-    plant, scene_graph, robot, _ = paper_geometry
-    rng = np.random.default_rng(4)
-    contacts = []
-    for k, link_name in enumerate([name for name in LINKS for _ in range(2)]):
-        point, direction = surface_contact(rng, plant, scene_graph, plant.GetBodyByName(link_name))
-        force = rng.uniform(5, 20) * (link_rotation_in_world(link_name, Q0_DEG) @ direction)
-        start = 0.3 + k * (WINDOW + GAP)
-        contacts.append(ContactConfig(link_name, point.tolist(), force.tolist(), [0, 0, 0], start, start + WINDOW))
-    gains = ObserverGains(20, 20, 20)
-    s = Scenario(duration=contacts[-1].end + 0.05, initial_joint_positions_deg=Q0_DEG, contacts=contacts,
-                 observers=[ObserverConfig("cj", "centroid_joints", gains), ObserverConfig("bj", "base_joints", gains)])
-    return simulate(s)
-
-
-@pytest.mark.parametrize("observer, method", [("cj", "decoupled"), ("cj", "all_residuals"), ("bj", "all_residuals"),
-                                              ("bj", "decoupled")])
-def test_isolation_on_every_link_is_exact_without_noise(paper_geometry, sequential_contacts, method, observer):
-    """Both methods on the centroid-joints observer, Sect. 5.1 on the base-joints one.
-
-    Base-joints decoupled rows cannot place a contact on link 2: joint 1's
-    axis passes through the base origin, so its torque repeats the z moment
-    about the base, leaving 4 equations for the line's 5 parameters. Link 2
-    then cannot be ruled out either whenever a wrench on it fits the
-    residuals (here for the contacts on links 2 and 3): those come out
-    ill_conditioned, never as a wrong point."""
-    plant, scene_graph, robot, dyn = paper_geometry
-    r = sequential_contacts
-    locator = ContactLocator(plant, scene_graph, robot, {"cj": "centroid_joints", "bj": "base_joints"}[observer],
-                             dynamics=dyn)
-    q_index = [plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions())).tolist().index(
-        j.position_start()) for j in robot.joints]
-    for c in r.scenario.contacts:
-        i = np.searchsorted(r.t, c.end - 0.01)
-        result = locator.isolate(r[f"{observer}_residuals"][i], r["robot_state"][i][q_index], method)
-        if (observer, method) == ("bj", "decoupled") and c.body in ("link2", "link3"):
-            assert result.status == "ill_conditioned", result
-            assert "link2" in result.ill_conditioned_links and np.all(np.isnan(result.point_in_link))
+def drake_signed_distances(paper, q, point_in_base):
+    """Drake's signed distance from a point (base frame = world at the identity base pose) to every
+    collision geometry, by body name: the independent oracle of burial."""
+    plant, scene_graph, robot, diagram, _, _ = paper
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    for joint, angle in zip(robot.joints, q):
+        joint.set_angle(plant_context, angle)
+    query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    out = {}
+    for d in query.ComputeSignedDistanceToPoint(np.asarray(point_in_base, float)):
+        if inspector.GetProximityProperties(d.id_G) is None:
             continue
-        assert result.status == "isolated", (c.body, result)
-        assert result.link_name == c.body
-        assert np.linalg.norm(result.point_in_link - c.point) < 5e-3, (c.body, result.point_in_link, c.point)
-        quat = r["robot_state"][i][:4]  # the force is compared in the world frame
-        R = RotationMatrix(Quaternion(quat / np.linalg.norm(quat))).matrix()
-        error = np.linalg.norm(R @ result.force_in_base - c.force) / np.linalg.norm(c.force)
-        assert error < 0.02, (c.body, error)
+        name = plant.GetBodyFromFrameId(inspector.GetFrameId(d.id_G)).name()
+        out[name] = min(out.get(name, np.inf), d.distance)
+    return out
 
 
-def test_mismatch_picks_the_right_one_of_two_crossed_links(paper_geometry):
-    """A line of action through link 2 and then link 4; the contact is on link 4."""
-    plant, scene_graph, robot, dyn = paper_geometry
+def pushing_residuals(locator, q, body, point, normal, rng, max_tilt_deg=60.0):
+    """Noiseless residuals of a 5-20 N force at ``point`` of ``body`` pushing into the surface."""
+    dyn = locator.dynamics
+    R = dyn.body_pose_in_base(q, locator.bodies[body]).rotation().matrix()
+    tilt = rng.uniform(0, np.radians(max_tilt_deg))
+    side = rng.normal(size=3)
+    side -= (side @ normal) * normal
+    direction = -np.cos(tilt) * normal + np.sin(tilt) * side / np.linalg.norm(side)
+    force = rng.uniform(5, 20) * (R @ direction)
+    return contact_map(dyn, q, locator.bodies[body], point, locator.coordinates) @ np.r_[force, 0, 0, 0], force
+
+
+def explains(locator, candidate, residuals, q, covariance, sigmas):
+    """Whether a candidate's force at its point reproduces ``residuals`` within ``sigmas`` noise units."""
+    A = contact_map(locator.dynamics, q, locator.bodies[candidate.body], candidate.point_in_body,
+                    locator.coordinates)[3:, :3]
+    W = np.linalg.inv(np.linalg.cholesky(covariance))
+    return np.linalg.norm(W @ (A @ candidate.force_in_base - residuals[3:])) < sigmas
+
+
+def test_noiseless_every_exposed_point_of_every_body_isolates_or_is_honestly_ambiguous(paper):
+    """A grid of exposed points on the base and every link, at q0 and two other configurations.
+
+    Each isolates to the right body within 1 mm, or comes back ambiguous with the right body among
+    the candidates, and then the runner-up really explains the residuals (its own force at its own
+    point reproduces them within the margin). Never a wrong isolated body, never no_fit, never a
+    point inside another body (Drake's signed distance)."""
+    locator = paper[5]["centroid_joints"]
+    rng = np.random.default_rng(3)
+    covariance = TINY ** 2 * np.eye(locator.m)
+    configurations = [np.radians(Q0_DEG)] + [np.radians(Q0_DEG) + rng.normal(0, np.radians(20), 7) for _ in range(2)]
+    counts = {"isolated": 0, "ambiguous": 0}
+    ambiguous = []
+    for q in configurations:
+        for i, name in enumerate(locator.body_names):
+            surface = locator.surfaces[i]
+            exposed = np.flatnonzero(locator.exposed(i, surface.points, q))
+            for k in exposed[np.linspace(0, len(exposed) - 1, 12).astype(int)]:
+                point, normal = surface.points[k], surface.normals[k]
+                assert min([d for b, d in drake_signed_distances(paper, q, locator._poses(q)[0][i] @ point
+                                                                + locator._poses(q)[1][i]).items() if b != name],
+                           default=np.inf) > -1e-9, "an exposed grid point is inside another body"
+                residuals, _ = pushing_residuals(locator, q, i, point, normal, rng)
+                result = locator.isolate(residuals, q, covariance)
+                assert result.status in counts, (name, result.status, result.chi2)
+                counts[result.status] += 1
+                if result.status == "isolated":
+                    assert result.body_name == name, (name, result.body_name, result.margin)
+                    assert np.linalg.norm(result.point_in_body - point) < 1e-3, (name, result.point_in_body, point)
+                    returned = [result.candidates[0]]
+                else:
+                    names = [c.body_name for c in result.ambiguous]
+                    assert name in names, (name, names)
+                    assert all(explains(locator, c, residuals, q, covariance, locator.ambiguity_margin + 1e-6)
+                               for c in result.ambiguous)
+                    ambiguous.append((name, tuple(names)))
+                    returned = result.ambiguous
+                for c in returned:
+                    distances = drake_signed_distances(paper, q, c.point_in_base)
+                    assert min([d for b, d in distances.items() if b != c.body_name], default=np.inf) > -1e-6
+                    assert abs(distances[c.body_name]) < 1e-6  # on its own body's surface
+    total = sum(counts.values())
+    assert total == 3 * 8 * 12
+    # Geometry, not noise: only where another body's force reproduces the residuals to 2e-4 N m.
+    assert counts["ambiguous"] <= 0.05 * total, ambiguous
+    print(f"noiseless grid: {counts}, ambiguous by geometry: {ambiguous}")
+
+
+def test_eq32_ranks_centroid_joints_full_base_joints_deficient_on_links_1_and_2(paper):
+    """The transformed joint torques beyond the contact see the force: rank 6 on every link with the
+    centroid-joints rows; the base-joints rows have rank 3 on link 1 and 4 on link 2."""
+    locators = paper[5]
     q = np.radians(Q0_DEG)
-    pose = {name: dyn.body_pose_in_base(q, plant.GetBodyByName(name)) for name in ("link2", "link4")}
-    through = pose["link2"].multiply(np.array([0, 0, 0.65]))  # on link 2's axis, mid-length
-    axis4, origin4 = pose["link4"].rotation().matrix()[:, 2], pose["link4"].translation()
-    centre4 = origin4 + 0.65 * axis4
-    towards = through - centre4
-    normal = towards - (towards @ axis4) * axis4
-    point_B = centre4 + 0.06 * normal / np.linalg.norm(normal)  # link 4's surface, facing link 2
-    direction = (point_B - through) / np.linalg.norm(point_B - through)
-    force = 12.0 * direction
-    point_L = pose["link4"].inverse().multiply(point_B)
-    for coordinates in ("centroid_joints", "base_joints"):
-        locator = ContactLocator(plant, scene_graph, robot, coordinates, dynamics=dyn)
-        residuals = contact_map(dyn, q, plant.GetBodyByName("link4"), point_L, coordinates) @ np.r_[force, 0, 0, 0]
-        # The line does cross link 2 before link 4.
-        R2, p2 = pose["link2"].rotation().matrix(), pose["link2"].translation()
-        assert entry_point(R2.T @ (point_B - p2), R2.T @ direction, locator.shapes[1]) is not None
-        for method in ("all_residuals", "decoupled"):
-            result = locator.isolate(residuals, q, method)
-            assert result.status == "isolated" and result.link_name == "link4", (coordinates, method, result)
-            assert np.linalg.norm(result.point_in_link - point_L) < 1e-6
+
+    def singular_values(coordinates, body):
+        loc = locators[coordinates]
+        A = contact_map(loc.dynamics, q, loc.bodies[loc.body_names.index(body)], np.zeros(3), coordinates)[3:]
+        return np.linalg.svd(A, compute_uv=False)
+
+    for body in ("link1", "link2", "link3", "link4", "link5", "link6", "link7"):
+        s = singular_values("centroid_joints", body)
+        assert s[-1] / s[0] > 1e-3, (body, s[0] / s[-1])
+    conditions = [singular_values("centroid_joints", b)[0] / singular_values("centroid_joints", b)[-1]
+                  for b in ("link1", "link2", "link3")]
+    assert 10 < conditions[0] < 25 and 20 < conditions[1] < 45 and 40 < conditions[2] < 90, conditions
+    for body, rank in (("link1", 3), ("link2", 4)):
+        s = singular_values("base_joints", body)
+        assert np.sum(s > 1e-9 * s[0]) == rank, (body, s)
 
 
-def test_rank_deficient_eq32_gives_ill_conditioned_not_a_point(paper_geometry):
-    """Search configurations for a small singular value of eq. 32 for the true link."""
-    plant, scene_graph, robot, dyn = paper_geometry
-    locator = ContactLocator(plant, scene_graph, robot, "centroid_joints", dynamics=dyn)
-    link = plant.GetBodyByName("link3")
-    rng = np.random.default_rng(11)
-
-    def rank5_ratio(q):  # sigma_5 / sigma_1 of eq. 32's matrix for link 3
-        s = np.linalg.svd(contact_map(dyn, q, link, np.zeros(3), "centroid_joints")[3:], compute_uv=False)
-        return s[4] / s[0]
-
-    # Joint 2 at zero puts the axes of joints 1 and 3 on one line; search the rest at random, then locally.
-    candidates = [np.r_[rng.uniform(-np.pi, np.pi), 0.0, rng.uniform(-np.pi, np.pi, 5)] for _ in range(100)]
-    q = min(candidates, key=rank5_ratio)
-    step = 0.3
-    for k in range(600):
-        trial = q + rng.normal(scale=step, size=7)
-        trial[1] = 0.0
-        if rank5_ratio(trial) < rank5_ratio(q):
-            q = trial
-        elif k % 50 == 49:
-            step *= 0.6
-    best = (rank5_ratio(q), q)
-    ratio, q = best
-    assert ratio < 1 / locator.max_condition  # the search found a rank-deficient configuration
-    point, direction = surface_contact(np.random.default_rng(2), plant, scene_graph, link)
-    R_BL = dyn.body_pose_in_base(q, link).rotation().matrix()
-    residuals = contact_map(dyn, q, link, point, "centroid_joints") @ np.r_[10.0 * R_BL @ direction, 0, 0, 0]
-    result = locator.isolate(residuals, q, "decoupled")
-    assert result.status == "ill_conditioned", result
-    assert "link3" in result.ill_conditioned_links
-    assert np.all(np.isnan(result.point_in_link)) and result.link == -1
+def test_base_joints_rank_deficiency_gives_ambiguous_never_a_wrong_point(paper):
+    """Base-joints rows on links 1 and 2: many points fit, so the answer lists candidates or, if
+    isolated, is the right body."""
+    locator = paper[5]["base_joints"]
+    rng = np.random.default_rng(8)
+    q = np.radians(Q0_DEG)
+    covariance = 0.01 ** 2 * np.eye(locator.m)
+    statuses = []
+    for name in ("link1", "link2"):
+        i = locator.body_names.index(name)
+        surface = locator.surfaces[i]
+        exposed = np.flatnonzero(locator.exposed(i, surface.points, q))
+        for k in exposed[:: max(1, len(exposed) // 6)]:
+            residuals, _ = pushing_residuals(locator, q, i, surface.points[k], surface.normals[k], rng)
+            result = locator.isolate(residuals, q, covariance)
+            statuses.append(result.status)
+            assert result.status != "no_fit"
+            if result.status == "isolated":
+                assert result.body_name == name
+            else:
+                assert name in [c.body_name for c in result.ambiguous]
+    assert "ambiguous" in statuses
 
 
-def test_paper_fig5_detects_isolates_and_estimates(tmp_path):
-    """Sect. 6.4 with paper noise: correct link, point within the paper's 4 cm, detection within 50 ms."""
-    from diagrams.outputs import compute_metrics
+def test_a_torque_or_two_contacts_is_no_fit_not_a_point(paper):
+    """Residuals that no single pushing force explains: a pure torque on link 4, and two forces far apart."""
+    locator = paper[5]["centroid_joints"]
+    q = np.radians(Q0_DEG)
+    covariance = 0.01 ** 2 * np.eye(locator.m)
+    link4, link2 = (locator.bodies[locator.body_names.index(b)] for b in ("link4", "link2"))
+    torque = contact_map(locator.dynamics, q, link4, np.array([0, 0, 0.65]), "centroid_joints") @ [0, 0, 0, 3, -2, 1]
+    two = (contact_map(locator.dynamics, q, link4, np.array([0.06, 0, 1.2]), "centroid_joints") @ [0, 8, -6, 0, 0, 0]
+           + contact_map(locator.dynamics, q, link2, np.array([0.08, 0, 0.3]), "centroid_joints") @ [-9, 0, 4, 0, 0, 0])
+    for residuals in (torque, two):
+        result = locator.isolate(residuals, q, covariance)
+        assert result.status == "no_fit", result
+        assert np.all(np.isnan(result.point_in_body))
 
+
+def test_paper_methods_score_with_the_same_noise_model(paper):
+    """Sects. 5.1 and 5.2 as options: noiseless, their entry points are the true point."""
+    locator = paper[5]["centroid_joints"]
+    q = np.radians(Q0_DEG)
+    i = locator.body_names.index("link4")
+    point = np.array([-0.0409, -0.0439, 0.65])
+    force = np.array([-10.0, 5.0, 8.0])
+    residuals = contact_map(locator.dynamics, q, locator.bodies[i], point, "centroid_joints") @ np.r_[force, 0, 0, 0]
+    for method in ("decoupled", "all_residuals", "surface_fit"):
+        result = locator.isolate(residuals, q, TINY ** 2 * np.eye(locator.m), method)
+        assert result.status == "isolated" and result.body_name == "link4", (method, result)
+        assert np.linalg.norm(result.point_in_body - point) < 1e-6, method
+        assert np.allclose(result.force_in_base, force, atol=1e-6), method
+
+
+def test_study_sampler_draws_exposed_points_and_pushing_forces(paper):
+    """Every body including the base; Drake's signed distance says no point is inside another body."""
+    plant, scene_graph, robot, diagram, dynamics, locators = paper
+    locator = locators["centroid_joints"]
+    rng = np.random.default_rng(12)
+    q = np.radians(Q0_DEG)
+    for name in locator.body_names:
+        i = locator.body_names.index(name)
+        X = dynamics.body_pose_in_base(q, locator.bodies[i])
+        for _ in range(10):
+            point, direction = surface_contact(rng, locator, name, q)
+            distances = drake_signed_distances(paper, q, X.multiply(point))
+            assert abs(distances[name]) < 1e-9
+            assert min([d for b, d in distances.items() if b != name], default=np.inf) > -1e-9
+            # Pushes into the surface: a small step along the force goes inside the body.
+            inside = drake_signed_distances(paper, q, X.multiply(point + 1e-4 * direction))[name]
+            assert inside < 0, (name, point, direction)
+
+
+def sequential_scenario(bodies_points):
+    """Contacts one after the other, ideal sensors, a detector with fixed thresholds of 0.2 N m (its
+    calibration would set them at its 1e-3 floor, and a release would then take half a second) and
+    the default isolator."""
+    contacts = [ContactConfig(body, list(point), list(force), [0, 0, 0], 2.2 + 0.8 * k, 2.7 + 0.8 * k)
+                for k, (body, point, force) in enumerate(bodies_points)]
+    gains = ObserverGains(20, 20, 20)
+    return Scenario(duration=contacts[-1].end + 0.3, initial_joint_positions_deg=Q0_DEG, contacts=contacts,
+                    observers=[ObserverConfig("cj", "centroid_joints", gains)],
+                    detector=DetectorConfig(observer="cj", thresholds=[1.0] * 3 + [0.2] * 10, calibration_start=0.5,
+                                            calibration_end=2.0),
+                    isolator=IsolatorConfig())
+
+
+def test_diagram_isolates_noiseless_contacts_on_the_base_link1_and_the_wrist(paper):
+    """The whole diagram (detector, averaging, final answer at release), ideal sensors: the right
+    body within 1 mm for contacts on the base, link 1, link 4 and link 7, each its own answer."""
+    locator = paper[5]["centroid_joints"]
+    q = np.radians(Q0_DEG)
+    rng = np.random.default_rng(5)
+    chosen = []
+    for name in ("base", "link1", "link4", "link7"):
+        i = locator.body_names.index(name)
+        point, direction = surface_contact(rng, locator, name, q)
+        R = locator.dynamics.body_pose_in_base(q, locator.bodies[i]).rotation().matrix()
+        chosen.append((name, point, 12.0 * (R @ direction)))
+    s = sequential_scenario(chosen)
+    metrics = compute_metrics(simulate(s))
+    for entry, (name, _, _) in zip(metrics["isolation"]["contacts"], chosen):
+        assert entry["status"] == "isolated" and entry["body"] == name, entry
+        assert entry["point_error_m"] < 1e-3, entry
+        assert entry["force_error_relative"] < 0.02, entry
+        assert entry["stability"] > 0.5, entry
+
+
+def test_isolator_uses_the_observers_perturbed_model():
+    """With model_error the isolator's locator runs on the observer's model, not the plant's."""
+    s = load_scenario("diagrams/scenarios/paper_fig5.yaml")
+    s = dataclasses.replace(s, model_error=ModelErrorConfig(mass_scale=[1.1] * 7))
+    built = build_diagram(s)
+    assert built.locator.dynamics is built.observer_dynamics
+    assert built.observer_dynamics is not built.dynamics
+    q = np.radians(Q0_DEG)
+    # Total mass (Table 1): the arm's 66.7 kg are 10% heavier in the isolator's model.
+    M_model, M_true = built.locator.dynamics.mass_matrix(q), built.dynamics.mass_matrix(q)
+    assert M_model[0, 0] - M_true[0, 0] == pytest.approx(6.67, abs=1e-9)
+    # And its fit differs: the same residuals give another force at the same point.
+    point = np.array([-0.0409, -0.0439, 0.65])
+    link4 = built.dynamics.plant.GetBodyByName("link4")
+    residuals = contact_map(built.dynamics, q, link4, point, "centroid_joints") @ np.r_[-10.0, 5.0, 8.0, 0, 0, 0]
+    exact = ContactLocator(built.plant, built.scene_graph, built.robot, "centroid_joints", dynamics=built.dynamics)
+    f_exact = exact.isolate(residuals, q, TINY ** 2 * np.eye(exact.m)).candidates[0].force_in_base
+    f_model = built.locator.isolate(residuals, q, TINY ** 2 * np.eye(exact.m)).candidates[0].force_in_base
+    assert np.allclose(f_exact, [-10, 5, 8], atol=1e-6) and not np.allclose(f_model, f_exact, atol=1e-3)
+
+
+def test_paper_fig5_detects_isolates_and_estimates():
+    """Sect. 6.4 with paper noise: the right link from all settled data, point within 0.8 cm (the
+    paper reports 4 cm at worst), the margin and point sigma reported, detection within 50 ms."""
     m = compute_metrics(simulate(load_scenario("diagrams/scenarios/paper_fig5.yaml")))
     (detection,) = m["detection"]["contacts"]
     assert detection["delay_s"] is not None and detection["delay_s"] < 0.05
     assert m["detection"]["false_alarms"] == 0
     (iso,) = m["isolation"]["contacts"]
-    assert iso["status"] == "isolated" and iso["correct_link"]
-    assert iso["max_point_error_m"] < 0.04
+    assert iso["status"] == "isolated" and iso["correct_body"], iso
+    assert iso["point_error_m"] < 0.008
+    assert iso["margin"] >= 2.0 and 0 < iso["point_sigma_m"] < 0.02
     assert iso["force_error_relative"] < 0.05
+    assert iso["stability"] == 1.0
