@@ -147,7 +147,7 @@ def detection_metrics(result: SimulationResult) -> dict:
 IDENTIFIABLE_MARGIN = 3.0  # noise standard deviations: a contact the data can tell apart from every other body
 
 
-def _true_configuration(model: str, robot_state: np.ndarray):
+def true_configuration(model: str, robot_state: np.ndarray):
     """(R_WB, p_WB, joint angles) of a logged robot state."""
     from diagrams.contact_forces import _analysis_plant
 
@@ -244,7 +244,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
         # The truth over the averaged window: mean force and joint angles while the contact acted.
         settled = window[(t[window] >= c.start) & (t[window] < c.end)]
         settled = settled if len(settled) else window
-        poses = [_true_configuration(s.model, result["robot_state"][k]) for k in settled]
+        poses = [true_configuration(s.model, result["robot_state"][k]) for k in settled]
         f_B = np.mean([R.T @ result["true_wrench"][k, :3] for (R, _, _), k in zip(poses, settled)], axis=0)
         q = np.mean([qj for _, _, qj in poses], axis=0)
         covariance = result["isolator_noise_covariance"][final].reshape(m, m)
@@ -253,7 +253,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
         if entry["status"] == "isolated":
             # The true point where the body was when the isolator computed its answer.
             at = min(int(np.searchsorted(t, result["isolator_answer_time"][final, 0] - 1e-9)), len(t) - 1)
-            R, p, _ = _true_configuration(s.model, result["robot_state"][at])
+            R, p, _ = true_configuration(s.model, result["robot_state"][at])
             truth = true_point_in_world(s.model, result["robot_state"][at], c.body, c.point)
             entry["point_error_m"] = float(np.linalg.norm(R @ result["isolator_point_in_base"][final] + p - truth))
             entry["point_error_world_m"] = float(np.linalg.norm(result["isolator_point_in_world"][final] - truth))

@@ -95,10 +95,16 @@ def test_isolation_study_writes_cases_summary_and_histogram(tmp_path):
     with open(out / "cases.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2
-    assert set(rows[0]) >= {"true_link", "found_link", "point_error_m", "force_error_N", "detection_delay_s", "status"}
+    assert set(rows[0]) >= {"true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
+                            "point_error_m", "detection_delay_s"}
+    assert all(r["status"] in ("isolated", "ambiguous", "no_fit", "not_run") for r in rows)
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["cases"] == 2 and 0.0 <= summary["correct_link_rate"] <= 1.0
-    assert {"median_point_error_m", "p95_point_error_m", "median_force_error_relative"} <= set(summary)
+    assert summary["cases"] == 2 and 0.0 <= summary["all"]["correct_link_rate"] <= 1.0
+    assert summary["identifiable"]["cases"] + summary["ambiguous_by_geometry"]["cases"] == 2
+    for key in ("correct_link_rate", "median_point_error_m", "p95_point_error_m", "wrong_isolated_rate"):
+        assert key in summary["identifiable"]
+    assert "true_link_in_candidates_rate" in summary["ambiguous_by_geometry"]
+    assert sum(v["cases"] for v in summary["per_link"].values()) == 2
     assert (out / "histogram.png").stat().st_size > 5_000
     assert "2/2 cases" in proc.stderr  # the progress line
 

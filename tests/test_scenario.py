@@ -82,7 +82,14 @@ BAD = {
     "isolator without detector": (VALID + "isolator: {method: decoupled}", r"isolator: needs a detector"),
     "unknown isolation method": (VALID.replace("start: 0.5, end: 1.5", "start: 1.6, end: 1.9") +
                                  "detector: {observer: cj, calibration_start: 0.2, calibration_end: 1.0}\nisolator: {method: guess}",
-                                 r"isolator\.method: must be one of all_residuals, decoupled"),
+                                 r"isolator\.method: must be one of surface_fit, decoupled, all_residuals; got 'guess'"),
+    "isolator calibration over a contact": (VALID + "detector: {observer: cj, thresholds: [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1], "
+                                            "calibration_start: 0.2, calibration_end: 1.0}\nisolator: {}",
+                                            r"detector\.calibration_end: the calibration window overlaps contacts\[0\]"
+                                            r".*the isolator needs it contact-free"),
+    "bad ambiguity margin": (VALID.replace("start: 0.5, end: 1.5", "start: 1.6, end: 1.9") +
+                             "detector: {observer: cj, calibration_start: 0.2, calibration_end: 1.0}\n"
+                             "isolator: {ambiguity_margin: -1}", r"isolator\.ambiguity_margin: must be"),
     "wrong threshold count": (VALID + "detector: {observer: cj, thresholds: [1, 2]}", r"detector\.thresholds: expected 13 values"),
     "zero joint speed": ("joint_motions: [{joint: 1, max_velocity_deg: 0}]", r"joint_motions\[0\]\.max_velocity_deg: must be a positive"),
 }
