@@ -676,6 +676,16 @@ def _validate_sect7(s: Scenario, n: int) -> None:
     _vector3(e.joint_torque_error.gravity, "model_error.joint_torque_error.gravity")
 
 
+def _check_calibration_window(s: Scenario, d: DetectorConfig, why: str) -> None:
+    if not 0 <= d.calibration_start < d.calibration_end <= s.duration:
+        raise ScenarioError(f"detector.calibration_end: the window [{d.calibration_start}, {d.calibration_end}) s "
+                            f"must lie in the run (0 to {s.duration} s)")
+    for i, c in enumerate(s.contacts):
+        if c.start < d.calibration_end and c.end > d.calibration_start:
+            raise ScenarioError(f"detector.calibration_end: the calibration window overlaps contacts[{i}] "
+                                f"({c.start} to {c.end} s); {why}")
+
+
 def _validate_detection(s: Scenario, observer_names, n: int) -> None:
     d, iso = s.detector, s.isolator
     if iso is not None and d is None:
@@ -700,13 +710,7 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
         if any(not t > 0 for t in d.thresholds[3 if d.channels == "decoupled" else 0:]):
             raise ScenarioError("detector.thresholds: must be positive on the monitored channels")
     else:
-        if not 0 <= d.calibration_start < d.calibration_end <= s.duration:
-            raise ScenarioError(f"detector.calibration_end: the window [{d.calibration_start}, {d.calibration_end}) s "
-                                f"must lie in the run (0 to {s.duration} s)")
-        for i, c in enumerate(s.contacts):
-            if c.start < d.calibration_end and c.end > d.calibration_start:
-                raise ScenarioError(f"detector.calibration_end: the calibration window overlaps contacts[{i}] "
-                                    f"({c.start} to {c.end} s); it must be contact-free")
+        _check_calibration_window(s, d, "it must be contact-free")
     if iso is not None:
         from observers.contact_isolation import METHODS
 
@@ -723,10 +727,4 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
         _positive(iso.max_condition, "isolator.max_condition", "-")
         # The isolator measures the residual noise in the detector's calibration window, even with
         # given thresholds.
-        if not 0 <= d.calibration_start < d.calibration_end <= s.duration:
-            raise ScenarioError(f"detector.calibration_end: the window [{d.calibration_start}, {d.calibration_end}) s "
-                                f"must lie in the run (0 to {s.duration} s): the isolator measures the noise there")
-        for i, c in enumerate(s.contacts):
-            if c.start < d.calibration_end and c.end > d.calibration_start:
-                raise ScenarioError(f"detector.calibration_end: the calibration window overlaps contacts[{i}] "
-                                    f"({c.start} to {c.end} s); the isolator needs it contact-free")
+        _check_calibration_window(s, d, "the isolator needs it contact-free to measure the noise")

@@ -63,7 +63,8 @@ from observers.residual_noise import chi2_quantile
 METHODS = ("surface_fit", "decoupled", "all_residuals")
 STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
 SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
-EXACT_MARGIN = 10.0  # noise standard deviations: margins up to this are exact, larger ones lower bounds
+EXACT_MARGIN = 5.0  # noise standard deviations: margins up to this are exact, larger ones lower bounds
+CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,36 +261,42 @@ class ContactLocator:
         pts, normals, ids = self._project(i, seeds_L)
         chi2, f, e, A, G = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
         chi2 = np.where(exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
-        sigma = np.full(len(pts), np.nan)
         step_limit = self.surfaces[i].spacing
         for _ in range(self.iterations):
-            t1, t2 = _tangents(normals)
-            # d e / d (point along t) = Am ((R t) x f), less what a change of force explains.
-            J = np.stack([np.cross(t @ Ri.T, f) @ Am.T for t in (t1, t2)], axis=2)
-            J -= np.einsum("nij,njk->nik", A, np.linalg.solve(G, np.einsum("nki,nkj->nij", A, J)))
+            J, t1, t2 = self._surface_jacobian(Am, Ri, normals, f, A, G)
             H = np.einsum("nki,nkj->nij", J, J)
-            sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(H))[:, -1], 0.0))
             delta = -np.linalg.solve(H + 1e-9 * np.eye(2) * np.trace(H, axis1=1, axis2=2)[:, None, None] + 1e-18,
                                      np.einsum("nki,nk->ni", J, e)[..., None])[..., 0]
             norm = np.linalg.norm(delta, axis=1, keepdims=True)
             delta *= np.minimum(1.0, step_limit / np.maximum(norm, 1e-300))
-            improved = np.zeros(len(pts), bool)
+            improved, gain = np.zeros(len(pts), bool), np.zeros(len(pts))
             for scale in (1.0, 0.25):
                 trial, trial_n, trial_ids = self._project(i, pts + scale * (delta[:, :1] * t1 + delta[:, 1:] * t2))
                 c, tf, te, tA, tG = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)
                 c = np.where(exposed_only & self._buried(i, trial, trial_ids, R, p, near), np.inf, c)
                 better = (c < chi2) & ~improved
                 keep = better[:, None]
+                gain = np.where(better, chi2 - c, gain)
                 pts, normals, ids = np.where(keep, trial, pts), np.where(keep, trial_n, normals), np.where(better, trial_ids, ids)
                 chi2, f, e = np.where(better, c, chi2), np.where(keep, tf, f), np.where(keep, te, e)
                 A, G = np.where(keep[..., None], tA, A), np.where(keep[..., None], tG, G)
                 improved |= better
                 if improved.all():
                     break
-            if not improved.any() or np.max(np.linalg.norm(delta[improved], axis=1)) < 1e-7:
+            if np.all(np.where(np.isfinite(gain), gain, np.inf) < CONVERGED_CHI2 * np.maximum(1.0, chi2)):
                 break
+        J = self._surface_jacobian(Am, Ri, normals, f, A, G)[0]
+        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(np.einsum("nki,nkj->nij", J, J)))[:, -1], 0.0))
         chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         return chi2, pts, f, sigma
+
+    @staticmethod
+    def _surface_jacobian(Am, Ri, normals, f, A, G):
+        """d(error)/d(point along two surface tangents), less what a change of force explains."""
+        t1, t2 = _tangents(normals)
+        J = np.stack([np.cross(t @ Ri.T, f) @ Am.T for t in (t1, t2)], axis=2)
+        J -= np.einsum("nij,njk->nik", A, np.linalg.solve(G, np.einsum("nki,nkj->nij", A, J)))
+        return J, t1, t2
 
     def _whitening(self, noise_covariance):
         if noise_covariance is None:
@@ -313,33 +320,61 @@ class ContactLocator:
         r = W @ residuals[3:]
         R, p = self._poses(q)
         near = self._neighbours(R, p)
-        maps, bounds = {}, {}
-        for i, body in enumerate(self.bodies):
-            if self.surfaces[i].shapes:
-                A = contact_map(self.dynamics, q, body, np.zeros(3), self.coordinates)[3:]
-                maps[i] = (A, W @ A)
-                # No pure force on body i fits better than the best wrench at its origin.
-                U = np.linalg.svd(maps[i][1], full_matrices=False)[0]
-                bounds[i] = float(r @ r - np.sum((U.T @ r) ** 2))
-        fits, skipped = [], []
-        for i in sorted(bounds, key=bounds.get):
-            if fits and bounds[i] > fits[0].chi2 + max(self.ambiguity_margin, 3.0) ** 2:
-                skipped.append(i)  # it cannot be within the margin of the best
-                continue
-            fit = self._body_fit(i, maps[i], r, residuals, q, R, p, near, method)
-            if fit is not None:
-                fits.append(fit)
-                fits.sort(key=lambda c: c.chi2)
-        # The margin is set by the runner-up: fit the skipped bodies that could still be it, as long as the
-        # margin is within EXACT_MARGIN (beyond, the reported margin is a lower bound).
-        while skipped and fits and bounds[skipped[0]] < min(fits[1].chi2 if len(fits) > 1 else np.inf,
-                                                            fits[0].chi2 + EXACT_MARGIN ** 2):
-            j = skipped.pop(0)
+        bodies = [i for i in range(len(self.bodies)) if self.surfaces[i].shapes]
+        maps = {}
+        for i in bodies:
+            A = contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates)[3:]
+            maps[i] = (A, W @ A)
+        # The best pure force on any line, per body: a lower bound on its surface fit, and that fit itself
+        # when the line enters the body's exposed surface (the residuals depend on the line only).
+        chi2_line, wrenches, solved = pure_force_fits(np.array([maps[i][1] for i in bodies]), r)
+        bounds = dict(zip(bodies, chi2_line))
+        fits, pending = [], []
+        for k, i in enumerate(bodies):
+            exact = self._line_candidate(i, wrenches[k], chi2_line[k], R, p, near) \
+                if method == "surface_fit" and solved[k] else None
+            if exact is not None:
+                fits.append(exact)
+            else:
+                pending.append(i)
+        fits.sort(key=lambda c: c.chi2)
+        pending.sort(key=bounds.get)
+        # The others need a search of their surface, if they can matter: be the best, or within the
+        # margin of it (EXACT_MARGIN: margins up to it are exact, larger ones lower bounds).
+        while pending and (not fits or bounds[pending[0]] < min(
+                fits[1].chi2 if len(fits) > 1 else np.inf,
+                fits[0].chi2 + max(EXACT_MARGIN, self.ambiguity_margin) ** 2)):
+            j = pending.pop(0)
             fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method)
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
-        return self._decide(fits, min((bounds[i] for i in skipped), default=np.inf))
+        result = self._decide(fits, min((bounds[i] for i in pending), default=np.inf))
+        if result.status == "isolated" and not np.isfinite(result.point_sigma_m):
+            result = dataclasses.replace(result, point_sigma_m=self._point_sigma(
+                result.body, maps[result.body][1], r, result.point_in_body, R, p))
+        return result
+
+    def _line_candidate(self, i, wrench, chi2, R, p, near) -> Candidate | None:
+        """Body i's fit from its best line of action, if that line enters its exposed surface."""
+        f, m = wrench[:3], wrench[3:]
+        if f @ f == 0:
+            return None
+        u_L = R[i].T @ (f / np.linalg.norm(f))
+        point = entry_point(R[i].T @ (cross(f, m) / (f @ f)), u_L, self.surfaces[i].shapes)
+        if point is None:
+            return None
+        _, _, shape_ids = self._project(i, point[None])
+        if self._buried(i, point[None], shape_ids, R, p, near)[0]:
+            return None
+        return Candidate(i, self.body_names[i], point, R[i] @ point + p[i], f, float(chi2), np.nan)
+
+    def _point_sigma(self, i, WA, r, point_L, R, p) -> float:
+        """Largest standard deviation of the point along body i's surface (Gauss-Newton covariance)."""
+        pts, normals, _ = self._project(i, np.asarray(point_L, float)[None])
+        _, f, _, A, G = self._fit(WA[:, :3], WA[:, 3:], r, pts @ R[i].T, normals @ R[i].T)
+        J = self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G)[0]
+        return float(np.sqrt(max(np.linalg.eigvalsh(np.linalg.pinv(J[0].T @ J[0]))[-1], 0.0)))
 
     def _body_fit(self, i, maps, r, residuals, q, R, p, near, method) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None."""
@@ -414,6 +449,50 @@ class ContactLocator:
         return IsolationResult("isolated", body=best.body, body_name=best.body_name, point_in_body=best.point_in_body,
                                point_in_base=best.point_in_base, force_in_base=best.force_in_base,
                                point_sigma_m=best.point_sigma_m, **common)
+
+
+_Q = 0.5 * np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))]])  # w' Q w = f . m
+
+
+def pure_force_fits(A: np.ndarray, r: np.ndarray):
+    """The best pure force ``[f; m]`` with ``f . m = 0`` for each map ``A[k]`` (m x 6): ``min |A w - r|``.
+
+    A quadratic program with one quadratic equality: its global minimiser
+    solves ``(A'A + lam Q) w = A'r`` for the one ``lam`` that keeps
+    ``A'A + lam Q`` positive definite and meets the constraint, a root of a
+    decreasing rational function of ``lam`` (the trust-region "secular
+    equation"), found by safeguarded Newton steps, for all ``k`` at once.
+    Returns (chi2, wrenches, solved); ``solved`` is False where the map is
+    rank-deficient or the root lies on the boundary (the "hard case").
+    """
+    M = np.einsum("kij,kil->kjl", A, A)
+    b = np.einsum("kij,i->kj", A, r)
+    scale = np.trace(M, axis1=1, axis2=2)[:, None, None]
+    L = np.linalg.cholesky(M + 1e-12 * scale * np.eye(6))
+    Li = np.linalg.inv(L)
+    mu, V = np.linalg.eigh(Li @ _Q @ np.swapaxes(Li, 1, 2))
+    c = np.einsum("kji,kj->ki", V, np.einsum("kij,kj->ki", Li, b))
+    # M + lam Q > 0 for lam in (-1 / mu_max, -1 / mu_min); mu_min < 0 < mu_max.
+    lo, hi = -1.0 / mu[:, -1], -1.0 / mu[:, 0]
+    lam = np.zeros(len(A))
+    for _ in range(100):
+        d = 1.0 + lam[:, None] * mu
+        terms = mu * c * c / d ** 2
+        g = np.sum(terms, axis=1)
+        done = np.abs(g) <= 1e-13 * np.sum(np.abs(terms), axis=1) + 1e-300
+        if done.all():
+            break
+        dg = -2.0 * np.sum(mu * terms / d, axis=1)
+        lo, hi = np.where(g > 0, lam, lo), np.where(g > 0, hi, lam)
+        step = lam - g / dg
+        lam = np.where(done, lam, np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi)))
+    z = c / (1.0 + lam[:, None] * mu)
+    w = np.einsum("kji,kj->ki", Li, np.einsum("kij,kj->ki", V, z))
+    e = np.einsum("kij,kj->ki", A, w) - r
+    # Rank-deficient maps have a family of solutions, and a root on the boundary leaves the constraint unmet.
+    solved = (np.linalg.cond(M) < 1e10) & (
+        np.abs(np.einsum("ki,ki->k", w[:, :3], w[:, 3:])) <= 1e-6 * (1.0 + np.sum(w * w, axis=1)))
+    return np.sum(e * e, axis=1), w, solved
 
 
 def _skews(D: np.ndarray) -> np.ndarray:

@@ -283,3 +283,32 @@ def test_paper_fig5_detects_isolates_and_estimates():
     assert iso["margin"] >= 2.0 and 0 < iso["point_sigma_m"] < 0.02
     assert iso["force_error_relative"] < 0.05
     assert iso["stability"] == 1.0
+
+
+def test_pure_force_fit_is_the_global_minimum_over_lines():
+    """The secular-equation solution against 300 local searches per case (alternating least squares
+    on the force and a point of its line): never beaten, and a pure force (f . m = 0)."""
+    from observers.contact_isolation import pure_force_fits
+
+    rng = np.random.default_rng(21)
+    A = rng.normal(size=(6, 10, 6))
+    r = rng.normal(size=10)
+    chi2, w, solved = pure_force_fits(A, r)
+    assert solved.all()
+    for k in range(len(A)):
+        f, m = w[k, :3], w[k, 3:]
+        assert abs(f @ m) < 1e-9 * (1 + w[k] @ w[k])
+        assert chi2[k] == pytest.approx(np.sum((A[k] @ w[k] - r) ** 2), rel=1e-9)
+        best = np.inf
+        for _ in range(300):
+            d = rng.normal(size=3)  # a point of the line
+            for _ in range(60):
+                Mf = A[k][:, :3] + A[k][:, 3:] @ np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
+                f = np.linalg.lstsq(Mf, r, rcond=None)[0]
+                Md = -A[k][:, 3:] @ np.array([[0, -f[2], f[1]], [f[2], 0, -f[0]], [-f[1], f[0], 0]])
+                d = np.linalg.lstsq(Md, r - A[k][:, :3] @ f, rcond=None)[0]
+            Mf = A[k][:, :3] + A[k][:, 3:] @ np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
+            f = np.linalg.lstsq(Mf, r, rcond=None)[0]
+            best = min(best, np.sum((Mf @ f - r) ** 2))
+        assert chi2[k] <= best + 1e-9, (k, chi2[k], best)
+        assert chi2[k] == pytest.approx(best, rel=1e-4, abs=1e-9)

@@ -86,7 +86,7 @@ BAD = {
     "isolator calibration over a contact": (VALID + "detector: {observer: cj, thresholds: [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1], "
                                             "calibration_start: 0.2, calibration_end: 1.0}\nisolator: {}",
                                             r"detector\.calibration_end: the calibration window overlaps contacts\[0\]"
-                                            r".*the isolator needs it contact-free"),
+                                            r".*the isolator needs it contact-free to measure the noise"),
     "bad ambiguity margin": (VALID.replace("start: 0.5, end: 1.5", "start: 1.6, end: 1.9") +
                              "detector: {observer: cj, calibration_start: 0.2, calibration_end: 1.0}\n"
                              "isolator: {ambiguity_margin: -1}", r"isolator\.ambiguity_margin: must be"),
