@@ -19,9 +19,15 @@ with ``W`` the inverse square root of the noise covariance of ``r``
 (``observers.residual_noise``), so directions the data observe weakly count
 for what they are worth. Methods:
 
-- ``surface_fit`` (default): seeds from a grid on each body's exposed
-  surface and from the eq. 32-34 line of action, refined by Gauss-Newton
-  on the surface;
+- ``surface_fit`` (default): per body, first the best pure force on any
+  line (``pure_force_fits``: exact, global, all bodies at once); if that
+  line enters the body's exposed surface along the force, its entry point
+  is the body's answer, exactly. Otherwise (the line misses the body, or
+  enters it where another body covers it) a search of the surface: seeds
+  from a grid on the exposed surface and from the line, refined by
+  Gauss-Newton with variable projection. The line's chi2 is a lower bound
+  of the surface fit, so a body whose bound is out of reach of the best
+  (by more than ``EXACT_MARGIN``) is not searched;
 - ``decoupled`` (Sect. 5.2): only the entry point of the eq. 32-34 line of
   action of each body (unweighted eq. 32, as in the paper);
 - ``all_residuals`` (Sect. 5.1): only the entry points of the eq. 30 line
@@ -55,7 +61,7 @@ import dataclasses
 
 import numpy as np
 
-from observers.dynamics import FreeFloatingDynamics, contact_map, cross, skew
+from observers.dynamics import FreeFloatingDynamics, contact_map, cross
 from observers.geometry import bounding_sphere, closest_surface_point, entry_point, link_primitives, \
     signed_distance, surface_area, surface_grid
 from observers.residual_noise import chi2_quantile
@@ -63,7 +69,7 @@ from observers.residual_noise import chi2_quantile
 METHODS = ("surface_fit", "decoupled", "all_residuals")
 STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
 SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
-EXACT_MARGIN = 5.0  # noise standard deviations: margins up to this are exact, larger ones lower bounds
+EXACT_MARGIN = 3.0  # noise standard deviations: margins up to this are exact (every decision is), larger ones lower bounds
 CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
 
 
@@ -175,18 +181,17 @@ class ContactLocator:
 
     def _neighbours(self, R, p) -> list:
         """Per body, the shapes (in B) that can reach it at this configuration: (own shape id or -1, R_BG, p_BG, shape)."""
-        centres = [R[j] @ s.centre + p[j] for j, s in enumerate(self.surfaces)]
+        centres = np.array([R[j] @ s.centre + p[j] for j, s in enumerate(self.surfaces)])
+        radii = np.array([s.radius for s in self.surfaces])
+        reach = np.linalg.norm(centres[:, None] - centres[None], axis=2) <= radii[:, None] + radii[None]
+        poses = [[(R[j] @ shape.R_LG, R[j] @ shape.p_LG + p[j], shape) for shape in s.shapes] for j, s in enumerate(self.surfaces)]
         out = []
         for i, surface in enumerate(self.surfaces):
             near = []
-            for j, other in enumerate(self.surfaces):
-                if not other.shapes or not surface.shapes or (
-                        j != i and np.linalg.norm(centres[j] - centres[i]) > other.radius + surface.radius):
+            for j in np.flatnonzero(reach[i]) if surface.shapes else ():
+                if j == i and len(poses[j]) == 1:
                     continue
-                for k, shape in enumerate(other.shapes):
-                    if j == i and len(other.shapes) == 1:
-                        continue
-                    near.append((k if j == i else -1, R[j] @ shape.R_LG, R[j] @ shape.p_LG + p[j], shape))
+                near += [(k if j == i else -1, R_BG, p_BG, shape) for k, (R_BG, p_BG, shape) in enumerate(poses[j])]
             out.append(near)
         return out
 
@@ -330,20 +335,28 @@ class ContactLocator:
         chi2_line, wrenches, solved = pure_force_fits(np.array([maps[i][1] for i in bodies]), r)
         bounds = dict(zip(bodies, chi2_line))
         fits, pending = [], []
-        for k, i in enumerate(bodies):
+        reach = max(EXACT_MARGIN, self.ambiguity_margin) ** 2
+        for k in np.argsort(chi2_line):  # best line first: the rest stop mattering once one is exact
+            i = bodies[k]
+            if fits and chi2_line[k] > fits[0].chi2 + reach:
+                pending.append(i)
+                continue
             exact = self._line_candidate(i, wrenches[k], chi2_line[k], R, p, near) \
                 if method == "surface_fit" and solved[k] else None
             if exact is not None:
                 fits.append(exact)
+                fits.sort(key=lambda c: c.chi2)
             else:
                 pending.append(i)
-        fits.sort(key=lambda c: c.chi2)
-        pending.sort(key=bounds.get)
-        # The others need a search of their surface, if they can matter: be the best, or within the
-        # margin of it (EXACT_MARGIN: margins up to it are exact, larger ones lower bounds).
-        while pending and (not fits or bounds[pending[0]] < min(
-                fits[1].chi2 if len(fits) > 1 else np.inf,
-                fits[0].chi2 + max(EXACT_MARGIN, self.ambiguity_margin) ** 2)):
+        # The others need a search of their surface if they can matter: be the best, be within the
+        # ambiguity margin of it (a candidate), or set the margin up to EXACT_MARGIN.
+        def limit():
+            if not fits:
+                return np.inf
+            runner_up = fits[1].chi2 if len(fits) > 1 else np.inf
+            return max(min(runner_up, fits[0].chi2 + EXACT_MARGIN ** 2), fits[0].chi2 + self.ambiguity_margin ** 2)
+
+        while pending and bounds[pending[0]] < limit():
             j = pending.pop(0)
             fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method)
             if fit is not None:

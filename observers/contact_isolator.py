@@ -50,11 +50,14 @@ class ContactIsolator(LeafSystem):
     residuals are noisier than in calibration, in some channels by 2-3
     times (a wrist pushed at 20 N, a base rotating under the contact
     moment), and the window's scatter also holds the part of the signal
-    that the one-configuration model of the mean does not. Measured on
-    79 cases of the isolation study: calibration alone leaves 4 of 70
+    that the one-configuration model of the mean does not. Measured on the
+    200 cases of the isolation study: calibration alone leaves 5 of 181
     identifiable contacts ``no_fit`` (the true fit misses by 5 to 6 sigma in
-    one channel), the window alone 8 of 70 (too few samples for its long
-    lags), the sum none of 65, with no wrong isolated answer in any. The answer held after
+    one channel), the window alone 23 of 181 (too few samples for its long
+    lags), the sum none of 171. The sum is conservative where the contact
+    is quiet: on ``paper_fig5.yaml`` (16 seeds) the whitened error of the
+    mean has a mean chi-square of 5.4 for 10 rows, against 12.8 with the
+    calibration alone. The answer held after
     the flag falls is the contact's answer, from all its settled data (the
     block isolates once more when the flag falls, on the whole window). A
     new detection starts a new window. The instantaneous answers of the

@@ -11,14 +11,14 @@ all autocovariances. ``long_run_covariance`` estimates it from a
 contact-free window with a Bartlett lag window (Newey-West), and shrinks
 the estimate towards its diagonal: a 10 x 10 covariance from ~1.5 s of
 correlated samples has noisy small eigenvalues, and whitening by them
-overstates the evidence. On the paper's set-up (Table-2 noise, Kalman
-velocity, MEKF, centroid-joints observer at 20 1/s, calibration 0.5-2.0 s),
-the whitened error of the settled-window mean has a mean chi-square of 13.9
-for 10 rows with the defaults here (bandwidth 3 time constants, shrinkage
-0.5) over 16 seeds, against 10 for an exact noise model: the noise is
-underestimated by about 1.2 in standard deviation. The full-covariance
-estimate (no shrinkage) gives 15.8; a white-noise model (bandwidth 0) 60
-and more.
+overstates the evidence. Measured on the paper's set-up (``paper_fig5.yaml``,
+16 seeds: Table-2 noise, Kalman velocity, MEKF, centroid-joints observer at
+20 1/s, calibration 0.5-2.0 s), the chi-square of the settled-window mean's
+error (residual minus the filtered true generalized force, whitened by the
+calibration estimate over the samples averaged) has a mean of 12.8 for 10
+rows with a bandwidth of 3 time constants and shrinkage 0.5, where an exact
+noise model gives 10; 11.3 with the diagonal only, 32.5 with the full
+estimate, 60.3 with a white-noise model (bandwidth 0).
 """
 
 from __future__ import annotations

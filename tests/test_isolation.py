@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.build import build_diagram, simulate
@@ -312,3 +311,40 @@ def test_pure_force_fit_is_the_global_minimum_over_lines():
             best = min(best, np.sum((Mf @ f - r) ** 2))
         assert chi2[k] <= best + 1e-9, (k, chi2[k], best)
         assert chi2[k] == pytest.approx(best, rel=1e-4, abs=1e-9)
+
+
+def test_ambiguous_lists_every_body_that_fits_within_the_margin(paper):
+    """Fig. 5's contact judged with 60 times the settled noise: several bodies fit. A dense grid
+    on every exposed surface (the oracle) finds no body within the margin that is not listed, and no
+    listed body's fit is worse than the grid's best on it."""
+    from observers.geometry import surface_grid
+
+    locator = paper[5]["centroid_joints"]
+    q = np.radians(Q0_DEG)
+    link4 = locator.body_names.index("link4")
+    residuals = contact_map(locator.dynamics, q, locator.bodies[link4], np.array([-0.0409, -0.0439, 0.65]),
+                            "centroid_joints") @ np.r_[-10.0, 5.0, 8.0, 0, 0, 0]
+    covariance = (60 * 0.011) ** 2 * np.eye(locator.m)
+    result = locator.isolate(residuals, q, covariance)
+    assert result.status == "ambiguous" and len(result.ambiguous) >= 2
+    listed = {c.body_name: c.chi2 for c in result.ambiguous}
+    W = np.linalg.inv(np.linalg.cholesky(covariance))
+    R, p = locator._poses(q)
+    near = locator._neighbours(R, p)
+    grid_best = {}
+    for i, name in enumerate(locator.body_names):
+        A = W @ contact_map(locator.dynamics, q, locator.bodies[i], np.zeros(3), "centroid_joints")[3:]
+        chi2 = []
+        for k, shape in enumerate(locator.surfaces[i].shapes):
+            g, n = surface_grid(shape, 0.02 if name == "base" else 0.004)
+            points, normals = g @ shape.R_LG.T + shape.p_LG, n @ shape.R_LG.T
+            exposed = ~locator._buried(i, points, np.full(len(points), k), R, p, near)
+            chi2.append(locator._fit(A[:, :3], A[:, 3:], W @ residuals[3:], points[exposed] @ R[i].T,
+                                     normals[exposed] @ R[i].T)[0])
+        grid_best[name] = float(np.min(np.concatenate(chi2)))
+    best = min(grid_best.values())
+    for name, chi2 in grid_best.items():
+        if np.sqrt(max(chi2 - best, 0)) < locator.ambiguity_margin - 0.05:
+            assert name in listed, (name, chi2, best, listed)
+    for name, chi2 in listed.items():
+        assert chi2 <= grid_best[name] + 1e-6, (name, chi2, grid_best[name])
