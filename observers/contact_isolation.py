@@ -334,6 +334,7 @@ class ContactLocator:
         # when the line enters the body's exposed surface (the residuals depend on the line only).
         chi2_line, wrenches, solved = pure_force_fits(np.array([maps[i][1] for i in bodies]), r)
         bounds = dict(zip(bodies, chi2_line))
+        lines = dict(zip(bodies, wrenches))
         fits, pending = [], []
         reach = max(EXACT_MARGIN, self.ambiguity_margin) ** 2
         for k in np.argsort(chi2_line):  # best line first: the rest stop mattering once one is exact
@@ -358,7 +359,7 @@ class ContactLocator:
 
         while pending and bounds[pending[0]] < limit():
             j = pending.pop(0)
-            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method)
+            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j])
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
@@ -389,16 +390,20 @@ class ContactLocator:
         J = self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G)[0]
         return float(np.sqrt(max(np.linalg.eigvalsh(np.linalg.pinv(J[0].T @ J[0]))[-1], 0.0)))
 
-    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method) -> Candidate | None:
-        """Body i's best pushing force on its exposed surface, or None."""
+    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None) -> Candidate | None:
+        """Body i's best pushing force on its exposed surface, or None.
+
+        ``line``: for ``surface_fit``, the body's best pure force on any line (``pure_force_fits``),
+        which seeds the search where it passes.
+        """
         surface = self.surfaces[i]
         A, WA = maps
         Af, Am = WA[:, :3], WA[:, 3:]
         seeds = self._line_seeds(i, A, residuals, q, R, p, method)
         if method == "surface_fit":
-            # Free steps from the lines of action and the best grid points find the optimum where it is
-            # exposed; steps that stay exposed, from the best exposed grid point, find it on the burial
-            # boundary otherwise.
+            # Free steps find the optimum where it is exposed; steps that stay exposed find it on the burial
+            # boundary otherwise (the best line entering just where another body covers this one). Seeds: the
+            # lines of action, the best grid points, and the exposed grid point nearest the best line.
             grid = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, near))
             exposed_seeds = []
             if len(grid):
@@ -406,6 +411,14 @@ class ContactLocator:
                 order = np.argsort(c)
                 seeds += [surface.points[grid[k]] for k in order[:2]]
                 exposed_seeds = [surface.points[grid[order[0]]]]
+                if line is not None and line[:3] @ line[:3] > 0:
+                    f, m = line[:3], line[3:]
+                    u_L = R[i].T @ (f / np.linalg.norm(f))
+                    w = surface.points[grid] - R[i].T @ (cross(f, m) / (f @ f))
+                    nearest = surface.points[grid[np.argmin(np.sum(w * w, axis=1) - (w @ u_L) ** 2)]]
+                    hit = entry_point(R[i].T @ (cross(f, m) / (f @ f)), u_L, surface.shapes)
+                    seeds += [nearest] + ([hit] if hit is not None else [])
+                    exposed_seeds.append(nearest)
             if not seeds:
                 return None
             flags = np.r_[np.zeros(len(seeds), bool), np.ones(len(exposed_seeds), bool)]

@@ -10,6 +10,10 @@ from observers.quaternions import rotation_matrix
 from observers.residual_noise import long_run_covariance
 
 KEEP_FRACTION = 0.75  # of the running mean, below which a sample is past the contact's plateau
+# The answer's output ports and their slices of the answer state.
+ANSWER = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_base": (5, 8), "point_in_world": (8, 11),
+          "force_in_world": (11, 14), "chi2": (14, 15), "margin": (15, 16), "point_sigma": (16, 17),
+          "window": (17, 18), "answer_time": (18, 19)}
 WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured over its last 4 s
 
 
@@ -118,20 +122,22 @@ class ContactIsolator(LeafSystem):
         self.base_position_port = self.DeclareVectorInputPort("base_position", 3)
         self.contact_port = self.DeclareVectorInputPort("contact", 1)
         self.detection_time_port = self.DeclareVectorInputPort("detection_time", 1)
-        # One group per quantity.
-        self._calibration = self.DeclareDiscreteState(np.zeros(self._capacity * m + 1))  # samples, count
-        self._noise = self.DeclareDiscreteState(np.full(m * m + 1, np.nan))  # long-run covariance, then count
-        self._accumulated = self.DeclareDiscreteState(np.r_[-1.0, 0.0, np.zeros(6 + 2 * n)])  # t_detect, count, sums
-        self._filtered_q = self.DeclareDiscreteState(np.full(n, np.nan))  # joint angles through the residuals' filter
-        self._window_samples = self.DeclareDiscreteState(np.zeros(self._window_capacity * m))  # ring of the last rows
-        self._answer = self.DeclareDiscreteState(np.r_[0.0, -1.0, np.full(12, np.nan), np.nan, np.nan, np.nan, 0.0, -1.0])
-        self._candidates = self.DeclareDiscreteState(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
-        self._answer_noise = self.DeclareDiscreteState(np.full(m * m, np.nan))
+        # One state group per quantity.
+        group = self.DeclareDiscreteState
+        self._calibration_rows = group(np.zeros(self._capacity * m))
+        self._calibration_count = group(np.zeros(1))
+        self._noise = group(np.full(m * m, np.nan))  # long-run covariance per sample; NaN until calibrated
+        self._filtered_q = group(np.full(n, np.nan))  # joint angles through the residuals' filter
+        self._window_detection = group(np.array([-1.0]))  # the detection the window belongs to
+        self._window_count = group(np.zeros(1))
+        self._window_residual_sum = group(np.zeros(6 + n))
+        self._window_joint_sum = group(np.zeros(n))
+        self._window_rows = group(np.zeros(self._window_capacity * m))  # ring of the last decoupled rows
+        self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
+        self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
+        self._answer_noise = group(np.full(m * m, np.nan))
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
-        layout = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_base": (5, 8),
-                  "point_in_world": (8, 11), "force_in_world": (11, 14), "chi2": (14, 15), "margin": (15, 16),
-                  "point_sigma": (16, 17), "window": (17, 18), "answer_time": (18, 19)}
-        for name, (lo, hi) in layout.items():
+        for name, (lo, hi) in ANSWER.items():
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._answer, lo, hi),
                                          prerequisites_of_calc={self.discrete_state_ticket(self._answer)})
         for name, (lo, hi) in {"candidate_bodies": (0, b), "candidate_points_in_world": (b, 4 * b),
@@ -148,109 +154,138 @@ class ContactIsolator(LeafSystem):
     def calibrated_noise(self, context) -> np.ndarray | None:
         """The long-run covariance per sample of the decoupled rows, once calibrated."""
         x = context.get_discrete_state(self._noise).get_value()
-        return None if np.isnan(x[-1]) else x[:-1].reshape(self._m, self._m)
+        return None if np.isnan(x[0]) else x.reshape(self._m, self._m)
 
-    def _update(self, context, discrete_state) -> None:
+    # -- the update, in its steps ---------------------------------------------------------
+    def _update(self, context, state) -> None:
         t = context.get_time()
         residuals = self.residuals_port.Eval(context)
-        start, end = self._window
+        noise = self._calibrate(context, state, t, residuals)
+        q_now, q = self._filter_joint_angles(context, state)
+        if self.contact_port.Eval(context)[0] >= 0.5:
+            if not self._accumulate(context, state, t, residuals, q, noise):
+                return
+        else:
+            # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
+            count = context.get_discrete_state(self._window_count).get_value()[0]
+            used = context.get_discrete_state(self._answer).get_value()[ANSWER["window"][0]]
+            if count == 0 or round(used / self.sample_period) >= count:
+                return
+        self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise)
+
+    def _calibrate(self, context, state, t, residuals):
+        """Store the calibration window's rows; at its end, their long-run covariance. Returns it (or None)."""
         noise = context.get_discrete_state(self._noise).get_value()
-        if np.isnan(noise[-1]):
-            cal = context.get_discrete_state(self._calibration).get_value()
-            count = int(cal[-1])
-            if start <= t < end and count < self._capacity and np.all(np.isfinite(residuals[3:])):
-                new = cal.copy()
-                new[count * self._m:(count + 1) * self._m] = residuals[3:]
-                new[-1] = count + 1
-                discrete_state.get_mutable_vector(self._calibration).SetFromVector(new)
-            elif t >= end:
-                if count < 2:
-                    raise RuntimeError("contact_isolator: fewer than two finite residual samples in the "
-                                       f"calibration window [{start}, {end}) s")
-                samples = cal[:count * self._m].reshape(count, self._m)
-                S = long_run_covariance(samples, self._bandwidth, self._shrinkage)
-                discrete_state.get_mutable_vector(self._noise).SetFromVector(np.r_[S.ravel(), count])
-                noise = np.r_[S.ravel(), count]
-        # The residuals are a first-order filter (gain residual_gain, eq. 21) of the contact's generalized force,
-        # whose map changes as the arm moves under the force: averaged with the joint angles through the same
-        # filter (updated after use, as the residual of this sample saw the previous ones), they match to first
-        # order. With the raw angles, a wrist moving 2-3 degrees in 0.3 s leaves 50 times the mismatch.
+        if not np.isnan(noise[0]):
+            return noise.reshape(self._m, self._m)
+        start, end = self._window
+        count = int(context.get_discrete_state(self._calibration_count).get_value()[0])
+        rows = context.get_discrete_state(self._calibration_rows).get_value()
+        if start <= t < end:
+            if count < self._capacity and np.all(np.isfinite(residuals[3:])):
+                rows = rows.copy()
+                rows[count * self._m:(count + 1) * self._m] = residuals[3:]
+                state.get_mutable_vector(self._calibration_rows).SetFromVector(rows)
+                state.get_mutable_vector(self._calibration_count).SetFromVector([count + 1])
+            return None
+        if t < end:
+            return None
+        if count < 2:
+            raise RuntimeError("contact_isolator: fewer than two finite residual samples in the "
+                               f"calibration window [{start}, {end}) s")
+        S = long_run_covariance(rows[:count * self._m].reshape(count, self._m), self._bandwidth, self._shrinkage)
+        state.get_mutable_vector(self._noise).SetFromVector(S.ravel())
+        return S
+
+    def _filter_joint_angles(self, context, state):
+        """(measured, filtered) joint angles: the filtered ones are what this sample's residuals saw.
+
+        The residuals are a first-order filter (gain ``residual_gain``, eq. 21) of the contact's
+        generalized force, whose map changes as the arm moves under the force: averaged with the
+        joint angles through the same filter (updated after use, as the residual of this sample saw
+        the previous ones), they match to first order. With the raw angles, a wrist moving 2-3
+        degrees in 0.3 s leaves 50 times the mismatch.
+        """
         q_now = self.joint_positions_port.Eval(context)
         q_filtered = context.get_discrete_state(self._filtered_q).get_value()
         if np.all(np.isfinite(q_now)):
-            next_q = q_now.copy() if np.isnan(q_filtered[0]) else q_filtered + self._lag * (q_now - q_filtered)
-            discrete_state.get_mutable_vector(self._filtered_q).SetFromVector(next_q)
-        q = q_now if np.isnan(q_filtered[0]) else q_filtered
-        acc = context.get_discrete_state(self._accumulated).get_value().copy()
-        m_rows = self._m
-        if self.contact_port.Eval(context)[0] < 0.5:
-            # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
-            used = context.get_discrete_state(self._answer).get_value()[17]
-            if acc[1] == 0 or round(used / self.sample_period) >= acc[1]:
-                return
+            following = q_now.copy() if np.isnan(q_filtered[0]) else q_filtered + self._lag * (q_now - q_filtered)
+            state.get_mutable_vector(self._filtered_q).SetFromVector(following)
+        return q_now, (q_now if np.isnan(q_filtered[0]) else q_filtered)
+
+    def _accumulate(self, context, state, t, residuals, q, noise) -> bool:
+        """Add this sample to the contact's window; whether to isolate now."""
+        detected = self.detection_time_port.Eval(context)[0]
+        if t - detected < self.settling_time - 1e-12:
+            return False
+        if noise is None:
+            start, end = self._window
+            raise RuntimeError(f"contact_isolator: a contact was detected at {detected} s, before the end of the "
+                               f"calibration window [{start}, {end}) s that measures the residual noise")
+        if not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
+            return False  # a bad sample is left out of the mean
+        value = context.get_discrete_state
+        if value(self._window_detection).get_value()[0] != detected:  # a new contact: a new window
+            count, residual_sum, joint_sum = 0, np.zeros(6 + self._n), np.zeros(self._n)
+            ring = np.zeros(self._window_capacity * self._m)
+            state.get_mutable_vector(self._window_detection).SetFromVector([detected])
         else:
-            detected = self.detection_time_port.Eval(context)[0]
-            if t - detected < self.settling_time - 1e-12:
-                return
-            if np.isnan(noise[-1]):
-                raise RuntimeError(f"contact_isolator: a contact was detected at {detected} s, before the end of the "
-                                   f"calibration window [{start}, {end}) s that measures the residual noise")
-            if not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
-                return  # a bad sample is left out of the mean
-            if acc[0] != detected:
-                acc[:] = 0.0
-                acc[0] = detected
-                ring = np.zeros(self._window_capacity * m_rows)
-            else:
-                ring = context.get_discrete_state(self._window_samples).get_value().copy()
-            if acc[1] > 0:
-                # The decay after the contact ends (and the weak ends of a varying force) would pull the mean
-                # force down and carry little about the point: samples below 3/4 of the mean so far are left out.
-                mean = acc[5:8 + self._n] / acc[1]
-                if residuals[3:] @ mean < KEEP_FRACTION * (mean @ mean):
-                    return
-            slot = int(acc[1]) % self._window_capacity
-            ring[slot * m_rows:(slot + 1) * m_rows] = residuals[3:]
-            discrete_state.get_mutable_vector(self._window_samples).SetFromVector(ring)
-            acc[1] += 1
-            acc[2:8 + self._n] += residuals
-            acc[8 + self._n:] += q
-            discrete_state.get_mutable_vector(self._accumulated).SetFromVector(acc)
-            if int(round((t - detected - self.settling_time) / self.sample_period)) % self._every:
-                return
+            count = int(value(self._window_count).get_value()[0])
+            residual_sum = value(self._window_residual_sum).get_value().copy()
+            joint_sum = value(self._window_joint_sum).get_value().copy()
+            ring = value(self._window_rows).get_value().copy()
+        if count > 0:
+            # The decay after the contact ends (and the weak ends of a varying force) would pull the mean
+            # force down and carry little about the point: samples below KEEP_FRACTION of the mean are left out.
+            mean = residual_sum[3:] / count
+            if residuals[3:] @ mean < KEEP_FRACTION * (mean @ mean):
+                return False
+        slot = count % self._window_capacity
+        ring[slot * self._m:(slot + 1) * self._m] = residuals[3:]
+        for index, value_ in ((self._window_count, [count + 1]), (self._window_residual_sum, residual_sum + residuals),
+                              (self._window_joint_sum, joint_sum + q), (self._window_rows, ring)):
+            state.get_mutable_vector(index).SetFromVector(value_)
+        return int(round((t - detected - self.settling_time) / self.sample_period)) % self._every == 0
+
+    def _window_covariance(self, state, count, mean, noise) -> np.ndarray:
+        """Noise covariance of the window's mean rows: (calibration + the window's scatter) / count + floor."""
+        kept = int(min(count, self._window_capacity))
+        rows = state.get_vector(self._window_rows).get_value()[:kept * self._m].reshape(kept, self._m)
+        if count > self._window_capacity:  # oldest first, for the lags
+            rows = np.roll(rows, -int(count % self._window_capacity), axis=0)
+        scatter = long_run_covariance(rows, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
+        floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
+        return (noise + scatter) / count + floor * np.eye(self._m)
+
+    def _isolate(self, context, state, t, q_now, noise) -> None:
+        """Isolate on the window's mean; report points where their bodies are at ``q_now``."""
         quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
         if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(position))):
             return
-        count = acc[1]
-        mean = acc[2:8 + self._n] / count
-        floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
-        kept = int(min(count, self._window_capacity))
-        ring = (discrete_state.get_vector(self._window_samples).get_value() if kept else np.zeros(0))
-        samples = ring[:kept * self._m].reshape(kept, self._m)
-        if count > self._window_capacity:  # oldest first, for the lags
-            samples = np.roll(samples, -int(count % self._window_capacity), axis=0)
-        scatter = long_run_covariance(samples, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
-        covariance = (noise[:-1].reshape(self._m, self._m) + scatter) / count + floor * np.eye(self._m)
-        result = self.locator.isolate(mean, acc[8 + self._n:] / count, covariance, self.method)
+        count = state.get_vector(self._window_count).get_value()[0]
+        mean = state.get_vector(self._window_residual_sum).get_value() / count
+        covariance = self._window_covariance(state, count, mean, noise)
+        result = self.locator.isolate(mean, state.get_vector(self._window_joint_sum).get_value() / count, covariance,
+                                      self.method)
         R = rotation_matrix(quat)
-        # The point is fixed on its body; report it where the body is now (the fit used the window's mean).
-        now = q_now if np.all(np.isfinite(q_now)) else q
 
-        def in_base(candidate_body, point_in_body):
-            X = self.locator.dynamics.body_pose_in_base(now, self.locator.bodies[candidate_body])
-            return X.rotation().matrix() @ point_in_body + X.translation()
+        def in_world(body, point_in_body):
+            X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body])
+            in_base = X.rotation().matrix() @ point_in_body + X.translation()
+            return in_base, R @ in_base + position
 
-        point_in_base = in_base(result.body, result.point_in_body) if result.status == "isolated" else np.full(3, np.nan)
-        answer = np.r_[STATUS[result.status], result.body, result.point_in_body, point_in_base,
-                       R @ point_in_base + position, R @ result.force_in_base, result.chi2, result.margin,
-                       result.point_sigma_m, count * self.sample_period, t]
-        discrete_state.get_mutable_vector(self._answer).SetFromVector(answer)
-        listed = result.ambiguous if result.status == "ambiguous" else (
-            result.candidates[:1] if result.status == "isolated" else ())
-        candidates = np.r_[np.full(self._b, -1.0), np.full(4 * self._b, np.nan)]
+        isolated = result.status == "isolated"
+        point_in_base, point_in_world = in_world(result.body, result.point_in_body) if isolated else (
+            np.full(3, np.nan), np.full(3, np.nan))
+        state.get_mutable_vector(self._answer).SetFromVector(np.r_[
+            STATUS[result.status], result.body, result.point_in_body, point_in_base, point_in_world,
+            R @ result.force_in_base, result.chi2, result.margin, result.point_sigma_m, count * self.sample_period, t])
+        listed = result.ambiguous if result.status == "ambiguous" else result.candidates[:1] if isolated else ()
+        b = self._b
+        candidates = np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)]
         for k, c in enumerate(listed):
             candidates[k] = c.body
-            candidates[self._b + 3 * k:self._b + 3 * k + 3] = R @ in_base(c.body, c.point_in_body) + position
-            candidates[4 * self._b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
-        discrete_state.get_mutable_vector(self._candidates).SetFromVector(candidates)
-        discrete_state.get_mutable_vector(self._answer_noise).SetFromVector(covariance.ravel())
+            candidates[b + 3 * k:b + 3 * k + 3] = in_world(c.body, c.point_in_body)[1]
+            candidates[4 * b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
+        state.get_mutable_vector(self._candidates).SetFromVector(candidates)
+        state.get_mutable_vector(self._answer_noise).SetFromVector(covariance.ravel())

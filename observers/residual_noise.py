@@ -23,7 +23,8 @@ estimate, 60.3 with a white-noise model (bandwidth 0).
 
 from __future__ import annotations
 
-from statistics import NormalDist
+import functools
+import math
 
 import numpy as np
 
@@ -51,10 +52,32 @@ def long_run_covariance(samples: np.ndarray, bandwidth: int, shrinkage: float = 
     return (1.0 - shrinkage) * S + shrinkage * np.diag(np.diag(S))
 
 
+def chi2_cdf(x: float, dof: int) -> float:
+    """The chi-square distribution function: the regularized lower incomplete gamma ``P(dof/2, x/2)``."""
+    if x <= 0:
+        return 0.0
+    a, y = dof / 2.0, x / 2.0
+    # P(a, y) = exp(-y) y^a sum_n y^n / Gamma(a + n + 1): every term positive, no cancellation.
+    term = math.exp(-y + a * math.log(y) - math.lgamma(a + 1.0))
+    total, n = term, 0
+    while term > 1e-17 * total:
+        n += 1
+        term *= y / (a + n)
+        total += term
+    return min(total, 1.0)
+
+
+@functools.lru_cache(maxsize=None)
 def chi2_quantile(probability: float, dof: int) -> float:
-    """Quantile of the chi-square distribution (Wilson-Hilferty; within 1% for dof >= 3)."""
+    """Quantile of the chi-square distribution with ``dof`` degrees of freedom (bisection of ``chi2_cdf``)."""
     if not 0.0 < probability < 1.0 or dof < 1:
         raise ValueError(f"need 0 < probability < 1 and dof >= 1, got {probability}, {dof}")
-    z = NormalDist().inv_cdf(probability)
-    a = 2.0 / (9.0 * dof)
-    return float(dof * max(0.0, 1.0 - a + z * np.sqrt(a)) ** 3)
+    lo, hi = 0.0, dof + 10.0
+    while chi2_cdf(hi, dof) < probability:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if chi2_cdf(mid, dof) < probability else (lo, mid)
+        if hi - lo < 1e-12 * hi:
+            break
+    return 0.5 * (lo + hi)
