@@ -37,6 +37,7 @@ def _run(args) -> int:
         return 2
     from diagrams.build import simulate
     from diagrams.outputs import compute_metrics, write_outputs
+    from observers.contact_isolation import EXACT_MARGIN
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -89,8 +90,9 @@ def _run(args) -> int:
                   + (f", released at {released:.3f} s" if released is not None else ""))
         for contact in metrics.get("isolation", {}).get("contacts", []):
             if contact["status"] == "isolated":
-                print(f"  isolated on {contact['body']} (true {contact['true_body']}), margin {contact['margin']:.1f} "
-                      f"sigma, point error {100 * contact['point_error_m']:.1f} cm "
+                at_least = ">= " if contact["margin"] > EXACT_MARGIN else ""
+                print(f"  isolated on {contact['body']} (true {contact['true_body']}), margin {at_least}"
+                      f"{contact['margin']:.1f} sigma, point error {100 * contact['point_error_m']:.1f} cm "
                       f"(sigma {100 * contact['point_sigma_m']:.1f} cm), force error "
                       f"{100 * contact['force_error_relative']:.1f}%")
             elif contact["status"] == "ambiguous":
