@@ -477,7 +477,11 @@ def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
     model = raw.get("model", "paper_robot")
     body = d.links[int(rng.integers(len(d.links)))]
     q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
-    point_L, direction_L = surface_contact(rng, study_locator(model), body, np.radians(q_deg), d.max_tilt_deg)
+    locator = study_locator(model)
+    if len(q_deg) != locator.dynamics.n:  # the contact is drawn at these angles: check them first
+        raise CampaignError(f"initial_joint_positions_deg: model {model!r} has {locator.dynamics.n} joints, "
+                            f"got {len(q_deg)} values")
+    point_L, direction_L = surface_contact(rng, locator, body, np.radians(q_deg), d.max_tilt_deg)
     force_W = rng.uniform(d.force_low, d.force_high) * (body_rotation_in_world(body, q_deg, model) @ direction_L)
     return {"body": body, "point": point_L.tolist(), "force": force_W.tolist()}
 
