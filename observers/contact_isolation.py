@@ -267,6 +267,7 @@ class ContactLocator:
         chi2, f, e, A, G = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
         chi2 = np.where(exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         step_limit = self.surfaces[i].spacing
+        touched = np.zeros(len(pts), bool)  # exposed-only seeds whose steps ran into a covered region
         for _ in range(self.iterations):
             J, t1, t2 = self._surface_jacobian(Am, Ri, normals, f, A, G)
             H = np.einsum("nki,nkj->nij", J, J)
@@ -275,10 +276,13 @@ class ContactLocator:
             norm = np.linalg.norm(delta, axis=1, keepdims=True)
             delta *= np.minimum(1.0, step_limit / np.maximum(norm, 1e-300))
             improved, gain = np.zeros(len(pts), bool), np.zeros(len(pts))
+            step = delta[:, :1] * t1 + delta[:, 1:] * t2
             for scale in (1.0, 0.25):
-                trial, trial_n, trial_ids = self._project(i, pts + scale * (delta[:, :1] * t1 + delta[:, 1:] * t2))
+                trial, trial_n, trial_ids = self._project(i, pts + scale * step)
+                buried = exposed_only & self._buried(i, trial, trial_ids, R, p, near)
+                touched |= buried
                 c, tf, te, tA, tG = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)
-                c = np.where(exposed_only & self._buried(i, trial, trial_ids, R, p, near), np.inf, c)
+                c = np.where(buried, np.inf, c)
                 better = (c < chi2) & ~improved
                 keep = better[:, None]
                 gain = np.where(better, chi2 - c, gain)
@@ -290,10 +294,42 @@ class ContactLocator:
                     break
             if np.all(np.where(np.isfinite(gain), gain, np.inf) < CONVERGED_CHI2 * np.maximum(1.0, chi2)):
                 break
+        if touched.any():
+            k = np.flatnonzero(touched & np.isfinite(chi2))
+            if len(k):
+                polished = self._polish(i, Af, Am, r, pts[k], chi2[k], f[k], R, p, near)
+                pts[k], chi2[k], f[k] = polished
+                normals[k] = self._project(i, pts[k])[1]
+                A[k], G[k] = self._fit(Af, Am, r, pts[k] @ Ri.T, normals[k] @ Ri.T)[3:]
         J = self._surface_jacobian(Am, Ri, normals, f, A, G)[0]
         sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(np.einsum("nki,nkj->nij", J, J)))[:, -1], 0.0))
         chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         return chi2, pts, f, sigma
+
+    def _polish(self, i, Af, Am, r, pts, chi2, f, R, p, near, rounds: int = 5, width: int = 7):
+        """Pattern search on the exposed surface around ``pts``: where the optimum lies on the edge of a
+        covered region, Gauss-Newton steps point into it and stall; a shrinking grid of exposed points
+        slides along the edge. Returns (points, chi2, forces)."""
+        Ri = R[i]
+        radius = self.surfaces[i].spacing
+        offsets = np.linspace(-1.0, 1.0, width)
+        U, V = (a.ravel() for a in np.meshgrid(offsets, offsets))
+        for _ in range(rounds):
+            normals = self._project(i, pts)[1]
+            t1, t2 = _tangents(normals)
+            trial = (pts[:, None] + radius * (U[None, :, None] * t1[:, None] + V[None, :, None] * t2[:, None])).reshape(-1, 3)
+            trial, trial_n, trial_ids = self._project(i, trial)
+            c, tf = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)[:2]
+            c = np.where(self._buried(i, trial, trial_ids, R, p, near), np.inf, c).reshape(len(pts), -1)
+            best = np.argmin(c, axis=1)
+            rows = np.arange(len(pts))
+            better = c[rows, best] < chi2
+            pick = rows * c.shape[1] + best
+            pts = np.where(better[:, None], trial[pick], pts)
+            f = np.where(better[:, None], tf[pick], f)
+            chi2 = np.where(better, c[rows, best], chi2)
+            radius *= 0.3
+        return pts, chi2, f
 
     @staticmethod
     def _surface_jacobian(Am, Ri, normals, f, A, G):
@@ -413,12 +449,14 @@ class ContactLocator:
                 exposed_seeds = [surface.points[grid[order[0]]]]
                 if line is not None and line[:3] @ line[:3] > 0:
                     f, m = line[:3], line[3:]
-                    u_L = R[i].T @ (f / np.linalg.norm(f))
-                    w = surface.points[grid] - R[i].T @ (cross(f, m) / (f @ f))
-                    nearest = surface.points[grid[np.argmin(np.sum(w * w, axis=1) - (w @ u_L) ** 2)]]
-                    hit = entry_point(R[i].T @ (cross(f, m) / (f @ f)), u_L, surface.shapes)
-                    seeds += [nearest] + ([hit] if hit is not None else [])
-                    exposed_seeds.append(nearest)
+                    u_L, p_L = R[i].T @ (f / np.linalg.norm(f)), R[i].T @ (cross(f, m) / (f @ f))
+                    hit = entry_point(p_L, u_L, surface.shapes)
+                    w = surface.points[grid] - (hit if hit is not None else p_L)
+                    # Nearest to where the line enters (buried there), else to the line itself.
+                    gap = np.sum(w * w, axis=1) - (0.0 if hit is not None else (w @ u_L) ** 2)
+                    nearest = [surface.points[grid[k]] for k in np.argsort(gap)[:2]]
+                    seeds += nearest[:1] + ([hit] if hit is not None else [])
+                    exposed_seeds += nearest
             if not seeds:
                 return None
             flags = np.r_[np.zeros(len(seeds), bool), np.ones(len(exposed_seeds), bool)]
