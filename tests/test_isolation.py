@@ -393,3 +393,55 @@ def test_one_diagram_two_interleaved_simulations_isolate_as_two_diagrams():
             assert np.array_equal(mine, theirs, equal_nan=True), (scenario.random_seed, name)
     assert shared.isolator.GetOutputPort("status").Eval(
         shared.isolator.GetMyContextFromRoot(simulators[0].get_context()))[0] == 1
+
+
+def test_search_finds_the_best_fit_next_to_covered_regions(paper):
+    """Contacts within 2 cm of where another body covers the true one (link 4's base over link 3,
+    link 6 over link 7's sphere, ...), with noise: the unconstrained best line often enters the
+    covered part, and the best exposed fit lies on the edge. The isolator's fit on the true body is
+    as good as a dense grid's (4 mm), so a body is never passed over for a worse neighbour."""
+    from observers.geometry import surface_grid
+
+    locator = paper[5]["centroid_joints"]
+    rng = np.random.default_rng(17)
+    q = np.radians(Q0_DEG)
+    R, p = locator._poses(q)
+    near = locator._neighbours(R, p)
+    covariance = 0.011 ** 2 * np.eye(locator.m)
+    W = np.linalg.inv(np.linalg.cholesky(covariance))
+    tested = 0
+    for i, name in enumerate(locator.body_names):
+        surface = locator.surfaces[i]
+        buried = locator._buried(i, surface.points, surface.shape_of_point, R, p, near)
+        if not buried.any():
+            continue
+        gap = np.linalg.norm(surface.points[:, None] - surface.points[buried][None], axis=2).min(axis=1)
+        edge = np.flatnonzero(~buried & (gap < 0.02 + surface.spacing))
+        for k in rng.choice(edge, size=min(8, len(edge)), replace=False):
+            residuals, _ = pushing_residuals(locator, q, i, surface.points[k], surface.normals[k], rng)
+            residuals *= 20.0 / 12.5  # the stronger pushes of the study (about 20 N): the sharpest fits
+            residuals[3:] += rng.normal(0, 0.011, locator.m)
+            result = locator.isolate(residuals, q, covariance)
+            A = W @ contact_map(locator.dynamics, q, locator.bodies[i], np.zeros(3), "centroid_joints")[3:]
+            dense = np.inf
+            for s_id, shape in enumerate(surface.shapes):
+                g, n = surface_grid(shape, 0.02 if name == "base" else 0.004)
+                points, normals = g @ shape.R_LG.T + shape.p_LG, n @ shape.R_LG.T
+                ok = ~locator._buried(i, points, np.full(len(points), s_id), R, p, near)
+                dense = min(dense, locator._fit(A[:, :3], A[:, 3:], W @ residuals[3:], points[ok] @ R[i].T,
+                                                normals[ok] @ R[i].T)[0].min())
+            mine = [c.chi2 for c in result.candidates if c.body == i]
+            assert mine and mine[0] <= dense + 0.5, (name, mine, dense, result.status, result.body_name)
+            tested += 1
+    assert tested >= 30
+
+
+def test_settled_window_next_to_link4_isolates_on_link3(paper):
+    """A real settled window (isolation study, seed 1, case 37: 17 N on link 3, 1 cm below where
+    link 4 covers it). Its best line enters link 3 in the covered part; the best exposed fit is on
+    the edge. An earlier search missed it and answered link 4 with a 4.9 sigma margin."""
+    locator = paper[5]["centroid_joints"]
+    data = np.load("tests/data/isolation_window_seed1_case37.npz")
+    result = locator.isolate(data["residuals"], data["joint_positions"], data["noise_covariance"])
+    assert result.status == "isolated" and result.body_name == "link3", (result.status, result.body_name)
+    assert np.linalg.norm(result.point_in_body - data["point"]) < 0.02
