@@ -9,7 +9,8 @@ every frame:
 - one arrow per estimate (colours of ``diagrams.plots``) at the point it is
   estimated at (the estimate's body and point, placed with the true
   kinematics);
-- the isolated contact point as a red sphere, when isolation runs.
+- the isolated contact point as a red sphere, when isolation runs, and the candidates of an
+  ambiguous answer as orange spheres.
 
 Arrows end at their point (the force pushes there); their length is
 ``scale`` metres per newton. With ``meshcat.StartRecording()`` before the
@@ -32,6 +33,7 @@ from diagrams.plots import estimate_color
 
 FRAMES_PER_SECOND = 30.0
 TRUE_COLOR = (0.0, 0.0, 0.0)
+CANDIDATE_COLOR = (1.0, 0.55, 0.0)  # the candidate points of an ambiguous isolation
 
 
 def make_meshcat(host: str | None = None, port: int | None = None) -> Meshcat:
@@ -67,12 +69,14 @@ class ForceArrows(LeafSystem):
     ``arrows``: list of ``(name, rgb)``; each gets input ports
     ``<name>_wrench`` (6, ``[f; m]`` in the world, N and N m; the force is
     drawn) and ``<name>_point`` (3, m, world).
-    With ``isolated_point=True``: input ports ``isolated_point`` (3, m) and
-    ``isolation_status`` (1; drawn when 1).
+    With ``isolated_point=True``: input ports ``isolated_point`` (3, m),
+    ``isolation_status`` (1; the point is drawn when 1, isolated) and
+    ``candidate_points`` (3 ``candidates``, m, world; an ambiguous answer's
+    candidates, drawn as orange spheres when the status is 2; NaN pads).
     """
 
     def __init__(self, meshcat: Meshcat, arrows, scale: float, isolated_point: bool = False,
-                 frames_per_second: float = FRAMES_PER_SECOND, radius: float = 0.02):
+                 frames_per_second: float = FRAMES_PER_SECOND, radius: float = 0.02, candidates: int = 0):
         super().__init__()
         self.set_name("force_arrows")
         self._meshcat, self._scale, self._arrows = meshcat, scale, list(arrows)
@@ -89,6 +93,11 @@ class ForceArrows(LeafSystem):
             meshcat.SetProperty("/contact_forces/isolated_point", "visible", False)
             self._isolated = (self.DeclareVectorInputPort("isolated_point", 3),
                               self.DeclareVectorInputPort("isolation_status", 1))
+            self._candidates = [f"/contact_forces/candidate_{k}" for k in range(candidates)]
+            for path in self._candidates:
+                meshcat.SetObject(path, Sphere(0.025), Rgba(*CANDIDATE_COLOR, 1.0))
+                meshcat.SetProperty(path, "visible", False)
+            self._candidate_points = self.DeclareVectorInputPort("candidate_points", 3 * candidates)
         self.DeclarePeriodicPublishEvent(1.0 / frames_per_second, 0.0, self._publish)
 
     def _publish(self, context) -> None:
@@ -109,6 +118,13 @@ class ForceArrows(LeafSystem):
             if shown:
                 self._meshcat.SetTransform("/contact_forces/isolated_point",
                                            RigidTransform(point_port.Eval(context)), t)
+            ambiguous = status_port.Eval(context)[0] == 2
+            points = self._candidate_points.Eval(context).reshape(-1, 3)
+            for path, point in zip(self._candidates, points):
+                drawn = bool(ambiguous and np.all(np.isfinite(point)))
+                self._meshcat.SetProperty(path, "visible", drawn, t)
+                if drawn:
+                    self._meshcat.SetTransform(path, RigidTransform(point), t)
 
 
 class PointsInWorld(LeafSystem):
@@ -150,7 +166,8 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
     where = builder.AddSystem(PointsInWorld(plant, points))
     builder.Connect(plant.get_state_output_port(), where.GetInputPort("plant_state"))
     arrows = [("true", TRUE_COLOR)] + [(e.name, estimate_color(s, e.name)) for e in s.estimates]
-    drawer = builder.AddSystem(ForceArrows(meshcat, arrows, force_scale(s), isolated_point=built.isolator is not None))
+    drawer = builder.AddSystem(ForceArrows(meshcat, arrows, force_scale(s), isolated_point=built.isolator is not None,
+                                           candidates=len(built.locator.bodies) if built.locator is not None else 0))
     builder.Connect(built.contact_source.true_wrench_port, drawer.GetInputPort("true_wrench"))
     active = builder.AddSystem(ActiveContactPoint(built.contacts))
     for i in range(len(built.contacts)):
@@ -162,6 +179,7 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
     if built.isolator is not None:
         builder.Connect(built.isolator.GetOutputPort("point_in_world"), drawer.GetInputPort("isolated_point"))
         builder.Connect(built.isolator.GetOutputPort("status"), drawer.GetInputPort("isolation_status"))
+        builder.Connect(built.isolator.GetOutputPort("candidate_points_in_world"), drawer.GetInputPort("candidate_points"))
     return drawer
 
 
@@ -206,7 +224,8 @@ def replay_html(meshcat: Meshcat, scenario, arrows_scale: float, isolated_point:
     overlay = (f'<div id="orbital-contact-legend" style="position:fixed;top:8px;left:8px;z-index:10;'
                f'background:rgba(255,255,255,0.85);padding:6px 10px;font:13px sans-serif">'
                f'<b>Contact forces</b>{legend}<div>arrow length: {arrows_scale:.4g} m per N</div>'
-               + ('<div>red sphere: isolated contact point</div>' if isolated_point else '') + '</div>')
+               + ('<div>red sphere: isolated contact point</div><div>orange spheres: the candidates of an '
+                  'ambiguous answer</div>' if isolated_point else '') + '</div>')
     title = f"<title>orbital-contact replay: {html.escape(', '.join(n for n, _ in items))}</title>"
     page = re.sub(r"<title>.*?</title>", title, page, count=1) if "<title>" in page else title + page
     page = page.replace("<body>", "<body>" + overlay, 1) if "<body>" in page else page + overlay
@@ -214,7 +233,8 @@ def replay_html(meshcat: Meshcat, scenario, arrows_scale: float, isolated_point:
     # 3D scene holds (a check for tests and for anyone reading the page source).
     census = ("<script>setTimeout(function () {"
               "var node = viewer.scene_tree.find(['contact_forces']);"
-              "var names = Object.keys(node.children || {}).filter(function (n) { return n !== 'isolated_point'; });"
+              "var names = Object.keys(node.children || {}).filter(function (n) {"
+              " return n !== 'isolated_point' && n.indexOf('candidate_') !== 0; });"
               "document.getElementById('orbital-contact-legend').setAttribute('data-arrows-in-scene', names.length);"
               "}, 2000);</script>")
     return page.replace("</body>", census + "</body>", 1)

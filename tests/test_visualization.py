@@ -130,3 +130,48 @@ def test_every_plot_function_writes_a_png(tmp_path):
         fig.savefig(path)
         plt.close(fig)
         assert path.stat().st_size > 10_000, name
+
+
+def test_an_ambiguous_answer_draws_its_candidates_and_an_isolated_one_its_point():
+    """ForceArrows with fixed inputs, drawing into a recorder of Meshcat calls: status 2 shows one
+    orange sphere per finite candidate at its point and hides the isolated point; status 1 shows
+    the isolated point and hides the candidates."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.visualization import ForceArrows
+
+    class Recorder:  # the three Meshcat calls ForceArrows makes, last value per path
+        def __init__(self):
+            self.visible, self.where = {}, {}
+
+        def SetObject(self, path, shape, rgba):
+            pass
+
+        def SetProperty(self, path, name, value, time=None):
+            self.visible[path] = value
+
+        def SetTransform(self, path, X, time=None):
+            self.where[path] = X.translation()
+
+    meshcat = Recorder()
+    builder = DiagramBuilder()
+    drawer = builder.AddSystem(ForceArrows(meshcat, [("true", (0, 0, 0))], 0.05, isolated_point=True, candidates=3))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    inner = drawer.GetMyMutableContextFromRoot(context)
+    drawer.GetInputPort("true_wrench").FixValue(inner, np.zeros(6))
+    drawer.GetInputPort("true_point").FixValue(inner, np.zeros(3))
+    drawer.GetInputPort("isolated_point").FixValue(inner, [0.1, 0.2, 0.3])
+    drawer.GetInputPort("candidate_points").FixValue(inner, np.r_[[1.0, 2.0, 3.0], [-1.0, 0.5, 2.0], np.full(3, np.nan)])
+    drawer.GetInputPort("isolation_status").FixValue(inner, [2.0])
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()  # the first frame's periodic publish
+    shown = {path for path, value in meshcat.visible.items() if value}
+    assert shown == {"/contact_forces/candidate_0", "/contact_forces/candidate_1"}, shown
+    assert np.allclose(meshcat.where["/contact_forces/candidate_1"], [-1.0, 0.5, 2.0])
+    drawer.GetInputPort("isolation_status").FixValue(inner, [1.0])
+    simulator.AdvanceTo(0.05)  # the next frame
+    shown = {path for path, value in meshcat.visible.items() if value}
+    assert shown == {"/contact_forces/isolated_point"}, shown
+    assert np.allclose(meshcat.where["/contact_forces/isolated_point"], [0.1, 0.2, 0.3])
