@@ -22,7 +22,13 @@ class KalmanFilterParameters:
 
 
 def discretize(F: np.ndarray, Qc: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(Phi, Q)`` of ``dx/dt = F x + w``, ``E[w w^T] = Qc delta``, to third order in dt."""
+    """``(Phi, Q)`` of ``dx/dt = F x + w``, ``E[w w^T] = Qc delta``.
+
+    ``Phi`` to third order in dt; ``Q`` without its ``(F^2 Qc + Qc F^2T) dt^3 / 6``
+    term (so not fully third order): on the paper's filter at 200 Hz, Table-2
+    noise and 0.02 rad/s of base rate, that term's largest entry is 1.6e-6 of
+    ``Q``'s largest.
+    """
     I = np.eye(len(F))
     F2 = F @ F
     Phi = I + F * dt + F2 * dt**2 / 2 + F2 @ F * dt**3 / 6

@@ -13,7 +13,9 @@ quantity.
 ``FreeFloatingDynamics`` wraps one robot of a plant and computes, from
 measured joint angles, joint rates and base velocities:
 
-- ``M(q)`` and its exact partial derivatives ``dM/dq_k`` (Drake AutoDiff),
+- ``M(q)`` and its exact partial derivatives ``dM/dq_k``, in closed form from
+  the joint axes and subtree inertias (``mass_matrix_and_derivatives``; the
+  AutoDiff version, ``mass_matrix_and_derivatives_autodiff``, is its test oracle),
 - the bias ``c`` of eq. 2 and ``C^T nu = Mdot nu - c`` (eq. 5 integrand),
 - the momentum ``h_b`` of eq. 4,
 - the point Jacobian that maps ``nu`` to the velocity of a point on any
