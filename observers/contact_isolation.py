@@ -119,7 +119,7 @@ def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     t1 = a - np.sum(a * n, axis=1, keepdims=True) * n
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    return t1, np.cross(n, t1)
+    return t1, _cross_rows(n, t1)
 
 
 class ContactLocator:
@@ -292,7 +292,9 @@ class ContactLocator:
                 improved |= better
                 if improved.all():
                     break
-            if np.all(np.where(np.isfinite(gain), gain, np.inf) < CONVERGED_CHI2 * np.maximum(1.0, chi2)):
+            # Converged once the seeds still in the running (within 25 of the best seed) stop improving.
+            running = chi2 <= np.min(chi2) + 25.0
+            if np.all((np.where(np.isfinite(gain), gain, np.inf) < CONVERGED_CHI2 * np.maximum(1.0, chi2))[running]):
                 break
         if touched.any():
             k = np.flatnonzero(touched & np.isfinite(chi2))
@@ -335,7 +337,7 @@ class ContactLocator:
     def _surface_jacobian(Am, Ri, normals, f, A, G):
         """d(error)/d(point along two surface tangents), less what a change of force explains."""
         t1, t2 = _tangents(normals)
-        J = np.stack([np.cross(t @ Ri.T, f) @ Am.T for t in (t1, t2)], axis=2)
+        J = np.stack([_cross_rows(t @ Ri.T, f) @ Am.T for t in (t1, t2)], axis=2)
         J -= np.einsum("nij,njk->nik", A, np.linalg.solve(G, np.einsum("nki,nkj->nij", A, J)))
         return J, t1, t2
 
@@ -557,6 +559,15 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray):
     solved = (np.linalg.cond(M) < 1e10) & (
         np.abs(np.einsum("ki,ki->k", w[:, :3], w[:, 3:])) <= 1e-6 * (1.0 + np.sum(w * w, axis=1)))
     return np.sum(e * e, axis=1), w, solved
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise ``a x b`` of (N, 3) arrays (``np.cross`` costs several times more on small arrays)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def _skews(D: np.ndarray) -> np.ndarray:
