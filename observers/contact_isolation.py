@@ -210,9 +210,7 @@ class ContactLocator:
         """Mask of the points of ``body`` (on its surface, body frame) not inside any other shape at ``q``."""
         points = np.atleast_2d(np.asarray(points_in_body, float))
         R, p = self._poses(q)
-        shapes = self.surfaces[body].shapes
-        own = np.argmin([np.abs(signed_distance((points - s.p_LG) @ s.R_LG, s)) for s in shapes], axis=0)
-        return ~self._buried(body, points, own, R, p, self._neighbours(R, p))
+        return ~self._buried(body, points, self._project(body, points)[2], R, p, self._neighbours(R, p))
 
     def _project(self, i, points_L):
         """Closest points of body i's surface (body frame), their normals and shape ids."""
@@ -303,8 +301,7 @@ class ContactLocator:
                 pts[k], chi2[k], f[k] = polished
                 normals[k] = self._project(i, pts[k])[1]
                 A[k], G[k] = self._fit(Af, Am, r, pts[k] @ Ri.T, normals[k] @ Ri.T)[3:]
-        J = self._surface_jacobian(Am, Ri, normals, f, A, G)[0]
-        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(np.einsum("nki,nkj->nij", J, J)))[:, -1], 0.0))
+        sigma = _largest_sigma(self._surface_jacobian(Am, Ri, normals, f, A, G)[0])
         chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         return chi2, pts, f, sigma
 
@@ -412,8 +409,7 @@ class ContactLocator:
         f, m = wrench[:3], wrench[3:]
         if f @ f == 0:
             return None
-        u_L = R[i].T @ (f / np.linalg.norm(f))
-        point = entry_point(R[i].T @ (cross(f, m) / (f @ f)), u_L, self.surfaces[i].shapes)
+        point = entry_point(*_line_in_body(R[i], f, m), self.surfaces[i].shapes)
         if point is None:
             return None
         _, _, shape_ids = self._project(i, point[None])
@@ -425,8 +421,7 @@ class ContactLocator:
         """Largest standard deviation of the point along body i's surface (Gauss-Newton covariance)."""
         pts, normals, _ = self._project(i, np.asarray(point_L, float)[None])
         _, f, _, A, G = self._fit(WA[:, :3], WA[:, 3:], r, pts @ R[i].T, normals @ R[i].T)
-        J = self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G)[0]
-        return float(np.sqrt(max(np.linalg.eigvalsh(np.linalg.pinv(J[0].T @ J[0]))[-1], 0.0)))
+        return float(_largest_sigma(self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G)[0])[0])
 
     def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None.
@@ -450,12 +445,11 @@ class ContactLocator:
                 seeds += [surface.points[grid[k]] for k in order[:2]]
                 exposed_seeds = [surface.points[grid[order[0]]]]
                 if line is not None and line[:3] @ line[:3] > 0:
-                    f, m = line[:3], line[3:]
-                    u_L, p_L = R[i].T @ (f / np.linalg.norm(f)), R[i].T @ (cross(f, m) / (f @ f))
+                    p_L, u_L = _line_in_body(R[i], line[:3], line[3:])
                     hit = entry_point(p_L, u_L, surface.shapes)
-                    w = surface.points[grid] - (hit if hit is not None else p_L)
                     # Nearest to where the line enters (buried there), else to the line itself.
-                    gap = np.sum(w * w, axis=1) - (0.0 if hit is not None else (w @ u_L) ** 2)
+                    gap = (np.sum((surface.points[grid] - hit) ** 2, axis=1) if hit is not None
+                           else _distance2_to_line(surface.points[grid], p_L, u_L))
                     nearest = [surface.points[grid[k]] for k in np.argsort(gap)[:2]]
                     seeds += nearest[:1] + ([hit] if hit is not None else [])
                     exposed_seeds += nearest
@@ -495,8 +489,7 @@ class ContactLocator:
                 seeds.append(hit)
             elif method == "surface_fit" and len(surface.points):
                 # A noisy line can pass beside a thin link: start from the grid point nearest to it.
-                w = surface.points - p_L
-                seeds.append(surface.points[np.argmin(np.sum(w * w, axis=1) - (w @ u_L) ** 2)])
+                seeds.append(surface.points[np.argmin(_distance2_to_line(surface.points, p_L, u_L))])
         return seeds
 
     def _decide(self, fits: list, unrefined: float) -> IsolationResult:
@@ -559,6 +552,25 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray):
     solved = (np.linalg.cond(M) < 1e10) & (
         np.abs(np.einsum("ki,ki->k", w[:, :3], w[:, 3:])) <= 1e-6 * (1.0 + np.sum(w * w, axis=1)))
     return np.sum(e * e, axis=1), w, solved
+
+
+def _line_in_body(R_Bb: np.ndarray, f: np.ndarray, m: np.ndarray):
+    """Line of action of a pure force ``f`` with moment ``m`` about a body's origin (both in B): its
+    point nearest the origin and its direction, in the body frame."""
+    return R_Bb.T @ (cross(f, m) / (f @ f)), R_Bb.T @ (f / np.linalg.norm(f))
+
+
+def _distance2_to_line(points: np.ndarray, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Squared distances of ``points`` to the line through ``point`` along unit ``direction``."""
+    w = points - point
+    return np.sum(w * w, axis=1) - (w @ direction) ** 2
+
+
+def _largest_sigma(J: np.ndarray) -> np.ndarray:
+    """Per point, the largest standard deviation along the surface: whitened errors have unit
+    covariance, so the point's covariance is ``(J'J)^-1`` (pseudo-inverse where a direction is unseen)."""
+    H = np.einsum("nki,nkj->nij", J, J)
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(np.linalg.pinv(H))[:, -1], 0.0))
 
 
 def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -35,19 +35,18 @@ class ContactIsolator(LeafSystem):
       contact's generalized force, whose map moves with the arm;
     - from ``settling_time`` (s) after the detector's flag rose until the
       flag falls, it accumulates the residuals and those filtered joint
-      angles, except
-      samples whose decoupled rows project on their mean so far at less
-      than ``KEEP_FRACTION`` of it: the decay after the contact ends (and the weak ends
-      of a force that varies) would bias the mean force low and carry
-      little about the point.
+      angles, except samples whose decoupled rows project on their mean so
+      far at less than ``KEEP_FRACTION`` of it: the decay after the contact
+      ends (and the weak ends of a force that varies) would bias the mean
+      force low and carry little about the point.
 
     Every ``period`` (s) in that window it runs ``ContactLocator.isolate``
     on the mean residuals at the mean joint angles, with the noise
     covariance of the mean: the sum of the calibration's long-run
     covariance and the window's own (over its last ``WINDOW_SCATTER_SPAN``
-    s), over the number of samples averaged, plus a floor on the diagonal: ``noise_floor``
-    (residual units) and ``relative_noise_floor`` of the mean's norm, in
-    quadrature. The floor stands for the sampled observer's own error
+    s), over the number of samples averaged, plus a floor on the diagonal:
+    ``noise_floor`` (residual units) and ``relative_noise_floor`` of the
+    mean's norm, in quadrature. The floor stands for the sampled observer's own error
     (measured with ideal sensors on the paper robot: 2e-5 to 4e-5 of the
     residual norm across the contact's line of action), so that noiseless
     runs are judged by it and not by rounding. Why the sum: in contact the
@@ -61,8 +60,9 @@ class ContactIsolator(LeafSystem):
     lags), the sum none of 171. The sum is conservative where the contact
     is quiet: on ``paper_fig5.yaml`` (16 seeds) the whitened error of the
     mean has a mean chi-square of 5.4 for 10 rows, against 12.8 with the
-    calibration alone. The answer held after
-    the flag falls is the contact's answer, from all its settled data (the
+    calibration alone.
+
+    The answer held after the flag falls is the contact's answer, from all its settled data (the
     block isolates once more when the flag falls, on the whole window). A
     new detection starts a new window. The instantaneous answers of the
     earlier updates stay available in a log, for the stability of the answer.
