@@ -100,6 +100,14 @@ def _run(args) -> int:
                       f"margin {contact['margin']:.1f} sigma")
             else:
                 print(f"  isolation: {contact['status']} (true {contact['true_body']})")
+        kalman = metrics.get("filters", {}).get("kalman_filter")
+        if kalman is not None:
+            jumps = (f", jumps at camera updates {1e3 * kalman['jump_median_m_s']:.2f} median / "
+                     f"{1e3 * kalman['jump_p95_m_s']:.2f} p95 / {1e3 * kalman['jump_max_m_s']:.2f} max mm/s"
+                     if kalman["camera_updates"] else ", no camera update")
+            print(f"  velocity filter ({kalman['model']}, {kalman['initialization']}): error "
+                  f"{1e3 * kalman['velocity_error_rms_m_s']:.2f} mm/s RMS per axis (its sigma "
+                  f"{1e3 * kalman['velocity_sigma_m_s']:.2f}), NEES {kalman['nees_mean']:.1f}{jumps}")
         print(f"simulated {scenario.duration:g} s in {result.wall_time:.2f} s wall "
               f"({scenario.duration / result.wall_time:.1f}x real time); wrote {out}/")
         for name, m in metrics["estimates"].items():

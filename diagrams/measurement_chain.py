@@ -93,6 +93,33 @@ class Measurements:
         builder.Connect(self.base_attitude, estimator.GetInputPort("base_attitude"))
 
 
+def kalman_filter_start(s: Scenario) -> dict:
+    """The start arguments of the scenario's ``BaseVelocityKalmanFilter``.
+
+    The base starts at the world origin with identity attitude (B = W), so the
+    true ``p_bt`` is the target's position and ``v_b`` the scenario's initial
+    base velocity; the true accelerometer bias is the sensor's initial bias.
+    """
+    v0 = np.asarray(s.initial_base_linear_velocity, float)
+    sp, params = sensor_parameters(s), kalman_filter_parameters(s)
+    truth = np.concatenate([sp.camera.target_position, v0] + (
+        [sp.accelerometer.initial_bias] if params.model == "bias_estimating" else []))
+    return {"initialization": s.kalman_filter.initialization, "initial_velocity": v0, "true_initial_state": truth}
+
+
+def _add_filter(builder, system):
+    """Add a filter; a converged one draws its start from a ``RandomSource`` (the diagram's
+    random context) that never draws again."""
+    system = builder.AddSystem(system)
+    if system.initialization == "converged":
+        size = system.random_start_port.size()
+        builder.Connect(add_random_source(builder, size, NEVER).get_output_port(), system.random_start_port)
+    return system
+
+
+NEVER = 1e12  # s: the period of a random source read once
+
+
 def _noisy(builder, system, ideal_port, size, period, distribution=RandomDistribution.kGaussian):
     system = builder.AddSystem(system)
     builder.Connect(ideal_port, system.GetInputPort("ideal"))
@@ -123,7 +150,8 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
     builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel_ideal.get_body_accelerations_input_port())
     gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro", sensor_faults(s, "gyro")),
                   gyro_ideal.get_measurement_output_port(), 6, h)
-    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", sensor_faults(s, "accelerometer")),
+    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", sensor_faults(s, "accelerometer"),
+                                  acceleration=True),
                    accel_ideal.get_measurement_output_port(), 6, h)
     encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders",
                                                  sensor_faults(s, "joint_encoders")),
@@ -151,7 +179,9 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         tracker = builder.AddSystem(StarTracker(sp.star_tracker, sensor_faults(s, "star_tracker")))
         builder.Connect(truth.GetOutputPort("base_attitude"), tracker.GetInputPort("base_attitude"))
         builder.Connect(add_random_source(builder, 3, tracker.period).get_output_port(), tracker.random_port)
-        mekf = builder.AddSystem(AttitudeMEKF(h, attitude_filter_parameters(s)))
+        mekf = _add_filter(builder, AttitudeMEKF(
+            h, attitude_filter_parameters(s), tracker.period, s.attitude_filter.initialization,
+            true_attitude=[1.0, 0.0, 0.0, 0.0], true_gyro_bias=sp.gyro.initial_bias))  # B = W at t = 0
         builder.Connect(gyro.measurement_port, mekf.gyro_port)
         builder.Connect(tracker.attitude_port, mekf.star_tracker_attitude_port)
         builder.Connect(tracker.sample_time_port, mekf.star_tracker_sample_time_port)
@@ -168,16 +198,21 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         builder.Connect(truth.GetOutputPort("base_attitude"), camera.base_attitude_port)
         builder.Connect(truth.GetOutputPort("base_position"), camera.base_position_port)
         builder.Connect(add_random_source(builder, 3, camera.period).get_output_port(), camera.random_port)
-        kalman = builder.AddSystem(BaseVelocityKalmanFilter(h, kalman_filter_parameters(s)))
+        kalman = _add_filter(builder, BaseVelocityKalmanFilter(h, kalman_filter_parameters(s), camera.period,
+                                                               **kalman_filter_start(s)))
         builder.Connect(gyro.measurement_port, kalman.angular_velocity_port)
         builder.Connect(accel.measurement_port, kalman.acceleration_port)
         builder.Connect(camera.position_port, kalman.camera_position_port)
         builder.Connect(camera.sample_time_port, kalman.camera_sample_time_port)
         linear_velocity = kalman.base_linear_velocity_port
-        extra.update(camera=camera.position_port, kalman_velocity=linear_velocity,
-                     kalman_velocity_covariance=kalman.GetOutputPort("velocity_covariance"),
-                     kalman_accelerometer_bias=kalman.GetOutputPort("accelerometer_bias"),
-                     kalman_valid=kalman.GetOutputPort("valid"))
+        extra.update(camera=camera.position_port, camera_sample_time=camera.sample_time_port,
+                     kalman_velocity=linear_velocity,
+                     kalman_velocity_covariance=kalman.velocity_covariance_port,
+                     kalman_velocity_correction=kalman.velocity_correction_port,
+                     kalman_correction_time=kalman.correction_time_port,
+                     kalman_valid=kalman.valid_port)
+        if kalman.params.model == "bias_estimating":
+            extra["kalman_accelerometer_bias"] = kalman.accelerometer_bias_port
     elif s.base_velocity == "white_noise":
         noisy = _noisy(builder, WhiteNoiseSampler(3, h, s.base_velocity_white_noise, "base_velocity_noise"),
                        truth.GetOutputPort("base_linear_velocity"), 3, h)

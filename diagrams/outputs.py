@@ -95,6 +95,9 @@ def compute_metrics(result: SimulationResult) -> dict:
         metrics["estimates"][e.name] = entry
     metrics["comparison"] = compare_observers(result.scenario, metrics["estimates"])
     metrics["residual_sets"] = compare_residual_sets(result.scenario, metrics["estimates"])
+    filters = filter_metrics(result)
+    if filters:
+        metrics["filters"] = filters
     if result.scenario.model_error is not None:
         metrics["model_error"] = dataclasses.asdict(result.scenario.model_error)
     if result.scenario.detector is not None:
@@ -102,6 +105,59 @@ def compute_metrics(result: SimulationResult) -> dict:
     if result.scenario.isolator is not None:
         metrics["isolation"] = isolation_metrics(result)
     return metrics
+
+
+FILTER_SETTLING_TIME_S = 1.0  # filter metrics leave out the first second (a cold start's transient)
+
+
+def _nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+    """``e^T P^-1 e`` per sample (``covariance`` row-major 3x3 per row)."""
+    P = covariance.reshape(-1, 3, 3)
+    return np.einsum("ki,ki->k", error, np.linalg.solve(P, error[:, :, None])[:, :, 0])
+
+
+def filter_metrics(result: SimulationResult) -> dict:
+    """How well the scenario's filters did, from ``FILTER_SETTLING_TIME_S`` on.
+
+    ``kalman_filter``: velocity error RMS per axis (m/s), the filter's own
+    sigma per axis (RMS over the samples), the mean NEES of the velocity (3
+    for a consistent filter; samples are correlated, so it is a mean, not a
+    test), and the jumps: the size of the velocity correction at each camera
+    update (``jump_median_m_s``, ``jump_p95_m_s``, ``jump_max_m_s``).
+    ``attitude_filter``: the same for the attitude (rad).
+    """
+    from observers.quaternions import attitude_error
+
+    s = result.scenario
+    after = result.t >= FILTER_SETTLING_TIME_S
+    out = {}
+    if s.base_velocity == "kalman" and after.any():
+        error = (result["kalman_velocity"] - result["true_base_linear_velocity"])[after]
+        covariance = result["kalman_velocity_covariance"][after]
+        entry = {"model": s.kalman_filter.model, "initialization": s.kalman_filter.initialization,
+                 "from_time_s": FILTER_SETTLING_TIME_S,
+                 "velocity_error_rms_m_s": float(np.sqrt(np.mean(error**2))),
+                 "velocity_sigma_m_s": float(np.sqrt(np.mean(np.trace(covariance.reshape(-1, 3, 3), axis1=1, axis2=2)) / 3)),
+                 "nees_mean": float(np.mean(_nees(error, covariance)))}
+        times = result["kalman_correction_time"][:, 0]
+        first = np.unique(times, return_index=True)[1]
+        first = first[times[first] >= max(FILTER_SETTLING_TIME_S, np.nextafter(0.0, 1.0))]
+        jumps = np.linalg.norm(result["kalman_velocity_correction"][first], axis=1)
+        entry["camera_updates"] = int(len(jumps))
+        if len(jumps):
+            entry |= {"jump_median_m_s": float(np.median(jumps)), "jump_p95_m_s": float(np.percentile(jumps, 95)),
+                      "jump_max_m_s": float(jumps.max())}
+        out["kalman_filter"] = entry
+    if s.attitude == "mekf" and after.any():
+        error = np.array([attitude_error(q_est, q_true) for q_est, q_true in
+                          zip(result["mekf_attitude"][after], result["true_base_attitude"][after])])
+        covariance = result["mekf_attitude_covariance"][after]
+        out["attitude_filter"] = {
+            "initialization": s.attitude_filter.initialization, "from_time_s": FILTER_SETTLING_TIME_S,
+            "attitude_error_rms_rad": float(np.sqrt(np.mean(error**2))),
+            "attitude_sigma_rad": float(np.sqrt(np.mean(np.trace(covariance.reshape(-1, 3, 3), axis1=1, axis2=2)) / 3)),
+            "nees_mean": float(np.mean(_nees(error, covariance)))}
+    return out
 
 
 def _detector_time_constant(scenario) -> float:

@@ -24,7 +24,9 @@ from pydrake.common.yaml import yaml_load_data
 from diagrams.sensors import SENSOR_PRESETS, SensorParameters
 from observers import OBSERVER_KINDS, ObserverGains
 from observers.attitude_mekf import AttitudeFilterParameters
+from observers import attitude_mekf, base_velocity_kalman
 from observers.base_velocity_kalman import KalmanFilterParameters
+from observers.kalman import FILTER_INITIALIZATIONS
 from observers.wrench_estimator import RESIDUAL_SETS
 
 BASE_VELOCITY_SOURCES = ("truth", "kalman", "white_noise")
@@ -158,19 +160,34 @@ class JointMotionConfig:
 
 @dataclasses.dataclass
 class KalmanFilterConfig:
-    """Base-velocity filter. Noise levels left out (null) are the sensors'."""
+    """Base-velocity filter (``observers.base_velocity_kalman``). Noise levels left out
+    (null) are the sensors'.
 
+    ``model``: ``paper`` (eqs. 37-38, no bias state; its velocity process noise
+    covers ``unmodelled_accelerometer_bias``, null: the RMS of the
+    accelerometer's initial bias) or ``bias_estimating`` (the bias in the
+    state). ``initialization``: ``converged`` (the filter's steady-state
+    covariance and an estimate error drawn from it with the scenario's seed)
+    or ``cold`` (from the first camera sample with the ``initial_*`` sigmas).
+    """
+
+    model: str = "bias_estimating"  # paper | bias_estimating
+    initialization: str = "converged"  # converged | cold
     camera_sigma: typing.Optional[float] = None  # m
     accelerometer_white_noise: typing.Optional[float] = None  # m/s^(3/2)
     accelerometer_bias_random_walk: typing.Optional[float] = None  # m/s^(5/2)
+    unmodelled_accelerometer_bias: typing.Optional[float] = None  # m/s^2 per axis (model: paper)
+    process_noise_scale: float = 1.0  # multiplies the velocity process noise sigma
     initial_velocity_sigma: float = 0.05  # m/s
     initial_accelerometer_bias_sigma: float = 0.005  # m/s^2
 
 
 @dataclasses.dataclass
 class AttitudeFilterConfig:
-    """Attitude MEKF. Noise levels left out (null) are the sensors'."""
+    """Attitude MEKF. Noise levels left out (null) are the sensors'. ``initialization``
+    as for ``KalmanFilterConfig``."""
 
+    initialization: str = "converged"  # converged | cold
     star_tracker_sigma: typing.Optional[float] = None  # rad
     gyro_white_noise: typing.Optional[float] = None  # rad/s^(1/2)
     gyro_bias_random_walk: typing.Optional[float] = None  # rad/s^(3/2)
@@ -424,7 +441,7 @@ def sensor_parameters(s: Scenario) -> SensorParameters:
 
 def _filter_parameters(config, cls, sensor_values: dict):
     """``cls`` from a filter config whose ``None`` noise levels take the sensors' values."""
-    values = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    values = {f.name: getattr(config, f.name) for f in dataclasses.fields(config) if f.name != "initialization"}
     for name, value in sensor_values.items():
         if values[name] is None:
             values[name] = value
@@ -435,7 +452,8 @@ def kalman_filter_parameters(s: Scenario) -> KalmanFilterParameters:
     sp = sensor_parameters(s)
     return _filter_parameters(s.kalman_filter, KalmanFilterParameters, {
         "camera_sigma": sp.camera.sigma, "accelerometer_white_noise": sp.accelerometer.white_noise,
-        "accelerometer_bias_random_walk": sp.accelerometer.bias_random_walk})
+        "accelerometer_bias_random_walk": sp.accelerometer.bias_random_walk,
+        "unmodelled_accelerometer_bias": math.sqrt(sum(b * b for b in sp.accelerometer.initial_bias) / 3.0)})
 
 
 def attitude_filter_parameters(s: Scenario) -> AttitudeFilterParameters:
@@ -443,6 +461,14 @@ def attitude_filter_parameters(s: Scenario) -> AttitudeFilterParameters:
     return _filter_parameters(s.attitude_filter, AttitudeFilterParameters, {
         "star_tracker_sigma": sp.star_tracker.sigma, "gyro_white_noise": sp.gyro.white_noise,
         "gyro_bias_random_walk": sp.gyro.bias_random_walk})
+
+
+def filter_start_covariance(s: Scenario, name: str):
+    """The converged covariance of the scenario's ``kalman_filter`` or ``attitude_filter``."""
+    sp, h = sensor_parameters(s), 1.0 / s.sample_rate
+    if name == "kalman_filter":
+        return base_velocity_kalman.converged_covariance(kalman_filter_parameters(s), h, 1.0 / sp.camera.rate)
+    return attitude_mekf.converged_covariance(attitude_filter_parameters(s), h, 1.0 / sp.star_tracker.rate)
 
 
 def _validate_sensors(s: Scenario) -> None:
@@ -482,16 +508,20 @@ def _validate_sensors(s: Scenario) -> None:
         filters.append(("attitude_filter", attitude_filter_parameters(s),
                         {"star_tracker_sigma": "star_tracker.sigma", "gyro_white_noise": "gyro.white_noise"}))
     for name, params, from_sensors in filters:
+        config = getattr(s, name)
+        if config.initialization not in FILTER_INITIALIZATIONS:
+            raise ScenarioError(f"{name}.initialization: must be one of {', '.join(FILTER_INITIALIZATIONS)}; "
+                                f"got {config.initialization!r}")
         for field, source in from_sensors.items():
             if not getattr(params, field) > 0:
                 raise ScenarioError(f"{name}.{field}: the filter needs a positive noise level and "
                                     f"sensor_parameters.{source} is {getattr(params, field)}; set {name}.{field}")
-        for field in dataclasses.fields(params):
-            if field.name not in from_sensors:
-                _non_negative(getattr(params, field.name), f"{name}.{field.name}")
-                if field.name.startswith("initial_") and not getattr(params, field.name) > 0:
-                    raise ScenarioError(f"{name}.{field.name}: must be a positive number, "
-                                        f"got {getattr(params, field.name)!r}")
+        try:
+            params.validate()
+            if config.initialization == "converged":  # fails here if there is no steady state (and is cached)
+                filter_start_covariance(s, name)
+        except ValueError as e:
+            raise ScenarioError(str(e)) from None
 
 
 # -- semantic check ---------------------------------------------------------------

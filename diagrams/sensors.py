@@ -25,9 +25,16 @@ correlation times; we use 0.1 s for both the camera and the star tracker
 (``K`` = 0.036 at 3 Hz: nearly white at the sensor rate, which is what the
 filters assume), settable per scenario.
 
-Every sampled system here has ``latch(context)``, which sets its state to
-a measurement of its current input (``diagrams.build.latch_sample_holds``
-calls it before a run), so the first sample does not read zero.
+Every sampled system here takes its first sample (the one of ``t = 0``) in
+an initialization event, so sensors and filters wired by hand are right
+without any helper. Drake runs the unrestricted initialization events of
+all systems first, then the discrete ones, each phase on the state before
+it: the samplers of the plant's state (encoders, rates, camera, star
+tracker, gyro) take theirs in the first phase; the accelerometer in the
+second, since it reads the plant's accelerations, so the torques of the
+controllers that read the other sensors. ``latch(context)`` sets the same state before the simulator is
+initialized, for blocks whose own initialization reads these samples
+(the observers; ``diagrams.build.latch_sample_holds``).
 """
 
 
@@ -183,10 +190,11 @@ class ImuNoise(LeafSystem):
     Input ports: ``ideal`` (3, the ideal sensor output), ``random`` (6,
     standard normal: 3 for the bias walk, 3 for the white noise).
     Output ports: ``measurement`` (3), ``bias`` (3, the true current bias,
-    for analysis).
+    for analysis). ``acceleration=True`` for an accelerometer: its first
+    sample is taken in the second initialization phase (see the module doc).
     """
 
-    def __init__(self, period: float, params: ImuNoiseParameters, name: str, faults=()):
+    def __init__(self, period: float, params: ImuNoiseParameters, name: str, faults=(), acceleration: bool = False):
         super().__init__()
         self.set_name(name)
         self.period, self.params, self.faults = period, params, list(faults)
@@ -194,6 +202,14 @@ class ImuNoise(LeafSystem):
         self.random_port = self.DeclareVectorInputPort("random", 6)
         self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(3), params.initial_bias]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        if acceleration:
+            # Second phase: an accelerometer reads the plant's accelerations, so the torques
+            # of controllers that read the first-phase samples of the other sensors.
+            self.DeclareInitializationDiscreteUpdateEvent(
+                lambda c, xd: xd.get_mutable_vector(self._state).SetFromVector(self._first_sample(c)))
+        else:
+            self.DeclareInitializationUnrestrictedUpdateEvent(
+                lambda c, x: x.get_mutable_discrete_state(self._state).SetFromVector(self._first_sample(c)))
         self.measurement_port = self.DeclareVectorOutputPort(
             "measurement", 3, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[:3]),
             prerequisites_of_calc={self.xd_ticket()})
@@ -208,9 +224,12 @@ class ImuNoise(LeafSystem):
         y, _ = apply_faults(self.faults, context.get_time(), y, last[:3])
         discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([y, b_next]))
 
-    def latch(self, context) -> None:
+    def _first_sample(self, context) -> np.ndarray:
         b = np.asarray(self.params.initial_bias, float)
-        context.SetDiscreteState(self._state, np.concatenate([self.ideal_port.Eval(context) + b, b]))
+        return np.concatenate([self.ideal_port.Eval(context) + b, b])
+
+    def latch(self, context) -> None:
+        context.SetDiscreteState(self._state, self._first_sample(context))
 
 
 class WhiteNoiseSampler(LeafSystem):
@@ -228,6 +247,8 @@ class WhiteNoiseSampler(LeafSystem):
         self.random_port = self.DeclareVectorInputPort("random", size)
         self._state = self.DeclareDiscreteState(size)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareInitializationUnrestrictedUpdateEvent(  # first phase: the input is the plant's state
+            lambda c, x: x.get_mutable_discrete_state(self._state).SetFromVector(self.ideal_port.Eval(c)))
         self.measurement_port = self.DeclareStateOutputPort("measurement", self._state)
 
     def _update(self, context, discrete_state) -> None:
@@ -314,6 +335,9 @@ class _CorrelatedSampler(LeafSystem):
         # [measurement (m); error e (3); sample time (1)]
         self._state = self.DeclareDiscreteState(m + 4)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+        # The first sample, its error in the stationary distribution.
+        self.DeclareInitializationUnrestrictedUpdateEvent(  # first phase: the input is the plant's state
+            lambda c, x: self._store(c, x.get_mutable_discrete_state(), self.params.sigma * self.random_port.Eval(c)))
         self.sample_time_port = self.DeclareVectorOutputPort(
             "sample_time", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._state).get_value()[-1]),
             prerequisites_of_calc={self.xd_ticket()})
@@ -336,7 +360,6 @@ class _CorrelatedSampler(LeafSystem):
         self._store(context, discrete_state, e_next)
 
     def latch(self, context) -> None:
-        # Start the error in its stationary distribution.
         self._store(context, context.get_mutable_discrete_state(), self.params.sigma * self.random_port.Eval(context))
 
     def _measurement(self, context) -> np.ndarray:

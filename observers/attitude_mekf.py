@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from observers.base_velocity_kalman import discretize, joseph_update
 from observers.dynamics import skew
-from observers.quaternions import attitude_error, quaternion_multiply, rotation_quaternion  # noqa: F401
+from observers.kalman import FILTER_INITIALIZATIONS, covariance_factor, discretize, joseph_update, steady_state_covariance
+from observers.quaternions import attitude_error, quaternion_multiply, rotation_quaternion
 
 
 @dataclasses.dataclass
@@ -19,7 +20,54 @@ class AttitudeFilterParameters:
     star_tracker_sigma: float  # rad, per axis
     gyro_white_noise: float  # rad/s^(1/2), sigma_v of eq. 36
     gyro_bias_random_walk: float  # rad/s^(3/2), sigma_u of eq. 36
-    initial_gyro_bias_sigma: float = 1e-5  # rad/s, a priori uncertainty of the bias
+    initial_gyro_bias_sigma: float = 1e-5  # rad/s, a priori uncertainty of the bias (cold start)
+
+    def validate(self) -> None:
+        for name in ("star_tracker_sigma", "gyro_white_noise", "initial_gyro_bias_sigma"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"attitude_filter.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.gyro_bias_random_walk >= 0:
+            raise ValueError(f"attitude_filter.gyro_bias_random_walk must be >= 0, got {self.gyro_bias_random_walk!r}")
+
+
+def _process_noise(params: AttitudeFilterParameters) -> np.ndarray:
+    Qc = np.zeros((6, 6))
+    Qc[:3, :3] = params.gyro_white_noise**2 * np.eye(3)
+    Qc[3:, 3:] = params.gyro_bias_random_walk**2 * np.eye(3)
+    return Qc
+
+
+def _transition(w: np.ndarray) -> np.ndarray:
+    """``F`` of the error state ``[delta_theta; delta_b]`` at body rate ``w``."""
+    F = np.zeros((6, 6))
+    F[:3, :3] = -skew(w)
+    F[:3, 3:] = -np.eye(3)
+    return F
+
+
+H_STAR_TRACKER = np.hstack([np.eye(3), np.zeros((3, 3))])
+
+
+def cold_covariance(params: AttitudeFilterParameters) -> np.ndarray:
+    return np.diag([params.star_tracker_sigma**2] * 3 + [params.initial_gyro_bias_sigma**2] * 3)
+
+
+@functools.lru_cache(maxsize=32)
+def _steady_state(params_key, period: float, star_tracker_period: float) -> np.ndarray:
+    params = AttitudeFilterParameters(*params_key)
+    Phi, Q = discretize(_transition(np.zeros(3)), _process_noise(params), period)
+    P = steady_state_covariance(Phi, Q, lambda lag: H_STAR_TRACKER, params.star_tracker_sigma**2 * np.eye(3),
+                                cold_covariance(params), period, star_tracker_period,
+                                what="attitude_filter.initialization: converged")
+    P.setflags(write=False)
+    return P
+
+
+def converged_covariance(params: AttitudeFilterParameters, period: float, star_tracker_period: float) -> np.ndarray:
+    """The MEKF's periodic steady-state covariance just after a star-tracker update, at
+    zero base rate."""
+    params.validate()
+    return np.array(_steady_state(dataclasses.astuple(params), period, star_tracker_period))
 
 
 class AttitudeMEKF(LeafSystem):
@@ -34,8 +82,20 @@ class AttitudeMEKF(LeafSystem):
     form, then the reset ``q <- q (x) exp(delta_theta / 2)``,
     ``b <- b + delta_b``; the quaternion is renormalized every step.
 
+    Start (``initialization``). ``converged``: at ``t = 0`` the covariance is
+    ``converged_covariance``, the attitude ``true_attitude (x) exp(e / 2)``
+    and the bias ``true_gyro_bias + e_b``, ``[e; e_b] = L z`` with ``L L^T``
+    that covariance and ``z`` the standard normals at input ``random_start``
+    (a Drake ``RandomSource``), set in a (first-phase, unrestricted)
+    initialization event. ``cold``: the first star-tracker sample it sees,
+    zero bias and ``cold_covariance``: at ``latch``
+    (``diagrams.build.latch_sample_holds``) if that is called, else at its
+    first update, with the same numbers from then on (its attitude output
+    before that update is the identity).
+
     Input ports: ``gyro`` (3, rad/s, B), ``star_tracker_attitude`` (4),
-    ``star_tracker_sample_time`` (1, s).
+    ``star_tracker_sample_time`` (1, s), and with ``converged``
+    ``random_start`` (6, standard normal).
     Output ports: ``attitude`` (4, ``R_WB`` as ``[w, x, y, z]``),
     ``angular_velocity`` (3, rad/s, the current gyro sample minus the
     estimated bias; a non-finite sample stays non-finite, for the blocks
@@ -45,69 +105,105 @@ class AttitudeMEKF(LeafSystem):
     sample is skipped).
     """
 
-    def __init__(self, period: float, params: AttitudeFilterParameters):
+    def __init__(self, period: float, params: AttitudeFilterParameters, star_tracker_period: float | None = None,
+                 initialization: str = "cold", true_attitude=(1.0, 0.0, 0.0, 0.0), true_gyro_bias=(0.0, 0.0, 0.0)):
         super().__init__()
         self.set_name("attitude_mekf")
-        for name in ("star_tracker_sigma", "gyro_white_noise", "initial_gyro_bias_sigma"):
-            if not getattr(params, name) > 0:
-                raise ValueError(f"attitude_filter.{name} must be > 0, got {getattr(params, name)!r}")
-        if params.gyro_bias_random_walk < 0:
-            raise ValueError("attitude_filter.gyro_bias_random_walk must be >= 0")
-        self.period, self.params = period, params
+        params.validate()
+        if initialization not in FILTER_INITIALIZATIONS:
+            raise ValueError(f"attitude_filter.initialization: must be one of {', '.join(FILTER_INITIALIZATIONS)}; "
+                             f"got {initialization!r}")
+        self.period, self.params, self.initialization = period, params, initialization
         self.gyro_port = self.DeclareVectorInputPort("gyro", 3)
         self.star_tracker_attitude_port = self.DeclareVectorInputPort("star_tracker_attitude", 4)
         self.star_tracker_sample_time_port = self.DeclareVectorInputPort("star_tracker_sample_time", 1)
-        # [q (4); b (3); P (36); time of the last star-tracker sample used (1);
-        #  last finite gyro sample (3); inputs finite? (1)]
-        self._state = self.DeclareDiscreteState(np.concatenate([[1.0], np.zeros(3 + 3 + 36 + 1 + 3), [1.0]]))
+        converged = initialization == "converged"
+        q0 = np.array([1.0, 0.0, 0.0, 0.0])
+        b0, P0 = np.zeros(3), cold_covariance(params)
+        if converged:
+            if not star_tracker_period or star_tracker_period <= 0:
+                raise ValueError(f"initialization converged needs star_tracker_period > 0 s, got {star_tracker_period!r}")
+            q0 = np.asarray(true_attitude, float) / np.linalg.norm(true_attitude)
+            b0 = np.asarray(true_gyro_bias, float)
+            P0 = converged_covariance(params, period, star_tracker_period)
+            self._truth, self._P0, self._factor = (q0, b0), P0, covariance_factor(P0)
+            self.random_start_port = self.DeclareVectorInputPort("random_start", 6)
+        self._q = self.DeclareDiscreteState(q0)
+        self._b = self.DeclareDiscreteState(b0)
+        self._P = self.DeclareDiscreteState(P0.ravel())
+        self._tracker_time = self.DeclareDiscreteState([0.0])  # of the last star-tracker sample used
+        self._gyro = self.DeclareDiscreteState(3)  # the last finite gyro sample
+        self._valid = self.DeclareDiscreteState([1.0])
+        self._started = self.DeclareDiscreteState([float(converged)])
+        if converged:
+            self.DeclareInitializationUnrestrictedUpdateEvent(
+                lambda c, state: self._set(state.get_mutable_discrete_state(), self._converged_start(c)))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        ticket = {self.xd_ticket()}
-        self.attitude_port = self.DeclareVectorOutputPort(
-            "attitude", 4, lambda c, o: o.SetFromVector(self._value(c)[0:4]), prerequisites_of_calc=ticket)
+
+        def output(name, size, group, value):
+            return self.DeclareVectorOutputPort(
+                name, size, lambda c, o: o.SetFromVector(value(c.get_discrete_state(group).get_value())),
+                prerequisites_of_calc={self.discrete_state_ticket(group)})
+
+        self.attitude_port = output("attitude", 4, self._q, lambda q: q)
         self.angular_velocity_port = self.DeclareVectorOutputPort(
-            "angular_velocity", 3, lambda c, o: o.SetFromVector(self.gyro_port.Eval(c) - self._value(c)[4:7]),
-            prerequisites_of_calc={self.xd_ticket(), self.input_port_ticket(self.gyro_port.get_index())})
-        self.DeclareVectorOutputPort("gyro_bias", 3, lambda c, o: o.SetFromVector(self._value(c)[4:7]),
-                                     prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, self._value(c)[47]),
-                                     prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "attitude_covariance", 9, lambda c, o: o.SetFromVector(self._value(c)[7:43].reshape(6, 6)[:3, :3].ravel()),
-            prerequisites_of_calc=ticket)
-        Qc = np.zeros((6, 6))
-        Qc[:3, :3] = params.gyro_white_noise**2 * np.eye(3)
-        Qc[3:, 3:] = params.gyro_bias_random_walk**2 * np.eye(3)
-        self._Qc = Qc
+            "angular_velocity", 3,
+            lambda c, o: o.SetFromVector(self.gyro_port.Eval(c) - c.get_discrete_state(self._b).get_value()),
+            prerequisites_of_calc={self.discrete_state_ticket(self._b),
+                                   self.input_port_ticket(self.gyro_port.get_index())})
+        self.gyro_bias_port = output("gyro_bias", 3, self._b, lambda b: b)
+        self.valid_port = output("valid", 1, self._valid, lambda v: v)
+        self.attitude_covariance_port = output("attitude_covariance", 9, self._P,
+                                               lambda P: P.reshape(6, 6)[:3, :3].ravel())
+        self._Qc = _process_noise(params)
         self._R = params.star_tracker_sigma**2 * np.eye(3)
 
-    def _value(self, context):
-        return context.get_discrete_state(self._state).get_value()
+    def _groups(self, q, b, P, t, w, started=True):
+        return ((self._q, q), (self._b, b), (self._P, P.ravel()), (self._tracker_time, [t]), (self._gyro, w),
+                (self._valid, [1.0]), (self._started, [float(started)]))
 
+    @staticmethod
+    def _set(discrete_state, groups) -> None:
+        for group, value in groups:
+            discrete_state.get_mutable_vector(group).SetFromVector(value)
 
-    def latch(self, context) -> None:
-        """Start at the current star-tracker sample with zero bias."""
-        p = self.params
-        P0 = np.diag([p.star_tracker_sigma**2] * 3 + [p.initial_gyro_bias_sigma**2] * 3)
+    def _converged_start(self, context):
+        z = self.random_start_port.Eval(context)
+        if not np.all(np.isfinite(z)):
+            raise RuntimeError("attitude_mekf: random_start is not finite")
+        e = self._factor @ z
+        q = quaternion_multiply(self._truth[0], rotation_quaternion(e[:3]))
+        return self._groups(q / np.linalg.norm(q), self._truth[1] + e[3:], self._P0, 0.0,
+                            np.zeros(3))
+
+    def _cold_start(self, context):
+        """``(q, b, P, star-tracker time, gyro fallback)`` at the current star-tracker sample."""
         q = self.star_tracker_attitude_port.Eval(context)
         if not np.all(np.isfinite(q)):
             raise RuntimeError("attitude_mekf: the first star-tracker sample is not finite")
         w = self.gyro_port.Eval(context)
-        context.SetDiscreteState(self._state, np.concatenate([
-            q / np.linalg.norm(q), np.zeros(3), P0.ravel(), self.star_tracker_sample_time_port.Eval(context),
-            np.where(np.isfinite(w), w, 0.0), [1.0]]))
+        return (q / np.linalg.norm(q), np.zeros(3), cold_covariance(self.params),
+                self.star_tracker_sample_time_port.Eval(context)[0], np.where(np.isfinite(w), w, 0.0))
+
+    def latch(self, context) -> None:
+        """The start (see the class doc), before the simulator is initialized."""
+        groups = (self._converged_start(context) if self.initialization == "converged"
+                  else self._groups(*self._cold_start(context)))
+        self._set(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
-        value = self._value(context)
-        q, b, P, t_last = value[0:4], value[4:7].copy(), value[7:43].reshape(6, 6), value[43]
+        if context.get_discrete_state(self._started).get_value()[0]:
+            state = [context.get_discrete_state(group).get_value()
+                     for group in (self._q, self._b, self._P, self._tracker_time, self._gyro)]
+            q, b, P, t_last, last_gyro = state[0], state[1].copy(), state[2].reshape(6, 6), state[3][0], state[4]
+        else:
+            q, b, P, t_last, last_gyro = self._cold_start(context)
         w_measured = self.gyro_port.Eval(context)
         ok = bool(np.all(np.isfinite(w_measured)))
-        w_measured = w_measured if ok else value[44:47]  # the last finite sample stands in
+        w_measured = w_measured if ok else last_gyro  # the last finite sample stands in
         w = w_measured - b
         dt = self.period
-        F = np.zeros((6, 6))
-        F[:3, :3] = -skew(w)
-        F[:3, 3:] = -np.eye(3)
-        Phi, Q = discretize(F, self._Qc, dt)
+        Phi, Q = discretize(_transition(w), self._Qc, dt)
         q = quaternion_multiply(q, rotation_quaternion(w * dt))
         P = Phi @ P @ Phi.T + Q
         t_meas = self.star_tracker_sample_time_port.Eval(context)[0]
@@ -117,13 +213,14 @@ class AttitudeMEKF(LeafSystem):
                 # The attitude the filter predicts for the sample's time.
                 q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
                 residual = attitude_error(q_meas_time, measured)
-                H = np.hstack([np.eye(3), np.zeros((3, 3))])
-                dx, P = joseph_update(np.zeros(6), P, residual, H, self._R)
+                dx, P = joseph_update(np.zeros(6), P, residual, H_STAR_TRACKER, self._R)
                 q = quaternion_multiply(q, rotation_quaternion(dx[:3]))
                 b = b + dx[3:]
             else:
                 ok = False
             t_last = t_meas
         q = q / np.linalg.norm(q)
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([q, b, (0.5 * (P + P.T)).ravel(), [t_last], w_measured, [float(ok)]]))
+        for group, value in ((self._q, q), (self._b, b), (self._P, (0.5 * (P + P.T)).ravel()),
+                             (self._tracker_time, [t_last]), (self._gyro, w_measured), (self._valid, [float(ok)]),
+                             (self._started, [1.0])):
+            discrete_state.get_mutable_vector(group).SetFromVector(value)

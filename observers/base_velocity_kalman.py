@@ -3,45 +3,122 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from observers.dynamics import skew
+from observers.kalman import FILTER_INITIALIZATIONS, covariance_factor, discretize, joseph_update, steady_state_covariance
+
+KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
 
 
 @dataclasses.dataclass
 class KalmanFilterParameters:
-    """Noise levels the filter assumes (normally those of the sensors)."""
+    """The filter's model and the noise levels it assumes (normally those of the sensors).
+
+    ``model``: ``paper`` is eqs. 37-38 as written, state ``[p_bt; v_b]``;
+    ``bias_estimating`` adds the accelerometer bias ``b_a`` (a random walk)
+    to the state. The paper's filter does not model the bias, so its velocity
+    process noise must cover it: see ``velocity_process_noise``.
+    """
 
     camera_sigma: float  # m, per axis
     accelerometer_white_noise: float  # m/s^(3/2), sigma_v of eq. 36
-    accelerometer_bias_random_walk: float  # m/s^(5/2), sigma_u of eq. 36
-    initial_velocity_sigma: float = 0.05  # m/s, a priori uncertainty of v_b
-    initial_accelerometer_bias_sigma: float = 0.005  # m/s^2, a priori uncertainty of the bias
+    accelerometer_bias_random_walk: float  # m/s^(5/2), sigma_u of eq. 36 (bias_estimating)
+    initial_velocity_sigma: float = 0.05  # m/s, a priori uncertainty of v_b (cold start)
+    initial_accelerometer_bias_sigma: float = 0.005  # m/s^2, a priori uncertainty of the bias (cold start)
+    model: str = "bias_estimating"  # paper | bias_estimating
+    unmodelled_accelerometer_bias: float = 0.0  # m/s^2 per axis: the bias the paper model must absorb
+    process_noise_scale: float = 1.0  # multiplies the velocity process noise sigma
+
+    def validate(self) -> None:
+        if self.model not in KALMAN_FILTER_MODELS:
+            raise ValueError(f"kalman_filter.model: must be one of {', '.join(KALMAN_FILTER_MODELS)}; "
+                             f"got {self.model!r}")
+        for name in ("camera_sigma", "accelerometer_white_noise", "initial_velocity_sigma",
+                     "initial_accelerometer_bias_sigma", "process_noise_scale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"kalman_filter.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("accelerometer_bias_random_walk", "unmodelled_accelerometer_bias"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"kalman_filter.{name} must be >= 0, got {getattr(self, name)!r}")
+
+    @property
+    def size(self) -> int:
+        return 9 if self.model == "bias_estimating" else 6
 
 
-def discretize(F: np.ndarray, Qc: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(Phi, Q)`` of ``dx/dt = F x + w``, ``E[w w^T] = Qc delta``.
+def velocity_process_noise(params: KalmanFilterParameters, camera_period: float) -> float:
+    """Velocity random-walk intensity sigma (m/s^(3/2)) the filter's model assumes.
 
-    ``Phi`` to third order in dt; ``Q`` without its ``(F^2 Qc + Qc F^2T) dt^3 / 6``
-    term (so not fully third order): on the paper's filter at 200 Hz, Table-2
-    noise and 0.02 rad/s of base rate, that term's largest entry is 1.6e-6 of
-    ``Q``'s largest.
+    ``bias_estimating``: the accelerometer white noise. ``paper``: the bias
+    ``b`` it does not model moves the velocity by ``b T`` between two camera
+    updates ``T`` apart, so its velocity random walk is widened until its
+    variance over ``T`` matches that square: ``sigma^2 = sigma_v^2 + b^2 T``
+    (for Table 2, 3 mm/s^2 at 3 Hz: 1.7e-3 m/s^(3/2), 18 times the white
+    noise). Both times ``process_noise_scale``.
     """
-    I = np.eye(len(F))
-    F2 = F @ F
-    Phi = I + F * dt + F2 * dt**2 / 2 + F2 @ F * dt**3 / 6
-    Q = Qc * dt + (F @ Qc + Qc @ F.T) * dt**2 / 2 + F @ Qc @ F.T * dt**3 / 3
-    return Phi, 0.5 * (Q + Q.T)
+    return float(np.sqrt(_velocity_process_variance(params, camera_period)))
 
 
-def joseph_update(x, P, residual, H, R):
-    """Kalman measurement update with the Joseph-form covariance."""
-    S = H @ P @ H.T + R
-    K = np.linalg.solve(S, H @ P).T
-    A = np.eye(len(x)) - K @ H
-    return x + K @ residual, A @ P @ A.T + K @ R @ K.T
+def _velocity_process_variance(params: KalmanFilterParameters, camera_period: float) -> float:
+    variance = params.accelerometer_white_noise**2
+    if params.model == "paper":
+        variance += params.unmodelled_accelerometer_bias**2 * camera_period
+    return params.process_noise_scale**2 * variance
+
+
+def _model(params: KalmanFilterParameters, camera_period: float):
+    """``F`` at zero base rate, its input ``B`` and process noise ``Qc``."""
+    n = params.size
+    F, Qc, B = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, 3))
+    E = np.eye(3)
+    F[0:3, 3:6] = -E
+    Qc[3:6, 3:6] = _velocity_process_variance(params, camera_period) * E
+    if n == 9:
+        F[3:6, 6:9] = -E
+        Qc[6:9, 6:9] = params.accelerometer_bias_random_walk**2 * E
+    B[3:6] = E
+    return F, Qc, B
+
+
+def _measurement_matrix(n: int, lag: float, W: np.ndarray) -> np.ndarray:
+    """``H`` of a camera sample ``lag`` old: ``p(t_m) = p(t) - lag dp/dt``."""
+    E = np.eye(3)
+    H = np.zeros((3, n))
+    H[:, 0:3], H[:, 3:6] = E + lag * W, lag * E
+    return H
+
+
+def cold_covariance(params: KalmanFilterParameters) -> np.ndarray:
+    """The a priori covariance of a cold start (at the first camera sample)."""
+    sigmas = [params.camera_sigma] * 3 + [params.initial_velocity_sigma] * 3
+    if params.size == 9:
+        sigmas += [params.initial_accelerometer_bias_sigma] * 3
+    return np.diag(np.square(sigmas))
+
+
+@functools.lru_cache(maxsize=32)
+def _steady_state(params_key, period: float, camera_period: float) -> np.ndarray:
+    params = KalmanFilterParameters(*params_key)
+    F, Qc, _ = _model(params, camera_period)
+    Phi, Q = discretize(F, Qc, period)
+    n = params.size
+    P = steady_state_covariance(Phi, Q, lambda lag: _measurement_matrix(n, lag, np.zeros((3, 3))),
+                                params.camera_sigma**2 * np.eye(3), cold_covariance(params), period, camera_period,
+                                what="kalman_filter.initialization: converged")
+    P.setflags(write=False)
+    return P
+
+
+def converged_covariance(params: KalmanFilterParameters, period: float, camera_period: float) -> np.ndarray:
+    """The filter's periodic steady-state covariance just after a camera update, at zero
+    base rate: where it settles after running long enough (about a minute for
+    ``bias_estimating`` with Table-2 noise)."""
+    params.validate()
+    return np.array(_steady_state(dataclasses.astuple(params), period, camera_period))
 
 
 class BaseVelocityKalmanFilter(LeafSystem):
@@ -49,120 +126,178 @@ class BaseVelocityKalmanFilter(LeafSystem):
 
     Kinematics of eq. 37 in the rotating base frame B:
     ``dp_bt/dt = -w_b x p_bt - v_b``, ``dv_b/dt = -w_b x v_b + a_b``, with the
-    accelerometer giving ``a_b + b_a + noise``. The state also carries the
-    accelerometer bias ``b_a`` (a random walk): the paper's 2-vector state
-    ``[p_bt; v_b]`` ignores it, and a 3 mm/s^2 initial bias (Table 2) would
-    then bias the velocity by millimetres per second while the covariance
-    claims less, so we estimate it. Measurement: the camera's ``p_bt``
+    accelerometer giving ``a_b + b_a + noise``. With ``model:
+    bias_estimating`` the state also carries the accelerometer bias ``b_a``
+    (a random walk, ``db_a/dt = w_u``; the velocity rate reads ``a_m - b_a``);
+    with ``model: paper`` it does not, and the velocity process noise covers
+    it (``velocity_process_noise``). Measurement: the camera's ``p_bt``
     (eq. 38), taken at ``sample_time`` up to one filter period earlier; the
     filter maps it back with ``p(t_m) = p(t) - (t - t_m) dp/dt``.
 
     Prediction every ``period`` with the gyro and accelerometer samples of
     the previous tick (the sample at the start of the interval); camera
-    update whenever a new camera sample appears. Covariances: accelerometer
-    white noise ``sigma_v^2`` (velocity random walk), bias random walk
-    ``sigma_u^2``, camera ``sigma^2`` per axis; the gyro noise enters only
-    through ``w x p`` and is negligible (1e-6 m/s for 3 m).
+    update whenever a new camera sample appears. Covariances: velocity random
+    walk ``velocity_process_noise^2``, bias random walk ``sigma_u^2``,
+    camera ``sigma^2`` per axis; the gyro noise enters only through ``w x p``
+    and is negligible (1e-6 m/s for 3 m).
+
+    Start (``initialization``). ``converged``: at ``t = 0`` the filter has
+    run long enough and has just used the camera sample of ``t = 0``: its
+    covariance is ``converged_covariance`` and its estimate
+    ``true_initial_state + L z``, ``L L^T`` that covariance and ``z`` the
+    standard normals at input ``random_start`` (a Drake ``RandomSource``:
+    the diagram's random context, i.e. the scenario's seed, draws them). Set
+    in an initialization event (the first phase, unrestricted), so no helper
+    is needed. ``cold``: it starts at the first camera sample it sees,
+    ``v_b = initial_velocity``, zero bias and ``cold_covariance``: at
+    ``latch`` (``diagrams.build.latch_sample_holds``) if that is called, else
+    at its first update, with the same numbers from then on (its outputs
+    before that update are ``[0; initial_velocity; 0]``).
 
     Input ports: ``angular_velocity`` (3, rad/s, gyro, B), ``acceleration``
     (3, m/s^2, accelerometer, B), ``camera_position`` (3, m, B),
-    ``camera_sample_time`` (1, s).
+    ``camera_sample_time`` (1, s), and with ``converged``
+    ``random_start`` (6 or 9, standard normal).
     Output ports: ``base_linear_velocity`` (3, m/s, B), ``target_position``
-    (3, m, B), ``accelerometer_bias`` (3, m/s^2), ``velocity_covariance``
-    (9, row-major 3x3, (m/s)^2), ``valid`` (1: 0 after a step that met a
+    (3, m, B), ``accelerometer_bias`` (3, m/s^2; ``bias_estimating`` only),
+    ``velocity_covariance`` (9, row-major 3x3, (m/s)^2),
+    ``velocity_correction`` (3, m/s, B: the change of ``v_b`` at the last
+    camera update), ``correction_time`` (1, s: the time of that update; 0,
+    with a zero correction, before the first), ``valid`` (1: 0 after a step that met a
     non-finite input; such IMU samples are replaced by the last finite ones
     and such camera samples skipped, so the filter only predicts through
     them and its covariance says so).
     """
 
-    def __init__(self, period: float, params: KalmanFilterParameters, initial_velocity=(0.0, 0.0, 0.0)):
+    def __init__(self, period: float, params: KalmanFilterParameters, camera_period: float,
+                 initialization: str = "cold", initial_velocity=(0.0, 0.0, 0.0), true_initial_state=None):
         super().__init__()
         self.set_name("base_velocity_kalman_filter")
-        for name in ("camera_sigma", "accelerometer_white_noise", "initial_velocity_sigma",
-                     "initial_accelerometer_bias_sigma"):
-            if not getattr(params, name) > 0:
-                raise ValueError(f"kalman_filter.{name} must be > 0, got {getattr(params, name)!r}")
-        if params.accelerometer_bias_random_walk < 0:
-            raise ValueError("kalman_filter.accelerometer_bias_random_walk must be >= 0")
-        self.period, self.params = period, params
+        params.validate()
+        if not camera_period > 0:
+            raise ValueError(f"camera_period must be > 0, got {camera_period!r}")
+        if initialization not in FILTER_INITIALIZATIONS:
+            raise ValueError(f"kalman_filter.initialization: must be one of {', '.join(FILTER_INITIALIZATIONS)}; "
+                             f"got {initialization!r}")
+        self.period, self.params, self.camera_period = period, params, camera_period
+        self.initialization = initialization
+        n = self._n = params.size
         self._v0 = np.asarray(initial_velocity, float)
         self.angular_velocity_port = self.DeclareVectorInputPort("angular_velocity", 3)
         self.acceleration_port = self.DeclareVectorInputPort("acceleration", 3)
         self.camera_position_port = self.DeclareVectorInputPort("camera_position", 3)
         self.camera_sample_time_port = self.DeclareVectorInputPort("camera_sample_time", 1)
-        # [x = (p, v, b) (9); P (81); time of the last camera sample used (1);
-        #  last finite gyro and accelerometer samples (6); inputs finite? (1)]
-        self._state = self.DeclareDiscreteState(9 + 81 + 1 + 6 + 1)
+
+        converged = initialization == "converged"
+        if converged:
+            if true_initial_state is None or np.shape(true_initial_state) != (n,):
+                raise ValueError(f"initialization converged needs true_initial_state, {n} numbers for model "
+                                 f"{params.model} ([p_bt; v_b{'; b_a' if n == 9 else ''}]), got {true_initial_state!r}")
+            self._truth = np.asarray(true_initial_state, float)
+            P0 = converged_covariance(params, period, camera_period)
+            self._P0, self._factor = P0, covariance_factor(P0)
+            self.random_start_port = self.DeclareVectorInputPort("random_start", n)
+            x0 = self._truth
+        else:
+            x0, P0 = np.concatenate([np.zeros(3), self._v0, np.zeros(n - 6)]), cold_covariance(params)
+        self._x = self.DeclareDiscreteState(x0)  # [p_bt; v_b (; b_a)]
+        self._P = self.DeclareDiscreteState(P0.ravel())
+        self._camera_time = self.DeclareDiscreteState([0.0])  # of the last camera sample used
+        self._imu = self.DeclareDiscreteState(6)  # the last finite gyro and accelerometer samples
+        self._valid = self.DeclareDiscreteState([1.0])
+        self._started = self.DeclareDiscreteState([float(converged)])
+        self._correction = self.DeclareDiscreteState(4)  # [time; dv]
+        if converged:
+            self.DeclareInitializationUnrestrictedUpdateEvent(
+                lambda c, state: self._set(state.get_mutable_discrete_state(), self._converged_start(c)))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        ticket = {self.xd_ticket()}
-        self.DeclareVectorOutputPort("target_position", 3, lambda c, o: o.SetFromVector(self._x(c)[0:3]),
-                                     prerequisites_of_calc=ticket)
-        self.base_linear_velocity_port = self.DeclareVectorOutputPort(
-            "base_linear_velocity", 3, lambda c, o: o.SetFromVector(self._x(c)[3:6]), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("accelerometer_bias", 3, lambda c, o: o.SetFromVector(self._x(c)[6:9]),
-                                     prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "velocity_covariance", 9, lambda c, o: o.SetFromVector(self._P(c)[3:6, 3:6].ravel()),
-            prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._state).get_value()[97]),
-            prerequisites_of_calc=ticket)
-        E = np.eye(3)
-        self._Qc = np.zeros((9, 9))
-        self._Qc[3:6, 3:6] = params.accelerometer_white_noise**2 * E
-        self._Qc[6:9, 6:9] = params.accelerometer_bias_random_walk**2 * E
-        self._R = params.camera_sigma**2 * E
 
-    def _x(self, context):
-        return context.get_discrete_state(self._state).get_value()[:9]
+        def output(name, size, group, value):
+            return self.DeclareVectorOutputPort(
+                name, size, lambda c, o: o.SetFromVector(value(c.get_discrete_state(group).get_value())),
+                prerequisites_of_calc={self.discrete_state_ticket(group)})
 
-    def _P(self, context):
-        return context.get_discrete_state(self._state).get_value()[9:90].reshape(9, 9)
+        self.target_position_port = output("target_position", 3, self._x, lambda x: x[0:3])
+        self.base_linear_velocity_port = output("base_linear_velocity", 3, self._x, lambda x: x[3:6])
+        if n == 9:
+            self.accelerometer_bias_port = output("accelerometer_bias", 3, self._x, lambda x: x[6:9])
+        self.velocity_covariance_port = output("velocity_covariance", 9, self._P,
+                                               lambda P: P.reshape(n, n)[3:6, 3:6].ravel())
+        self.velocity_correction_port = output("velocity_correction", 3, self._correction, lambda c: c[1:])
+        self.correction_time_port = output("correction_time", 1, self._correction, lambda c: c[:1])
+        self.valid_port = output("valid", 1, self._valid, lambda v: v)
 
-    def _pack(self, x, P, t_last, imu, ok):
-        return np.concatenate([x, P.ravel(), [t_last], imu, [float(ok)]])
+        F, Qc, B = _model(params, camera_period)
+        self._F0, self._Qc, self._B = F, Qc, B
+        self._R = params.camera_sigma**2 * np.eye(3)
 
-    def latch(self, context) -> None:
-        """Start at the current camera sample, ``v_b = initial_velocity``, zero bias."""
-        p = self.params
-        P0 = np.diag([p.camera_sigma**2] * 3 + [p.initial_velocity_sigma**2] * 3
-                     + [p.initial_accelerometer_bias_sigma**2] * 3)
+    def _imu_sample(self, context):
+        return np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
+
+    def _groups(self, x, P, t_camera, imu, started=True):
+        return ((self._x, x), (self._P, P.ravel()), (self._camera_time, [t_camera]), (self._imu, imu),
+                (self._valid, [1.0]), (self._started, [float(started)]), (self._correction, np.zeros(4)))
+
+    @staticmethod
+    def _set(discrete_state, groups) -> None:
+        for group, value in groups:
+            discrete_state.get_mutable_vector(group).SetFromVector(value)
+
+    def _converged_start(self, context):
+        z = self.random_start_port.Eval(context)
+        if not np.all(np.isfinite(z)):
+            raise RuntimeError("base_velocity_kalman_filter: random_start is not finite")
+        return self._groups(self._truth + self._factor @ z, self._P0, 0.0, np.zeros(6))
+
+    def _cold_start(self, context):
+        """``(x, P, camera time, IMU fallback)`` at the current camera sample."""
         camera = self.camera_position_port.Eval(context)
         if not np.all(np.isfinite(camera)):
             raise RuntimeError("base_velocity_kalman_filter: the first camera sample is not finite")
-        x0 = np.concatenate([camera, self._v0, np.zeros(3)])
-        imu = np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
-        imu = np.where(np.isfinite(imu), imu, 0.0)
-        context.SetDiscreteState(self._state, self._pack(x0, P0, self.camera_sample_time_port.Eval(context)[0], imu, True))
+        x = np.concatenate([camera, self._v0, np.zeros(self._n - 6)])
+        imu = self._imu_sample(context)
+        return x, cold_covariance(self.params), self.camera_sample_time_port.Eval(context)[0], \
+            np.where(np.isfinite(imu), imu, 0.0)
+
+    def latch(self, context) -> None:
+        """The start (see the class doc), before the simulator is initialized."""
+        groups = (self._converged_start(context) if self.initialization == "converged"
+                  else self._groups(*self._cold_start(context)))
+        self._set(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
-        value = context.get_discrete_state(self._state).get_value()
-        x, P, t_last = value[:9].copy(), value[9:90].reshape(9, 9), value[90]
+        n = self._n
+        if context.get_discrete_state(self._started).get_value()[0]:
+            x = context.get_discrete_state(self._x).get_value().copy()
+            P = context.get_discrete_state(self._P).get_value().reshape(n, n)
+            t_last = context.get_discrete_state(self._camera_time).get_value()[0]
+            last_imu = context.get_discrete_state(self._imu).get_value()
+        else:
+            x, P, t_last, last_imu = self._cold_start(context)
         # A non-finite IMU sample is not used: the last finite one stands in for it.
-        imu = np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
+        imu = self._imu_sample(context)
         ok = bool(np.all(np.isfinite(imu)))
-        imu = imu if ok else value[91:97]
+        imu = imu if ok else last_imu
         w, a = imu[:3], imu[3:]
         W = skew(w)
-        E, Z = np.eye(3), np.zeros((3, 3))
-        # F = [[-W, -1, 0], [0, -W, -1], [0, 0, 0]]
-        F = np.zeros((9, 9))
+        F = self._F0.copy()
         F[0:3, 0:3] = F[3:6, 3:6] = -W
-        F[0:3, 3:6] = F[3:6, 6:9] = -E
         Phi, Q = discretize(F, self._Qc, self.period)
-        B = np.zeros((9, 3))
-        B[3:6] = E
-        G = (np.eye(9) * self.period + F * self.period**2 / 2 + F @ F * self.period**3 / 6) @ B
+        G = (np.eye(n) * self.period + F * self.period**2 / 2 + F @ F * self.period**3 / 6) @ self._B
         x = Phi @ x + G @ a
         P = Phi @ P @ Phi.T + Q
         t_meas = self.camera_sample_time_port.Eval(context)[0]
         if t_meas > t_last:
             camera = self.camera_position_port.Eval(context)
             if np.all(np.isfinite(camera)):  # a non-finite sample is skipped
-                lag = context.get_time() - t_meas
-                H = np.hstack([E + lag * W, lag * E, Z])
+                H = _measurement_matrix(n, context.get_time() - t_meas, W)
+                v_before = x[3:6]
                 x, P = joseph_update(x, P, camera - H @ x, H, self._R)
+                discrete_state.get_mutable_vector(self._correction).SetFromVector(
+                    np.concatenate([[context.get_time()], x[3:6] - v_before]))
             else:
                 ok = False
             t_last = t_meas
-        discrete_state.get_mutable_vector(self._state).SetFromVector(self._pack(x, 0.5 * (P + P.T), t_last, imu, ok))
+        for group, value in ((self._x, x), (self._P, (0.5 * (P + P.T)).ravel()), (self._camera_time, [t_last]),
+                             (self._imu, imu), (self._valid, [float(ok)]), (self._started, [1.0])):
+            discrete_state.get_mutable_vector(group).SetFromVector(value)

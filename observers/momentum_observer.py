@@ -25,8 +25,11 @@ the period (zero offset) of the holds that feed the observer;
 
 Before simulating a diagram whose holds feed an observer, latch the holds
 to their initial inputs (``diagrams.latch_sample_holds``): a Drake
-``ZeroOrderHold`` outputs zero until its first update, and the
-initialization event would read that zero.
+``ZeroOrderHold`` outputs zero until its first update, and our sensors
+take their first sample in an initialization event, which Drake runs on
+the same state as the observer's, so the observer's would read the value
+from before. A sampled observer (``sample_period > 0``) therefore fails
+``Simulator.Initialize`` when ``latch`` was not called.
 """
 
 
@@ -40,7 +43,7 @@ from pydrake.common.value import AbstractValue
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
 from observers.health import finite
-from observers.sampling import LatchedInput
+from observers.sampling import LatchCheck, LatchedInput
 
 
 @dataclasses.dataclass
@@ -153,6 +156,8 @@ class MomentumObserver(LeafSystem):
             "momentum_rate", 6 + n, lambda c, o: o.SetFromVector(self._momentum_or(c, 1, nan)),
             prerequisites_of_calc={self._momentum_cache.ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_momentum)
+        self._latch_check = (LatchCheck(self, "its initial momentum is read from sampled inputs")
+                             if self.sample_period > 0 else None)
         # dx/dt: with sampled inputs it is constant between samples, so the
         # integrator's stages read it from the cache.
         self._derivative_cache = self.DeclareCacheEntry(
@@ -172,6 +177,8 @@ class MomentumObserver(LeafSystem):
     def latch(self, context) -> None:
         """Initial latched joint angles (``diagrams.build.latch_sample_holds``)."""
         self._matrix_q.latch(context)
+        if self._latch_check is not None:
+            self._latch_check.latched(context)
 
     def _inputs(self, context):
         return (self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context),

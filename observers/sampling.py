@@ -26,6 +26,34 @@ def check_dynamics_period(dynamics_period: float, sample_period: float) -> bool:
     return round(ratio) > 1
 
 
+class LatchCheck:
+    """A block that needs ``latch`` before the simulator starts, and says so when it was not.
+
+    Drake runs the initialization events of every system on the state before
+    any of them, so a block whose initial value reads another sampled block's
+    first sample cannot get it in its own initialization event; it gets it in
+    ``latch`` (``diagrams.build.latch_sample_holds``). This keeps a flag in
+    the Context, set by ``latched(context)``, and fails
+    ``Simulator.Initialize`` with a message naming the block and the helper
+    when the flag is not set.
+    """
+
+    def __init__(self, system, why: str):
+        self._system, self._why = system, why
+        self._index = system.DeclareDiscreteState([0.0])
+        system.DeclareInitializationPublishEvent(self._check)
+
+    def latched(self, context) -> None:
+        context.SetDiscreteState(self._index, [1.0])
+
+    def _check(self, context) -> None:
+        if context.get_discrete_state(self._index).get_value()[0] == 0.0:
+            raise RuntimeError(
+                f"{self._system.get_name()}: {self._why}, and latch() was not called: call "
+                f"diagrams.build.latch_sample_holds(diagram, context) after setting the initial state and "
+                f"before Simulator.Initialize()")
+
+
 class LatchedInput:
     """An input port's value, latched every ``dynamics_period`` when that is slower.
 
@@ -48,6 +76,8 @@ class LatchedInput:
             self._index = system.DeclareDiscreteState(np.zeros(port.size()))
             system.DeclarePeriodicDiscreteUpdateEvent(dynamics_period, 0.0, self._update)
             self.ticket = system.discrete_state_ticket(self._index)
+            self._check = LatchCheck(system, f"its {port.get_name()} are latched every {dynamics_period} s "
+                                             f"from an initial value")
         else:
             self._index, self.ticket = None, system.input_port_ticket(port.get_index())
 
@@ -61,6 +91,7 @@ class LatchedInput:
             value = self._port.Eval(context)
             if np.all(np.isfinite(value)):
                 context.SetDiscreteState(self._index, value)
+            self._check.latched(context)
 
     def value(self, context) -> np.ndarray:
         if self.latching:

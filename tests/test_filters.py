@@ -14,29 +14,36 @@ CHI2_3_975 = 9.348  # 97.5% point of chi-square with 3 degrees of freedom
 
 
 def test_kalman_filter_converges_to_the_true_velocity_on_a_noiseless_plant():
-    """Ideal sensors, the base drifting at constant velocity, the filter starting at v = 0."""
+    """Noiseless sensors but for an accelerometer bias, the base drifting at constant
+    velocity, a cold filter starting with zero bias: the unknown bias drives the velocity
+    off, and the filter then learns it."""
     s = load_scenario(data="""
 duration: 30.0
 base_velocity: kalman
 initial_base_linear_velocity: [0.02, -0.01, 0.005]
-kalman_filter: {camera_sigma: 1.0e-4, accelerometer_white_noise: 1.0e-4, accelerometer_bias_random_walk: 1.0e-5}
+sensor_parameters: {accelerometer: {initial_bias: [0.003, -0.002, 0.001]}}
+kalman_filter: {initialization: cold, camera_sigma: 1.0e-4, accelerometer_white_noise: 1.0e-4,
+                accelerometer_bias_random_walk: 1.0e-5}
 log_period: 0.05
 """)
     r = simulate(s)
     error = np.abs(r["kalman_velocity"] - r["true_base_linear_velocity"])
-    assert error[0].max() > 1e-3  # it really starts off
+    assert error[0].max() == 0.0  # the cold start takes the scenario's initial velocity
+    assert error[r.t < 5.0].max() > 1e-3  # it really goes off
     assert error[r.t > 29.0].max() < 1e-6
 
 
 def test_kalman_filter_is_consistent_with_paper_noise():
-    """NEES of the velocity at every camera update after 2 s, five seeds.
+    """A cold bias-estimating filter: NEES of the velocity at every camera update after 2 s,
+    five seeds.
 
     Mean over the seeds (independent) within the 95% bounds of chi2(3*5)/5;
     every sample below the 97.5% point of chi2(3) but for at most 5%."""
     base = load_scenario(COMPARISON)
+    cold = dataclasses.replace(base.kalman_filter, model="bias_estimating", initialization="cold")
     nees = []
     for seed in range(5):
-        s = dataclasses.replace(base, random_seed=seed, observers=[], estimates=[], contacts=[])
+        s = dataclasses.replace(base, random_seed=seed, observers=[], estimates=[], contacts=[], kalman_filter=cold)
         r = simulate(s)
         e = r["kalman_velocity"] - r["true_base_linear_velocity"]
         P = r["kalman_velocity_covariance"].reshape(-1, 3, 3)
@@ -54,7 +61,7 @@ duration: 20.0
 sensors: paper
 attitude: mekf
 sensor_parameters: {gyro: {initial_bias: [2.0e-4, -1.0e-4, 1.5e-4]}}
-attitude_filter: {initial_gyro_bias_sigma: 5.0e-4}
+attitude_filter: {initialization: cold, initial_gyro_bias_sigma: 5.0e-4}
 """)
     r = simulate(s)
     error = np.array([attitude_error(a, b) for a, b in zip(r["true_base_attitude"], r["mekf_attitude"])])

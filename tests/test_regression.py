@@ -4,8 +4,13 @@
 estimates of ``paper_fig3_fig4.yaml`` (every 4th sample) as computed before
 the performance work (AutoDiff mass-matrix derivatives, commit ede6d40).
 Speed-ups must not change the numbers beyond round-off: every signal
-agrees to 1e-12 of its own largest magnitude.
+agrees to 1e-12 of its own largest magnitude. The reference was made with
+the filters of that time, today's ``cold`` start of the bias-estimating
+velocity filter and of the MEKF (the scenario now starts them converged,
+with the paper's velocity filter): with those set, the numbers are the same.
 """
+
+import dataclasses
 
 from pathlib import Path
 
@@ -19,7 +24,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_comparison_outputs_match_the_stored_reference():
     reference = np.load(ROOT / "tests" / "data" / "paper_fig3_fig4_reference.npz")
-    r = simulate(load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"))
+    s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
+    s = dataclasses.replace(
+        s, kalman_filter=dataclasses.replace(s.kalman_filter, model="bias_estimating", initialization="cold"),
+        attitude_filter=dataclasses.replace(s.attitude_filter, initialization="cold"))
+    r = simulate(s)
     np.testing.assert_array_equal(r.t[::4], reference["t"])
     for name in reference.files:
         if name == "t":

@@ -5,12 +5,22 @@
 # tracker). Joints 1 and 4 follow trapezoidal velocity profiles (our
 # numbers: the paper gives none) and move through the contact window; the
 # others hold q0.
+# The filters have converged before the run starts (their steady-state
+# covariance, an estimate error drawn from it): the paper compares the
+# observers "after the filter has converged". The velocity filter is the
+# paper's own (eqs. 37-38, no accelerometer-bias state, its process noise
+# sized to the 3 mm/s^2 bias it does not model); it jumps by a few mm/s at
+# the camera updates, as the paper reports. `model: bias_estimating` is the
+# better filter (sub-mm/s jumps); campaigns/filter_quality.yaml compares
+# the observers across the jump size.
 duration: 6.0
 random_seed: 0
 sample_rate: 200.0
 sensors: paper
 base_velocity: kalman
 attitude: mekf
+kalman_filter: {model: paper, initialization: converged}
+attitude_filter: {initialization: converged}
 initial_joint_positions_deg: [-3, 30, 0, 130, 0, -60, 0]
 joint_motions:
   - {joint: 1, start: 1.0, displacement_deg: 30, max_velocity_deg: 12, acceleration_deg: 24}

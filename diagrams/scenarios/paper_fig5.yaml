@@ -5,13 +5,17 @@
 # force pushes into the surface at q0), the robot holding
 # q0 = [0, 40, 0, 110, 0, 45, 0] deg and its attitude, gains 20 1/s, paper
 # noise, Kalman-filter velocity, MEKF attitude. The estimates at the true
-# point are for reference; the isolator does not know it.
+# point are for reference; the isolator does not know it. Filters as in
+# paper_fig3_fig4.yaml (converged, the paper's velocity filter); the
+# decoupled residuals do not read the base linear velocity.
 duration: 4.5
 random_seed: 0
 sample_rate: 200.0
 sensors: paper
 base_velocity: kalman
 attitude: mekf
+kalman_filter: {model: paper, initialization: converged}
+attitude_filter: {initialization: converged}
 initial_joint_positions_deg: [0, 40, 0, 110, 0, 45, 0]
 contacts:
   - {body: link4, point: [-0.0409, -0.0439, 0.65], force: [-10, 5, 8], torque: [0, 0, 0], start: 2.5, end: 3.5}

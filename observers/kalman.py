@@ -1,0 +1,135 @@
+"""Kalman-filter pieces shared by the base-velocity filter and the attitude MEKF.
+
+- ``discretize``: ``(Phi, Q)`` of a linear(ized) model over one step;
+- ``joseph_update``: a measurement update with the Joseph-form covariance;
+- ``steady_state_covariance``: the covariance a filter with a fast
+  prediction and a slow measurement settles to (the recursion does not
+  depend on the measurements, so it is iterated without them);
+- ``covariance_factor``: to draw an estimate error from a covariance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+FILTER_INITIALIZATIONS = ("converged", "cold")
+
+
+def discretize(F: np.ndarray, Qc: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Q)`` of ``dx/dt = F x + w``, ``E[w w^T] = Qc delta``.
+
+    ``Phi`` to third order in dt; ``Q`` without its ``(F^2 Qc + Qc F^2T) dt^3 / 6``
+    term (so not fully third order): on the paper's filter at 200 Hz, Table-2
+    noise and 0.02 rad/s of base rate, that term's largest entry is 1.6e-6 of
+    ``Q``'s largest.
+    """
+    I = np.eye(len(F))
+    F2 = F @ F
+    Phi = I + F * dt + F2 * dt**2 / 2 + F2 @ F * dt**3 / 6
+    Q = Qc * dt + (F @ Qc + Qc @ F.T) * dt**2 / 2 + F @ Qc @ F.T * dt**3 / 3
+    return Phi, 0.5 * (Q + Q.T)
+
+
+def joseph_update(x, P, residual, H, R):
+    """Kalman measurement update with the Joseph-form covariance."""
+    S = H @ P @ H.T + R
+    K = np.linalg.solve(S, H @ P).T
+    A = np.eye(len(x)) - K @ H
+    return x + K @ residual, A @ P @ A.T + K @ R @ K.T
+
+
+def measurement_cycle(measurement_period: float, period: float, max_length: int = 10000):
+    """The timing of a filter of ``period`` that uses a measurement taken every
+    ``measurement_period``: ``(ticks, updates)``, the cycle's length in filter ticks
+    and ``(tick, lag)`` for each measurement in it.
+
+    The cycle runs from ``t = -ticks period`` to 0 and holds the measurements taken
+    at ``t = -k measurement_period``, ``k = length .. 1``: the smallest ``length``
+    that makes ``length measurement_period`` a whole number of ticks. The filter's
+    update at ``t_j = j period`` reads the sensor before the simultaneous updates
+    of ``t_j``, so it uses a sample at the first tick strictly after it,
+    ``lag = t_j - t_m`` old (see ``diagrams.measurement_chain``).
+    """
+    ratio = measurement_period / period
+    for length in range(1, max_length + 1):
+        ticks = round(length * ratio)
+        if ticks > 0 and abs(length * ratio - ticks) <= 1e-9 * length * ratio:
+            break
+    else:
+        raise ValueError(f"a measurement every {measurement_period} s and a filter step of {period} s never "
+                         f"line up again (within {max_length} measurements): no periodic steady state")
+    updates = []
+    for k in range(length, 0, -1):
+        t_m = -k * measurement_period
+        j = math.floor(t_m / period + 1e-9) + 1
+        updates.append((j, j * period - t_m))
+    return ticks, updates
+
+
+class _Prediction:
+    """``n`` prediction steps of ``P <- Phi P Phi^T + Q`` at once, cached by ``n``."""
+
+    def __init__(self, Phi, Q):
+        self._Phi, self._Q, self._steps = Phi, Q, {}
+
+    def __call__(self, P, n):
+        if n not in self._steps:
+            A, S = np.eye(len(self._Phi)), np.zeros_like(self._Q)
+            for _ in range(n):
+                A, S = self._Phi @ A, self._Phi @ S @ self._Phi.T + self._Q
+            self._steps[n] = A, S
+        A, S = self._steps[n]
+        return A @ P @ A.T + S
+
+
+def _covariance_update(P, H, R):
+    PHt = P @ H.T
+    P = P - PHt @ np.linalg.solve(H @ PHt + R, PHt.T)
+    return 0.5 * (P + P.T)
+
+
+def steady_state_covariance(Phi, Q, H_of_lag, R, prior, period: float, measurement_period: float, *,
+                            tolerance: float = 1e-6, max_time: float = 24 * 3600.0, what: str = "filter"):
+    """The covariance at ``t = 0``, just after using a measurement taken at ``t = 0``,
+    of a filter that has run since long before (its periodic steady state).
+
+    Prediction ``(Phi, Q)`` every ``period``; a measurement every
+    ``measurement_period``, used at the tick after it is taken
+    (``measurement_cycle``) with ``H_of_lag(lag)`` and noise ``R``; the one of
+    ``t = 0`` at once, with lag 0. The covariance recursion does not depend on
+    the measurements: it is iterated from ``prior``, one measurement cycle at
+    a time, until the distance to its fixed point (the last change over the
+    contraction, ``d_k / (1 - d_k / d_{k-1})``) is below ``tolerance`` of
+    every entry's geometric mean of standard deviations. ``ValueError`` if
+    that takes more than ``max_time`` of filter time (a state no measurement
+    ever pins down, e.g. a bias without a random walk, has none).
+    """
+    predict = _Prediction(Phi, Q)
+    ticks, updates = measurement_cycle(measurement_period, period)
+    P, last_change, elapsed = np.array(prior, float), None, 0.0
+    while True:
+        start, tick = P, -ticks
+        for j, lag in updates:
+            P = _covariance_update(predict(P, j - tick), H_of_lag(lag), R)
+            tick = j
+        P = predict(P, -tick)  # the prior at t = 0
+        elapsed += ticks * period
+        sigma = np.sqrt(np.diag(P))
+        change = (np.abs(P - start) / np.outer(sigma, sigma)).max()
+        if last_change is not None and change < last_change:
+            if change / (1.0 - change / last_change) <= tolerance:
+                return _covariance_update(P, H_of_lag(0.0), R)
+        if elapsed > max_time:
+            raise ValueError(f"{what}: no steady-state covariance after {elapsed:.0f} s of filter time (the last "
+                             f"cycle still changed it by {change:.1e} of its sigmas); a state the measurements do "
+                             f"not pin down has none: use initialization: cold")
+        last_change = change
+
+
+def covariance_factor(P: np.ndarray) -> np.ndarray:
+    """``L`` with ``L L^T = P`` (``P`` symmetric positive semidefinite): ``L z`` with
+    ``z`` standard normal is a sample of ``N(0, P)``."""
+    values, vectors = np.linalg.eigh(0.5 * (P + P.T))
+    return vectors * np.sqrt(np.clip(values, 0.0, None))
