@@ -70,12 +70,16 @@ ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_w
 def latch_sample_holds(diagram: Diagram, root_context) -> None:
     """Set every sampled system of ``diagram`` to a sample of its current input.
 
-    Drake's ``ZeroOrderHold`` outputs zero until its first periodic update,
-    and so would our sensors and filters, while the observers read their
-    inputs in an initialization event. Call this after setting the initial
-    plant state and before ``Simulator.Initialize``. Systems are latched
-    in the order they were added (sensors before the filters that read
-    them); a second pass settles any other order.
+    Our sensors and filters start right by themselves (initialization events
+    and default states, see ``diagrams.sensors``); what needs this is a block
+    whose own initialization reads another sampled block's first sample:
+    the observers (their initial momentum), blocks that latch their joint
+    angles every ``dynamics_period`` (both fail ``Simulator.Initialize``
+    loudly when it was not called), and Drake's ``ZeroOrderHold``, which
+    outputs zero until its first update. Call this after setting the
+    initial plant state and before ``Simulator.Initialize``. Systems are
+    latched in the order they were added (sensors before the filters that
+    read them); a second pass settles any other order.
     """
     for _ in range(2):
         for system in diagram.GetSystems():

@@ -123,6 +123,10 @@ class PlotConfig:
     false-alarm rate (metric ``false_alarms`` > 0) over the values of the
     parameter ``x`` (the threshold), one curve per ``group``.
     ``isolation``: the isolation study's histograms and scatter.
+    ``scatter``: each metric of ``y`` against the metric ``x``, one point per
+    grid point (mean, with standard-deviation bars), a marker per value of
+    the parameter ``group``; ``x_span`` ``[low, high]`` shades a range of ``x``
+    (labelled ``x_span_label``).
     """
 
     kind: str = ""
@@ -135,6 +139,8 @@ class PlotConfig:
     detected: str = ""
     false_alarms: str = ""
     title: str = ""
+    x_span: typing.List[float] = dataclasses.field(default_factory=list)
+    x_span_label: str = ""
 
 
 @dataclasses.dataclass
@@ -176,7 +182,7 @@ class Case:
 
 MAX_CASES = 20_000  # a campaign larger than this is more likely a typo than a plan
 DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "integer", "surface_contact")
-PLOT_KINDS = ("versus", "roc", "isolation")
+PLOT_KINDS = ("versus", "roc", "isolation", "scatter")
 EXECUTORS = ("local", "dask")
 ISOLATION_METRICS = tuple(f"isolation.contacts[0].{k}" for k in (
     "true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable", "point_error_m",
@@ -329,6 +335,11 @@ METRICS_SCHEMA = {
         "start", "end", "true_body", "status", "body", "candidates", "margin", "chi2", "point_sigma_m", "window_s",
         "correct_body", "wrong_isolated", "true_body_in_candidates", "stability", "noiseless_margin",
         "identifiable", "point_error_m", "point_error_world_m", "force_error_N", "force_error_relative")}]},
+    "filters": {"kalman_filter": {k: None for k in (
+        "model", "initialization", "from_time_s", "velocity_error_rms_m_s", "velocity_sigma_m_s", "nees_mean",
+        "camera_updates", "jump_median_m_s", "jump_p95_m_s", "jump_max_m_s")},
+        "attitude_filter": {k: None for k in (
+            "initialization", "from_time_s", "attitude_error_rms_rad", "attitude_sigma_rad", "nees_mean")}},
 }
 
 
@@ -341,6 +352,10 @@ def check_metric_path(tokens, base: Scenario, where: str) -> None:
             raise CampaignError(f"{where}: detection metrics need a detector in the base scenario")
         if k == 0 and token == "isolation" and base.isolator is None:
             raise CampaignError(f"{where}: isolation metrics need an isolator in the base scenario")
+        if k == 1 and tokens[0] == "filters" and token == "kalman_filter" and base.base_velocity != "kalman":
+            raise CampaignError(f"{where}: velocity-filter metrics need base_velocity: kalman in the base scenario")
+        if k == 1 and tokens[0] == "filters" and token == "attitude_filter" and base.attitude != "mekf":
+            raise CampaignError(f"{where}: attitude-filter metrics need attitude: mekf in the base scenario")
         if isinstance(node, list):
             if not isinstance(token, int):
                 raise CampaignError(f"{where}: {here} is a list (one entry per contact); index it, e.g. {here}[0]")
@@ -619,9 +634,12 @@ def _validate(c: Campaign, base: Scenario) -> None:
             raise CampaignError(f"{where}.x: must name a parameter (its name, or its first path); parameters: {', '.join(names)}")
         if plot.group and plot.group not in names:
             raise CampaignError(f"{where}.group: must name a parameter; parameters: {', '.join(names)}")
-        needed = {"versus": plot.y, "roc": [plot.detected, plot.false_alarms], "isolation": ISOLATION_METRICS}
-        if plot.kind == "versus" and not plot.y:
+        needed = {"versus": plot.y, "roc": [plot.detected, plot.false_alarms], "isolation": ISOLATION_METRICS,
+                  "scatter": [plot.x] + list(plot.y)}
+        if plot.kind in ("versus", "scatter") and not plot.y:
             raise CampaignError(f"{where}.y: name at least one metric")
+        if plot.x_span and not (len(plot.x_span) == 2 and plot.x_span[0] < plot.x_span[1]):
+            raise CampaignError(f"{where}.x_span: must be [low, high] with low < high, got {plot.x_span!r}")
         for m in needed[plot.kind]:
             if m not in c.metrics:
                 raise CampaignError(f"{where}: uses metric {m!r}, which is not in metrics")

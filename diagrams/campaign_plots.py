@@ -24,6 +24,21 @@ def _metric_style(metric: str, scenario, k: int):
     return metric, f"C{k}"
 
 
+def _finish(fig, ax, plot, legend_size: int):
+    """Labels, log scales, grid, legend and title of a ``versus`` or ``scatter`` figure."""
+    ax.set_xlabel(plot.x)
+    ax.set_ylabel(plot.title or ", ".join(plot.y))
+    if plot.log_x:
+        ax.set_xscale("log")
+    if plot.log_y:
+        ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=legend_size)
+    ax.set_title(plot.title or plot.name, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def plot_versus(plot, summary: list[dict], scenario):
     """Mean (markers, line) and standard deviation (band) of each metric of
     ``plot.y`` against the parameter ``plot.x``; one line per metric and
@@ -50,17 +65,35 @@ def plot_versus(plot, summary: list[dict], scenario):
             low = np.maximum(mean - std, mean * 0.05) if plot.log_y else mean - std
             ax.fill_between(x, low, mean + std, color=color, alpha=0.15, lw=0)
             k += 1
-    ax.set_xlabel(plot.x)
-    ax.set_ylabel(plot.title or ", ".join(plot.y))
-    if plot.log_x:
-        ax.set_xscale("log")
-    if plot.log_y:
-        ax.set_yscale("log")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(plot.title or plot.name, fontsize=10)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, plot, legend_size=8)
+
+
+def plot_scatter(plot, summary: list[dict], scenario):
+    """Each metric of ``plot.y`` against the metric ``plot.x``: one point per grid point
+    (mean, standard deviation as bars), colour per metric, marker per value of
+    ``plot.group``; ``plot.x_span`` shaded."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.4))
+    if plot.x_span:
+        ax.axvspan(*plot.x_span, color="0.85", zorder=0, label=plot.x_span_label or None)
+    groups = sorted({r.get(plot.group) for r in summary}, key=str) if plot.group else [None]
+    markers = "os^Dv<>"
+    for k, metric in enumerate(plot.y):
+        label, color = _metric_style(metric, scenario, k)
+        for i, g in enumerate(groups):
+            rows = sorted((r for r in summary if (not plot.group or r.get(plot.group) == g)
+                           and r.get(f"{plot.x} mean") is not None and r.get(f"{metric} mean") is not None),
+                          key=lambda r: r[f"{plot.x} mean"])
+            if not rows:
+                continue
+            x = np.array([r[f"{plot.x} mean"] for r in rows])
+            y = np.array([r[f"{metric} mean"] for r in rows])
+            ax.errorbar(x, y, xerr=[r[f"{plot.x} std"] for r in rows], yerr=[r[f"{metric} std"] for r in rows],
+                        fmt=markers[i % len(markers)], color=color, ms=5, lw=0.8, capsize=2,
+                        mfc=color if i == 0 else "none",
+                        label=label if g is None else f"{label} ({plot.group} {g})")
+    return _finish(fig, ax, plot, legend_size=7)
 
 
 def plot_roc(plot, rates: list[dict]):

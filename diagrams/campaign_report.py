@@ -9,7 +9,8 @@ Writes, next to ``results.sqlite``:
   standard deviation, median, min and max of every numeric metric over the
   samples (booleans as rates); ``summary.json`` also holds, per plot, what
   it shows in numbers (``versus``: the ``x`` with the smallest mean of each
-  metric; ``roc``: the rates per threshold; ``isolation``: the study summary);
+  metric; ``roc``: the rates per threshold; ``isolation``: the study summary;
+  ``scatter``: its points);
 - one PNG per plot of the campaign (``diagrams.campaign_plots``).
 
 The notebook ``notebooks/campaigns.ipynb`` calls the same functions.
@@ -163,6 +164,10 @@ def plot_numbers(loaded: LoadedCampaign, rows: list[dict], summary: list[dict]) 
         name = plot.name or f"plot{i}"
         if plot.kind == "versus":
             out[name] = {"best": versus_best(plot, summary)}
+        elif plot.kind == "scatter":
+            out[name] = {"points": [{k: v for k, v in r.items() if k in grid_columns(loaded.campaign)
+                                     or any(k.startswith(f"{m} ") for m in [plot.x] + list(plot.y))}
+                                    for r in summary]}
         elif plot.kind == "roc":
             out[name] = {"rates": roc_table(plot, rows)}
         elif plot.kind == "isolation":
@@ -181,6 +186,8 @@ def figures(loaded: LoadedCampaign, rows: list[dict]) -> dict:
         name = plot.name or f"plot{i}"
         if plot.kind == "versus":
             figs[name] = campaign_plots.plot_versus(plot, summary, loaded.base)
+        elif plot.kind == "scatter":
+            figs[name] = campaign_plots.plot_scatter(plot, summary, loaded.base)
         elif plot.kind == "roc":
             figs[name] = campaign_plots.plot_roc(plot, roc_table(plot, rows))
         elif plot.kind == "isolation":

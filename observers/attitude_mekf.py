@@ -9,7 +9,16 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from observers.dynamics import skew
-from observers.kalman import FILTER_INITIALIZATIONS, covariance_factor, discretize, joseph_update, steady_state_covariance
+from observers.kalman import (
+    FILTER_INITIALIZATIONS,
+    covariance_factor,
+    declare_group_output,
+    discretize,
+    joseph_update,
+    latch_start,
+    set_groups,
+    steady_state_covariance,
+)
 from observers.quaternions import attitude_error, quaternion_multiply, rotation_quaternion
 
 
@@ -137,13 +146,11 @@ class AttitudeMEKF(LeafSystem):
         self._started = self.DeclareDiscreteState([float(converged)])
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
-                lambda c, state: self._set(state.get_mutable_discrete_state(), self._converged_start(c)))
+                lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
         def output(name, size, group, value):
-            return self.DeclareVectorOutputPort(
-                name, size, lambda c, o: o.SetFromVector(value(c.get_discrete_state(group).get_value())),
-                prerequisites_of_calc={self.discrete_state_ticket(group)})
+            return declare_group_output(self, name, size, group, value)
 
         self.attitude_port = output("attitude", 4, self._q, lambda q: q)
         self.angular_velocity_port = self.DeclareVectorOutputPort(
@@ -161,11 +168,6 @@ class AttitudeMEKF(LeafSystem):
     def _groups(self, q, b, P, t, w, started=True):
         return ((self._q, q), (self._b, b), (self._P, P.ravel()), (self._tracker_time, [t]), (self._gyro, w),
                 (self._valid, [1.0]), (self._started, [float(started)]))
-
-    @staticmethod
-    def _set(discrete_state, groups) -> None:
-        for group, value in groups:
-            discrete_state.get_mutable_vector(group).SetFromVector(value)
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -187,9 +189,7 @@ class AttitudeMEKF(LeafSystem):
 
     def latch(self, context) -> None:
         """The start (see the class doc), before the simulator is initialized."""
-        groups = (self._converged_start(context) if self.initialization == "converged"
-                  else self._groups(*self._cold_start(context)))
-        self._set(context.get_mutable_discrete_state(), groups)
+        latch_start(self, context)
 
     def _update(self, context, discrete_state) -> None:
         if context.get_discrete_state(self._started).get_value()[0]:

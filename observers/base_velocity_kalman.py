@@ -9,7 +9,16 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from observers.dynamics import skew
-from observers.kalman import FILTER_INITIALIZATIONS, covariance_factor, discretize, joseph_update, steady_state_covariance
+from observers.kalman import (
+    FILTER_INITIALIZATIONS,
+    covariance_factor,
+    declare_group_output,
+    discretize,
+    joseph_update,
+    latch_start,
+    set_groups,
+    steady_state_covariance,
+)
 
 KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
 
@@ -209,13 +218,11 @@ class BaseVelocityKalmanFilter(LeafSystem):
         self._correction = self.DeclareDiscreteState(4)  # [time; dv]
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
-                lambda c, state: self._set(state.get_mutable_discrete_state(), self._converged_start(c)))
+                lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
         def output(name, size, group, value):
-            return self.DeclareVectorOutputPort(
-                name, size, lambda c, o: o.SetFromVector(value(c.get_discrete_state(group).get_value())),
-                prerequisites_of_calc={self.discrete_state_ticket(group)})
+            return declare_group_output(self, name, size, group, value)
 
         self.target_position_port = output("target_position", 3, self._x, lambda x: x[0:3])
         self.base_linear_velocity_port = output("base_linear_velocity", 3, self._x, lambda x: x[3:6])
@@ -238,11 +245,6 @@ class BaseVelocityKalmanFilter(LeafSystem):
         return ((self._x, x), (self._P, P.ravel()), (self._camera_time, [t_camera]), (self._imu, imu),
                 (self._valid, [1.0]), (self._started, [float(started)]), (self._correction, np.zeros(4)))
 
-    @staticmethod
-    def _set(discrete_state, groups) -> None:
-        for group, value in groups:
-            discrete_state.get_mutable_vector(group).SetFromVector(value)
-
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
         if not np.all(np.isfinite(z)):
@@ -261,9 +263,7 @@ class BaseVelocityKalmanFilter(LeafSystem):
 
     def latch(self, context) -> None:
         """The start (see the class doc), before the simulator is initialized."""
-        groups = (self._converged_start(context) if self.initialization == "converged"
-                  else self._groups(*self._cold_start(context)))
-        self._set(context.get_mutable_discrete_state(), groups)
+        latch_start(self, context)
 
     def _update(self, context, discrete_state) -> None:
         n = self._n

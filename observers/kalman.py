@@ -128,6 +128,27 @@ def steady_state_covariance(Phi, Q, H_of_lag, R, prior, period: float, measureme
         last_change = change
 
 
+def set_groups(discrete_state, groups) -> None:
+    """Write ``(state group index, value)`` pairs into a ``DiscreteValues``."""
+    for group, value in groups:
+        discrete_state.get_mutable_vector(group).SetFromVector(value)
+
+
+def latch_start(system, context) -> None:
+    """A filter's ``latch``: its start (converged, or cold at the current samples) set in
+    ``context`` before the simulator is initialized."""
+    groups = (system._converged_start(context) if system.initialization == "converged"
+              else system._groups(*system._cold_start(context)))
+    set_groups(context.get_mutable_discrete_state(), groups)
+
+
+def declare_group_output(system, name: str, size: int, group, value):
+    """An output port ``value(x)`` of one discrete state group ``x``, which is its only prerequisite."""
+    return system.DeclareVectorOutputPort(
+        name, size, lambda c, o: o.SetFromVector(value(c.get_discrete_state(group).get_value())),
+        prerequisites_of_calc={system.discrete_state_ticket(group)})
+
+
 def covariance_factor(P: np.ndarray) -> np.ndarray:
     """``L`` with ``L L^T = P`` (``P`` symmetric positive semidefinite): ``L z`` with
     ``z`` standard normal is a sample of ``N(0, P)``."""

@@ -4,12 +4,15 @@
 # calibrated on 0.5 to 2.0 s. One contact from 4.0 to 4.8 s, which the
 # campaign replaces by a random one; the false-alarm window is the rest of
 # the run after calibration (2.0 to 4.0 s and from 4.8 s + 5 time constants).
+# The filters start converged; the velocity filter is the paper's, as in
+# paper_fig3_fig4.yaml (a few mm/s jumps at the camera updates).
 duration: 6.0
 random_seed: 0
 sample_rate: 200.0
 sensors: paper
 base_velocity: kalman
 attitude: mekf
+kalman_filter: {model: paper}
 initial_joint_positions_deg: [-3, 30, 0, 130, 0, -60, 0]
 joint_motions:
   - {joint: 1, start: 1.0, displacement_deg: 30, max_velocity_deg: 12, acceleration_deg: 24}
