@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from diagrams.build import simulate
-from diagrams.outputs import compute_metrics
+from diagrams.outputs import compute_metrics, contact_windows, estimate_time_constant
 from diagrams.scenario import load_scenario
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
@@ -14,11 +14,20 @@ COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 
 @pytest.mark.parametrize("seed", range(5))
 def test_centroid_decoupled_beats_base_joints_decoupled(seed):
+    """And, the filters having converged before the run, no start-up transient: the
+    all-residual estimates' largest force error outside contact is at most 3 times their
+    largest during the settled contact (a cold filter's first camera updates made it 5 times
+    and more)."""
     s = dataclasses.replace(load_scenario(COMPARISON), random_seed=seed)
-    m = compute_metrics(simulate(s))["estimates"]
+    r = simulate(s)
+    m = compute_metrics(r)["estimates"]
     bj, cj = m["bj_decoupled"], m["cj_decoupled"]
     assert cj["force_rms_norm"] < bj["force_rms_norm"], (seed, cj["force_rms_norm"], bj["force_rms_norm"])
     assert cj["peak_force_outside_contact"] < bj["peak_force_outside_contact"]
+    for name in ("bj_all", "cj_all"):
+        settled, outside = contact_windows(r, estimate_time_constant(r, name))
+        error = np.linalg.norm((r[name] - r["true_wrench"])[:, :3], axis=1)
+        assert error[outside].max() <= 3 * error[settled].max(), (name, error[outside].max(), error[settled].max())
 
 
 def test_with_true_velocity_and_ideal_sensors_all_four_estimates_agree():

@@ -205,5 +205,7 @@ def test_a_sampled_observer_without_the_helper_fails_loudly():
     s = load_scenario(COMPARISON)
     built = build_diagram(dataclasses.replace(s, duration=0.1, contacts=[]))
     simulator = Simulator(built.diagram)  # no make_simulator: the initial state is not set, nothing is latched
-    with pytest.raises(RuntimeError, match="latch_sample_holds"):
+    # Drake's truth hold outputs zeros until latched: its zero quaternion divides by zero on
+    # the way to the check, which is the point of failing here.
+    with pytest.raises(RuntimeError, match="latch_sample_holds"), np.errstate(invalid="ignore"):
         simulator.Initialize()
