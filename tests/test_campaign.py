@@ -174,6 +174,8 @@ def test_report_writes_tables_and_plots(tiny, tmp_path):
     text = path.read_text() + """
 plots:
   - {kind: versus, name: rms, x: gain, y: [estimates.bj_all.force_rms_norm, estimates.cj_decoupled.force_rms_norm]}
+  - {kind: scatter, name: against, x: estimates.cj_decoupled.force_rms_norm, y: [estimates.bj_all.force_rms_norm],
+     x_span: [0.0, 1.0]}
 """
     with ResultsStore(out) as store:  # the same cases, with a plot in the campaign
         store.set_meta(campaign_text=text)
@@ -188,6 +190,10 @@ plots:
     best = summary["plots"]["rms"]["best"][metric]
     assert best["mean"] == min(grid[g][f"{metric} mean"] for g in (20, 40))
     assert (out / "rms.png").stat().st_size > 10_000
+    assert (out / "against.png").stat().st_size > 10_000
+    points = summary["plots"]["against"]["points"]  # one per grid point, the means it draws
+    assert sorted(p["gain"] for p in points) == [20, 40]
+    assert all(p[f"{metric} mean"] == grid[p["gain"]][f"{metric} mean"] for p in points)
     assert len((out / "cases.csv").read_text().splitlines()) == 5
 
 
@@ -216,6 +222,11 @@ BAD = [
     ("executor.kind: must be one of local, dask", "executor: {kind: slurm}"),
     ("executor.address: the dask executor needs", "executor: {kind: dask}"),
     ("plots[0].x: must name a parameter", "plots: [{kind: versus, x: gains, y: [estimates.bj_all.force_rms_norm]}]"),
+    ("plots[0]: uses metric 'estimates.cj_all.force_rms_norm', which is not in metrics",
+     "plots: [{kind: scatter, x: estimates.cj_all.force_rms_norm, y: [estimates.bj_all.force_rms_norm]}]"),
+    ("plots[0].x_span: must be [low, high] with low < high", "plots: [{kind: scatter, x: estimates.bj_all.force_rms_norm, "
+     "y: [estimates.bj_all.force_rms_norm], x_span: [2, 1]}]"),
+    ("metrics[0]: velocity-filter metrics need base_velocity: kalman", "metrics: [filters.kalman_filter.jump_p95_m_s]"),
 ]
 
 
@@ -243,7 +254,7 @@ def test_bad_campaign_on_the_command_line_exits_2_and_writes_nothing(tiny, tmp_p
 @pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.name)
 def test_shipped_campaigns_load(path):
     loaded = load_campaign(path)
-    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200}
+    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200, "filter_quality": 200}
     assert len(loaded.cases) == sizes[loaded.campaign.name]
     assert len({c.case_id for c in loaded.cases}) == len(loaded.cases)
     assert loaded.campaign.plots
