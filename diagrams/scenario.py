@@ -13,7 +13,6 @@ Units: seconds, metres, newtons, degrees where the field name says
 """
 
 
-import copy
 import dataclasses
 import math
 import typing
@@ -384,10 +383,16 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
 def scenario_from_data(raw) -> Scenario:
     """Check and load a scenario from parsed YAML data (what ``load_scenario`` parses).
 
-    The typed merge is Drake's ``yaml_load_typed`` without its text parsing
-    (campaigns load hundreds of generated scenarios).
+    ``_check`` first, for messages that name the field; then Drake's public
+    ``yaml_load_typed`` (strict: no YAML key without a schema field) on the
+    data written back as text, over defaults that hold the sensor preset.
+    The text is JSON (a subset of YAML, and written 10 times faster than
+    YAML; YAML when a value is not finite): 4.6 ms per scenario, where
+    Drake's private merge of parsed data took 0.5 ms.
     """
-    from pydrake.common import yaml as drake_yaml
+    import json
+
+    from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
     if raw is None:  # an empty document: every field at its default
         raw = {}
@@ -396,12 +401,14 @@ def scenario_from_data(raw) -> Scenario:
     if preset not in SENSOR_PRESETS:
         raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {preset!r}")
     # The file's sensor_parameters override the preset field by field.
-    scenario = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
-    # The options of yaml_load_typed's defaults.
-    options = drake_yaml._LoadYamlOptions(allow_yaml_with_no_schema=False, allow_schema_with_no_yaml=True,
-                                          retain_map_defaults=True)
-    drake_yaml._merge_yaml_dict_into_target(options=options, yaml_dict=copy.deepcopy(raw), target=scenario,
-                                            target_schema=Scenario)
+    defaults = Scenario(sensors=preset, sensor_parameters=SENSOR_PRESETS[preset]())
+    try:
+        text = json.dumps(raw, allow_nan=False)
+    except ValueError:  # inf or nan, which JSON cannot spell
+        text = yaml_dump(raw)
+    scenario = yaml_load_typed(schema=Scenario, data=text, defaults=defaults,
+                               allow_yaml_with_no_schema=False, allow_schema_with_no_yaml=True,
+                               retain_map_defaults=True)
     validate_scenario(scenario)
     return scenario
 
