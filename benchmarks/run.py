@@ -414,7 +414,7 @@ def isolation_costs(repeats: int) -> dict:
     the settled-window mean (0.011 N m per row, about what the study's
     windows average to) and that noise covariance.
     """
-    from diagrams.isolation_study import study_locator, surface_contact
+    from diagrams.surface_contacts import study_locator, surface_contact
     from observers.dynamics import contact_map
 
     locator = study_locator("paper_robot")

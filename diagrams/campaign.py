@@ -66,7 +66,7 @@ class DistributionConfig:
     the base, a point on its exposed collision surface at the sample's joint
     angles, world-frame force of norm in ``[force_low, force_high]`` pushing
     into the surface), the isolation study's contact
-    (``diagrams.isolation_study.surface_contact``).
+    (``diagrams.surface_contacts.surface_contact``).
     """
 
     kind: str = ""
@@ -415,7 +415,7 @@ def grid_values(p: ParameterConfig, where: str) -> list:
 
 def _sampleable(model: str, body: str) -> bool:
     """Whether ``surface_contact`` can sample ``body`` (it has collision shapes)."""
-    from diagrams.isolation_study import study_locator
+    from diagrams.surface_contacts import study_locator
 
     locator = study_locator(model)
     return bool(locator.surfaces[locator.body_names.index(body)].shapes)
@@ -487,7 +487,7 @@ def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
 
 
 def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
-    from diagrams.isolation_study import body_rotation_in_world, study_locator, surface_contact
+    from diagrams.surface_contacts import body_rotation_in_world, study_locator, surface_contact
 
     model = raw.get("model", "paper_robot")
     body = d.links[int(rng.integers(len(d.links)))]

@@ -141,7 +141,7 @@ def plot_roc(plot, rates: list[dict]):
 
 def plot_isolation(rows: list[dict]):
     """The isolation study's two figures (histograms, scatter) for rows of ``isolation_rows``."""
-    from diagrams.isolation_study import isolation_histograms
+    from diagrams.isolation_scores import isolation_histograms
     from diagrams.plots import plot_isolation_scatter
 
     return isolation_histograms(rows), plot_isolation_scatter(rows)

@@ -139,7 +139,7 @@ def roc_table(plot, rows: list[dict]) -> list[dict]:
 
 
 def isolation_rows(rows: list[dict]) -> list[dict]:
-    """Stored cases as the isolation study's rows (``diagrams.isolation_study.FIELDS``)."""
+    """Stored cases as the isolation study's rows (``diagrams.isolation_scores.FIELDS``)."""
     out = []
     for r in rows:
         if r["status"] != "ok":
@@ -157,7 +157,7 @@ def isolation_rows(rows: list[dict]) -> list[dict]:
 
 def plot_numbers(loaded: LoadedCampaign, rows: list[dict], summary: list[dict]) -> dict:
     """What each plot of the campaign shows, in numbers (the ``plots`` entry of summary.json)."""
-    from diagrams.isolation_study import summarize
+    from diagrams.isolation_scores import summarize
 
     out = {}
     for i, plot in enumerate(loaded.campaign.plots):

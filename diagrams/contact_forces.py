@@ -114,27 +114,6 @@ class ContactForceSource(LeafSystem):
         output.SetFromVector(wrench)
 
 
-def true_point_in_world(model: str, robot_state: np.ndarray, body: str, point) -> np.ndarray:
-    """World position of ``point`` (body frame) of ``body`` at a logged robot state."""
-    plant, robot = _analysis_plant(model)
-    context = plant.CreateDefaultContext()
-    plant.SetPositionsAndVelocities(context, robot.instance, robot_state)
-    frame = plant.GetBodyByName(body, robot.instance).body_frame()
-    return plant.CalcPointsPositions(context, frame, np.asarray(point, float).reshape(3, 1),
-                                     plant.world_frame()).ravel()
-
-
-_ANALYSIS_PLANTS = {}
-
-
-def _analysis_plant(model: str):
-    from diagrams.robot import make_orbital_plant
-
-    if model not in _ANALYSIS_PLANTS:
-        _ANALYSIS_PLANTS[model] = make_orbital_plant(model)
-    return _ANALYSIS_PLANTS[model]
-
-
 class ExternalGeneralizedForce(LeafSystem):
     """Ground truth: the external generalized force in an observer's coordinates.
 

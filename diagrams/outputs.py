@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.analysis import analysis_plant, true_point_in_world
 from diagrams.build import SimulationResult
 from diagrams.plots import plot_force_estimates
 
@@ -39,29 +40,6 @@ def contact_windows(result: SimulationResult, tau: float):
         settled |= (t >= c.start + SETTLING_TIME_CONSTANTS * tau) & (t < c.end)
         busy |= (t >= c.start) & (t < c.end + SETTLING_TIME_CONSTANTS * tau)
     return settled, ~busy
-
-
-def true_wrench_in_frame(result: SimulationResult, frame: str = "end_effector") -> np.ndarray:
-    """The logged true wrench (``true_wrench``, in W) expressed in ``frame``, per log sample.
-
-    ``frame``: ``world``, ``base`` (B) or ``end_effector`` (the model's ee
-    frame), at the true logged state: what an estimate's ``<name>_in_<frame>``
-    signal is compared with. The moment keeps its reference point.
-    """
-    from diagrams.contact_forces import _analysis_plant
-
-    wrench = result["true_wrench"]
-    if frame == "world":
-        return wrench.copy()
-    plant, robot = _analysis_plant(result.scenario.model)
-    target = robot.ee_frame if frame == "end_effector" else robot.base.body_frame()
-    context = plant.CreateDefaultContext()
-    out = np.empty_like(wrench)
-    for k, state in enumerate(result["robot_state"]):
-        plant.SetPositionsAndVelocities(context, robot.instance, state)
-        R = plant.CalcRelativeTransform(context, plant.world_frame(), target).rotation().matrix()
-        out[k] = np.concatenate([R.T @ wrench[k, :3], R.T @ wrench[k, 3:]])
-    return out
 
 
 def compute_metrics(result: SimulationResult) -> dict:
@@ -205,9 +183,7 @@ IDENTIFIABLE_MARGIN = 3.0  # noise standard deviations: a contact the data can t
 
 def true_configuration(model: str, robot_state: np.ndarray):
     """(R_WB, p_WB, joint angles) of a logged robot state."""
-    from diagrams.contact_forces import _analysis_plant
-
-    plant, robot = _analysis_plant(model)
+    plant, robot = analysis_plant(model)
     context = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(context, robot.instance, robot_state)
     X = plant.EvalBodyPoseInWorld(context, robot.base)
@@ -259,7 +235,6 @@ def isolation_metrics(result: SimulationResult) -> dict:
     - ``stability``: the fraction of the isolation updates during the
       window whose best body is the final one.
     """
-    from diagrams.contact_forces import true_point_in_world
     from observers.contact_isolation import STATUS
 
     s, t = result.scenario, result.t

@@ -31,13 +31,13 @@ def plot_force_estimates(result, estimates=None, components=(0, 1, 2), title=Non
 
     ``frame``: ``world`` (default) or the frame the estimates were also
     logged in (``base``, ``end_effector``: their ``<name>_in_<frame>``
-    signals; the truth rotated by ``outputs.true_wrench_in_frame``), as
+    signals; the truth rotated by ``analysis.true_wrench_in_frame``), as
     the paper's Figs. 7-9 show the end-effector frame E. Contact windows
     are shaded. Returns the matplotlib figure.
     """
     import matplotlib.pyplot as plt
 
-    from diagrams.outputs import true_wrench_in_frame
+    from diagrams.analysis import true_wrench_in_frame
 
     names = [e.name for e in result.scenario.estimates] if estimates is None else list(estimates)
     true = result["true_wrench"] if frame == "world" else true_wrench_in_frame(result, frame)
@@ -71,11 +71,11 @@ def plot_isolation_3d(result, time: float, ax=None):
     """
     import matplotlib.pyplot as plt
 
-    from diagrams.contact_forces import _analysis_plant, true_point_in_world
+    from diagrams.analysis import analysis_plant, true_point_in_world
 
     s = result.scenario
     i = min(np.searchsorted(result.t, time), len(result.t) - 1)
-    plant, robot = _analysis_plant(s.model)
+    plant, robot = analysis_plant(s.model)
     context = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][i])
     chain = [plant.EvalBodyPoseInWorld(context, robot.base).translation()]

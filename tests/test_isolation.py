@@ -7,7 +7,7 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.build import build_diagram, simulate
-from diagrams.isolation_study import surface_contact
+from diagrams.surface_contacts import surface_contact
 from diagrams.outputs import compute_metrics
 from diagrams.robot import add_orbital_plant
 from diagrams.scenario import (ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig,

@@ -10,7 +10,8 @@ import pytest
 
 from diagrams.build import simulate
 from diagrams.contact_forces import JointTorqueError
-from diagrams.outputs import compute_metrics, true_wrench_in_frame
+from diagrams.analysis import true_wrench_in_frame
+from diagrams.outputs import compute_metrics
 from diagrams.robot import make_orbital_plant
 from diagrams.scenario import ScenarioError, load_scenario, with_contacts_moved
 from models import chain
@@ -130,12 +131,12 @@ def test_the_system_cm_is_held_like_a_critically_damped_mass_spring(runs):
     """m r_c'' = f_ext + f_b is linear, and f_b = kp (r_c0 - r_c) - kd r_c' (ref. 27's CM
     control) makes it a critically damped oscillator at cm_frequency_hz: under the step
     (world -z) the CM's z follows the closed form; the free robot would drift F t^2 / 2m."""
-    from diagrams.contact_forces import _analysis_plant
+    from diagrams.analysis import analysis_plant
 
     result = run(runs, "exact", model_error=None)
     s = result.scenario
     assert s.base_control.cm_frequency_hz == 0.2 and s.base_control.damping_ratio == 1.0
-    plant, robot = _analysis_plant(s.model)
+    plant, robot = analysis_plant(s.model)
     context = plant.CreateDefaultContext()
     z = []
     for state in result["robot_state"]:
@@ -167,9 +168,9 @@ def test_matrices_every_5_ms_change_the_estimate_by_less_than_2_percent(runs):
 def predicted_bias(result, name, torque_error):
     """Force error the unmodelled joint torques cause, from the contact map (eqs. 22-25):
     the least squares of the rows an estimate uses applied to [0; 0; tau_err(q)]."""
-    from diagrams.contact_forces import _analysis_plant
+    from diagrams.analysis import analysis_plant
 
-    plant, robot = _analysis_plant(result.scenario.model)
+    plant, robot = analysis_plant(result.scenario.model)
     dynamics = FreeFloatingDynamics(plant, robot)
     e = next(e for e in result.scenario.estimates if e.name == name)
     coordinates = next(o.kind for o in result.scenario.observers if o.name == e.observer)
@@ -300,11 +301,11 @@ def test_every_impact_is_detected_in_time_and_released_before_the_next(impacts_r
 
 
 def test_fired_channels_are_the_ones_the_contact_map_predicts(impacts_run):
-    from diagrams.contact_forces import _analysis_plant
+    from diagrams.analysis import analysis_plant
 
     result = impacts_run
     s = result.scenario
-    plant, robot = _analysis_plant(s.model)
+    plant, robot = analysis_plant(s.model)
     dynamics = FreeFloatingDynamics(plant, robot)
     context = plant.CreateDefaultContext()
     gains = s.observers[0].gains.diagonal(7)

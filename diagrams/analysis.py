@@ -1,0 +1,51 @@
+"""The truth of a run, from its logs: contact points and wrenches in any frame.
+
+``analysis_plant(model)`` is one continuous plant of ``model`` per process,
+for computations on logged states (never part of a simulated diagram).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from diagrams.build import SimulationResult
+from diagrams.robot import make_orbital_plant
+
+
+@functools.lru_cache(maxsize=None)
+def analysis_plant(model: str):
+    """``(plant, robot)`` of ``model`` (``diagrams.robot.make_orbital_plant``), built once."""
+    return make_orbital_plant(model)
+
+
+def true_point_in_world(model: str, robot_state: np.ndarray, body: str, point) -> np.ndarray:
+    """World position of ``point`` (body frame) of ``body`` at a logged robot state."""
+    plant, robot = analysis_plant(model)
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, robot.instance, robot_state)
+    frame = plant.GetBodyByName(body, robot.instance).body_frame()
+    return plant.CalcPointsPositions(context, frame, np.asarray(point, float).reshape(3, 1),
+                                     plant.world_frame()).ravel()
+
+
+def true_wrench_in_frame(result: SimulationResult, frame: str = "end_effector") -> np.ndarray:
+    """The logged true wrench (``true_wrench``, in W) expressed in ``frame``, per log sample.
+
+    ``frame``: ``world``, ``base`` (B) or ``end_effector`` (the model's ee
+    frame), at the true logged state: what an estimate's ``<name>_in_<frame>``
+    signal is compared with. The moment keeps its reference point.
+    """
+    wrench = result["true_wrench"]
+    if frame == "world":
+        return wrench.copy()
+    plant, robot = analysis_plant(result.scenario.model)
+    target = robot.ee_frame if frame == "end_effector" else robot.base.body_frame()
+    context = plant.CreateDefaultContext()
+    out = np.empty_like(wrench)
+    for k, state in enumerate(result["robot_state"]):
+        plant.SetPositionsAndVelocities(context, robot.instance, state)
+        R = plant.CalcRelativeTransform(context, plant.world_frame(), target).rotation().matrix()
+        out[k] = np.concatenate([R.T @ wrench[k, :3], R.T @ wrench[k, 3:]])
+    return out

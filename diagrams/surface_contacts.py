@@ -1,0 +1,63 @@
+"""Random contacts on a robot's exposed collision surfaces (the isolation study's sampler).
+
+``surface_contact`` draws a point uniformly on a body's *exposed* collision
+surface at given joint angles (not inside another body's shape: no contact
+can happen there) and a force direction pushing into it; ``study_locator``
+is the ``ContactLocator`` of a model that holds that geometry, built once
+per process; ``body_rotation_in_world`` turns a body-frame force into the
+world frame. Used by the campaign distribution ``surface_contact``
+(``diagrams.campaign``), the isolation study and the tests.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+BODIES = ["base", "link1", "link2", "link3", "link4", "link5", "link6", "link7"]  # what the study samples
+
+
+def surface_contact(rng, locator, body: str, q, max_tilt_deg: float = 60.0, tries: int = 1000):
+    """A point drawn uniformly on ``body``'s exposed collision surface at joint angles ``q``
+    and a unit force direction pushing into it within ``max_tilt_deg`` of the inward normal,
+    both in the body frame. ``locator``: a ``ContactLocator`` of the robot (its geometry)."""
+    from observers.geometry import random_surface_point, surface_area
+
+    i = locator.body_names.index(body)
+    shapes = locator.surfaces[i].shapes
+    if not shapes:
+        raise ValueError(f"surface_contact: body {body!r} has no collision shape")
+    areas = np.array([surface_area(shape) for shape in shapes])
+    for _ in range(tries):
+        shape = shapes[int(rng.choice(len(shapes), p=areas / areas.sum()))]
+        point_G, normal_G = random_surface_point(rng, shape)
+        point, normal = shape.R_LG @ point_G + shape.p_LG, shape.R_LG @ normal_G
+        if locator.exposed(i, point, q)[0]:
+            break
+    else:
+        raise ValueError(f"surface_contact: no exposed point found on {body!r} in {tries} draws")
+    tilt = rng.uniform(0, np.radians(max_tilt_deg))
+    side = rng.normal(size=3)
+    side -= (side @ normal) * normal
+    side /= np.linalg.norm(side)
+    return point, -np.cos(tilt) * normal + np.sin(tilt) * side
+
+
+@functools.lru_cache(maxsize=None)
+def study_locator(model: str):
+    """A ``ContactLocator`` of ``model`` (centroid-joints coordinates), built once per process."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.robot import add_orbital_plant
+    from observers.contact_isolation import ContactLocator
+
+    plant, scene_graph, robot = add_orbital_plant(DiagramBuilder(), model)
+    return ContactLocator(plant, scene_graph, robot, "centroid_joints")
+
+
+def body_rotation_in_world(body: str, q_deg, model: str = "paper_robot") -> np.ndarray:
+    """``R_WL`` of a body of ``model`` at joint angles ``q_deg``, the base at the identity pose."""
+    locator = study_locator(model)
+    i = locator.body_names.index(body)
+    return locator.dynamics.body_pose_in_base(np.radians(q_deg), locator.bodies[i]).rotation().matrix()
