@@ -94,3 +94,40 @@ def test_no_private_drake_api():
                     and isinstance(node.value, ast.Name) and node.value.id in drake_names):
                 uses.append(f"{name}:{node.lineno}: {node.value.id}.{node.attr}")
     assert uses == []
+
+
+def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams():
+    """Drake's contract: outputs are functions of the Context. Two simulators of one built
+    diagram (the demo scenario, seeds 0 and 1), advanced in turns, log bit for bit what two
+    separately built diagrams log with the same stops (the stops shape the steps)."""
+    import dataclasses
+
+    import numpy as np
+
+    from diagrams.build import build_diagram, make_simulator
+    from diagrams.scenario import load_scenario
+
+    base = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
+    scenarios = [dataclasses.replace(base, random_seed=seed, duration=3.6) for seed in (0, 1)]
+    stops = [0.6 * k for k in range(1, 7)]
+    shared = build_diagram(scenarios[0])
+    simulators = []
+    for scenario in scenarios:
+        shared.scenario = scenario  # make_simulator seeds and sets the initial state from it
+        simulators.append(make_simulator(shared))
+    for simulator in simulators:
+        simulator.Initialize()
+    for t in stops:
+        for simulator in simulators:
+            simulator.AdvanceTo(t)
+    for simulator, scenario in zip(simulators, scenarios):
+        alone = build_diagram(scenario)
+        alone_simulator = make_simulator(alone)
+        alone_simulator.Initialize()
+        for t in stops:
+            alone_simulator.AdvanceTo(t)
+        assert shared.loggers.keys() == alone.loggers.keys()
+        for name, logger in shared.loggers.items():
+            mine = logger.FindLog(simulator.get_context()).data()
+            theirs = alone.loggers[name].FindLog(alone_simulator.get_context()).data()
+            assert np.array_equal(mine, theirs), (scenario.random_seed, name)
