@@ -374,16 +374,50 @@ def make_simulator(built: OrbitalRobotDiagram, target_realtime_rate: float = 0.0
     return simulator
 
 
+def _progress_monitor(duration: float):
+    """A simulator monitor that shows a progress bar on stderr once a run has taken 3 s:
+    simulated time, the real-time factor (simulated s per wall s) and the time left."""
+    import sys
+    import time
+
+    from pydrake.systems.framework import EventStatus
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=duration, delay=3.0, file=sys.stderr, dynamic_ncols=True,
+               bar_format="{n:.1f}/{total:.1f} s simulated |{bar}| [{elapsed} elapsed, {remaining} left{postfix}]")
+    start = time.perf_counter()
+
+    def monitor(context):
+        t = context.get_time()
+        if t - bar.n >= 0.01 * duration or t >= duration:
+            bar.set_postfix_str(f"{t / max(time.perf_counter() - start, 1e-9):.1f}x real time", refresh=False)
+            bar.update(t - bar.n)
+        return EventStatus.DidNothing()
+
+    return monitor, bar
+
+
 def simulate(scenario: Scenario, *, ground_truth: bool = False, built: OrbitalRobotDiagram | None = None,
-             target_realtime_rate: float = 0.0) -> SimulationResult:
-    """Simulate ``scenario`` for its duration and return the logged signals."""
+             target_realtime_rate: float = 0.0, progress: bool = False) -> SimulationResult:
+    """Simulate ``scenario`` for its duration and return the logged signals.
+
+    ``progress``: a progress bar on stderr for runs that take more than 3 s.
+    """
     import time
 
     built = build_diagram(scenario, ground_truth=ground_truth) if built is None else built
     simulator = make_simulator(built, target_realtime_rate)
+    bar = None
+    if progress:
+        monitor, bar = _progress_monitor(scenario.duration)
+        simulator.set_monitor(monitor)
     start = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo(scenario.duration)
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(scenario.duration)
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - start
     context = simulator.get_context()
     signals, t = {}, None

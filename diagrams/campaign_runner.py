@@ -28,7 +28,7 @@ import traceback
 from pathlib import Path
 
 from diagrams.campaign import LoadedCampaign, get_metric, parse_path
-from diagrams.campaign_store import ResultsStore
+from diagrams.campaign_store import ResultsStore, code_version
 
 _CACHE_SIZE = 4
 _local = threading.local()  # one diagram cache per worker thread (a Dask worker may run several)
@@ -142,13 +142,16 @@ class CampaignRun:
 
 def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | None = None,
                  workers: int | None = None, address: str | None = None, progress: bool = True,
-                 retry_errors: bool = False) -> CampaignRun:
+                 retry_errors: bool = False, keep_old_cases: bool = False) -> CampaignRun:
     """Run every case of ``loaded`` not yet in ``out/results.sqlite`` and store each as it completes.
 
     ``executor``, ``workers``, ``address`` override the campaign file's.
     Stored cases are skipped (and cases that raised too, unless
-    ``retry_errors``). ``KeyboardInterrupt`` stops the run after the cases
-    already stored; the returned ``CampaignRun`` says so.
+    ``retry_errors``). A case id hashes the scenario and the metrics, not
+    the code: if stored cases of this campaign were computed by another
+    code version (``campaign_store.code_version``), ``ValueError`` names it,
+    unless ``keep_old_cases``. ``KeyboardInterrupt`` stops the run after the
+    cases already stored; the returned ``CampaignRun`` says so.
     """
     from tqdm.auto import tqdm
 
@@ -167,6 +170,13 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
         store.set_meta(campaign_name=loaded.campaign.name, campaign_text=loaded.text,
                        campaign_path=str(loaded.path.resolve()) if loaded.path else "",
                        campaign_base_dir=str(loaded.base_dir))
+        if not keep_old_cases:
+            ids = {c.case_id for c in loaded.cases}
+            old = sorted({r["code_version"] for r in store.cases() if r["case_id"] in ids} - {code_version()})
+            if old:
+                raise ValueError(f"{out}: stored cases of this campaign were computed by other code "
+                                 f"({', '.join(old)}; this is {code_version()}): choose another --out to run "
+                                 f"them again, or pass --keep-old-cases to keep them")
         if retry_errors:
             store.delete_errors()
         done = store.finished_ids()

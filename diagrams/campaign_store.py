@@ -70,13 +70,15 @@ def code_version() -> str:
 class ResultsStore:
     """``DIR/results.sqlite``; open with ``ResultsStore(directory)``."""
 
+    LOCK_TIMEOUT_S = 30.0  # how long to wait for another process's write before giving up
+
     def __init__(self, directory: str | Path, *, create: bool = True):
         self.path = Path(directory) / "results.sqlite"
         if not create and not self.path.exists():
             raise FileNotFoundError(f"{self.path}: no campaign results here")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # isolation_level=None: we open and commit every transaction ourselves.
-        self.db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+        self.db = sqlite3.connect(self.path, isolation_level=None, timeout=self.LOCK_TIMEOUT_S)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
         self.db.executescript(SCHEMA)

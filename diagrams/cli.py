@@ -4,8 +4,9 @@ Exit codes: 0 done, 1 a campaign finished but some of its cases raised
 (they are stored with their errors), 2 bad scenario, campaign or arguments
 (nothing is written), 3 a needed external program (Graphviz) is missing or
 failed, the Dask scheduler cannot be reached or a campaign's worker process
-died, 130 a campaign interrupted
-(its finished cases are stored; the same command completes it).
+died, 4 a run failed while simulating (one line on stderr; ``--debug`` for
+the traceback), 130 interrupted (a campaign's finished cases are stored;
+the same command completes it).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import tempfile
 from pathlib import Path
 
 from diagrams.scenario import ScenarioError, load_scenario
+
+RUN_FILES = ("timeseries.csv", "metrics.json", "forces.png", "replay.html")  # what ``run`` writes
 
 
 def _load(path):
@@ -43,6 +46,13 @@ def _run(args) -> int:
     if out.exists() and not out.is_dir():
         print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
         return 2
+    if out.is_dir():
+        others = sorted(p.name for p in out.iterdir() if p.name not in RUN_FILES)
+        if others:
+            print(f"error: --out {out} is not empty and not a previous run's output (it holds "
+                  f"{', '.join(others[:5])}); choose a new or empty directory", file=sys.stderr)
+            return 2
+    progress = not args.quiet and not args.meshcat
     meshcat = None
     if args.html or args.meshcat:
         from pydrake.systems.framework import DiagramBuilder
@@ -59,9 +69,10 @@ def _run(args) -> int:
             print(f"live view: {meshcat.web_url()}", flush=True)
         if args.html:
             meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=bool(args.meshcat))
-        result = simulate(scenario, built=built, target_realtime_rate=1.0 if args.meshcat else 0.0)
+        result = simulate(scenario, built=built, target_realtime_rate=1.0 if args.meshcat else 0.0,
+                          progress=progress)
     else:
-        result = simulate(scenario)
+        result = simulate(scenario, progress=progress)
     # Write everything next to the target, then move it in: an interrupted
     # run leaves no half-written files in DIR.
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -79,6 +90,8 @@ def _run(args) -> int:
         out.mkdir(exist_ok=True)
         for f in files:
             os.replace(f, out / f.name)
+        for name in set(RUN_FILES) - {f.name for f in files}:  # a previous run's, not this one's
+            (out / name).unlink(missing_ok=True)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     metrics = compute_metrics(result)
@@ -149,7 +162,12 @@ def _isolation_study(args) -> int:
         return 2
     from diagrams.isolation_study import run_study
 
-    summary = run_study(args.cases, args.seed, Path(args.out), workers=args.workers, progress=not args.quiet)
+    try:
+        summary = run_study(args.cases, args.seed, Path(args.out), workers=args.workers, progress=not args.quiet,
+                            keep_old_cases=args.keep_old_cases)
+    except ValueError as e:  # cases of other code in the store
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if not args.quiet:
         print(json.dumps(summary, indent=2))
     return 0
@@ -178,11 +196,20 @@ def _campaign(args) -> int:
 
     from diagrams.campaign_runner import run_campaign
 
+    import sqlite3
+
     try:
         run = run_campaign(loaded, out, executor=args.executor, workers=args.workers, address=args.address,
-                           progress=not args.quiet, retry_errors=args.retry_errors)
-    except ValueError as e:  # the store holds another campaign
+                           progress=not args.quiet, retry_errors=args.retry_errors,
+                           keep_old_cases=args.keep_old_cases)
+    except ValueError as e:  # the store holds another campaign, or cases of other code
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except sqlite3.OperationalError as e:
+        if "locked" not in str(e):
+            raise
+        print(f"error: {out}/results.sqlite is in use by another campaign run; wait for it to finish or choose "
+              f"another --out (no stored case is lost)", file=sys.stderr)
         return 2
     except BrokenProcessPool as e:  # a worker process died (killed, out of memory, a crash in Drake)
         print(f"error: a worker process died ({e}); the finished cases are stored in {out}/results.sqlite, "
@@ -230,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     run = commands.add_parser("run", help="simulate a scenario and write its time series, metrics and plot")
     run.add_argument("scenario", help="scenario YAML file")
     run.add_argument("--out", required=True, help="output directory")
-    run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    run.add_argument("--quiet", action="store_true", help="print nothing on success, and no progress bar")
     run.add_argument("--html", action="store_true", help="also write DIR/replay.html, a self-contained 3D replay")
     run.add_argument("--meshcat", action="store_true", help="serve a live 3D view while the run goes (real time)")
     run.add_argument("--host", default=None,
@@ -247,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     study.add_argument("--out", required=True, help="output directory (cases.csv, summary.json, histogram.png)")
     study.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     study.add_argument("--quiet", action="store_true", help="no progress line or summary")
+    study.add_argument("--keep-old-cases", action="store_true",
+                       help="resume even if stored cases were computed by another code version")
     study.set_defaults(handler=_isolation_study)
     campaign = commands.add_parser("campaign", help="run a campaign of many cases; results in DIR/results.sqlite")
     campaign.add_argument("campaign", help="campaign YAML file")
@@ -256,14 +285,26 @@ def main(argv: list[str] | None = None) -> int:
     campaign.add_argument("--workers", type=int, default=None, help="local processes (default: every core)")
     campaign.add_argument("--address", default=None, help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
     campaign.add_argument("--retry-errors", action="store_true", help="run again the stored cases that raised")
+    campaign.add_argument("--keep-old-cases", action="store_true",
+                          help="resume even if stored cases were computed by another code version")
     campaign.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     campaign.set_defaults(handler=_campaign)
     report = commands.add_parser("report", help="summary tables (CSV, JSON) and plots (PNG) of a campaign's results")
     report.add_argument("directory", help="the campaign's --out directory")
     report.add_argument("--quiet", action="store_true")
     report.set_defaults(handler=_report)
+    parser.add_argument("--debug", action="store_true", help="a failure prints its Python traceback")
     args = parser.parse_args(argv)
-    return args.handler(args)
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a failure while running: one line, unless asked for the traceback
+        if args.debug:
+            raise
+        print(f"error: {args.command} failed: {type(e).__name__}: {e} (--debug for the traceback)", file=sys.stderr)
+        return 4
 
 
 if __name__ == "__main__":

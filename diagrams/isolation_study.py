@@ -69,12 +69,13 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
         plt.close(fig)
 
 
-def run_study(cases: int, seed: int, out: Path, workers: int | None = None, progress: bool = True) -> dict:
+def run_study(cases: int, seed: int, out: Path, workers: int | None = None, progress: bool = True,
+              keep_old_cases: bool = False) -> dict:
     """Run the isolation campaign (``campaigns/isolation_accuracy.yaml``) with ``cases``
     samples into ``out/results.sqlite`` (a rerun resumes it), then write ``cases.csv``,
     ``summary.json``, ``histogram.png`` and ``scatter.png``."""
     loaded = study_campaign(cases, seed)
-    run = run_campaign(loaded, out, workers=workers, progress=progress)
+    run = run_campaign(loaded, out, workers=workers, progress=progress, keep_old_cases=keep_old_cases)
     ids = {c.case_id for c in loaded.cases}
     with ResultsStore(out) as store:
         stored = [r for r in store.cases() if r["case_id"] in ids]

@@ -136,6 +136,41 @@ def test_killed_campaign_resumes_without_losing_or_repeating_cases(tiny, tmp_pat
     assert runs[1]["cases_run"] == 4 - len(stored)
 
 
+def test_resuming_cases_of_other_code_refuses_unless_asked_to_keep_them(tiny, tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from diagrams import campaign_runner
+
+    path, loaded, reference = tiny
+    out = tmp_path / "resumed"
+    shutil.copytree(path.parent / "reference", out)
+    monkeypatch.setattr(campaign_runner, "code_version", lambda: "9.9+gnewer")
+    assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "stored cases of this campaign were computed by other code" in err and "this is 9.9+gnewer" in err
+    assert "--keep-old-cases" in err
+    assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet", "--keep-old-cases"]) == 0
+    assert stored_metrics(out) == reference  # kept, nothing run again
+
+
+def test_a_store_held_by_another_run_is_one_line(tiny, tmp_path, monkeypatch, capsys):
+    import shutil
+
+    path, _, _ = tiny
+    out = tmp_path / "held"
+    shutil.copytree(path.parent / "reference", out)
+    monkeypatch.setattr(ResultsStore, "LOCK_TIMEOUT_S", 0.2)
+    holder = sqlite3.connect(out / "results.sqlite", isolation_level=None)
+    holder.execute("BEGIN EXCLUSIVE")  # another campaign command in the middle of a write
+    try:
+        assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    assert capsys.readouterr().err == (f"error: {out}/results.sqlite is in use by another campaign run; wait for it "
+                                       f"to finish or choose another --out (no stored case is lost)\n")
+
+
 def test_a_case_that_raises_is_stored_with_its_error_and_the_others_complete(tiny, tmp_path, monkeypatch):
     import diagrams.build
 

@@ -83,6 +83,41 @@ def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, case):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
 
 
+def test_run_refuses_a_foreign_directory_and_clears_its_own_stale_files(tmp_path, smoke_run):
+    import shutil
+
+    from diagrams import cli
+
+    foreign = tmp_path / "notes"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("mine")
+    proc = run_cli("run", str(SMOKE), "--out", str(foreign))
+    assert proc.returncode == 2 and "is not empty and not a previous run's output (it holds thesis.tex)" in proc.stderr
+    assert sorted(p.name for p in foreign.iterdir()) == ["thesis.tex"]
+    previous = tmp_path / "previous"
+    shutil.copytree(smoke_run[0], previous)
+    (previous / "replay.html").write_text("an old replay")  # from an earlier run with --html
+    assert cli.main(["run", str(SMOKE), "--out", str(previous), "--quiet"]) == 0
+    assert sorted(p.name for p in previous.iterdir()) == ["forces.png", "metrics.json", "timeseries.csv"]
+
+
+def test_a_failure_while_running_is_one_line_and_exit_4(tmp_path, monkeypatch, capsys):
+    import diagrams.build
+    from diagrams import cli
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the integrator gave up at t = 0.2 s")
+
+    monkeypatch.setattr(diagrams.build, "simulate", broken)
+    assert cli.main(["run", str(SMOKE), "--out", str(tmp_path / "out")]) == 4
+    err = capsys.readouterr().err
+    assert err == ("error: run failed: RuntimeError: the integrator gave up at t = 0.2 s "
+                   "(--debug for the traceback)\n")
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(RuntimeError, match="gave up"):
+        cli.main(["--debug", "run", str(SMOKE), "--out", str(tmp_path / "out")])
+
+
 def test_usage_error_exits_2(tmp_path):
     proc = run_cli("run", str(SMOKE))
     assert proc.returncode == 2 and "--out" in proc.stderr
