@@ -54,7 +54,7 @@ from diagrams.controllers import (
 from diagrams.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
 from diagrams.measurements import FreeFloatingStateSensor
 from diagrams.robot import add_orbital_plant, make_model_plant
-from diagrams.scenario import Scenario, sensor_faults, sensor_parameters, validate_scenario
+from diagrams.scenario import Scenario, ScenarioError, sensor_faults, sensor_parameters, validate_scenario
 from diagrams.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
 from observers.contact_detector import ContactDetector
@@ -117,6 +117,9 @@ class OrbitalRobotDiagram:
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
         """Log ``port`` at the scenario's log period as signal ``name``."""
+        if name in self.loggers:
+            raise ScenarioError(f"the logged signal {name!r} would be written twice (an estimate or observer "
+                                f"name that another signal already uses); rename it")
         logger = LogVectorOutput(port, builder, self.scenario.log_period)
         logger.set_name(f"log_{name}")
         self.loggers[name] = logger
@@ -300,11 +303,14 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
             model_plant, model_plant.GetBodyByName(e.body, model_robot.instance), e.point,
             coordinates=kinds[e.observer], residuals=e.residuals, force_only=e.force_only,
             dynamics=observer_dynamics, sample_period=sample_period,
-            frame=model_robot.ee_frame if e.frame == "end_effector" else None, dynamics_period=s.dynamics_period))
+            frame=model_robot.ee_frame if e.frame == "end_effector" else None, dynamics_period=s.dynamics_period,
+            max_condition=e.max_condition))
         estimator.set_name(e.name)
         measurements.connect_estimator(builder, estimator, observers[e.observer])
         estimators[e.name] = estimator
         log(e.name, estimator.wrench_in_world_port)
+        log(f"{e.name}_valid", estimator.valid_port)
+        log(f"{e.name}_condition_number", estimator.condition_number_port)
         if e.frame != "world":
             log(f"{e.name}_in_{e.frame}", estimator.wrench_in_frame_port if e.frame == "end_effector"
                 else estimator.wrench_in_base_port)

@@ -321,8 +321,8 @@ def get_metric(metrics: dict, tokens):
 
 # What compute_metrics can return: leaves are None; "*" a name from the scenario.
 _ESTIMATE = {k: None for k in ("observer", "residuals", "settling_time_s", "samples_in_contact",
-                                "samples_outside_contact", "force_rms_norm", "peak_force_outside_contact",
-                                "peak_moment_outside_contact")}
+                                "samples_outside_contact", "max_condition_number", "samples_not_valid",
+                                "force_rms_norm", "peak_force_outside_contact", "peak_moment_outside_contact")}
 _ESTIMATE |= {k: {c: None for c in ("fx", "fy", "fz", "mx", "my", "mz")} for k in ("rms", "max_abs")}
 METRICS_SCHEMA = {
     "duration": None,

@@ -59,7 +59,9 @@ def compute_metrics(result: SimulationResult) -> dict:
         settled, outside = contact_windows(result, tau)
         error = result[e.name] - true
         entry = {"observer": e.observer, "residuals": e.residuals, "settling_time_s": SETTLING_TIME_CONSTANTS * tau,
-                 "samples_in_contact": int(settled.sum()), "samples_outside_contact": int(outside.sum())}
+                 "samples_in_contact": int(settled.sum()), "samples_outside_contact": int(outside.sum()),
+                 "max_condition_number": float(result[f"{e.name}_condition_number"].max()),
+                 "samples_not_valid": int((result[f"{e.name}_valid"] == 0).sum())}
         if settled.any():
             entry["rms"] = dict(zip(COMPONENTS, np.sqrt(np.mean(error[settled] ** 2, axis=0)).tolist()))
             entry["max_abs"] = dict(zip(COMPONENTS, np.abs(error[settled]).max(axis=0).tolist()))

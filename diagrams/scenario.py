@@ -77,6 +77,9 @@ class EstimateConfig:
     # estimate <name> is always logged): world | base | end_effector (the model's ee frame,
     # rotated with the measured joint angles)
     frame: str = "world"
+    # Above this condition number of its least-squares map the estimate is flagged not valid
+    # (logged as <name>_valid, with <name>_condition_number); the shipped ones are 2-15.
+    max_condition: float = 1000.0
 
 
 @dataclasses.dataclass
@@ -680,6 +683,8 @@ def validate_scenario(s: Scenario) -> None:
         _vector3(e.point, f"{path}.point")
         if e.frame not in ESTIMATE_FRAMES:
             raise ScenarioError(f"{path}.frame: must be one of {', '.join(ESTIMATE_FRAMES)}; got {e.frame!r}")
+        if not (math.isfinite(e.max_condition) and e.max_condition >= 1):
+            raise ScenarioError(f"{path}.max_condition: must be a finite number >= 1, got {e.max_condition!r}")
     _validate_detection(s, names, n)
 
 

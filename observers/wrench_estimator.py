@@ -46,12 +46,16 @@ class WrenchEstimator(LeafSystem):
 
     - ``wrench_in_base`` (6): ``[f (N); m (N m, about P)]`` in B
     - ``wrench_in_world`` (6): the same wrench expressed in the world frame
-    - ``valid`` (1): 0 while an input is not finite; the wrench outputs then
-      hold their last good value (with ``sample_period > 0``; zeros otherwise)
+    - ``valid`` (1): 0 while an input is not finite (the wrench outputs then
+      hold their last good value, with ``sample_period > 0``; zeros
+      otherwise), and 0 while the condition number is above
+      ``max_condition`` (the outputs are then the least-squares estimate,
+      which amplifies the residuals' relative error that many times)
     - ``condition_number`` (1): of the least-squares matrix used; large
       values mean the point's wrench is poorly observable at this
       configuration, ``inf`` that part of it is not observable at all (the
-      estimate is then the minimum-norm one)
+      estimate is then the minimum-norm one), or no map while the joint
+      angles are not finite
 
     - ``wrench_in_frame`` (6), with ``frame`` given: the same wrench (moment
       still about P) expressed in that frame of the plant, e.g. the
@@ -67,7 +71,7 @@ class WrenchEstimator(LeafSystem):
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
                  residuals: str = "decoupled", force_only: bool = False, robot=None,
                  dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0,
-                 frame=None, dynamics_period: float = 0.0):
+                 frame=None, dynamics_period: float = 0.0, max_condition: float = 1e3):
         super().__init__()
         if coordinates not in COORDINATES:
             raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
@@ -80,6 +84,9 @@ class WrenchEstimator(LeafSystem):
         self._rows = slice(0, 6 + n) if residuals == "all" else slice(3, 6 + n)
         self._columns = slice(0, 3) if force_only else slice(0, 6)
         self._rcond = 1e-12
+        if not max_condition >= 1:
+            raise ValueError(f"max_condition must be >= 1, got {max_condition!r}")
+        self.max_condition = float(max_condition)
 
         self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
@@ -105,8 +112,9 @@ class WrenchEstimator(LeafSystem):
             "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held.value(c)[6:12]),
             prerequisites_of_calc=tickets)
         self.valid_port = self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
-            prerequisites_of_calc={self._held.fresh_ticket})
+            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c) and
+                                                           self._solver_cache.Eval(c)[1] <= self.max_condition)),
+            prerequisites_of_calc={self._held.fresh_ticket, self._solver_cache.ticket()})
         if frame is not None:
             self.wrench_in_frame_port = self.DeclareVectorOutputPort(
                 "wrench_in_frame", 6, lambda c, o: o.SetFromVector(self._held.value(c)[12:]),

@@ -81,6 +81,9 @@ def test_nan_samples_for_50_ms_are_flagged_held_and_recovered(reference, sensor,
     for name, signal in r.signals.items():
         if name == sensor:  # the faulty sensor's own log shows the fault
             continue
+        if name.endswith("_condition_number"):  # inf while there is no map: documented, and flagged
+            assert not np.any(np.isnan(signal)), f"NaN reached {name}"
+            continue
         assert np.all(np.isfinite(signal)), f"NaN reached {name}"
     t = r.t
     during = (t > NAN_START + 0.006) & (t <= NAN_END)

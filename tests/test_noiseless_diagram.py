@@ -186,3 +186,23 @@ def test_sampled_observer_has_no_hold_ripple():
     bound = np.abs(step_error).max(axis=0) / h  # ~ max|dbeta/dt| h / 2
     assert np.all(np.abs(r).max(axis=0) <= bound + 1e-12)
     assert np.abs(r).max() < 0.1 * naive_ripple.max()
+
+
+def test_an_estimate_whose_map_is_rank_deficient_is_flagged_not_valid():
+    """The base-joints decoupled rows see a wrench on link 1 only through joint 1 and the
+    base moment: rank 3 of 6, condition number inf, ``valid`` 0 all run long; the same
+    observer's estimate at the end-effector (condition 4.3) stays valid. Both are logged."""
+    from pathlib import Path
+
+    from diagrams.outputs import compute_metrics
+    from diagrams.scenario import load_scenario
+
+    text = (Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "smoke.yaml").read_text() + (
+        "  - {name: bj_link1, observer: base_joints, residuals: decoupled, body: link1, point: [0, 0, 0.1]}\n"
+        "  - {name: bj_decoupled, observer: base_joints, residuals: decoupled, body: link7, point: [0, 0, 0]}\n")
+    r = simulate(load_scenario(data=text))
+    assert np.all(np.isinf(r["bj_link1_condition_number"])) and np.all(r["bj_link1_valid"] == 0)
+    assert np.all(r["bj_decoupled_condition_number"] < 10) and np.all(r["bj_decoupled_valid"] == 1)
+    m = compute_metrics(r)["estimates"]
+    assert m["bj_link1"]["samples_not_valid"] == len(r.t) and m["bj_decoupled"]["samples_not_valid"] == 0
+    assert m["bj_decoupled"]["max_condition_number"] == r["bj_decoupled_condition_number"].max()
