@@ -112,6 +112,10 @@ def local_results(payloads: list[dict], workers: int):
         pool.shutdown(wait=finished, cancel_futures=True)
 
 
+DASK_MISSING = ("the dask executor needs Dask, which is an extra of this package: "
+                "pip install 'orbital-contact-observers[dask]'")
+
+
 def dask_results(payloads: list[dict], address: str):
     """Results as they complete on the Dask cluster at ``address``, one task per case."""
     from distributed import Client, as_completed
@@ -161,6 +165,11 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
     address = address or spec.address
     if kind == "dask" and not address:
         raise ValueError("the dask executor needs the scheduler's address")
+    if kind == "dask":
+        import importlib.util
+
+        if importlib.util.find_spec("distributed") is None:
+            raise ValueError(DASK_MISSING)
     start = time.perf_counter()
     with ResultsStore(out) as store:
         meta = store.meta()

@@ -153,6 +153,18 @@ def test_resuming_cases_of_other_code_refuses_unless_asked_to_keep_them(tiny, tm
     assert stored_metrics(out) == reference  # kept, nothing run again
 
 
+def test_the_dask_executor_without_dask_says_which_extra_to_install(tiny, tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name, *a))
+    out = tmp_path / "dask"
+    assert cli.main(["campaign", str(tiny[0]), "--out", str(out), "--executor", "dask",
+                     "--address", "tcp://127.0.0.1:1", "--quiet"]) == 2
+    assert "pip install 'orbital-contact-observers[dask]'" in capsys.readouterr().err
+    assert not (out / "results.sqlite").exists() or _count(out) == 0
+
+
 def test_a_store_held_by_another_run_is_one_line(tiny, tmp_path, monkeypatch, capsys):
     import shutil
 
