@@ -49,3 +49,27 @@ def true_wrench_in_frame(result: SimulationResult, frame: str = "end_effector") 
         R = plant.CalcRelativeTransform(context, plant.world_frame(), target).rotation().matrix()
         out[k] = np.concatenate([R.T @ wrench[k, :3], R.T @ wrench[k, 3:]])
     return out
+
+
+def true_wrench_about(result: SimulationResult, body: str, point) -> np.ndarray:
+    """The true wrench in W per log sample, its moment about ``point`` (body frame) of ``body``.
+
+    The sum over the scenario's contacts of ``[f_i; m_i + (p_i - p) x f_i]``
+    (``contact_wrenches``, points at the logged state): what an estimate at
+    that point must equal. At the contact point itself it is ``true_wrench``.
+    """
+    contacts = result.scenario.contacts
+    out = np.zeros((len(result.t), 6))
+    if not contacts:
+        return out
+    model, states = result.scenario.model, result["robot_state"]
+    wrenches = result["contact_wrenches"].reshape(len(result.t), len(contacts), 6)
+    for i, c in enumerate(contacts):
+        f, m = wrenches[:, i, :3], wrenches[:, i, 3:]
+        out[:, :3] += f
+        out[:, 3:] += m
+        for k in np.flatnonzero(np.any(f != 0, axis=1)):
+            lever = (true_point_in_world(model, states[k], c.body, c.point)
+                     - true_point_in_world(model, states[k], body, point))
+            out[k, 3:] += np.cross(lever, f[k])
+    return out

@@ -270,6 +270,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         built.add_log(builder, name, port)
 
     log("true_wrench", source.true_wrench_port)
+    if contacts:
+        log("contact_wrenches", source.contact_wrenches_port)
     log("robot_state", state_port)
     log("joint_torques", joint_command)
     log("base_moment", measurements.base_moment)

@@ -63,6 +63,9 @@ class ContactForceSource(LeafSystem):
     - ``true_wrench`` (6): ``[f; m]`` in W, the sum over active contacts of
       each contact's force and torque (the wrench at the contact point when
       one contact is active)
+    - ``contact_wrenches`` (6 per contact): each contact's ``[f; m]`` in W,
+      ``m`` about its own point, zero while it is not active (for the true
+      wrench about any other point: ``diagrams.analysis.true_wrench_about``)
     """
 
     def __init__(self, contacts: list[Contact]):
@@ -79,6 +82,8 @@ class ContactForceSource(LeafSystem):
             self._calc_forces, prerequisites_of_calc=tickets)
         self.true_wrench_port = self.DeclareVectorOutputPort(
             "true_wrench", 6, self._calc_true_wrench, prerequisites_of_calc=tickets)
+        self.contact_wrenches_port = self.DeclareVectorOutputPort(
+            "contact_wrenches", 6 * len(self.contacts), self._calc_contact_wrenches, prerequisites_of_calc=tickets)
 
     def _world_wrenches(self, context):
         """``(contact, force_W, torque_W)`` of every active contact at this time."""
@@ -106,6 +111,12 @@ class ContactForceSource(LeafSystem):
             force.F_Bq_W = SpatialForce(tau=m, f=f)
             forces.append(force)
         value.set_value(forces)
+
+    def _calc_contact_wrenches(self, context, output) -> None:
+        wrenches = np.zeros((len(self.contacts), 6))
+        for contact, f, m in self._world_wrenches(context):
+            wrenches[self.contacts.index(contact)] = np.concatenate([f, m])
+        output.SetFromVector(wrenches.ravel())
 
     def _calc_true_wrench(self, context, output) -> None:
         wrench = np.zeros(6)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.analysis import analysis_plant, true_point_in_world
+from diagrams.analysis import analysis_plant, true_point_in_world, true_wrench_about
 from diagrams.build import SimulationResult
 from diagrams.plots import plot_force_estimates
 
@@ -45,18 +45,19 @@ def contact_windows(result: SimulationResult, tau: float):
 def compute_metrics(result: SimulationResult) -> dict:
     """Per estimate: error statistics during settled contact, peak outside contact.
 
-    Errors are estimate minus the true wrench at the contact point, in the
-    world frame (``true_wrench``). ``rms``/``max_abs`` per component;
+    Errors are estimate minus the true wrench with its moment about the
+    estimate's own point, in the world frame (``analysis.true_wrench_about``:
+    at the contact point, ``true_wrench``). ``rms``/``max_abs`` per component;
     ``force_rms_norm`` is the RMS of the force error norm. Outside contact
     the true wrench is zero, so the peaks there are peak error norms.
     ``comparison``: the ratio of the base-joints to the centroid-joints
     force RMS for each residual set.
     """
-    true = result["true_wrench"]
     metrics = {"duration": result.scenario.duration, "wall_time_s": result.wall_time, "estimates": {}}
     for e in result.scenario.estimates:
         tau = estimate_time_constant(result, e.name)
         settled, outside = contact_windows(result, tau)
+        true = true_wrench_about(result, e.body, e.point)
         error = result[e.name] - true
         entry = {"observer": e.observer, "residuals": e.residuals, "settling_time_s": SETTLING_TIME_CONSTANTS * tau,
                  "samples_in_contact": int(settled.sum()), "samples_outside_contact": int(outside.sum()),

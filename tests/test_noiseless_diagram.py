@@ -206,3 +206,27 @@ def test_an_estimate_whose_map_is_rank_deficient_is_flagged_not_valid():
     m = compute_metrics(r)["estimates"]
     assert m["bj_link1"]["samples_not_valid"] == len(r.t) and m["bj_decoupled"]["samples_not_valid"] == 0
     assert m["bj_decoupled"]["max_condition_number"] == r["bj_decoupled_condition_number"].max()
+
+
+def test_an_estimate_away_from_the_contact_is_scored_against_the_moment_about_its_own_point():
+    """Noiseless, true velocity: the all-residual estimate at a point 10 cm from the contact
+    converges to ``[f; m + (p_c - p) x f]``, and the metrics score it against that, not
+    against the moment about the contact point (1.2 N m away)."""
+    from pathlib import Path
+
+    from diagrams.analysis import true_wrench_about
+    from diagrams.outputs import compute_metrics
+    from diagrams.scenario import load_scenario
+
+    text = (Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "smoke.yaml").read_text() + (
+        "  - {name: away, observer: base_joints, residuals: all, body: link7, point: [0.1, 0, 0]}\n")
+    r = simulate(load_scenario(data=text))
+    shifted = true_wrench_about(r, "link7", [0.1, 0, 0])
+    at_contact = true_wrench_about(r, "link7", [0, 0, 0])
+    np.testing.assert_array_equal(at_contact, r["true_wrench"])
+    contact = (r.t >= 0.3) & (r.t < 0.7)
+    lever = np.linalg.norm(shifted[contact, 3:] - r["true_wrench"][contact, 3:], axis=1)
+    assert lever.min() > 1.1  # |(p_c - p) x f| for 0.1 m and a 14 N force at this pose
+    m = compute_metrics(r)["estimates"]["away"]
+    assert max(m["rms"][c] for c in ("mx", "my", "mz")) < 0.01 * lever.min()
+    assert m["force_rms_norm"] < 0.01 * np.linalg.norm([-10, 5, 8])
