@@ -114,8 +114,9 @@ class ContactForceSource(LeafSystem):
 
     def _calc_contact_wrenches(self, context, output) -> None:
         wrenches = np.zeros((len(self.contacts), 6))
+        row = {id(c): i for i, c in enumerate(self.contacts)}  # by identity: two contacts may be equal
         for contact, f, m in self._world_wrenches(context):
-            wrenches[self.contacts.index(contact)] = np.concatenate([f, m])
+            wrenches[row[id(contact)]] = np.concatenate([f, m])
         output.SetFromVector(wrenches.ravel())
 
     def _calc_true_wrench(self, context, output) -> None:
