@@ -2,13 +2,16 @@
 ``ScenarioError`` naming a field; never another exception."""
 
 import copy
+import dataclasses
 import math
+import typing
 from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.common.yaml import yaml_dump, yaml_load_data
 
+from diagrams.campaign import parse_path
 from diagrams.scenario import Scenario, ScenarioError, load_scenario
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
@@ -49,6 +52,53 @@ def mutate(data, path, action, value, key):
     return data
 
 
+def _strip_optional(t):
+    args = [a for a in typing.get_args(t) if a is not type(None)]
+    return args[0] if typing.get_origin(t) is typing.Union and len(args) == 1 else t
+
+
+def names_a_field(message: str) -> bool:
+    """The message starts with a path of the scenario schema (``contacts[0].end: ...``), or
+    ``scenario`` (the document); its last name may be a key the file made up if the message
+    says it is an unknown field."""
+    path = message.split(":")[0].strip()
+    if path == "scenario":  # the document itself
+        return True
+    if "unknown field" in message:  # the last name is the key the file made up, whatever it is
+        head = path.rpartition(".")[0]
+        return not head or names_a_field(f"{head}: x")
+    try:
+        tokens = parse_path(path, "message")
+    except Exception:
+        return False
+    t = Scenario
+    for k, token in enumerate(tokens):
+        t = _strip_optional(t)
+        if isinstance(token, int):
+            if typing.get_origin(t) is not list:
+                return False
+            t = typing.get_args(t)[0]
+            continue
+        fields = {f.name: f.type for f in dataclasses.fields(t)} if dataclasses.is_dataclass(t) else {}
+        if token not in fields:
+            return False
+        t = fields[token]
+        if isinstance(t, str):  # a postponed annotation: resolve it in the schema's module
+            t = typing.get_type_hints(Scenario if k == 0 else t)[token]
+    return True
+
+
+def test_names_a_field_knows_the_schema():
+    assert names_a_field("contacts[0].end: 3.5 s is after the end of the run")
+    assert names_a_field("kalman_filter.initialization: must be one of converged, cold")
+    assert names_a_field("sensor_parameters.camera.sigma: must be >= 0")
+    assert names_a_field("foo: unknown field; allowed fields: ...")
+    assert not names_a_field("foo: must be >= 0")
+    assert not names_a_field("contacts.end: must be finite")  # a list needs an index
+    assert not names_a_field("the scenario is wrong: somewhere")
+    assert names_a_field("joint_motions[0].'0': unknown field; allowed fields: joint, start")
+
+
 @st.composite
 def mutated_scenarios(draw):
     base = draw(st.sampled_from(BASES))
@@ -71,8 +121,7 @@ def test_mutated_scenarios_load_or_fail_with_a_named_field(data):
     try:
         scenario = load_scenario(data=text)
     except ScenarioError as e:
-        message = str(e)
-        assert ":" in message and message.split(":")[0].strip(), message
+        assert names_a_field(str(e)), str(e)
         return
     assert isinstance(scenario, Scenario)
     assert math.isfinite(scenario.duration) and scenario.duration > 0
