@@ -14,7 +14,8 @@ COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 
 @pytest.mark.parametrize("seed", range(5))
 def test_centroid_decoupled_beats_base_joints_decoupled(seed):
-    """And, the filters having converged before the run, no start-up transient: the
+    """The centroid-joints decoupled estimate is well ahead (more than 1.5 times more accurate),
+    and, the filters having converged before the run, no start-up transient: the
     all-residual estimates' largest force error outside contact is at most 3 times their
     largest during the settled contact (a cold filter's first camera updates made it 5 times
     and more)."""
@@ -22,7 +23,8 @@ def test_centroid_decoupled_beats_base_joints_decoupled(seed):
     r = simulate(s)
     m = compute_metrics(r)["estimates"]
     bj, cj = m["bj_decoupled"], m["cj_decoupled"]
-    assert cj["force_rms_norm"] < bj["force_rms_norm"], (seed, cj["force_rms_norm"], bj["force_rms_norm"])
+    # The README's "2.5 times more accurate" (seeds 0-9: 1.75 to 3.87 with the paper's filter).
+    assert bj["force_rms_norm"] > 1.5 * cj["force_rms_norm"], (seed, cj["force_rms_norm"], bj["force_rms_norm"])
     assert cj["peak_force_outside_contact"] < bj["peak_force_outside_contact"]
     for name in ("bj_all", "cj_all"):
         settled, outside = contact_windows(r, estimate_time_constant(r, name))

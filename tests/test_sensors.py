@@ -40,14 +40,34 @@ def run(system, inputs, random_size, period, duration, outputs, seed=0,
     return {name: log.FindLog(context).data().T[2:] for name, log in logs.items()}  # skip the initial samples
 
 
+def sigma_tolerance(samples: int) -> float:
+    """5 standard errors of a sample standard deviation over ``samples`` independent
+    Gaussian samples (relative: 1 / sqrt(2 n)), the bound of the sigma checks below."""
+    return 5.0 / math.sqrt(2.0 * samples)
+
+
 def test_imu_white_noise_standard_deviation():
     dt = 1 / 200.0
     params = ImuNoiseParameters(white_noise=0.316e-6, bias_random_walk=0.0, initial_bias=[0, 0, 0])
     x = np.array([1e-3, -2e-3, 0.5e-3])
     out = run(ImuNoise(dt, params, "gyro"), {"ideal": x}, 6, dt, 100.0, ["measurement"])["measurement"]
     sigma = params.white_noise / math.sqrt(dt)  # per-sample standard deviation
-    assert np.allclose(np.std(out - x, axis=0), sigma, rtol=0.1)
+    assert np.allclose(np.std(out - x, axis=0), sigma, rtol=sigma_tolerance(len(out)))  # 2.5% for 20000
     assert np.all(np.abs(np.mean(out - x, axis=0)) < 4 * sigma / math.sqrt(len(out)))
+
+
+def test_imu_white_part_carries_the_bias_walk_term():
+    """Eq. 36 discretized (Crassidis-Markley): the sample minus the truth and the interval's
+    mean bias ``(b[k+1] + b[k]) / 2`` has variance ``sigma_v^2 / dt + sigma_u^2 dt / 12``; the
+    second term (the bias moving within the interval) made dominant here, at 10 Hz."""
+    dt = 0.1
+    params = ImuNoiseParameters(white_noise=1e-4, bias_random_walk=0.05, initial_bias=[0, 0, 0])
+    logs = run(ImuNoise(dt, params, "gyro"), {"ideal": np.zeros(3)}, 6, dt, 2000.0, ["measurement", "bias"])
+    y, b = logs["measurement"][1:], logs["bias"]
+    white = y - 0.5 * (b[1:] + b[:-1])
+    expected = math.sqrt(params.white_noise**2 / dt + params.bias_random_walk**2 * dt / 12)
+    assert params.bias_random_walk**2 * dt / 12 > 10 * params.white_noise**2 / dt
+    assert np.allclose(np.std(white, axis=0), expected, rtol=sigma_tolerance(len(white)))
 
 
 def test_imu_bias_random_walk_variance_grows_linearly():
@@ -73,8 +93,11 @@ def test_correlated_camera_error_has_the_eq39_autocorrelation():
     e = out - [3, 0, 0]
     K = correlation_factor(3.0, 1.0)
     lag1 = np.mean([np.corrcoef(e[:-1, i], e[1:, i])[0, 1] for i in range(3)])
-    assert lag1 == pytest.approx(K, abs=0.05)
-    assert np.allclose(np.std(e, axis=0), params.sigma, rtol=0.1)
+    # Correlated samples: N (1 - K^2) / (1 + K^2) of them count as independent.
+    effective = len(e) * (1 - K**2) / (1 + K**2)
+    # Bartlett: the lag-1 autocorrelation of an AR(1) has variance (1 - K^2) / N; 3 axes averaged.
+    assert lag1 == pytest.approx(K, abs=5 * math.sqrt((1 - K**2) / (3 * len(e))))
+    assert np.allclose(np.std(e, axis=0), params.sigma, rtol=sigma_tolerance(effective))
 
 
 def test_uniform_torque_noise_bounds_and_standard_deviation():
@@ -83,14 +106,16 @@ def test_uniform_torque_noise_bounds_and_standard_deviation():
               ["measurement"], distribution=RandomDistribution.kUniform)["measurement"]
     noise = out - 5.0
     assert np.all(np.abs(noise) <= sigma * math.sqrt(3))
-    assert np.allclose(np.std(noise, axis=0), sigma, rtol=0.1)
+    # A uniform variable's sample variance has relative variance 0.8 / n (kurtosis 1.8):
+    # 5 standard errors of the standard deviation are 5 sqrt(0.2 / n).
+    assert np.allclose(np.std(noise, axis=0), sigma, rtol=5 * math.sqrt(0.2 / len(noise)))
     assert np.abs(noise).max() > 0.95 * sigma * math.sqrt(3)  # it does fill its range
 
 
 def test_white_gaussian_sampler_standard_deviation():
     out = run(WhiteNoiseSampler(7, 0.005, 5e-5, "joint_encoders"), {"ideal": np.zeros(7)}, 7, 0.005, 50.0,
               ["measurement"])["measurement"]
-    assert np.allclose(np.std(out, axis=0), 5e-5, rtol=0.1)
+    assert np.allclose(np.std(out, axis=0), 5e-5, rtol=sigma_tolerance(len(out)))
 
 
 def test_same_seed_same_numbers_other_seed_other_numbers():
