@@ -30,7 +30,6 @@ import hashlib
 import itertools
 import json
 import math
-import re
 import typing
 from pathlib import Path
 
@@ -38,6 +37,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
 from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario, read_yaml, scenario_from_data
+from diagrams.scenario_paths import format_path, unwrap_optional, check_scenario_path, parse_path, set_path
 
 
 class CampaignError(ScenarioError):
@@ -191,79 +191,6 @@ ISOLATION_METRICS = tuple(f"isolation.contacts[0].{k}" for k in (
 
 # -- paths -----------------------------------------------------------------------
 
-_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-_INDEX = re.compile(r"\[(\d+)\]")
-
-
-def parse_path(path: str, where: str) -> list:
-    """``a.b[0].c`` -> ``['a', 'b', 0, 'c']``; ``CampaignError`` at ``where`` if malformed."""
-    if not isinstance(path, str) or not path:
-        raise CampaignError(f"{where}: expected a field path such as observers[0].gains.force, got {path!r}")
-    tokens, pos = [], 0
-    while pos < len(path):
-        m = None
-        if tokens and path[pos] == "[":
-            m = _INDEX.match(path, pos)
-        elif not tokens or path[pos] == ".":
-            m = _NAME.match(path, pos + bool(tokens))  # after the dot
-        if m is None:
-            raise CampaignError(f"{where}: malformed path {path!r} at character {pos}; "
-                                "expected names joined by dots with [index] on lists")
-        tokens.append(int(m.group(1)) if m.re is _INDEX else m.group(0))
-        pos = m.end()
-    return tokens
-
-
-def _format(tokens) -> str:
-    out = ""
-    for t in tokens:
-        out += f"[{t}]" if isinstance(t, int) else (f".{t}" if out else t)
-    return out
-
-
-def _unwrap_optional(t):
-    if typing.get_origin(t) is typing.Union:
-        (t,) = [a for a in typing.get_args(t) if a is not type(None)]
-    return t
-
-
-def check_scenario_path(tokens, base: Scenario, where: str):
-    """Check a parameter path against the Scenario dataclasses and the base
-    scenario's list lengths; return the field's type."""
-    t, obj = Scenario, base
-    for k, token in enumerate(tokens):
-        t = _unwrap_optional(t)
-        here = _format(tokens[:k]) or "scenario"
-        if isinstance(token, str):
-            if not dataclasses.is_dataclass(t):
-                raise CampaignError(f"{where}: {here} is not a mapping; it has no field {token!r}")
-            hints = typing.get_type_hints(t)
-            if token not in hints:
-                raise CampaignError(f"{where}: unknown field {token!r} in {here}; allowed: "
-                                    f"{', '.join(f.name for f in dataclasses.fields(t))}")
-            t = hints[token]
-            obj = getattr(obj, token) if obj is not None else None
-        else:
-            if typing.get_origin(t) not in (list, typing.List):
-                raise CampaignError(f"{where}: {here} is not a list; it cannot take index [{token}]")
-            size = len(obj) if obj is not None else 0
-            if token >= size:
-                raise CampaignError(f"{where}: index [{token}] is out of range: {here} of the base scenario "
-                                    f"has {size} entries")
-            (t,) = typing.get_args(t)
-            obj = obj[token]
-    return _unwrap_optional(t)
-
-
-def _raw(value):
-    """A dataclass value as plain YAML data."""
-    if dataclasses.is_dataclass(value):
-        return {k: _raw(v) for k, v in dataclasses.asdict(value).items()}
-    if isinstance(value, list):
-        return [_raw(v) for v in value]
-    return value
-
-
 def base_value(base: Scenario, tokens):
     """The base scenario's value at ``tokens`` (a checked path)."""
     obj = base
@@ -286,24 +213,6 @@ def scaled(factor, value, where: str):
         return [factor * v for v in value]
     raise CampaignError(f"{where}: scale needs a number or a list of numbers in the base scenario, "
                         f"which has {value!r}")
-
-
-def set_path(raw: dict, base: Scenario, tokens, value) -> None:
-    """Set the field at ``tokens`` in the raw scenario data ``raw``.
-
-    Nodes the file left out are filled from the loaded base scenario first,
-    so ``contacts[0].force`` works whether or not the file spelt out every
-    field. A mapping value on a mapping field is merged into it.
-    """
-    node, obj = raw, base
-    for token in tokens[:-1]:
-        child_obj = (getattr(obj, token) if isinstance(token, str) else obj[token]) if obj is not None else None
-        if isinstance(token, str) and (token not in node or node[token] is None):
-            node[token] = _raw(child_obj) if child_obj is not None else {}
-        node, obj = node[token], child_obj
-    last = tokens[-1]
-    current = node.get(last) if isinstance(last, str) else node[last]
-    node[last] = current | value if isinstance(value, dict) and isinstance(current, dict) else value
 
 
 def get_metric(metrics: dict, tokens):
@@ -347,7 +256,7 @@ def check_metric_path(tokens, base: Scenario, where: str) -> None:
     """Check a metric path against what ``compute_metrics`` returns for the base scenario."""
     node = METRICS_SCHEMA
     for k, token in enumerate(tokens):
-        here = _format(tokens[:k]) or "metrics"
+        here = format_path(tokens[:k]) or "metrics"
         if k == 0 and token == "detection" and base.detector is None:
             raise CampaignError(f"{where}: detection metrics need a detector in the base scenario")
         if k == 0 and token == "isolation" and base.isolator is None:
@@ -376,7 +285,7 @@ def check_metric_path(tokens, base: Scenario, where: str) -> None:
         else:
             node = node[token]
     if node is not None:
-        raise CampaignError(f"{where}: {_format(tokens)} is a group of metrics; name one of its entries")
+        raise CampaignError(f"{where}: {format_path(tokens)} is a group of metrics; name one of its entries")
 
 
 # -- values ------------------------------------------------------------------------
@@ -505,7 +414,7 @@ def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
 
 def _build(t, value):
     """Dataclass ``t`` from data already checked by ``_check``."""
-    t = _unwrap_optional(t)
+    t = unwrap_optional(t)
     if value is None:
         return None
     if dataclasses.is_dataclass(t):
@@ -596,8 +505,8 @@ def _validate(c: Campaign, base: Scenario) -> None:
             raise CampaignError(f"{where}.path: every parameter needs a path (or paths)")
         for j, path in enumerate(p.targets()):
             field = f"{where}.path" if (p.path and j == 0) else f"{where}.paths[{j - bool(p.path)}]"
-            tokens = parse_path(path, field)
-            check_scenario_path(tokens, base, field)
+            tokens = parse_path(path, field, CampaignError)
+            check_scenario_path(tokens, base, field, CampaignError)
             if p.scale:
                 scaled(1.0, base_value(base, tokens), field)
             if path in seen:
@@ -617,7 +526,7 @@ def _validate(c: Campaign, base: Scenario) -> None:
     if not c.metrics:
         raise CampaignError("metrics: name at least one metric to keep, e.g. estimates.<name>.force_rms_norm")
     for i, m in enumerate(c.metrics):
-        check_metric_path(parse_path(m, f"metrics[{i}]"), base, f"metrics[{i}]")
+        check_metric_path(parse_path(m, f"metrics[{i}]", CampaignError), base, f"metrics[{i}]")
     if len(set(c.metrics)) != len(c.metrics):
         raise CampaignError("metrics: a metric is listed twice")
     total = c.samples * math.prod(len(grid_values(p, f"parameters[{i}]"))
@@ -653,7 +562,7 @@ def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
     hints = {}
     for p in c.parameters:
         for path in p.targets():
-            hints[path] = check_scenario_path(parse_path(path, path), base, path)
+            hints[path] = check_scenario_path(parse_path(path, path, CampaignError), base, path, CampaignError)
     cases = []
     for point in itertools.product(*axes):
         for sample in range(c.samples):
@@ -672,7 +581,7 @@ def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
                     value = draw(p.distribution, rng, raw)
                     values[p.column] = value
                 for path in p.targets():
-                    tokens = parse_path(path, path)
+                    tokens = parse_path(path, path, CampaignError)
                     if p.scale:
                         target = scaled(value, base_value(base, tokens), f"parameters[{i}]")
                     else:

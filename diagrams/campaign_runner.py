@@ -27,8 +27,9 @@ import time
 import traceback
 from pathlib import Path
 
-from diagrams.campaign import LoadedCampaign, get_metric, parse_path
+from diagrams.campaign import LoadedCampaign, get_metric
 from diagrams.campaign_store import ResultsStore, code_version
+from diagrams.scenario_paths import parse_path
 
 _CACHE_SIZE = 4
 _local = threading.local()  # one diagram cache per worker thread (a Dask worker may run several)

@@ -25,17 +25,22 @@ from diagrams.scenario import ScenarioError, load_scenario
 RUN_FILES = ("timeseries.csv", "metrics.json", "forces.png", "replay.html")  # what ``run`` writes
 
 
-def _load(path):
-    """The scenario at ``path``, or None after printing what is wrong with it."""
+def _load(path, overrides=()):
+    """The scenario at ``path`` with the ``--set`` overrides, or None after printing what is wrong."""
+    from diagrams.scenario import read_yaml
+    from diagrams.scenario_paths import apply_overrides
+
     try:
-        return load_scenario(path)
+        if not overrides:
+            return load_scenario(path)
+        return apply_overrides(read_yaml(path, None)[1], overrides)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return None
 
 
 def _run(args) -> int:
-    scenario = _load(args.scenario)
+    scenario = _load(args.scenario, args.set)
     if scenario is None:
         return 2
     from diagrams.build import simulate
@@ -131,7 +136,7 @@ def _run(args) -> int:
 
 
 def _diagram(args) -> int:
-    scenario = _load(args.scenario)
+    scenario = _load(args.scenario, args.set)
     if scenario is None:
         return 2
     dot = shutil.which("dot")
@@ -258,6 +263,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scenario", help="scenario YAML file")
     run.add_argument("--out", required=True, help="output directory")
     run.add_argument("--quiet", action="store_true", help="print nothing on success, and no progress bar")
+    run.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                     help="override a scenario field, checked like the file: --set random_seed=3 "
+                          "--set 'observers[1].gains.joints=50' (repeatable; VALUE in YAML)")
     run.add_argument("--html", action="store_true", help="also write DIR/replay.html, a self-contained 3D replay")
     run.add_argument("--meshcat", action="store_true", help="serve a live 3D view while the run goes (real time)")
     run.add_argument("--host", default=None,
@@ -267,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     diagram.add_argument("scenario", help="scenario YAML file")
     diagram.add_argument("--out", required=True, help="picture file, format from its suffix (.svg, .png, .pdf)")
     diagram.add_argument("--quiet", action="store_true")
+    diagram.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="as for run")
     diagram.set_defaults(handler=_diagram)
     study = commands.add_parser("isolation-study", help="isolation accuracy over random contacts (Sect. 5.2)")
     study.add_argument("--cases", type=int, required=True, help="number of random contacts")

@@ -118,6 +118,30 @@ def test_a_failure_while_running_is_one_line_and_exit_4(tmp_path, monkeypatch, c
         cli.main(["--debug", "run", str(SMOKE), "--out", str(tmp_path / "out")])
 
 
+def test_set_overrides_a_field_checked_like_the_file(tmp_path, capsys):
+    from diagrams import cli
+    from diagrams.scenario import load_scenario
+    from diagrams.scenario_paths import apply_overrides
+    from pydrake.common.yaml import yaml_load_data
+
+    raw = yaml_load_data(SMOKE.read_text())
+    s = apply_overrides(raw, ["random_seed=3", "observers[1].gains.joints=50", "contacts[0].force=[1, 2, 3]",
+                              "sensors=paper"])
+    expected = load_scenario(data=SMOKE.read_text().replace("random_seed: 0", "random_seed: 3")
+                             .replace("force: [-10, 5, 8]", "force: [1, 2, 3]") + "sensors: paper\n")
+    expected.observers[1].gains.joints = 50
+    assert s == expected
+    assert raw == yaml_load_data(SMOKE.read_text())  # the file's data is left as it was
+    for override, message in [
+            ("observers[1].gains.joint=50", "--set observers[1].gains.joint=50: unknown field 'joint' in observers[1].gains"),
+            ("observers[5].gains.joints=50", "--set observers[5].gains.joints=50: index [5] is out of range"),
+            ("random_seed", "--set random_seed: expected PATH=VALUE"),
+            ("observers[1].gains.joints=-1", "observers[1].gains.joints: must be a positive")]:
+        assert cli.main(["run", str(SMOKE), "--out", str(tmp_path / "out"), "--set", override]) == 2
+        assert message in capsys.readouterr().err, override
+    assert not (tmp_path / "out").exists()
+
+
 def test_usage_error_exits_2(tmp_path):
     proc = run_cli("run", str(SMOKE))
     assert proc.returncode == 2 and "--out" in proc.stderr

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.common.yaml import yaml_dump, yaml_load_data
 
-from diagrams.campaign import parse_path
+from diagrams.scenario_paths import parse_path
 from diagrams.scenario import Scenario, ScenarioError, load_scenario
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
