@@ -1,4 +1,5 @@
-"""Ten minutes without contact: no false alarm, no drift, flat memory."""
+"""Ten minutes without contact: no false alarm, no drift, flat memory, and filters that stay
+what they claim."""
 
 from pathlib import Path
 
@@ -40,6 +41,27 @@ def test_ten_minutes_without_contact():
     first, last = r[(t >= 10) & (t < 70)], r[t >= 540]
     assert np.all(np.abs(last.mean(axis=0) - first.mean(axis=0)) <= first.std(axis=0)), (
         last.mean(axis=0), first.mean(axis=0), first.std(axis=0))
+
+    # The converged bias-estimating velocity filter stays consistent: its error decays with an
+    # 11 s time constant, so ten minutes hold about 600 / (2 * 11) = 27 independent 3-dof
+    # samples; the mean NEES lies within the 95% bounds of chi2(81) / 27 (3.18 measured).
+    from observers.residual_noise import chi2_quantile
+
+    error = logs["kalman_velocity"].data().T - logs["true_base_linear_velocity"].data().T
+    P = logs["kalman_velocity_covariance"].data().T.reshape(-1, 3, 3)
+    nees = np.einsum("ki,ki->k", error, np.linalg.solve(P, error[:, :, None])[:, :, 0])[t >= 1.0]
+    assert chi2_quantile(0.025, 81) / 27 < nees.mean() < chi2_quantile(0.975, 81) / 27, nees.mean()
+    # No drift: every minute's velocity error RMS below twice the filter's own sigma (about 1 mm/s).
+    sigma = np.sqrt(np.mean(np.trace(P, axis1=1, axis2=2)) / 3)
+    for minute in range(10):
+        window = (t >= 60 * minute) & (t < 60 * (minute + 1))
+        assert np.sqrt(np.mean(error[window] ** 2)) < 2 * sigma, minute
+    # The MEKF's attitude error never reaches the star tracker's sigma (it is about 12 urad RMS).
+    from observers.quaternions import attitude_error
+
+    attitude = np.array([attitude_error(a, b) for a, b in zip(logs["mekf_attitude"].data().T,
+                                                                logs["true_base_attitude"].data().T)])
+    assert np.abs(attitude).max() < s.sensor_parameters.star_tracker.sigma
 
     # Memory: from minute 2 to 10 the process grows by no more than the logs that were asked for.
     columns = sum(log.data().shape[0] for log in logs.values())

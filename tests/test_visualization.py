@@ -83,11 +83,13 @@ def test_diagram_picture_names_every_observer_and_estimator(tmp_path):
     out = tmp_path / "diagram.svg"
     proc = cli("diagram", str(scenario), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    svg = out.read_text()
+    import re
+
+    systems = set(re.findall(r">name=([^<]+)</text>", out.read_text()))  # every block's name label
     s = load_scenario(scenario)
-    for name in [o.name for o in s.observers] + [e.name for e in s.estimates]:
-        assert f">{name}<" in svg or f">{name} " in svg or name in svg, name
-    assert "base_velocity_kalman_filter" in svg and "attitude_mekf" in svg
+    expected = {o.name for o in s.observers} | {e.name for e in s.estimates} | {
+        "base_velocity_kalman_filter", "attitude_mekf", "plant", "camera", "star_tracker"}
+    assert expected <= systems, expected - systems
 
 
 def test_diagram_without_graphviz_fails_clearly(tmp_path):
@@ -125,11 +127,22 @@ def test_every_plot_function_writes_a_png(tmp_path):
         "isolated_force": plot_isolated_force(r, "cj_decoupled_true_point"),
         "scatter": plot_isolation_scatter([run_case((0, 5))]),
     }
+    # The force figure draws the logged signals themselves: per component panel, the truth and
+    # each estimate, labelled, over the log times.
+    forces = figures["forces"]
+    assert len(forces.axes) == 3
+    for k, ax in enumerate(forces.axes):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        np.testing.assert_array_equal(lines["true"].get_ydata(), r["true_wrench"][:, k])
+        for e in s.estimates:
+            line = lines[f"{e.name} ({e.residuals})"]
+            np.testing.assert_array_equal(line.get_xdata(), r.t)
+            np.testing.assert_array_equal(line.get_ydata(), r[e.name][:, k])
     for name, fig in figures.items():
         path = tmp_path / f"{name}.png"
         fig.savefig(path)
         plt.close(fig)
-        assert path.stat().st_size > 10_000, name
+        assert path.stat().st_size > 10_000, name  # rendered, not an empty canvas
 
 
 def test_an_ambiguous_answer_draws_its_candidates_and_an_isolated_one_its_point():
