@@ -98,8 +98,10 @@ def test_no_private_drake_api():
 
 def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams():
     """Drake's contract: outputs are functions of the Context. Two simulators of one built
-    diagram (the demo scenario, seeds 0 and 1), advanced in turns, log bit for bit what two
-    separately built diagrams log with the same stops (the stops shape the steps)."""
+    diagram (Fig. 5: sensors, both filters, the observer, the detector and the isolator, whose
+    window, noise model and answer must live in the Context; seeds 0 and 1), advanced in
+    turns, log bit for bit what two separately built diagrams log with the same stops (the
+    stops shape the steps), the isolator's answer included."""
     import dataclasses
 
     import numpy as np
@@ -107,9 +109,9 @@ def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams()
     from diagrams.build import build_diagram, make_simulator
     from diagrams.scenario import load_scenario
 
-    base = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
-    scenarios = [dataclasses.replace(base, random_seed=seed, duration=3.6) for seed in (0, 1)]
-    stops = [0.6 * k for k in range(1, 7)]
+    base = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
+    scenarios = [dataclasses.replace(base, random_seed=seed, duration=3.7) for seed in (0, 1)]
+    stops = [min(0.5 + 0.4 * k, 3.7) for k in range(9)]
     shared = build_diagram(scenarios[0])
     simulators = []
     for scenario in scenarios:
@@ -130,4 +132,6 @@ def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams()
         for name, logger in shared.loggers.items():
             mine = logger.FindLog(simulator.get_context()).data()
             theirs = alone.loggers[name].FindLog(alone_simulator.get_context()).data()
-            assert np.array_equal(mine, theirs), (scenario.random_seed, name)
+            assert np.array_equal(mine, theirs, equal_nan=True), (scenario.random_seed, name)
+        status = shared.loggers["isolator_status"].FindLog(simulator.get_context()).data()
+        assert status[0, -1] == 1  # isolated by the end of the window: the answer was compared

@@ -362,39 +362,6 @@ def test_ambiguous_lists_every_body_that_fits_within_the_margin(paper, fig5):
         assert chi2 <= grid_best[name] + 0.05, (name, chi2, grid_best[name])
 
 
-def test_one_diagram_two_interleaved_simulations_isolate_as_two_diagrams():
-    """The isolator's window, noise model and answer live in the Context: two simulators of one
-    diagram, advanced in turns, give the answers of two separately built diagrams."""
-    from diagrams.build import make_simulator
-
-    s = load_scenario("diagrams/scenarios/paper_fig5.yaml")
-    scenarios = [dataclasses.replace(s, random_seed=seed, duration=3.7) for seed in (0, 1)]
-    shared = build_diagram(scenarios[0])
-    simulators = []
-    for scenario in scenarios:
-        shared.scenario = scenario
-        simulators.append(make_simulator(shared))
-    for sim in simulators:
-        sim.Initialize()
-    stops = [min(t, 3.7) for t in np.arange(0.5, 3.71, 0.4)]  # the same stops alone: they shape the steps
-    for t in stops:
-        for sim in simulators:
-            sim.AdvanceTo(t)
-    ports = ("status", "body", "point_in_body", "margin", "window", "noise_covariance")
-    for sim, scenario in zip(simulators, scenarios):
-        alone = build_diagram(scenario)
-        alone_sim = make_simulator(alone)
-        alone_sim.Initialize()
-        for t in stops:
-            alone_sim.AdvanceTo(t)
-        for name in ports:
-            mine = shared.isolator.GetOutputPort(name).Eval(shared.isolator.GetMyContextFromRoot(sim.get_context()))
-            theirs = alone.isolator.GetOutputPort(name).Eval(alone.isolator.GetMyContextFromRoot(alone_sim.get_context()))
-            assert np.array_equal(mine, theirs, equal_nan=True), (scenario.random_seed, name)
-    assert shared.isolator.GetOutputPort("status").Eval(
-        shared.isolator.GetMyContextFromRoot(simulators[0].get_context()))[0] == 1
-
-
 def test_search_finds_the_best_fit_next_to_covered_regions(paper):
     """Contacts within 2 cm of where another body covers the true one (link 4's base over link 3,
     link 6 over link 7's sphere, ...), with noise: the unconstrained best line often enters the
