@@ -62,14 +62,22 @@ def true_wrench_about(result: SimulationResult, body: str, point) -> np.ndarray:
     out = np.zeros((len(result.t), 6))
     if not contacts:
         return out
-    model, states = result.scenario.model, result["robot_state"]
+    plant, robot = analysis_plant(result.scenario.model)
+    context = plant.CreateDefaultContext()
+    states = result["robot_state"]
     wrenches = result["contact_wrenches"].reshape(len(result.t), len(contacts), 6)
+
+    def in_world(k, name, p):
+        plant.SetPositionsAndVelocities(context, robot.instance, states[k])
+        return plant.CalcPointsPositions(context, plant.GetBodyByName(name, robot.instance).body_frame(),
+                                         np.asarray(p, float).reshape(3, 1), plant.world_frame()).ravel()
+
     for i, c in enumerate(contacts):
         f, m = wrenches[:, i, :3], wrenches[:, i, 3:]
         out[:, :3] += f
         out[:, 3:] += m
+        if c.body == body and np.array_equal(c.point, point):
+            continue  # the estimate's own point: no lever
         for k in np.flatnonzero(np.any(f != 0, axis=1)):
-            lever = (true_point_in_world(model, states[k], c.body, c.point)
-                     - true_point_in_world(model, states[k], body, point))
-            out[k, 3:] += np.cross(lever, f[k])
+            out[k, 3:] += np.cross(in_world(k, c.body, c.point) - in_world(k, body, point), f[k])
     return out

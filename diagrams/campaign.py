@@ -402,9 +402,10 @@ def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
     body = d.links[int(rng.integers(len(d.links)))]
     q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
     locator = study_locator(model)
-    if len(q_deg) != locator.dynamics.n:  # the contact is drawn at these angles: check them first
+    if (not isinstance(q_deg, list) or len(q_deg) != locator.dynamics.n  # drawn at these angles: check first
+            or not all(_is_number(v) and math.isfinite(v) for v in q_deg)):
         raise CampaignError(f"initial_joint_positions_deg: model {model!r} has {locator.dynamics.n} joints, "
-                            f"got {len(q_deg)} values")
+                            f"got {q_deg!r}")
     point_L, direction_L = surface_contact(rng, locator, body, np.radians(q_deg), d.max_tilt_deg)
     force_W = rng.uniform(d.force_low, d.force_high) * (body_rotation_in_world(body, q_deg, model) @ direction_L)
     return {"body": body, "point": point_L.tolist(), "force": force_W.tolist()}

@@ -22,7 +22,6 @@ from pathlib import Path
 
 from diagrams.scenario import ScenarioError, load_scenario
 
-RUN_FILES = ("timeseries.csv", "metrics.json", "forces.png", "replay.html")  # what ``run`` writes
 
 
 def _load(path, overrides=()):
@@ -44,15 +43,16 @@ def _run(args) -> int:
     if scenario is None:
         return 2
     from diagrams.build import simulate
-    from diagrams.outputs import compute_metrics, write_outputs
+    from diagrams.outputs import OUTPUT_FILES, compute_metrics, write_outputs
     from observers.contact_isolation import EXACT_MARGIN
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
         return 2
+    run_files = OUTPUT_FILES + ("replay.html",)  # what a run writes, with --html
     if out.is_dir():
-        others = sorted(p.name for p in out.iterdir() if p.name not in RUN_FILES)
+        others = sorted(p.name for p in out.iterdir() if p.name not in run_files)
         if others:
             print(f"error: --out {out} is not empty and not a previous run's output (it holds "
                   f"{', '.join(others[:5])}); choose a new or empty directory", file=sys.stderr)
@@ -95,7 +95,7 @@ def _run(args) -> int:
         out.mkdir(exist_ok=True)
         for f in files:
             os.replace(f, out / f.name)
-        for name in set(RUN_FILES) - {f.name for f in files}:  # a previous run's, not this one's
+        for name in set(run_files) - {f.name for f in files}:  # a previous run's, not this one's
             (out / name).unlink(missing_ok=True)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -72,6 +72,7 @@ class ContactForceSource(LeafSystem):
         super().__init__()
         self.set_name("contact_forces")
         self.contacts = list(contacts)
+        self._row = {id(c): i for i, c in enumerate(self.contacts)}  # by identity: two contacts may be equal
         tickets = {self.time_ticket()}
         self.body_poses_port = None
         if any(c.expressed_in is not None for c in self.contacts):
@@ -114,9 +115,8 @@ class ContactForceSource(LeafSystem):
 
     def _calc_contact_wrenches(self, context, output) -> None:
         wrenches = np.zeros((len(self.contacts), 6))
-        row = {id(c): i for i, c in enumerate(self.contacts)}  # by identity: two contacts may be equal
         for contact, f, m in self._world_wrenches(context):
-            wrenches[row[id(contact)]] = np.concatenate([f, m])
+            wrenches[self._row[id(contact)]] = np.concatenate([f, m])
         output.SetFromVector(wrenches.ravel())
 
     def _calc_true_wrench(self, context, output) -> None:

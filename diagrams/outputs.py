@@ -91,10 +91,15 @@ def compute_metrics(result: SimulationResult) -> dict:
 FILTER_SETTLING_TIME_S = 1.0  # filter metrics leave out the first second (a cold start's transient)
 
 
-def _nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+def nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
     """``e^T P^-1 e`` per sample (``covariance`` row-major 3x3 per row)."""
     P = covariance.reshape(-1, 3, 3)
     return np.einsum("ki,ki->k", error, np.linalg.solve(P, error[:, :, None])[:, :, 0])
+
+
+def per_axis_sigma(covariance: np.ndarray) -> float:
+    """The RMS over the samples of the per-axis standard deviation of a logged 3x3 covariance."""
+    return float(np.sqrt(np.mean(np.trace(covariance.reshape(-1, 3, 3), axis1=1, axis2=2)) / 3))
 
 
 def filter_metrics(result: SimulationResult) -> dict:
@@ -118,11 +123,11 @@ def filter_metrics(result: SimulationResult) -> dict:
         entry = {"model": s.kalman_filter.model, "initialization": s.kalman_filter.initialization,
                  "from_time_s": FILTER_SETTLING_TIME_S,
                  "velocity_error_rms_m_s": float(np.sqrt(np.mean(error**2))),
-                 "velocity_sigma_m_s": float(np.sqrt(np.mean(np.trace(covariance.reshape(-1, 3, 3), axis1=1, axis2=2)) / 3)),
-                 "nees_mean": float(np.mean(_nees(error, covariance)))}
+                 "velocity_sigma_m_s": per_axis_sigma(covariance),
+                 "nees_mean": float(np.mean(nees(error, covariance)))}
         times = result["kalman_correction_time"][:, 0]
         first = np.unique(times, return_index=True)[1]
-        first = first[times[first] >= max(FILTER_SETTLING_TIME_S, np.nextafter(0.0, 1.0))]
+        first = first[(times[first] > 0) & (times[first] >= FILTER_SETTLING_TIME_S)]  # 0: no update yet
         jumps = np.linalg.norm(result["kalman_velocity_correction"][first], axis=1)
         entry["camera_updates"] = int(len(jumps))
         if len(jumps):
@@ -136,8 +141,8 @@ def filter_metrics(result: SimulationResult) -> dict:
         out["attitude_filter"] = {
             "initialization": s.attitude_filter.initialization, "from_time_s": FILTER_SETTLING_TIME_S,
             "attitude_error_rms_rad": float(np.sqrt(np.mean(error**2))),
-            "attitude_sigma_rad": float(np.sqrt(np.mean(np.trace(covariance.reshape(-1, 3, 3), axis1=1, axis2=2)) / 3)),
-            "nees_mean": float(np.mean(_nees(error, covariance)))}
+            "attitude_sigma_rad": per_axis_sigma(covariance),
+            "nees_mean": float(np.mean(nees(error, covariance)))}
     return out
 
 
@@ -374,9 +379,12 @@ def plot_forces(result: SimulationResult, path: Path) -> None:
     plt.close(fig)
 
 
+OUTPUT_FILES = ("timeseries.csv", "metrics.json", "forces.png")  # what write_outputs writes
+
+
 def write_outputs(result: SimulationResult, directory: Path) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     write_timeseries(result, directory / "timeseries.csv")
     (directory / "metrics.json").write_text(json.dumps(compute_metrics(result), indent=2) + "\n")
     plot_forces(result, directory / "forces.png")
-    return [directory / name for name in ("timeseries.csv", "metrics.json", "forces.png")]
+    return [directory / name for name in OUTPUT_FILES]

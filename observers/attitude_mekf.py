@@ -15,7 +15,6 @@ from observers.kalman import (
     declare_group_output,
     discretize,
     joseph_update,
-    latch_start,
     set_groups,
     steady_state_covariance,
 )
@@ -189,7 +188,9 @@ class AttitudeMEKF(LeafSystem):
 
     def latch(self, context) -> None:
         """The start (see the class doc), before the simulator is initialized."""
-        latch_start(self, context)
+        groups = (self._converged_start(context) if self.initialization == "converged"
+                  else self._groups(*self._cold_start(context)))
+        set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
         if context.get_discrete_state(self._started).get_value()[0]:
@@ -220,7 +221,6 @@ class AttitudeMEKF(LeafSystem):
                 ok = False
             t_last = t_meas
         q = q / np.linalg.norm(q)
-        for group, value in ((self._q, q), (self._b, b), (self._P, (0.5 * (P + P.T)).ravel()),
-                             (self._tracker_time, [t_last]), (self._gyro, w_measured), (self._valid, [float(ok)]),
-                             (self._started, [1.0])):
-            discrete_state.get_mutable_vector(group).SetFromVector(value)
+        set_groups(discrete_state, ((self._q, q), (self._b, b), (self._P, (0.5 * (P + P.T)).ravel()),
+                                    (self._tracker_time, [t_last]), (self._gyro, w_measured),
+                                    (self._valid, [float(ok)]), (self._started, [1.0])))

@@ -15,7 +15,6 @@ from observers.kalman import (
     declare_group_output,
     discretize,
     joseph_update,
-    latch_start,
     set_groups,
     steady_state_covariance,
 )
@@ -263,7 +262,9 @@ class BaseVelocityKalmanFilter(LeafSystem):
 
     def latch(self, context) -> None:
         """The start (see the class doc), before the simulator is initialized."""
-        latch_start(self, context)
+        groups = (self._converged_start(context) if self.initialization == "converged"
+                  else self._groups(*self._cold_start(context)))
+        set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
         n = self._n
@@ -298,6 +299,5 @@ class BaseVelocityKalmanFilter(LeafSystem):
             else:
                 ok = False
             t_last = t_meas
-        for group, value in ((self._x, x), (self._P, (0.5 * (P + P.T)).ravel()), (self._camera_time, [t_last]),
-                             (self._imu, imu), (self._valid, [float(ok)]), (self._started, [1.0])):
-            discrete_state.get_mutable_vector(group).SetFromVector(value)
+        set_groups(discrete_state, ((self._x, x), (self._P, (0.5 * (P + P.T)).ravel()), (self._camera_time, [t_last]),
+                                    (self._imu, imu), (self._valid, [float(ok)]), (self._started, [1.0])))

@@ -134,14 +134,6 @@ def set_groups(discrete_state, groups) -> None:
         discrete_state.get_mutable_vector(group).SetFromVector(value)
 
 
-def latch_start(system, context) -> None:
-    """A filter's ``latch``: its start (converged, or cold at the current samples) set in
-    ``context`` before the simulator is initialized."""
-    groups = (system._converged_start(context) if system.initialization == "converged"
-              else system._groups(*system._cold_start(context)))
-    set_groups(context.get_mutable_discrete_state(), groups)
-
-
 def declare_group_output(system, name: str, size: int, group, value):
     """An output port ``value(x)`` of one discrete state group ``x``, which is its only prerequisite."""
     return system.DeclareVectorOutputPort(

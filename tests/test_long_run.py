@@ -47,12 +47,14 @@ def test_ten_minutes_without_contact():
     # samples; the mean NEES lies within the 95% bounds of chi2(81) / 27 (3.18 measured).
     from observers.residual_noise import chi2_quantile
 
+    from diagrams.outputs import nees, per_axis_sigma
+
     error = logs["kalman_velocity"].data().T - logs["true_base_linear_velocity"].data().T
-    P = logs["kalman_velocity_covariance"].data().T.reshape(-1, 3, 3)
-    nees = np.einsum("ki,ki->k", error, np.linalg.solve(P, error[:, :, None])[:, :, 0])[t >= 1.0]
-    assert chi2_quantile(0.025, 81) / 27 < nees.mean() < chi2_quantile(0.975, 81) / 27, nees.mean()
+    covariance = logs["kalman_velocity_covariance"].data().T
+    mean_nees = nees(error, covariance)[t >= 1.0].mean()
+    assert chi2_quantile(0.025, 81) / 27 < mean_nees < chi2_quantile(0.975, 81) / 27, mean_nees
     # No drift: every minute's velocity error RMS below twice the filter's own sigma (about 1 mm/s).
-    sigma = np.sqrt(np.mean(np.trace(P, axis1=1, axis2=2)) / 3)
+    sigma = per_axis_sigma(covariance)
     for minute in range(10):
         window = (t >= 60 * minute) & (t < 60 * (minute + 1))
         assert np.sqrt(np.mean(error[window] ** 2)) < 2 * sigma, minute
