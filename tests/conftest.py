@@ -1,7 +1,17 @@
 """Shared fixtures: the two shipped robots, their dynamics, and Pinocchio oracles."""
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# The suite is repeatable: the property tests draw the same examples on every machine, so a
+# CI result is the result of the code, not of the day's draw. HYPOTHESIS_PROFILE=explore
+# draws new ones (run it when changing the scenario loader; a failure it finds becomes a test).
+settings.register_profile("repeatable", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 from diagrams.robot import make_orbital_plant
 from observers import FreeFloatingDynamics

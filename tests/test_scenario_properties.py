@@ -1,6 +1,7 @@
 """Property tests: random mutations of valid scenario files either load or fail with
 ``ScenarioError`` naming a field; never another exception."""
 
+import ast
 import copy
 import dataclasses
 import math
@@ -57,16 +58,31 @@ def _strip_optional(t):
     return args[0] if typing.get_origin(t) is typing.Union and len(args) == 1 else t
 
 
+def _is_shown_key(key: str) -> bool:
+    """How the loader shows a key it does not know: the name itself, or the string's repr."""
+    if key.isidentifier():
+        return True
+    try:
+        return isinstance(ast.literal_eval(key), str) and repr(ast.literal_eval(key)) == key
+    except (ValueError, SyntaxError):
+        return False
+
+
 def names_a_field(message: str) -> bool:
     """The message starts with a path of the scenario schema (``contacts[0].end: ...``), or
     ``scenario`` (the document); its last name may be a key the file made up if the message
     says it is an unknown field."""
+    marker = ": unknown field; allowed fields: "
+    if marker in message:  # the last name is the key the file made up: a name, or its repr
+        where = message.split(marker)[0]
+        for head, _, key in [("", "", where)] + [
+                (where[:i], ".", where[i + 1:]) for i, c in enumerate(where) if c == "."]:
+            if _is_shown_key(key) and (not head or names_a_field(f"{head}: x")):
+                return True
+        return False
     path = message.split(":")[0].strip()
     if path == "scenario":  # the document itself
         return True
-    if "unknown field" in message:  # the last name is the key the file made up, whatever it is
-        head = path.rpartition(".")[0]
-        return not head or names_a_field(f"{head}: x")
     try:
         tokens = parse_path(path, "message")
     except Exception:
@@ -97,6 +113,10 @@ def test_names_a_field_knows_the_schema():
     assert not names_a_field("contacts.end: must be finite")  # a list needs an index
     assert not names_a_field("the scenario is wrong: somewhere")
     assert names_a_field("joint_motions[0].'0': unknown field; allowed fields: joint, start")
+    assert names_a_field("estimates[0].'.': unknown field; allowed fields: name, observer")  # CI, Dec 2026
+    assert names_a_field("estimates[0].'a:b': unknown field; allowed fields: name, observer")
+    assert not names_a_field("estimates[0].a b: unknown field; allowed fields: name")  # not how a key is shown
+    assert not names_a_field("estimatez[0].x: unknown field; allowed fields: name")
 
 
 @st.composite
