@@ -43,9 +43,9 @@ metrics: [estimates.bj_all.force_rms_norm, estimates.cj_decoupled.force_rms_norm
 def main():
     from distributed import LocalCluster
 
-    from diagrams.campaign import load_campaign
-    from diagrams.campaign_runner import run_campaign
-    from diagrams.campaign_store import ResultsStore
+    from diagrams.campaigns.campaign import load_campaign
+    from diagrams.campaigns.runner import run_campaign
+    from diagrams.campaigns.store import ResultsStore
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--samples", type=int, default=6, help="seeds per gain (cases = 2 x samples)")

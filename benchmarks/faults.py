@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.build import simulate
-from diagrams.outputs import compute_metrics
-from diagrams.scenario import FaultConfig, load_scenario
+from diagrams.views.outputs import compute_metrics
+from diagrams.config.scenario import FaultConfig, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTAGE, NAN = (1.5, 4.5), (2.3, 2.35)

@@ -61,7 +61,7 @@ def spread(values) -> dict:
 def real_time_factors(repeats: int) -> tuple[dict, float]:
     """The real-time factors, and what one Python block computing nothing costs per sample (us)."""
     from diagrams.build import build_diagram, make_simulator
-    from diagrams.scenario import SENSOR_PRESETS, load_scenario
+    from diagrams.config.scenario import SENSOR_PRESETS, load_scenario
 
     full = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
     variants = {
@@ -145,7 +145,7 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
 
-    from diagrams.robot import add_orbital_plant
+    from diagrams.systems.robot import add_orbital_plant
 
     period = 1.0 / scenario.sample_rate
     builder = DiagramBuilder()
@@ -183,7 +183,7 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
 
 def chain_plant(n: int):
     """A generated free-floating chain of ``n`` joints (axes z, y, x, ... with lateral offsets)."""
-    from diagrams.robot import orbital_plant_from_urdf
+    from diagrams.systems.robot import orbital_plant_from_urdf
     from models.chain import BaseSpec, LinkSpec, chain_urdf
 
     links = [LinkSpec(0.3, 4.0 - 3.0 * k / n, (0.03, 0.03, 0.01), "zyx"[k % 3], 0.04) for k in range(n)]
@@ -389,7 +389,7 @@ def per_sample_costs(repeats: int, joints=(3, 7, 14, 28), count: int = 400) -> d
 
 def paper_robot_per_sample(repeats: int, count: int = 400) -> dict:
     """Per-sample cost on the paper robot, and the framework floor (``NullHarness``) of the same calls."""
-    from diagrams.robot import make_orbital_plant
+    from diagrams.systems.robot import make_orbital_plant
 
     plant, robot = make_orbital_plant("paper_robot")
     harnesses = {"observers_and_estimates": ObserverHarness(plant, robot),
@@ -414,7 +414,7 @@ def isolation_costs(repeats: int) -> dict:
     the settled-window mean (0.011 N m per row, about what the study's
     windows average to) and that noise covariance.
     """
-    from diagrams.surface_contacts import study_locator, surface_contact
+    from diagrams.campaigns.surface_contacts import study_locator, surface_contact
     from observers.dynamics import contact_map
 
     locator = study_locator("paper_robot")

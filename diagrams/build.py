@@ -2,8 +2,8 @@
 
 ``build_diagram(scenario)`` wires, in one ``DiagramBuilder``:
 
-- the continuous plant of the robot with gravity off (``diagrams.robot``);
-- the measurements (``diagrams.measurement_chain``): with
+- the continuous plant of the robot with gravity off (``diagrams.systems.robot``);
+- the measurements (``diagrams.systems.measurement_chain``): with
   ``sample_rate: 0`` the true state itself; otherwise sensors with their
   noise at their rates, the attitude MEKF and the base-velocity Kalman
   filter as the scenario asks;
@@ -11,7 +11,7 @@
   about the initial angles, or (``cartesian_impedance``) the end-effector
   impedance of Sect. 7, and a base attitude PD with zero base force or
   (``base_control.cm_frequency_hz``) a base force holding the system CM
-  (``diagrams.controllers``); their commands are the base actuation the
+  (``diagrams.systems.controllers``); their commands are the base actuation the
   observers read, and the joint torque sensors measure the joint command;
 - the contact force sources, into the plant's applied spatial force port,
   and the unmodelled joint torques of ``model_error.joint_torque_error``;
@@ -39,8 +39,8 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from diagrams.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce, JointTorqueError
-from diagrams.controllers import (
+from diagrams.systems.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce, JointTorqueError
+from diagrams.systems.controllers import (
     BaseActuator,
     BaseAttitudeController,
     CartesianImpedanceController,
@@ -51,16 +51,16 @@ from diagrams.controllers import (
     joint_pd_gains,
     system_cm_gains,
 )
-from diagrams.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
-from diagrams.measurements import FreeFloatingStateSensor
-from diagrams.robot import add_orbital_plant, make_model_plant
-from diagrams.scenario import Scenario, ScenarioError, sensor_faults, sensor_parameters, validate_scenario
-from diagrams.trajectories import SampledJointReference, TrapezoidalMove
+from diagrams.systems.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
+from diagrams.systems.measurements import FreeFloatingStateSensor
+from diagrams.systems.robot import add_orbital_plant, make_model_plant
+from diagrams.config.scenario import Scenario, ScenarioError, sensor_faults, sensor_parameters, validate_scenario
+from diagrams.systems.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
-from observers.contact_detector import ContactDetector
-from observers.contact_isolation import ContactLocator
-from observers.contact_isolator import ContactIsolator
-from observers.wrench_estimator import WrenchEstimator
+from observers.contacts.detector import ContactDetector
+from observers.contacts.isolation import ContactLocator
+from observers.contacts.isolator import ContactIsolator
+from observers.momentum.wrench_estimator import WrenchEstimator
 
 ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
                  "margin", "point_sigma", "window", "answer_time", "candidate_bodies", "candidate_points_in_world",
@@ -71,7 +71,7 @@ def latch_sample_holds(diagram: Diagram, root_context) -> None:
     """Set every sampled system of ``diagram`` to a sample of its current input.
 
     Our sensors and filters start right by themselves (initialization events
-    and default states, see ``diagrams.sensors``); what needs this is a block
+    and default states, see ``diagrams.systems.sensors``); what needs this is a block
     whose own initialization reads another sampled block's first sample:
     the observers (their initial momentum), blocks that latch their joint
     angles every ``dynamics_period`` (both fail ``Simulator.Initialize``

@@ -20,14 +20,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from diagrams.scenario import ScenarioError, load_scenario
+from diagrams.config.scenario import ScenarioError, load_scenario
 
 
 
 def _load(path, overrides=()):
     """The scenario at ``path`` with the ``--set`` overrides, or None after printing what is wrong."""
-    from diagrams.scenario import read_yaml
-    from diagrams.scenario_paths import apply_overrides
+    from diagrams.config.scenario import read_yaml
+    from diagrams.config.paths import apply_overrides
 
     try:
         if not overrides:
@@ -43,8 +43,8 @@ def _run(args) -> int:
     if scenario is None:
         return 2
     from diagrams.build import simulate
-    from diagrams.outputs import OUTPUT_FILES, compute_metrics, write_outputs
-    from observers.contact_isolation import EXACT_MARGIN
+    from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
+    from observers.contacts.isolation import EXACT_MARGIN
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -63,7 +63,7 @@ def _run(args) -> int:
         from pydrake.systems.framework import DiagramBuilder
 
         from diagrams.build import add_scenario
-        from diagrams.visualization import add_visualization, make_meshcat
+        from diagrams.views.visualization import add_visualization, make_meshcat
 
         meshcat = make_meshcat(args.host)
         builder = DiagramBuilder()
@@ -85,7 +85,7 @@ def _run(args) -> int:
     try:
         files = write_outputs(result, staging)
         if args.html:
-            from diagrams.visualization import force_scale, replay_html
+            from diagrams.views.visualization import force_scale, replay_html
 
             meshcat.StopRecording()
             meshcat.PublishRecording()
@@ -165,7 +165,7 @@ def _isolation_study(args) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"error: --workers must be at least 1, got {args.workers}", file=sys.stderr)
         return 2
-    from diagrams.isolation_study import run_study
+    from diagrams.campaigns.isolation_study import run_study
 
     try:
         summary = run_study(args.cases, args.seed, Path(args.out), workers=args.workers, progress=not args.quiet,
@@ -179,7 +179,7 @@ def _isolation_study(args) -> int:
 
 
 def _campaign(args) -> int:
-    from diagrams.campaign import CampaignError, load_campaign
+    from diagrams.campaigns.campaign import CampaignError, load_campaign
 
     if args.workers is not None and args.workers < 1:
         print(f"error: --workers must be at least 1, got {args.workers}", file=sys.stderr)
@@ -199,7 +199,7 @@ def _campaign(args) -> int:
         return 2
     from concurrent.futures.process import BrokenProcessPool
 
-    from diagrams.campaign_runner import run_campaign
+    from diagrams.campaigns.runner import run_campaign
 
     import sqlite3
 
@@ -230,7 +230,7 @@ def _campaign(args) -> int:
     if not args.quiet:
         print(f"{run.total} cases: {run.skipped} already stored, {run.ran} run in {run.wall_time_s:.1f} s"
               f" ({run.errors} raised); results in {out}/results.sqlite")
-    from diagrams.campaign_store import ResultsStore
+    from diagrams.campaigns.store import ResultsStore
 
     with ResultsStore(out) as store:
         errors = sum(r["status"] != "ok" for r in store.cases())
@@ -242,7 +242,7 @@ def _campaign(args) -> int:
 
 
 def _report(args) -> int:
-    from diagrams.campaign_report import write_report
+    from diagrams.campaigns.report import write_report
 
     try:
         files = write_report(Path(args.directory))

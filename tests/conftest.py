@@ -13,7 +13,7 @@ settings.register_profile("repeatable", derandomize=True, database=None)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
-from diagrams.robot import make_orbital_plant
+from diagrams.systems.robot import make_orbital_plant
 from observers import FreeFloatingDynamics
 
 from oracle import PinocchioRobot

@@ -19,11 +19,11 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 
 from diagrams import cli
-from diagrams.campaign import CampaignError, load_campaign
-from diagrams.campaign_runner import run_campaign
-from diagrams.campaign_store import ResultsStore
-from diagrams.scenario import Scenario, ScenarioError, scenario_from_data
-from diagrams.sensors import SENSOR_PRESETS
+from diagrams.campaigns.campaign import CampaignError, load_campaign
+from diagrams.campaigns.runner import run_campaign
+from diagrams.campaigns.store import ResultsStore
+from diagrams.config.scenario import Scenario, ScenarioError, scenario_from_data
+from diagrams.systems.sensors import SENSOR_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "diagrams" / "campaigns" / "scenarios" / "smoke_paper_sensors.yaml"
@@ -139,7 +139,7 @@ def test_killed_campaign_resumes_without_losing_or_repeating_cases(tiny, tmp_pat
 def test_resuming_cases_of_other_code_refuses_unless_asked_to_keep_them(tiny, tmp_path, monkeypatch, capsys):
     import shutil
 
-    from diagrams import campaign_runner
+    from diagrams.campaigns import runner as campaign_runner
 
     path, loaded, reference = tiny
     out = tmp_path / "resumed"
@@ -325,7 +325,7 @@ def test_a_worker_reuses_its_diagram_across_seeds_with_the_numbers_of_a_fresh_bu
     result is the one a freshly built diagram gives."""
     import collections
 
-    from diagrams import campaign_runner
+    from diagrams.campaigns import runner as campaign_runner
 
     path, _, _ = tiny
     text = path.read_text().split("  - name: force_x")[0] + "metrics: [estimates.bj_all.force_rms_norm]"

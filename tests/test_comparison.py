@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from diagrams.build import simulate
-from diagrams.outputs import compute_metrics, contact_windows, estimate_time_constant
-from diagrams.scenario import load_scenario
+from diagrams.views.outputs import compute_metrics, contact_windows, estimate_time_constant
+from diagrams.config.scenario import load_scenario
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 

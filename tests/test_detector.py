@@ -10,9 +10,9 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from diagrams.build import simulate
-from diagrams.outputs import compute_metrics
-from diagrams.scenario import JointMotionConfig, load_scenario
-from observers.contact_detector import ContactDetector
+from diagrams.views.outputs import compute_metrics
+from diagrams.config.scenario import JointMotionConfig, load_scenario
+from observers.contacts.detector import ContactDetector
 
 H = 0.005
 

@@ -164,7 +164,7 @@ BRANCHED_URDF = """<?xml version="1.0"?>
 
 @pytest.fixture(scope="module")
 def branched_dynamics():
-    from diagrams.robot import orbital_plant_from_urdf
+    from diagrams.systems.robot import orbital_plant_from_urdf
     from observers import FreeFloatingDynamics
 
     return FreeFloatingDynamics(*orbital_plant_from_urdf(BRANCHED_URDF))

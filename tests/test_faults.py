@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from diagrams.build import simulate
-from diagrams.outputs import compute_metrics
-from diagrams.scenario import FaultConfig, ScenarioError, load_scenario, sensor_parameters
+from diagrams.views.outputs import compute_metrics
+from diagrams.config.scenario import FaultConfig, ScenarioError, load_scenario, sensor_parameters
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 OUTAGE = (1.5, 4.5)  # 3 s, spanning the contact at 2.5-3.5 s

@@ -11,22 +11,22 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, RandomSource
 
 from diagrams.build import build_diagram, simulate
-from diagrams.controllers import BaseActuator, BaseAttitudeController, JointPdController, base_attitude_gains, joint_pd_gains
-from diagrams.measurement_chain import add_measurement_chain
-from diagrams.measurements import FreeFloatingStateSensor
-from diagrams.outputs import filter_metrics
-from diagrams.robot import add_orbital_plant
-from diagrams.scenario import load_scenario
-from diagrams.trajectories import SampledJointReference
+from diagrams.systems.controllers import BaseActuator, BaseAttitudeController, JointPdController, base_attitude_gains, joint_pd_gains
+from diagrams.systems.measurement_chain import add_measurement_chain
+from diagrams.systems.measurements import FreeFloatingStateSensor
+from diagrams.views.outputs import filter_metrics
+from diagrams.systems.robot import add_orbital_plant
+from diagrams.config.scenario import load_scenario
+from diagrams.systems.trajectories import SampledJointReference
 from observers import FreeFloatingDynamics
-from observers.base_velocity_kalman import (
+from observers.filters.base_velocity_kalman import (
     BaseVelocityKalmanFilter,
     KalmanFilterParameters,
     _measurement_matrix,
     converged_covariance,
 )
-from observers.kalman import joseph_update
-from observers.residual_noise import chi2_quantile
+from observers.filters.kalman import joseph_update
+from observers.contacts.residual_noise import chi2_quantile
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 PAPER = KalmanFilterParameters(camera_sigma=0.01, accelerometer_white_noise=9.81e-5,
@@ -103,7 +103,7 @@ def test_converged_start_is_the_truth_plus_a_draw_from_the_steady_state_covarian
 
 
 def test_a_filter_with_no_steady_state_is_refused_by_name():
-    from diagrams.scenario import ScenarioError
+    from diagrams.config.scenario import ScenarioError
 
     with pytest.raises(ScenarioError, match="attitude_filter.initialization: converged.*use initialization: cold"):
         load_scenario(data="""

@@ -7,13 +7,13 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.build import build_diagram, simulate
-from diagrams.surface_contacts import surface_contact
-from diagrams.outputs import compute_metrics
-from diagrams.robot import add_orbital_plant
-from diagrams.scenario import (ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig,
+from diagrams.campaigns.surface_contacts import surface_contact
+from diagrams.views.outputs import compute_metrics
+from diagrams.systems.robot import add_orbital_plant
+from diagrams.config.scenario import (ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig,
                                Scenario, load_scenario)
 from observers import FreeFloatingDynamics, ObserverGains
-from observers.contact_isolation import ContactLocator
+from observers.contacts.isolation import ContactLocator
 from observers.dynamics import contact_map
 
 Q0_DEG = [0, 40, 0, 110, 0, 45, 0]
@@ -293,7 +293,7 @@ def test_paper_fig5_detects_isolates_and_estimates(fig5):
 def test_pure_force_fit_is_the_global_minimum_over_lines():
     """The secular-equation solution against 300 local searches per case (alternating least squares
     on the force and a point of its line): never beaten, and a pure force (f . m = 0)."""
-    from observers.contact_isolation import pure_force_fits
+    from observers.contacts.isolation import pure_force_fits
 
     rng = np.random.default_rng(21)
     A = rng.normal(size=(6, 10, 6))
@@ -324,8 +324,8 @@ def test_ambiguous_lists_every_body_that_fits_within_the_margin(paper, fig5):
     only where their best line misses them. A dense grid on every exposed surface (the oracle)
     finds no body within the margin that is not listed, and no listed body's fit is worse than the
     grid's best on it (beyond the grid's own resolution)."""
-    from diagrams.outputs import true_configuration
-    from observers.geometry import surface_grid
+    from diagrams.views.outputs import true_configuration
+    from observers.contacts.geometry import surface_grid
 
     locator = paper[5]["centroid_joints"]
     result, _ = fig5
@@ -367,7 +367,7 @@ def test_search_finds_the_best_fit_next_to_covered_regions(paper):
     link 6 over link 7's sphere, ...), with noise: the unconstrained best line often enters the
     covered part, and the best exposed fit lies on the edge. The isolator's fit on the true body is
     as good as a dense grid's (4 mm), so a body is never passed over for a worse neighbour."""
-    from observers.geometry import surface_grid
+    from observers.contacts.geometry import surface_grid
 
     locator = paper[5]["centroid_joints"]
     rng = np.random.default_rng(17)

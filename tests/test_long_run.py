@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.build import build_diagram, make_simulator
-from diagrams.scenario import load_scenario
+from diagrams.config.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "long_run_10min.yaml"
 
@@ -45,9 +45,9 @@ def test_ten_minutes_without_contact():
     # The converged bias-estimating velocity filter stays consistent: its error decays with an
     # 11 s time constant, so ten minutes hold about 600 / (2 * 11) = 27 independent 3-dof
     # samples; the mean NEES lies within the 95% bounds of chi2(81) / 27 (3.18 measured).
-    from observers.residual_noise import chi2_quantile
+    from observers.contacts.residual_noise import chi2_quantile
 
-    from diagrams.outputs import nees, per_axis_sigma
+    from diagrams.views.outputs import nees, per_axis_sigma
 
     error = logs["kalman_velocity"].data().T - logs["true_base_linear_velocity"].data().T
     covariance = logs["kalman_velocity_covariance"].data().T

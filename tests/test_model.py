@@ -6,7 +6,7 @@ from pydrake.geometry import Box, Cylinder, Sphere
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.robot import make_orbital_plant
+from diagrams.systems.robot import make_orbital_plant
 from models import add_robot
 
 # Paper Table 1: (length m, mass kg, Ix, Iy, Iz kg m^2)

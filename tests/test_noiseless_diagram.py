@@ -13,8 +13,8 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.build import add_scenario, build_diagram, simulate
-from diagrams.robot import make_orbital_plant
-from diagrams.scenario import ContactConfig, EstimateConfig, ObserverConfig, Scenario
+from diagrams.systems.robot import make_orbital_plant
+from diagrams.config.scenario import ContactConfig, EstimateConfig, ObserverConfig, Scenario
 from observers import CentroidJointsObserver, ObserverGains
 
 GAINS = ObserverGains(force=30.0, moment=30.0, joints=30.0)
@@ -194,8 +194,8 @@ def test_an_estimate_whose_map_is_rank_deficient_is_flagged_not_valid():
     observer's estimate at the end-effector (condition 4.3) stays valid. Both are logged."""
     from pathlib import Path
 
-    from diagrams.outputs import compute_metrics
-    from diagrams.scenario import load_scenario
+    from diagrams.views.outputs import compute_metrics
+    from diagrams.config.scenario import load_scenario
 
     text = (Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "smoke.yaml").read_text() + (
         "  - {name: bj_link1, observer: base_joints, residuals: decoupled, body: link1, point: [0, 0, 0.1]}\n"
@@ -214,9 +214,9 @@ def test_an_estimate_away_from_the_contact_is_scored_against_the_moment_about_it
     against the moment about the contact point (1.2 N m away)."""
     from pathlib import Path
 
-    from diagrams.analysis import true_wrench_about
-    from diagrams.outputs import compute_metrics
-    from diagrams.scenario import load_scenario
+    from diagrams.views.analysis import true_wrench_about
+    from diagrams.views.outputs import compute_metrics
+    from diagrams.config.scenario import load_scenario
 
     text = (Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "smoke.yaml").read_text() + (
         "  - {name: away, observer: base_joints, residuals: all, body: link7, point: [0.1, 0, 0]}\n")

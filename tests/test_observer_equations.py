@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from observers import BaseJointsObserver, CentroidJointsObserver, ObserverGains, centroidal_terms
-from observers.centroid_joints_observer import centroid_joint_rates
+from observers.momentum.centroid_joints_observer import centroid_joint_rates
 from oracle import central_difference
 
 

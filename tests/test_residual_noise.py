@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from observers.residual_noise import chi2_quantile, long_run_covariance
+from observers.contacts.residual_noise import chi2_quantile, long_run_covariance
 
 
 def test_long_run_variance_of_an_ar1_process_predicts_the_variance_of_its_means():

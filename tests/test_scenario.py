@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from diagrams.scenario import Scenario, ScenarioError, load_scenario
-from diagrams.sensors import ideal_sensors
+from diagrams.config.scenario import Scenario, ScenarioError, load_scenario
+from diagrams.systems.sensors import ideal_sensors
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"
 

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.common.yaml import yaml_dump, yaml_load_data
 
-from diagrams.scenario_paths import parse_path
-from diagrams.scenario import Scenario, ScenarioError, load_scenario
+from diagrams.config.paths import parse_path
+from diagrams.config.scenario import Scenario, ScenarioError, load_scenario
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
     (Path(__file__).resolve().parents[1] / "diagrams" / "campaigns" / "scenarios").glob("*.yaml"))
@@ -182,7 +182,7 @@ def test_there_are_campaign_files():
 def test_mutated_campaigns_load_or_fail_with_a_named_field(data):
     """Random mutations of every shipped campaign file load, or raise the project's
     ``ScenarioError`` (``CampaignError`` is one) with a message that starts with a field."""
-    import diagrams.campaign as campaign
+    import diagrams.campaigns.campaign as campaign
 
     try:
         text = yaml_dump(data)

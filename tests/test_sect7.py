@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from diagrams.build import simulate
-from diagrams.contact_forces import JointTorqueError
-from diagrams.analysis import true_wrench_in_frame
-from diagrams.outputs import compute_metrics
-from diagrams.robot import make_orbital_plant
-from diagrams.scenario import ScenarioError, load_scenario, with_contacts_moved
+from diagrams.systems.contact_forces import JointTorqueError
+from diagrams.views.analysis import true_wrench_in_frame
+from diagrams.views.outputs import compute_metrics
+from diagrams.systems.robot import make_orbital_plant
+from diagrams.config.scenario import ScenarioError, load_scenario, with_contacts_moved
 from models import chain
 from observers import FreeFloatingDynamics
 from observers.dynamics import contact_map
@@ -131,7 +131,7 @@ def test_the_system_cm_is_held_like_a_critically_damped_mass_spring(runs):
     """m r_c'' = f_ext + f_b is linear, and f_b = kp (r_c0 - r_c) - kd r_c' (ref. 27's CM
     control) makes it a critically damped oscillator at cm_frequency_hz: under the step
     (world -z) the CM's z follows the closed form; the free robot would drift F t^2 / 2m."""
-    from diagrams.analysis import analysis_plant
+    from diagrams.views.analysis import analysis_plant
 
     result = run(runs, "exact", model_error=None)
     s = result.scenario
@@ -168,7 +168,7 @@ def test_matrices_every_5_ms_change_the_estimate_by_less_than_2_percent(runs):
 def predicted_bias(result, name, torque_error):
     """Force error the unmodelled joint torques cause, from the contact map (eqs. 22-25):
     the least squares of the rows an estimate uses applied to [0; 0; tau_err(q)]."""
-    from diagrams.analysis import analysis_plant
+    from diagrams.views.analysis import analysis_plant
 
     plant, robot = analysis_plant(result.scenario.model)
     dynamics = FreeFloatingDynamics(plant, robot)
@@ -301,7 +301,7 @@ def test_every_impact_is_detected_in_time_and_released_before_the_next(impacts_r
 
 
 def test_fired_channels_are_the_ones_the_contact_map_predicts(impacts_run):
-    from diagrams.analysis import analysis_plant
+    from diagrams.views.analysis import analysis_plant
 
     result = impacts_run
     s = result.scenario
@@ -334,7 +334,7 @@ def test_fired_channels_are_the_ones_the_contact_map_predicts(impacts_run):
 
 
 def test_cartesian_impedance_law_linearizes_to_its_documented_stiffness_and_damping(lwr):
-    from diagrams.controllers import CartesianImpedanceController, cartesian_impedance_gains, joint_pd_gains
+    from diagrams.systems.controllers import CartesianImpedanceController, cartesian_impedance_gains, joint_pd_gains
 
     plant, robot, _ = lwr
     dynamics = FreeFloatingDynamics(plant, robot)

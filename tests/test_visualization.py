@@ -62,7 +62,7 @@ def test_replay_renders_in_headless_chromium(replay, tmp_path):
 
 
 def test_live_view_binds_to_localhost_unless_a_host_is_given():
-    from diagrams.visualization import make_meshcat
+    from diagrams.views.visualization import make_meshcat
 
     assert make_meshcat().web_url().startswith("http://localhost:")
     assert make_meshcat(host="127.0.0.1").web_url().startswith("http://127.0.0.1:")
@@ -77,7 +77,7 @@ def test_live_view_from_the_command_line(tmp_path):
 @pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed (Debian: apt-get install graphviz); "
                                                          ".ci/run installs it")
 def test_diagram_picture_names_every_observer_and_estimator(tmp_path):
-    from diagrams.scenario import load_scenario
+    from diagrams.config.scenario import load_scenario
 
     scenario = ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"
     out = tmp_path / "diagram.svg"
@@ -107,15 +107,15 @@ def test_every_plot_function_writes_a_png(tmp_path):
     import matplotlib.pyplot as plt
 
     from diagrams.build import simulate
-    from diagrams.isolation_study import run_case
-    from diagrams.plots import (
+    from diagrams.campaigns.isolation_study import run_case
+    from diagrams.views.plots import (
         plot_force_estimates,
         plot_isolated_force,
         plot_isolation_3d,
         plot_isolation_scatter,
         plot_residuals,
     )
-    from diagrams.scenario import load_scenario
+    from diagrams.config.scenario import load_scenario
 
     s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
     s.duration = 3.6
@@ -152,7 +152,7 @@ def test_an_ambiguous_answer_draws_its_candidates_and_an_isolated_one_its_point(
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
-    from diagrams.visualization import ForceArrows
+    from diagrams.views.visualization import ForceArrows
 
     class Recorder:  # the three Meshcat calls ForceArrows makes, last value per path
         def __init__(self):

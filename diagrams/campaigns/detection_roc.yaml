@@ -4,7 +4,7 @@
 # joint angles), in random_contact_detection.yaml (paper sensors, joint
 # motion). Every threshold and observer sees the same 10 contacts and noise
 # seeds. A contact is detected if the flag rises during it; a false alarm
-# is a rise outside every contact window (see diagrams/outputs.py).
+# is a rise outside every contact window (see diagrams/views/outputs.py).
 name: detection_roc
 scenario: scenarios/random_contact_detection.yaml
 seed: 7

@@ -1,5 +1,5 @@
 # Base of the isolation campaign (campaigns/isolation_accuracy.yaml), the
-# set-up of the isolation study (diagrams/isolation_study.py): paper
+# set-up of the isolation study (diagrams/campaigns/isolation_study.py): paper
 # sensors, Kalman velocity, MEKF attitude, no joint motion, the
 # centroid-joints observer at 20 1/s, the default detector calibrated on
 # 0.5 to 1.8 s (the isolator measures the residual noise there too) and the

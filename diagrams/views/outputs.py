@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.analysis import analysis_plant, true_point_in_world, true_wrench_about
+from diagrams.views.analysis import analysis_plant, true_point_in_world, true_wrench_about
 from diagrams.build import SimulationResult
-from diagrams.plots import plot_force_estimates
+from diagrams.views.plots import plot_force_estimates
 
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 SETTLING_TIME_CONSTANTS = 5.0
@@ -243,7 +243,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
     - ``stability``: the fraction of the isolation updates during the
       window whose best body is the final one.
     """
-    from observers.contact_isolation import STATUS
+    from observers.contacts.isolation import STATUS
 
     s, t = result.scenario, result.t
     locator = result.locator

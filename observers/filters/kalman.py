@@ -50,7 +50,7 @@ def measurement_cycle(measurement_period: float, period: float, max_length: int 
     that makes ``length measurement_period`` a whole number of ticks. The filter's
     update at ``t_j = j period`` reads the sensor before the simultaneous updates
     of ``t_j``, so it uses a sample at the first tick strictly after it,
-    ``lag = t_j - t_m`` old (see ``diagrams.measurement_chain``).
+    ``lag = t_j - t_m`` old (see ``diagrams.systems.measurement_chain``).
     """
     ratio = measurement_period / period
     for length in range(1, max_length + 1):

@@ -3,7 +3,7 @@
 Rows are the study's (``FIELDS``: one per contact, the final answer a user
 acts on). ``summarize`` scores them over ``all``, ``identifiable``,
 ``ambiguous_by_geometry`` (by each case's noiseless margin,
-``diagrams.outputs.noiseless_margin``) and ``per_link``.
+``diagrams.views.outputs.noiseless_margin``) and ``per_link``.
 """
 
 from __future__ import annotations

@@ -65,7 +65,7 @@ class ContactForceSource(LeafSystem):
       one contact is active)
     - ``contact_wrenches`` (6 per contact): each contact's ``[f; m]`` in W,
       ``m`` about its own point, zero while it is not active (for the true
-      wrench about any other point: ``diagrams.analysis.true_wrench_about``)
+      wrench about any other point: ``diagrams.views.analysis.true_wrench_about``)
     """
 
     def __init__(self, contacts: list[Contact]):
@@ -199,7 +199,7 @@ class JointTorqueError(LeafSystem):
     def __init__(self, plant: MultibodyPlant, robot: RobotHandles, fraction: float, gravity):
         super().__init__()
         self.set_name("joint_torque_error")
-        from diagrams.robot import make_orbital_plant
+        from diagrams.systems.robot import make_orbital_plant
 
         self._plant_g, self._robot_g = make_orbital_plant(robot.model, gravity=np.asarray(gravity, float))
         self._context_g = self._plant_g.CreateDefaultContext()

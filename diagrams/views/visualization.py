@@ -6,7 +6,7 @@ every frame:
 
 - the true contact force (black) at its point of application, while the
   contact is on;
-- one arrow per estimate (colours of ``diagrams.plots``) at the point it is
+- one arrow per estimate (colours of ``diagrams.views.plots``) at the point it is
   estimated at (the estimate's body and point, placed with the true
   kinematics);
 - the isolated contact point as a red sphere, when isolation runs, and the candidates of an
@@ -29,7 +29,7 @@ from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, MeshcatVisualizer
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from diagrams.plots import estimate_color
+from diagrams.views.plots import estimate_color
 
 FRAMES_PER_SECOND = 30.0
 TRUE_COLOR = (0.0, 0.0, 0.0)

@@ -9,7 +9,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from observers.dynamics import skew
-from observers.kalman import (
+from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
     covariance_factor,
     declare_group_output,

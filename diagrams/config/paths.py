@@ -3,7 +3,7 @@
 ``parse_path`` turns a path into tokens, ``check_scenario_path`` checks them
 against the ``Scenario`` schema and a loaded scenario's list lengths,
 ``set_path`` sets a value in raw scenario data. Campaigns use them for
-their parameters (``diagrams.campaign``), the command line for its
+their parameters (``diagrams.campaigns.campaign``), the command line for its
 ``--set PATH=VALUE`` overrides (``apply_overrides``).
 """
 
@@ -14,7 +14,7 @@ import dataclasses
 import re
 import typing
 
-from diagrams.scenario import Scenario, ScenarioError, scenario_from_data
+from diagrams.config.scenario import Scenario, ScenarioError, scenario_from_data
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _INDEX = re.compile(r"\[(\d+)\]")

@@ -7,7 +7,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
 from observers.dynamics import CentroidalTerms, cross
-from observers.momentum_observer import MomentumObserver
+from observers.momentum.momentum_observer import MomentumObserver
 from observers.sampling import LastResult
 
 

@@ -16,7 +16,7 @@ there), minimising the eq. 35 mismatch in units of the residual noise,
     chi2_i = min over exposed p, f with f . n(p) <= 0 of |W (A_i(p) f - r)|^2,
 
 with ``W`` the inverse square root of the noise covariance of ``r``
-(``observers.residual_noise``), so directions the data observe weakly count
+(``observers.contacts.residual_noise``), so directions the data observe weakly count
 for what they are worth. Methods:
 
 - ``surface_fit`` (default): per body, first the best pure force on any
@@ -62,9 +62,9 @@ import dataclasses
 import numpy as np
 
 from observers.dynamics import FreeFloatingDynamics, contact_map, cross
-from observers.geometry import bounding_sphere, closest_surface_point, entry_point, link_primitives, \
+from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, link_primitives, \
     signed_distance, surface_area, surface_grid
-from observers.residual_noise import chi2_quantile
+from observers.contacts.residual_noise import chi2_quantile
 
 METHODS = ("surface_fit", "decoupled", "all_residuals")
 STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}

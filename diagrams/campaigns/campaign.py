@@ -12,7 +12,7 @@ a mistake is a ``CampaignError`` naming the field) gives
   ``distribution`` is drawn at random for every sample;
 - ``samples``: random samples per grid point (default 1);
 - ``seed``: the campaign seed; ``metrics``: paths into the metrics of
-  ``diagrams.outputs.compute_metrics`` to keep; ``executor``; ``plots``.
+  ``diagrams.views.outputs.compute_metrics`` to keep; ``executor``; ``plots``.
 
 Cases are the grid (first parameter slowest) times the samples (fastest).
 Sample ``k`` draws its random values, and the scenario's ``random_seed``
@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
-from diagrams.scenario import Scenario, ScenarioError, _check, load_scenario, read_yaml, scenario_from_data
-from diagrams.scenario_paths import format_path, unwrap_optional, check_scenario_path, parse_path, set_path
+from diagrams.config.scenario import Scenario, ScenarioError, _check, load_scenario, read_yaml, scenario_from_data
+from diagrams.config.paths import format_path, unwrap_optional, check_scenario_path, parse_path, set_path
 
 
 class CampaignError(ScenarioError):
@@ -66,7 +66,7 @@ class DistributionConfig:
     the base, a point on its exposed collision surface at the sample's joint
     angles, world-frame force of norm in ``[force_low, force_high]`` pushing
     into the surface), the isolation study's contact
-    (``diagrams.surface_contacts.surface_contact``).
+    (``diagrams.campaigns.surface_contacts.surface_contact``).
     """
 
     kind: str = ""
@@ -115,7 +115,7 @@ class ExecutorConfig:
 
 @dataclasses.dataclass
 class PlotConfig:
-    """A figure of ``orbital-contact report`` (``diagrams.campaign_plots``).
+    """A figure of ``orbital-contact report`` (``diagrams.campaigns.plots``).
 
     ``versus``: the mean (and standard deviation) of each metric in ``y``
     against the parameter ``x``, one line per value of the parameter
@@ -324,7 +324,7 @@ def grid_values(p: ParameterConfig, where: str) -> list:
 
 def _sampleable(model: str, body: str) -> bool:
     """Whether ``surface_contact`` can sample ``body`` (it has collision shapes)."""
-    from diagrams.surface_contacts import study_locator
+    from diagrams.campaigns.surface_contacts import study_locator
 
     locator = study_locator(model)
     return bool(locator.surfaces[locator.body_names.index(body)].shapes)
@@ -332,7 +332,7 @@ def _sampleable(model: str, body: str) -> bool:
 
 def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
     """Reject a distribution whose kind or parameters are wrong, naming the field."""
-    from diagrams.robot import robot_summary
+    from diagrams.systems.robot import robot_summary
 
     model_bodies = robot_summary(model).body_names
     if d.kind not in DISTRIBUTIONS:
@@ -396,7 +396,7 @@ def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
 
 
 def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
-    from diagrams.surface_contacts import body_rotation_in_world, study_locator, surface_contact
+    from diagrams.campaigns.surface_contacts import body_rotation_in_world, study_locator, surface_contact
 
     model = raw.get("model", "paper_robot")
     body = d.links[int(rng.integers(len(d.links)))]

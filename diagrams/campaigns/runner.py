@@ -27,9 +27,9 @@ import time
 import traceback
 from pathlib import Path
 
-from diagrams.campaign import LoadedCampaign, get_metric
-from diagrams.campaign_store import ResultsStore, code_version
-from diagrams.scenario_paths import parse_path
+from diagrams.campaigns.campaign import LoadedCampaign, get_metric
+from diagrams.campaigns.store import ResultsStore, code_version
+from diagrams.config.paths import parse_path
 
 _CACHE_SIZE = 4
 _local = threading.local()  # one diagram cache per worker thread (a Dask worker may run several)
@@ -66,8 +66,8 @@ def run_case(payload: dict) -> dict:
     traceback's last lines instead of raising, so the campaign goes on.
     """
     from diagrams.build import simulate
-    from diagrams.outputs import compute_metrics
-    from diagrams.scenario import scenario_from_data
+    from diagrams.views.outputs import compute_metrics
+    from diagrams.config.scenario import scenario_from_data
 
     start = time.perf_counter()
     result = {"case_id": payload["case_id"], "worker": f"{socket.gethostname()}:{os.getpid()}"}

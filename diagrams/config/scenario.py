@@ -20,13 +20,13 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_data
 
-from diagrams.sensors import SENSOR_PRESETS, SensorParameters
+from diagrams.systems.sensors import SENSOR_PRESETS, SensorParameters
 from observers import OBSERVER_KINDS, ObserverGains
-from observers.attitude_mekf import AttitudeFilterParameters
-from observers import attitude_mekf, base_velocity_kalman
-from observers.base_velocity_kalman import KalmanFilterParameters
-from observers.kalman import FILTER_INITIALIZATIONS
-from observers.wrench_estimator import RESIDUAL_SETS
+from observers.filters.attitude_mekf import AttitudeFilterParameters
+from observers.filters import attitude_mekf, base_velocity_kalman
+from observers.filters.base_velocity_kalman import KalmanFilterParameters
+from observers.filters.kalman import FILTER_INITIALIZATIONS
+from observers.momentum.wrench_estimator import RESIDUAL_SETS
 
 BASE_VELOCITY_SOURCES = ("truth", "kalman", "white_noise")
 ATTITUDE_SOURCES = ("truth", "mekf")
@@ -84,7 +84,7 @@ class EstimateConfig:
 
 @dataclasses.dataclass
 class CartesianImpedanceConfig:
-    """End-effector position impedance (``diagrams.controllers.CartesianImpedanceController``).
+    """End-effector position impedance (``diagrams.systems.controllers.CartesianImpedanceController``).
 
     Stiffness and damping shaped by the end-effector's apparent mass at the
     initial configuration: ``K = w^2 Lambda``, ``D = 2 zeta w Lambda``. The
@@ -138,7 +138,7 @@ class BaseControlConfig:
     """``mode: attitude_pd`` holds the initial attitude; ``none`` leaves the base free.
 
     ``cm_frequency_hz > 0`` also holds the system CM at its initial position with the
-    base force (``diagrams.controllers.SystemCmController``, the paper's ref. 27); 0
+    base force (``diagrams.systems.controllers.SystemCmController``, the paper's ref. 27); 0
     leaves it free (``f_b = 0``).
     """
 
@@ -162,7 +162,7 @@ class JointMotionConfig:
 
 @dataclasses.dataclass
 class KalmanFilterConfig:
-    """Base-velocity filter (``observers.base_velocity_kalman``). Noise levels left out
+    """Base-velocity filter (``observers.filters.base_velocity_kalman``). Noise levels left out
     (null) are the sensors'.
 
     ``model``: ``paper`` (eqs. 37-38, no bias state; its velocity process noise
@@ -198,7 +198,7 @@ class AttitudeFilterConfig:
 
 @dataclasses.dataclass
 class DetectorConfig:
-    """Contact detection on one observer's residuals (``observers.contact_detector``)."""
+    """Contact detection on one observer's residuals (``observers.contacts.detector``)."""
 
     observer: str = ""  # name of an observer of this scenario
     channels: str = "decoupled"  # decoupled (moment and joints) | all
@@ -212,7 +212,7 @@ class DetectorConfig:
 
 @dataclasses.dataclass
 class IsolatorConfig:
-    """Contact isolation on the detector's observer (``observers.contact_isolator``)."""
+    """Contact isolation on the detector's observer (``observers.contacts.isolator``)."""
 
     method: str = "surface_fit"  # surface_fit | decoupled (Sect. 5.2) | all_residuals (Sect. 5.1)
     # isolation starts this many time constants of the slowest gain after the detection
@@ -225,7 +225,7 @@ class IsolatorConfig:
 
 @dataclasses.dataclass
 class FaultConfig:
-    """A sensor fault during ``[start, end)`` (``diagrams.sensors.Fault``).
+    """A sensor fault during ``[start, end)`` (``diagrams.systems.sensors.Fault``).
 
     ``camera_outage`` / ``star_tracker_outage``: no measurements (the filters
     only predict). On any ``sensor``: ``freeze`` (repeats its last sample),
@@ -431,8 +431,8 @@ def with_contacts_moved(s: "Scenario", moves: dict, duration: float) -> "Scenari
 
 
 def sensor_faults(s: "Scenario", sensor: str):
-    """The ``diagrams.sensors.Fault``s of the scenario on ``sensor``."""
-    from diagrams.sensors import Fault
+    """The ``diagrams.systems.sensors.Fault``s of the scenario on ``sensor``."""
+    from diagrams.systems.sensors import Fault
 
     out = []
     for f in s.faults:
@@ -553,7 +553,7 @@ def _positive(value, path: str, unit: str) -> None:
 
 def validate_scenario(s: Scenario) -> None:
     """Check a scenario against the model and itself; raise ``ScenarioError``."""
-    from diagrams.robot import robot_summary  # the model is needed for names and sizes
+    from diagrams.systems.robot import robot_summary  # the model is needed for names and sizes
 
     try:
         summary = robot_summary(s.model)
@@ -586,7 +586,7 @@ def validate_scenario(s: Scenario) -> None:
         _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
         _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
         _non_negative(m.repeat_every, f"{path}.repeat_every")
-        from diagrams.trajectories import TrapezoidalMove
+        from diagrams.systems.trajectories import TrapezoidalMove
 
         try:
             once = TrapezoidalMove(0, 0.0, math.radians(m.displacement_deg), math.radians(m.max_velocity_deg),
@@ -754,7 +754,7 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
     else:
         _check_calibration_window(s, d, "it must be contact-free")
     if iso is not None:
-        from observers.contact_isolation import METHODS
+        from observers.contacts.isolation import METHODS
 
         if iso.method not in METHODS:
             raise ScenarioError(f"isolator.method: must be one of {', '.join(METHODS)}; got {iso.method!r}")

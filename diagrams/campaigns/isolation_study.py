@@ -8,14 +8,14 @@ configuration within N(0, 5 deg) of ``q0`` per joint, the paper's sensor
 noise, Kalman-filter velocity and MEKF attitude, the centroid-joints
 observer at 20 1/s, the default detector and isolator. The study is the
 campaign ``campaigns/isolation_accuracy.yaml`` (its sampler is
-``diagrams.surface_contacts``) run by ``diagrams.campaign_runner`` with
+``diagrams.campaigns.surface_contacts``) run by ``diagrams.campaigns.runner`` with
 ``--cases`` samples: a process pool, a results store in the output
 directory, resumable.
 
-Every case is labelled by its noiseless margin (``diagrams.outputs.
+Every case is labelled by its noiseless margin (``diagrams.views.outputs.
 noiseless_margin``): ``identifiable`` when every other body misses the
 noiseless residuals by at least 3 noise standard deviations, else
-``ambiguous_by_geometry``. ``diagrams.isolation_scores.summarize`` scores
+``ambiguous_by_geometry``. ``diagrams.campaigns.isolation_scores.summarize`` scores
 the final answer (the one a user acts on) over each group and per body.
 """
 
@@ -26,14 +26,14 @@ import json
 import os
 from pathlib import Path
 
-from diagrams.campaign import load_campaign
-from diagrams.campaign_report import isolation_rows
-from diagrams.campaign_runner import run_campaign
-from diagrams.campaign_runner import run_case as run_campaign_case
-from diagrams.campaign_store import ResultsStore
-from diagrams.isolation_scores import FIELDS, isolation_histograms, summarize
+from diagrams.campaigns.campaign import load_campaign
+from diagrams.campaigns.report import isolation_rows
+from diagrams.campaigns.runner import run_campaign
+from diagrams.campaigns.runner import run_case as run_campaign_case
+from diagrams.campaigns.store import ResultsStore
+from diagrams.campaigns.isolation_scores import FIELDS, isolation_histograms, summarize
 
-CAMPAIGN = Path(__file__).resolve().parent / "campaigns" / "isolation_accuracy.yaml"
+CAMPAIGN = Path(__file__).resolve().parent / "isolation_accuracy.yaml"
 
 
 def study_campaign(cases: int, seed: int):
@@ -62,7 +62,7 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from diagrams.plots import plot_isolation_scatter
+    from diagrams.views.plots import plot_isolation_scatter
 
     for fig, target in ((isolation_histograms(rows), path), (plot_isolation_scatter(rows), path.with_name("scatter.png"))):
         fig.savefig(target, dpi=110)

@@ -11,7 +11,7 @@ Writes, next to ``results.sqlite``:
   it shows in numbers (``versus``: the ``x`` with the smallest mean of each
   metric; ``roc``: the rates per threshold; ``isolation``: the study summary;
   ``scatter``: its points);
-- one PNG per plot of the campaign (``diagrams.campaign_plots``).
+- one PNG per plot of the campaign (``diagrams.campaigns.plots``).
 
 The notebook ``notebooks/campaigns.ipynb`` calls the same functions.
 """
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.campaign import Campaign, LoadedCampaign, load_campaign
-from diagrams.campaign_store import ResultsStore
+from diagrams.campaigns.campaign import Campaign, LoadedCampaign, load_campaign
+from diagrams.campaigns.store import ResultsStore
 
 STATISTICS = ("mean", "std", "median", "min", "max")
 
@@ -139,7 +139,7 @@ def roc_table(plot, rows: list[dict]) -> list[dict]:
 
 
 def isolation_rows(rows: list[dict]) -> list[dict]:
-    """Stored cases as the isolation study's rows (``diagrams.isolation_scores.FIELDS``)."""
+    """Stored cases as the isolation study's rows (``diagrams.campaigns.isolation_scores.FIELDS``)."""
     out = []
     for r in rows:
         if r["status"] != "ok":
@@ -157,7 +157,7 @@ def isolation_rows(rows: list[dict]) -> list[dict]:
 
 def plot_numbers(loaded: LoadedCampaign, rows: list[dict], summary: list[dict]) -> dict:
     """What each plot of the campaign shows, in numbers (the ``plots`` entry of summary.json)."""
-    from diagrams.isolation_scores import summarize
+    from diagrams.campaigns.isolation_scores import summarize
 
     out = {}
     for i, plot in enumerate(loaded.campaign.plots):
@@ -178,7 +178,7 @@ def plot_numbers(loaded: LoadedCampaign, rows: list[dict], summary: list[dict]) 
 
 def figures(loaded: LoadedCampaign, rows: list[dict]) -> dict:
     """``{file stem: matplotlib figure}`` for every plot of the campaign."""
-    from diagrams import campaign_plots
+    from diagrams.campaigns import plots as campaign_plots
 
     summary = summary_table(loaded.campaign, rows)
     figs = {}

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from observers.contact_isolation import METHODS, STATUS, ContactLocator
+from observers.contacts.isolation import METHODS, STATUS, ContactLocator
 from observers.quaternions import rotation_matrix
-from observers.residual_noise import long_run_covariance
+from observers.contacts.residual_noise import long_run_covariance
 
 KEEP_FRACTION = 0.75  # of the running mean, below which a sample is past the contact's plateau
 # The answer's output ports and their slices of the answer state.
@@ -28,7 +28,7 @@ class ContactIsolator(LeafSystem):
     - during ``calibration_window`` (s; contact-free, the detector's), it
       stores the decoupled rows ``residuals[3:]``; at its end it estimates
       their long-run covariance per sample
-      (``observers.residual_noise.long_run_covariance``, Bartlett lag window
+      (``observers.contacts.residual_noise.long_run_covariance``, Bartlett lag window
       of ``noise_bandwidth`` s, shrinkage ``noise_shrinkage``);
     - it passes the joint angles through the residuals' own first-order
       filter (gain ``residual_gain``, 1/s, eq. 21): the residuals lag the

@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
-from observers.momentum_observer import MomentumObserver
+from observers.momentum.momentum_observer import MomentumObserver
 
 
 class BaseJointsObserver(MomentumObserver):

@@ -11,12 +11,12 @@ import functools
 import numpy as np
 
 from diagrams.build import SimulationResult
-from diagrams.robot import make_orbital_plant
+from diagrams.systems.robot import make_orbital_plant
 
 
 @functools.lru_cache(maxsize=None)
 def analysis_plant(model: str):
-    """``(plant, robot)`` of ``model`` (``diagrams.robot.make_orbital_plant``), built once."""
+    """``(plant, robot)`` of ``model`` (``diagrams.systems.robot.make_orbital_plant``), built once."""
     return make_orbital_plant(model)
 
 

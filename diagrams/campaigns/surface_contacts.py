@@ -6,7 +6,7 @@ can happen there) and a force direction pushing into it; ``study_locator``
 is the ``ContactLocator`` of a model that holds that geometry, built once
 per process; ``body_rotation_in_world`` turns a body-frame force into the
 world frame. Used by the campaign distribution ``surface_contact``
-(``diagrams.campaign``), the isolation study and the tests.
+(``diagrams.campaigns.campaign``), the isolation study and the tests.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def surface_contact(rng, locator, body: str, q, max_tilt_deg: float = 60.0, trie
     """A point drawn uniformly on ``body``'s exposed collision surface at joint angles ``q``
     and a unit force direction pushing into it within ``max_tilt_deg`` of the inward normal,
     both in the body frame. ``locator``: a ``ContactLocator`` of the robot (its geometry)."""
-    from observers.geometry import random_surface_point, surface_area
+    from observers.contacts.geometry import random_surface_point, surface_area
 
     i = locator.body_names.index(body)
     shapes = locator.surfaces[i].shapes
@@ -49,8 +49,8 @@ def study_locator(model: str):
     """A ``ContactLocator`` of ``model`` (centroid-joints coordinates), built once per process."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from diagrams.robot import add_orbital_plant
-    from observers.contact_isolation import ContactLocator
+    from diagrams.systems.robot import add_orbital_plant
+    from observers.contacts.isolation import ContactLocator
 
     plant, scene_graph, robot = add_orbital_plant(DiagramBuilder(), model)
     return ContactLocator(plant, scene_graph, robot, "centroid_joints")

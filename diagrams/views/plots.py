@@ -37,7 +37,7 @@ def plot_force_estimates(result, estimates=None, components=(0, 1, 2), title=Non
     """
     import matplotlib.pyplot as plt
 
-    from diagrams.analysis import true_wrench_in_frame
+    from diagrams.views.analysis import true_wrench_in_frame
 
     names = [e.name for e in result.scenario.estimates] if estimates is None else list(estimates)
     true = result["true_wrench"] if frame == "world" else true_wrench_in_frame(result, frame)
@@ -71,7 +71,7 @@ def plot_isolation_3d(result, time: float, ax=None):
     """
     import matplotlib.pyplot as plt
 
-    from diagrams.analysis import analysis_plant, true_point_in_world
+    from diagrams.views.analysis import analysis_plant, true_point_in_world
 
     s = result.scenario
     i = min(np.searchsorted(result.t, time), len(result.t) - 1)

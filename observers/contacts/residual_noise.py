@@ -1,6 +1,6 @@
 """The noise of averaged momentum residuals, measured on contact-free data.
 
-Isolation (``observers.contact_isolation``) compares the residuals averaged
+Isolation (``observers.contacts.isolation``) compares the residuals averaged
 over a settled contact window with what a force at a candidate point would
 produce, in units of the noise of that average. The residuals are
 autocorrelated (the observer is a first-order filter of the sensor noise,

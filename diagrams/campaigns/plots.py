@@ -1,7 +1,7 @@
 """The figures of a campaign, for ``orbital-contact report`` and the notebooks.
 
-Each function takes the tables of ``diagrams.campaign_report`` and returns
-matplotlib figures; colours follow ``diagrams.plots`` (per observer kind and
+Each function takes the tables of ``diagrams.campaigns.report`` and returns
+matplotlib figures; colours follow ``diagrams.views.plots`` (per observer kind and
 residual set).
 """
 
@@ -11,7 +11,7 @@ import re
 
 import numpy as np
 
-from diagrams.plots import OBSERVER_COLORS, estimate_color
+from diagrams.views.plots import OBSERVER_COLORS, estimate_color
 
 _ESTIMATE_METRIC = re.compile(r"estimates\.([^.]+)\.(.+)")
 
@@ -141,7 +141,7 @@ def plot_roc(plot, rates: list[dict]):
 
 def plot_isolation(rows: list[dict]):
     """The isolation study's two figures (histograms, scatter) for rows of ``isolation_rows``."""
-    from diagrams.isolation_scores import isolation_histograms
-    from diagrams.plots import plot_isolation_scatter
+    from diagrams.campaigns.isolation_scores import isolation_histograms
+    from diagrams.views.plots import plot_isolation_scatter
 
     return isolation_histograms(rows), plot_isolation_scatter(rows)

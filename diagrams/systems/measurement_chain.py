@@ -5,7 +5,7 @@
 - the ideal signals: Drake ``Gyroscope`` and ``Accelerometer`` on the base
   (sensor frame = base frame), the plant's true state, and a 200 Hz
   ``ZeroOrderHold`` of it for the ``truth`` sources;
-- the noisy sensors of ``diagrams.sensors`` with their ``RandomSource``s:
+- the noisy sensors of ``diagrams.systems.sensors`` with their ``RandomSource``s:
   gyro, accelerometer, joint encoders and rates at the sample rate, camera
   and star tracker at their own rate;
 - the ``AttitudeMEKF`` (``attitude: mekf``) and the
@@ -37,15 +37,15 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
-from diagrams.measurements import FreeFloatingStateSensor
-from diagrams.scenario import (
+from diagrams.systems.measurements import FreeFloatingStateSensor
+from diagrams.config.scenario import (
     Scenario,
     attitude_filter_parameters,
     kalman_filter_parameters,
     sensor_faults,
     sensor_parameters,
 )
-from diagrams.sensors import (
+from diagrams.systems.sensors import (
     FrozenSensorMonitor,
     ImuNoise,
     StarTracker,
@@ -54,8 +54,8 @@ from diagrams.sensors import (
     WhiteNoiseSampler,
     add_random_source,
 )
-from observers.attitude_mekf import AttitudeMEKF
-from observers.base_velocity_kalman import BaseVelocityKalmanFilter
+from observers.filters.attitude_mekf import AttitudeMEKF
+from observers.filters.base_velocity_kalman import BaseVelocityKalmanFilter
 
 OBSERVER_INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
                    "joint_torques", "base_force", "base_moment")
