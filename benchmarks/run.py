@@ -141,7 +141,7 @@ def comparison_diagram_structure(scenario) -> dict:
 
 def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> dict:
     """RTF of the plant with ``structure``'s count of ``NullBlock``s and loggers, same integrator."""
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
 
@@ -168,10 +168,7 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
     factors = []
     for _ in range(repeats):
         simulator = Simulator(diagram)
-        ApplySimulatorConfig(SimulatorConfig(
-            integration_scheme=scenario.integrator.scheme, max_step_size=scenario.integrator.max_step,
-            accuracy=scenario.integrator.accuracy, use_error_control=True, publish_every_time_step=False),
-            simulator)
+        ApplySimulatorConfig(scenario.simulator, simulator)
         context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
         plant.SetVelocities(context, np.r_[np.zeros(6), np.full(plant.num_velocities() - 6, 0.05)])
         start = time.process_time()

@@ -39,6 +39,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
+from diagrams.config.data import to_data
 from diagrams.systems.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce, JointTorqueError
 from diagrams.systems.controllers import (
     BaseActuator,
@@ -369,15 +370,17 @@ class SimulationResult:
 
 
 def make_simulator(built: OrbitalRobotDiagram, target_realtime_rate: float = 0.0) -> Simulator:
-    """A simulator of ``built`` with the scenario's integrator and initial state."""
+    """A simulator of ``built`` with the scenario's ``simulator`` config (Drake's
+    ``SimulatorConfig``), its seed and initial state. ``target_realtime_rate`` > 0 replaces the
+    config's."""
     s = built.scenario
     simulator = Simulator(built.diagram)
     # Every random number (sensor noise) comes from the scenario's seed.
     built.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(s.random_seed))
-    ApplySimulatorConfig(SimulatorConfig(
-        integration_scheme=s.integrator.scheme, max_step_size=s.integrator.max_step,
-        accuracy=s.integrator.accuracy, use_error_control=True, target_realtime_rate=target_realtime_rate,
-        publish_every_time_step=False), simulator)
+    config = s.simulator
+    if target_realtime_rate:  # a live view paces the run; the scenario's own rate otherwise
+        config = SimulatorConfig(**to_data(config) | {"target_realtime_rate": target_realtime_rate})
+    ApplySimulatorConfig(config, simulator)
     built.set_initial_state(simulator.get_mutable_context())
     return simulator
 

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 from pydrake.common import RandomDistribution, RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, RandomSource
 
@@ -173,9 +173,7 @@ def _hand_built(s):
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     diagram.SetRandomContext(context, RandomGenerator(s.random_seed))
-    ApplySimulatorConfig(SimulatorConfig(integration_scheme=s.integrator.scheme, max_step_size=s.integrator.max_step,
-                                         accuracy=s.integrator.accuracy, use_error_control=True,
-                                         publish_every_time_step=False), simulator)
+    ApplySimulatorConfig(s.simulator, simulator)
     plant_context = plant.GetMyMutableContextFromRoot(context)
     for joint, angle in zip(robot.joints, q0):
         joint.set_angle(plant_context, angle)

@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.build import add_scenario, build_diagram, simulate
@@ -100,8 +101,8 @@ def test_free_floating_motion_conserves_momentum_and_keeps_residuals_quiet(conta
     s = contact_scenario("paper_robot", q0, "link7", [0, 0, 0], duration=2.0)
     s = dataclasses.replace(s, contacts=[], joint_targets_deg=targets, log_period=0.01,
                             base_control=dataclasses.replace(s.base_control, mode="none"),
-                            integrator=dataclasses.replace(s.integrator, scheme="runge_kutta5",
-                                                           accuracy=1e-8, max_step=0.01))
+                            simulator=SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-8,
+                                                      max_step_size=0.01))
     result = simulate(s)
     plant, robot = make_orbital_plant("paper_robot")
     context = plant.CreateDefaultContext()

@@ -3,7 +3,6 @@
 
 import ast
 import copy
-import dataclasses
 import math
 import typing
 from pathlib import Path
@@ -12,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.common.yaml import yaml_dump, yaml_load_data
 
+from diagrams.config.data import fields_of, is_list, unwrap_optional
 from diagrams.config.paths import parse_path
 from diagrams.config.scenario import Scenario, ScenarioError, load_scenario
 
@@ -53,11 +53,6 @@ def mutate(data, path, action, value, key):
     return data
 
 
-def _strip_optional(t):
-    args = [a for a in typing.get_args(t) if a is not type(None)]
-    return args[0] if typing.get_origin(t) is typing.Union and len(args) == 1 else t
-
-
 def _is_shown_key(key: str) -> bool:
     """How the loader shows a key it does not know: the name itself, or the string's repr."""
     if key.isidentifier():
@@ -88,19 +83,17 @@ def names_a_field(message: str) -> bool:
     except Exception:
         return False
     t = Scenario
-    for k, token in enumerate(tokens):
-        t = _strip_optional(t)
+    for token in tokens:
+        t = unwrap_optional(t)
         if isinstance(token, int):
-            if typing.get_origin(t) is not list:
+            if not is_list(t):
                 return False
             t = typing.get_args(t)[0]
             continue
-        fields = {f.name: f.type for f in dataclasses.fields(t)} if dataclasses.is_dataclass(t) else {}
+        fields = fields_of(t) or {}
         if token not in fields:
             return False
         t = fields[token]
-        if isinstance(t, str):  # a postponed annotation: resolve it in the schema's module
-            t = typing.get_type_hints(Scenario if k == 0 else t)[token]
     return True
 
 
@@ -113,6 +106,8 @@ def test_names_a_field_knows_the_schema():
     assert not names_a_field("contacts.end: must be finite")  # a list needs an index
     assert not names_a_field("the scenario is wrong: somewhere")
     assert names_a_field("joint_motions[0].'0': unknown field; allowed fields: joint, start")
+    assert names_a_field("simulator.max_step_size: must be > 0")  # a Drake config struct's field
+    assert not names_a_field("simulator.max_step: must be > 0")
     assert names_a_field("estimates[0].'.': unknown field; allowed fields: name, observer")  # CI, Dec 2026
     assert names_a_field("estimates[0].'a:b': unknown field; allowed fields: name, observer")
     assert not names_a_field("estimates[0].a b: unknown field; allowed fields: name")  # not how a key is shown

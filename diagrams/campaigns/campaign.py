@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
-from diagrams.config.scenario import Scenario, ScenarioError, _check, load_scenario, read_yaml, scenario_from_data
-from diagrams.config.paths import format_path, unwrap_optional, check_scenario_path, parse_path, set_path
+from diagrams.config.data import build_data, check_data
+from diagrams.config.scenario import Scenario, ScenarioError, load_scenario, read_yaml, scenario_from_data
+from diagrams.config.paths import check_scenario_path, format_path, parse_path, set_path
 
 
 class CampaignError(ScenarioError):
@@ -413,22 +414,6 @@ def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
 
 # -- loading -------------------------------------------------------------------------
 
-def _build(t, value):
-    """Dataclass ``t`` from data already checked by ``_check``."""
-    t = unwrap_optional(t)
-    if value is None:
-        return None
-    if dataclasses.is_dataclass(t):
-        hints = typing.get_type_hints(t)
-        return t(**{k: _build(hints[k], v) for k, v in value.items()})
-    if typing.get_origin(t) in (list, typing.List):
-        (inner,) = typing.get_args(t)
-        return [_build(inner, v) for v in value]
-    if t is float:
-        return float(value)
-    return value
-
-
 @dataclasses.dataclass
 class LoadedCampaign:
     """A validated campaign, its base scenario and every case."""
@@ -462,13 +447,8 @@ def load_campaign(filename: str | Path | None = None, *, data: str | None = None
         raw = raw | overrides
         # The store keeps the campaign as text: keep the overridden one.
         data = json.dumps(raw)
-    try:
-        _check(raw, Campaign, "")
-    except CampaignError:
-        raise
-    except ScenarioError as e:
-        raise CampaignError(str(e)) from None
-    campaign = _build(Campaign, raw)
+    check_data(raw, Campaign, "", CampaignError)
+    campaign = build_data(Campaign, raw)
     base, base_raw = _load_base(campaign, base_dir)
     _validate(campaign, base)
     cases = expand(campaign, base, base_raw)

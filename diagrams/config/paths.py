@@ -10,10 +10,10 @@ their parameters (``diagrams.campaigns.campaign``), the command line for its
 from __future__ import annotations
 
 import copy
-import dataclasses
 import re
 import typing
 
+from diagrams.config.data import fields_of, is_list, to_data, unwrap_optional
 from diagrams.config.scenario import Scenario, ScenarioError, scenario_from_data
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -46,12 +46,6 @@ def format_path(tokens) -> str:
     return out
 
 
-def unwrap_optional(t):
-    if typing.get_origin(t) is typing.Union:
-        (t,) = [a for a in typing.get_args(t) if a is not type(None)]
-    return t
-
-
 def check_scenario_path(tokens, base: Scenario, where: str, error=ScenarioError):
     """Check a path against the Scenario dataclasses and the base scenario's list
     lengths; return the field's type. ``error`` (a ``ScenarioError``) at ``where`` if not."""
@@ -60,16 +54,15 @@ def check_scenario_path(tokens, base: Scenario, where: str, error=ScenarioError)
         t = unwrap_optional(t)
         here = format_path(tokens[:k]) or "scenario"
         if isinstance(token, str):
-            if not dataclasses.is_dataclass(t):
+            fields = fields_of(t)
+            if fields is None:
                 raise error(f"{where}: {here} is not a mapping; it has no field {token!r}")
-            hints = typing.get_type_hints(t)
-            if token not in hints:
-                raise error(f"{where}: unknown field {token!r} in {here}; allowed: "
-                                    f"{', '.join(f.name for f in dataclasses.fields(t))}")
-            t = hints[token]
+            if token not in fields:
+                raise error(f"{where}: unknown field {token!r} in {here}; allowed: {', '.join(fields)}")
+            t = fields[token]
             obj = getattr(obj, token) if obj is not None else None
         else:
-            if typing.get_origin(t) not in (list, typing.List):
+            if not is_list(t):
                 raise error(f"{where}: {here} is not a list; it cannot take index [{token}]")
             size = len(obj) if obj is not None else 0
             if token >= size:
@@ -78,15 +71,6 @@ def check_scenario_path(tokens, base: Scenario, where: str, error=ScenarioError)
             (t,) = typing.get_args(t)
             obj = obj[token]
     return unwrap_optional(t)
-
-
-def _raw(value):
-    """A dataclass value as plain YAML data."""
-    if dataclasses.is_dataclass(value):
-        return {k: _raw(v) for k, v in dataclasses.asdict(value).items()}
-    if isinstance(value, list):
-        return [_raw(v) for v in value]
-    return value
 
 
 def set_path(raw: dict, base: Scenario, tokens, value) -> None:
@@ -100,7 +84,7 @@ def set_path(raw: dict, base: Scenario, tokens, value) -> None:
     for token in tokens[:-1]:
         child_obj = (getattr(obj, token) if isinstance(token, str) else obj[token]) if obj is not None else None
         if isinstance(token, str) and (token not in node or node[token] is None):
-            node[token] = _raw(child_obj) if child_obj is not None else {}
+            node[token] = to_data(child_obj) if child_obj is not None else {}
         node, obj = node[token], child_obj
     last = tokens[-1]
     current = node.get(last) if isinstance(last, str) else node[last]

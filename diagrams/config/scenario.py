@@ -19,6 +19,9 @@ import typing
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_data
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+
+from diagrams.config.data import check_data, to_data
 
 from diagrams.systems.sensors import SENSOR_PRESETS, SensorParameters
 from observers import OBSERVER_KINDS, ObserverGains
@@ -245,13 +248,11 @@ FAULT_KINDS = ("camera_outage", "star_tracker_outage", "freeze", "spike", "nan",
 SENSOR_NAMES = ("gyro", "accelerometer", "joint_encoders", "joint_rates", "joint_torques", "camera", "star_tracker")
 
 
-@dataclasses.dataclass
-class IntegratorConfig:
-    """Passed to Drake's ``SimulatorConfig``."""
-
-    scheme: str = "runge_kutta3"
-    accuracy: float = 1e-6
-    max_step: float = 0.01  # s
+def default_simulator_config() -> SimulatorConfig:
+    """Drake's ``SimulatorConfig`` with our defaults: RK3 with error control, 1e-6 accuracy,
+    10 ms largest step (every run of the paper's figures uses these)."""
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.01, accuracy=1e-6,
+                           use_error_control=True)
 
 
 @dataclasses.dataclass
@@ -288,7 +289,7 @@ class Scenario:
     # End-effector impedance instead of the joint PD (None: joint PD)
     cartesian_impedance: typing.Optional[CartesianImpedanceConfig] = None
     model_error: typing.Optional[ModelErrorConfig] = None
-    integrator: IntegratorConfig = dataclasses.field(default_factory=IntegratorConfig)
+    simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
     contacts: typing.List[ContactConfig] = dataclasses.field(default_factory=list)
     observers: typing.List[ObserverConfig] = dataclasses.field(default_factory=list)
     estimates: typing.List[EstimateConfig] = dataclasses.field(default_factory=list)
@@ -296,70 +297,8 @@ class Scenario:
     isolator: typing.Optional[IsolatorConfig] = None
     faults: typing.List[FaultConfig] = dataclasses.field(default_factory=list)
 
-
-# -- structural check of raw YAML against the dataclasses ---------------------
-
-def _type_name(t) -> str:
-    if t is float:
-        return "a number"
-    if t is int:
-        return "an integer"
-    if t is str:
-        return "a string"
-    if t is bool:
-        return "a boolean"
-    if typing.get_origin(t) in (list, typing.List):
-        return f"a list of {_type_name(typing.get_args(t)[0]).split(' ', 1)[1]}s"
-    return "a mapping"
-
-
-def _check(value, t, path: str) -> None:
-    if t is typing.Any:  # a free value (campaign grids); its target field checks it later
-        return
-    if typing.get_origin(t) is typing.Union:
-        inner = [a for a in typing.get_args(t) if a is not type(None)]
-        if value is None:
-            return
-        (t,) = inner
-    if dataclasses.is_dataclass(t):
-        if not isinstance(value, dict):
-            raise ScenarioError(f"{path or 'scenario'}: expected a mapping with fields "
-                                f"{[f.name for f in dataclasses.fields(t)]}, got {value!r}")
-        hints = typing.get_type_hints(t)
-        for key, item in value.items():
-            if key not in hints:
-                shown = key if isinstance(key, str) and key.isidentifier() else repr(key)  # e.g. '' or 'a b'
-                raise ScenarioError(
-                    f"{path + '.' if path else ''}{shown}: unknown field; allowed fields: "
-                    f"{', '.join(f.name for f in dataclasses.fields(t))}")
-            _check(item, hints[key], f"{path + '.' if path else ''}{key}")
-    elif typing.get_origin(t) in (list, typing.List):
-        if not isinstance(value, list):
-            raise ScenarioError(f"{path}: expected {_type_name(t)}, got {value!r}")
-        (inner,) = typing.get_args(t)
-        for i, item in enumerate(value):
-            _check(item, inner, f"{path}[{i}]")
-    elif t is float:
-        if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string; so does Drake's loader
-            try:
-                value = float(value)
-            except ValueError:
-                raise ScenarioError(f"{path}: expected a number, got {value!r}") from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{path}: expected a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ScenarioError(f"{path}: must be finite, got {value!r}")
-    elif t is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{path}: expected an integer, got {value!r}")
-    elif t is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"{path}: expected true or false, got {value!r}")
-    elif t is str:
-        if not isinstance(value, str):
-            raise ScenarioError(f"{path}: expected a string, got {value!r}")
-    else:  # pragma: no cover - a schema type this checker does not know
-        raise TypeError(f"unsupported schema type {t!r} at {path}")
+    def __eq__(self, other) -> bool:  # by value: Drake's SimulatorConfig alone compares by identity
+        return isinstance(other, Scenario) and to_data(self) == to_data(other)
 
 
 def read_yaml(filename, data, what: str = "scenario", error=ScenarioError):
@@ -386,7 +325,7 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
 def scenario_from_data(raw) -> Scenario:
     """Check and load a scenario from parsed YAML data (what ``load_scenario`` parses).
 
-    ``_check`` first, for messages that name the field; then Drake's public
+    ``check_data`` first, for messages that name the field; then Drake's public
     ``yaml_load_typed`` (strict: no YAML key without a schema field) on the
     data written back as text, over defaults that hold the sensor preset.
     The text is JSON (a subset of YAML, and written 10 times faster than
@@ -399,7 +338,12 @@ def scenario_from_data(raw) -> Scenario:
 
     if raw is None:  # an empty document: every field at its default
         raw = {}
-    _check(raw, Scenario, "")
+    if isinstance(raw, dict) and "integrator" in raw:  # the schema before Drake's SimulatorConfig
+        raise ScenarioError(
+            "integrator: replaced by simulator, Drake's SimulatorConfig (integration_scheme, max_step_size, "
+            "accuracy, use_error_control); e.g. simulator: {integration_scheme: runge_kutta3, "
+            "max_step_size: 0.01, accuracy: 1.0e-6}")
+    check_data(raw, Scenario, "", ScenarioError)
     preset = raw.get("sensors", "ideal")
     if preset not in SENSOR_PRESETS:
         raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {preset!r}")
@@ -624,12 +568,16 @@ def validate_scenario(s: Scenario) -> None:
     _positive(s.base_control.frequency_hz, "base_control.frequency_hz", "Hz")
     _positive(s.base_control.damping_ratio, "base_control.damping_ratio", "-")
     _non_negative(s.base_control.cm_frequency_hz, "base_control.cm_frequency_hz")
-    schemes = ("runge_kutta2", "runge_kutta3", "runge_kutta5", "bogacki_shampine3",
-               "radau3", "implicit_euler")
-    if s.integrator.scheme not in schemes:
-        raise ScenarioError(f"integrator.scheme: must be one of {', '.join(schemes)}; got {s.integrator.scheme!r}")
-    _positive(s.integrator.accuracy, "integrator.accuracy", "-")
-    _positive(s.integrator.max_step, "integrator.max_step", "s")
+    sim = s.simulator
+    if sim.integration_scheme not in GetIntegrationSchemes():
+        raise ScenarioError(f"simulator.integration_scheme: must be one of {', '.join(GetIntegrationSchemes())}; "
+                            f"got {sim.integration_scheme!r}")
+    _positive(sim.accuracy, "simulator.accuracy", "-")
+    _positive(sim.max_step_size, "simulator.max_step_size", "s")
+    if sim.start_time != 0:
+        raise ScenarioError(f"simulator.start_time: must be 0 (a scenario's times count from its start); "
+                            f"got {sim.start_time!r}")
+    _non_negative(sim.target_realtime_rate, "simulator.target_realtime_rate")
 
     def body_ok(name, path):
         if name not in bodies:
