@@ -16,7 +16,8 @@ import numpy as np
 
 from diagrams.build import simulate
 from diagrams.views.outputs import compute_metrics
-from diagrams.config.scenario import FaultConfig, load_scenario
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import FaultConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTAGE, NAN = (1.5, 4.5), (2.3, 2.35)

@@ -61,7 +61,8 @@ def spread(values) -> dict:
 def real_time_factors(repeats: int) -> tuple[dict, float]:
     """The real-time factors, and what one Python block computing nothing costs per sample (us)."""
     from diagrams.build import build_diagram, make_simulator
-    from diagrams.config.scenario import SENSOR_PRESETS, load_scenario
+    from diagrams.config.loading import load_scenario
+    from diagrams.config.scenario import SENSOR_PRESETS
 
     full = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
     variants = {

@@ -55,7 +55,9 @@ from diagrams.systems.controllers import (
 from diagrams.systems.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
 from diagrams.systems.measurements import FreeFloatingStateSensor
 from diagrams.systems.robot import add_orbital_plant, make_model_plant
-from diagrams.config.scenario import Scenario, ScenarioError, sensor_faults, sensor_parameters, validate_scenario
+from diagrams.config.resolve import sensor_faults, sensor_parameters
+from diagrams.config.scenario import Scenario, ScenarioError
+from diagrams.config.validation import validate_scenario
 from diagrams.systems.trajectories import SampledJointReference, TrapezoidalMove
 from observers import OBSERVER_KINDS, FreeFloatingDynamics
 from observers.contacts.detector import ContactDetector

@@ -20,13 +20,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from diagrams.config.scenario import ScenarioError, load_scenario
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import ScenarioError
 
 
 
 def _load(path, overrides=()):
     """The scenario at ``path`` with the ``--set`` overrides, or None after printing what is wrong."""
-    from diagrams.config.scenario import read_yaml
+    from diagrams.config.loading import read_yaml
     from diagrams.config.paths import apply_overrides
 
     try:

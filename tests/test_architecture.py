@@ -107,7 +107,7 @@ def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams()
     import numpy as np
 
     from diagrams.build import build_diagram, make_simulator
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     base = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
     scenarios = [dataclasses.replace(base, random_seed=seed, duration=3.7) for seed in (0, 1)]

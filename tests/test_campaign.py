@@ -22,7 +22,8 @@ from diagrams import cli
 from diagrams.campaigns.campaign import CampaignError, load_campaign
 from diagrams.campaigns.runner import run_campaign
 from diagrams.campaigns.store import ResultsStore
-from diagrams.config.scenario import Scenario, ScenarioError, scenario_from_data
+from diagrams.config.loading import scenario_from_data
+from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.systems.sensors import SENSOR_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -120,7 +120,7 @@ def test_a_failure_while_running_is_one_line_and_exit_4(tmp_path, monkeypatch, c
 
 def test_set_overrides_a_field_checked_like_the_file(tmp_path, capsys):
     from diagrams import cli
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
     from diagrams.config.paths import apply_overrides
     from pydrake.common.yaml import yaml_load_data
 

@@ -7,7 +7,7 @@ import pytest
 
 from diagrams.build import simulate
 from diagrams.views.outputs import compute_metrics, contact_windows, estimate_time_constant
-from diagrams.config.scenario import load_scenario
+from diagrams.config.loading import load_scenario
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 

@@ -11,7 +11,8 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from diagrams.build import simulate
 from diagrams.views.outputs import compute_metrics
-from diagrams.config.scenario import JointMotionConfig, load_scenario
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import JointMotionConfig
 from observers.contacts.detector import ContactDetector
 
 H = 0.005

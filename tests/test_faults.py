@@ -7,7 +7,9 @@ import pytest
 
 from diagrams.build import simulate
 from diagrams.views.outputs import compute_metrics
-from diagrams.config.scenario import FaultConfig, ScenarioError, load_scenario, sensor_parameters
+from diagrams.config.loading import load_scenario
+from diagrams.config.resolve import sensor_parameters
+from diagrams.config.scenario import FaultConfig, ScenarioError
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 OUTAGE = (1.5, 4.5)  # 3 s, spanning the contact at 2.5-3.5 s

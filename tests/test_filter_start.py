@@ -16,7 +16,7 @@ from diagrams.systems.measurement_chain import add_measurement_chain
 from diagrams.systems.measurements import FreeFloatingStateSensor
 from diagrams.views.outputs import filter_metrics
 from diagrams.systems.robot import add_orbital_plant
-from diagrams.config.scenario import load_scenario
+from diagrams.config.loading import load_scenario
 from diagrams.systems.trajectories import SampledJointReference
 from observers import FreeFloatingDynamics
 from observers.filters.base_velocity_kalman import (

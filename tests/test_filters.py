@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from diagrams.build import simulate
-from diagrams.config.scenario import load_scenario
+from diagrams.config.loading import load_scenario
 from observers.quaternions import attitude_error, rotation_matrix
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"

@@ -10,8 +10,8 @@ from diagrams.build import build_diagram, simulate
 from diagrams.campaigns.surface_contacts import surface_contact
 from diagrams.views.outputs import compute_metrics
 from diagrams.systems.robot import add_orbital_plant
-from diagrams.config.scenario import (ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig,
-                               Scenario, load_scenario)
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig, Scenario
 from observers import FreeFloatingDynamics, ObserverGains
 from observers.contacts.isolation import ContactLocator
 from observers.dynamics import contact_map

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.build import build_diagram, make_simulator
-from diagrams.config.scenario import load_scenario
+from diagrams.config.loading import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "long_run_10min.yaml"
 

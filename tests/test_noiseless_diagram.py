@@ -196,7 +196,7 @@ def test_an_estimate_whose_map_is_rank_deficient_is_flagged_not_valid():
     from pathlib import Path
 
     from diagrams.views.outputs import compute_metrics
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     text = (Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "smoke.yaml").read_text() + (
         "  - {name: bj_link1, observer: base_joints, residuals: decoupled, body: link1, point: [0, 0, 0.1]}\n"
@@ -217,7 +217,7 @@ def test_an_estimate_away_from_the_contact_is_scored_against_the_moment_about_it
 
     from diagrams.views.analysis import true_wrench_about
     from diagrams.views.outputs import compute_metrics
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     text = (Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "smoke.yaml").read_text() + (
         "  - {name: away, observer: base_joints, residuals: all, body: link7, point: [0.1, 0, 0]}\n")

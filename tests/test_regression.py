@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.build import simulate
-from diagrams.config.scenario import load_scenario
+from diagrams.config.loading import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from diagrams.config.scenario import Scenario, ScenarioError, load_scenario
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.systems.sensors import ideal_sensors
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"

@@ -13,7 +13,8 @@ from pydrake.common.yaml import yaml_dump, yaml_load_data
 
 from diagrams.config.data import fields_of, is_list, unwrap_optional
 from diagrams.config.paths import parse_path
-from diagrams.config.scenario import Scenario, ScenarioError, load_scenario
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import Scenario, ScenarioError
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "diagrams" / "scenarios").glob("*.yaml")) + sorted(
     (Path(__file__).resolve().parents[1] / "diagrams" / "campaigns" / "scenarios").glob("*.yaml"))

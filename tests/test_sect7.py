@@ -13,7 +13,8 @@ from diagrams.systems.contact_forces import JointTorqueError
 from diagrams.views.analysis import true_wrench_in_frame
 from diagrams.views.outputs import compute_metrics
 from diagrams.systems.robot import make_orbital_plant
-from diagrams.config.scenario import ScenarioError, load_scenario, with_contacts_moved
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import ScenarioError, with_contacts_moved
 from models import chain
 from observers import FreeFloatingDynamics
 from observers.dynamics import contact_map

@@ -120,7 +120,7 @@ def test_white_gaussian_sampler_standard_deviation():
 
 def test_same_seed_same_numbers_other_seed_other_numbers():
     from diagrams.build import simulate
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     s = load_scenario("diagrams/scenarios/paper_fig3_fig4.yaml")
     s = dataclasses.replace(s, duration=0.4, contacts=[])

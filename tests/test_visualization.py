@@ -77,7 +77,7 @@ def test_live_view_from_the_command_line(tmp_path):
 @pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed (Debian: apt-get install graphviz); "
                                                          ".ci/run installs it")
 def test_diagram_picture_names_every_observer_and_estimator(tmp_path):
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     scenario = ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"
     out = tmp_path / "diagram.svg"
@@ -115,7 +115,7 @@ def test_every_plot_function_writes_a_png(tmp_path):
         plot_isolation_scatter,
         plot_residuals,
     )
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
     s.duration = 3.6

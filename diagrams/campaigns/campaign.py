@@ -37,7 +37,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
 from diagrams.config.data import build_data, check_data
-from diagrams.config.scenario import Scenario, ScenarioError, load_scenario, read_yaml, scenario_from_data
+from diagrams.config.loading import load_scenario, read_yaml, scenario_from_data
+from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.config.paths import check_scenario_path, format_path, parse_path, set_path
 
 

@@ -67,7 +67,7 @@ def run_case(payload: dict) -> dict:
     """
     from diagrams.build import simulate
     from diagrams.views.outputs import compute_metrics
-    from diagrams.config.scenario import scenario_from_data
+    from diagrams.config.loading import scenario_from_data
 
     start = time.perf_counter()
     result = {"case_id": payload["case_id"], "worker": f"{socket.gethostname()}:{os.getpid()}"}

@@ -14,7 +14,8 @@ import re
 import typing
 
 from diagrams.config.data import fields_of, is_list, to_data, unwrap_optional
-from diagrams.config.scenario import Scenario, ScenarioError, scenario_from_data
+from diagrams.config.loading import scenario_from_data
+from diagrams.config.scenario import Scenario, ScenarioError
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _INDEX = re.compile(r"\[(\d+)\]")

@@ -38,13 +38,8 @@ from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from diagrams.systems.measurements import FreeFloatingStateSensor
-from diagrams.config.scenario import (
-    Scenario,
-    attitude_filter_parameters,
-    kalman_filter_parameters,
-    sensor_faults,
-    sensor_parameters,
-)
+from diagrams.config.resolve import attitude_filter_parameters, kalman_filter_parameters, sensor_faults, sensor_parameters
+from diagrams.config.scenario import Scenario
 from diagrams.systems.sensors import (
     FrozenSensorMonitor,
     ImuNoise,

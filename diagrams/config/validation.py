@@ -1,0 +1,321 @@
+"""The semantic checks of a loaded scenario: ranges, units, names that must exist in the
+model, times inside the run, a consistent detector and isolator. Every message starts with
+the path of the field (``contacts[0].end: ...``)."""
+
+from __future__ import annotations
+
+import math
+
+from pydrake.systems.analysis import GetIntegrationSchemes
+
+from diagrams.config.resolve import (attitude_filter_parameters, filter_start_covariance, kalman_filter_parameters,
+                                     sensor_parameters)
+from diagrams.config.scenario import (
+    ATTITUDE_SOURCES,
+    BASE_VELOCITY_SOURCES,
+    CONTACT_FRAMES,
+    CONTACT_PROFILES,
+    ESTIMATE_FRAMES,
+    FAULT_KINDS,
+    SENSOR_NAMES,
+    DetectorConfig,
+    Scenario,
+    ScenarioError,
+)
+from diagrams.systems.sensors import SENSOR_PRESETS
+from observers import OBSERVER_KINDS
+from observers.filters.kalman import FILTER_INITIALIZATIONS
+from observers.momentum.wrench_estimator import RESIDUAL_SETS
+
+
+def _validate_sensors(s: Scenario) -> None:
+    sp = sensor_parameters(s)
+    for name in ("gyro", "accelerometer"):
+        imu = getattr(sp, name)
+        for field in ("white_noise", "bias_random_walk"):
+            _non_negative(getattr(imu, field), f"sensor_parameters.{name}.{field}")
+        _vector3(imu.initial_bias, f"sensor_parameters.{name}.initial_bias")
+    for name in ("joint_encoders", "joint_rates", "joint_torques"):
+        _non_negative(getattr(sp, name).sigma, f"sensor_parameters.{name}.sigma")
+    for name in ("camera", "star_tracker"):
+        c = getattr(sp, name)
+        _positive(c.rate, f"sensor_parameters.{name}.rate", "Hz")
+        if s.sample_rate > 0 and c.rate > s.sample_rate:
+            raise ScenarioError(f"sensor_parameters.{name}.rate: {c.rate} Hz is above the sample rate "
+                                f"({s.sample_rate} Hz) of the filters that read it")
+        _non_negative(c.sigma, f"sensor_parameters.{name}.sigma")
+        _positive(c.correlation_time, f"sensor_parameters.{name}.correlation_time", "s")
+    _vector3(sp.camera.target_position, "sensor_parameters.camera.target_position")
+
+    if s.base_velocity not in BASE_VELOCITY_SOURCES:
+        raise ScenarioError(f"base_velocity: must be one of {', '.join(BASE_VELOCITY_SOURCES)}; got {s.base_velocity!r}")
+    if s.attitude not in ATTITUDE_SOURCES:
+        raise ScenarioError(f"attitude: must be one of {', '.join(ATTITUDE_SOURCES)}; got {s.attitude!r}")
+    _non_negative(s.base_velocity_white_noise, "base_velocity_white_noise")
+    if s.sample_rate == 0:
+        noisy = sp != SENSOR_PRESETS["ideal"]()
+        if noisy or s.base_velocity != "truth" or s.attitude != "truth" or s.joint_motions:
+            raise ScenarioError("sample_rate: 0 (continuous) needs sensors: ideal, base_velocity: truth, "
+                                "attitude: truth and no joint_motions; set a sample rate")
+    filters = []
+    if s.base_velocity == "kalman":
+        filters.append(("kalman_filter", kalman_filter_parameters(s),
+                        {"camera_sigma": "camera.sigma", "accelerometer_white_noise": "accelerometer.white_noise"}))
+    if s.attitude == "mekf":
+        filters.append(("attitude_filter", attitude_filter_parameters(s),
+                        {"star_tracker_sigma": "star_tracker.sigma", "gyro_white_noise": "gyro.white_noise"}))
+    for name, params, from_sensors in filters:
+        config = getattr(s, name)
+        if config.initialization not in FILTER_INITIALIZATIONS:
+            raise ScenarioError(f"{name}.initialization: must be one of {', '.join(FILTER_INITIALIZATIONS)}; "
+                                f"got {config.initialization!r}")
+        for field, source in from_sensors.items():
+            if not getattr(params, field) > 0:
+                raise ScenarioError(f"{name}.{field}: the filter needs a positive noise level and "
+                                    f"sensor_parameters.{source} is {getattr(params, field)}; set {name}.{field}")
+        try:
+            params.validate()
+            if config.initialization == "converged":  # fails here if there is no steady state (and is cached)
+                filter_start_covariance(s, name)
+        except ValueError as e:
+            raise ScenarioError(str(e)) from None
+
+
+def _non_negative(value, path: str) -> None:
+    if not math.isfinite(value) or value < 0:
+        raise ScenarioError(f"{path}: must be >= 0, got {value!r}")
+
+
+def _vector3(value, path: str) -> None:
+    if len(value) != 3:
+        raise ScenarioError(f"{path}: expected 3 numbers, got {len(value)}")
+
+
+def _positive(value, path: str, unit: str) -> None:
+    if not math.isfinite(value) or value <= 0:
+        raise ScenarioError(f"{path}: must be a positive number ({unit}), got {value!r}")
+
+
+def validate_scenario(s: Scenario) -> None:
+    """Check a scenario against the model and itself; raise ``ScenarioError``."""
+    from diagrams.systems.robot import robot_summary  # the model is needed for names and sizes
+
+    try:
+        summary = robot_summary(s.model)
+    except ValueError as e:
+        raise ScenarioError(f"model: {e}") from None
+    n, bodies = summary.num_joints, summary.body_names
+
+    _positive(s.duration, "duration", "s")
+    if s.sample_rate < 0 or not math.isfinite(s.sample_rate):
+        raise ScenarioError(f"sample_rate: must be >= 0 Hz (0 = continuous), got {s.sample_rate!r}")
+    _positive(s.log_period, "log_period", "s")
+    if s.random_seed < 0:
+        raise ScenarioError(f"random_seed: must be >= 0, got {s.random_seed}")
+    if len(s.initial_joint_positions_deg) != n:
+        raise ScenarioError(f"initial_joint_positions_deg: model {s.model!r} has {n} joints, "
+                            f"got {len(s.initial_joint_positions_deg)} values")
+    for name in ("initial_joint_velocities_deg", "joint_targets_deg"):
+        value = getattr(s, name)
+        if value and len(value) != n:
+            raise ScenarioError(f"{name}: model {s.model!r} has {n} joints, got {len(value)} "
+                                "values (or leave it empty)")
+    _vector3(s.initial_base_angular_velocity, "initial_base_angular_velocity")
+    _vector3(s.initial_base_linear_velocity, "initial_base_linear_velocity")
+    for i, m in enumerate(s.joint_motions):
+        path = f"joint_motions[{i}]"
+        if not 1 <= m.joint <= n:
+            raise ScenarioError(f"{path}.joint: must be a joint number from 1 to {n}, got {m.joint}")
+        if m.start < 0:
+            raise ScenarioError(f"{path}.start: must be >= 0 s, got {m.start}")
+        _positive(m.max_velocity_deg, f"{path}.max_velocity_deg", "deg/s")
+        _positive(m.acceleration_deg, f"{path}.acceleration_deg", "deg/s^2")
+        _non_negative(m.repeat_every, f"{path}.repeat_every")
+        from diagrams.systems.trajectories import TrapezoidalMove
+
+        try:
+            once = TrapezoidalMove(0, 0.0, math.radians(m.displacement_deg), math.radians(m.max_velocity_deg),
+                                   math.radians(m.acceleration_deg))
+        except (ValueError, OverflowError) as e:  # a profile too extreme to time (e.g. 1e-195 deg/s^2)
+            raise ScenarioError(f"{path}.acceleration_deg: no trapezoidal profile with "
+                                f"{m.max_velocity_deg} deg/s and {m.acceleration_deg} deg/s^2: {e}") from None
+        if m.repeat_every > 0:
+            if m.repeat_every < once.end:
+                raise ScenarioError(f"{path}.repeat_every: {m.repeat_every} s is shorter than one move ({once.end:.3f} s)")
+    _validate_sensors(s)
+    sizes = {"gyro": 3, "accelerometer": 3, "joint_encoders": n, "joint_rates": n, "joint_torques": n,
+             "camera": 3, "star_tracker": 4}
+    for i, f in enumerate(s.faults):
+        path = f"faults[{i}]"
+        if f.kind not in FAULT_KINDS:
+            raise ScenarioError(f"{path}.kind: must be one of {', '.join(FAULT_KINDS)}; got {f.kind!r}")
+        if not 0 <= f.start < f.end <= s.duration:
+            raise ScenarioError(f"{path}.end: the window [{f.start}, {f.end}) s must lie in the run (0 to {s.duration} s)")
+        if s.sample_rate <= 0:
+            raise ScenarioError(f"{path}: sensor faults need sampled sensors (sample_rate > 0)")
+        if f.kind.endswith("_outage"):
+            continue
+        if f.sensor not in SENSOR_NAMES:
+            raise ScenarioError(f"{path}.sensor: must be one of {', '.join(SENSOR_NAMES)}; got {f.sensor!r}")
+        if not -1 <= f.channel < sizes[f.sensor]:
+            raise ScenarioError(f"{path}.channel: {f.sensor} has channels 0 to {sizes[f.sensor] - 1} (-1: all); got {f.channel}")
+        if f.sensor == "joint_torques" and f.kind == "freeze":
+            raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, nan or spike")
+    _validate_sect7(s, n)
+    _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
+    _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
+    if s.base_control.mode not in ("attitude_pd", "none"):
+        raise ScenarioError(f"base_control.mode: must be one of attitude_pd, none; got {s.base_control.mode!r}")
+    _positive(s.base_control.frequency_hz, "base_control.frequency_hz", "Hz")
+    _positive(s.base_control.damping_ratio, "base_control.damping_ratio", "-")
+    _non_negative(s.base_control.cm_frequency_hz, "base_control.cm_frequency_hz")
+    sim = s.simulator
+    if sim.integration_scheme not in GetIntegrationSchemes():
+        raise ScenarioError(f"simulator.integration_scheme: must be one of {', '.join(GetIntegrationSchemes())}; "
+                            f"got {sim.integration_scheme!r}")
+    _positive(sim.accuracy, "simulator.accuracy", "-")
+    _positive(sim.max_step_size, "simulator.max_step_size", "s")
+    if sim.start_time != 0:
+        raise ScenarioError(f"simulator.start_time: must be 0 (a scenario's times count from its start); "
+                            f"got {sim.start_time!r}")
+    _non_negative(sim.target_realtime_rate, "simulator.target_realtime_rate")
+
+    def body_ok(name, path):
+        if name not in bodies:
+            raise ScenarioError(f"{path}: unknown body {name!r}; bodies of {s.model!r}: {', '.join(bodies)}")
+
+    for i, c in enumerate(s.contacts):
+        path = f"contacts[{i}]"
+        body_ok(c.body, f"{path}.body")
+        if c.frame not in CONTACT_FRAMES:
+            raise ScenarioError(f"{path}.frame: must be one of {', '.join(CONTACT_FRAMES)}; got {c.frame!r}")
+        if c.profile not in CONTACT_PROFILES:
+            raise ScenarioError(f"{path}.profile: must be one of {', '.join(CONTACT_PROFILES)}; got {c.profile!r}")
+        for field in ("point", "force", "torque"):
+            _vector3(getattr(c, field), f"{path}.{field}")
+        if c.start < 0:
+            raise ScenarioError(f"{path}.start: {c.start} s is before the start of the run (0 s)")
+        if c.end <= c.start:
+            raise ScenarioError(f"{path}.end: {c.end} s must be after start ({c.start} s)")
+        if c.end > s.duration:
+            raise ScenarioError(f"{path}.end: {c.end} s is after the end of the run (duration {s.duration} s)")
+
+    names = set()
+    for i, o in enumerate(s.observers):
+        path = f"observers[{i}]"
+        if not o.name:
+            raise ScenarioError(f"{path}.name: every observer needs a name")
+        if o.name in names:
+            raise ScenarioError(f"{path}.name: {o.name!r} is used twice")
+        names.add(o.name)
+        if o.kind not in OBSERVER_KINDS:
+            raise ScenarioError(f"{path}.kind: must be one of {', '.join(OBSERVER_KINDS)}; got {o.kind!r}")
+        try:
+            o.gains.validate(f"{path}.gains")
+        except ValueError as e:
+            raise ScenarioError(str(e)) from None
+
+    estimate_names = set()
+    for i, e in enumerate(s.estimates):
+        path = f"estimates[{i}]"
+        if not e.name:
+            raise ScenarioError(f"{path}.name: every estimate needs a name")
+        if e.name in estimate_names or e.name in names:
+            raise ScenarioError(f"{path}.name: {e.name!r} is used twice")
+        estimate_names.add(e.name)
+        if e.observer not in names:
+            raise ScenarioError(f"{path}.observer: unknown observer {e.observer!r}; observers: "
+                                f"{', '.join(sorted(names)) or '(none)'}")
+        if e.residuals not in RESIDUAL_SETS:
+            raise ScenarioError(f"{path}.residuals: must be one of {', '.join(RESIDUAL_SETS)}; got {e.residuals!r}")
+        body_ok(e.body, f"{path}.body")
+        _vector3(e.point, f"{path}.point")
+        if e.frame not in ESTIMATE_FRAMES:
+            raise ScenarioError(f"{path}.frame: must be one of {', '.join(ESTIMATE_FRAMES)}; got {e.frame!r}")
+        if not (math.isfinite(e.max_condition) and e.max_condition >= 1):
+            raise ScenarioError(f"{path}.max_condition: must be a finite number >= 1, got {e.max_condition!r}")
+    _validate_detection(s, names, n)
+
+
+def _validate_sect7(s: Scenario, n: int) -> None:
+    """``dynamics_period``, ``cartesian_impedance`` and ``model_error``."""
+    from observers.sampling import check_dynamics_period
+
+    try:
+        check_dynamics_period(s.dynamics_period, 1.0 / s.sample_rate if s.sample_rate > 0 else 0.0)
+    except ValueError as e:
+        raise ScenarioError(f"dynamics_period: {e}") from None
+    if s.cartesian_impedance is not None:
+        _positive(s.cartesian_impedance.frequency_hz, "cartesian_impedance.frequency_hz", "Hz")
+        _positive(s.cartesian_impedance.damping_ratio, "cartesian_impedance.damping_ratio", "-")
+        if s.joint_motions:
+            raise ScenarioError("cartesian_impedance: holds the initial end-effector position; "
+                                "it cannot follow joint_motions (remove one of them)")
+    e = s.model_error
+    if e is None:
+        return
+    for name in ("mass_scale", "inertia_scale"):
+        values = getattr(e, name)
+        if values and len(values) != n:
+            raise ScenarioError(f"model_error.{name}: model {s.model!r} has {n} links, got {len(values)} "
+                                "values (or leave it empty)")
+        for i, v in enumerate(values):
+            if not v > 0:
+                raise ScenarioError(f"model_error.{name}[{i}]: must be a positive factor, got {v!r}")
+    _vector3(e.com_offset, "model_error.com_offset")
+    _non_negative(e.joint_torque_error.gravity_fraction, "model_error.joint_torque_error.gravity_fraction")
+    _vector3(e.joint_torque_error.gravity, "model_error.joint_torque_error.gravity")
+
+
+def _check_calibration_window(s: Scenario, d: DetectorConfig, why: str) -> None:
+    if not 0 <= d.calibration_start < d.calibration_end <= s.duration:
+        raise ScenarioError(f"detector.calibration_end: the window [{d.calibration_start}, {d.calibration_end}) s "
+                            f"must lie in the run (0 to {s.duration} s)")
+    for i, c in enumerate(s.contacts):
+        if c.start < d.calibration_end and c.end > d.calibration_start:
+            raise ScenarioError(f"detector.calibration_end: the calibration window overlaps contacts[{i}] "
+                                f"({c.start} to {c.end} s); {why}")
+
+
+def _validate_detection(s: Scenario, observer_names, n: int) -> None:
+    d, iso = s.detector, s.isolator
+    if iso is not None and d is None:
+        raise ScenarioError("isolator: needs a detector (it runs once a contact is detected)")
+    if d is None:
+        return
+    if s.sample_rate <= 0:
+        raise ScenarioError("detector: needs a sample rate (sample_rate > 0)")
+    if d.observer not in observer_names:
+        raise ScenarioError(f"detector.observer: unknown observer {d.observer!r}; observers: "
+                            f"{', '.join(sorted(observer_names)) or '(none)'}")
+    if d.channels not in ("decoupled", "all"):
+        raise ScenarioError(f"detector.channels: must be one of decoupled, all; got {d.channels!r}")
+    _positive(d.threshold_multiple, "detector.threshold_multiple", "-")
+    _non_negative(d.min_duration, "detector.min_duration")
+    if not 0 < d.release_fraction < 1:
+        raise ScenarioError(f"detector.release_fraction: must be in (0, 1), got {d.release_fraction}")
+    if d.thresholds:
+        if len(d.thresholds) != 6 + n:
+            raise ScenarioError(f"detector.thresholds: expected {6 + n} values (force, moment, joints), "
+                                f"got {len(d.thresholds)}")
+        if any(not t > 0 for t in d.thresholds[3 if d.channels == "decoupled" else 0:]):
+            raise ScenarioError("detector.thresholds: must be positive on the monitored channels")
+    else:
+        _check_calibration_window(s, d, "it must be contact-free")
+    if iso is not None:
+        from observers.contacts.isolation import METHODS
+
+        if iso.method not in METHODS:
+            raise ScenarioError(f"isolator.method: must be one of {', '.join(METHODS)}; got {iso.method!r}")
+        _non_negative(iso.settling_time_constants, "isolator.settling_time_constants")
+        _positive(iso.period, "isolator.period", "s")
+        if iso.period < 1.0 / s.sample_rate - 1e-12:
+            raise ScenarioError(f"isolator.period: must be at least the sample period {1.0 / s.sample_rate} s, "
+                                f"got {iso.period}")
+        _non_negative(iso.ambiguity_margin, "isolator.ambiguity_margin")
+        if not 0 < iso.fit_quantile < 1:
+            raise ScenarioError(f"isolator.fit_quantile: must be in (0, 1), got {iso.fit_quantile}")
+        _positive(iso.max_condition, "isolator.max_condition", "-")
+        # The isolator measures the residual noise in the detector's calibration window, even with
+        # given thresholds.
+        _check_calibration_window(s, d, "the isolator needs it contact-free to measure the noise")
