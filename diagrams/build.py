@@ -1,6 +1,9 @@
 """Build and simulate the diagram a scenario describes.
 
-``build_diagram(scenario)`` wires, in one ``DiagramBuilder``:
+``build_diagram(scenario)`` validates the scenario, resolves it once into
+per-subsystem configs (``diagrams.config.resolve``) and wires, in one
+``DiagramBuilder``, each subsystem from its own config with its ``apply_*``
+function:
 
 - the continuous plant of the robot with gravity off (``diagrams.systems.robot``);
 - the measurements (``diagrams.systems.measurement_chain``): with
@@ -11,13 +14,14 @@
   about the initial angles, or (``cartesian_impedance``) the end-effector
   impedance of Sect. 7, and a base attitude PD with zero base force or
   (``base_control.cm_frequency_hz``) a base force holding the system CM
-  (``diagrams.systems.controllers``); their commands are the base actuation the
+  (``diagrams.systems.control``); their commands are the base actuation the
   observers read, and the joint torque sensors measure the joint command;
 - the contact force sources, into the plant's applied spatial force port,
   and the unmodelled joint torques of ``model_error.joint_torque_error``;
 - every observer and wrench estimator of the scenario (on a perturbed copy
   of the model when ``model_error`` changes the inertial data), and the
-  contact detector and isolator if the scenario has them;
+  contact detector and isolator if the scenario has them
+  (``diagrams.systems.observer_stack``);
 - loggers (``LogVectorOutput``) for everything ``SimulationResult`` holds.
 
 ``simulate(scenario)`` runs it and returns the logged signals.
@@ -32,38 +36,36 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import (
-    Adder,
-    FirstOrderLowPassFilter,
-    LogVectorOutput,
-    ZeroOrderHold,
-)
+from pydrake.systems.primitives import FirstOrderLowPassFilter, LogVectorOutput, ZeroOrderHold
 
 from diagrams.config.data import to_data
-from diagrams.systems.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce, JointTorqueError
-from diagrams.systems.controllers import (
-    BaseActuator,
-    BaseAttitudeController,
-    CartesianImpedanceController,
-    JointPdController,
-    SystemCmController,
-    base_attitude_gains,
-    cartesian_impedance_gains,
-    joint_pd_gains,
-    system_cm_gains,
+from diagrams.config.resolve import (
+    base_control_config,
+    joint_control_config,
+    measurement_chain_config,
+    sample_period,
+    torque_sensor_config,
 )
-from diagrams.systems.measurement_chain import Measurements, add_measurement_chain, add_torque_sensor
-from diagrams.systems.measurements import FreeFloatingStateSensor
-from diagrams.systems.robot import add_orbital_plant, make_model_plant
-from diagrams.config.resolve import sensor_faults, sensor_parameters
 from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.config.validation import validate_scenario
-from diagrams.systems.trajectories import SampledJointReference, TrapezoidalMove
-from observers import OBSERVER_KINDS, FreeFloatingDynamics
-from observers.contacts.detector import ContactDetector
-from observers.contacts.isolation import ContactLocator
-from observers.contacts.isolator import ContactIsolator
-from observers.momentum.wrench_estimator import WrenchEstimator
+from diagrams.systems.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce
+from diagrams.systems.control import apply_base_actuation, apply_base_control_config, apply_joint_control_config
+from diagrams.systems.measurement_chain import (
+    Measurements,
+    apply_measurement_chain_config,
+    apply_torque_sensor_config,
+)
+from diagrams.systems.measurements import FreeFloatingStateSensor
+from diagrams.systems.observer_stack import (
+    ObserverModel,
+    Sampling,
+    apply_detector_config,
+    apply_estimate_config,
+    apply_isolator_config,
+    apply_observer_config,
+)
+from diagrams.systems.robot import add_orbital_plant, make_model_plant
+from observers import FreeFloatingDynamics
 
 ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
                  "margin", "point_sigma", "window", "answer_time", "candidate_bodies", "candidate_points_in_world",
@@ -154,126 +156,76 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
     return built
 
 
+def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> ContactForceSource:
+    """The prescribed contact forces (the scenario's ``contacts``) into the plant's applied
+    spatial force port."""
+    source = builder.AddSystem(ContactForceSource([
+        Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
+                force=np.array(c.force, float), torque=np.array(c.torque, float), start=c.start, end=c.end,
+                profile=c.profile, expressed_in=robot.ee_frame if c.frame == "end_effector" else None)
+        for c in contacts]))
+    builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+    if source.body_poses_port is not None:
+        builder.Connect(plant.get_body_poses_output_port(), source.body_poses_port)
+    return source
+
+
+def observer_model(model: str, error, plant, robot, dynamics: FreeFloatingDynamics) -> ObserverModel:
+    """The robot the observers believe in: a perturbed copy under ``error`` (a
+    ``ModelErrorConfig`` that changes mass, inertia or CM), else the true one."""
+    if error is not None and (error.mass_scale or error.inertia_scale or any(error.com_offset)):
+        model_plant, model_robot = make_model_plant(model, error.mass_scale, error.inertia_scale, error.com_offset)
+        return ObserverModel(model_plant, model_robot, FreeFloatingDynamics(model_plant, model_robot))
+    return ObserverModel(plant, robot, dynamics)
+
+
 def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
                  ground_truth: bool = False) -> OrbitalRobotDiagram:
     """Add the systems of ``scenario`` to ``builder``; the caller builds.
 
-    ``ground_truth=True`` adds, per observer, the true external generalized
-    force in that observer's coordinates and its first-order filtering by
-    the observer gains (eqs. 6, 21): what ideal residuals must equal. It is
-    logged as ``<observer>_filtered_truth``.
+    The scenario is validated and resolved once (``diagrams.config.resolve``);
+    each subsystem is then added from its own config by its ``apply_*``
+    function. ``ground_truth=True`` adds, per observer, the true external
+    generalized force in that observer's coordinates and its first-order
+    filtering by the observer gains (eqs. 6, 21): what ideal residuals must
+    equal. It is logged as ``<observer>_filtered_truth``.
     """
     validate_scenario(scenario)
     s = scenario
     plant, scene_graph, robot = add_orbital_plant(builder, s.model)
     dynamics = FreeFloatingDynamics(plant, robot)
-    n = len(robot.joints)
-    q0 = np.radians(s.initial_joint_positions_deg)
-    sample_period = 1.0 / s.sample_rate if s.sample_rate > 0 else 0.0
+    sampling = Sampling(sample_period(s), s.dynamics_period)
 
-    # Measurements.
     truth = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
     truth.set_name("true_state")
     state_port = plant.get_state_output_port(robot.instance)
     builder.Connect(state_port, truth.robot_state_port)
-    if sample_period > 0:
-        measurements = add_measurement_chain(builder, plant, robot, s, truth)
+    if sampling.sample_period > 0:
+        measurements = apply_measurement_chain_config(measurement_chain_config(s), builder, plant, robot, truth)
     else:
         measurements = Measurements.from_state_sensor(truth)
-
-    # Joint control.
-    kp, kd = joint_pd_gains(dynamics, q0, s.joint_control.frequency_hz, s.joint_control.damping_ratio)
-    targets = np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0
-    moves = [TrapezoidalMove(joint=m.joint - 1, start=m.start, displacement=np.radians(m.displacement_deg),
-                             max_velocity=np.radians(m.max_velocity_deg),
-                             acceleration=np.radians(m.acceleration_deg), repeat_every=m.repeat_every)
-             for m in s.joint_motions]
-    if s.cartesian_impedance is not None:
-        ee_body = robot.ee_frame.body()
-        p_ee = robot.ee_frame.GetFixedPoseInBodyFrame().translation()
-        K, D = cartesian_impedance_gains(dynamics, q0, ee_body, p_ee, s.cartesian_impedance.frequency_hz,
-                                         s.cartesian_impedance.damping_ratio)
-        joint_pd = builder.AddSystem(CartesianImpedanceController(
-            dynamics, ee_body, p_ee, targets, K, D, kp, kd, period=sample_period))
-    elif sample_period > 0:
-        joint_pd = builder.AddSystem(JointPdController(kp, kd, period=sample_period))
-        reference = builder.AddSystem(SampledJointReference(targets, moves, sample_period))
-        builder.Connect(reference.joint_reference_port, joint_pd.joint_reference_port)
-    else:
-        joint_pd = builder.AddSystem(JointPdController(kp, kd, np.concatenate([targets, np.zeros(n)])))
-    builder.Connect(measurements.joint_positions, joint_pd.joint_positions_port)
-    builder.Connect(measurements.joint_velocities, joint_pd.joint_velocities_port)
-    builder.Connect(joint_pd.joint_torques_port, plant.get_actuation_input_port(robot.instance))
-    joint_command = joint_pd.joint_torques_port
-    if sample_period > 0:
-        measurements.joint_torques = add_torque_sensor(
-            builder, joint_command, sensor_parameters(s).joint_torques.sigma, sample_period,
-            sensor_faults(s, "joint_torques"))
-    else:
-        measurements.joint_torques = joint_command
-
-    # Base control and actuation.
-    if s.base_control.mode == "attitude_pd":
-        bkp, bkd = base_attitude_gains(dynamics, q0, s.base_control.frequency_hz, s.base_control.damping_ratio)
-    else:  # a free base: zero gains, zero commands
-        bkp, bkd = np.zeros(3), np.zeros(3)
-    base_controller = builder.AddSystem(BaseAttitudeController([1.0, 0.0, 0.0, 0.0], bkp, bkd, period=sample_period))
-    builder.Connect(measurements.base_attitude, base_controller.GetInputPort("base_attitude"))
-    builder.Connect(measurements.base_angular_velocity, base_controller.GetInputPort("base_angular_velocity"))
-    measurements.base_force = base_controller.GetOutputPort("base_force")
-    measurements.base_moment = base_controller.GetOutputPort("base_moment")
-    if s.base_control.cm_frequency_hz > 0:
-        ckp, ckd = system_cm_gains(dynamics, q0, s.base_control.cm_frequency_hz, s.base_control.damping_ratio)
-        # The base starts at the world origin with identity attitude: the CM starts at p_bc(q0).
-        cm_controller = builder.AddSystem(SystemCmController(
-            dynamics, dynamics.centroidal(q0).p_bc, ckp, ckd, period=sample_period))
-        for name in ("joint_positions", "joint_velocities", "base_position", "base_attitude",
-                     "base_linear_velocity", "base_angular_velocity"):
-            builder.Connect(getattr(measurements, name), cm_controller.GetInputPort(name))
-        measurements.base_force = cm_controller.base_force_port
-    actuator = builder.AddSystem(BaseActuator(plant, robot))
-    builder.Connect(measurements.base_force, actuator.GetInputPort("base_force"))
-    builder.Connect(measurements.base_moment, actuator.GetInputPort("base_moment"))
-    builder.Connect(state_port, actuator.GetInputPort("robot_state"))
+    joint_command = apply_joint_control_config(joint_control_config(s), builder, plant, robot, dynamics,
+                                               measurements)
+    measurements.joint_torques = (apply_torque_sensor_config(torque_sensor_config(s), builder, joint_command)
+                                  if sampling.sample_period > 0 else joint_command)
+    measurements.base_force, measurements.base_moment = apply_base_control_config(
+        base_control_config(s), builder, dynamics, measurements)
     error = s.model_error
-    if error is not None and error.joint_torque_error.gravity_fraction > 0:
-        torque_error = builder.AddSystem(JointTorqueError(
-            plant, robot, error.joint_torque_error.gravity_fraction, error.joint_torque_error.gravity))
-        builder.Connect(state_port, torque_error.robot_state_port)
-        total = builder.AddNamedSystem("applied_generalized_force", Adder(2, plant.num_velocities()))
-        builder.Connect(actuator.GetOutputPort("generalized_force"), total.get_input_port(0))
-        builder.Connect(torque_error.get_output_port(), total.get_input_port(1))
-        builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
-    else:
-        builder.Connect(actuator.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
-
-    # Contacts.
-    contacts = [Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
-                        force=np.array(c.force, float), torque=np.array(c.torque, float),
-                        start=c.start, end=c.end, profile=c.profile,
-                        expressed_in=robot.ee_frame if c.frame == "end_effector" else None) for c in s.contacts]
-    source = builder.AddSystem(ContactForceSource(contacts))
-    builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
-    if source.body_poses_port is not None:
-        builder.Connect(plant.get_body_poses_output_port(), source.body_poses_port)
-
-    # The observers' model of the robot.
-    if error is not None and (error.mass_scale or error.inertia_scale or any(error.com_offset)):
-        model_plant, model_robot = make_model_plant(s.model, error.mass_scale, error.inertia_scale, error.com_offset)
-        observer_dynamics = FreeFloatingDynamics(model_plant, model_robot)
-    else:
-        model_plant, model_robot, observer_dynamics = plant, robot, dynamics
+    apply_base_actuation(builder, plant, robot, measurements.base_force, measurements.base_moment,
+                         error.joint_torque_error if error is not None else None)
+    source = apply_contacts_config(s.contacts, builder, plant, robot)
+    model = observer_model(s.model, error, plant, robot, dynamics)
 
     built = OrbitalRobotDiagram(
-        scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements, contacts=contacts,
-        observers={}, estimators={}, loggers={}, joint_command_port=joint_command, scene_graph=scene_graph,
-        contact_source=source, observer_dynamics=observer_dynamics)
+        scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements,
+        contacts=source.contacts, observers={}, estimators={}, loggers={}, joint_command_port=joint_command,
+        scene_graph=scene_graph, contact_source=source, observer_dynamics=model.dynamics)
 
     def log(name, port):
         built.add_log(builder, name, port)
 
     log("true_wrench", source.true_wrench_port)
-    if contacts:
+    if s.contacts:
         log("contact_wrenches", source.contact_wrenches_port)
     log("robot_state", state_port)
     log("joint_torques", joint_command)
@@ -281,80 +233,52 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     for name, port in measurements.extra.items():
         log(name, port)
 
-    # Observers and estimators.
     observers, estimators = built.observers, built.estimators
     for o in s.observers:
-        observer = builder.AddSystem(OBSERVER_KINDS[o.kind](
-            model_plant, model_robot, o.gains, sample_period=sample_period, dynamics=observer_dynamics,
-            dynamics_period=s.dynamics_period))
-        observer.set_name(o.name)
-        measurements.connect_observer(builder, observer)
-        observers[o.name] = observer
+        observer = observers[o.name] = apply_observer_config(o, builder, model, sampling, measurements)
         log(f"{o.name}_residuals", observer.residuals_port)
         log(f"{o.name}_valid", observer.valid_port)
         if ground_truth:
-            truth = builder.AddSystem(ExternalGeneralizedForce(plant, robot, o.kind))
-            truth.set_name(f"{o.name}_truth")
-            builder.Connect(plant.get_state_output_port(), truth.GetInputPort("plant_state"))
-            builder.Connect(source.spatial_forces_port, truth.GetInputPort("spatial_forces"))
-            lowpass = builder.AddNamedSystem(
-                f"{o.name}_truth_filter", FirstOrderLowPassFilter(1.0 / o.gains.diagonal(n)))
-            builder.Connect(truth.get_output_port(), lowpass.get_input_port())
-            log(f"{o.name}_truth", truth.get_output_port())
-            log(f"{o.name}_filtered_truth", lowpass.get_output_port())
+            _add_ground_truth(builder, built, o, source, log)
     kinds = {o.name: o.kind for o in s.observers}
     for e in s.estimates:
-        estimator = builder.AddSystem(WrenchEstimator(
-            model_plant, model_plant.GetBodyByName(e.body, model_robot.instance), e.point,
-            coordinates=kinds[e.observer], residuals=e.residuals, force_only=e.force_only,
-            dynamics=observer_dynamics, sample_period=sample_period,
-            frame=model_robot.ee_frame if e.frame == "end_effector" else None, dynamics_period=s.dynamics_period,
-            max_condition=e.max_condition))
-        estimator.set_name(e.name)
-        measurements.connect_estimator(builder, estimator, observers[e.observer])
-        estimators[e.name] = estimator
+        estimator = estimators[e.name] = apply_estimate_config(
+            e, builder, model, sampling, measurements, observers[e.observer], kinds[e.observer])
         log(e.name, estimator.wrench_in_world_port)
         log(f"{e.name}_valid", estimator.valid_port)
         log(f"{e.name}_condition_number", estimator.condition_number_port)
         if e.frame != "world":
             log(f"{e.name}_in_{e.frame}", estimator.wrench_in_frame_port if e.frame == "end_effector"
                 else estimator.wrench_in_base_port)
-
     if s.detector is not None:
         d = s.detector
-        observer = observers[d.observer]
-        detector = builder.AddSystem(ContactDetector(
-            n, sample_period, d.channels, thresholds=d.thresholds or None, threshold_multiple=d.threshold_multiple,
-            calibration_window=(d.calibration_start, d.calibration_end), min_duration=d.min_duration,
-            release_fraction=d.release_fraction))
-        builder.Connect(observer.residuals_port, detector.residuals_port)
-        built.detector = detector
+        built.detector = apply_detector_config(d, builder, len(robot.joints), sampling, observers[d.observer])
         for name in ("contact", "detection_time", "fired_channels", "thresholds"):
-            log(f"detector_{name}", detector.GetOutputPort(name))
+            log(f"detector_{name}", built.detector.GetOutputPort(name))
     if s.isolator is not None:
-        iso = s.isolator
-        observer = observers[s.detector.observer]
-        # The isolator reads the observer's residuals, so it uses the observer's (possibly perturbed) model.
-        locator = ContactLocator(plant, scene_graph, model_robot, coordinates=kinds[s.detector.observer],
-                                 dynamics=observer_dynamics, ambiguity_margin=iso.ambiguity_margin,
-                                 fit_quantile=iso.fit_quantile, max_condition=iso.max_condition)
-        gains = observer.gains
-        slowest = 1.0 / min(gains.moment, gains.joints, gains.force)
-        isolator = builder.AddSystem(ContactIsolator(
-            locator, sample_period, gains.joints, (s.detector.calibration_start, s.detector.calibration_end), iso.method,
-            settling_time=iso.settling_time_constants * slowest, period=iso.period, noise_bandwidth=3 * slowest))
-        builder.Connect(observer.residuals_port, isolator.residuals_port)
-        builder.Connect(measurements.joint_positions, isolator.joint_positions_port)
-        builder.Connect(measurements.base_attitude, isolator.base_attitude_port)
-        builder.Connect(measurements.base_position, isolator.base_position_port)
-        builder.Connect(detector.contact_port, isolator.contact_port)
-        builder.Connect(detector.detection_time_port, isolator.detection_time_port)
-        built.isolator = isolator
-        built.locator = locator
+        d = s.detector
+        built.isolator = apply_isolator_config(
+            s.isolator, builder, plant, scene_graph, model, sampling, measurements, observers[d.observer],
+            kinds[d.observer], (d.calibration_start, d.calibration_end), built.detector)
+        built.locator = built.isolator.locator
         for name in ISOLATOR_LOGS:
-            log(f"isolator_{name}", isolator.GetOutputPort(name))
-
+            log(f"isolator_{name}", built.isolator.GetOutputPort(name))
     return built
+
+
+def _add_ground_truth(builder: DiagramBuilder, built: OrbitalRobotDiagram, o, source, log) -> None:
+    """The true external generalized force in observer ``o``'s coordinates, and its first-order
+    filtering by ``o``'s gains (eqs. 6, 21)."""
+    plant, robot = built.plant, built.robot
+    truth = builder.AddSystem(ExternalGeneralizedForce(plant, robot, o.kind))
+    truth.set_name(f"{o.name}_truth")
+    builder.Connect(plant.get_state_output_port(), truth.GetInputPort("plant_state"))
+    builder.Connect(source.spatial_forces_port, truth.GetInputPort("spatial_forces"))
+    lowpass = builder.AddNamedSystem(
+        f"{o.name}_truth_filter", FirstOrderLowPassFilter(1.0 / o.gains.diagonal(len(robot.joints))))
+    builder.Connect(truth.get_output_port(), lowpass.get_input_port())
+    log(f"{o.name}_truth", truth.get_output_port())
+    log(f"{o.name}_filtered_truth", lowpass.get_output_port())
 
 
 @dataclasses.dataclass

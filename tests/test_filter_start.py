@@ -12,7 +12,8 @@ from pydrake.systems.primitives import LogVectorOutput, RandomSource
 
 from diagrams.build import build_diagram, simulate
 from diagrams.systems.controllers import BaseActuator, BaseAttitudeController, JointPdController, base_attitude_gains, joint_pd_gains
-from diagrams.systems.measurement_chain import add_measurement_chain
+from diagrams.config.resolve import measurement_chain_config
+from diagrams.systems.measurement_chain import apply_measurement_chain_config
 from diagrams.systems.measurements import FreeFloatingStateSensor
 from diagrams.views.outputs import filter_metrics
 from diagrams.systems.robot import add_orbital_plant
@@ -148,7 +149,7 @@ def _hand_built(s):
     plant, _, robot = add_orbital_plant(builder, s.model)
     truth = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
     builder.Connect(plant.get_state_output_port(robot.instance), truth.robot_state_port)
-    m = add_measurement_chain(builder, plant, robot, s, truth)
+    m = apply_measurement_chain_config(measurement_chain_config(s), builder, plant, robot, truth)
     dynamics = FreeFloatingDynamics(plant, robot)
     q0 = np.radians(s.initial_joint_positions_deg)
     joint_pd = builder.AddSystem(JointPdController(*joint_pd_gains(dynamics, q0, s.joint_control.frequency_hz,

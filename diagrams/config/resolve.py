@@ -8,24 +8,26 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from diagrams.config.scenario import Scenario, ScenarioError
-from diagrams.systems.sensors import SENSOR_PRESETS
-from diagrams.systems.sensors import SensorParameters
+import numpy as np
+
+from diagrams.config.scenario import SENSOR_NAMES, Scenario, ScenarioError
+from diagrams.systems.control import BaseControlConfig, JointControlConfig
+from diagrams.systems.measurement_chain import KalmanFilterStart, MeasurementChainConfig, TorqueSensorConfig
+from diagrams.systems.sensors import SENSOR_PRESETS, Fault, SensorParameters
+from diagrams.systems.trajectories import TrapezoidalMove
 from observers.filters import attitude_mekf, base_velocity_kalman
 from observers.filters.attitude_mekf import AttitudeFilterParameters
 from observers.filters.base_velocity_kalman import KalmanFilterParameters
 
 
-def sensor_faults(s: "Scenario", sensor: str):
-    """The ``diagrams.systems.sensors.Fault``s of the scenario on ``sensor``."""
-    from diagrams.systems.sensors import Fault
-
-    out = []
+def sensor_faults(s: Scenario) -> dict[str, list[Fault]]:
+    """The scenario's faults as ``diagrams.systems.sensors.Fault``s, by sensor name."""
+    out = {name: [] for name in SENSOR_NAMES}
     for f in s.faults:
-        if f.kind == f"{sensor}_outage":
-            out.append(Fault("outage", f.start, f.end))
-        elif f.sensor == sensor and not f.kind.endswith("_outage"):
-            out.append(Fault(f.kind, f.start, f.end, f.channel, f.magnitude))
+        if f.kind.endswith("_outage"):  # camera_outage, star_tracker_outage
+            out[f.kind.removesuffix("_outage")].append(Fault("outage", f.start, f.end))
+        else:
+            out[f.sensor].append(Fault(f.kind, f.start, f.end, f.channel, f.magnitude))
     return out
 
 
@@ -65,3 +67,65 @@ def filter_start_covariance(s: Scenario, name: str):
     if name == "kalman_filter":
         return base_velocity_kalman.converged_covariance(kalman_filter_parameters(s), h, 1.0 / sp.camera.rate)
     return attitude_mekf.converged_covariance(attitude_filter_parameters(s), h, 1.0 / sp.star_tracker.rate)
+
+
+def sample_period(s: Scenario) -> float:
+    """s between sensor samples; 0 for a continuous (``sample_rate: 0``) scenario."""
+    return 1.0 / s.sample_rate if s.sample_rate > 0 else 0.0
+
+
+def kalman_filter_start(s: Scenario) -> KalmanFilterStart:
+    """How the scenario's ``BaseVelocityKalmanFilter`` starts.
+
+    The base starts at the world origin with identity attitude (B = W), so the
+    true ``p_bt`` is the target's position and ``v_b`` the scenario's initial
+    base velocity; the true accelerometer bias is the sensor's initial bias.
+    """
+    v0 = np.asarray(s.initial_base_linear_velocity, float)
+    sp, params = sensor_parameters(s), kalman_filter_parameters(s)
+    truth = np.concatenate([sp.camera.target_position, v0] + (
+        [sp.accelerometer.initial_bias] if params.model == "bias_estimating" else []))
+    return KalmanFilterStart(s.kalman_filter.initialization, v0, truth)
+
+
+def measurement_chain_config(s: Scenario) -> MeasurementChainConfig:
+    """The sensors, filters and sources of a sampled scenario."""
+    kalman = s.base_velocity == "kalman"
+    mekf = s.attitude == "mekf"
+    return MeasurementChainConfig(
+        sample_period=sample_period(s), sensors=sensor_parameters(s), faults=sensor_faults(s),
+        attitude=s.attitude, base_velocity=s.base_velocity, base_velocity_white_noise=s.base_velocity_white_noise,
+        attitude_filter=attitude_filter_parameters(s) if mekf else None,
+        attitude_filter_initialization=s.attitude_filter.initialization,
+        kalman_filter=kalman_filter_parameters(s) if kalman else None,
+        kalman_filter_start=kalman_filter_start(s) if kalman else None)
+
+
+def torque_sensor_config(s: Scenario) -> TorqueSensorConfig:
+    return TorqueSensorConfig(sigma=sensor_parameters(s).joint_torques.sigma, period=sample_period(s),
+                              faults=sensor_faults(s)["joint_torques"])
+
+
+def joint_control_config(s: Scenario) -> JointControlConfig:
+    """Joint PD (or the Sect. 7 Cartesian impedance) about the scenario's set-point, with its
+    trapezoidal moves (0-based joints, radians)."""
+    q0 = np.radians(s.initial_joint_positions_deg)
+    moves = [TrapezoidalMove(joint=m.joint - 1, start=m.start, displacement=np.radians(m.displacement_deg),
+                             max_velocity=np.radians(m.max_velocity_deg),
+                             acceleration=np.radians(m.acceleration_deg), repeat_every=m.repeat_every)
+             for m in s.joint_motions]
+    impedance = s.cartesian_impedance
+    return JointControlConfig(
+        initial_positions=q0, targets=np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0,
+        moves=moves, frequency_hz=s.joint_control.frequency_hz, damping_ratio=s.joint_control.damping_ratio,
+        sample_period=sample_period(s),
+        impedance=(impedance.frequency_hz, impedance.damping_ratio) if impedance is not None else None)
+
+
+def base_control_config(s: Scenario) -> BaseControlConfig:
+    b = s.base_control
+    return BaseControlConfig(mode=b.mode, frequency_hz=b.frequency_hz, damping_ratio=b.damping_ratio,
+                             cm_frequency_hz=b.cm_frequency_hz,
+                             initial_positions=np.radians(s.initial_joint_positions_deg),
+                             sample_period=sample_period(s))
+

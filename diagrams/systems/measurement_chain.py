@@ -1,6 +1,8 @@
 """What the observers and controllers read: sensors, filters, and the chosen sources.
 
-``add_measurement_chain`` wires, for a sampled scenario (``sample_rate > 0``):
+``apply_measurement_chain_config(config, builder, plant, robot, truth)``
+wires, for a sampled scenario (``sample_rate > 0``), from its
+``MeasurementChainConfig`` alone (``diagrams.config.resolve`` makes it):
 
 - the ideal signals: Drake ``Gyroscope`` and ``Accelerometer`` on the base
   (sensor frame = base frame), the plant's true state, and a 200 Hz
@@ -16,7 +18,7 @@
   and bias-corrected gyro), base linear velocity (truth, kalman, or truth
   plus white noise).
 
-``add_torque_sensor`` then measures the controller's command.
+``apply_torque_sensor_config`` then measures the controller's command.
 
 Timing: every sensor samples its ideal signal at ``t_k`` and holds it; the
 filters update at ``t_k`` from the samples of ``t_{k-1}`` (Drake evaluates
@@ -38,10 +40,9 @@ from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from diagrams.systems.measurements import FreeFloatingStateSensor
-from diagrams.config.resolve import attitude_filter_parameters, kalman_filter_parameters, sensor_faults, sensor_parameters
-from diagrams.config.scenario import Scenario
 from diagrams.systems.sensors import (
     FrozenSensorMonitor,
+    SensorParameters,
     ImuNoise,
     StarTracker,
     TargetCamera,
@@ -49,8 +50,8 @@ from diagrams.systems.sensors import (
     WhiteNoiseSampler,
     add_random_source,
 )
-from observers.filters.attitude_mekf import AttitudeMEKF
-from observers.filters.base_velocity_kalman import BaseVelocityKalmanFilter
+from observers.filters.attitude_mekf import AttitudeFilterParameters, AttitudeMEKF
+from observers.filters.base_velocity_kalman import BaseVelocityKalmanFilter, KalmanFilterParameters
 
 OBSERVER_INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
                    "joint_torques", "base_force", "base_moment")
@@ -88,18 +89,51 @@ class Measurements:
         builder.Connect(self.base_attitude, estimator.GetInputPort("base_attitude"))
 
 
-def kalman_filter_start(s: Scenario) -> dict:
-    """The start arguments of the scenario's ``BaseVelocityKalmanFilter``.
+@dataclasses.dataclass
+class KalmanFilterStart:
+    """How the ``BaseVelocityKalmanFilter`` starts: ``initialization`` (converged | cold), the
+    initial velocity estimate (m/s, B) and the true initial state its converged start is drawn
+    about (``[p_bt; v_b]``, and the accelerometer bias for the bias-estimating model)."""
 
-    The base starts at the world origin with identity attitude (B = W), so the
-    true ``p_bt`` is the target's position and ``v_b`` the scenario's initial
-    base velocity; the true accelerometer bias is the sensor's initial bias.
+    initialization: str
+    initial_velocity: np.ndarray
+    true_initial_state: np.ndarray
+
+
+@dataclasses.dataclass
+class MeasurementChainConfig:
+    """What ``apply_measurement_chain_config`` needs, resolved from a scenario.
+
+    ``faults`` maps a sensor name (``gyro``, ``accelerometer``,
+    ``joint_encoders``, ``joint_rates``, ``camera``, ``star_tracker``) to its
+    ``Fault``s. ``attitude``: truth | mekf; ``base_velocity``: truth | kalman |
+    white_noise (with ``base_velocity_white_noise``, m/s). The filters'
+    parameters are ``None`` when their source is not chosen.
     """
-    v0 = np.asarray(s.initial_base_linear_velocity, float)
-    sp, params = sensor_parameters(s), kalman_filter_parameters(s)
-    truth = np.concatenate([sp.camera.target_position, v0] + (
-        [sp.accelerometer.initial_bias] if params.model == "bias_estimating" else []))
-    return {"initialization": s.kalman_filter.initialization, "initial_velocity": v0, "true_initial_state": truth}
+
+    sample_period: float  # s
+    sensors: SensorParameters
+    faults: dict
+    attitude: str
+    base_velocity: str
+    base_velocity_white_noise: float
+    attitude_filter: AttitudeFilterParameters | None = None
+    attitude_filter_initialization: str = "converged"
+    kalman_filter: KalmanFilterParameters | None = None
+    kalman_filter_start: KalmanFilterStart | None = None
+
+    def faults_of(self, sensor: str) -> list:
+        return list(self.faults.get(sensor, ()))
+
+
+@dataclasses.dataclass
+class TorqueSensorConfig:
+    """The joint torque sensors: uniform noise of ``sigma`` (N m) on the command, sampled every
+    ``period`` (s), with their ``Fault``s."""
+
+    sigma: float
+    period: float
+    faults: list = dataclasses.field(default_factory=list)
 
 
 def _add_filter(builder, system):
@@ -123,12 +157,12 @@ def _noisy(builder, system, ideal_port, size, period, distribution=RandomDistrib
     return system
 
 
-def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scenario,
-                          truth: FreeFloatingStateSensor) -> Measurements:
+def apply_measurement_chain_config(config: MeasurementChainConfig, builder: DiagramBuilder, plant, robot,
+                                   truth: FreeFloatingStateSensor) -> Measurements:
     """Sensors, filters and source selection of a sampled scenario (see module doc)."""
-    s = scenario
-    h = 1.0 / s.sample_rate
-    sp = sensor_parameters(s)
+    c = config
+    h = c.sample_period
+    sp = c.sensors
     n = len(robot.joints)
 
     held_state = builder.AddNamedSystem("truth_hold", ZeroOrderHold(h, truth.robot_state_port.size()))
@@ -143,16 +177,16 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
     builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel_ideal.get_body_accelerations_input_port())
-    gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro", sensor_faults(s, "gyro")),
+    gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro", c.faults_of("gyro")),
                   gyro_ideal.get_measurement_output_port(), 6, h)
-    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", sensor_faults(s, "accelerometer"),
+    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", c.faults_of("accelerometer"),
                                   acceleration=True),
                    accel_ideal.get_measurement_output_port(), 6, h)
     encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders",
-                                                 sensor_faults(s, "joint_encoders")),
+                                                 c.faults_of("joint_encoders")),
                       truth.GetOutputPort("joint_positions"), n, h)
     rates = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors",
-                                              sensor_faults(s, "joint_rates")),
+                                              c.faults_of("joint_rates")),
                    truth.GetOutputPort("joint_velocities"), n, h)
 
     monitored = {"gyro": (gyro.measurement_port, sp.gyro.white_noise), "accelerometer":
@@ -170,12 +204,12 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
              "true_base_attitude": held.GetOutputPort("base_attitude")}
 
     # Attitude and angular velocity.
-    if s.attitude == "mekf":
-        tracker = builder.AddSystem(StarTracker(sp.star_tracker, sensor_faults(s, "star_tracker")))
+    if c.attitude == "mekf":
+        tracker = builder.AddSystem(StarTracker(sp.star_tracker, c.faults_of("star_tracker")))
         builder.Connect(truth.GetOutputPort("base_attitude"), tracker.GetInputPort("base_attitude"))
         builder.Connect(add_random_source(builder, 3, tracker.period).get_output_port(), tracker.random_port)
         mekf = _add_filter(builder, AttitudeMEKF(
-            h, attitude_filter_parameters(s), tracker.period, s.attitude_filter.initialization,
+            h, c.attitude_filter, tracker.period, c.attitude_filter_initialization,
             true_attitude=[1.0, 0.0, 0.0, 0.0], true_gyro_bias=sp.gyro.initial_bias))  # B = W at t = 0
         builder.Connect(gyro.measurement_port, mekf.gyro_port)
         builder.Connect(tracker.attitude_port, mekf.star_tracker_attitude_port)
@@ -188,13 +222,15 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
         attitude, angular_velocity = held.GetOutputPort("base_attitude"), gyro.measurement_port
 
     # Base linear velocity.
-    if s.base_velocity == "kalman":
-        camera = builder.AddSystem(TargetCamera(sp.camera, sensor_faults(s, "camera")))
+    if c.base_velocity == "kalman":
+        camera = builder.AddSystem(TargetCamera(sp.camera, c.faults_of("camera")))
         builder.Connect(truth.GetOutputPort("base_attitude"), camera.base_attitude_port)
         builder.Connect(truth.GetOutputPort("base_position"), camera.base_position_port)
         builder.Connect(add_random_source(builder, 3, camera.period).get_output_port(), camera.random_port)
-        kalman = _add_filter(builder, BaseVelocityKalmanFilter(h, kalman_filter_parameters(s), camera.period,
-                                                               **kalman_filter_start(s)))
+        start = c.kalman_filter_start
+        kalman = _add_filter(builder, BaseVelocityKalmanFilter(
+            h, c.kalman_filter, camera.period, start.initialization, start.initial_velocity,
+            start.true_initial_state))
         builder.Connect(gyro.measurement_port, kalman.angular_velocity_port)
         builder.Connect(accel.measurement_port, kalman.acceleration_port)
         builder.Connect(camera.position_port, kalman.camera_position_port)
@@ -208,8 +244,8 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
                      kalman_valid=kalman.valid_port)
         if kalman.params.model == "bias_estimating":
             extra["kalman_accelerometer_bias"] = kalman.accelerometer_bias_port
-    elif s.base_velocity == "white_noise":
-        noisy = _noisy(builder, WhiteNoiseSampler(3, h, s.base_velocity_white_noise, "base_velocity_noise"),
+    elif c.base_velocity == "white_noise":
+        noisy = _noisy(builder, WhiteNoiseSampler(3, h, c.base_velocity_white_noise, "base_velocity_noise"),
                        truth.GetOutputPort("base_linear_velocity"), 3, h)
         linear_velocity = noisy.measurement_port
     else:
@@ -220,11 +256,10 @@ def add_measurement_chain(builder: DiagramBuilder, plant, robot, scenario: Scena
                         base_attitude=attitude, base_position=held.GetOutputPort("base_position"), extra=extra)
 
 
-def add_torque_sensor(builder: DiagramBuilder, command: OutputPort, sigma: float, period: float,
-                      faults=()) -> OutputPort:
+def apply_torque_sensor_config(config: TorqueSensorConfig, builder: DiagramBuilder, command: OutputPort) -> OutputPort:
     """Joint torque sensors: the (already sampled) command plus uniform noise."""
-    size = command.size()
-    adder = builder.AddSystem(UniformNoiseAdder(size, sigma, "joint_torque_sensors", faults, period))
+    size, period = command.size(), config.period
+    adder = builder.AddSystem(UniformNoiseAdder(size, config.sigma, "joint_torque_sensors", config.faults, period))
     builder.Connect(command, adder.signal_port)
     builder.Connect(add_random_source(builder, size, period, RandomDistribution.kUniform).get_output_port(),
                     adder.random_port)
