@@ -118,3 +118,34 @@ def test_sensor_overrides_apply_on_top_of_the_preset():
 def test_missing_file():
     with pytest.raises(ScenarioError, match="cannot read the scenario file"):
         load_scenario("/nonexistent/scenario.yaml")
+
+
+def test_resolution_gives_each_sensor_its_own_faults_and_each_filter_its_noise():
+    """What ``diagrams.config.resolve`` hands the measurement chain: a fault reaches only the
+    sensor it names (an outage by its kind), and a filter's unset noise takes the sensor's."""
+    from diagrams.config.resolve import measurement_chain_config, torque_sensor_config
+    from diagrams.systems.sensors import Fault
+
+    s = load_scenario(data="""
+sensors: paper
+base_velocity: kalman
+attitude: mekf
+kalman_filter: {model: paper, camera_sigma: 0.002}
+faults:
+  - {kind: camera_outage, start: 1.0, end: 1.5}
+  - {kind: spike, sensor: gyro, channel: 1, magnitude: 0.1, start: 2.0, end: 2.01}
+  - {kind: failure, sensor: joint_torques, start: 3.0, end: 3.2}
+""")
+    c = measurement_chain_config(s)
+    assert c.faults_of("camera") == [Fault("outage", 1.0, 1.5)]
+    assert c.faults_of("gyro") == [Fault("spike", 2.0, 2.01, 1, 0.1)]
+    assert all(c.faults_of(name) == [] for name in ("accelerometer", "joint_encoders", "joint_rates", "star_tracker"))
+    assert torque_sensor_config(s).faults == [Fault("failure", 3.0, 3.2)]
+    assert c.kalman_filter.camera_sigma == 0.002  # set in the file
+    assert c.kalman_filter.accelerometer_white_noise == s.sensor_parameters.accelerometer.white_noise
+    assert c.attitude_filter.star_tracker_sigma == s.sensor_parameters.star_tracker.sigma
+    assert c.sample_period == 1.0 / s.sample_rate
+    assert list(c.kalman_filter_start.true_initial_state[:3]) == list(s.sensor_parameters.camera.target_position)
+    # A source not chosen gets no filter.
+    truth = measurement_chain_config(load_scenario(data="sensors: paper"))
+    assert truth.kalman_filter is None and truth.attitude_filter is None
