@@ -25,22 +25,26 @@ from diagrams.config.scenario import ScenarioError
 
 
 
-def _load(path, overrides=()):
-    """The scenario at ``path`` with the ``--set`` overrides, or None after printing what is wrong."""
-    from diagrams.config.loading import read_yaml
-    from diagrams.config.paths import apply_overrides
+def _load(path, overrides=(), scenario_text=None):
+    """The scenario at ``path`` with the ``--scenario-text`` snippet merged over it and then the
+    ``--set`` overrides, or None after printing what is wrong."""
+    from diagrams.config.loading import read_yaml, scenario_from_data
+    from diagrams.config.paths import apply_overrides, merge_scenario_text
 
     try:
-        if not overrides:
+        if not overrides and scenario_text is None:
             return load_scenario(path)
-        return apply_overrides(read_yaml(path, None)[1], overrides)
+        raw = read_yaml(path, None)[1]
+        if scenario_text is not None:
+            raw = merge_scenario_text(raw, scenario_text)
+        return apply_overrides(raw, overrides) if overrides else scenario_from_data(raw)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return None
 
 
 def _run(args) -> int:
-    scenario = _load(args.scenario, args.set)
+    scenario = _load(args.scenario, args.set, args.scenario_text)
     if scenario is None:
         return 2
     from diagrams.build import simulate
@@ -137,7 +141,7 @@ def _run(args) -> int:
 
 
 def _diagram(args) -> int:
-    scenario = _load(args.scenario, args.set)
+    scenario = _load(args.scenario, args.set, args.scenario_text)
     if scenario is None:
         return 2
     dot = shutil.which("dot")
@@ -267,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                      help="override a scenario field, checked like the file: --set random_seed=3 "
                           "--set 'observers[1].gains.joints=50' (repeatable; VALUE in YAML)")
+    run.add_argument("--scenario-text", default=None, metavar="YAML",
+                     help="a YAML mapping merged over the file before --set, as Drake's hardware_sim: "
+                          "--scenario-text '{random_seed: 3, sensors: paper}' (mappings merge, lists replace)")
     run.add_argument("--html", action="store_true", help="also write DIR/replay.html, a self-contained 3D replay")
     run.add_argument("--meshcat", action="store_true", help="serve a live 3D view while the run goes (real time)")
     run.add_argument("--host", default=None,
@@ -277,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     diagram.add_argument("--out", required=True, help="picture file, format from its suffix (.svg, .png, .pdf)")
     diagram.add_argument("--quiet", action="store_true")
     diagram.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="as for run")
+    diagram.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")
     diagram.set_defaults(handler=_diagram)
     study = commands.add_parser("isolation-study", help="isolation accuracy over random contacts (Sect. 5.2)")
     study.add_argument("--cases", type=int, required=True, help="number of random contacts")

@@ -142,6 +142,31 @@ def test_set_overrides_a_field_checked_like_the_file(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_scenario_text_merges_over_the_file_then_set_applies(tmp_path, capsys):
+    """``--scenario-text`` as Drake's hardware_sim: mappings merge key by key, lists replace; it is
+    checked like the file, and ``--set`` applies after it."""
+    from diagrams import cli
+    from diagrams.config.loading import load_scenario
+
+    text = ("{sensors: paper, sensor_parameters: {camera: {sigma: 0.02}}, "
+            "observers: [{name: cj, kind: centroid_joints}], estimates: []}")
+    s = cli._load(SMOKE, ["random_seed=4"], text)
+    expected = load_scenario(data=SMOKE.read_text().replace("random_seed: 0", "random_seed: 4")
+                             + "sensors: paper\nsensor_parameters: {camera: {sigma: 0.02}}\n"
+                               "observers: [{name: cj, kind: centroid_joints}]\nestimates: []\n")
+    assert s == expected
+    assert s.sensor_parameters.star_tracker.sigma == 1.04e-4  # merged: the preset's other fields stay
+    assert [o.name for o in s.observers] == ["cj"]  # a list replaces the file's
+    for snippet, message in [
+            ("{observers: [{name: cj, kind: cj}]}", "observers[0].kind: must be one of"),
+            ("{duration: 1.0, bogus: 2}", "bogus: unknown field; allowed fields: model, duration"),
+            ("[1, 2]", "--scenario-text: expected a mapping of scenario fields"),
+            ("{a: [", "--scenario-text: not valid YAML")]:
+        assert cli.main(["run", str(SMOKE), "--out", str(tmp_path / "out"), "--scenario-text", snippet]) == 2
+        assert message in capsys.readouterr().err, snippet
+    assert not (tmp_path / "out").exists()
+
+
 def test_usage_error_exits_2(tmp_path):
     proc = run_cli("run", str(SMOKE))
     assert proc.returncode == 2 and "--out" in proc.stderr

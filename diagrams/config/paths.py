@@ -92,6 +92,32 @@ def set_path(raw: dict, base: Scenario, tokens, value) -> None:
     node[last] = current | value if isinstance(value, dict) and isinstance(current, dict) else value
 
 
+def merge_scenario_text(raw, text: str) -> dict:
+    """Raw scenario data ``raw`` with a YAML snippet merged over it, as Drake's
+    ``hardware_sim --scenario_text``: a mapping field merges key by key (recursively), any
+    other value (a list, a number) replaces the file's. The caller's data is left as it was;
+    the result is checked when it is loaded, like a file."""
+    from pydrake.common.yaml import yaml_load_data
+
+    try:
+        snippet = yaml_load_data(text)
+    except Exception as e:
+        raise ScenarioError(f"--scenario-text: not valid YAML: {e}") from None
+    if snippet is None:
+        snippet = {}
+    if not isinstance(snippet, dict):
+        raise ScenarioError(f"--scenario-text: expected a mapping of scenario fields, e.g. "
+                            f"'{{random_seed: 3, duration: 2.0}}', got {snippet!r}")
+
+    def merge(node, over):
+        out = dict(node)
+        for key, value in over.items():
+            out[key] = merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+        return out
+
+    return merge({} if raw is None else raw, snippet)
+
+
 def apply_overrides(raw, overrides) -> Scenario:
     """The scenario of raw data ``raw`` with ``overrides`` (``"path=value"`` strings, the
     value in YAML) set, loaded and checked exactly like a file. ``ScenarioError`` naming
