@@ -268,6 +268,9 @@ class ObserverHarness:
         """(us per sample including fixing the inputs, us per sample for fixing them alone)."""
         diagram, context = self.diagram, self.context
         self._fix(samples[0])
+        from diagrams.build import latch_sample_holds
+
+        latch_sample_holds(diagram, context)  # sampled observers refuse to start unlatched
         diagram.ExecuteInitializationEvents(context)
         discrete = diagram.AllocateDiscreteVariables()
         derivatives = diagram.AllocateTimeDerivatives()
