@@ -344,6 +344,7 @@ def drake_queries_us(plant, robot, samples: list[dict], repeats: int) -> dict:
     from observers import FreeFloatingDynamics
 
     dynamics = FreeFloatingDynamics(plant, robot)
+    workspace = dynamics.new_workspace()
     tip, point = robot.links[-1], np.zeros(3)
     times = []
     for _ in range(repeats):
@@ -351,13 +352,10 @@ def drake_queries_us(plant, robot, samples: list[dict], repeats: int) -> dict:
         for sample in samples:
             q = sample["joint_positions"]
             nu = np.r_[sample["base_linear_velocity"], sample["base_angular_velocity"], sample["joint_velocities"]]
-            dynamics._set_q(q)
-            plant.CalcMassMatrix(dynamics._context)
-            dynamics._set_q_nu(q, nu)
-            plant.CalcBiasTerm(dynamics._context)
-            dynamics._set_q(q)
-            dynamics._tree.axes_and_composite_inertias(plant, dynamics._context)
-            dynamics.point_jacobian(q, tip, point)
+            plant.CalcMassMatrix(dynamics.set_q(q, workspace))
+            plant.CalcBiasTerm(dynamics.set_q_nu(q, nu, workspace))
+            dynamics._tree.axes_and_composite_inertias(plant, dynamics.set_q(q, workspace))
+            dynamics.point_jacobian(q, tip, point, workspace)
         times.append((time.process_time() - start) / len(samples) * 1e6)
     return spread(times)
 

@@ -29,6 +29,7 @@ quantities of Sect. 3.2 (eqs. 7-18, 54) and their partial derivatives.
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -36,6 +37,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Body, JacobianWrtVariable
 
 from models import RobotHandles, robot_handles
+from observers.scratch import declare_scratch
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -53,12 +55,57 @@ def vee(S: np.ndarray) -> np.ndarray:
     return 0.5 * np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
 
 
+class DynamicsWorkspace:
+    """The mutable part of ``FreeFloatingDynamics``: a scratch plant context and the results kept.
+
+    ``context`` is a context of the plant the calls set (positions, velocities);
+    ``at_q``/``at`` the results computed at the last configuration (``M``,
+    ``dM/dq``, centroidal terms, contact maps, and whatever a block keeps with
+    them through ``kept``), cleared when the configuration changes. A block
+    allocates one per Context (``FreeFloatingDynamics.declare_workspace``), so
+    two Contexts of one diagram, in one thread or two, never share one. A copy
+    (``copy.deepcopy``, as pydrake makes when it allocates or clones a Context)
+    is a fresh, empty workspace.
+    """
+
+    def __init__(self, dynamics: "FreeFloatingDynamics"):
+        self.dynamics = dynamics
+        self.context = dynamics.plant.CreateDefaultContext()
+        self.at_q, self.at = None, {}
+        self.context_ad = None  # of dynamics.plant_ad, made on first use
+
+    def __deepcopy__(self, memo):
+        return DynamicsWorkspace(self.dynamics)
+
+    __copy__ = lambda self: DynamicsWorkspace(self.dynamics)  # noqa: E731
+
+    def memo(self, q: np.ndarray) -> dict:
+        """The results kept for configuration ``q`` (cleared when ``q`` changes)."""
+        key = np.asarray(q, dtype=float).tobytes()
+        if key != self.at_q:
+            self.at_q, self.at = key, {}
+        return self.at
+
+    def kept(self, q: np.ndarray, key, compute):
+        """``compute()``, kept with the configuration ``q`` under ``key``."""
+        memo = self.memo(q)
+        if key not in memo:
+            memo[key] = compute()
+        return memo[key]
+
+
 class FreeFloatingDynamics:
     """Dynamics of one free-floating revolute tree of a ``MultibodyPlant``.
 
-    The plant must be finalized and have zero gravity (orbit). This object
-    owns its own plant contexts, so it never disturbs a simulation, and it
-    allocates them once: calls do not allocate Drake objects.
+    The plant must be finalized and have zero gravity (orbit). This object is
+    the immutable structure (indices, the tree, the plant); every call that
+    needs a plant context or keeps results takes a ``workspace``
+    (``DynamicsWorkspace``: scratch plant context and the results kept for
+    the last configuration). Blocks pass the one they keep in their Context
+    (``declare_workspace``); without one, a call uses this object's default
+    workspace of the calling thread (for offline use: tests, notebooks,
+    benchmarks), so one object can be shared by threads. Calls do not allocate
+    Drake objects once a workspace exists, and never disturb a simulation.
     """
 
     def __init__(self, plant: MultibodyPlant, robot: RobotHandles | None = None):
@@ -92,65 +139,86 @@ class FreeFloatingDynamics:
         nv = plant.num_velocities()
         self._M_index = self.v_index[:, None] * nv + self.v_index[None, :]  # M_paper = M_drake.take(this)
 
-        self._context = plant.CreateDefaultContext()
-        self._q0 = plant.GetPositions(self._context).copy()
+        self._q0 = plant.GetPositions(plant.CreateDefaultContext()).copy()
         self._q0[ps:ps + 7] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self._v0 = np.zeros(plant.num_velocities())
 
         self._world = plant.world_frame()
         self._tree = _TreeStructure(plant, robot, self.v_index)
-        self._plant_ad = self._context_ad = None  # AutoDiff copy, built on first use only
-        # Everything computed at the last configuration, shared by all blocks using this object.
-        self._at_q, self._at = None, {}
+        self._plant_ad = None  # AutoDiff copy (immutable once built), built on first use only
+        self._ad_lock = threading.Lock()
+        self._default = threading.local()  # the default workspace, one per thread
+
+    # -- workspaces ------------------------------------------------------------
+    def new_workspace(self) -> DynamicsWorkspace:
+        return DynamicsWorkspace(self)
+
+    def declare_workspace(self, system, description: str = "dynamics_workspace"):
+        """A cache entry of ``system`` holding its ``DynamicsWorkspace``, one per Context.
+
+        ``entry.Eval(context)`` gives the workspace to pass to the calls
+        (``observers.scratch.declare_scratch``).
+        """
+        return declare_scratch(system, description, self.new_workspace)
+
+    def workspace(self, workspace: DynamicsWorkspace | None = None) -> DynamicsWorkspace:
+        """``workspace``, or this object's default one of the calling thread."""
+        if workspace is not None:
+            return workspace
+        default = getattr(self._default, "workspace", None)
+        if default is None:
+            default = self._default.workspace = DynamicsWorkspace(self)
+        return default
 
     # -- configuration -----------------------------------------------------
-    def _set_q(self, q: np.ndarray) -> None:
+    def set_q(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None):
+        """Set ``workspace``'s plant context to joint angles ``q``, base at the identity pose; returns it."""
+        context = self.workspace(workspace).context
         positions = self._q0.copy()
         positions[self.q_index] = q
-        self.plant.SetPositions(self._context, positions)
+        self.plant.SetPositions(context, positions)
+        return context
 
-    def _set_q_nu(self, q: np.ndarray, nu: np.ndarray) -> None:
-        self._set_q(q)
+    def set_q_nu(self, q: np.ndarray, nu: np.ndarray, workspace: DynamicsWorkspace | None = None):
+        """``set_q`` and the paper velocities ``nu``; returns the plant context."""
+        context = self.set_q(q, workspace)
         v = self._v0.copy()
         v[self.v_index] = nu
-        self.plant.SetVelocities(self._context, v)
+        self.plant.SetVelocities(context, v)
+        return context
 
     # -- inertia -------------------------------------------------------------
-    def _memo(self, q: np.ndarray) -> dict:
-        """The results kept for configuration ``q`` (cleared when ``q`` changes)."""
-        key = np.asarray(q, dtype=float).tobytes()
-        if key != self._at_q:
-            self._at_q, self._at = key, {}
-        return self._at
-
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """``M(q)`` of eq. 2, paper order, (6+n) x (6+n). Read-only; the last one is kept."""
-        memo = self._memo(q)
+    def mass_matrix(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
+        """``M(q)`` of eq. 2, paper order, (6+n) x (6+n). Read-only; kept in the workspace."""
+        ws = self.workspace(workspace)
+        memo = ws.memo(q)
         if "M" not in memo:
-            self._set_q(q)
-            M = self.plant.CalcMassMatrix(self._context).take(self._M_index)
+            M = self.plant.CalcMassMatrix(self.set_q(q, ws)).take(self._M_index)
             M.flags.writeable = False
             memo["M"] = M
         return memo["M"]
 
-    def centroidal(self, q: np.ndarray, derivatives: bool = False) -> "CentroidalTerms":
+    def centroidal(self, q: np.ndarray, derivatives: bool = False,
+                   workspace: DynamicsWorkspace | None = None) -> "CentroidalTerms":
         """``centroidal_terms`` at ``q``, with the partial derivatives if asked.
 
-        Kept for the last configuration: the terms with derivatives serve
-        later calls without them, so an observer and the estimators reading
-        the same joint angles share one computation.
+        Kept in the workspace for its last configuration: the terms with
+        derivatives serve later calls without them, so a block's calls at the
+        same joint angles share one computation.
         """
-        memo = self._memo(q)
+        ws = self.workspace(workspace)
+        memo = ws.memo(q)
         if "terms_d" in memo:
             return memo["terms_d"]
         if derivatives:
-            memo["terms_d"] = centroidal_terms(*self.mass_matrix_and_derivatives(q))
+            memo["terms_d"] = centroidal_terms(*self.mass_matrix_and_derivatives(q, ws))
             return memo["terms_d"]
         if "terms" not in memo:
-            memo["terms"] = centroidal_terms(self.mass_matrix(q))
+            memo["terms"] = centroidal_terms(self.mass_matrix(q, ws))
         return memo["terms"]
 
-    def mass_matrix_and_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def mass_matrix_and_derivatives(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
+                                    ) -> tuple[np.ndarray, np.ndarray]:
         """``M(q)`` and ``dM/dq`` as an (n, 6+n, 6+n) array, exact and in closed form.
 
         A revolute joint ``k`` rotates its subtree rigidly about its axis, so
@@ -169,72 +237,76 @@ class FreeFloatingDynamics:
         ``dI_i = -X^T I_i - I_i X`` and ``dS_j = X S_j`` in the subtree; it
         matches Drake AutoDiff to round-off (``tests/test_dynamics.py``).
 
-        Kept for the last configuration; the returned arrays are read-only.
+        Kept in the workspace for its last configuration; the returned arrays are read-only.
         """
-        memo = self._memo(q)
+        ws = self.workspace(workspace)
+        memo = ws.memo(q)
         if "dM" not in memo:
-            self.mass_matrix(q)
-            self._set_q(q)  # other queries may have moved the context since M was kept
-            S, Ic = self._tree.axes_and_composite_inertias(self.plant, self._context)
+            self.mass_matrix(q, ws)
+            context = self.set_q(q, ws)  # other queries may have moved the context since M was kept
+            S, Ic = self._tree.axes_and_composite_inertias(self.plant, context)
             dM = _mass_matrix_derivatives(S, Ic, self._tree)
             dM.flags.writeable = False
             memo["dM"] = dM
         return memo["M"], memo["dM"]
 
-    def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
+                                             ) -> tuple[np.ndarray, np.ndarray]:
         """The same as ``mass_matrix_and_derivatives`` by Drake AutoDiff (slow: a check)."""
-        if self._plant_ad is None:
-            self._plant_ad = self.plant.ToAutoDiffXd()
-            self._context_ad = self._plant_ad.CreateDefaultContext()
+        with self._ad_lock:
+            if self._plant_ad is None:
+                self._plant_ad = self.plant.ToAutoDiffXd()
+        ws = self.workspace(workspace)
+        if ws.context_ad is None:
+            ws.context_ad = self._plant_ad.CreateDefaultContext()
         seed = np.zeros((self.plant.num_positions(), self.n))
         seed[self.q_index, np.arange(self.n)] = 1.0
         positions = self._q0.copy()
         positions[self.q_index] = q
-        self._plant_ad.SetPositions(self._context_ad, InitializeAutoDiff(positions, seed))
-        M_ad = self._plant_ad.CalcMassMatrix(self._context_ad)[np.ix_(self.v_index, self.v_index)]
+        self._plant_ad.SetPositions(ws.context_ad, InitializeAutoDiff(positions, seed))
+        M_ad = self._plant_ad.CalcMassMatrix(ws.context_ad)[np.ix_(self.v_index, self.v_index)]
         size = 6 + self.n
         dM = ExtractGradient(M_ad.reshape(-1)).reshape(size, size, self.n)
         return ExtractValue(M_ad), np.ascontiguousarray(dM.transpose(2, 0, 1))
 
     # -- velocity-dependent terms -------------------------------------------------
-    def bias(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def bias(self, q: np.ndarray, nu: np.ndarray, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
         """Coriolis/centrifugal vector ``c = C(q, nu) nu`` of eq. 2, paper order.
 
         At the identity base pose ``c_paper = c_drake + M_drake Tdot nu`` where
         ``Tdot nu`` is ``w_b x v_b`` in the linear rows (conventions.md).
         """
-        self._set_q_nu(q, nu)
-        c = self.plant.CalcBiasTerm(self._context)[self.v_index]
-        return c + self.mass_matrix(q)[:, 0:3] @ cross(nu[3:6], nu[0:3])
+        ws = self.workspace(workspace)
+        c = self.plant.CalcBiasTerm(self.set_q_nu(q, nu, ws))[self.v_index]
+        return c + self.mass_matrix(q, ws)[:, 0:3] @ cross(nu[3:6], nu[0:3])
 
     # -- contact maps ------------------------------------------------------------
-    def point_jacobian(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray) -> np.ndarray:
+    def point_jacobian(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray,
+                       workspace: DynamicsWorkspace | None = None) -> np.ndarray:
         """6 x (6+n) map from ``nu`` to ``[v_P; w_body]`` in the base frame B.
 
         Its transpose is the contact map of eq. 3: a wrench ``[f; m]`` in B,
         with the moment about P, produces the generalized force
         ``[f; m + p_BP x f; J_vp^T f + J_wp^T m]``.
         """
-        self._set_q(q)
         J = self.plant.CalcJacobianSpatialVelocity(
-            self._context, JacobianWrtVariable.kV, body.body_frame(),
+            self.set_q(q, workspace), JacobianWrtVariable.kV, body.body_frame(),
             np.asarray(p_BoP_B, dtype=float), self._world, self._world)
         return np.vstack([J[3:6], J[0:3]])[:, self.v_index]
 
-    def base_momentum(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def base_momentum(self, q: np.ndarray, nu: np.ndarray, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
         """``h_b = [h_b^t; h_b^r]`` of eq. 4: momentum about the base origin, in B."""
-        return self.mass_matrix(q)[:6] @ nu
+        return self.mass_matrix(q, workspace)[:6] @ nu
 
-    def body_pose_in_base(self, q: np.ndarray, body: Body):
+    def body_pose_in_base(self, q: np.ndarray, body: Body, workspace: DynamicsWorkspace | None = None):
         """``X_B,body`` (a ``RigidTransform``): the body frame in the base frame B."""
-        self._set_q(q)
-        return self.plant.EvalBodyPoseInWorld(self._context, body)
+        return self.plant.EvalBodyPoseInWorld(self.set_q(q, workspace), body)
 
-    def point_position(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray) -> np.ndarray:
+    def point_position(self, q: np.ndarray, body: Body, p_BoP_B: np.ndarray,
+                       workspace: DynamicsWorkspace | None = None) -> np.ndarray:
         """Position of point P of ``body`` from the base origin, in B."""
-        self._set_q(q)
         return self.plant.CalcPointsPositions(
-            self._context, body.body_frame(), np.asarray(p_BoP_B, float).reshape(3, 1),
+            self.set_q(q, workspace), body.body_frame(), np.asarray(p_BoP_B, float).reshape(3, 1),
             self._world).ravel()
 
 
@@ -418,24 +490,27 @@ COORDINATES = ("base_joints", "centroid_joints")
 
 
 def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
-                p_BoP_B: np.ndarray, coordinates: str) -> np.ndarray:
+                p_BoP_B: np.ndarray, coordinates: str, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
     """(6+n) x 6 map from a wrench at P (in B) to an observer's residual target.
 
     ``coordinates="base_joints"``: eq. 3, ``[A_pb^T; J_p^T]``.
     ``coordinates="centroid_joints"``: eq. 22, ``[A_pc^T; J_p*^T]``.
+    Kept in ``workspace`` (default: ``dynamics``' of this thread) with the configuration.
     """
     if coordinates not in COORDINATES:
         raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
     point = np.asarray(p_BoP_B, dtype=float)
-    # Kept with the configuration: estimators at the same point share it, and the
+    ws = dynamics.workspace(workspace)
+    # Kept with the configuration: calls at the same point share it, and the
     # centroid-joints map is W times the base-joints one.
-    memo = dynamics._memo(q)
+    memo = ws.memo(q)
     key = ("contact_map", int(body.index()), point.tobytes(), coordinates)
     if key not in memo:
         if coordinates == "base_joints":
-            A = dynamics.point_jacobian(q, body, point).T
+            A = dynamics.point_jacobian(q, body, point, ws).T
         else:
-            A = dynamics.centroidal(q).force_map() @ contact_map(dynamics, q, body, point, "base_joints")
+            A = dynamics.centroidal(q, workspace=ws).force_map() @ contact_map(
+                dynamics, q, body, point, "base_joints", ws)
         A.flags.writeable = False
         memo[key] = A
     return memo[key]

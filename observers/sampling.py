@@ -97,17 +97,3 @@ class LatchedInput:
         if self.latching:
             return context.get_discrete_state(self._index).get_value()
         return self._port.Eval(context)
-
-
-class LastResult:
-    """``compute(key)``, kept for the last ``key`` (an array): a latched input changes
-    every ``dynamics_period`` but Drake invalidates caches on any discrete update, so
-    blocks keep their last matrices themselves."""
-
-    def __init__(self, compute):
-        self._compute, self._key, self._value = compute, None, None
-
-    def __call__(self, key: np.ndarray):
-        if self._key is None or not np.array_equal(key, self._key):
-            self._value, self._key = self._compute(key), np.array(key, dtype=float)
-        return self._value

@@ -11,7 +11,6 @@ world frame. Used by the campaign distribution ``surface_contact``
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
 
@@ -44,16 +43,18 @@ def surface_contact(rng, locator, body: str, q, max_tilt_deg: float = 60.0, trie
     return point, -np.cos(tilt) * normal + np.sin(tilt) * side
 
 
-@functools.lru_cache(maxsize=None)
 def study_locator(model: str):
-    """A ``ContactLocator`` of ``model`` (centroid-joints coordinates), built once per process."""
-    from pydrake.systems.framework import DiagramBuilder
+    """A ``ContactLocator`` of ``model`` (centroid-joints coordinates), built once per process.
 
-    from diagrams.systems.robot import add_orbital_plant
+    On the shared plant (``diagrams.systems.robot.per_process``). Safe to share by threads: the
+    locator keeps no mutable state, and its dynamics queries use the dynamics' default
+    workspace of the calling thread (or the ``workspace`` a caller passes).
+    """
+    from diagrams.systems.robot import per_process, shared_orbital_plant
     from observers.contacts.isolation import ContactLocator
 
-    plant, scene_graph, robot = add_orbital_plant(DiagramBuilder(), model)
-    return ContactLocator(plant, scene_graph, robot, "centroid_joints")
+    return per_process(("study_locator", model), lambda: ContactLocator(
+        *shared_orbital_plant(model), "centroid_joints"))
 
 
 def body_rotation_in_world(body: str, q_deg, model: str = "paper_robot") -> np.ndarray:

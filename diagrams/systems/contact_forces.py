@@ -14,6 +14,7 @@ from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
+from observers.scratch import PlantScratch, declare_scratch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,8 +145,11 @@ class ExternalGeneralizedForce(LeafSystem):
         super().__init__()
         self.set_name(f"external_generalized_force_{coordinates}")
         self._plant = plant
-        self._context = plant.CreateDefaultContext()
         self._dynamics = FreeFloatingDynamics(plant, robot)
+        # Scratch plant contexts in the Context (observers.scratch): one for the true state, one
+        # (the dynamics workspace, base at the identity pose) for the force map.
+        self._scratch = declare_scratch(self, "plant_scratch", lambda: PlantScratch(plant))
+        self._workspace = self._dynamics.declare_workspace(self)
         self._coordinates = coordinates
         self._robot = robot
         vs = robot.base.floating_velocities_start_in_v()
@@ -161,7 +165,7 @@ class ExternalGeneralizedForce(LeafSystem):
 
     def _calc(self, context, output) -> None:
         x = self.plant_state_port.Eval(context)
-        plant, ctx = self._plant, self._context
+        plant, ctx = self._plant, self._scratch.Eval(context).context
         plant.SetPositionsAndVelocities(ctx, x)
         forces = MultibodyForces(plant)
         for f in self.spatial_forces_port.Eval(context):
@@ -173,7 +177,7 @@ class ExternalGeneralizedForce(LeafSystem):
         Q_paper = np.concatenate([R.T @ Q[self._lin], R.T @ Q[self._ang], Q[self._joints]])
         if self._coordinates == "centroid_joints":
             q = x[self._q_index]
-            Q_paper = self._dynamics.centroidal(q).force_map() @ Q_paper
+            Q_paper = self._dynamics.centroidal(q, workspace=self._workspace.Eval(context)).force_map() @ Q_paper
         output.SetFromVector(Q_paper)
 
 
@@ -202,7 +206,7 @@ class JointTorqueError(LeafSystem):
         from diagrams.systems.robot import make_orbital_plant
 
         self._plant_g, self._robot_g = make_orbital_plant(robot.model, gravity=np.asarray(gravity, float))
-        self._context_g = self._plant_g.CreateDefaultContext()
+        self._scratch = declare_scratch(self, "gravity_plant_scratch", lambda: PlantScratch(self._plant_g))
         self._fraction = float(fraction)
         self._nv = plant.num_velocities()
         q_local = plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions()))
@@ -214,13 +218,16 @@ class JointTorqueError(LeafSystem):
         self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
 
-    def joint_torques(self, q: np.ndarray) -> np.ndarray:
-        """``tau_err(q)`` (n, N m)."""
+    def joint_torques(self, q: np.ndarray, scratch_context=None) -> np.ndarray:
+        """``tau_err(q)`` (n, N m); ``scratch_context``: a context of the gravity plant (default: a new one)."""
+        if scratch_context is None:
+            scratch_context = self._plant_g.CreateDefaultContext()
         for joint, angle in zip(self._robot_g.joints, q):
-            joint.set_angle(self._context_g, angle)
-        return self._fraction * self._plant_g.CalcGravityGeneralizedForces(self._context_g)[self._v_g]
+            joint.set_angle(scratch_context, angle)
+        return self._fraction * self._plant_g.CalcGravityGeneralizedForces(scratch_context)[self._v_g]
 
     def _calc(self, context, output) -> None:
         tau = np.zeros(self._nv)
-        tau[self._v_out] = self.joint_torques(self.robot_state_port.Eval(context)[self._q])
+        tau[self._v_out] = self.joint_torques(self.robot_state_port.Eval(context)[self._q],
+                                              self._scratch.Eval(context).context)
         output.SetFromVector(tau)

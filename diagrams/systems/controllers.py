@@ -171,6 +171,7 @@ class SystemCmController(LeafSystem):
         self._ports = [self.DeclareVectorInputPort(name, size) for name, size in (
             ("joint_positions", n), ("joint_velocities", n), ("base_position", 3), ("base_attitude", 4),
             ("base_linear_velocity", 3), ("base_angular_velocity", 3))]
+        self._workspace = dynamics.declare_workspace(self)  # scratch in the Context (observers.scratch)
         self._held = LastGoodValue(self, 3, self._force, period)
         self.base_force_port = self.DeclareVectorOutputPort(
             "base_force", 3, lambda c, o: o.SetFromVector(self._held.value(c)),
@@ -182,7 +183,7 @@ class SystemCmController(LeafSystem):
         q, qd, r_b, quat, v_b, w_b = (port.Eval(context) for port in self._ports)
         if not finite(q, qd, r_b, quat, v_b, w_b) or np.linalg.norm(quat) == 0:
             return None
-        terms = self._dynamics.centroidal(q)
+        terms = self._dynamics.centroidal(q, workspace=self._workspace.Eval(context))
         R = rotation_matrix(quat)
         r_c = r_b + R @ terms.p_bc
         rdot_c = R @ (v_b + cross(w_b, terms.p_bc) + terms.J_v @ qd)
@@ -288,14 +289,16 @@ class CartesianImpedanceController(LeafSystem):
         self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
+        self._workspace = dynamics.declare_workspace(self)  # scratch in the Context (observers.scratch)
         _declare_command_outputs(self, n, period)
 
     def _command(self, context):
         q, qd = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)
         if not finite(q, qd):
             return None
-        x = self._dynamics.point_position(q, self._body, self._p_ee)
-        J = self._dynamics.point_jacobian(q, self._body, self._p_ee)[0:3, 6:]
+        workspace = self._workspace.Eval(context)
+        x = self._dynamics.point_position(q, self._body, self._p_ee, workspace)
+        J = self._dynamics.point_jacobian(q, self._body, self._p_ee, workspace)[0:3, 6:]
         force = self._K @ (self._x_d - x) - self._D @ (J @ qd)
         return J.T @ force + self._kp @ (self._q0 - q) - self._kd @ qd
 

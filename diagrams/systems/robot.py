@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
+import threading
 
 from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
@@ -101,8 +101,36 @@ class RobotSummary:
     body_names: tuple[str, ...]
 
 
-@functools.lru_cache(maxsize=None)
+_PER_PROCESS: dict = {}
+_PER_PROCESS_LOCK = threading.RLock()  # re-entrant: a build may use another entry
+
+
+def per_process(key, build):
+    """``build()``, made once per process for ``key`` (thread-safe: one build, every thread gets it).
+
+    The one cache of offline helpers: the shared plant (``shared_orbital_plant``) and
+    what is built on it once (``robot_summary``, ``diagrams.views.analysis.analysis_plant``,
+    ``diagrams.campaigns.surface_contacts.study_locator``). What it holds is shared by every
+    caller and thread, so it must be used as immutable: callers make their own plant
+    contexts (``plant.CreateDefaultContext()``) or dynamics workspaces, never keep scratch in
+    it. Never part of a simulated diagram.
+    """
+    with _PER_PROCESS_LOCK:
+        if key not in _PER_PROCESS:
+            _PER_PROCESS[key] = build()
+        return _PER_PROCESS[key]
+
+
+def shared_orbital_plant(model: str):
+    """``(plant, scene_graph, robot)`` of ``model`` (``add_orbital_plant``, with its collision
+    geometry, outside any built diagram), one per process (``per_process``)."""
+    return per_process(("orbital_plant", model), lambda: add_orbital_plant(DiagramBuilder(), model))
+
+
 def robot_summary(model: str) -> RobotSummary:
-    plant, robot = make_orbital_plant(model)
+    return per_process(("robot_summary", model), lambda: _summary(*shared_orbital_plant(model)))
+
+
+def _summary(plant, _scene_graph, robot) -> RobotSummary:
     names = tuple(plant.get_body(b).name() for b in plant.GetBodyIndices(robot.instance))
     return RobotSummary(num_joints=len(robot.joints), body_names=names)

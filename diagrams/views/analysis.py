@@ -1,23 +1,26 @@
 """The truth of a run, from its logs: contact points and wrenches in any frame.
 
-``analysis_plant(model)`` is one continuous plant of ``model`` per process,
-for computations on logged states (never part of a simulated diagram).
+``analysis_plant(model)`` is one continuous plant of ``model`` per process
+(``diagrams.systems.robot.shared_orbital_plant``), for computations on logged
+states (never part of a simulated diagram). It is shared by threads: every
+function here makes its own plant context.
 """
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from diagrams.build import SimulationResult
-from diagrams.systems.robot import make_orbital_plant
+from diagrams.systems.robot import shared_orbital_plant
 
 
-@functools.lru_cache(maxsize=None)
 def analysis_plant(model: str):
-    """``(plant, robot)`` of ``model`` (``diagrams.systems.robot.make_orbital_plant``), built once."""
-    return make_orbital_plant(model)
+    """``(plant, robot)`` of ``model``, built once per process (``shared_orbital_plant``).
+
+    Shared: make your own context (``plant.CreateDefaultContext()``), keep no scratch in it.
+    """
+    plant, _, robot = shared_orbital_plant(model)
+    return plant, robot
 
 
 def true_point_in_world(model: str, robot_state: np.ndarray, body: str, point) -> np.ndarray:

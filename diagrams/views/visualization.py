@@ -30,6 +30,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from diagrams.views.plots import estimate_color
+from observers.scratch import PlantScratch, declare_scratch
 
 FRAMES_PER_SECOND = 30.0
 TRUE_COLOR = (0.0, 0.0, 0.0)
@@ -136,7 +137,8 @@ class PointsInWorld(LeafSystem):
     def __init__(self, plant, points):
         super().__init__()
         self.set_name("points_in_world")
-        self._plant, self._context = plant, plant.CreateDefaultContext()
+        self._plant = plant
+        self._scratch = declare_scratch(self, "plant_scratch", lambda: PlantScratch(plant))  # in the Context
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
         for name, body, point in points:
             self.DeclareVectorOutputPort(
@@ -144,8 +146,9 @@ class PointsInWorld(LeafSystem):
                 prerequisites_of_calc={self.input_port_ticket(self._state.get_index())})
 
     def _position(self, context, body, point):
-        self._plant.SetPositionsAndVelocities(self._context, self._state.Eval(context))
-        return self._plant.CalcPointsPositions(self._context, body.body_frame(), point.reshape(3, 1),
+        scratch = self._scratch.Eval(context).context
+        self._plant.SetPositionsAndVelocities(scratch, self._state.Eval(context))
+        return self._plant.CalcPointsPositions(scratch, body.body_frame(), point.reshape(3, 1),
                                                self._plant.world_frame()).ravel()
 
 

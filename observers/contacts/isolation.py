@@ -175,8 +175,8 @@ class ContactLocator:
         return _Surface(shapes, np.vstack(points), np.vstack(normals), np.concatenate(ids), centre, radius, spacing)
 
     # -- configuration -----------------------------------------------------------------
-    def _poses(self, q):
-        poses = [self.dynamics.body_pose_in_base(q, body) for body in self.bodies]
+    def _poses(self, q, workspace=None):
+        poses = [self.dynamics.body_pose_in_base(q, body, workspace) for body in self.bodies]
         return [X.rotation().matrix() for X in poses], [X.translation() for X in poses]
 
     def _neighbours(self, R, p) -> list:
@@ -206,10 +206,10 @@ class ContactLocator:
             buried |= inside & (shape_ids != own) if own >= 0 else inside
         return buried
 
-    def exposed(self, body: int, points_in_body: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def exposed(self, body: int, points_in_body: np.ndarray, q: np.ndarray, workspace=None) -> np.ndarray:
         """Mask of the points of ``body`` (on its surface, body frame) not inside any other shape at ``q``."""
         points = np.atleast_2d(np.asarray(points_in_body, float))
-        R, p = self._poses(q)
+        R, p = self._poses(q, workspace)
         return ~self._buried(body, points, self._project(body, points)[2], R, p, self._neighbours(R, p))
 
     def _project(self, i, points_L):
@@ -347,23 +347,27 @@ class ContactLocator:
         return np.linalg.inv(np.linalg.cholesky(0.5 * (S + S.T)))
 
     def isolate(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
-                method: str = "surface_fit") -> IsolationResult:
+                method: str = "surface_fit", workspace=None) -> IsolationResult:
         """Isolate from ``residuals`` (6+n, the observer's) at joint angles ``q``.
 
         ``noise_covariance``: the (3+n) x (3+n) covariance of the noise of the
         decoupled rows ``residuals[3:]`` (None: unit, unweighted).
+        ``workspace``: the ``DynamicsWorkspace`` for the dynamics queries (a
+        block passes the one in its Context; default: the dynamics' default
+        workspace of the calling thread). The locator itself holds no mutable
+        state, so one locator can serve several Contexts and threads.
         """
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         residuals, q = np.asarray(residuals, float), np.asarray(q, float)
         W = self._whitening(noise_covariance)
         r = W @ residuals[3:]
-        R, p = self._poses(q)
+        R, p = self._poses(q, workspace)
         near = self._neighbours(R, p)
         bodies = [i for i in range(len(self.bodies)) if self.surfaces[i].shapes]
         maps = {}
         for i in bodies:
-            A = contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates)[3:]
+            A = contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[3:]
             maps[i] = (A, W @ A)
         # The best pure force on any line, per body: a lower bound on its surface fit, and that fit itself
         # when the line enters the body's exposed surface (the residuals depend on the line only).
@@ -394,7 +398,7 @@ class ContactLocator:
 
         while pending and bounds[pending[0]] < limit():
             j = pending.pop(0)
-            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j])
+            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace)
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
@@ -423,7 +427,7 @@ class ContactLocator:
         _, f, _, A, G = self._fit(WA[:, :3], WA[:, 3:], r, pts @ R[i].T, normals @ R[i].T)
         return float(_largest_sigma(self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G)[0])[0])
 
-    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None) -> Candidate | None:
+    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None, workspace=None) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None.
 
         ``line``: for ``surface_fit``, the body's best pure force on any line (``pure_force_fits``),
@@ -432,7 +436,7 @@ class ContactLocator:
         surface = self.surfaces[i]
         A, WA = maps
         Af, Am = WA[:, :3], WA[:, 3:]
-        seeds = self._line_seeds(i, A, residuals, q, R, p, method)
+        seeds = self._line_seeds(i, A, residuals, q, R, p, method, workspace)
         if method == "surface_fit":
             # Free steps find the optimum where it is exposed; steps that stay exposed find it on the burial
             # boundary otherwise (the best line entering just where another body covers this one). Seeds: the
@@ -469,13 +473,13 @@ class ContactLocator:
             return None
         return Candidate(i, self.body_names[i], pts[k], R[i] @ pts[k] + p[i], forces[k], float(chi2[k]), float(sigma[k]))
 
-    def _line_seeds(self, i, A, residuals, q, R, p, method) -> list:
+    def _line_seeds(self, i, A, residuals, q, R, p, method, workspace=None) -> list:
         """Entry points on body i (body frame) of the paper's lines of action (Sects. 5.1-5.2)."""
         if method == "all_residuals":
             f, m = residuals[:3], residuals[3:6]
             if f @ f == 0:
                 return []
-            ref = self.dynamics.centroidal(q).p_bc if self.coordinates == "centroid_joints" else np.zeros(3)
+            ref = self.dynamics.centroidal(q, workspace=workspace).p_bc if self.coordinates == "centroid_joints" else np.zeros(3)
             lines = [(ref + cross(f, m) / (f @ f), f / np.linalg.norm(f))]
         else:
             lines = [(p[i] + cross(f, m) / (f @ f), f / np.linalg.norm(f))

@@ -113,6 +113,9 @@ class ContactIsolator(LeafSystem):
         n = locator.dynamics.n
         m, b = 3 + n, len(locator.bodies)
         self._n, self._m, self._b = n, m, b
+        # The locator holds no mutable state; its dynamics queries use this block's workspace,
+        # kept in the Context (observers.scratch).
+        self._workspace = locator.dynamics.declare_workspace(self)
         self._capacity = int(np.ceil((end - start) / sample_period)) + 1
         self._window_capacity = int(np.ceil(WINDOW_SCATTER_SPAN / sample_period))
         self._lag = 1.0 - np.exp(-residual_gain * sample_period)  # the residuals' first-order filter per sample
@@ -265,12 +268,13 @@ class ContactIsolator(LeafSystem):
         count = state.get_vector(self._window_count).get_value()[0]
         mean = state.get_vector(self._window_residual_sum).get_value() / count
         covariance = self._window_covariance(state, count, mean, noise)
+        workspace = self._workspace.Eval(context)
         result = self.locator.isolate(mean, state.get_vector(self._window_joint_sum).get_value() / count, covariance,
-                                      self.method)
+                                      self.method, workspace)
         R = rotation_matrix(quat)
 
         def in_world(body, point_in_body):
-            X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body])
+            X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body], workspace)
             in_base = X.rotation().matrix() @ point_in_body + X.translation()
             return in_base, R @ in_base + position
 

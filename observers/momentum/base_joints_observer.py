@@ -43,9 +43,10 @@ class BaseJointsObserver(MomentumObserver):
     def _calc_terms(self, context, value) -> None:
         _, nu = self._nu(context)
         q = self.matrix_q(context)
-        M, dM = self.dynamics.mass_matrix_and_derivatives(q)
+        workspace = self._workspace.Eval(context)
+        M, dM = self.dynamics.mass_matrix_and_derivatives(q, workspace)
         # Mdot nu = sum_k qdot_k (dM/dq_k) nu
-        CT_nu = nu[6:] @ (dM @ nu) - self.dynamics.bias(q, nu)
+        CT_nu = nu[6:] @ (dM @ nu) - self.dynamics.bias(q, nu, workspace)
         value.set_value((M, CT_nu))
 
     def _momentum_and_rate(self, context):

@@ -8,7 +8,6 @@ from pydrake.systems.framework import ValueProducer
 
 from observers.dynamics import CentroidalTerms, cross
 from observers.momentum.momentum_observer import MomentumObserver
-from observers.sampling import LastResult
 
 
 def centroid_joint_rates(terms: CentroidalTerms, qdot: np.ndarray, w_b: np.ndarray,
@@ -54,14 +53,15 @@ class CentroidJointsObserver(MomentumObserver):
                  dynamics=None, dynamics_period: float = 0.0):
         super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("centroid_joints_observer")
-        self._terms_at = LastResult(lambda q: self.dynamics.centroidal(q, derivatives=True))
         self._terms_cache = self.DeclareCacheEntry(
             "centroidal_terms",
             ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_terms),
             prerequisites_of_calc={self._matrix_q.ticket})
 
     def _calc_terms(self, context, value) -> None:
-        value.set_value(self._terms_at(self.matrix_q(context)))
+        # Kept in the block's workspace (its Context) for the last latched configuration.
+        value.set_value(self.dynamics.centroidal(self.matrix_q(context), derivatives=True,
+                                                 workspace=self._workspace.Eval(context)))
 
     def _momentum_and_rate(self, context):
         _, qdot, w = self._inputs(context)

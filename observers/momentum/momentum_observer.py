@@ -95,6 +95,15 @@ class MomentumObserver(LeafSystem):
     ``dynamics_period`` (the paper's facility: matrices every 5 ms, 1 ms
     loop; Sect. 7). Momenta and rates still use every sample's rates and
     torques.
+
+    ``dynamics`` (``FreeFloatingDynamics``) is the immutable model; the
+    scratch plant context and the matrices kept for the last configuration
+    (a ``DynamicsWorkspace``) live in this block's Context, in the cache
+    entry ``dynamics_workspace``, so Contexts of one diagram can be simulated
+    interleaved or in threads. They are kept by configuration, not by Drake's
+    cache alone, because any discrete update of the block (every sample)
+    invalidates its caches while latched joint angles change only every
+    ``dynamics_period`` (``observers.scratch``).
     """
 
     def __init__(self, plant, robot: RobotHandles | None = None,
@@ -111,6 +120,9 @@ class MomentumObserver(LeafSystem):
         self.gains = gains
         self.sample_period = float(sample_period)
         self._K = gains.diagonal(n)
+        # Scratch plant context and the matrices kept per configuration: in the Context (one per
+        # Context, never shared with another block or Context; observers.scratch).
+        self._workspace = self.dynamics.declare_workspace(self)
 
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)

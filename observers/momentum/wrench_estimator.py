@@ -28,7 +28,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 from observers.health import LastGoodValue, finite
 from observers.quaternions import rotation_matrix
-from observers.sampling import LastResult, LatchedInput
+from observers.sampling import LatchedInput
 
 RESIDUAL_SETS = ("all", "decoupled")
 
@@ -66,6 +66,11 @@ class WrenchEstimator(LeafSystem):
     assumption of eq. 27): three unknowns instead of six.
     ``dynamics_period`` (s, a multiple of ``sample_period``): the contact
     map is evaluated at joint angles latched that often (``LatchedInput``).
+
+    Scratch: ``dynamics`` is the immutable model; the plant contexts and the
+    map, its solver and ``R_FB`` kept for the last configuration live in this
+    block's Context (cache entries ``dynamics_workspace`` and
+    ``frame_workspace``, ``observers.scratch``).
     """
 
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
@@ -92,7 +97,10 @@ class WrenchEstimator(LeafSystem):
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, sample_period)
-        self._solver_at = LastResult(self._solve)
+        # Scratch plant contexts and what is kept per configuration, in the Context (one per
+        # Context; observers.scratch): the contact map and its solver at the latched joint
+        # angles, and R_FB at the live ones (two workspaces, so neither evicts the other).
+        self._workspace = self.dynamics.declare_workspace(self)
         self._solver_cache = self.DeclareCacheEntry(
             "least_squares_solver",
             ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
@@ -101,8 +109,7 @@ class WrenchEstimator(LeafSystem):
         # [wrench in B; in W; in the frame, if any], computed once per change of the inputs.
         self._frame = frame
         if frame is not None:
-            self._R_FB_at = LastResult(lambda q: (self.dynamics.body_pose_in_base(q, frame.body())
-                                                  @ frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
+            self._frame_workspace = self.dynamics.declare_workspace(self, "frame_workspace")
         self._held = LastGoodValue(self, 12 if frame is None else 18, self._wrenches, sample_period)
         tickets = {self._held.fresh_ticket, self._held.ticket}
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
@@ -129,10 +136,12 @@ class WrenchEstimator(LeafSystem):
         if not finite(q):
             value.set_value((None, np.inf))
             return
-        value.set_value(self._solver_at(q))
+        workspace = self._workspace.Eval(context)
+        value.set_value(workspace.kept(q, "least_squares_solver", lambda: self._solve(q, workspace)))
 
-    def _solve(self, q):
-        A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates)[self._rows, self._columns]
+    def _solve(self, q, workspace):
+        A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates,
+                        workspace)[self._rows, self._columns]
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         # Moore-Penrose: directions with singular values below the
         # round-off level get no weight (and the condition number says so).
@@ -156,7 +165,10 @@ class WrenchEstimator(LeafSystem):
             q = self.joint_positions_port.Eval(context)
             if not finite(q):
                 return None
-            R_FB = self._R_FB_at(q)
+            workspace = self._frame_workspace.Eval(context)
+            R_FB = workspace.kept(q, "R_FB", lambda: (
+                self.dynamics.body_pose_in_base(q, self._frame.body(), workspace)
+                @ self._frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
             wrench[12:15], wrench[15:18] = R_FB @ wrench[0:3], R_FB @ wrench[3:6]
         return wrench
 
