@@ -135,3 +135,74 @@ def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams()
             assert np.array_equal(mine, theirs, equal_nan=True), (scenario.random_seed, name)
         status = shared.loggers["isolator_status"].FindLog(simulator.get_context()).data()
         assert status[0, -1] == 1  # isolated by the end of the window: the answer was compared
+
+
+def test_one_diagram_two_threads_log_what_sequential_runs_log():
+    """Two threads, each simulating its own Context of ONE built diagram (Fig. 5: sensors, both
+    filters, the observer, its estimate, the detector and the isolator; seeds 0 and 1), log
+    bit for bit what the same two Contexts log when simulated one after the other.
+
+    Measured on pydrake 1.51: ``Simulator.AdvanceTo`` releases the GIL (a C++-only diagram
+    runs while another Python thread runs), so the Python callbacks of the two threads
+    really interleave; the interpreter switches threads only every ``sys.getswitchinterval()``
+    (5 ms by default), so the test sets it to 1 us: switches then land inside every block's
+    Calc. With one scratch plant context and memo shared by the blocks of both Contexts (the
+    design before the workspaces moved into the Context) this test fails: one thread's
+    dynamics queries read the configuration the other thread just set."""
+    import dataclasses
+    import sys
+    import threading
+
+    import numpy as np
+
+    from diagrams.build import build_diagram, make_simulator
+    from diagrams.config.scenario import load_scenario
+
+    base = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
+    scenarios = [dataclasses.replace(base, random_seed=seed, duration=3.7) for seed in (0, 1)]
+    stops = [min(0.5 + 0.4 * k, 3.7) for k in range(9)]
+    shared = build_diagram(scenarios[0])
+
+    def simulators():
+        out = []
+        for scenario in scenarios:
+            shared.scenario = scenario  # make_simulator seeds and sets the initial state from it
+            out.append(make_simulator(shared))
+        return out
+
+    def run(simulator, errors):
+        try:
+            simulator.Initialize()
+            for t in stops:
+                simulator.AdvanceTo(t)
+        except BaseException as error:  # noqa: BLE001 -- reported by the main thread
+            errors.append(error)
+
+    def logs(simulator):
+        return {name: logger.FindLog(simulator.get_context()).data().copy()
+                for name, logger in shared.loggers.items()}
+
+    sequential = simulators()
+    for simulator in sequential:
+        run(simulator, errors := [])
+        assert not errors, errors
+    expected = [logs(simulator) for simulator in sequential]
+
+    threaded, errors = simulators(), []
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=run, args=(simulator, errors)) for simulator in threaded]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert not errors, errors
+    for simulator, want, scenario in zip(threaded, expected, scenarios):
+        got = logs(simulator)
+        assert got.keys() == want.keys()
+        for name in want:
+            assert np.array_equal(got[name], want[name], equal_nan=True), (scenario.random_seed, name)
+        assert want["isolator_status"][0, -1] == 1  # isolated by the end: the isolator's answer was compared
