@@ -24,6 +24,13 @@ measured joint angles, joint rates and base velocities:
 
 ``centroidal_terms`` turns ``M`` and ``dM/dq`` into the centroid-joints
 quantities of Sect. 3.2 (eqs. 7-18, 54) and their partial derivatives.
+
+Where the scratch lives: ``FreeFloatingDynamics`` is immutable once built
+(indices, tree structure, plant) and may be shared by blocks, Contexts and
+threads. The mutable part, a scratch plant context and the results kept for
+the last configuration, is a ``DynamicsWorkspace``: a block keeps one in its
+own Context (``declare_workspace``, a cache entry; ``observers.scratch``),
+offline callers use the default workspace of their thread.
 """
 
 from __future__ import annotations

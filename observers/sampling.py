@@ -66,7 +66,11 @@ class LatchedInput:
     by ``diagrams.build.latch_sample_holds``). A non-finite input is not
     latched: the last good value stays. With ``dynamics_period`` 0 or equal
     to the sample period it is the live input. ``ticket`` is the narrow cache
-    prerequisite of ``value``.
+    prerequisite of ``value``. A cache entry on ``ticket`` is still recomputed at
+    every discrete update of the block (Drake invalidates all of a system's
+    discrete-state dependents at any of its discrete updates), so blocks keep
+    their matrices per configuration in their Context's ``DynamicsWorkspace``
+    (``observers.scratch``).
     """
 
     def __init__(self, system, port, dynamics_period: float, sample_period: float):
