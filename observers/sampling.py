@@ -66,7 +66,11 @@ class LatchedInput:
     by ``diagrams.build.latch_sample_holds``). A non-finite input is not
     latched: the last good value stays. With ``dynamics_period`` 0 or equal
     to the sample period it is the live input. ``ticket`` is the narrow cache
-    prerequisite of ``value``.
+    prerequisite of ``value``. A cache entry on ``ticket`` is still recomputed at
+    every discrete update of the block (Drake invalidates all of a system's
+    discrete-state dependents at any of its discrete updates), so blocks keep
+    their matrices per configuration in their Context's ``DynamicsWorkspace``
+    (``observers.scratch``).
     """
 
     def __init__(self, system, port, dynamics_period: float, sample_period: float):
@@ -97,17 +101,3 @@ class LatchedInput:
         if self.latching:
             return context.get_discrete_state(self._index).get_value()
         return self._port.Eval(context)
-
-
-class LastResult:
-    """``compute(key)``, kept for the last ``key`` (an array): a latched input changes
-    every ``dynamics_period`` but Drake invalidates caches on any discrete update, so
-    blocks keep their last matrices themselves."""
-
-    def __init__(self, compute):
-        self._compute, self._key, self._value = compute, None, None
-
-    def __call__(self, key: np.ndarray):
-        if self._key is None or not np.array_equal(key, self._key):
-            self._value, self._key = self._compute(key), np.array(key, dtype=float)
-        return self._value
