@@ -201,6 +201,7 @@ class ObserverHarness:
         from pydrake.systems.framework import DiagramBuilder
 
         from observers import BaseJointsObserver, CentroidJointsObserver, FreeFloatingDynamics, WrenchEstimator
+        from observers.dynamics import connect_workspaces
 
         builder = DiagramBuilder()
         dynamics = FreeFloatingDynamics(plant, robot)
@@ -224,6 +225,7 @@ class ObserverHarness:
             if k:
                 builder.ConnectInput(self.ports["base_attitude"], estimator.GetInputPort("base_attitude"))
             builder.Connect(observers[k // 2].GetOutputPort("residuals"), estimator.GetInputPort("residuals"))
+        connect_workspaces(builder, observers + estimators)  # as build_diagram: one workspace for the stack
         outputs = [(system, "residuals") for system in observers]
         outputs += [(system, name) for system in estimators for name in ("wrench_in_world", "valid")]
         indices = [builder.ExportOutput(system.GetOutputPort(name), f"{system.get_name()}_{k}_{name}")

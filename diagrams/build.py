@@ -66,6 +66,7 @@ from diagrams.systems.observer_stack import (
 )
 from diagrams.systems.robot import add_orbital_plant, make_model_plant
 from observers import FreeFloatingDynamics
+from observers.dynamics import connect_workspaces
 
 ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
                  "margin", "point_sigma", "window", "answer_time", "candidate_bodies", "candidate_points_in_world",
@@ -263,6 +264,10 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         built.locator = built.isolator.locator
         for name in ISOLATOR_LOGS:
             log(f"isolator_{name}", built.isolator.GetOutputPort(name))
+    # The observer stack reads one set of sampled joint angles: one workspace for all of it.
+    stack = [*observers.values(), *estimators.values()] + ([built.isolator] if built.isolator else [])
+    if stack:
+        connect_workspaces(builder, stack)
     return built
 
 

@@ -29,8 +29,11 @@ Where the scratch lives: ``FreeFloatingDynamics`` is immutable once built
 (indices, tree structure, plant) and may be shared by blocks, Contexts and
 threads. The mutable part, a scratch plant context and the results kept for
 the last configuration, is a ``DynamicsWorkspace``: a block keeps one in its
-own Context (``declare_workspace``, a cache entry; ``observers.scratch``),
-offline callers use the default workspace of their thread.
+own Context (``declare_workspace``, a cache entry; ``observers.scratch``), or
+the blocks of one diagram share one per Context through a
+``DynamicsWorkspaceSource`` (``connect_workspaces``), so an observer and the
+estimators reading the same joint angles compute the dynamics once; offline
+callers use the default workspace of their thread.
 """
 
 from __future__ import annotations
@@ -41,7 +44,9 @@ import threading
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import Body, JacobianWrtVariable
+from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles, robot_handles
 from observers.scratch import declare_scratch
@@ -66,19 +71,21 @@ class DynamicsWorkspace:
     """The mutable part of ``FreeFloatingDynamics``: a scratch plant context and the results kept.
 
     ``context`` is a context of the plant the calls set (positions, velocities);
-    ``at_q``/``at`` the results computed at the last configuration (``M``,
-    ``dM/dq``, centroidal terms, contact maps, and whatever a block keeps with
-    them through ``kept``), cleared when the configuration changes. A block
-    allocates one per Context (``FreeFloatingDynamics.declare_workspace``), so
-    two Contexts of one diagram, in one thread or two, never share one. A copy
-    (``copy.deepcopy``, as pydrake makes when it allocates or clones a Context)
-    is a fresh, empty workspace.
+    ``memo(q)`` the results computed at configuration ``q`` (``M``, ``dM/dq``,
+    centroidal terms, contact maps, and whatever a block keeps with them
+    through ``kept``), for the last ``KEPT_CONFIGURATIONS`` configurations: the
+    joint angles latched every ``dynamics_period`` and the live ones can both
+    be in use at one sample. One lives in each Context, never shared between
+    two (``declare_workspace``); a copy (``copy.deepcopy``, as pydrake makes
+    when it allocates or clones a Context) is a fresh, empty workspace.
     """
+
+    KEPT_CONFIGURATIONS = 2
 
     def __init__(self, dynamics: "FreeFloatingDynamics"):
         self.dynamics = dynamics
         self.context = dynamics.plant.CreateDefaultContext()
-        self.at_q, self.at = None, {}
+        self._memos = {}  # configuration bytes -> results, oldest first
         self.context_ad = None  # of dynamics.plant_ad, made on first use
 
     def __deepcopy__(self, memo):
@@ -87,11 +94,15 @@ class DynamicsWorkspace:
     __copy__ = lambda self: DynamicsWorkspace(self.dynamics)  # noqa: E731
 
     def memo(self, q: np.ndarray) -> dict:
-        """The results kept for configuration ``q`` (cleared when ``q`` changes)."""
+        """The results kept for configuration ``q`` (the oldest configuration is dropped)."""
         key = np.asarray(q, dtype=float).tobytes()
-        if key != self.at_q:
-            self.at_q, self.at = key, {}
-        return self.at
+        memos = self._memos
+        results = memos.get(key)
+        if results is None:
+            if len(memos) >= self.KEPT_CONFIGURATIONS:
+                del memos[next(iter(memos))]
+            results = memos[key] = {}
+        return results
 
     def kept(self, q: np.ndarray, key, compute):
         """``compute()``, kept with the configuration ``q`` under ``key``."""
@@ -99,6 +110,82 @@ class DynamicsWorkspace:
         if key not in memo:
             memo[key] = compute()
         return memo[key]
+
+
+class WorkspaceAccess:
+    """A block's way to its ``DynamicsWorkspace`` (``FreeFloatingDynamics.declare_workspace``).
+
+    Blocks that read the same joint angles at one sample (an observer, its
+    wrench estimators, the isolator) compute ``M``, ``dM/dq`` and the
+    centroidal terms once when they share one workspace: the diagram's
+    ``DynamicsWorkspaceSource``, on the block's ``dynamics_workspace`` input
+    port (one port per block, however many accesses it declares). Results
+    kept by a block (``kept``) carry the block in their key. Unconnected, the
+    block uses a workspace of its own, in its Context: a block stands alone.
+    """
+
+    PORT = "dynamics_workspace"
+
+    def __init__(self, dynamics: "FreeFloatingDynamics", system, description: str):
+        self.dynamics = dynamics
+        self._own = declare_scratch(system, description, dynamics.new_workspace)
+        port = getattr(system, "dynamics_workspace_port", None)
+        if port is None:
+            port = system.dynamics_workspace_port = system.DeclareAbstractInputPort(
+                self.PORT, AbstractValue.Make(object()))
+            system.workspace_dynamics = dynamics
+        elif system.workspace_dynamics is not dynamics:
+            raise ValueError(f"{system.get_name()}: its workspaces must all be of one FreeFloatingDynamics")
+        self._port = port
+
+    def Eval(self, context) -> DynamicsWorkspace:
+        if self._port.HasValue(context):
+            workspace = self._port.Eval(context)
+            if workspace.dynamics is not self.dynamics:
+                raise ValueError(f"{self._port.get_system().get_name()}: its dynamics_workspace input comes "
+                                 "from a DynamicsWorkspaceSource of another robot model")
+            return workspace
+        return self._own.Eval(context)
+
+
+class DynamicsWorkspaceSource(LeafSystem):
+    """The ``DynamicsWorkspace`` that the blocks of one robot model share, one per Context.
+
+    Output ``dynamics_workspace`` (abstract): scratch, not a signal. It depends
+    on nothing, so Drake allocates it once per Context and never recomputes
+    it; the blocks that read it keep their results in it keyed on the joint
+    angles they pass, so what they output is still a function of their
+    Context. ``connect_workspaces`` wires it to every block of a builder
+    that uses ``dynamics``.
+    """
+
+    def __init__(self, dynamics: "FreeFloatingDynamics"):
+        super().__init__()
+        self.dynamics = dynamics
+        self.workspace_port = self.DeclareAbstractOutputPort(
+            WorkspaceAccess.PORT, lambda: AbstractValue.Make(dynamics.new_workspace()), _keep_workspace,
+            prerequisites_of_calc={self.nothing_ticket()})
+
+
+def _keep_workspace(context, value) -> None:
+    """The shared workspace is never recomputed: it is what its readers made of it."""
+
+
+def connect_workspaces(builder, systems) -> None:
+    """Connect ``systems`` (blocks of ``builder`` that declared a workspace) to one
+    ``DynamicsWorkspaceSource`` per robot model.
+
+    Share among blocks that read the same sampled joint angles: a block that
+    reads the continuous plant state at every integrator stage would push
+    their results out of the workspace.
+    """
+    sources = {}
+    for system in systems:
+        dynamics = system.workspace_dynamics
+        if id(dynamics) not in sources:
+            source = sources[id(dynamics)] = builder.AddSystem(DynamicsWorkspaceSource(dynamics))
+            source.set_name(f"dynamics_workspace_{len(sources)}")
+        builder.Connect(sources[id(dynamics)].workspace_port, system.dynamics_workspace_port)
 
 
 class FreeFloatingDynamics:
@@ -160,13 +247,15 @@ class FreeFloatingDynamics:
     def new_workspace(self) -> DynamicsWorkspace:
         return DynamicsWorkspace(self)
 
-    def declare_workspace(self, system, description: str = "dynamics_workspace"):
-        """A cache entry of ``system`` holding its ``DynamicsWorkspace``, one per Context.
+    def declare_workspace(self, system, description: str = "dynamics_workspace") -> "WorkspaceAccess":
+        """Where ``system`` gets its ``DynamicsWorkspace``: ``access.Eval(context)``.
 
-        ``entry.Eval(context)`` gives the workspace to pass to the calls
-        (``observers.scratch.declare_scratch``).
+        The diagram's shared one when ``system``'s ``dynamics_workspace`` input
+        port is connected to a ``DynamicsWorkspaceSource`` of this dynamics,
+        else one of its own in its Context (a cache entry,
+        ``observers.scratch.declare_scratch``).
         """
-        return declare_scratch(system, description, self.new_workspace)
+        return WorkspaceAccess(self, system, description)
 
     def workspace(self, workspace: DynamicsWorkspace | None = None) -> DynamicsWorkspace:
         """``workspace``, or this object's default one of the calling thread."""

@@ -156,7 +156,7 @@ def test_one_diagram_two_threads_log_what_sequential_runs_log():
     import numpy as np
 
     from diagrams.build import build_diagram, make_simulator
-    from diagrams.config.scenario import load_scenario
+    from diagrams.config.loading import load_scenario
 
     base = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml")
     scenarios = [dataclasses.replace(base, random_seed=seed, duration=3.7) for seed in (0, 1)]
@@ -206,3 +206,22 @@ def test_one_diagram_two_threads_log_what_sequential_runs_log():
         for name in want:
             assert np.array_equal(got[name], want[name], equal_nan=True), (scenario.random_seed, name)
         assert want["isolator_status"][0, -1] == 1  # isolated by the end: the isolator's answer was compared
+
+
+def test_the_observer_stack_shares_one_workspace_per_robot_model():
+    """Fig. 5's observer, estimators and isolator read one ``DynamicsWorkspaceSource``, so the
+    dynamics at a sample are computed once. (That sharing changes no number is
+    ``test_regression``: its stored outputs predate the workspaces and match to 1e-12.)"""
+    from diagrams.build import build_diagram
+    from diagrams.config.loading import load_scenario
+    from observers.dynamics import DynamicsWorkspaceSource
+
+    built = build_diagram(load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml"))
+    sources = [s for s in built.diagram.GetSystems() if isinstance(s, DynamicsWorkspaceSource)]
+    assert len(sources) == 1 and sources[0].dynamics is built.observer_dynamics
+    stack = [*built.observers.values(), *built.estimators.values(), built.isolator]
+    context = built.diagram.CreateDefaultContext()
+    shared = sources[0].workspace_port.Eval(sources[0].GetMyContextFromRoot(context))
+    for block in stack:
+        access = block._workspace if hasattr(block, "_workspace") else None
+        assert access is not None and access.Eval(block.GetMyContextFromRoot(context)) is shared, block.get_name()

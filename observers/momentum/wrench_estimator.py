@@ -137,7 +137,7 @@ class WrenchEstimator(LeafSystem):
             value.set_value((None, np.inf))
             return
         workspace = self._workspace.Eval(context)
-        value.set_value(workspace.kept(q, "least_squares_solver", lambda: self._solve(q, workspace)))
+        value.set_value(workspace.kept(q, (self, "least_squares_solver"), lambda: self._solve(q, workspace)))
 
     def _solve(self, q, workspace):
         A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates,
@@ -166,7 +166,7 @@ class WrenchEstimator(LeafSystem):
             if not finite(q):
                 return None
             workspace = self._frame_workspace.Eval(context)
-            R_FB = workspace.kept(q, "R_FB", lambda: (
+            R_FB = workspace.kept(q, (self, "R_FB"), lambda: (
                 self.dynamics.body_pose_in_base(q, self._frame.body(), workspace)
                 @ self._frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
             wrench[12:15], wrench[15:18] = R_FB @ wrench[0:3], R_FB @ wrench[3:6]
