@@ -154,7 +154,7 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
     Stored cases are skipped (and cases that raised too, unless
     ``retry_errors``). A case id hashes the scenario and the metrics, not
     the code: if stored cases of this campaign were computed by another
-    code version (``campaign_store.code_version``), ``ValueError`` names it,
+    code version (``diagrams.campaigns.store.code_version``), ``ValueError`` names it,
     unless ``keep_old_cases``. ``KeyboardInterrupt`` stops the run after the
     cases already stored; the returned ``CampaignRun`` says so.
     """

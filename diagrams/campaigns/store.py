@@ -142,7 +142,7 @@ class ResultsStore:
         return self._transaction("DELETE FROM cases WHERE status = 'error'").rowcount
 
     def add_case(self, case, result: dict) -> None:
-        """Store one finished case (``result`` from ``campaign_runner.run_case``), in one transaction."""
+        """Store one finished case (``result`` from ``diagrams.campaigns.runner.run_case``), in one transaction."""
         self._transaction(
             "INSERT INTO cases (case_id, case_index, sample, parameters, metrics, status, error, seed, wall_time_s,"
             " code_version, worker, finished_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
