@@ -1,4 +1,4 @@
-"""Command line: ``orbital-contact run | diagram | isolation-study | campaign | report``.
+"""Command line: ``orbital-contact run | diagram | inspect | isolation-study | campaign | report``.
 
 Exit codes: 0 done, 1 a campaign finished but some of its cases raised
 (they are stored with their errors), 2 bad scenario, campaign or arguments
@@ -163,6 +163,19 @@ def _diagram(args) -> int:
     return 0
 
 
+def _inspect(args) -> int:
+    scenario = _load(args.scenario, args.set, args.scenario_text)
+    if scenario is None:
+        return 2
+    from diagrams.views.inspect import format_report, inspect_scenario
+
+    report = inspect_scenario(scenario)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    print(format_report(report))
+    return 0
+
+
 def _isolation_study(args) -> int:
     if args.cases < 1:
         print(f"error: --cases must be at least 1, got {args.cases}", file=sys.stderr)
@@ -286,6 +299,13 @@ def main(argv: list[str] | None = None) -> int:
     diagram.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="as for run")
     diagram.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")
     diagram.set_defaults(handler=_diagram)
+    inspect = commands.add_parser("inspect", help="the robot, and the rank and condition of the isolation and "
+                                                  "estimate maps at the initial angles: what a run can observe")
+    inspect.add_argument("scenario", help="scenario YAML file")
+    inspect.add_argument("--json", default=None, metavar="FILE", help="also write the report as JSON")
+    inspect.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="as for run")
+    inspect.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")
+    inspect.set_defaults(handler=_inspect)
     study = commands.add_parser("isolation-study", help="isolation accuracy over random contacts (Sect. 5.2)")
     study.add_argument("--cases", type=int, required=True, help="number of random contacts")
     study.add_argument("--seed", type=int, default=0, help="seed of the whole study")

@@ -31,6 +31,26 @@ from observers.quaternions import rotation_matrix
 from observers.sampling import LatchedInput
 
 RESIDUAL_SETS = ("all", "decoupled")
+ROUND_OFF = 1e-12  # relative singular value below which a direction gets no weight
+
+
+def estimate_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body, point, coordinates: str,
+                 residuals: str, force_only: bool = False, workspace=None) -> np.ndarray:
+    """The map a ``WrenchEstimator`` inverts: residual rows (``all``: 6+n; ``decoupled``: the
+    3+n moment and joint rows) from the wrench ``[f; m]`` at ``point`` of ``body`` (in B, the
+    moment about the point; ``force_only``: ``f`` alone), eqs. 3 and 22-25."""
+    A = contact_map(dynamics, q, body, point, coordinates, workspace)
+    return A[0 if residuals == "all" else 3:, :3 if force_only else 6]
+
+
+def rank_and_condition(A: np.ndarray, max_condition: float) -> tuple[int, float]:
+    """Rank of ``A`` counting singular values above ``s_max / max_condition``, and its condition
+    number ``s_max / s_min`` as a ``WrenchEstimator`` reports it (inf below round-off, 1e-12)."""
+    s = np.linalg.svd(A, compute_uv=False)
+    if not s[0] > 0:
+        return 0, np.inf
+    rank = int(np.sum(s > s[0] / max_condition))
+    return rank, float(s[0] / s[-1]) if s[-1] > s[0] * ROUND_OFF else np.inf
 
 
 class WrenchEstimator(LeafSystem):
@@ -88,7 +108,7 @@ class WrenchEstimator(LeafSystem):
         self.coordinates, self.residuals = coordinates, residuals
         self._rows = slice(0, 6 + n) if residuals == "all" else slice(3, 6 + n)
         self._columns = slice(0, 3) if force_only else slice(0, 6)
-        self._rcond = 1e-12
+        self._rcond = ROUND_OFF
         if not max_condition >= 1:
             raise ValueError(f"max_condition must be >= 1, got {max_condition!r}")
         self.max_condition = float(max_condition)
@@ -140,8 +160,8 @@ class WrenchEstimator(LeafSystem):
         value.set_value(workspace.kept(q, (self, "least_squares_solver"), lambda: self._solve(q, workspace)))
 
     def _solve(self, q, workspace):
-        A = contact_map(self.dynamics, q, self.body, self.point, self.coordinates,
-                        workspace)[self._rows, self._columns]
+        A = estimate_map(self.dynamics, q, self.body, self.point, self.coordinates, self.residuals,
+                         self._columns.stop == 3, workspace)
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         # Moore-Penrose: directions with singular values below the
         # round-off level get no weight (and the condition number says so).

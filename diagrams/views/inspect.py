@@ -1,0 +1,100 @@
+"""What a scenario's robot is, and which contacts it can observe, before a run:
+``orbital-contact inspect SCENARIO``.
+
+At the scenario's initial joint angles (the base at the identity pose):
+
+- the robot: its bodies and masses, the joints in the observers' order
+  (``q``), the free base and the end-effector frame;
+- per body and observer kind (the scenario's observers, or both kinds), the
+  rank and condition of the isolation map of eq. 32: the decoupled residual
+  rows (moment and joints) from a wrench at the body origin. Rank 6 places a
+  line of action; the isolator counts it deficient above
+  ``isolator.max_condition`` (default 1000). A rank below 5 means a contact
+  there cannot be located, only reported (``ambiguous``; marked ``no point``);
+- per estimate, the rank and condition of the map it inverts (eqs. 3,
+  22-25), against its ``max_condition``: an estimate above it reports
+  ``valid`` 0 during the run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from diagrams.config.scenario import IsolatorConfig, Scenario
+from diagrams.systems.robot import make_orbital_plant
+from observers import FreeFloatingDynamics
+from observers.dynamics import contact_map
+from observers.momentum.wrench_estimator import estimate_map, rank_and_condition
+
+OBSERVER_KINDS = ("base_joints", "centroid_joints")
+
+
+def inspect_scenario(scenario: Scenario) -> dict:
+    """The robot and its observability at ``scenario``'s initial configuration (see module doc)."""
+    plant, robot = make_orbital_plant(scenario.model)
+    dynamics = FreeFloatingDynamics(plant, robot)
+    q = np.radians(scenario.initial_joint_positions_deg)
+    kinds = sorted({o.kind for o in scenario.observers}) or list(OBSERVER_KINDS)
+    max_condition = (scenario.isolator or IsolatorConfig()).max_condition
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(robot.instance)]
+    report = {
+        "model": scenario.model,
+        "base": robot.base.name(),
+        "end_effector": {"frame": robot.ee_frame.name(), "body": robot.ee_frame.body().name()},
+        "bodies": [{"name": b.name(), "mass_kg": float(b.default_mass())} for b in bodies],
+        "joints": [{"index": k + 1, "name": j.name(), "child": j.child_body().name()}
+                   for k, j in enumerate(robot.joints)],
+        "isolation_max_condition": max_condition,
+        "isolation": [],
+        "estimates": [],
+    }
+    for body in bodies:
+        row = {"body": body.name()}
+        for kind in kinds:
+            A = contact_map(dynamics, q, body, np.zeros(3), kind)[3:]
+            rank, condition = rank_and_condition(A, max_condition)
+            row[kind] = {"rank": rank, "condition": condition}
+        report["isolation"].append(row)
+    observer_kinds = {o.name: o.kind for o in scenario.observers}
+    for e in scenario.estimates:
+        A = estimate_map(dynamics, q, plant.GetBodyByName(e.body, robot.instance), e.point,
+                         observer_kinds[e.observer], e.residuals, e.force_only)
+        rank, condition = rank_and_condition(A, e.max_condition)
+        report["estimates"].append({
+            "name": e.name, "observer": e.observer, "residuals": e.residuals, "body": e.body,
+            "unknowns": A.shape[1], "rank": rank, "condition": condition, "max_condition": e.max_condition,
+            "valid": bool(condition <= e.max_condition)})
+    return report
+
+
+def _condition(value: float) -> str:
+    return "inf" if not np.isfinite(value) else f"{value:.3g}"
+
+
+def format_report(report: dict) -> str:
+    """The report as the command line prints it."""
+    lines = [f"model {report['model']}: {len(report['bodies'])} bodies, {len(report['joints'])} revolute joints; "
+             f"free base {report['base']!r}; end effector frame {report['end_effector']['frame']!r} "
+             f"on {report['end_effector']['body']!r}",
+             "bodies (mass kg): " + ", ".join(f"{b['name']} {b['mass_kg']:.4g}" for b in report["bodies"]),
+             "joints in the observers' order (q): "
+             + ", ".join(f"{j['index']} {j['name']} ({j['child']})" for j in report["joints"]),
+             "",
+             f"isolation map (eq. 32: moment and joint rows, a wrench at the body origin), rank of 6 and "
+             f"condition; deficient above {report['isolation_max_condition']:g}:"]
+    kinds = [k for k in OBSERVER_KINDS if k in report["isolation"][0]]
+    lines.append(f"  {'body':<12}" + "".join(f"{k:>24}" for k in kinds))
+    for row in report["isolation"]:
+        cells = []
+        for k in kinds:
+            rank, condition = row[k]["rank"], row[k]["condition"]
+            note = "" if rank >= 5 else "  no point"
+            cells.append(f"{rank:>4} {_condition(condition):>10}{note:<10}")
+        lines.append(f"  {row['body']:<12}" + "".join(f"{c:>24}" for c in cells))
+    if report["estimates"]:
+        lines += ["", "estimates (the map each inverts), rank of its unknowns and condition:"]
+        for e in report["estimates"]:
+            verdict = "ok" if e["valid"] else f"NOT VALID: above max_condition {e['max_condition']:g}"
+            lines.append(f"  {e['name']:<16} {e['observer']}/{e['residuals']} at {e['body']}: rank {e['rank']} of "
+                         f"{e['unknowns']}, condition {_condition(e['condition'])}  {verdict}")
+    return "\n".join(lines)
