@@ -53,7 +53,7 @@ def with_simulator(scenario, changes: dict):
 
 def timed_run(scenario):
     """(result, CPU s, steps per sample, derivative evaluations per sample) of one run."""
-    from diagrams.build import SimulationResult, build_diagram, make_simulator
+    from diagrams.build import build_diagram, logged_result, make_simulator
 
     built = build_diagram(scenario)
     simulator = make_simulator(built)
@@ -62,10 +62,7 @@ def timed_run(scenario):
     simulator.AdvanceTo(scenario.duration)
     cpu = time.process_time() - start
     samples = scenario.duration * scenario.sample_rate if scenario.sample_rate > 0 else scenario.duration / 0.005
-    context = simulator.get_context()
-    signals = {name: logger.FindLog(context).data().T.copy() for name, logger in built.loggers.items()}
-    t = next(iter(built.loggers.values())).FindLog(context).sample_times().copy()
-    result = SimulationResult(scenario=scenario, t=t, signals=signals, wall_time=cpu, locator=built.locator)
+    result = logged_result(built, simulator.get_context(), scenario, cpu)
     integrator = simulator.get_integrator()
     return (result, cpu, simulator.get_num_steps_taken() / samples,
             integrator.get_num_derivative_evaluations() / samples)

@@ -361,7 +361,11 @@ def simulate(scenario: Scenario, *, ground_truth: bool = False, built: OrbitalRo
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
-    context = simulator.get_context()
+    return logged_result(built, simulator.get_context(), scenario, wall)
+
+
+def logged_result(built: OrbitalRobotDiagram, context, scenario: Scenario, wall_time: float) -> SimulationResult:
+    """The ``SimulationResult`` of ``scenario`` from ``built``'s loggers in ``context`` (after a run)."""
     signals, t = {}, None
     for name, logger in built.loggers.items():
         log = logger.FindLog(context)
@@ -370,4 +374,4 @@ def simulate(scenario: Scenario, *, ground_truth: bool = False, built: OrbitalRo
         signals[name] = log.data().T.copy()
         if not math.isclose(len(log.sample_times()), len(t)):
             raise RuntimeError(f"logger {name} has {len(log.sample_times())} samples, expected {len(t)}")
-    return SimulationResult(scenario=scenario, t=t, signals=signals, wall_time=wall, locator=built.locator)
+    return SimulationResult(scenario=scenario, t=t, signals=signals, wall_time=wall_time, locator=built.locator)

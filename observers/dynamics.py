@@ -27,8 +27,8 @@ quantities of Sect. 3.2 (eqs. 7-18, 54) and their partial derivatives.
 
 Where the scratch lives: ``FreeFloatingDynamics`` is immutable once built
 (indices, tree structure, plant) and may be shared by blocks, Contexts and
-threads. The mutable part, a scratch plant context and the results kept for
-the last configuration, is a ``DynamicsWorkspace``: a block keeps one in its
+threads. The mutable part, a scratch plant context and the results kept by
+configuration, is a ``DynamicsWorkspace``: a block keeps one in its
 own Context (``declare_workspace``, a cache entry; ``observers.scratch``), or
 the blocks of one diagram share one per Context through a
 ``DynamicsWorkspaceSource`` (``connect_workspaces``), so an observer and the
@@ -43,8 +43,8 @@ import threading
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Body, JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
@@ -119,24 +119,21 @@ class WorkspaceAccess:
     wrench estimators, the isolator) compute ``M``, ``dM/dq`` and the
     centroidal terms once when they share one workspace: the diagram's
     ``DynamicsWorkspaceSource``, on the block's ``dynamics_workspace`` input
-    port (one port per block, however many accesses it declares). Results
-    kept by a block (``kept``) carry the block in their key. Unconnected, the
-    block uses a workspace of its own, in its Context: a block stands alone.
+    port. Results kept by a block (``kept``) carry the block in their key.
+    Unconnected, the block uses a workspace of its own, in its Context: a
+    block stands alone. One per block.
     """
 
     PORT = "dynamics_workspace"
 
     def __init__(self, dynamics: "FreeFloatingDynamics", system, description: str):
+        if hasattr(system, "dynamics_workspace_port"):
+            raise ValueError(f"{system.get_name()}: a block declares one dynamics workspace")
         self.dynamics = dynamics
         self._own = declare_scratch(system, description, dynamics.new_workspace)
-        port = getattr(system, "dynamics_workspace_port", None)
-        if port is None:
-            port = system.dynamics_workspace_port = system.DeclareAbstractInputPort(
-                self.PORT, AbstractValue.Make(object()))
-            system.workspace_dynamics = dynamics
-        elif system.workspace_dynamics is not dynamics:
-            raise ValueError(f"{system.get_name()}: its workspaces must all be of one FreeFloatingDynamics")
-        self._port = port
+        self._port = system.dynamics_workspace_port = system.DeclareAbstractInputPort(
+            self.PORT, AbstractValue.Make(object()))
+        system.workspace_dynamics = dynamics
 
     def Eval(self, context) -> DynamicsWorkspace:
         if self._port.HasValue(context):
@@ -195,7 +192,7 @@ class FreeFloatingDynamics:
     the immutable structure (indices, the tree, the plant); every call that
     needs a plant context or keeps results takes a ``workspace``
     (``DynamicsWorkspace``: scratch plant context and the results kept for
-    the last configuration). Blocks pass the one they keep in their Context
+    the latest configurations). Blocks pass the one they keep in their Context
     (``declare_workspace``); without one, a call uses this object's default
     workspace of the calling thread (for offline use: tests, notebooks,
     benchmarks), so one object can be shared by threads. Calls do not allocate
@@ -298,7 +295,7 @@ class FreeFloatingDynamics:
                    workspace: DynamicsWorkspace | None = None) -> "CentroidalTerms":
         """``centroidal_terms`` at ``q``, with the partial derivatives if asked.
 
-        Kept in the workspace for its last configuration: the terms with
+        Kept in the workspace with the configuration: the terms with
         derivatives serve later calls without them, so a block's calls at the
         same joint angles share one computation.
         """
@@ -333,7 +330,7 @@ class FreeFloatingDynamics:
         ``dI_i = -X^T I_i - I_i X`` and ``dS_j = X S_j`` in the subtree; it
         matches Drake AutoDiff to round-off (``tests/test_dynamics.py``).
 
-        Kept in the workspace for its last configuration; the returned arrays are read-only.
+        Kept in the workspace with the configuration; the returned arrays are read-only.
         """
         ws = self.workspace(workspace)
         memo = ws.memo(q)

@@ -21,20 +21,18 @@ from __future__ import annotations
 import numpy as np
 
 from diagrams.config.scenario import IsolatorConfig, Scenario
-from diagrams.systems.robot import make_orbital_plant
+from diagrams.systems.robot import shared_orbital_plant
 from observers import FreeFloatingDynamics
-from observers.dynamics import contact_map
+from observers.dynamics import COORDINATES, contact_map
 from observers.momentum.wrench_estimator import estimate_map, rank_and_condition
-
-OBSERVER_KINDS = ("base_joints", "centroid_joints")
 
 
 def inspect_scenario(scenario: Scenario) -> dict:
     """The robot and its observability at ``scenario``'s initial configuration (see module doc)."""
-    plant, robot = make_orbital_plant(scenario.model)
+    plant, _, robot = shared_orbital_plant(scenario.model)
     dynamics = FreeFloatingDynamics(plant, robot)
     q = np.radians(scenario.initial_joint_positions_deg)
-    kinds = sorted({o.kind for o in scenario.observers}) or list(OBSERVER_KINDS)
+    kinds = sorted({o.kind for o in scenario.observers}) or list(COORDINATES)
     max_condition = (scenario.isolator or IsolatorConfig()).max_condition
     bodies = [plant.get_body(i) for i in plant.GetBodyIndices(robot.instance)]
     report = {
@@ -82,7 +80,7 @@ def format_report(report: dict) -> str:
              "",
              f"isolation map (eq. 32: moment and joint rows, a wrench at the body origin), rank of 6 and "
              f"condition; deficient above {report['isolation_max_condition']:g}:"]
-    kinds = [k for k in OBSERVER_KINDS if k in report["isolation"][0]]
+    kinds = [k for k in COORDINATES if k in report["isolation"][0]]
     lines.append(f"  {'body':<12}" + "".join(f"{k:>24}" for k in kinds))
     for row in report["isolation"]:
         cells = []

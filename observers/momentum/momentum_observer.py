@@ -97,7 +97,7 @@ class MomentumObserver(LeafSystem):
     torques.
 
     ``dynamics`` (``FreeFloatingDynamics``) is the immutable model; the
-    scratch plant context and the matrices kept for the last configuration
+    scratch plant context and the matrices kept by configuration
     (a ``DynamicsWorkspace``) live in this block's Context, in the cache
     entry ``dynamics_workspace``, so Contexts of one diagram can be simulated
     interleaved or in threads. They are kept by configuration, not by Drake's

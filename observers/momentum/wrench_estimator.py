@@ -87,10 +87,10 @@ class WrenchEstimator(LeafSystem):
     ``dynamics_period`` (s, a multiple of ``sample_period``): the contact
     map is evaluated at joint angles latched that often (``LatchedInput``).
 
-    Scratch: ``dynamics`` is the immutable model; the plant contexts and the
-    map, its solver and ``R_FB`` kept for the last configuration live in this
-    block's Context (cache entries ``dynamics_workspace`` and
-    ``frame_workspace``, ``observers.scratch``).
+    Scratch: ``dynamics`` is the immutable model; the plant context and the
+    map, its solver and ``R_FB``, kept by configuration, live in a
+    ``DynamicsWorkspace`` in the Context (the diagram's shared one on the
+    ``dynamics_workspace`` input, else the block's own cache entry).
     """
 
     def __init__(self, plant, body: Body, point, coordinates: str = "centroid_joints",
@@ -117,9 +117,8 @@ class WrenchEstimator(LeafSystem):
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, sample_period)
-        # Scratch plant contexts and what is kept per configuration, in the Context (one per
-        # Context; observers.scratch): the contact map and its solver at the latched joint
-        # angles, and R_FB at the live ones (two workspaces, so neither evicts the other).
+        # The contact map and its solver at the latched joint angles, R_FB at the live ones: a
+        # workspace keeps both configurations (DynamicsWorkspace.KEPT_CONFIGURATIONS).
         self._workspace = self.dynamics.declare_workspace(self)
         self._solver_cache = self.DeclareCacheEntry(
             "least_squares_solver",
@@ -128,8 +127,6 @@ class WrenchEstimator(LeafSystem):
             prerequisites_of_calc={self._matrix_q.ticket})
         # [wrench in B; in W; in the frame, if any], computed once per change of the inputs.
         self._frame = frame
-        if frame is not None:
-            self._frame_workspace = self.dynamics.declare_workspace(self, "frame_workspace")
         self._held = LastGoodValue(self, 12 if frame is None else 18, self._wrenches, sample_period)
         tickets = {self._held.fresh_ticket, self._held.ticket}
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
@@ -185,7 +182,7 @@ class WrenchEstimator(LeafSystem):
             q = self.joint_positions_port.Eval(context)
             if not finite(q):
                 return None
-            workspace = self._frame_workspace.Eval(context)
+            workspace = self._workspace.Eval(context)
             R_FB = workspace.kept(q, (self, "R_FB"), lambda: (
                 self.dynamics.body_pose_in_base(q, self._frame.body(), workspace)
                 @ self._frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
