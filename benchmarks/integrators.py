@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.config.resolve import robot_description
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CANDIDATES = {
@@ -72,7 +74,7 @@ def momentum_drift(result) -> float:
     """Largest change of the system's linear momentum (N s) outside any contact, from the logs."""
     from diagrams.views.analysis import analysis_plant
 
-    plant, robot = analysis_plant(result.scenario.model)
+    plant, robot = analysis_plant(robot_description(result.scenario))
     context = plant.CreateDefaultContext()
     free = np.ones(len(result.t), bool)
     for c in result.scenario.contacts:

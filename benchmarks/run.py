@@ -146,11 +146,12 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
 
+    from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import add_orbital_plant
 
     period = 1.0 / scenario.sample_rate
     builder = DiagramBuilder()
-    plant, _, _ = add_orbital_plant(builder, scenario.model)
+    plant, _, _ = add_orbital_plant(builder, robot_description(scenario))
     command = builder.AddSystem(ZeroOrderHold(period, plant.num_actuated_dofs()))
     builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuated_dofs()))).get_output_port(),
                     command.get_input_port())

@@ -40,6 +40,7 @@ from pydrake.systems.primitives import FirstOrderLowPassFilter, LogVectorOutput,
 
 from diagrams.config.data import to_data
 from diagrams.config.resolve import (
+    robot_description,
     base_control_config,
     joint_control_config,
     measurement_chain_config,
@@ -64,7 +65,7 @@ from diagrams.systems.observer_stack import (
     apply_isolator_config,
     apply_observer_config,
 )
-from diagrams.systems.robot import add_orbital_plant, make_model_plant
+from diagrams.systems.robot import add_orbital_plant, model_error_inertias
 from observers import FreeFloatingDynamics
 from observers.dynamics import connect_workspaces
 
@@ -171,12 +172,12 @@ def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> Co
     return source
 
 
-def observer_model(model: str, error, plant, robot, dynamics: FreeFloatingDynamics) -> ObserverModel:
-    """The robot the observers believe in: a perturbed copy under ``error`` (a
-    ``ModelErrorConfig`` that changes mass, inertia or CM), else the true one."""
-    if error is not None and (error.mass_scale or error.inertia_scale or any(error.com_offset)):
-        model_plant, model_robot = make_model_plant(model, error.mass_scale, error.inertia_scale, error.com_offset)
-        return ObserverModel(model_plant, model_robot, FreeFloatingDynamics(model_plant, model_robot))
+def observer_model(error, plant, robot, dynamics: FreeFloatingDynamics) -> ObserverModel:
+    """The robot the observers believe in: the plant's tree with the inertias of ``error`` (a
+    ``ModelErrorConfig`` that changes mass, inertia or CM; ``model_error_inertias``), else
+    the true one."""
+    if error is not None and error.changes_inertia():
+        return ObserverModel(plant, robot, FreeFloatingDynamics(plant, robot, model_error_inertias(plant, robot, error)))
     return ObserverModel(plant, robot, dynamics)
 
 
@@ -193,7 +194,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     """
     validate_scenario(scenario)
     s = scenario
-    plant, scene_graph, robot = add_orbital_plant(builder, s.model)
+    plant, scene_graph, robot = add_orbital_plant(builder, robot_description(s))
     dynamics = FreeFloatingDynamics(plant, robot)
     sampling = Sampling(sample_period(s), s.dynamics_period)
 
@@ -215,7 +216,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     apply_base_actuation(builder, plant, robot, measurements.base_force, measurements.base_moment,
                          error.joint_torque_error if error is not None else None)
     source = apply_contacts_config(s.contacts, builder, plant, robot)
-    model = observer_model(s.model, error, plant, robot, dynamics)
+    model = observer_model(error, plant, robot, dynamics)
 
     built = OrbitalRobotDiagram(
         scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements,

@@ -28,13 +28,13 @@ from diagrams.config.scenario import ScenarioError
 def _load(path, overrides=(), scenario_text=None):
     """The scenario at ``path`` with the ``--scenario-text`` snippet merged over it and then the
     ``--set`` overrides, or None after printing what is wrong."""
-    from diagrams.config.loading import read_yaml, scenario_from_data
+    from diagrams.config.loading import read_scenario_data, scenario_from_data
     from diagrams.config.paths import apply_overrides, merge_scenario_text
 
     try:
         if not overrides and scenario_text is None:
             return load_scenario(path)
-        raw = read_yaml(path, None)[1]
+        raw = read_scenario_data(path)
         if scenario_text is not None:
             raw = merge_scenario_text(raw, scenario_text)
         return apply_overrides(raw, overrides) if overrides else scenario_from_data(raw)

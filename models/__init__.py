@@ -18,9 +18,10 @@
   gripper-with-container lumped into link 7; ``ee`` at the gripper's far
   face, axes of DH frame 7.
 
-Any free-floating tree of revolute joints loaded this way works with the
-observers. The base body frame is the paper's frame B; put its origin at
-the base centre of mass, as these models do.
+Any free-floating tree of revolute joints works with the observers. A
+robot of the user's own (a URDF or SDF file, an arm on a bus) is described
+by a ``RobotDescription`` (``models.description``) and loaded by the same
+``add_robot``. The base body frame is the paper's frame B.
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ from pydrake.multibody.tree import (
     RevoluteJoint,
 )
 
+from models.description import MODEL_FILE_SUFFIXES, ModelError, RobotDescription, add_robot_from_file, \
+    as_description
+
 MODELS_DIR = Path(__file__).resolve().parent
 SHIPPED_MODELS = {
     "paper_robot": MODELS_DIR / "paper_robot.urdf",
@@ -49,30 +53,46 @@ SHIPPED_MODELS = {
 class RobotHandles:
     """What a loaded robot is made of, in the plant it was added to."""
 
-    model: str  # shipped model name
+    model: str  # shipped model name, or the model file's path
     instance: ModelInstanceIndex
     base: Body
     joints: tuple[RevoluteJoint, ...]  # the paper's q order
     links: tuple[Body, ...]  # the child body of each joint, same order
     ee_frame: Frame
+    description: RobotDescription | None = None  # how to load it again
+    notes: tuple[str, ...] = ()  # what loading did to the model file (models.description)
 
 
 def model_path(model: str) -> Path:
     try:
         return SHIPPED_MODELS[model]
     except KeyError:
-        raise ValueError(
-            f"unknown model {model!r}; shipped models: {sorted(SHIPPED_MODELS)}"
+        raise ModelError(
+            f"model: unknown model {model!r}; shipped models: {', '.join(sorted(SHIPPED_MODELS))}, "
+            f"or a model file ({' or '.join(MODEL_FILE_SUFFIXES)})"
         ) from None
 
 
-def add_robot(plant: MultibodyPlant, model: str = "paper_robot",
+def add_robot(plant: MultibodyPlant, model: "str | RobotDescription" = "paper_robot",
               name: str | None = None) -> RobotHandles:
-    """Parse a shipped model into ``plant`` (not yet finalized).
+    """Parse a robot into ``plant`` (not yet finalized): a shipped model's name, or a
+    ``RobotDescription`` (a shipped model, or a URDF/SDF file made a free-floating
+    revolute tree by ``models.description.add_robot_from_file``).
 
     ``name`` renames the model instance (default: the model name), so two
     copies can live in one plant.
     """
+    description = as_description(model)
+    if description.is_file:
+        instance, base, joints, ee, notes = add_robot_from_file(plant, description)
+        if name is not None:
+            plant.RenameModelInstance(instance, name)
+        return RobotHandles(model=description.model, instance=instance, base=base, joints=joints,
+                            links=tuple(j.child_body() for j in joints), ee_frame=ee,
+                            description=description, notes=notes)
+    if description != RobotDescription(model=description.model):
+        raise ModelError(f"robot: applies to a model file only; {description.model!r} is a shipped model")
+    model = description.model
     parser = Parser(plant)
     path = model_path(model)
     if name is None or name == model:
@@ -80,7 +100,7 @@ def add_robot(plant: MultibodyPlant, model: str = "paper_robot",
     else:
         text = path.read_text().replace(f'<robot name="{model}">', f'<robot name="{name}">', 1)
         (instance,) = parser.AddModelsFromString(text, "urdf")
-    return robot_handles(plant, instance, model)
+    return dataclasses.replace(robot_handles(plant, instance, model), description=description)
 
 
 def robot_handles(plant: MultibodyPlant, instance: ModelInstanceIndex,

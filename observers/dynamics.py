@@ -84,7 +84,7 @@ class DynamicsWorkspace:
 
     def __init__(self, dynamics: "FreeFloatingDynamics"):
         self.dynamics = dynamics
-        self.context = dynamics.plant.CreateDefaultContext()
+        self.context = dynamics.new_plant_context()
         self._memos = {}  # configuration bytes -> results, oldest first
         self.context_ad = None  # of dynamics.plant_ad, made on first use
 
@@ -199,7 +199,7 @@ class FreeFloatingDynamics:
     Drake objects once a workspace exists, and never disturb a simulation.
     """
 
-    def __init__(self, plant: MultibodyPlant, robot: RobotHandles | None = None):
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles | None = None, inertias=None):
         if not plant.is_finalized():
             raise ValueError("FreeFloatingDynamics needs a finalized plant")
         gravity = np.asarray(plant.gravity_field().gravity_vector())
@@ -234,6 +234,9 @@ class FreeFloatingDynamics:
         self._q0[ps:ps + 7] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self._v0 = np.zeros(plant.num_velocities())
 
+        # {body index: SpatialInertia about the body origin, in the body frame}: the model's own
+        # inertias where they differ from the plant's (a model error), set in every context
+        self.inertias = dict(inertias or {})
         self._world = plant.world_frame()
         self._tree = _TreeStructure(plant, robot, self.v_index)
         self._plant_ad = None  # AutoDiff copy (immutable once built), built on first use only
@@ -241,6 +244,13 @@ class FreeFloatingDynamics:
         self._default = threading.local()  # the default workspace, one per thread
 
     # -- workspaces ------------------------------------------------------------
+    def new_plant_context(self):
+        """A context of the plant with this model's inertias (``inertias``)."""
+        context = self.plant.CreateDefaultContext()
+        for index, M in self.inertias.items():
+            self.plant.get_body(index).SetSpatialInertiaInBodyFrame(context, M)
+        return context
+
     def new_workspace(self) -> DynamicsWorkspace:
         return DynamicsWorkspace(self)
 
@@ -346,6 +356,8 @@ class FreeFloatingDynamics:
     def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
                                              ) -> tuple[np.ndarray, np.ndarray]:
         """The same as ``mass_matrix_and_derivatives`` by Drake AutoDiff (slow: a check)."""
+        if self.inertias:
+            raise ValueError("the AutoDiff check runs on the plant's own inertias; this model changes them")
         with self._ad_lock:
             if self._plant_ad is None:
                 self._plant_ad = self.plant.ToAutoDiffXd()

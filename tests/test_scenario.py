@@ -37,7 +37,7 @@ def test_defaults_and_valid_string():
 
 
 BAD = {
-    "unknown top-level key": ("durration: 3", r"durration: unknown field; allowed fields: model, duration"),
+    "unknown top-level key": ("durration: 3", r"durration: unknown field; allowed fields: model, robot, duration"),
     "unknown nested key": (VALID.replace("moment: 30,", "momentum: 30,"), r"observers\[0\]\.gains\.momentum: unknown field"),
     "wrong type": (VALID.replace("duration: 2.0", "duration: two"), r"duration: expected a number, got 'two'"),
     "wrong list type": (VALID.replace("point: [0, 0, 0], force", "point: 3, force"), r"contacts\[0\]\.point: expected a list of numbers"),

@@ -222,9 +222,13 @@ def test_model_error_changes_the_observers_model_not_the_plant():
         load_scenario(SCENARIOS / "paper_sect7_known_force.yaml").model_error,
         mass_scale=[1.1] * 7, inertia_scale=[0.9] * 7, com_offset=[0.0, 0.01, 0.0]))
     built = build_diagram(s)
-    plant, model = built.plant, built.observer_dynamics.plant
+    plant = built.plant
+    # The observers' model is the plant's tree with its own inertias, in every context it makes.
+    assert built.observer_dynamics.plant is plant
+    model_context = built.observer_dynamics.new_plant_context()
     for i in range(1, 8):
-        true, wrong = (p.GetBodyByName(f"link{i}").default_spatial_inertia() for p in (plant, model))
+        body = plant.GetBodyByName(f"link{i}")
+        true, wrong = body.default_spatial_inertia(), body.CalcSpatialInertiaInBodyFrame(model_context)
         assert wrong.get_mass() == pytest.approx(1.1 * true.get_mass())
         np.testing.assert_allclose(wrong.get_com(), true.get_com() + [0, 0.01, 0], atol=1e-12)
         I_true = true.Shift(true.get_com()).CalcRotationalInertia().CopyToFullMatrix3()

@@ -37,7 +37,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_data
 
 from diagrams.config.data import build_data, check_data
-from diagrams.config.loading import load_scenario, read_yaml, scenario_from_data
+from diagrams.config.loading import load_scenario, read_scenario_data, read_yaml, scenario_from_data
 from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.config.paths import check_scenario_path, format_path, parse_path, set_path
 
@@ -463,7 +463,7 @@ def _load_base(campaign: Campaign, base_dir: Path):
     path = (base_dir / campaign.scenario) if not Path(campaign.scenario).is_absolute() else Path(campaign.scenario)
     try:
         base = load_scenario(path)
-        base_raw = yaml_load_data(path.read_text()) or {}
+        base_raw = read_scenario_data(path) or {}
     except ScenarioError as e:
         raise CampaignError(f"scenario: {campaign.scenario}: {e}") from None
     return base, base_raw

@@ -3,7 +3,7 @@
 A schema is a tree of Python dataclasses and Drake's serializable config
 structs (``SimulatorConfig``: a class with ``__fields__``, as
 ``yaml_load_typed`` reads them), with fields of type ``float``, ``int``,
-``bool``, ``str``, ``List[...]``, ``Optional[...]`` and ``Any`` (a free
+``bool``, ``str``, ``List[...]``, ``Dict[str, ...]``, ``Optional[...]`` and ``Any`` (a free
 value that its target field checks later: campaign grids).
 
 - ``fields_of(t)``: the field names and types of a schema node, or ``None``
@@ -49,6 +49,10 @@ def is_list(t) -> bool:
     return typing.get_origin(t) in (list, typing.List)
 
 
+def is_dict(t) -> bool:
+    return typing.get_origin(t) in (dict, typing.Dict)
+
+
 def type_name(t) -> str:
     """How a message names what a field takes."""
     names = {float: "a number", int: "an integer", str: "a string", bool: "a boolean"}
@@ -56,6 +60,8 @@ def type_name(t) -> str:
         return names[t]
     if is_list(t):
         return f"a list of {type_name(typing.get_args(t)[0]).split(' ', 1)[1]}s"
+    if is_dict(t):
+        return f"a mapping of names to {type_name(typing.get_args(t)[1]).split(' ', 1)[1]}s"
     return "a mapping"
 
 
@@ -86,6 +92,14 @@ def check_data(value, t, path: str, error) -> None:
         (inner,) = typing.get_args(t)
         for i, item in enumerate(value):
             check_data(item, inner, f"{path}[{i}]", error)
+    elif is_dict(t):
+        if not isinstance(value, dict):
+            raise error(f"{path}: expected {type_name(t)}, got {value!r}")
+        _, inner = typing.get_args(t)
+        for key, item in value.items():
+            if not isinstance(key, str) or not key:
+                raise error(f"{path}: keys must be non-empty names, got {key!r}")
+            check_data(item, inner, _join(path, key), error)
     elif t is float:
         if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string; so does Drake's loader
             try:
@@ -121,6 +135,9 @@ def build_data(t, value):
     if is_list(t):
         (inner,) = typing.get_args(t)
         return [build_data(inner, v) for v in value]
+    if is_dict(t):
+        _, inner = typing.get_args(t)
+        return {k: build_data(inner, v) for k, v in value.items()}
     if t is float:
         return float(value)
     return value
@@ -133,4 +150,6 @@ def to_data(value):
         return {k: to_data(getattr(value, k)) for k in fields}
     if isinstance(value, list):
         return [to_data(v) for v in value]
+    if isinstance(value, dict):
+        return {k: to_data(v) for k, v in value.items()}
     return value

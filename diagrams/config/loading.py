@@ -32,7 +32,32 @@ def read_yaml(filename, data, what: str = "scenario", error=ScenarioError):
 
 def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
     """Load and validate a scenario from a YAML file (or a YAML string)."""
-    return scenario_from_data(read_yaml(filename, data)[1])
+    return scenario_from_data(read_scenario_data(filename, data))
+
+
+def read_scenario_data(filename: str | Path | None = None, data: str | None = None):
+    """The parsed YAML of a scenario file (or string), with the file paths in it (a ``model``
+    file, ``robot.package_paths``) made absolute from the file's folder, so the scenario
+    means the same from any working directory and on any worker."""
+    raw = read_yaml(filename, data)[1]
+    if filename is not None:
+        anchor_paths(raw, Path(filename).resolve().parent)
+    return raw
+
+
+def anchor_paths(raw, folder: Path) -> None:
+    """Make the relative file paths of raw scenario data absolute from ``folder`` (in place)."""
+    from models.description import MODEL_FILE_SUFFIXES
+
+    if not isinstance(raw, dict):
+        return
+    model = raw.get("model")
+    if isinstance(model, str) and model.lower().endswith(MODEL_FILE_SUFFIXES):
+        raw["model"] = str((folder / model).resolve())
+    robot = raw.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("package_paths"), dict):
+        robot["package_paths"] = {k: str((folder / v).resolve()) if isinstance(v, str) else v
+                                  for k, v in robot["package_paths"].items()}
 
 
 def scenario_from_data(raw) -> Scenario:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +19,29 @@ from diagrams.systems.trajectories import TrapezoidalMove
 from observers.filters import attitude_mekf, base_velocity_kalman
 from observers.filters.attitude_mekf import AttitudeFilterParameters
 from observers.filters.base_velocity_kalman import KalmanFilterParameters
+
+
+def robot_description(s: Scenario):
+    """The scenario's robot as a ``models.description.RobotDescription`` (hashable: it keys the
+    per-process plants; a file path relative to the working directory is made absolute)."""
+    from models.description import MODEL_FILE_SUFFIXES, Mount, RobotDescription
+
+    is_file = s.model.lower().endswith(MODEL_FILE_SUFFIXES)
+    r = s.robot
+    if r is None:
+        return RobotDescription(model=str(Path(s.model).resolve()) if is_file else s.model)
+    if not is_file:
+        raise ScenarioError(f"robot: applies only to a model file (.urdf or .sdf); {s.model!r} is a shipped model")
+    mount = None
+    if r.mount is not None:
+        m = r.mount
+        mount = Mount(arm_root=m.arm_root, mass=m.mass, inertia_diagonal=tuple(m.inertia_diagonal),
+                      size=tuple(m.size), xyz=tuple(m.xyz), rpy_deg=tuple(m.rpy_deg))
+    return RobotDescription(
+        model=str(Path(s.model).resolve()),
+        package_paths=tuple((name, str(Path(folder).resolve())) for name, folder in r.package_paths.items()),
+        mount=mount, base_body=r.base_body, end_effector_frame=r.end_effector_frame,
+        weld_joints=tuple(r.weld_joints))
 
 
 def sensor_faults(s: Scenario) -> dict[str, list[Fault]]:

@@ -105,18 +105,59 @@ class JointTorqueErrorConfig:
 
 
 @dataclasses.dataclass
+class BodyModelErrorConfig:
+    """One body's inertial error in the observers' model (``ModelErrorConfig.bodies``)."""
+
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0  # rotational inertia about the CM
+    com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, body frame
+
+
+@dataclasses.dataclass
 class ModelErrorConfig:
     """The observers' model differs from the plant (the plant stays exact).
 
-    ``mass_scale`` and ``inertia_scale``: one factor per arm link (empty:
-    1); ``com_offset`` (m): added to every arm link's CM, in the link frame;
+    ``mass_scale`` and ``inertia_scale``: one factor per arm link, in the
+    observers' joint order (the child body of each joint; empty: 1);
+    ``com_offset`` (m): added to every arm link's CM, in the link frame;
+    ``bodies``: errors of bodies by name (any body of the robot, the base and
+    welded bodies included), on top of the per-link ones;
     ``joint_torque_error``: unmodelled configuration-dependent joint torques.
     """
 
     mass_scale: typing.List[float] = dataclasses.field(default_factory=list)
     inertia_scale: typing.List[float] = dataclasses.field(default_factory=list)
     com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    bodies: typing.Dict[str, BodyModelErrorConfig] = dataclasses.field(default_factory=dict)
     joint_torque_error: JointTorqueErrorConfig = dataclasses.field(default_factory=JointTorqueErrorConfig)
+
+    def changes_inertia(self) -> bool:
+        return bool(self.mass_scale or self.inertia_scale or any(self.com_offset) or self.bodies)
+
+
+@dataclasses.dataclass
+class MountConfig:
+    """An arm alone on a box-shaped bus (``models.description.Mount``): the bus is the free
+    base, ``arm_root`` is welded to it at ``xyz`` (m) and ``rpy_deg`` in the bus frame."""
+
+    arm_root: str = ""
+    mass: float = 200.0  # kg
+    inertia_diagonal: typing.List[float] = dataclasses.field(default_factory=lambda: [30.0, 30.0, 30.0])  # kg m^2
+    size: typing.List[float] = dataclasses.field(default_factory=lambda: [1.0, 1.0, 1.0])  # m
+    xyz: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.5])  # m
+    rpy_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclasses.dataclass
+class RobotConfig:
+    """How a model file becomes the free-floating robot (``models.description``); only with
+    ``model:`` a URDF/SDF file. Paths are relative to the scenario file."""
+
+    package_paths: typing.Dict[str, str] = dataclasses.field(default_factory=dict)  # package name -> folder
+    mount: typing.Optional[MountConfig] = None  # an arm alone goes on a bus
+    base_body: str = ""  # or: the model's own free-floating base
+    end_effector_frame: str = ""  # what body: ee and the Sect. 7 controllers use (empty: ee, else the last link)
+    weld_joints: typing.List[str] = dataclasses.field(default_factory=list)  # locked at their default position
 
 
 @dataclasses.dataclass
@@ -248,7 +289,10 @@ def default_simulator_config() -> SimulatorConfig:
 
 @dataclasses.dataclass
 class Scenario:
+    # a shipped model (paper_robot, three_link_robot, lwr_satellite) or a URDF/SDF file,
+    # relative to the scenario file (made absolute when the file is loaded)
     model: str = "paper_robot"
+    robot: typing.Optional[RobotConfig] = None
     duration: float = 6.0  # s
     random_seed: int = 0
     sample_rate: float = 200.0  # Hz of the measurement holds; 0 = continuous

@@ -98,13 +98,18 @@ def _positive(value, path: str, unit: str) -> None:
 
 def validate_scenario(s: Scenario) -> None:
     """Check a scenario against the model and itself; raise ``ScenarioError``."""
+    from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import robot_summary  # the model is needed for names and sizes
+    from models.description import ModelError
 
     try:
-        summary = robot_summary(s.model)
+        summary = robot_summary(robot_description(s))
+    except ModelError as e:  # its message starts with the key at fault
+        raise ScenarioError(str(e)) from None
     except ValueError as e:
         raise ScenarioError(f"model: {e}") from None
     n, bodies = summary.num_joints, summary.body_names
+    label = summary.label
 
     _positive(s.duration, "duration", "s")
     if s.sample_rate < 0 or not math.isfinite(s.sample_rate):
@@ -113,12 +118,12 @@ def validate_scenario(s: Scenario) -> None:
     if s.random_seed < 0:
         raise ScenarioError(f"random_seed: must be >= 0, got {s.random_seed}")
     if len(s.initial_joint_positions_deg) != n:
-        raise ScenarioError(f"initial_joint_positions_deg: model {s.model!r} has {n} joints, "
+        raise ScenarioError(f"initial_joint_positions_deg: model {label!r} has {n} joints, "
                             f"got {len(s.initial_joint_positions_deg)} values")
     for name in ("initial_joint_velocities_deg", "joint_targets_deg"):
         value = getattr(s, name)
         if value and len(value) != n:
-            raise ScenarioError(f"{name}: model {s.model!r} has {n} joints, got {len(value)} "
+            raise ScenarioError(f"{name}: model {label!r} has {n} joints, got {len(value)} "
                                 "values (or leave it empty)")
     _vector3(s.initial_base_angular_velocity, "initial_base_angular_velocity")
     _vector3(s.initial_base_linear_velocity, "initial_base_linear_velocity")
@@ -161,7 +166,7 @@ def validate_scenario(s: Scenario) -> None:
             raise ScenarioError(f"{path}.channel: {f.sensor} has channels 0 to {sizes[f.sensor] - 1} (-1: all); got {f.channel}")
         if f.sensor == "joint_torques" and f.kind == "freeze":
             raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, nan or spike")
-    _validate_sect7(s, n)
+    _validate_sect7(s, n, bodies, label)
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):
@@ -182,7 +187,7 @@ def validate_scenario(s: Scenario) -> None:
 
     def body_ok(name, path):
         if name not in bodies:
-            raise ScenarioError(f"{path}: unknown body {name!r}; bodies of {s.model!r}: {', '.join(bodies)}")
+            raise ScenarioError(f"{path}: unknown body {name!r}; bodies of {label!r}: {', '.join(bodies)}")
 
     for i, c in enumerate(s.contacts):
         path = f"contacts[{i}]"
@@ -237,7 +242,7 @@ def validate_scenario(s: Scenario) -> None:
     _validate_detection(s, names, n)
 
 
-def _validate_sect7(s: Scenario, n: int) -> None:
+def _validate_sect7(s: Scenario, n: int, bodies, label: str) -> None:
     """``dynamics_period``, ``cartesian_impedance`` and ``model_error``."""
     from observers.sampling import check_dynamics_period
 
@@ -257,12 +262,20 @@ def _validate_sect7(s: Scenario, n: int) -> None:
     for name in ("mass_scale", "inertia_scale"):
         values = getattr(e, name)
         if values and len(values) != n:
-            raise ScenarioError(f"model_error.{name}: model {s.model!r} has {n} links, got {len(values)} "
+            raise ScenarioError(f"model_error.{name}: model {label!r} has {n} links, got {len(values)} "
                                 "values (or leave it empty)")
         for i, v in enumerate(values):
             if not v > 0:
                 raise ScenarioError(f"model_error.{name}[{i}]: must be a positive factor, got {v!r}")
     _vector3(e.com_offset, "model_error.com_offset")
+    for name, b in e.bodies.items():
+        where = f"model_error.bodies.{name}"
+        if name not in bodies:
+            raise ScenarioError(f"{where}: unknown body {name!r}; bodies of {label}: {', '.join(bodies)}")
+        for key in ("mass_scale", "inertia_scale"):
+            if not getattr(b, key) > 0:
+                raise ScenarioError(f"{where}.{key}: must be a positive factor, got {getattr(b, key)!r}")
+        _vector3(b.com_offset, f"{where}.com_offset")
     _non_negative(e.joint_torque_error.gravity_fraction, "model_error.joint_torque_error.gravity_fraction")
     _vector3(e.joint_torque_error.gravity, "model_error.joint_torque_error.gravity")
 

@@ -205,7 +205,7 @@ class JointTorqueError(LeafSystem):
         self.set_name("joint_torque_error")
         from diagrams.systems.robot import make_orbital_plant
 
-        self._plant_g, self._robot_g = make_orbital_plant(robot.model, gravity=np.asarray(gravity, float))
+        self._plant_g, self._robot_g = make_orbital_plant(robot.description, gravity=np.asarray(gravity, float))
         self._scratch = declare_scratch(self, "gravity_plant_scratch", lambda: PlantScratch(self._plant_g))
         self._fraction = float(fraction)
         self._nv = plant.num_velocities()

@@ -9,12 +9,16 @@ from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
+import numpy as np
+
 from models import RobotHandles, add_robot
+from models.description import as_description
 
 
-def add_orbital_plant(builder: DiagramBuilder, model: str = "paper_robot"):
+def add_orbital_plant(builder: DiagramBuilder, model="paper_robot"):
     """Add a continuous plant (``time_step=0``) with the robot and zero gravity.
 
+    ``model``: a shipped model's name or a ``models.description.RobotDescription``.
     The robot's collision geometry is for contact isolation and display;
     collisions among its own bodies are filtered out, so the only external
     forces are the ones fed to the applied spatial force port (a
@@ -33,8 +37,8 @@ def add_orbital_plant(builder: DiagramBuilder, model: str = "paper_robot"):
     return plant, scene_graph, robot
 
 
-def make_orbital_plant(model: str = "paper_robot", gravity=None) -> tuple[MultibodyPlant, RobotHandles]:
-    """A standalone finalized plant of the robot (no diagram), gravity off.
+def make_orbital_plant(model="paper_robot", gravity=None) -> tuple[MultibodyPlant, RobotHandles]:
+    """A standalone finalized plant of the robot (no diagram, no geometry), gravity off.
 
     ``gravity`` (m/s^2, in W) turns it on, for computing gravity torques only.
     """
@@ -45,39 +49,9 @@ def make_orbital_plant(model: str = "paper_robot", gravity=None) -> tuple[Multib
     return plant, robot
 
 
-def perturbed_urdf(model: str, mass_scale=(), inertia_scale=(), com_offset=(0.0, 0.0, 0.0)) -> str:
-    """The URDF text of a shipped model with its arm links' inertial data changed.
-
-    Per arm link ``link<i>`` (i = 1..n): mass times ``mass_scale[i-1]``,
-    rotational inertia about the CM times ``inertia_scale[i-1]`` (empty: 1),
-    CM moved by ``com_offset`` (m, link frame). The base is unchanged.
-    """
-    import xml.etree.ElementTree as ET
-
-    from models import model_path
-
-    root = ET.fromstring(model_path(model).read_text())
-    for link in root.iter("link"):
-        name = link.get("name", "")
-        inertial = link.find("inertial")
-        if not name.startswith("link") or not name[4:].isdigit() or inertial is None:
-            continue
-        i = int(name[4:]) - 1
-        ms = mass_scale[i] if len(mass_scale) else 1.0
-        js = inertia_scale[i] if len(inertia_scale) else 1.0
-        mass = inertial.find("mass")
-        mass.set("value", repr(float(mass.get("value")) * ms))
-        tensor = inertial.find("inertia")
-        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-            tensor.set(key, repr(float(tensor.get(key, "0")) * js))
-        origin = inertial.find("origin")
-        xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()]
-        origin.set("xyz", " ".join(repr(a + b) for a, b in zip(xyz, com_offset)))
-    return ET.tostring(root, encoding="unicode")
-
-
 def orbital_plant_from_urdf(text: str, model: str = "") -> tuple[MultibodyPlant, RobotHandles]:
-    """A standalone finalized plant (no diagram), gravity off, of a robot given as URDF text."""
+    """A standalone finalized plant (no diagram), gravity off, of a robot given as URDF text
+    (generated test and benchmark robots)."""
     from pydrake.multibody.parsing import Parser
 
     from models import robot_handles
@@ -89,16 +63,44 @@ def orbital_plant_from_urdf(text: str, model: str = "") -> tuple[MultibodyPlant,
     return plant, robot_handles(plant, instance, model)
 
 
-def make_model_plant(model: str, mass_scale=(), inertia_scale=(),
-                     com_offset=(0.0, 0.0, 0.0)) -> tuple[MultibodyPlant, RobotHandles]:
-    """A finalized gravity-free plant of ``perturbed_urdf(...)``: the observers' model of the robot."""
-    return orbital_plant_from_urdf(perturbed_urdf(model, mass_scale, inertia_scale, com_offset), model)
+def model_error_inertias(plant, robot: RobotHandles, error) -> dict:
+    """The inertias the observers believe under ``error`` (a ``ModelErrorConfig``), where they
+    differ from the plant's: ``{body index: SpatialInertia}`` (about the body origin, body frame).
+
+    Per arm link ``i`` (``robot.links``, the observers' joint order): mass times
+    ``mass_scale[i]``, rotational inertia about the CM times ``inertia_scale[i]`` (empty
+    lists: 1), CM moved by ``com_offset`` (m, link frame); then per body named in
+    ``bodies`` its own factors and offset, on top. The base changes only through ``bodies``.
+    """
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+
+    factors = {}  # body index -> [mass factor, inertia factor, CM offset]
+    for i, link in enumerate(robot.links):
+        factors[link.index()] = [error.mass_scale[i] if error.mass_scale else 1.0,
+                                 error.inertia_scale[i] if error.inertia_scale else 1.0,
+                                 np.asarray(error.com_offset, float)]
+    for name, e in error.bodies.items():
+        f = factors.setdefault(plant.GetBodyByName(name, robot.instance).index(), [1.0, 1.0, np.zeros(3)])
+        f[0] *= e.mass_scale
+        f[1] *= e.inertia_scale
+        f[2] = f[2] + np.asarray(e.com_offset, float)
+    out = {}
+    for index, (ms, js, offset) in factors.items():
+        if ms == 1.0 and js == 1.0 and not offset.any():
+            continue
+        M = plant.get_body(index).default_spatial_inertia()
+        mass, p_com = M.get_mass(), M.get_com()
+        I = M.CalcRotationalInertia().ShiftToCenterOfMass(mass, p_com).CopyToFullMatrix3() * js
+        out[index] = SpatialInertia.MakeFromCentralInertia(
+            mass * ms, p_com + offset, RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
 class RobotSummary:
     num_joints: int
     body_names: tuple[str, ...]
+    label: str  # how messages name the model
 
 
 _PER_PROCESS: dict = {}
@@ -121,16 +123,19 @@ def per_process(key, build):
         return _PER_PROCESS[key]
 
 
-def shared_orbital_plant(model: str):
-    """``(plant, scene_graph, robot)`` of ``model`` (``add_orbital_plant``, with its collision
-    geometry, outside any built diagram), one per process (``per_process``)."""
-    return per_process(("orbital_plant", model), lambda: add_orbital_plant(DiagramBuilder(), model))
+def shared_orbital_plant(model):
+    """``(plant, scene_graph, robot)`` of ``model`` (a shipped name or a ``RobotDescription``;
+    ``add_orbital_plant``, with its collision geometry, outside any built diagram), one per
+    process (``per_process``)."""
+    description = as_description(model)
+    return per_process(("orbital_plant", description), lambda: add_orbital_plant(DiagramBuilder(), description))
 
 
-def robot_summary(model: str) -> RobotSummary:
-    return per_process(("robot_summary", model), lambda: _summary(*shared_orbital_plant(model)))
+def robot_summary(model) -> RobotSummary:
+    description = as_description(model)
+    return per_process(("robot_summary", description), lambda: _summary(*shared_orbital_plant(description)))
 
 
 def _summary(plant, _scene_graph, robot) -> RobotSummary:
     names = tuple(plant.get_body(b).name() for b in plant.GetBodyIndices(robot.instance))
-    return RobotSummary(num_joints=len(robot.joints), body_names=names)
+    return RobotSummary(num_joints=len(robot.joints), body_names=names, label=robot.description.label)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from diagrams.config.resolve import robot_description
+
 from diagrams.build import SimulationResult
 from diagrams.systems.robot import shared_orbital_plant
 
@@ -43,7 +45,7 @@ def true_wrench_in_frame(result: SimulationResult, frame: str = "end_effector") 
     wrench = result["true_wrench"]
     if frame == "world":
         return wrench.copy()
-    plant, robot = analysis_plant(result.scenario.model)
+    plant, robot = analysis_plant(robot_description(result.scenario))
     target = robot.ee_frame if frame == "end_effector" else robot.base.body_frame()
     context = plant.CreateDefaultContext()
     out = np.empty_like(wrench)
@@ -65,7 +67,7 @@ def true_wrench_about(result: SimulationResult, body: str, point) -> np.ndarray:
     out = np.zeros((len(result.t), 6))
     if not contacts:
         return out
-    plant, robot = analysis_plant(result.scenario.model)
+    plant, robot = analysis_plant(robot_description(result.scenario))
     context = plant.CreateDefaultContext()
     states = result["robot_state"]
     wrenches = result["contact_wrenches"].reshape(len(result.t), len(contacts), 6)

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from diagrams.config.resolve import robot_description
+
 from diagrams.config.scenario import IsolatorConfig, Scenario
 from diagrams.systems.robot import shared_orbital_plant
 from observers import FreeFloatingDynamics
@@ -29,7 +31,7 @@ from observers.momentum.wrench_estimator import estimate_map, rank_and_condition
 
 def inspect_scenario(scenario: Scenario) -> dict:
     """The robot and its observability at ``scenario``'s initial configuration (see module doc)."""
-    plant, _, robot = shared_orbital_plant(scenario.model)
+    plant, _, robot = shared_orbital_plant(robot_description(scenario))
     dynamics = FreeFloatingDynamics(plant, robot)
     q = np.radians(scenario.initial_joint_positions_deg)
     kinds = sorted({o.kind for o in scenario.observers}) or list(COORDINATES)

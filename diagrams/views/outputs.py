@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.config.resolve import robot_description
+
 from diagrams.views.analysis import analysis_plant, true_point_in_world, true_wrench_about
 from diagrams.build import SimulationResult
 from diagrams.views.plots import plot_force_estimates
@@ -283,7 +285,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
         # The truth over the averaged window: mean force and joint angles while the contact acted.
         settled = window[(t[window] >= c.start) & (t[window] < c.end)]
         settled = settled if len(settled) else window
-        poses = [true_configuration(s.model, result["robot_state"][k]) for k in settled]
+        poses = [true_configuration(robot_description(s), result["robot_state"][k]) for k in settled]
         f_B = np.mean([R.T @ result["true_wrench"][k, :3] for (R, _, _), k in zip(poses, settled)], axis=0)
         q = np.mean([qj for _, _, qj in poses], axis=0)
         covariance = result["isolator_noise_covariance"][final].reshape(m, m)
@@ -292,8 +294,8 @@ def isolation_metrics(result: SimulationResult) -> dict:
         if entry["status"] == "isolated":
             # The true point where the body was when the isolator computed its answer.
             at = min(int(np.searchsorted(t, result["isolator_answer_time"][final, 0] - 1e-9)), len(t) - 1)
-            R, p, _ = true_configuration(s.model, result["robot_state"][at])
-            truth = true_point_in_world(s.model, result["robot_state"][at], c.body, c.point)
+            R, p, _ = true_configuration(robot_description(s), result["robot_state"][at])
+            truth = true_point_in_world(robot_description(s), result["robot_state"][at], c.body, c.point)
             entry["point_error_m"] = float(np.linalg.norm(R @ result["isolator_point_in_base"][final] + p - truth))
             entry["point_error_world_m"] = float(np.linalg.norm(result["isolator_point_in_world"][final] - truth))
             force_error = np.linalg.norm(result["isolator_force_in_world"][final] - np.mean(

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from diagrams.config.resolve import robot_description
+
 COLORS = {
     ("base_joints", "all"): (0.12, 0.47, 0.71),
     ("base_joints", "decoupled"): (0.17, 0.63, 0.17),
@@ -75,7 +77,7 @@ def plot_isolation_3d(result, time: float, ax=None):
 
     s = result.scenario
     i = min(np.searchsorted(result.t, time), len(result.t) - 1)
-    plant, robot = analysis_plant(s.model)
+    plant, robot = analysis_plant(robot_description(s))
     context = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][i])
     chain = [plant.EvalBodyPoseInWorld(context, robot.base).translation()]
@@ -88,7 +90,7 @@ def plot_isolation_3d(result, time: float, ax=None):
     ax.plot(*chain.T, "-o", color="0.4", lw=3, ms=4, label="arm (joint origins)")
     for c in s.contacts:
         if c.start <= result.t[i] < c.end:
-            p = true_point_in_world(s.model, result["robot_state"][i], c.body, c.point)
+            p = true_point_in_world(robot_description(s), result["robot_state"][i], c.body, c.point)
             ax.scatter(*p, color="k", s=60, marker="x", label=f"true point ({c.body})")
             arrow = 0.03 * np.asarray(c.force)  # m per N: the force, ending at its point
             ax.quiver(*(p - arrow), *arrow, color="k")

@@ -1,0 +1,486 @@
+"""A robot of the user's own: a URDF or SDF file made into a free-floating revolute tree.
+
+``RobotDescription`` says where the robot comes from (a shipped name, or a
+model file with the scenario's ``robot:`` keys); ``add_robot_from_file``
+parses it into a ``MultibodyPlant`` and makes it what the observers need:
+
+- package:// URIs resolve through ``package_paths``, the ``package.xml``
+  files in the model file's folder and above it, and the
+  robot-description packages installed in this Python environment by
+  cmeel wheels (``example-robot-data``), each under its ``package.xml`` name
+  and its folder name (example-robot-data's URIs use the folder name);
+- collision meshes Drake cannot make convex (STL, DAE) are converted to OBJ
+  once per process (``trimesh``), so SceneGraph takes them and contact
+  isolation reads the same triangles;
+- a joint that welds the robot to the world is removed (orbit has no world
+  to hold on to); ``weld_joints`` (prismatic, mimic or unwanted joints) are
+  locked at their default position; ``mount`` welds an arm alone onto a
+  box-shaped bus that becomes the free base;
+- URDF viscous joint damping is removed: the observers' model has no joint
+  friction, and an unmodelled torque looks like a contact;
+- every revolute joint gets an actuator, in the observers' joint order.
+
+What it did is returned as notes, which the command line prints. What the
+toolkit cannot do (a ball, prismatic or floating joint inside the arm, a
+coupler constraint, an unknown body or frame) raises ``ModelError``, whose
+message starts with the scenario key at fault.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import math
+import os
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+MODEL_FILE_SUFFIXES = (".urdf", ".sdf")
+# Mesh formats SceneGraph can make convex for point contact; others are converted.
+CONVEX_HULL_FORMATS = (".obj", ".vtk", ".gltf")
+
+
+class ModelError(ValueError):
+    """A robot that cannot be loaded; the message starts with the scenario key at fault."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Mount:
+    """A box-shaped bus for an arm alone: the bus is the free base, the arm's
+    ``arm_root`` body is welded to it at ``xyz`` (m) and ``rpy_deg`` (deg, roll-pitch-yaw)
+    in the bus frame (at the bus centre of mass, edges along its axes)."""
+
+    arm_root: str
+    mass: float = 200.0  # kg
+    inertia_diagonal: tuple = (30.0, 30.0, 30.0)  # kg m^2, about the bus CM
+    size: tuple = (1.0, 1.0, 1.0)  # m, box edges along x, y, z
+    xyz: tuple = (0.0, 0.0, 0.5)  # m
+    rpy_deg: tuple = (0.0, 0.0, 0.0)  # deg
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotDescription:
+    """Where a robot comes from: hashable, so it keys the per-process caches, and
+    picklable, so it travels to campaign workers with the scenario.
+
+    ``model``: a shipped model name, or the absolute path of a URDF or SDF file
+    (the other fields apply only to a file). ``package_paths``: ``(name, folder)``
+    pairs. ``base_body``: the free-floating base of a model that has one (empty:
+    the model's one body without a parent). ``end_effector_frame``: a frame or body
+    of the model (empty: the frame ``ee`` if there is one, else the last link's
+    body frame). ``weld_joints``: joints locked at their default position.
+    """
+
+    model: str = "paper_robot"
+    package_paths: tuple = ()
+    mount: Mount | None = None
+    base_body: str = ""
+    end_effector_frame: str = ""
+    weld_joints: tuple = ()
+
+    @property
+    def is_file(self) -> bool:
+        return self.model.lower().endswith(MODEL_FILE_SUFFIXES)
+
+    @property
+    def label(self) -> str:
+        """How messages name the model: the shipped name or the file's name."""
+        return Path(self.model).name if self.is_file else self.model
+
+
+def as_description(model) -> RobotDescription:
+    """``model`` (a shipped name or a ``RobotDescription``) as a ``RobotDescription``."""
+    return model if isinstance(model, RobotDescription) else RobotDescription(model=model)
+
+
+# -- packages -------------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def installed_packages() -> tuple:
+    """``(name, folder)`` of the robot-description packages that cmeel wheels installed in
+    this Python environment (``site-packages/cmeel.prefix/share/*/package.xml``), under
+    the ``package.xml`` name and, where it differs, the folder name."""
+    found = []
+    for entry in sys.path:
+        share = Path(entry) / "cmeel.prefix" / "share"
+        if not share.is_dir():
+            continue
+        for xml in sorted(share.glob("*/package.xml")):
+            folder = xml.parent
+            try:
+                name = ET.parse(xml).getroot().findtext("name", "").strip()
+            except ET.ParseError:
+                continue
+            for key in dict.fromkeys(n for n in (name, folder.name) if n):
+                found.append((key, str(folder)))
+    return tuple(found)
+
+
+def populate_package_map(package_map, description: RobotDescription) -> None:
+    """Add the description's packages to a Drake ``PackageMap`` (first given wins)."""
+    for name, folder in description.package_paths:
+        if not Path(folder).is_dir():
+            raise ModelError(f"robot.package_paths.{name}: no such folder {folder}")
+        if not package_map.Contains(name):
+            package_map.Add(name, folder)
+    for folder in Path(description.model).resolve().parents:  # package.xml files above the model
+        xml = folder / "package.xml"
+        if xml.is_file():
+            try:
+                name = ET.parse(xml).getroot().findtext("name", "").strip()
+            except ET.ParseError:
+                continue
+            if name and not package_map.Contains(name):
+                package_map.AddPackageXml(str(xml))
+    for name, folder in installed_packages():
+        if not package_map.Contains(name):
+            package_map.Add(name, folder)
+
+
+def resolve_uri(uri: str, package_map, directory: Path, where: str) -> Path:
+    """The file a mesh URI names: ``package://pkg/rest``, ``file://``, or a path relative to
+    the model file's ``directory``."""
+    if uri.startswith("package://"):
+        package, _, rest = uri[len("package://"):].partition("/")
+        if not package_map.Contains(package):
+            known = ", ".join(sorted(package_map.GetPackageNames())) or "(none)"
+            raise ModelError(f"robot.package_paths: {where} refers to unknown package {package!r} "
+                             f"({uri}); known packages: {known}; give its folder as "
+                             f"robot.package_paths: {{{package}: FOLDER}}")
+        path = Path(package_map.GetPath(package)) / rest
+    elif uri.startswith("file://"):
+        path = Path(uri[len("file://"):])
+    else:
+        path = directory / uri
+    if not path.is_file():
+        raise ModelError(f"model: {where} names the mesh {uri}, which is not a file ({path})")
+    return path.resolve()
+
+
+def convex_hull_ready_mesh(path: Path) -> Path:
+    """``path`` if SceneGraph can use it for proximity, else an OBJ copy of its triangles
+    (made once per process, in the temporary folder, under the hash of the file)."""
+    if path.suffix.lower() in CONVEX_HULL_FORMATS:
+        return path
+    import trimesh
+
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+    folder = Path(tempfile.gettempdir()) / "orbital-contact-meshes"
+    target = folder / f"{path.stem}-{digest}.obj"
+    if not target.is_file():
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as e:  # trimesh raises many kinds for a bad file or a missing reader
+            raise ModelError(f"model: cannot read the collision mesh {path}: {e}") from None
+        folder.mkdir(parents=True, exist_ok=True)
+        partial = target.with_suffix(f".{os.getpid()}.tmp")
+        partial.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False))
+        partial.replace(target)  # atomic: a concurrent worker never reads half a file
+    return target
+
+
+# -- the model text -------------------------------------------------------------------------
+
+def model_text(description: RobotDescription, package_map) -> tuple[str, str]:
+    """``(text, "urdf" | "sdf")`` of the model file with every mesh path absolute and
+    collision meshes convex-hull ready, and the mimic tags of welded joints dropped."""
+    path = Path(description.model)
+    if not path.is_file():
+        raise ModelError(f"model: no such file {path}")
+    try:
+        root = ET.fromstring(path.read_text())
+    except (OSError, ET.ParseError) as e:
+        raise ModelError(f"model: {path} is not a readable URDF/SDF file: {e}") from None
+    kind = "sdf" if path.suffix.lower() == ".sdf" else "urdf"
+    directory = path.parent
+    welded = set(description.weld_joints)
+    if kind == "urdf":
+        for link in root.iter("link"):
+            for role in ("collision", "visual"):
+                for element in link.findall(role):
+                    for mesh in element.iter("mesh"):
+                        where = f"link {link.get('name')!r}"
+                        file = resolve_uri(mesh.get("filename", ""), package_map, directory, where)
+                        mesh.set("filename", _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file))
+        for joint in root.iter("joint"):
+            mimic = joint.find("mimic")
+            if mimic is not None and joint.get("name") in welded:
+                joint.remove(mimic)
+    else:
+        for link in root.iter("link"):
+            for role in ("collision", "visual"):
+                for element in link.findall(role):
+                    for mesh in element.iter("mesh"):
+                        uri = mesh.find("uri")
+                        if uri is None:
+                            continue
+                        where = f"link {link.get('name')!r}"
+                        file = resolve_uri((uri.text or "").strip(), package_map, directory, where)
+                        uri.text = _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file)
+        for joint in root.iter("joint"):
+            if joint.get("name") in welded:
+                for axis in joint.findall("axis"):
+                    for mimic in axis.findall("mimic"):
+                        axis.remove(mimic)
+                for mimic in joint.findall("{drake}mimic") + joint.findall("drake:mimic"):
+                    joint.remove(mimic)
+    return ET.tostring(root, encoding="unicode"), kind
+
+
+def _file_uri(path: Path) -> str:
+    return "file://" + str(path)  # Drake takes only URIs in a model parsed from a string
+
+
+def effort_limits_in_text(text: str, kind: str) -> dict:
+    """``{joint: effort limit}`` (N m) that the model file states (URDF ``<limit effort>``, SDF
+    ``<axis><limit><effort>``); Drake applies them only to joints with a transmission."""
+    out = {}
+    for joint in ET.fromstring(text).iter("joint"):
+        limit = joint.find("limit") if kind == "urdf" else joint.find("axis/limit")
+        value = None if limit is None else (limit.get("effort") if kind == "urdf" else limit.findtext("effort"))
+        try:
+            effort = float(value)
+        except (TypeError, ValueError):
+            continue
+        if effort > 0:  # URDF's 0 and SDF's -1 mean no limit
+            out[joint.get("name")] = effort
+    return out
+
+
+def mimic_joints(text: str, kind: str) -> dict:
+    """``{joint: the joint it mimics}`` of a model text."""
+    root = ET.fromstring(text)
+    out = {}
+    for joint in root.iter("joint"):
+        for mimic in list(joint.iter("mimic")) + list(joint.iter("{drake}mimic")):
+            out[joint.get("name")] = mimic.get("joint") or mimic.findtext("joint", "") or "?"
+    return out
+
+
+# -- the plant ------------------------------------------------------------------------------
+
+def add_robot_from_file(plant, description: RobotDescription):
+    """Parse ``description`` (a model file) into ``plant`` (not finalized) and make it a
+    free-floating revolute tree; returns ``(instance, base body, joints, ee frame, notes)``."""
+    from pydrake.multibody.parsing import Parser
+
+    parser = Parser(plant)
+    populate_package_map(parser.package_map(), description)
+    text, kind = model_text(description, parser.package_map())
+    try:
+        instances = parser.AddModelsFromString(text, kind)
+    except Exception as e:  # Drake's parser raises RuntimeError with its own message
+        raise ModelError(f"model: Drake cannot parse {description.model}: {e}") from None
+    if len(instances) != 1:
+        raise ModelError(f"model: {description.model} holds {len(instances)} models; give a file with one")
+    (instance,) = instances
+    notes = []
+    _remove_world_welds(plant, instance, notes)
+    _weld_joints(plant, instance, description, notes)
+    if plant.num_constraints():
+        mimics = mimic_joints(text, kind)
+        named = ", ".join(f"{j} mimics {m}" for j, m in mimics.items()) or "a constraint of the model"
+        raise ModelError(f"robot.weld_joints: {named}; a coupler constraint closes a kinematic loop, which the "
+                         "observers do not support: list those joints under robot.weld_joints")
+    base = _base_body(plant, instance, description, notes)
+    joints = _revolute_joints(plant, instance, base)
+    _remove_damping(joints, notes)
+    _actuate_in_order(plant, instance, joints, effort_limits_in_text(text, kind), notes)
+    ee = _end_effector_frame(plant, instance, description, joints, notes)
+    limits = [f"{j.name()} {a:g}" for j, a in zip(joints, _effort_limits(plant, joints)) if math.isfinite(a)]
+    if limits:
+        notes.append("effort limits (N m): " + ", ".join(limits) + "; the torque sensors measure the "
+                     "torque the plant applies, and a run reports when a limit clamps it")
+    return instance, base, tuple(joints), ee, tuple(notes)
+
+
+def _remove_world_welds(plant, instance, notes) -> None:
+    world = plant.world_body()
+    for index in list(plant.GetJointIndices(instance)):
+        joint = plant.get_joint(index)
+        if joint.parent_body().index() == world.index() and joint.type_name() == "weld":
+            name, child = joint.name(), joint.child_body().name()
+            plant.RemoveJoint(joint)  # `joint` is gone: do not touch it again
+            notes.append(f"removed joint {name!r}, which welded {child!r} to the world: a free-floating "
+                         "robot has no world to hold on to")
+
+
+def _locked_pose(joint):
+    """``X_FM`` of a revolute or prismatic joint at its default position."""
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    (q,) = joint.default_positions()
+    if joint.type_name() == "revolute":
+        return RigidTransform(RotationMatrix(AngleAxis(q, joint.revolute_axis())), np.zeros(3))
+    if joint.type_name() == "prismatic":
+        return RigidTransform(np.asarray(joint.translation_axis()) * q)
+    if joint.type_name() == "weld":
+        return joint.X_FM()
+    raise ModelError(f"robot.weld_joints: joint {joint.name()!r} is a {joint.type_name()} joint; only "
+                     "revolute, prismatic and (already) fixed joints can be welded")
+
+
+def _weld_joints(plant, instance, description, notes) -> None:
+    for name in description.weld_joints:
+        if not plant.HasJointNamed(name, instance):
+            raise ModelError(f"robot.weld_joints: no joint {name!r} in {description.label}; joints: "
+                             + ", ".join(plant.get_joint(j).name() for j in plant.GetJointIndices(instance)))
+        joint = plant.GetJointByName(name, instance)
+        if joint.type_name() == "weld":
+            continue
+        X_FM, kind = _locked_pose(joint), joint.type_name()
+        parent, child = joint.frame_on_parent(), joint.frame_on_child()
+        for a in list(plant.GetJointActuatorIndices(instance)):
+            if plant.get_joint_actuator(a).joint().index() == joint.index():
+                plant.RemoveJointActuator(plant.get_joint_actuator(a))
+        plant.RemoveJoint(joint)  # `joint` is gone: do not touch it again
+        plant.WeldFrames(parent, child, X_FM)
+        notes.append(f"welded joint {name!r} ({kind}) at its default position")
+
+
+def _base_body(plant, instance, description, notes):
+    """The free base: the bus of ``mount``, ``base_body``, or the model's one root body."""
+    bodies = [plant.get_body(b) for b in plant.GetBodyIndices(instance)]
+    has_parent = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices(instance)}
+    roots = [b for b in bodies if b.index() not in has_parent]
+    names = ", ".join(b.name() for b in bodies)
+    mount = description.mount
+    if mount is not None:
+        if description.base_body:
+            raise ModelError("robot.base_body: give either mount (the arm goes on a bus) or base_body "
+                             "(the model's own base), not both")
+        if not plant.HasBodyNamed(mount.arm_root, instance):
+            raise ModelError(f"robot.mount.arm_root: no body {mount.arm_root!r} in {description.label}; bodies: {names}")
+        root = plant.GetBodyByName(mount.arm_root, instance)
+        if root.index() not in {b.index() for b in roots}:
+            raise ModelError(f"robot.mount.arm_root: {mount.arm_root!r} has a parent joint; the arm's root is "
+                             f"one of: {', '.join(b.name() for b in roots)}")
+        if plant.HasBodyNamed("bus", instance):
+            raise ModelError(f"robot.mount: {description.label} already has a body named 'bus'; use base_body")
+        return _add_bus(plant, instance, root, mount, notes)
+    if description.base_body:
+        if not plant.HasBodyNamed(description.base_body, instance):
+            raise ModelError(f"robot.base_body: no body {description.base_body!r} in {description.label}; "
+                             f"bodies: {names}")
+        base = plant.GetBodyByName(description.base_body, instance)
+        if base.index() not in {b.index() for b in roots}:
+            raise ModelError(f"robot.base_body: {base.name()!r} has a parent joint, so it cannot float; "
+                             f"bodies without a parent: {', '.join(b.name() for b in roots)}")
+        others = [b.name() for b in roots if b.index() != base.index()]
+        if others:
+            raise ModelError(f"robot.base_body: the model has other free bodies ({', '.join(others)}); "
+                             "one free-floating tree is supported")
+        return base
+    if len(roots) != 1:
+        raise ModelError(f"robot.base_body: {description.label} has {len(roots)} bodies without a parent "
+                         f"({', '.join(b.name() for b in roots)}); name the free base as robot.base_body, "
+                         "or put the arm on a bus with robot.mount")
+    notes.append(f"free-floating base: {roots[0].name()!r} (the model's root body)")
+    return roots[0]
+
+
+def _add_bus(plant, instance, root, mount: Mount, notes):
+    from pydrake.geometry import Box
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.multibody.plant import CoulombFriction
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+
+    where = "robot.mount"
+    if not (mount.mass > 0 and math.isfinite(mount.mass)):
+        raise ModelError(f"{where}.mass: must be a positive number (kg), got {mount.mass!r}")
+    for key in ("inertia_diagonal", "size", "xyz", "rpy_deg"):
+        value = getattr(mount, key)
+        if len(value) != 3 or not all(math.isfinite(v) for v in value):
+            raise ModelError(f"{where}.{key}: expected 3 finite numbers, got {list(value)!r}")
+    Ixx, Iyy, Izz = mount.inertia_diagonal
+    if not (min(Ixx, Iyy, Izz) > 0 and Ixx + Iyy >= Izz and Iyy + Izz >= Ixx and Izz + Ixx >= Iyy):
+        raise ModelError(f"{where}.inertia_diagonal: must be positive and satisfy the triangle inequality "
+                         f"(a rigid body's principal moments), got {list(mount.inertia_diagonal)!r}")
+    if min(mount.size) <= 0:
+        raise ModelError(f"{where}.size: must be positive (m), got {list(mount.size)!r}")
+    M = SpatialInertia.MakeFromCentralInertia(mount.mass, np.zeros(3), RotationalInertia(Ixx, Iyy, Izz))
+    bus = plant.AddRigidBody("bus", instance, M)
+    if plant.geometry_source_is_registered():
+        box = Box(*mount.size)
+        plant.RegisterCollisionGeometry(bus, RigidTransform(), box, "bus_collision", CoulombFriction(0.5, 0.5))
+        plant.RegisterVisualGeometry(bus, RigidTransform(), box, "bus_visual", [0.8, 0.8, 0.85, 1.0])
+    X_BusRoot = RigidTransform(RollPitchYaw(np.radians(mount.rpy_deg)), np.asarray(mount.xyz, float))
+    plant.WeldFrames(bus.body_frame(), root.body_frame(), X_BusRoot)
+    notes.append(f"mounted {root.name()!r} on a {mount.mass:g} kg bus (the free-floating base) at "
+                 f"xyz {list(mount.xyz)} m, rpy {list(mount.rpy_deg)} deg")
+    return bus
+
+
+def _revolute_joints(plant, instance, base):
+    """The revolute joints in declaration order (the observers' order); anything else
+    that moves is refused."""
+    from pydrake.multibody.tree import RevoluteJoint
+
+    joints = []
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if isinstance(joint, RevoluteJoint):
+            joints.append(joint)
+        elif joint.num_velocities() > 0:
+            kind = "a floating joint inside the arm" if "floating" in joint.type_name() else \
+                f"a {joint.type_name()} joint"
+            raise ModelError(f"robot.weld_joints: joint {joint.name()!r} is {kind}; the observers support "
+                             "free-floating trees of revolute joints only: list it under robot.weld_joints "
+                             "to lock it")
+    if not joints:
+        raise ModelError(f"model: {plant.GetModelInstanceName(instance)!r} has no revolute joints")
+    return joints
+
+
+def _remove_damping(joints, notes) -> None:
+    damped = [f"{j.name()} {j.default_damping():g}" for j in joints if j.default_damping() != 0.0]
+    for joint in joints:
+        joint.set_default_damping(0.0)
+    if damped:
+        notes.append("removed viscous joint damping (N m s/rad): " + ", ".join(damped)
+                     + "; the observers' model has no joint friction")
+
+
+def _effort_limits(plant, joints):
+    limits = {plant.get_joint_actuator(a).joint().index(): plant.get_joint_actuator(a).effort_limit()
+              for a in plant.GetJointActuatorIndices()}
+    return [limits.get(j.index(), math.inf) for j in joints]
+
+
+def _actuate_in_order(plant, instance, joints, stated_limits: dict, notes) -> None:
+    """One actuator per joint, in joint order (the actuation input port's order), with the
+    model's effort limits (the file's ``stated_limits`` where Drake made no actuator)."""
+    limits = [limit if math.isfinite(limit) else stated_limits.get(j.name(), math.inf)
+              for j, limit in zip(joints, _effort_limits(plant, joints))]
+    actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices(instance)]
+    if [a.joint().index() for a in actuators] == [j.index() for j in joints]:
+        return
+    had = {a.joint().index() for a in actuators}
+    for actuator in actuators:
+        plant.RemoveJointActuator(actuator)
+    for joint, limit in zip(joints, limits):
+        plant.AddJointActuator(f"{joint.name()}_actuator", joint, limit)
+    missing = [j.name() for j in joints if j.index() not in had]
+    if missing:
+        notes.append("added actuators for " + ", ".join(missing))
+
+
+def _end_effector_frame(plant, instance, description, joints, notes):
+    name = description.end_effector_frame
+    if name:
+        if not plant.HasFrameNamed(name, instance):
+            frames = sorted({plant.get_frame(f).name() for f in plant.GetFrameIndices(instance)})
+            raise ModelError(f"robot.end_effector_frame: no frame or body {name!r} in {description.label}; "
+                             f"frames: {', '.join(frames)}")
+        return plant.GetFrameByName(name, instance)
+    if plant.HasFrameNamed("ee", instance):
+        return plant.GetFrameByName("ee", instance)
+    frame = joints[-1].child_body().body_frame()
+    notes.append(f"end_effector_frame not given: using {frame.name()!r}, the last link's body frame")
+    return frame
