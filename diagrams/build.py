@@ -208,8 +208,11 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         measurements = Measurements.from_state_sensor(truth)
     joint_command = apply_joint_control_config(joint_control_config(s), builder, plant, robot, dynamics,
                                                measurements)
-    measurements.joint_torques = (apply_torque_sensor_config(torque_sensor_config(s), builder, joint_command)
-                                  if sampling.sample_period > 0 else joint_command)
+    # The torque sensors measure what the plant applies: the command clamped to the actuators'
+    # effort limits, so a limit cannot masquerade as a contact.
+    applied_torques = plant.get_net_actuation_output_port(robot.instance)
+    measurements.joint_torques = (apply_torque_sensor_config(torque_sensor_config(s), builder, applied_torques)
+                                  if sampling.sample_period > 0 else applied_torques)
     measurements.base_force, measurements.base_moment = apply_base_control_config(
         base_control_config(s), builder, dynamics, measurements)
     error = s.model_error
@@ -231,6 +234,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         log("contact_wrenches", source.contact_wrenches_port)
     log("robot_state", state_port)
     log("joint_torques", joint_command)
+    log("applied_joint_torques", applied_torques)
     log("base_moment", measurements.base_moment)
     for name, port in measurements.extra.items():
         log(name, port)

@@ -105,6 +105,10 @@ def _run(args) -> int:
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     metrics = compute_metrics(result)
+    for name, clamp in metrics["effort_limits"]["joints"].items():  # always said: it changes what the run means
+        print(f"warning: the effort limit of {name} clamped its torque command from {clamp['first_s']:.3f} s "
+              f"({100 * clamp['fraction']:.1f}% of the run); the torque sensors read the clamped torque",
+              file=sys.stderr)
     if not args.quiet:
         for contact in metrics.get("detection", {}).get("contacts", []):
             delay, released = contact["delay_s"], contact.get("released_at")

@@ -68,8 +68,8 @@ class RobotDescription:
     """Where a robot comes from: hashable, so it keys the per-process caches, and
     picklable, so it travels to campaign workers with the scenario.
 
-    ``model``: a shipped model name, or the absolute path of a URDF or SDF file
-    (the other fields apply only to a file). ``package_paths``: ``(name, folder)``
+    ``model``: a shipped model name, or a URDF or SDF file: an absolute path or a
+    package:// URI (the other fields apply only to a file). ``package_paths``: ``(name, folder)``
     pairs. ``base_body``: the free-floating base of a model that has one (empty:
     the model's one body without a parent). ``end_effector_frame``: a frame or body
     of the model (empty: the frame ``ee`` if there is one, else the last link's
@@ -121,14 +121,24 @@ def installed_packages() -> tuple:
     return tuple(found)
 
 
-def populate_package_map(package_map, description: RobotDescription) -> None:
-    """Add the description's packages to a Drake ``PackageMap`` (first given wins)."""
+def populate_package_map(package_map, description: RobotDescription) -> Path:
+    """Add the description's packages to a Drake ``PackageMap`` (first given wins) and return
+    the model file (``description.model`` may itself be a package:// URI)."""
     for name, folder in description.package_paths:
         if not Path(folder).is_dir():
             raise ModelError(f"robot.package_paths.{name}: no such folder {folder}")
         if not package_map.Contains(name):
             package_map.Add(name, folder)
-    for folder in Path(description.model).resolve().parents:  # package.xml files above the model
+    for name, folder in installed_packages():
+        if not package_map.Contains(name):
+            package_map.Add(name, folder)
+    if description.model.startswith("package://"):
+        path = resolve_uri(description.model, package_map, Path.cwd(), "model", key="model")
+    else:
+        path = Path(description.model)
+        if not path.is_file():
+            raise ModelError(f"model: no such file {path}")
+    for folder in path.resolve().parents:  # package.xml files above the model
         xml = folder / "package.xml"
         if xml.is_file():
             try:
@@ -137,19 +147,17 @@ def populate_package_map(package_map, description: RobotDescription) -> None:
                 continue
             if name and not package_map.Contains(name):
                 package_map.AddPackageXml(str(xml))
-    for name, folder in installed_packages():
-        if not package_map.Contains(name):
-            package_map.Add(name, folder)
+    return path
 
 
-def resolve_uri(uri: str, package_map, directory: Path, where: str) -> Path:
-    """The file a mesh URI names: ``package://pkg/rest``, ``file://``, or a path relative to
+def resolve_uri(uri: str, package_map, directory: Path, where: str, key: str = "robot.package_paths") -> Path:
+    """The file a URI names: ``package://pkg/rest``, ``file://``, or a path relative to
     the model file's ``directory``."""
     if uri.startswith("package://"):
         package, _, rest = uri[len("package://"):].partition("/")
         if not package_map.Contains(package):
             known = ", ".join(sorted(package_map.GetPackageNames())) or "(none)"
-            raise ModelError(f"robot.package_paths: {where} refers to unknown package {package!r} "
+            raise ModelError(f"{key}: {where} refers to unknown package {package!r} "
                              f"({uri}); known packages: {known}; give its folder as "
                              f"robot.package_paths: {{{package}: FOLDER}}")
         path = Path(package_map.GetPath(package)) / rest
@@ -158,7 +166,7 @@ def resolve_uri(uri: str, package_map, directory: Path, where: str) -> Path:
     else:
         path = directory / uri
     if not path.is_file():
-        raise ModelError(f"model: {where} names the mesh {uri}, which is not a file ({path})")
+        raise ModelError(f"model: {where} names {uri}, which is not a file ({path})")
     return path.resolve()
 
 
@@ -186,12 +194,9 @@ def convex_hull_ready_mesh(path: Path) -> Path:
 
 # -- the model text -------------------------------------------------------------------------
 
-def model_text(description: RobotDescription, package_map) -> tuple[str, str]:
-    """``(text, "urdf" | "sdf")`` of the model file with every mesh path absolute and
+def model_text(path: Path, description: RobotDescription, package_map) -> tuple[str, str]:
+    """``(text, "urdf" | "sdf")`` of the model file ``path`` with every mesh path absolute and
     collision meshes convex-hull ready, and the mimic tags of welded joints dropped."""
-    path = Path(description.model)
-    if not path.is_file():
-        raise ModelError(f"model: no such file {path}")
     try:
         root = ET.fromstring(path.read_text())
     except (OSError, ET.ParseError) as e:
@@ -270,8 +275,8 @@ def add_robot_from_file(plant, description: RobotDescription):
     from pydrake.multibody.parsing import Parser
 
     parser = Parser(plant)
-    populate_package_map(parser.package_map(), description)
-    text, kind = model_text(description, parser.package_map())
+    path = populate_package_map(parser.package_map(), description)
+    text, kind = model_text(path, description, parser.package_map())
     try:
         instances = parser.AddModelsFromString(text, kind)
     except Exception as e:  # Drake's parser raises RuntimeError with its own message
@@ -281,12 +286,16 @@ def add_robot_from_file(plant, description: RobotDescription):
     (instance,) = instances
     notes = []
     _remove_world_welds(plant, instance, notes)
-    _weld_joints(plant, instance, description, notes)
-    if plant.num_constraints():
+    for name in description.weld_joints:
+        if not plant.HasJointNamed(name, instance):
+            raise ModelError(f"robot.weld_joints: no joint {name!r} in {description.label}; joints: "
+                             + ", ".join(plant.get_joint(j).name() for j in plant.GetJointIndices(instance)))
+    if plant.num_constraints():  # before welding: Drake removes no joint from a plant with constraints
         mimics = mimic_joints(text, kind)
         named = ", ".join(f"{j} mimics {m}" for j, m in mimics.items()) or "a constraint of the model"
         raise ModelError(f"robot.weld_joints: {named}; a coupler constraint closes a kinematic loop, which the "
                          "observers do not support: list those joints under robot.weld_joints")
+    _weld_joints(plant, instance, description, notes)
     base = _base_body(plant, instance, description, notes)
     joints = _revolute_joints(plant, instance, base)
     _remove_damping(joints, notes)
@@ -328,17 +337,14 @@ def _locked_pose(joint):
 
 def _weld_joints(plant, instance, description, notes) -> None:
     for name in description.weld_joints:
-        if not plant.HasJointNamed(name, instance):
-            raise ModelError(f"robot.weld_joints: no joint {name!r} in {description.label}; joints: "
-                             + ", ".join(plant.get_joint(j).name() for j in plant.GetJointIndices(instance)))
         joint = plant.GetJointByName(name, instance)
         if joint.type_name() == "weld":
             continue
         X_FM, kind = _locked_pose(joint), joint.type_name()
         parent, child = joint.frame_on_parent(), joint.frame_on_child()
-        for a in list(plant.GetJointActuatorIndices(instance)):
-            if plant.get_joint_actuator(a).joint().index() == joint.index():
-                plant.RemoveJointActuator(plant.get_joint_actuator(a))
+        for actuator in _actuators(plant, instance):
+            if actuator.joint().index() == joint.index():
+                plant.RemoveJointActuator(actuator)
         plant.RemoveJoint(joint)  # `joint` is gone: do not touch it again
         plant.WeldFrames(parent, child, X_FM)
         notes.append(f"welded joint {name!r} ({kind}) at its default position")
@@ -447,6 +453,13 @@ def _remove_damping(joints, notes) -> None:
                      + "; the observers' model has no joint friction")
 
 
+def _actuators(plant, instance):
+    """The actuators of the instance's joints (``GetJointActuatorIndices(instance)`` lists none
+    before ``Finalize``)."""
+    actuators = (plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices())
+    return [a for a in actuators if a.joint().model_instance() == instance]
+
+
 def _effort_limits(plant, joints):
     limits = {plant.get_joint_actuator(a).joint().index(): plant.get_joint_actuator(a).effort_limit()
               for a in plant.GetJointActuatorIndices()}
@@ -458,7 +471,7 @@ def _actuate_in_order(plant, instance, joints, stated_limits: dict, notes) -> No
     model's effort limits (the file's ``stated_limits`` where Drake made no actuator)."""
     limits = [limit if math.isfinite(limit) else stated_limits.get(j.name(), math.inf)
               for j, limit in zip(joints, _effort_limits(plant, joints))]
-    actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices(instance)]
+    actuators = _actuators(plant, instance)
     if [a.joint().index() for a in actuators] == [j.index() for j in joints]:
         return
     had = {a.joint().index() for a in actuators}

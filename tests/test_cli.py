@@ -159,7 +159,7 @@ def test_scenario_text_merges_over_the_file_then_set_applies(tmp_path, capsys):
     assert [o.name for o in s.observers] == ["cj"]  # a list replaces the file's
     for snippet, message in [
             ("{observers: [{name: cj, kind: cj}]}", "observers[0].kind: must be one of"),
-            ("{duration: 1.0, bogus: 2}", "bogus: unknown field; allowed fields: model, duration"),
+            ("{duration: 1.0, bogus: 2}", "bogus: unknown field; allowed fields: model, robot, duration"),
             ("[1, 2]", "--scenario-text: expected a mapping of scenario fields"),
             ("{a: [", "--scenario-text: not valid YAML")]:
         assert cli.main(["run", str(SMOKE), "--out", str(tmp_path / "out"), "--scenario-text", snippet]) == 2

@@ -64,7 +64,16 @@ def _campaigns(text):
     assert len(runs) >= 2 and runs[1][0] == runs[1][1] and runs[1][2] == "0"
 
 
-CHECKS = {"quickstart": _quickstart, "observer_comparison": _observer_comparison,
+def _own_robot(text):
+    """A Panda from its URDF on a bus: every estimate within 1 % 6/K after its force starts;
+    the UR5's decoupled forearm estimate flagged rank 5 before the run, the others valid."""
+    errors = _numbers(r"largest force error after 6/K ([\d.]+) %", text)
+    assert len(errors) == 6 and max(errors) < 1.0
+    assert "UR5 cj_forearm_decoupled: rank 5 of 6, NOT VALID" in text
+    assert len(re.findall(r"UR5 \w+: rank 6 of 6, valid", text)) == 5
+
+
+CHECKS = {"quickstart": _quickstart, "own_robot": _own_robot, "observer_comparison": _observer_comparison,
           "contact_isolation": _contact_isolation, "sect7_experiments": _sect7_experiments,
           "campaigns": _campaigns}
 

@@ -52,7 +52,7 @@ def anchor_paths(raw, folder: Path) -> None:
     if not isinstance(raw, dict):
         return
     model = raw.get("model")
-    if isinstance(model, str) and model.lower().endswith(MODEL_FILE_SUFFIXES):
+    if isinstance(model, str) and model.lower().endswith(MODEL_FILE_SUFFIXES) and not model.startswith("package://"):
         raw["model"] = str((folder / model).resolve())
     robot = raw.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("package_paths"), dict):

@@ -27,9 +27,10 @@ def robot_description(s: Scenario):
     from models.description import MODEL_FILE_SUFFIXES, Mount, RobotDescription
 
     is_file = s.model.lower().endswith(MODEL_FILE_SUFFIXES)
+    model = str(Path(s.model).resolve()) if is_file and not s.model.startswith("package://") else s.model
     r = s.robot
     if r is None:
-        return RobotDescription(model=str(Path(s.model).resolve()) if is_file else s.model)
+        return RobotDescription(model=model)
     if not is_file:
         raise ScenarioError(f"robot: applies only to a model file (.urdf or .sdf); {s.model!r} is a shipped model")
     mount = None
@@ -38,7 +39,7 @@ def robot_description(s: Scenario):
         mount = Mount(arm_root=m.arm_root, mass=m.mass, inertia_diagonal=tuple(m.inertia_diagonal),
                       size=tuple(m.size), xyz=tuple(m.xyz), rpy_deg=tuple(m.rpy_deg))
     return RobotDescription(
-        model=str(Path(s.model).resolve()),
+        model=model,
         package_paths=tuple((name, str(Path(folder).resolve())) for name, folder in r.package_paths.items()),
         mount=mount, base_body=r.base_body, end_effector_frame=r.end_effector_frame,
         weld_joints=tuple(r.weld_joints))

@@ -257,7 +257,8 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
 
 
 def apply_torque_sensor_config(config: TorqueSensorConfig, builder: DiagramBuilder, command: OutputPort) -> OutputPort:
-    """Joint torque sensors: the (already sampled) command plus uniform noise."""
+    """Joint torque sensors: the torque the plant applies (``command``: its net actuation, the
+    held command clamped to the effort limits) plus uniform noise."""
     size, period = command.size(), config.period
     adder = builder.AddSystem(UniformNoiseAdder(size, config.sigma, "joint_torque_sensors", config.faults, period))
     builder.Connect(command, adder.signal_port)

@@ -44,6 +44,7 @@ def inspect_scenario(scenario: Scenario) -> dict:
         "bodies": [{"name": b.name(), "mass_kg": float(b.default_mass())} for b in bodies],
         "joints": [{"index": k + 1, "name": j.name(), "child": j.child_body().name()}
                    for k, j in enumerate(robot.joints)],
+        "notes": list(robot.notes),  # what loading a model file changed (models.description)
         "isolation_max_condition": max_condition,
         "isolation": [],
         "estimates": [],
@@ -78,23 +79,26 @@ def format_report(report: dict) -> str:
              f"on {report['end_effector']['body']!r}",
              "bodies (mass kg): " + ", ".join(f"{b['name']} {b['mass_kg']:.4g}" for b in report["bodies"]),
              "joints in the observers' order (q): "
-             + ", ".join(f"{j['index']} {j['name']} ({j['child']})" for j in report["joints"]),
-             "",
+             + ", ".join(f"{j['index']} {j['name']} ({j['child']})" for j in report["joints"])]
+    lines += [f"note: {note}" for note in report.get("notes", [])]
+    width = max(12, *(len(row["body"]) + 1 for row in report["isolation"]))
+    lines += ["",
              f"isolation map (eq. 32: moment and joint rows, a wrench at the body origin), rank of 6 and "
              f"condition; deficient above {report['isolation_max_condition']:g}:"]
     kinds = [k for k in COORDINATES if k in report["isolation"][0]]
-    lines.append(f"  {'body':<12}" + "".join(f"{k:>24}" for k in kinds))
+    lines.append(f"  {'body':<{width}}" + "".join(f"{k:>24}" for k in kinds))
     for row in report["isolation"]:
         cells = []
         for k in kinds:
             rank, condition = row[k]["rank"], row[k]["condition"]
             note = "" if rank >= 5 else "  no point"
             cells.append(f"{rank:>4} {_condition(condition):>10}{note:<10}")
-        lines.append(f"  {row['body']:<12}" + "".join(f"{c:>24}" for c in cells))
+        lines.append(f"  {row['body']:<{width}}" + "".join(f"{c:>24}" for c in cells))
     if report["estimates"]:
         lines += ["", "estimates (the map each inverts), rank of its unknowns and condition:"]
+        name_width = max(len(e["name"]) for e in report["estimates"])
         for e in report["estimates"]:
             verdict = "ok" if e["valid"] else f"NOT VALID: above max_condition {e['max_condition']:g}"
-            lines.append(f"  {e['name']:<16} {e['observer']}/{e['residuals']} at {e['body']}: rank {e['rank']} of "
+            lines.append(f"  {e['name']:<{name_width}} {e['observer']}/{e['residuals']} at {e['body']}: rank {e['rank']} of "
                          f"{e['unknowns']}, condition {_condition(e['condition'])}  {verdict}")
     return "\n".join(lines)

@@ -83,11 +83,24 @@ def compute_metrics(result: SimulationResult) -> dict:
         metrics["filters"] = filters
     if result.scenario.model_error is not None:
         metrics["model_error"] = dataclasses.asdict(result.scenario.model_error)
+    metrics["effort_limits"] = effort_limit_metrics(result)
     if result.scenario.detector is not None:
         metrics["detection"] = detection_metrics(result)
     if result.scenario.isolator is not None:
         metrics["isolation"] = isolation_metrics(result)
     return metrics
+
+
+def effort_limit_metrics(result: SimulationResult) -> dict:
+    """Where the actuators' effort limits clamped the joint torque command: per clamped joint
+    (by name), the fraction of logged samples and the first time (s). ``clamped`` is false
+    when the plant applied every command as it was."""
+    command, applied = result["joint_torques"], result["applied_joint_torques"]
+    clamped = np.abs(command - applied) > 1e-9 * np.maximum(1.0, np.abs(command))
+    names = [j.name() for j in analysis_plant(robot_description(result.scenario))[1].joints]
+    joints = {names[j]: {"fraction": float(clamped[:, j].mean()), "first_s": float(result.t[np.argmax(clamped[:, j])])}
+              for j in np.flatnonzero(clamped.any(axis=0))}
+    return {"clamped": bool(joints), "joints": joints}
 
 
 FILTER_SETTLING_TIME_S = 1.0  # filter metrics leave out the first second (a cold start's transient)

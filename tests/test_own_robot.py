@@ -1,0 +1,249 @@
+"""A robot of the user's own: real arms' URDFs (example-robot-data) on a bus, from scenario files.
+
+Oracles: the true applied wrench (noiseless residuals converge to it, eqs. 6, 21, so an
+estimate is within exp(-6) = 0.25 % of it 6/K after a constant force starts, up to the
+configuration's drift); the estimate maps' rank, which ``inspect`` reports before the run
+and the run's own validity flag must agree with; the plant's own clamped actuation; the
+model file's own text (effort limits, joints, bodies).
+"""
+
+import dataclasses
+import json
+import logging
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import ScenarioError
+
+pytest.importorskip("trimesh")
+logging.getLogger("drake").setLevel(logging.ERROR)  # the arms' URDFs use tags Drake ignores
+
+ARMS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "arms"
+GAIN = 30.0  # the arm scenarios' observer gains, 1/s
+
+
+def erd_share() -> Path:
+    from models.description import installed_packages
+
+    folders = dict(installed_packages())
+    if "example-robot-data" not in folders:
+        pytest.skip("example-robot-data is not installed (pip install -e '.[test]')")
+    return Path(folders["example-robot-data"])
+
+
+@pytest.fixture(scope="module")
+def arm_runs():
+    return {}
+
+
+def arm_run(arm_runs, name):
+    from diagrams.build import simulate
+
+    erd_share()
+    if name not in arm_runs:
+        arm_runs[name] = simulate(load_scenario(ARMS / f"{name}.yaml"))
+    return arm_runs[name]
+
+
+@pytest.mark.parametrize("name", ["panda_on_bus", "ur5_on_bus", "xarm7_on_bus"])
+def test_noiseless_estimates_of_real_arms_converge_where_inspect_says_they_can(arm_runs, name):
+    """Every estimate whose map inspect finds full rank is within 1 % of the true force 6/K
+    after a constant force starts on a middle link or at the end effector; an estimate
+    inspect flags is flagged by the run as well (its validity output is 0)."""
+    from diagrams.views.analysis import true_wrench_about
+    from diagrams.views.inspect import inspect_scenario
+
+    result = arm_run(arm_runs, name)
+    s = result.scenario
+    verdicts = {e["name"]: e["valid"] for e in inspect_scenario(s)["estimates"]}
+    checked = 0
+    for e in s.estimates:
+        (contact,) = [c for c in s.contacts if c.body == e.body]
+        settled = (result.t >= contact.start + 6 / GAIN) & (result.t < contact.end)
+        if not verdicts[e.name]:
+            assert np.all(result[f"{e.name}_valid"][settled] == 0), e.name
+            continue
+        true = true_wrench_about(result, e.body, e.point)[settled, :3]
+        error = np.linalg.norm(result[e.name][settled, :3] - true, axis=1) / np.linalg.norm(true, axis=1)
+        assert error.max() < 0.01, (e.name, error.max())
+        assert np.all(result[f"{e.name}_valid"][settled] == 1), e.name
+        checked += 1
+    assert checked >= 5  # at most one estimate of each arm is rank-deficient
+
+
+def test_ur5_decoupled_estimate_on_the_forearm_is_rank_deficient_before_the_run():
+    """The UR5's joints 2-4 are parallel and joint 1's axis passes through the base: the moment
+    and joint rows of a forearm contact see only 5 of a wrench's 6 components."""
+    from diagrams.views.inspect import inspect_scenario
+
+    erd_share()
+    report = {e["name"]: e for e in inspect_scenario(load_scenario(ARMS / "ur5_on_bus.yaml"))["estimates"]}
+    assert report["cj_forearm_decoupled"]["rank"] == 5 and not report["cj_forearm_decoupled"]["valid"]
+    assert report["cj_forearm_all"]["rank"] == 6 and report["cj_forearm_all"]["valid"]
+
+
+def test_the_loader_makes_a_free_floating_revolute_tree_and_says_what_it_did():
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    erd_share()
+    plant, _, robot = shared_orbital_plant(robot_description(load_scenario(ARMS / "ur5_on_bus.yaml")))
+    assert robot.base.name() == "bus" and plant.get_body(robot.base.index()).default_mass() == 200.0
+    assert [j.name() for j in robot.joints] == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+                                                "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+    # the world weld is gone, the bus floats, and the actuators follow the joints' order
+    assert plant.GetUniqueFloatingBaseBodyOrThrow(robot.instance).name() == "bus"
+    assert [plant.get_body(b).name() for b in plant.GetFloatingBaseBodies()] == ["bus"]
+    actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices(robot.instance)]
+    assert [a.joint().name() for a in actuators] == [j.name() for j in robot.joints]
+    # effort limits as the file states them (150 N m shoulder and elbow, 28 N m wrist)
+    assert [a.effort_limit() for a in actuators] == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+    assert any("world_joint" in note for note in robot.notes)
+
+    plant, _, robot = shared_orbital_plant(robot_description(load_scenario(ARMS / "panda_on_bus.yaml")))
+    # no transmissions in the Panda's URDF: actuators added, with the URDF's <limit effort>
+    actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices(robot.instance)]
+    assert [a.effort_limit() for a in actuators] == [87.0] * 4 + [12.0] * 3
+    # URDF damping (0.003 N m s/rad) removed, fingers welded, the hand frame is the end effector
+    assert all(j.default_damping() == 0.0 for j in robot.joints)
+    assert not plant.HasJointNamed("panda_finger_joint1") and plant.num_constraints() == 0
+    assert robot.ee_frame.name() == "panda_hand_tcp"
+    assert any("damping" in note for note in robot.notes)
+
+
+def _panda(tmp_path, **robot):
+    """A Panda scenario file with ``robot:`` keys changed (None removes a key)."""
+    from pydrake.common.yaml import yaml_dump, yaml_load_data
+
+    raw = yaml_load_data((ARMS / "panda_on_bus.yaml").read_text())
+    for key, value in robot.items():
+        if value is None:
+            raw["robot"].pop(key, None)
+        else:
+            raw["robot"][key] = value
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml_dump(raw))
+    return path
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(mount={"arm_root": "panda_link99"}), r"robot\.mount\.arm_root: no body 'panda_link99'"),
+    (dict(mount={"arm_root": "panda_link3"}), r"robot\.mount\.arm_root: 'panda_link3' has a parent joint"),
+    (dict(end_effector_frame="gripper"), r"robot\.end_effector_frame: no frame or body 'gripper'"),
+    (dict(weld_joints=["panda_finger_joint1"]), r"robot\.weld_joints: panda_finger_joint2 mimics"),
+    (dict(weld_joints=[]), r"robot\.weld_joints: .*mimics panda_finger_joint1"),
+    (dict(weld_joints=["panda_joint9"]), r"robot\.weld_joints: no joint 'panda_joint9'"),
+    (dict(mount=None, base_body="panda_hand"), r"robot\.base_body: 'panda_hand' has a parent joint"),
+    (dict(mount=None, base_body="nothing"), r"robot\.base_body: no body 'nothing'"),
+])
+def test_bad_robot_keys_name_the_key(tmp_path, change, message):
+    erd_share()
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(_panda(tmp_path, **change))
+
+
+def test_a_prismatic_joint_left_in_the_arm_is_refused(tmp_path):
+    """Welding only the mimic finger leaves a prismatic joint: refused, naming it."""
+    erd_share()
+    with pytest.raises(ScenarioError, match=r"joint 'panda_finger_joint1' is a prismatic joint.*weld_joints"):
+        load_scenario(_panda(tmp_path, weld_joints=["panda_finger_joint2"]))
+
+
+def test_unknown_package_and_missing_file_name_the_key(tmp_path):
+    erd_share()
+    urdf = tmp_path / "arm.urdf"
+    text = (erd_share() / "robots/panda_description/urdf/panda.urdf").read_text()
+    urdf.write_text(text.replace("package://example-robot-data/", "package://no-such-package/"))
+    (tmp_path / "s.yaml").write_text(
+        "model: arm.urdf\nrobot: {mount: {arm_root: panda_link0}, weld_joints: [panda_finger_joint1, "
+        "panda_finger_joint2]}\ninitial_joint_positions_deg: [0, 0, 0, -90, 0, 90, 0]\n")
+    with pytest.raises(ScenarioError, match=r"robot\.package_paths: .*unknown package 'no-such-package'"):
+        load_scenario(tmp_path / "s.yaml")
+    # the package given by the user, relative to the scenario file, resolves it
+    (tmp_path / "s2.yaml").write_text(
+        f"model: arm.urdf\nrobot: {{package_paths: {{no-such-package: {erd_share()}}}, mount: {{arm_root: "
+        "panda_link0}, weld_joints: [panda_finger_joint1, panda_finger_joint2]}\n"
+        "initial_joint_positions_deg: [0, 0, 0, -90, 0, 90, 0]\n")
+    assert load_scenario(tmp_path / "s2.yaml").robot.package_paths == {"no-such-package": str(erd_share())}
+    (tmp_path / "s3.yaml").write_text("model: missing.urdf\n")
+    with pytest.raises(ScenarioError, match=r"model: no such file .*missing\.urdf"):
+        load_scenario(tmp_path / "s3.yaml")
+    with pytest.raises(ScenarioError, match=r"model: unknown model 'panda'; shipped models: .*or a model file"):
+        load_scenario(data="model: panda\n")
+    with pytest.raises(ScenarioError, match=r"robot: applies only to a model file"):
+        load_scenario(data="robot: {base_body: base}\n")
+
+
+def test_cli_exits_2_on_bad_robot_and_writes_nothing(tmp_path):
+    erd_share()
+    bad = _panda(tmp_path, end_effector_frame="gripper")
+    out = tmp_path / "out"
+    for command in (["run", str(bad), "--out", str(out)], ["inspect", str(bad), "--json", str(tmp_path / "r.json")]):
+        done = subprocess.run([sys.executable, "-m", "diagrams", *command], capture_output=True, text=True)
+        assert done.returncode == 2, done.stderr
+        assert "robot.end_effector_frame: no frame or body 'gripper'" in done.stderr
+    assert not out.exists() and not (tmp_path / "r.json").exists()
+
+
+def _clamped_paper_robot(tmp_path, effort: float):
+    """The paper robot as a model file whose joints have the effort limit ``effort`` (N m)."""
+    from models import SHIPPED_MODELS
+
+    text = SHIPPED_MODELS["paper_robot"].read_text().replace('effort="1e6"', f'effort="{effort!r}"')
+    (tmp_path / "limited.urdf").write_text(text)
+    return tmp_path / "limited.urdf"
+
+
+def test_an_effort_limit_is_reported_and_is_not_a_contact(tmp_path):
+    """A joint target 30 deg away asks for more than 20 N m: the plant clamps it, the run says
+    so, and the torque sensors read the clamped torque, so the contact-free residuals stay at
+    numerical zero (reading the command instead, they would be off by the clamped excess)."""
+    from diagrams.build import simulate
+    from diagrams.views.outputs import effort_limit_metrics
+
+    model = _clamped_paper_robot(tmp_path, 20.0)
+    (tmp_path / "s.yaml").write_text(
+        f"model: {model.name}\nduration: 1.0\nsample_rate: 200.0\n"
+        "joint_targets_deg: [-3.0, 60.0, 0.0, 130.0, 0.0, -60.0, 0.0]\n"
+        "observers: [{name: cj, kind: centroid_joints}, {name: bj, kind: base_joints}]\n")
+    s = load_scenario(tmp_path / "s.yaml")
+    result = simulate(s)
+    limits = effort_limit_metrics(result)
+    assert limits["clamped"] and "joint2" in limits["joints"]
+    command, applied = result["joint_torques"], result["applied_joint_torques"]
+    assert np.abs(applied).max() <= 20.0 + 1e-12 and np.abs(command).max() > 25.0
+    for observer in ("cj", "bj"):
+        residuals = result[f"{observer}_residuals"]
+        assert np.abs(residuals[:, 6:]).max() < 1e-3 * (np.abs(command - applied).max())
+    # The same run without limits is the shipped robot's: not clamped.
+    free = dataclasses.replace(s, model=str(_clamped_paper_robot(tmp_path, 1e6)))
+    assert not effort_limit_metrics(simulate(dataclasses.replace(free, duration=0.2)))["clamped"]
+
+
+def test_model_error_by_body_name_changes_that_body_only(tmp_path):
+    from diagrams.build import build_diagram
+
+    erd_share()
+    s = load_scenario(ARMS / "panda_on_bus.yaml")
+    wrong = load_scenario(data=(ARMS / "panda_on_bus.yaml").read_text().replace(
+        "model: package://", "model_error: {bodies: {panda_hand: {mass_scale: 1.5}, bus: {com_offset: "
+        "[0.0, 0.01, 0.0]}}}\nmodel: package://"))
+    assert wrong.model_error.bodies["panda_hand"].mass_scale == 1.5
+    built = build_diagram(wrong)
+    plant, context = built.plant, built.observer_dynamics.new_plant_context()
+    for body in (plant.get_body(b) for b in plant.GetBodyIndices(built.robot.instance)):
+        true, model = body.default_spatial_inertia(), body.CalcSpatialInertiaInBodyFrame(context)
+        scale = 1.5 if body.name() == "panda_hand" else 1.0
+        assert model.get_mass() == pytest.approx(scale * true.get_mass(), rel=1e-15, abs=0)
+        offset = [0.0, 0.01, 0.0] if body.name() == "bus" else [0.0, 0.0, 0.0]
+        np.testing.assert_allclose(model.get_com(), true.get_com() + offset, atol=1e-15)
+    with pytest.raises(ScenarioError, match=r"model_error\.bodies\.panda_link9: unknown body 'panda_link9'"):
+        load_scenario(data=(ARMS / "panda_on_bus.yaml").read_text().replace(
+            "model: package://", "model_error: {bodies: {panda_link9: {mass_scale: 1.5}}}\nmodel: package://"))
+    assert s.model_error is None
