@@ -1,53 +1,263 @@
-"""Collision shapes of a robot's links as primitives, and line-shape intersections.
+"""Collision shapes of a robot's links, and the geometry queries of contact isolation.
 
 Contact isolation (paper Sect. 5) intersects a line of action with the
 links' geometry. The shapes are read from the plant's collision geometry
 (``SceneGraph``), so any model works without extra configuration:
-``Sphere``, ``Cylinder``, ``Capsule`` and ``Box`` are supported; a link
-with another shape is reported, not skipped silently.
+``Sphere``, ``Cylinder``, ``Capsule`` and ``Box`` are handled analytically;
+``Mesh`` and ``Convex`` as triangle meshes (``TriangleMesh``, loaded with
+``trimesh``: OBJ, STL, and DAE where ``pycollada`` is installed; a
+``Convex`` is the convex hull of its file, as Drake treats it). A link with
+another shape, or a mesh file that cannot be read, is reported, not skipped
+silently.
+
+A link's surface is its own collision geometry and that of every body
+welded to it (``WeldJoint``, any depth: a hand on a flange on the last
+link), posed in the link's frame: a weld moves with the link, so a contact
+on the hand is a contact on the link for the residuals. ``isolation_body``
+says which link a body belongs to.
+
+Every query works on a shape in its geometry frame G (m); ``Shape.R_LG``,
+``Shape.p_LG`` pose G in the link frame L.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Box, Capsule, Cylinder, Sphere
+from pydrake.geometry import Box, Capsule, Convex, Cylinder, Mesh, Sphere
+
+MESH_SUFFIXES = (".obj", ".stl", ".dae")  # what ``load_mesh`` reads (.dae needs pycollada)
+GRID_SEED = 20210301  # the fixed seed of a mesh's sampling grid: the same grid in every process
 
 
-@dataclasses.dataclass(frozen=True)
-class Primitive:
-    """A convex shape in its geometry frame G (centred, axis z for cylinders/capsules)."""
+class TriangleMesh:
+    """A triangle mesh in its geometry frame G (m), faces wound counter-clockwise seen from outside.
 
-    kind: str  # sphere | cylinder | capsule | box
+    ``closed``: every edge is shared by exactly two faces with opposite
+    orientations (an oriented closed surface), so inside is where the
+    winding number is 1. An open mesh has no inside of its own: its inside
+    is taken to be its convex hull's (which is also what Drake's proximity
+    queries use for a ``Mesh``), so points in the hull count as covered.
+    ``has_interior``: False for a flat mesh (a hull of zero volume).
+    """
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, source: str, hull=None):
+        vertices = np.asarray(vertices, float)
+        faces = np.asarray(faces, np.int64).reshape(-1, 3)
+        a, b, c = (vertices[faces[:, k]] for k in range(3))
+        twice_area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+        extent = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) if len(vertices) else 0.0
+        faces = faces[twice_area > 1e-12 * extent ** 2]  # zero-area faces have no normal and no area
+        if len(faces) == 0:
+            raise ValueError(f"{source}: no triangle of nonzero area")
+        self.source, self.vertices, self.faces = source, vertices, faces
+        self.closed = _closed(faces)
+        if _signed_volume(vertices, faces) < 0:  # wound inside out: outward normals need the other winding
+            faces = self.faces = faces[:, ::-1].copy()
+        self.a, b, c = (vertices[faces[:, k]] for k in range(3))
+        self.e1, self.e2 = b - self.a, c - self.a
+        cross = np.cross(self.e1, self.e2)
+        self.twice_area = np.linalg.norm(cross, axis=1)
+        self.normals = cross / self.twice_area[:, None]
+        self.areas = 0.5 * self.twice_area
+        self.cumulative_area = np.cumsum(self.areas)
+        self.area = float(self.cumulative_area[-1])
+        used = vertices[np.unique(faces)]
+        self.lo, self.hi = used.min(axis=0), used.max(axis=0)
+        self.extent = float(np.linalg.norm(self.hi - self.lo))
+        self.centre = 0.5 * (self.lo + self.hi)
+        self.radius = float(np.max(np.linalg.norm(used - self.centre, axis=1)))
+        # For the closest-point queries, as matrix products: w . e = p . e - a . e for w = p - a.
+        self.d00 = np.sum(self.e1 * self.e1, axis=1)
+        self.d01 = np.sum(self.e1 * self.e2, axis=1)
+        self.d11 = np.sum(self.e2 * self.e2, axis=1)
+        e3 = self.e2 - self.e1
+        self.d33 = np.sum(e3 * e3, axis=1)
+        self.inv_den = 1.0 / (self.d00 * self.d11 - self.d01 ** 2)
+        self.ae1, self.ae2 = np.sum(self.a * self.e1, axis=1), np.sum(self.a * self.e2, axis=1)
+        self.an, self.aa = np.sum(self.a * self.normals, axis=1), np.sum(self.a * self.a, axis=1)
+        # The convex hull as half-spaces n . x <= offset (for the inside of an open mesh).
+        self.hull_normals, self.hull_offsets = hull if hull is not None else (np.zeros((0, 3)), np.zeros(0))
+        self.has_interior = self.closed or len(self.hull_offsets) >= 4
+
+
+def _closed(faces: np.ndarray) -> bool:
+    """Whether every directed edge occurs once and its reverse once: a closed, consistently wound surface."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = edges[:, 0] * (faces.max() + 1) + edges[:, 1]
+    reverse = edges[:, 1] * (faces.max() + 1) + edges[:, 0]
+    unique = np.unique(key)
+    return len(unique) == len(key) and np.array_equal(unique, np.unique(reverse))
+
+
+def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Volume enclosed by the faces (m^3), negative when they are wound inside out (about the centroid
+    of the vertices, so an open mesh's value is still a fair sign of its winding)."""
+    centre = vertices.mean(axis=0)
+    a, b, c = (vertices[faces[:, k]] - centre for k in range(3))
+    return float(np.sum(a * np.cross(b, c)) / 6.0)
+
+
+def _drake_hull(vertices: np.ndarray, faces: np.ndarray, description: str):
+    """The convex hull of the vertices, from Drake (the hull its proximity engine uses), as
+    (vertices, triangles, (unit outward normals, offsets)); None when it has no volume."""
+    from pydrake.common import MemoryFile
+    from pydrake.geometry import InMemoryMesh
+
+    text = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices) + \
+        "".join(f"f {i + 1} {j + 1} {k + 1}\n" for i, j, k in faces)
+    try:
+        hull = Mesh(InMemoryMesh(mesh_file=MemoryFile(text, ".obj", description)), 1.0).GetConvexHull()
+    except RuntimeError:  # coplanar or collinear points: Drake refuses a hull without volume
+        return None
+    points = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    data, triangles, normals, offsets, k = hull.face_data(), [], [], [], 0
+    for face in range(hull.num_faces()):
+        count = data[k]
+        polygon = data[k + 1:k + 1 + count]
+        triangles += [(polygon[0], polygon[j], polygon[j + 1]) for j in range(1, count - 1)]
+        n = np.asarray(hull.face_normal(face), float)
+        normals.append(n)
+        offsets.append(float(n @ points[polygon[0]]))
+        k += 1 + count
+    return points, np.array(triangles), (np.array(normals), np.array(offsets))
+
+
+@functools.lru_cache(maxsize=None)
+def load_mesh(path: str, scale: tuple, convex: bool = False) -> TriangleMesh:
+    """The triangle mesh of file ``path`` scaled by ``scale`` (3 factors), in its geometry frame (m).
+
+    ``convex``: the convex hull of the file instead (a Drake ``Convex``).
+    Loaded once per process per (path, scale, convex). Raises ValueError when
+    the file cannot be read or holds no triangles.
+    """
+    import trimesh
+
+    suffix = Path(path).suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise ValueError(f"mesh file {path!r}: format {suffix or '(none)'} is not supported for contact isolation "
+                         f"(use {', '.join(MESH_SUFFIXES)})")
+    if not Path(path).is_file():
+        raise ValueError(f"mesh file {path!r} does not exist")
+    try:
+        loaded = trimesh.load(path, force="mesh", process=True)
+    except Exception as error:  # trimesh raises what its readers raise; the caller needs to know the file
+        raise ValueError(f"mesh file {path!r} cannot be read: {type(error).__name__}: {error}") from error
+    vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), float) * np.asarray(scale, float)
+    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), np.int64)
+    if len(faces) == 0:
+        raise ValueError(f"mesh file {path!r} holds no triangles")
+    source = f"{path} (scale {', '.join(f'{s:g}' for s in scale)})"
+    hull = _drake_hull(vertices, faces, source)
+    if convex:
+        if hull is None:
+            raise ValueError(f"mesh file {path!r}: its convex hull has no volume")
+        hull_vertices, hull_faces, planes = hull
+        return TriangleMesh(hull_vertices, hull_faces, f"convex hull of {source}", planes)
+    return TriangleMesh(vertices, faces, source, None if hull is None else hull[2])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Shape:
+    """A collision shape in its geometry frame G (centred, axis z for cylinders/capsules; a mesh as in its file)."""
+
+    kind: str  # sphere | cylinder | capsule | box | mesh
     radius: float = 0.0
     length: float = 0.0  # cylinder/capsule length along z
     size: tuple = (0.0, 0.0, 0.0)  # box edges
     R_LG: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))  # pose in the link frame L
     p_LG: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    mesh: TriangleMesh | None = None  # kind mesh
+    body: str = ""  # the body whose geometry it is (the link, or a body welded to it)
 
 
-def link_primitives(plant, scene_graph, body) -> list[Primitive]:
-    """The collision shapes of ``body`` as primitives (pose in the body frame)."""
+def _mesh_file(shape) -> tuple[str, tuple]:
+    """File path and 3 scale factors of a Drake ``Mesh`` or ``Convex``."""
+    source = shape.source() if hasattr(shape, "source") else None
+    if source is not None and not source.is_path():
+        raise ValueError(f"an in-memory {type(shape).__name__} ({source.description()}) is not supported; "
+                         "give the mesh as a file")
+    path = str(source.path()) if source is not None else shape.filename()
+    scale = tuple(float(s) for s in shape.scale3()) if hasattr(shape, "scale3") else (float(shape.scale()),) * 3
+    return path, scale
+
+
+def _welded_bodies(plant, body) -> list:
+    """``body`` and the bodies welded to it (any depth), ``body`` first, then by index; never the world."""
+    world = plant.world_body().index()
+    others = sorted((b for b in plant.GetBodiesWeldedTo(body) if b.index() not in (body.index(), world)),
+                    key=lambda b: b.index())
+    return [body] + others
+
+
+def link_shapes(plant, scene_graph, body) -> list[Shape]:
+    """The collision shapes of ``body`` and of every body welded to it, posed in ``body``'s frame L.
+
+    ``plant`` must be finalized and registered with ``scene_graph``. A
+    welded body's pose in L is the plant's default-context one (a weld's
+    is constant). ``body``'s own shapes come first. Raises ValueError, naming
+    the body and the shape or file, for a shape that is not supported.
+    """
     inspector = scene_graph.model_inspector()
+    context = None
     out = []
-    for geometry in plant.GetCollisionGeometriesForBody(body):
-        shape = inspector.GetShape(geometry)
-        X = inspector.GetPoseInFrame(geometry)
-        pose = dict(R_LG=X.rotation().matrix(), p_LG=X.translation())
-        if isinstance(shape, Sphere):
-            out.append(Primitive("sphere", radius=shape.radius(), **pose))
-        elif isinstance(shape, Cylinder):
-            out.append(Primitive("cylinder", radius=shape.radius(), length=shape.length(), **pose))
-        elif isinstance(shape, Capsule):
-            out.append(Primitive("capsule", radius=shape.radius(), length=shape.length(), **pose))
-        elif isinstance(shape, Box):
-            out.append(Primitive("box", size=tuple(shape.size()), **pose))
+    for other in _welded_bodies(plant, body):
+        if other.index() == body.index():
+            R_LO, p_LO = np.eye(3), np.zeros(3)
         else:
-            raise ValueError(f"body {body.name()!r}: collision shape {type(shape).__name__} is not supported "
-                             "for contact isolation (use sphere, cylinder, capsule or box)")
+            context = context or plant.CreateDefaultContext()
+            X = plant.CalcRelativeTransform(context, body.body_frame(), other.body_frame())
+            R_LO, p_LO = X.rotation().matrix(), X.translation()
+        for geometry in plant.GetCollisionGeometriesForBody(other):
+            shape = inspector.GetShape(geometry)
+            X = inspector.GetPoseInFrame(geometry)
+            pose = dict(R_LG=R_LO @ X.rotation().matrix(), p_LG=R_LO @ X.translation() + p_LO, body=other.name())
+            where = f"body {other.name()!r}" + (f" (welded to {body.name()!r})" if other.index() != body.index() else "")
+            if isinstance(shape, Sphere):
+                out.append(Shape("sphere", radius=shape.radius(), **pose))
+            elif isinstance(shape, Cylinder):
+                out.append(Shape("cylinder", radius=shape.radius(), length=shape.length(), **pose))
+            elif isinstance(shape, Capsule):
+                out.append(Shape("capsule", radius=shape.radius(), length=shape.length(), **pose))
+            elif isinstance(shape, Box):
+                out.append(Shape("box", size=tuple(shape.size()), **pose))
+            elif isinstance(shape, (Mesh, Convex)):
+                try:
+                    path, scale = _mesh_file(shape)
+                    mesh = load_mesh(path, scale, isinstance(shape, Convex))
+                except ValueError as error:
+                    raise ValueError(f"{where}: collision {type(shape).__name__}: {error}") from error
+                out.append(Shape("mesh", mesh=mesh, **pose))
+            else:
+                raise ValueError(f"{where}: collision shape {type(shape).__name__} is not supported for contact "
+                                 "isolation (use sphere, cylinder, capsule, box, mesh or convex)")
     return out
 
+
+def isolation_body(plant, body, bodies) -> tuple[int, np.ndarray, np.ndarray]:
+    """Which of ``bodies`` (the isolation's: base and links) ``body`` belongs to, and its pose there.
+
+    A body belongs to the one of ``bodies`` it is, or is welded to (any
+    depth). Returns (index into ``bodies``, ``R_LB``, ``p_LB``): a point
+    ``p_B`` of ``body`` is ``R_LB p_B + p_LB`` in that body's frame L (m).
+    Raises ValueError when it belongs to none.
+    """
+    for i, candidate in enumerate(bodies):
+        if body.index() == candidate.index():
+            return i, np.eye(3), np.zeros(3)
+    welded = {b.index() for b in plant.GetBodiesWeldedTo(body)}
+    for i, candidate in enumerate(bodies):
+        if candidate.index() in welded:
+            X = plant.CalcRelativeTransform(plant.CreateDefaultContext(), candidate.body_frame(), body.body_frame())
+            return i, X.rotation().matrix(), X.translation()
+    raise ValueError(f"body {body.name()!r} is neither one of the isolation's bodies "
+                     f"({', '.join(b.name() for b in bodies)}) nor welded to one")
+
+
+# -- line intersections ------------------------------------------------------------------------
 
 def _sphere(p, u, centre, r):
     """Parameters d where |p + d u - centre| = r (u unit)."""
@@ -74,8 +284,43 @@ def _side(p, u, r, half):
     return [d for d in ((-b - s) / a, (-b + s) / a) if abs(p[2] + d * u[2]) <= half + 1e-12]
 
 
-def intersect(p, u, shape: Primitive) -> list[float]:
-    """Sorted parameters ``d`` at which the line ``p + d u`` (in G) crosses ``shape``'s surface."""
+def _cross_with(u: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Row-wise ``u x B[k]`` for one vector ``u`` and rows ``B`` (N, 3)."""
+    return np.column_stack([u[1] * B[:, 2] - u[2] * B[:, 1], u[2] * B[:, 0] - u[0] * B[:, 2],
+                            u[0] * B[:, 1] - u[1] * B[:, 0]])
+
+
+def _mesh_hits(p, u, m: TriangleMesh) -> list[float]:
+    """Parameters d where the line ``p + d u`` crosses the triangles of ``m`` (Moller-Trumbore, all faces).
+
+    A crossing through an edge or vertex shared by several faces is counted
+    once: hits within 1e-10 of the mesh's size that cross the same way (in
+    or out) are one. A tangent touch (in and out at one d) stays two.
+    """
+    pvec = _cross_with(u, m.e2)
+    det = np.sum(m.e1 * pvec, axis=1)  # = -2 area (u . n): > 0 where the line enters
+    ok = np.abs(det) > 1e-12 * m.twice_area
+    inv = 1.0 / np.where(ok, det, 1.0)
+    t = p - m.a
+    bu = np.sum(t * pvec, axis=1) * inv
+    q = np.cross(t, m.e1)
+    bv = (q @ u) * inv
+    tol = 1e-12  # barycentric: a line through an edge hits both faces rather than neither
+    hit = ok & (bu >= -tol) & (bv >= -tol) & (bu + bv <= 1.0 + tol)
+    if not hit.any():
+        return []
+    d = np.sum(m.e2[hit] * q[hit], axis=1) * inv[hit]
+    entering = det[hit] > 0
+    order = np.argsort(d, kind="stable")
+    d, entering = d[order], entering[order]
+    keep = np.r_[True, (np.diff(d) > 1e-10 * m.extent) | (entering[1:] != entering[:-1])]
+    return list(d[keep])
+
+
+def intersect(p, u, shape: Shape) -> list[float]:
+    """Sorted parameters ``d`` at which the line ``p + d u`` (in G, u unit) crosses ``shape``'s surface."""
+    if shape.kind == "mesh":
+        return _mesh_hits(np.asarray(p, float), np.asarray(u, float), shape.mesh)
     if shape.kind == "sphere":
         hits = _sphere(p, u, np.zeros(3), shape.radius)
     elif shape.kind == "cylinder":
@@ -104,12 +349,12 @@ def intersect(p, u, shape: Primitive) -> list[float]:
             a, b = (-h - p[k]) / u[k], (h - p[k]) / u[k]
             lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
         hits = [lo, hi] if lo <= hi else []
-    else:  # pragma: no cover - link_primitives only makes the kinds above
+    else:  # pragma: no cover - link_shapes only makes the kinds above
         raise ValueError(shape.kind)
     return sorted(hits)
 
 
-def entry_point(p_L, u_L, shapes: list[Primitive]):
+def entry_point(p_L, u_L, shapes: list[Shape]):
     """Where a line, travelling along ``u_L`` (its force direction), enters the link.
 
     ``p_L``, ``u_L``: a point of the line and its unit direction in the link
@@ -125,6 +370,98 @@ def entry_point(p_L, u_L, shapes: list[Primitive]):
         if hits and (best is None or hits[0] < best):
             best = hits[0]
     return None if best is None else p_L + best * u_L
+
+
+# -- triangle meshes: closest points and inside ------------------------------------------------
+
+_CHUNK = 200_000  # points x faces per block of the closest-point search (a few MB per temporary)
+
+
+def _mesh_closest(p: np.ndarray, m: TriangleMesh):
+    """Per point of ``p`` (N x 3, in G): the closest point of the mesh, its face, the distance, and
+    whether it lies inside that face (not on an edge or vertex). Exact (no sampling).
+
+    Squared distances to every face come from matrix products (``w . e = p . e
+    - a . e``), which round at about 1e-16 of ``|p|^2``; they only pick the
+    face, and the point and distance are then computed directly on it.
+    """
+    n = len(p)
+    face = np.empty(n, np.int64)
+    for lo in range(0, n, max(1, _CHUNK // len(m.a))):
+        x = p[lo:lo + max(1, _CHUNK // len(m.a))]
+        pe1, pe2 = x @ m.e1.T - m.ae1, x @ m.e2.T - m.ae2  # w . e1, w . e2
+        ww = np.sum(x * x, axis=1)[:, None] - 2.0 * (x @ m.a.T) + m.aa
+        s = (m.d11 * pe1 - m.d01 * pe2) * m.inv_den
+        t = (m.d00 * pe2 - m.d01 * pe1) * m.inv_den
+        inside = (s >= 0) & (t >= 0) & (s + t <= 1)
+        wn = x @ m.normals.T - m.an
+        s1 = np.clip(pe1 / m.d00, 0.0, 1.0)
+        best = ww - 2 * s1 * pe1 + s1 * s1 * m.d00
+        t2 = np.clip(pe2 / m.d11, 0.0, 1.0)
+        best = np.minimum(best, ww - 2 * t2 * pe2 + t2 * t2 * m.d11)
+        b3 = pe2 - pe1 - m.d01 + m.d00  # (w - e1) . (e2 - e1)
+        s3 = np.clip(b3 / m.d33, 0.0, 1.0)
+        best = np.minimum(best, ww - 2 * pe1 + m.d00 - 2 * s3 * b3 + s3 * s3 * m.d33)
+        face[lo:lo + len(x)] = np.argmin(np.where(inside, wn * wn, best), axis=1)
+    return _on_face(p, m, face)
+
+
+def _on_face(p: np.ndarray, m: TriangleMesh, face: np.ndarray):
+    """Closest points of faces ``face`` to points ``p``, the distances, and whether each is inside its face."""
+    a, e1, e2 = m.a[face], m.e1[face], m.e2[face]
+    w = p - a
+    we1, we2 = np.sum(w * e1, axis=1), np.sum(w * e2, axis=1)
+    d00, d01, d11 = m.d00[face], m.d01[face], m.d11[face]
+    s = (d11 * we1 - d01 * we2) * m.inv_den[face]
+    t = (d00 * we2 - d01 * we1) * m.inv_den[face]
+    interior = (s >= 0) & (t >= 0) & (s + t <= 1)
+    candidates = [a + s[:, None] * e1 + t[:, None] * e2,
+                  a + np.clip(we1 / d00, 0, 1)[:, None] * e1,
+                  a + np.clip(we2 / d11, 0, 1)[:, None] * e2]
+    e3 = e2 - e1
+    candidates.append(a + e1 + np.clip(np.sum((w - e1) * e3, axis=1) / m.d33[face], 0, 1)[:, None] * e3)
+    gaps = np.array([np.sum((p - c) ** 2, axis=1) for c in candidates])
+    gaps[0] = np.where(interior, gaps[0], np.inf)
+    pick = np.argmin(gaps, axis=0)
+    points = np.choose(pick[:, None], candidates)
+    return points, face, np.linalg.norm(p - points, axis=1), interior
+
+
+def _winding_inside(p: np.ndarray, m: TriangleMesh) -> np.ndarray:
+    """Whether points (N x 3, in G) are inside the closed mesh: winding number (sum of the faces'
+    solid angles, van Oosterom-Strackee, over 4 pi) above 1/2."""
+    inside = np.zeros(len(p), bool)
+    step = max(1, _CHUNK // len(m.a))
+    b_rel, c_rel = m.a + m.e1, m.a + m.e2
+    for lo in range(0, len(p), step):
+        x = p[lo:lo + step, None, :]
+        a, b, c = m.a[None] - x, b_rel[None] - x, c_rel[None] - x
+        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+        det = np.sum(a * np.cross(b, c), axis=2)
+        den = la * lb * lc + np.sum(a * b, axis=2) * lc + np.sum(a * c, axis=2) * lb + np.sum(b * c, axis=2) * la
+        inside[lo:lo + step] = np.sum(np.arctan2(det, den), axis=1) > np.pi  # 2 atan2 summed > 2 pi
+    return inside
+
+
+def _mesh_inside(p: np.ndarray, m: TriangleMesh, face=None, interior=None) -> np.ndarray:
+    """Whether points (N x 3, in G) are inside the mesh (closed: exact; open: inside its convex hull).
+
+    With the closest face of each point given (closed meshes), a point whose
+    closest point is inside its face is inside exactly when it is behind that
+    face; only the others need the winding number.
+    """
+    if not m.has_interior:
+        return np.zeros(len(p), bool)
+    if not m.closed:
+        return np.all(p @ m.hull_normals.T <= m.hull_offsets, axis=1)
+    if face is None:
+        return _winding_inside(p, m)
+    behind = np.sum((p - m.a[face]) * m.normals[face], axis=1) < 0
+    inside = interior & behind
+    rest = np.flatnonzero(~interior)
+    if len(rest):
+        inside[rest] = _winding_inside(p[rest], m)
+    return inside
 
 
 # -- surfaces: sample grids, signed distances, closest points (all vectorized over points) ------
@@ -150,8 +487,48 @@ def _disk(radius: float, spacing: float) -> np.ndarray:
     return np.vstack(out)
 
 
-def surface_grid(shape: Primitive, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def _mesh_samples(m: TriangleMesh, rng: np.random.Generator, count: int):
+    """``count`` points drawn uniformly by area on the mesh, and their faces."""
+    face = np.minimum(np.searchsorted(m.cumulative_area, rng.uniform(0, m.area, count), side="right"), len(m.a) - 1)
+    s, t = rng.uniform(size=count), rng.uniform(size=count)
+    flip = s + t > 1  # fold the unit square onto the triangle: uniform on it
+    s, t = np.where(flip, 1 - s, s), np.where(flip, 1 - t, t)
+    return m.a[face] + s[:, None] * m.e1[face] + t[:, None] * m.e2[face], face
+
+
+MAX_GRID_CANDIDATES = 6000  # thinning compares every pair of candidates: beyond this, a plain area sample
+
+
+def _mesh_grid(m: TriangleMesh, spacing: float):
+    """Points on the mesh about ``spacing`` apart (none closer) and their face normals.
+
+    Area-uniform candidates (4 per ``spacing^2``, from the fixed seed
+    ``GRID_SEED``: the same grid in every process) thinned greedily so
+    that no two kept points are closer than ``spacing`` (Poisson-disk
+    sampling by elimination). Past ``MAX_GRID_CANDIDATES`` candidates (a grid
+    much finer than the isolation's), one area-uniform point per
+    ``spacing^2``, not thinned.
+    """
+    rng = np.random.default_rng(GRID_SEED)
+    count = max(1, int(np.ceil(4 * m.area / spacing ** 2)))
+    if count > MAX_GRID_CANDIDATES:
+        points, face = _mesh_samples(m, rng, max(1, count // 4))
+        return points, m.normals[face]
+    points, face = _mesh_samples(m, rng, count)
+    close = np.sum((points[:, None] - points[None]) ** 2, axis=2) < spacing ** 2
+    removed = np.zeros(count, bool)
+    keep = []
+    for k in range(count):
+        if not removed[k]:
+            keep.append(k)
+            removed |= close[k]
+    return points[keep], m.normals[face[keep]]
+
+
+def surface_grid(shape: Shape, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """Points about ``spacing`` apart on ``shape``'s surface and their outward normals, in G."""
+    if shape.kind == "mesh":
+        return _mesh_grid(shape.mesh, spacing)
     if shape.kind == "sphere":
         n = _fibonacci(max(12, int(np.ceil(4 * np.pi * shape.radius ** 2 / spacing ** 2))))
         return shape.radius * n, n
@@ -190,11 +567,20 @@ def surface_grid(shape: Primitive, spacing: float) -> tuple[np.ndarray, np.ndarr
                 points.append(p)
                 normals.append(n)
         return np.vstack(points), np.vstack(normals)
-    raise ValueError(shape.kind)  # pragma: no cover - link_primitives only makes the kinds above
+    raise ValueError(shape.kind)  # pragma: no cover - link_shapes only makes the kinds above
 
 
-def signed_distance(p: np.ndarray, shape: Primitive) -> np.ndarray:
-    """Signed distance (m, negative inside) from points ``p`` (N x 3, in G) to ``shape``."""
+def signed_distance(p: np.ndarray, shape: Shape) -> np.ndarray:
+    """Signed distance (m, negative inside) from points ``p`` (N x 3, in G) to ``shape``.
+
+    A mesh: the exact distance to its triangles, negative inside (a closed
+    mesh: its own inside; an open one: inside its convex hull, see
+    ``TriangleMesh``).
+    """
+    if shape.kind == "mesh":
+        p = np.asarray(p, float)
+        _, face, distance, interior = _mesh_closest(p, shape.mesh)
+        return np.where(_mesh_inside(p, shape.mesh, face, interior), -distance, distance)
     if shape.kind == "sphere":
         return np.linalg.norm(p, axis=1) - shape.radius
     if shape.kind == "cylinder":
@@ -210,6 +596,22 @@ def signed_distance(p: np.ndarray, shape: Primitive) -> np.ndarray:
     raise ValueError(shape.kind)  # pragma: no cover
 
 
+def within(p: np.ndarray, shape: Shape, tolerance: float) -> np.ndarray:
+    """Mask of the points ``p`` (N x 3, in G) whose signed distance to ``shape`` is below ``tolerance`` (m).
+
+    The same as ``signed_distance(p, shape) < tolerance``; on a mesh only
+    the points within ``tolerance`` of its bounding box are measured.
+    """
+    if shape.kind != "mesh":
+        return signed_distance(p, shape) < tolerance
+    m = shape.mesh
+    out = np.zeros(len(p), bool)
+    near = np.flatnonzero(np.all((p >= m.lo - max(tolerance, 0.0)) & (p <= m.hi + max(tolerance, 0.0)), axis=1))
+    if len(near):
+        out[near] = signed_distance(p[near], shape) < tolerance
+    return out
+
+
 def _unit_xy(p: np.ndarray) -> np.ndarray:
     rho = np.hypot(p[:, 0], p[:, 1])
     u = np.column_stack([p[:, 0], p[:, 1]]) / np.maximum(rho, 1e-300)[:, None]
@@ -217,8 +619,15 @@ def _unit_xy(p: np.ndarray) -> np.ndarray:
     return u
 
 
-def closest_surface_point(p: np.ndarray, shape: Primitive) -> tuple[np.ndarray, np.ndarray]:
-    """The points of ``shape``'s surface closest to ``p`` (N x 3, in G) and the outward normals there."""
+def closest_surface_point(p: np.ndarray, shape: Shape) -> tuple[np.ndarray, np.ndarray]:
+    """The points of ``shape``'s surface closest to ``p`` (N x 3, in G) and the outward normals there.
+
+    On a mesh the normal is that of the closest point's face (on an edge or
+    vertex, one of the faces that share it).
+    """
+    if shape.kind == "mesh":
+        points, face, _, _ = _mesh_closest(np.asarray(p, float), shape.mesh)
+        return points, shape.mesh.normals[face]
     if shape.kind == "sphere":
         n = p / np.maximum(np.linalg.norm(p, axis=1), 1e-300)[:, None]
         n[np.linalg.norm(p, axis=1) < 1e-12] = [0.0, 0.0, 1.0]
@@ -262,8 +671,10 @@ def closest_surface_point(p: np.ndarray, shape: Primitive) -> tuple[np.ndarray, 
     raise ValueError(shape.kind)  # pragma: no cover
 
 
-def bounding_sphere(shape: Primitive) -> tuple[np.ndarray, float]:
+def bounding_sphere(shape: Shape) -> tuple[np.ndarray, float]:
     """Centre (in the link frame) and radius of a sphere that contains ``shape``."""
+    if shape.kind == "mesh":
+        return shape.R_LG @ shape.mesh.centre + shape.p_LG, shape.mesh.radius
     if shape.kind == "sphere":
         radius = shape.radius
     elif shape.kind in ("cylinder", "capsule"):
@@ -273,8 +684,10 @@ def bounding_sphere(shape: Primitive) -> tuple[np.ndarray, float]:
     return np.asarray(shape.p_LG, float), float(radius)
 
 
-def surface_area(shape: Primitive) -> float:
+def surface_area(shape: Shape) -> float:
     """Area of ``shape``'s surface, m^2."""
+    if shape.kind == "mesh":
+        return shape.mesh.area
     if shape.kind == "sphere":
         return 4 * np.pi * shape.radius ** 2
     if shape.kind == "cylinder":
@@ -285,8 +698,12 @@ def surface_area(shape: Primitive) -> float:
     return 2 * (a * b + b * c + a * c)
 
 
-def random_surface_point(rng: np.random.Generator, shape: Primitive) -> tuple[np.ndarray, np.ndarray]:
+def random_surface_point(rng: np.random.Generator, shape: Shape) -> tuple[np.ndarray, np.ndarray]:
     """A point drawn uniformly on ``shape``'s surface and the outward normal there, in G."""
+    if shape.kind == "mesh":
+        points, face = _mesh_samples(shape.mesh, rng, 1)
+        return points[0], shape.mesh.normals[face[0]].copy()
+
     def direction():
         v = rng.normal(size=3)
         return v / np.linalg.norm(v)

@@ -62,8 +62,8 @@ import dataclasses
 import numpy as np
 
 from observers.dynamics import FreeFloatingDynamics, contact_map, cross
-from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, link_primitives, \
-    signed_distance, surface_area, surface_grid
+from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, isolation_body, \
+    link_shapes, surface_area, surface_grid, within
 from observers.contacts.residual_noise import chi2_quantile
 
 METHODS = ("surface_fit", "decoupled", "all_residuals")
@@ -106,7 +106,7 @@ class IsolationResult:
 
 @dataclasses.dataclass(frozen=True)
 class _Surface:
-    shapes: list  # Primitive, in the body frame
+    shapes: list  # geometry.Shape, in the body frame (the body's and its welded bodies')
     points: np.ndarray  # grid on the surface, body frame
     normals: np.ndarray
     shape_of_point: np.ndarray
@@ -152,8 +152,23 @@ class ContactLocator:
         self.body_names = tuple(b.name() for b in self.bodies)
         self.m = 3 + self.dynamics.n
         # Geometry is looked up by name: the observer's model plant (model errors) has none.
-        self.surfaces = [self._surface(link_primitives(plant, scene_graph, plant.GetBodyByName(body.name())),
-                                       grid_spacing, max_grid_points) for body in self.bodies]
+        # A link's surface holds the geometry of the bodies welded to it (``link_shapes``).
+        geometry_bodies = [plant.GetBodyByName(body.name()) for body in self.bodies]
+        self.surfaces = [self._surface(link_shapes(plant, scene_graph, body), grid_spacing, max_grid_points)
+                         for body in geometry_bodies]
+        self._plant, self._geometry_bodies = plant, geometry_bodies
+
+    def isolation_body(self, name: str) -> tuple[int, np.ndarray, np.ndarray]:
+        """The body of the isolation's answers that the plant body ``name`` belongs to: itself, or the
+        link (or base) it is welded to. Returns (index into ``bodies``, ``R_LB``, ``p_LB``): a point
+        ``p_B`` of body ``name`` (its frame, m) is ``R_LB p_B + p_LB`` in that body's frame. Truth
+        contacts on a welded body (a hand on the last link) are scored against this body.
+        Raises ValueError for a body that is neither."""
+        if name in self.body_names:
+            return self.body_names.index(name), np.eye(3), np.zeros(3)
+        if not self._plant.HasBodyNamed(name):
+            raise ValueError(f"no body named {name!r} in the plant of the isolation's geometry")
+        return isolation_body(self._plant, self._plant.GetBodyByName(name), self._geometry_bodies)
 
     @staticmethod
     def _surface(shapes, spacing, max_points) -> _Surface:
@@ -202,7 +217,7 @@ class ContactLocator:
             return buried
         x = points_L @ R[i].T + p[i]
         for own, R_BG, p_BG, shape in neighbours[i]:
-            inside = signed_distance((x - p_BG) @ R_BG, shape) < self.exposure_tolerance
+            inside = within((x - p_BG) @ R_BG, shape, self.exposure_tolerance)
             buried |= inside & (shape_ids != own) if own >= 0 else inside
         return buried
 
