@@ -37,8 +37,8 @@ class TriangleMesh:
     """A triangle mesh in its geometry frame G (m), faces wound counter-clockwise seen from outside.
 
     ``closed``: every edge is shared by exactly two faces with opposite
-    orientations (an oriented closed surface), so inside is where the
-    winding number is 1. An open mesh has no inside of its own: its inside
+    orientations (an oriented closed surface): a point is inside when it is
+    behind the pseudonormal of its closest feature, exactly. An open mesh has no inside of its own: its inside
     is taken to be its convex hull's (which is also what Drake's proximity
     queries use for a ``Mesh``), so points in the hull count as covered.
     ``has_interior``: False for a flat mesh (a hull of zero volume).
@@ -79,6 +79,8 @@ class TriangleMesh:
         self.inv_den = 1.0 / (self.d00 * self.d11 - self.d01 ** 2)
         self.ae1, self.ae2 = np.sum(self.a * self.e1, axis=1), np.sum(self.a * self.e2, axis=1)
         self.an, self.aa = np.sum(self.a * self.normals, axis=1), np.sum(self.a * self.a, axis=1)
+        if self.closed:
+            self.vertex_normals, self.edge_normals = _pseudonormals(vertices, faces, self.normals)
         # The convex hull as half-spaces n . x <= offset (for the inside of an open mesh).
         self.hull_normals, self.hull_offsets = hull if hull is not None else (np.zeros((0, 3)), np.zeros(0))
         self.has_interior = self.closed or len(self.hull_offsets) >= 4
@@ -91,6 +93,24 @@ def _closed(faces: np.ndarray) -> bool:
     reverse = edges[:, 1] * (faces.max() + 1) + edges[:, 0]
     unique = np.unique(key)
     return len(unique) == len(key) and np.array_equal(unique, np.unique(reverse))
+
+
+def _pseudonormals(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
+    """Angle-weighted vertex normals (V x 3) and edge normals (F x 3 x 3: per face, edges v0v1, v1v2,
+    v2v0; the sum of the two faces' normals) of a closed mesh. Behind the pseudonormal of a point's
+    closest feature (face, edge or vertex) is inside (Baerentzen and Aanaes 2005), exactly."""
+    corners = vertices[faces]  # F x 3 x 3
+    vertex_normals = np.zeros_like(vertices)
+    for k in range(3):
+        u, v = corners[:, (k + 1) % 3] - corners[:, k], corners[:, (k + 2) % 3] - corners[:, k]
+        cosine = np.sum(u * v, axis=1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+        np.add.at(vertex_normals, faces[:, k], np.arccos(np.clip(cosine, -1.0, 1.0))[:, None] * normals)
+    edges = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)  # F x 3 x 2
+    key = np.sort(edges, axis=2).reshape(-1, 2)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    sums = np.zeros((group.max() + 1, 3))
+    np.add.at(sums, group.ravel(), np.repeat(normals, 3, axis=0))
+    return vertex_normals, sums[group.ravel()].reshape(-1, 3, 3)
 
 
 def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
@@ -379,7 +399,7 @@ _CHUNK = 200_000  # points x faces per block of the closest-point search (a few 
 
 def _mesh_closest(p: np.ndarray, m: TriangleMesh):
     """Per point of ``p`` (N x 3, in G): the closest point of the mesh, its face, the distance, and
-    whether it lies inside that face (not on an edge or vertex). Exact (no sampling).
+    (closed meshes; else None) the pseudonormal of the closest feature. Exact (no sampling).
 
     Squared distances to every face come from matrix products (``w . e = p . e
     - a . e``), which round at about 1e-16 of ``|p|^2``; they only pick the
@@ -403,11 +423,13 @@ def _mesh_closest(p: np.ndarray, m: TriangleMesh):
         s3 = np.clip(b3 / m.d33, 0.0, 1.0)
         best = np.minimum(best, ww - 2 * pe1 + m.d00 - 2 * s3 * b3 + s3 * s3 * m.d33)
         face[lo:lo + len(x)] = np.argmin(np.where(inside, wn * wn, best), axis=1)
-    return _on_face(p, m, face)
+    points, distance, pseudonormals = _on_face(p, m, face)
+    return points, face, distance, pseudonormals
 
 
 def _on_face(p: np.ndarray, m: TriangleMesh, face: np.ndarray):
-    """Closest points of faces ``face`` to points ``p``, the distances, and whether each is inside its face."""
+    """Closest points of faces ``face`` to points ``p`` (N x 3, in G), the distances, and (closed
+    meshes; else None) the pseudonormal of the feature (the face, an edge or a vertex) each lies on."""
     a, e1, e2 = m.a[face], m.e1[face], m.e2[face]
     w = p - a
     we1, we2 = np.sum(w * e1, axis=1), np.sum(w * e2, axis=1)
@@ -415,53 +437,49 @@ def _on_face(p: np.ndarray, m: TriangleMesh, face: np.ndarray):
     s = (d11 * we1 - d01 * we2) * m.inv_den[face]
     t = (d00 * we2 - d01 * we1) * m.inv_den[face]
     interior = (s >= 0) & (t >= 0) & (s + t <= 1)
-    candidates = [a + s[:, None] * e1 + t[:, None] * e2,
-                  a + np.clip(we1 / d00, 0, 1)[:, None] * e1,
-                  a + np.clip(we2 / d11, 0, 1)[:, None] * e2]
     e3 = e2 - e1
-    candidates.append(a + e1 + np.clip(np.sum((w - e1) * e3, axis=1) / m.d33[face], 0, 1)[:, None] * e3)
+    # Edges v0v1, v0v2, v1v2 by their parameter from the first vertex: 0 or 1 exactly at a vertex.
+    params = [np.clip(we1 / d00, 0, 1), np.clip(we2 / d11, 0, 1),
+              np.clip(np.sum((w - e1) * e3, axis=1) / m.d33[face], 0, 1)]
+    candidates = [a + s[:, None] * e1 + t[:, None] * e2, a + params[0][:, None] * e1, a + params[1][:, None] * e2,
+                  a + e1 + params[2][:, None] * e3]
     gaps = np.array([np.sum((p - c) ** 2, axis=1) for c in candidates])
     gaps[0] = np.where(interior, gaps[0], np.inf)
     pick = np.argmin(gaps, axis=0)
-    points = np.choose(pick[:, None], candidates)
-    return points, face, np.linalg.norm(p - points, axis=1), interior
+    points = candidates[0].copy()
+    for k in (1, 2, 3):
+        points[pick == k] = candidates[k][pick == k]
+    distance = np.linalg.norm(p - points, axis=1)
+    if not m.closed:
+        return points, distance, None
+    normal = m.normals[face].copy()
+    corners = m.faces[face]
+    for k, edge, (start, end) in ((1, 0, (0, 1)), (2, 2, (0, 2)), (3, 1, (1, 2))):
+        on = pick == k
+        if not on.any():
+            continue
+        u = params[k - 1]
+        for mask, value in ((on & (u > 0) & (u < 1), m.edge_normals[face, edge]),
+                            (on & (u == 0), m.vertex_normals[corners[:, start]]),
+                            (on & (u == 1), m.vertex_normals[corners[:, end]])):
+            normal[mask] = value[mask]
+    return points, distance, normal
 
 
-def _winding_inside(p: np.ndarray, m: TriangleMesh) -> np.ndarray:
-    """Whether points (N x 3, in G) are inside the closed mesh: winding number (sum of the faces'
-    solid angles, van Oosterom-Strackee, over 4 pi) above 1/2."""
-    inside = np.zeros(len(p), bool)
-    step = max(1, _CHUNK // len(m.a))
-    b_rel, c_rel = m.a + m.e1, m.a + m.e2
-    for lo in range(0, len(p), step):
-        x = p[lo:lo + step, None, :]
-        a, b, c = m.a[None] - x, b_rel[None] - x, c_rel[None] - x
-        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
-        det = np.sum(a * np.cross(b, c), axis=2)
-        den = la * lb * lc + np.sum(a * b, axis=2) * lc + np.sum(a * c, axis=2) * lb + np.sum(b * c, axis=2) * la
-        inside[lo:lo + step] = np.sum(np.arctan2(det, den), axis=1) > np.pi  # 2 atan2 summed > 2 pi
-    return inside
+def _mesh_inside(p: np.ndarray, m: TriangleMesh, points=None, pseudonormals=None) -> np.ndarray:
+    """Whether points (N x 3, in G) are inside the mesh.
 
-
-def _mesh_inside(p: np.ndarray, m: TriangleMesh, face=None, interior=None) -> np.ndarray:
-    """Whether points (N x 3, in G) are inside the mesh (closed: exact; open: inside its convex hull).
-
-    With the closest face of each point given (closed meshes), a point whose
-    closest point is inside its face is inside exactly when it is behind that
-    face; only the others need the winding number.
+    Closed: behind the pseudonormal of the closest feature (``points``,
+    ``pseudonormals`` from ``_mesh_closest``; computed when not given),
+    exactly. Open: inside its convex hull (see ``TriangleMesh``).
     """
     if not m.has_interior:
         return np.zeros(len(p), bool)
     if not m.closed:
         return np.all(p @ m.hull_normals.T <= m.hull_offsets, axis=1)
-    if face is None:
-        return _winding_inside(p, m)
-    behind = np.sum((p - m.a[face]) * m.normals[face], axis=1) < 0
-    inside = interior & behind
-    rest = np.flatnonzero(~interior)
-    if len(rest):
-        inside[rest] = _winding_inside(p[rest], m)
-    return inside
+    if points is None:
+        points, _, _, pseudonormals = _mesh_closest(p, m)
+    return np.sum((p - points) * pseudonormals, axis=1) < 0
 
 
 # -- surfaces: sample grids, signed distances, closest points (all vectorized over points) ------
@@ -496,26 +514,31 @@ def _mesh_samples(m: TriangleMesh, rng: np.random.Generator, count: int):
     return m.a[face] + s[:, None] * m.e1[face] + t[:, None] * m.e2[face], face
 
 
-MAX_GRID_CANDIDATES = 6000  # thinning compares every pair of candidates: beyond this, a plain area sample
+MAX_GRID_CANDIDATES = 6000  # thinning compares every pair of candidates (bits): beyond this, a plain area sample
 
 
 def _mesh_grid(m: TriangleMesh, spacing: float):
     """Points on the mesh about ``spacing`` apart (none closer) and their face normals.
 
-    Area-uniform candidates (4 per ``spacing^2``, from the fixed seed
+    Area-uniform candidates (8 per ``spacing^2``, from the fixed seed
     ``GRID_SEED``: the same grid in every process) thinned greedily so
-    that no two kept points are closer than ``spacing`` (Poisson-disk
-    sampling by elimination). Past ``MAX_GRID_CANDIDATES`` candidates (a grid
-    much finer than the isolation's), one area-uniform point per
-    ``spacing^2``, not thinned.
+    that no two kept points are closer than ``spacing`` and every candidate
+    is within ``spacing`` of a kept one (Poisson-disk sampling by
+    elimination). Past ``MAX_GRID_CANDIDATES`` candidates (a grid much finer
+    than the isolation's), one area-uniform point per ``spacing^2``, not
+    thinned.
     """
     rng = np.random.default_rng(GRID_SEED)
-    count = max(1, int(np.ceil(4 * m.area / spacing ** 2)))
+    count = max(1, int(np.ceil(8 * m.area / spacing ** 2)))
     if count > MAX_GRID_CANDIDATES:
-        points, face = _mesh_samples(m, rng, max(1, count // 4))
+        points, face = _mesh_samples(m, rng, max(1, count // 8))
         return points, m.normals[face]
     points, face = _mesh_samples(m, rng, count)
-    close = np.sum((points[:, None] - points[None]) ** 2, axis=2) < spacing ** 2
+    square = np.sum(points * points, axis=1)
+    close = np.empty((count, count), bool)
+    for lo in range(0, count, 512):  # by blocks of rows: count^2 booleans, not count^2 x 3 floats
+        block = points[lo:lo + 512]
+        close[lo:lo + 512] = square[lo:lo + 512, None] + square[None] - 2.0 * block @ points.T < spacing ** 2
     removed = np.zeros(count, bool)
     keep = []
     for k in range(count):
@@ -579,8 +602,8 @@ def signed_distance(p: np.ndarray, shape: Shape) -> np.ndarray:
     """
     if shape.kind == "mesh":
         p = np.asarray(p, float)
-        _, face, distance, interior = _mesh_closest(p, shape.mesh)
-        return np.where(_mesh_inside(p, shape.mesh, face, interior), -distance, distance)
+        points, _, distance, pseudonormals = _mesh_closest(p, shape.mesh)
+        return np.where(_mesh_inside(p, shape.mesh, points, pseudonormals), -distance, distance)
     if shape.kind == "sphere":
         return np.linalg.norm(p, axis=1) - shape.radius
     if shape.kind == "cylinder":
