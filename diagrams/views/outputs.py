@@ -228,6 +228,8 @@ def isolation_metrics(result: SimulationResult) -> dict:
       best body, also for ambiguous), ``candidates`` (ambiguous: the bodies
       within the margin, best first), ``margin`` and ``chi2`` (noise units),
       ``point_sigma_m``, ``window_s`` (settled data averaged);
+    - ``true_body``: the contact's body, or the link (or base) it is welded
+      to (``ContactLocator.isolation_body``): the body isolation answers;
     - ``correct_body`` (isolated on the true body), ``wrong_isolated``
       (isolated on another body: the confident wrong answer),
       ``true_body_in_candidates`` (ambiguous);
@@ -255,7 +257,10 @@ def isolation_metrics(result: SimulationResult) -> dict:
     m = locator.m
     out = []
     for c in s.contacts:
-        entry = {"start": c.start, "end": c.end, "true_body": c.body}
+        # A contact on a body welded to a link (a hand on its flange) is a contact on that link.
+        true_index, R_LB, p_LB = locator.isolation_body(c.body)
+        true_body, true_point = body_names[true_index], R_LB @ np.asarray(c.point, float) + p_LB
+        entry = {"start": c.start, "end": c.end, "true_body": true_body}
         rises = np.flatnonzero((np.diff(flag) > 0.5) & (t[1:] >= c.start) & (t[1:] < c.end)) + 1
         if len(rises) == 0:
             out.append(entry | {"status": "not_run"})
@@ -276,9 +281,9 @@ def isolation_metrics(result: SimulationResult) -> dict:
         for key in ("margin", "chi2", "point_sigma", "window"):
             value = float(result[f"isolator_{key}"][final, 0])
             entry[{"point_sigma": "point_sigma_m", "window": "window_s"}.get(key, key)] = value if np.isfinite(value) else None
-        entry["correct_body"] = entry["status"] == "isolated" and entry["body"] == c.body
-        entry["wrong_isolated"] = entry["status"] == "isolated" and entry["body"] != c.body
-        entry["true_body_in_candidates"] = c.body in entry["candidates"]
+        entry["correct_body"] = entry["status"] == "isolated" and entry["body"] == true_body
+        entry["wrong_isolated"] = entry["status"] == "isolated" and entry["body"] != true_body
+        entry["true_body_in_candidates"] = true_body in entry["candidates"]
         entry["stability"] = float(np.mean(best[window] == found)) if found >= 0 else 0.0
         # The truth over the averaged window: mean force and joint angles while the contact acted.
         settled = window[(t[window] >= c.start) & (t[window] < c.end)]
@@ -287,7 +292,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
         f_B = np.mean([R.T @ result["true_wrench"][k, :3] for (R, _, _), k in zip(poses, settled)], axis=0)
         q = np.mean([qj for _, _, qj in poses], axis=0)
         covariance = result["isolator_noise_covariance"][final].reshape(m, m)
-        entry["noiseless_margin"] = noiseless_margin(locator, c.body, c.point, f_B, q, covariance)
+        entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance)
         entry["identifiable"] = entry["noiseless_margin"] >= IDENTIFIABLE_MARGIN
         if entry["status"] == "isolated":
             # The true point where the body was when the isolator computed its answer.
