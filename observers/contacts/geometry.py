@@ -127,13 +127,14 @@ def _drake_hull(vertices: np.ndarray, faces: np.ndarray, description: str):
     from pydrake.common import MemoryFile
     from pydrake.geometry import InMemoryMesh
 
-    text = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices) + \
+    text = "".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in vertices) + \
         "".join(f"f {i + 1} {j + 1} {k + 1}\n" for i, j, k in faces)
     try:
         hull = Mesh(InMemoryMesh(mesh_file=MemoryFile(text, ".obj", description)), 1.0).GetConvexHull()
-    except RuntimeError:  # coplanar or collinear points: Drake refuses a hull without volume
+    except RuntimeError:  # too few or collinear points: Drake finds no hull
         return None
     points = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
     data, triangles, normals, offsets, k = hull.face_data(), [], [], [], 0
     for face in range(hull.num_faces()):
         count = data[k]
@@ -143,7 +144,10 @@ def _drake_hull(vertices: np.ndarray, faces: np.ndarray, description: str):
         normals.append(n)
         offsets.append(float(n @ points[polygon[0]]))
         k += 1 + count
-    return points, np.array(triangles), (np.array(normals), np.array(offsets))
+    triangles = np.array(triangles)
+    if abs(_signed_volume(points, triangles)) <= 1e-9 * extent ** 3:  # flat input: Drake returns a flat "hull"
+        return None
+    return points, triangles, (np.array(normals), np.array(offsets))
 
 
 @functools.lru_cache(maxsize=None)
