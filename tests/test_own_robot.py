@@ -247,3 +247,52 @@ def test_model_error_by_body_name_changes_that_body_only(tmp_path):
         load_scenario(data=(ARMS / "panda_on_bus.yaml").read_text().replace(
             "model: package://", "model_error: {bodies: {panda_link9: {mass_scale: 1.5}}}\nmodel: package://"))
     assert s.model_error is None
+
+
+@pytest.mark.parametrize("name", ["panda_on_bus", "ur5_on_bus", "xarm7_on_bus"])
+def test_ideal_isolation_on_the_arms_own_meshes(name):
+    """Ideal residuals of a push at a grid of exposed points of every link's own collision
+    meshes (STL converted to OBJ; welded hands and flanges counted as their link): each isolates
+    on the right link within 2 mm, or is honestly ambiguous with the right link among the
+    candidates; never a confident wrong link."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+    from observers.contacts.geometry import entry_point
+    from observers.contacts.isolation import ContactLocator
+    from test_isolation import TINY, pushing_residuals
+
+    erd_share()
+    s = load_scenario(ARMS / f"{name}.yaml")
+    plant, scene_graph, robot = shared_orbital_plant(robot_description(s))
+    locator = ContactLocator(plant, scene_graph, robot, "centroid_joints")
+    # every link's own geometry is its mesh (welded fingers and flanges may add boxes)
+    assert all(locator.surfaces[i].shapes[0].kind == "mesh" for i in range(1, len(locator.bodies)))
+    q = np.radians(s.initial_joint_positions_deg)
+    rng = np.random.default_rng(16)
+    covariance = TINY ** 2 * np.eye(locator.m)
+    isolated = cases = 0
+    for i in range(1, len(locator.bodies)):  # the links (the base is the bus box)
+        surface = locator.surfaces[i]
+        R = locator.dynamics.body_pose_in_base(q, locator.bodies[i]).rotation().matrix()
+        tested = 0
+        for k in rng.permutation(np.flatnonzero(locator.exposed(i, surface.points, q))):
+            if tested == 6:
+                break
+            point = surface.points[k]
+            residuals, force = pushing_residuals(locator, q, i, point, surface.normals[k], rng)
+            # A physically possible push: its line enters the link's surface first at the pushed
+            # point (only the line of action is observable; the isolator answers its entry point).
+            if np.linalg.norm(entry_point(point, R.T @ force / np.linalg.norm(force), surface.shapes) - point) > 1e-9:
+                continue
+            answer = locator.isolate(residuals, q, covariance)
+            tested += 1
+            if answer.status == "isolated":
+                assert answer.body_name == locator.body_names[i], (answer.body_name, locator.body_names[i])
+                assert np.linalg.norm(answer.point_in_body - point) < 2e-3, (locator.body_names[i], point)
+                isolated += 1
+            else:
+                assert answer.status == "ambiguous", answer.status
+                assert locator.body_names[i] in [c.body_name for c in answer.ambiguous]
+        assert tested == 6, locator.body_names[i]
+        cases += tested
+    assert isolated >= 0.8 * cases, (isolated, cases)
