@@ -43,6 +43,21 @@ def _load(path, overrides=(), scenario_text=None):
         return None
 
 
+def _print_model_notes(scenario) -> None:
+    """For a model file: what loading it did, and the joint order the observers use."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    description = robot_description(scenario)
+    if not description.is_file:
+        return
+    robot = shared_orbital_plant(description)[2]
+    print(f"model {description.label}: joints in the observers' order: "
+          + ", ".join(j.name() for j in robot.joints))
+    for note in robot.notes:
+        print(f"  note: {note}")
+
+
 def _run(args) -> int:
     scenario = _load(args.scenario, args.set, args.scenario_text)
     if scenario is None:
@@ -56,6 +71,8 @@ def _run(args) -> int:
         print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
         return 2
     run_files = OUTPUT_FILES + ("replay.html",)  # what a run writes, with --html
+    if not args.quiet:
+        _print_model_notes(scenario)
     if out.is_dir():
         others = sorted(p.name for p in out.iterdir() if p.name not in run_files)
         if others:

@@ -43,6 +43,7 @@ import numpy as np
 MODEL_FILE_SUFFIXES = (".urdf", ".sdf")
 # Mesh formats SceneGraph can make convex for point contact; others are converted.
 CONVEX_HULL_FORMATS = (".obj", ".vtk", ".gltf")
+ROS_ONLY_JOINT_TAGS = ("safety_controller", "calibration")
 
 
 class ModelError(ValueError):
@@ -213,9 +214,18 @@ def model_text(path: Path, description: RobotDescription, package_map) -> tuple[
                         file = resolve_uri(mesh.get("filename", ""), package_map, directory, where)
                         mesh.set("filename", _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file))
         for joint in root.iter("joint"):
+            if joint.get("type") == "floating":  # Drake drops it, leaving a second free body
+                if joint.get("name") not in welded:
+                    raise ModelError(f"robot.weld_joints: joint {joint.get('name')!r} is a floating joint inside "
+                                     "the arm; the observers support one free-floating base and revolute joints: "
+                                     "list it under robot.weld_joints to lock it")
+                joint.set("type", "fixed")
             mimic = joint.find("mimic")
             if mimic is not None and joint.get("name") in welded:
                 joint.remove(mimic)
+            for tag in ROS_ONLY_JOINT_TAGS:  # Drake would warn once per joint that it ignores them
+                for element in joint.findall(tag):
+                    joint.remove(element)
     else:
         for link in root.iter("link"):
             for role in ("collision", "visual"):

@@ -10,7 +10,7 @@ model file's own text (effort limits, joints, bodies).
 import dataclasses
 import json
 import logging
-import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -296,3 +296,134 @@ def test_ideal_isolation_on_the_arms_own_meshes(name):
         assert tested == 6, locator.body_names[i]
         cases += tested
     assert isolated >= 0.8 * cases, (isolated, cases)
+
+
+SDF_ARM = """<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="sdf_arm">
+    <link name="bus">
+      <inertial><mass>150.0</mass><inertia><ixx>20</ixx><iyy>25</iyy><izz>22</izz></inertia></inertial>
+      <collision name="c"><geometry><box><size>0.8 0.8 0.8</size></box></geometry></collision>
+    </link>
+    {links}
+  </model>
+</sdf>
+"""
+SDF_LINK = """
+    <link name="l{i}">
+      <pose relative_to="j{i}">0 0 0.2 0 0 0</pose>
+      <inertial><mass>{mass}</mass><inertia><ixx>0.05</ixx><iyy>0.05</iyy><izz>0.01</izz></inertia></inertial>
+      <collision name="c"><pose>0 0 0 0 0 0</pose><geometry><mesh><uri>meshes/link.stl</uri></mesh></geometry></collision>
+    </link>
+    <joint name="j{i}" type="revolute">
+      <pose relative_to="{parent}">{xyz} 0 0 0</pose>
+      <parent>{parent}</parent><child>l{i}</child>
+      <axis><xyz>{axis}</xyz><limit><effort>80</effort></limit><dynamics><damping>0.2</damping></dynamics></axis>
+    </joint>"""
+
+
+def test_an_sdf_arm_with_relative_stl_meshes_loads_and_estimates(tmp_path):
+    """An SDF model of the user's own (its base in the file, relative STL mesh URIs, joint
+    damping, effort limits, no actuators): loaded with notes, and a noiseless constant force
+    on its middle link estimated within 1 % 6/K after it starts."""
+    import trimesh
+
+    from diagrams.build import simulate
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+    from diagrams.views.analysis import true_wrench_about
+
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.cylinder(radius=0.05, height=0.4, sections=24).export(tmp_path / "meshes" / "link.stl")
+    links = "".join(SDF_LINK.format(i=i, mass=m, parent=p, xyz=xyz, axis=a) for i, m, p, xyz, a in [
+        (1, 4.0, "bus", "0 0 0.4", "0 0 1"), (2, 3.0, "l1", "0 0 0.2", "0 1 0"),
+        (3, 2.0, "l2", "0 0 0.2", "1 0 0")])
+    (tmp_path / "arm.sdf").write_text(SDF_ARM.format(links=links))
+    (tmp_path / "s.yaml").write_text(
+        "model: arm.sdf\nrobot: {base_body: bus}\nduration: 0.9\nsample_rate: 0.0\n"
+        "initial_joint_positions_deg: [20, -40, 30]\n"
+        "observers: [{name: cj, kind: centroid_joints, gains: {force: 30, moment: 30, joints: 30}}]\n"
+        "contacts: [{body: l2, point: [0.05, 0, 0.1], force: [0.5, -0.3, 0.4], start: 0.2, end: 0.9}]\n"
+        "estimates: [{name: l2, observer: cj, residuals: all, force_only: true, body: l2, point: [0.05, 0, 0.1]}]\n")
+    s = load_scenario(tmp_path / "s.yaml")
+    plant, scene_graph, robot = shared_orbital_plant(robot_description(s))
+    assert robot.base.name() == "bus" and [j.name() for j in robot.joints] == ["j1", "j2", "j3"]
+    assert all(j.default_damping() == 0 for j in robot.joints)
+    assert [plant.get_joint_actuator(a).effort_limit() for a in plant.GetJointActuatorIndices(robot.instance)] \
+        == [80.0] * 3
+    assert any("damping" in n for n in robot.notes)
+    # the STL collision mesh reached SceneGraph as OBJ, and the isolation geometry reads it
+    from observers.contacts.geometry import link_shapes
+
+    (shape,) = link_shapes(plant, scene_graph, plant.GetBodyByName("l2"))
+    assert shape.kind == "mesh"
+    result = simulate(s)
+    settled = (result.t >= 0.2 + 6 / GAIN) & (result.t < 0.9)
+    true = true_wrench_about(result, "l2", [0.05, 0, 0.1])[settled, :3]
+    error = np.linalg.norm(result["l2"][settled, :3] - true, axis=1) / np.linalg.norm(true, axis=1)
+    assert error.max() < 0.01
+
+
+@pytest.mark.parametrize("joint_type, message", [
+    ("floating", r"joint 'joint4' is a floating joint inside the arm"),
+    ("planar", r"joint 'joint4' is a planar joint"),
+    ("prismatic", r"joint 'joint4' is a prismatic joint"),
+])
+def test_unsupported_joints_exit_2_naming_the_joint(tmp_path, joint_type, message):
+    from models import SHIPPED_MODELS
+
+    text = SHIPPED_MODELS["paper_robot"].read_text().replace(
+        '<joint name="joint4" type="revolute">', f'<joint name="joint4" type="{joint_type}">')
+    text = re.sub(r'<transmission name="transmission4">.*?</transmission>', "", text, flags=re.S)
+    (tmp_path / "arm.urdf").write_text(text)
+    (tmp_path / "s.yaml").write_text("model: arm.urdf\n")
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(tmp_path / "s.yaml")
+    done = subprocess.run([sys.executable, "-m", "diagrams", "inspect", str(tmp_path / "s.yaml")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and re.search(message, done.stderr), done.stderr
+
+
+def test_a_campaign_on_a_model_file_runs_on_worker_processes(tmp_path):
+    """The model file travels in the scenario (an absolute path or a package URI), not in a
+    process-global registry: spawned workers load it themselves."""
+    from diagrams.campaigns.campaign import load_campaign
+    from diagrams.campaigns.runner import run_campaign
+
+    erd_share()
+    (tmp_path / "c.yaml").write_text(
+        f"name: ur5\nscenario: {ARMS / 'ur5_on_bus.yaml'}\nexecutor: {{kind: local, workers: 2}}\n"
+        "parameters:\n  - {path: 'contacts[1].force', values: [[-1.0, 2.0, -1.5], [1.0, -2.0, 1.5]]}\n"
+        "metrics: [estimates.cj_wrist_all.force_rms_norm]\n")
+    loaded = load_campaign(tmp_path / "c.yaml")
+    summary = run_campaign(loaded, tmp_path / "out", workers=2, progress=False)
+    assert summary.ran == 2 and not summary.errors
+    from diagrams.campaigns.store import ResultsStore
+
+    with ResultsStore(tmp_path / "out", create=False) as store:
+        stored = {case["case_id"]: case["metrics"] for case in store.cases()}
+    # the workers' numbers are this process's for the same case: they loaded the same robot
+    from diagrams.build import simulate
+    from diagrams.config.loading import scenario_from_data
+    from diagrams.views.outputs import compute_metrics
+
+    case = loaded.cases[1]
+    here = compute_metrics(simulate(scenario_from_data(json.loads(case.scenario_json))))
+    (worker,) = [m for key, m in stored.items() if key == case.case_id]
+    assert worker["estimates.cj_wrist_all.force_rms_norm"] == here["estimates"]["cj_wrist_all"]["force_rms_norm"]
+
+
+def test_panda_with_paper_sensors_detects_and_isolates_on_its_mesh():
+    """Fig. 5's pipeline on the Panda: Table-2 noise, the contact on link 4's own STL mesh is
+    detected within 30 ms, isolated on panda_link4 with its point within 3 sigma, no false alarm."""
+    from diagrams.build import simulate
+    from diagrams.views.outputs import compute_metrics
+
+    erd_share()
+    metrics = compute_metrics(simulate(load_scenario(ARMS / "panda_on_bus_paper_sensors.yaml")))
+    (contact,) = metrics["detection"]["contacts"]
+    assert contact["delay_s"] is not None and contact["delay_s"] <= 0.03
+    assert metrics["detection"]["false_alarms"] == 0
+    (isolated,) = metrics["isolation"]["contacts"]
+    assert isolated["status"] == "isolated" and isolated["body"] == isolated["true_body"] == "panda_link4"
+    assert isolated["point_error_m"] < 3 * isolated["point_sigma_m"]

@@ -34,7 +34,6 @@ import typing
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_data
 
 from diagrams.config.data import build_data, check_data
 from diagrams.config.loading import load_scenario, read_scenario_data, read_yaml, scenario_from_data
