@@ -36,7 +36,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import FirstOrderLowPassFilter, LogVectorOutput, ZeroOrderHold
+from pydrake.systems.primitives import FirstOrderLowPassFilter, LogVectorOutput, Saturation, ZeroOrderHold
 
 from diagrams.config.data import to_data
 from diagrams.config.resolve import (
@@ -209,10 +209,20 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     joint_command = apply_joint_control_config(joint_control_config(s), builder, plant, robot, dynamics,
                                                measurements)
     # The torque sensors measure what the plant applies: the command clamped to the actuators'
-    # effort limits, so a limit cannot masquerade as a contact.
+    # effort limits, so a limit cannot masquerade as a contact. Sampled, the clamp is Drake's
+    # Saturation on the held command (the plant's own clamp, and a signal that changes only at
+    # samples: the plant's net actuation output is recomputed at every integrator stage).
     applied_torques = plant.get_net_actuation_output_port(robot.instance)
-    measurements.joint_torques = (apply_torque_sensor_config(torque_sensor_config(s), builder, applied_torques)
-                                  if sampling.sample_period > 0 else applied_torques)
+    if sampling.sample_period > 0:
+        limits = np.array([plant.get_joint_actuator(a).effort_limit()
+                           for a in plant.GetJointActuatorIndices(robot.instance)])
+        clamp = builder.AddSystem(Saturation(-limits, limits))
+        clamp.set_name("effort_limits")
+        builder.Connect(joint_command, clamp.get_input_port())
+        measurements.joint_torques = apply_torque_sensor_config(torque_sensor_config(s), builder,
+                                                                clamp.get_output_port())
+    else:
+        measurements.joint_torques = applied_torques
     measurements.base_force, measurements.base_moment = apply_base_control_config(
         base_control_config(s), builder, dynamics, measurements)
     error = s.model_error

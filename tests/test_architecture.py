@@ -225,3 +225,24 @@ def test_the_observer_stack_shares_one_workspace_per_robot_model():
     for block in stack:
         access = block._workspace if hasattr(block, "_workspace") else None
         assert access is not None and access.Eval(block.GetMyContextFromRoot(context)) is shared, block.get_name()
+
+
+def test_the_observers_dynamics_run_once_per_sample_not_per_integrator_stage(monkeypatch):
+    """With sampled inputs every observer input changes only at samples, so each observer's
+    momentum and rate (M, dM/dq, the centroidal terms) are computed once per sample, though the
+    integrator evaluates the derivatives 3-4 times per step. An input wired to a signal that the
+    plant recomputes at every stage (its net actuation, say) would make it 3-4 times."""
+    import dataclasses
+
+    from diagrams.build import simulate
+    from diagrams.config.loading import load_scenario
+    from observers.momentum.momentum_observer import MomentumObserver
+
+    calls = []
+    original = MomentumObserver._calc_momentum_and_rate
+    monkeypatch.setattr(MomentumObserver, "_calc_momentum_and_rate",
+                        lambda self, context, value: (calls.append(context.get_time()), original(self, context, value)))
+    s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
+    simulate(dataclasses.replace(s, duration=0.5, contacts=[]))
+    samples = 0.5 * s.sample_rate + 1
+    assert len(calls) <= 1.1 * len(s.observers) * samples, len(calls) / samples
