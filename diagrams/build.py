@@ -36,7 +36,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import FirstOrderLowPassFilter, LogVectorOutput, Saturation, ZeroOrderHold
+from pydrake.systems.primitives import FirstOrderLowPassFilter, Integrator, LogVectorOutput, Saturation, ZeroOrderHold
 
 from diagrams.config.data import to_data
 from diagrams.config.resolve import (
@@ -57,6 +57,7 @@ from diagrams.systems.measurement_chain import (
     apply_torque_sensor_config,
 )
 from diagrams.systems.measurements import FreeFloatingStateSensor
+from diagrams.systems.objects import SolverContactTruth, set_object_states
 from diagrams.systems.observer_stack import (
     ObserverModel,
     Sampling,
@@ -140,6 +141,7 @@ class OrbitalRobotDiagram:
         for joint, angle, rate in zip(robot.joints, q, qd):
             joint.set_angle(plant_context, angle)
             joint.set_angular_rate(plant_context, rate)
+        set_object_states(plant, plant_context, s.objects)
         # Base at the world origin with identity attitude, so B and W agree at t = 0.
         v = plant.GetVelocities(plant_context)
         vs = robot.base.floating_velocities_start_in_v()
@@ -156,6 +158,19 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
     built.diagram = builder.Build()
     built.diagram.set_name("orbital_robot")
     return built
+
+
+def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log) -> None:
+    """Log the contact solver's truth (``SolverContactTruth``: ``solver_wrench``, the force and its
+    moment about the world origin; ``solver_contact_point``, the point and body) and the
+    impulse (the wrench's integral, N s and N m s, in W: ``solver_impulse``)."""
+    truth = builder.AddSystem(SolverContactTruth(plant, scene_graph, robot))
+    builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_port)
+    impulse = builder.AddNamedSystem("solver_impulse", Integrator(6))
+    builder.Connect(truth.wrench_on_robot_port, impulse.get_input_port())
+    log("solver_wrench", truth.wrench_on_robot_port)
+    log("solver_contact_point", truth.contact_point_port)
+    log("solver_impulse", impulse.get_output_port())
 
 
 def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> ContactForceSource:
@@ -194,7 +209,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     """
     validate_scenario(scenario)
     s = scenario
-    plant, scene_graph, robot = add_orbital_plant(builder, robot_description(s))
+    plant, scene_graph, robot = add_orbital_plant(builder, robot_description(s), s.objects, s.contact_solver)
     dynamics = FreeFloatingDynamics(plant, robot)
     sampling = Sampling(sample_period(s), s.dynamics_period)
 
@@ -248,12 +263,18 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     log("base_moment", measurements.base_moment)
     for name, port in measurements.extra.items():
         log(name, port)
+    if s.objects:
+        log_solver_contacts(builder, plant, scene_graph, robot, log)
 
     observers, estimators = built.observers, built.estimators
     for o in s.observers:
         observer = observers[o.name] = apply_observer_config(o, builder, model, sampling, measurements)
         log(f"{o.name}_residuals", observer.residuals_port)
         log(f"{o.name}_valid", observer.valid_port)
+        if s.objects:  # an impact is judged by its impulse: the residuals' integral
+            integral = builder.AddNamedSystem(f"{o.name}_residual_integral", Integrator(observer.residuals_port.size()))
+            builder.Connect(observer.residuals_port, integral.get_input_port())
+            log(f"{o.name}_integrated_residuals", integral.get_output_port())
         if ground_truth:
             _add_ground_truth(builder, built, o, source, log)
     kinds = {o.name: o.kind for o in s.observers}

@@ -280,6 +280,48 @@ FAULT_KINDS = ("camera_outage", "star_tracker_outage", "freeze", "spike", "nan",
 SENSOR_NAMES = ("gyro", "accelerometer", "joint_encoders", "joint_rates", "joint_torques", "camera", "star_tracker")
 
 
+@dataclasses.dataclass
+class ContactMaterialConfig:
+    """How a body's surface takes contact from Drake's solver (``diagrams.systems.objects``)."""
+
+    stiffness: float = 1.0e5  # N/m, point contact (penalty)
+    dissipation: float = 2.0  # s/m, Hunt-Crossley
+    friction: float = 0.3  # Coulomb, static = dynamic
+    hydroelastic_modulus: float = 1.0e7  # Pa (contact_solver.model: hydroelastic_with_fallback)
+    resolution_hint: float = 0.05  # m, the hydroelastic mesh's edge length
+
+
+@dataclasses.dataclass
+class ContactSolverConfig:
+    """Contacts that Drake's solver makes between ``objects`` and the robot (and between
+    objects); robot-robot pairs are filtered. ``model``: point | hydroelastic_with_fallback."""
+
+    model: str = "point"
+    robot: ContactMaterialConfig = dataclasses.field(default_factory=ContactMaterialConfig)
+    objects: ContactMaterialConfig = dataclasses.field(default_factory=ContactMaterialConfig)  # unless an object has its own
+
+
+@dataclasses.dataclass
+class ObjectConfig:
+    """A rigid object in the scene (``diagrams.systems.objects``): a free-floating target, or
+    ``fixed`` in the inertial frame (a fixture). ``size``: box edges (3); sphere radius (1);
+    cylinder or capsule radius and length along the object's z (2), m. Mass (kg) or
+    ``density`` (kg/m^3, then the mass is the solid shape's); inertia about the CM (kg m^2,
+    empty: the solid shape's). Pose and ``velocity`` (``[w; v]``, rad/s and m/s) in W."""
+
+    name: str = ""
+    shape: str = "box"
+    size: typing.List[float] = dataclasses.field(default_factory=lambda: [0.2, 0.2, 0.2])
+    mass: float = 10.0
+    density: typing.Optional[float] = None
+    inertia_diagonal: typing.List[float] = dataclasses.field(default_factory=list)
+    xyz: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    velocity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0] * 6)
+    fixed: bool = False
+    contact: typing.Optional[ContactMaterialConfig] = None  # default: contact_solver.objects
+
+
 def default_simulator_config() -> SimulatorConfig:
     """Drake's ``SimulatorConfig`` with our defaults: RK3 with error control, 1e-6 accuracy,
     10 ms largest step (every run of the paper's figures uses these)."""
@@ -326,6 +368,10 @@ class Scenario:
     model_error: typing.Optional[ModelErrorConfig] = None
     simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
     contacts: typing.List[ContactConfig] = dataclasses.field(default_factory=list)
+    # Objects that Drake's contact solver makes contacts with (none by default: the contacts
+    # are the prescribed ones above, through the applied spatial force port)
+    objects: typing.List[ObjectConfig] = dataclasses.field(default_factory=list)
+    contact_solver: ContactSolverConfig = dataclasses.field(default_factory=ContactSolverConfig)
     observers: typing.List[ObserverConfig] = dataclasses.field(default_factory=list)
     estimates: typing.List[EstimateConfig] = dataclasses.field(default_factory=list)
     detector: typing.Optional[DetectorConfig] = None

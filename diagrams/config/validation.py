@@ -167,6 +167,7 @@ def validate_scenario(s: Scenario) -> None:
         if f.sensor == "joint_torques" and f.kind == "freeze":
             raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, nan or spike")
     _validate_sect7(s, n, bodies, label)
+    _validate_objects(s, bodies)
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):
@@ -278,6 +279,57 @@ def _validate_sect7(s: Scenario, n: int, bodies, label: str) -> None:
         _vector3(b.com_offset, f"{where}.com_offset")
     _non_negative(e.joint_torque_error.gravity_fraction, "model_error.joint_torque_error.gravity_fraction")
     _vector3(e.joint_torque_error.gravity, "model_error.joint_torque_error.gravity")
+
+
+def _validate_material(m, path: str) -> None:
+    _positive(m.stiffness, f"{path}.stiffness", "N/m")
+    _non_negative(m.dissipation, f"{path}.dissipation")
+    _non_negative(m.friction, f"{path}.friction")
+    _positive(m.hydroelastic_modulus, f"{path}.hydroelastic_modulus", "Pa")
+    _positive(m.resolution_hint, f"{path}.resolution_hint", "m")
+
+
+def _validate_objects(s: Scenario, robot_bodies) -> None:
+    """``objects`` and ``contact_solver``."""
+    from diagrams.systems.objects import CONTACT_MODELS, OBJECT_SHAPES, SHAPE_SIZES
+
+    c = s.contact_solver
+    if c.model not in CONTACT_MODELS:
+        raise ScenarioError(f"contact_solver.model: must be one of {', '.join(CONTACT_MODELS)}; got {c.model!r}")
+    _validate_material(c.robot, "contact_solver.robot")
+    _validate_material(c.objects, "contact_solver.objects")
+    names = set()
+    for i, o in enumerate(s.objects):
+        path = f"objects[{i}]"
+        if not o.name.isidentifier():
+            raise ScenarioError(f"{path}.name: must be a name (letters, digits, _), got {o.name!r}")
+        if o.name in names or o.name in robot_bodies:
+            raise ScenarioError(f"{path}.name: {o.name!r} is already the name of "
+                                + ("another object" if o.name in names else "a robot body"))
+        names.add(o.name)
+        if o.shape not in OBJECT_SHAPES:
+            raise ScenarioError(f"{path}.shape: must be one of {', '.join(OBJECT_SHAPES)}; got {o.shape!r}")
+        if len(o.size) != SHAPE_SIZES[o.shape] or not all(v > 0 and math.isfinite(v) for v in o.size):
+            raise ScenarioError(f"{path}.size: a {o.shape} takes {SHAPE_SIZES[o.shape]} positive numbers "
+                                f"(m), got {o.size!r}")
+        if o.density is not None:
+            _positive(o.density, f"{path}.density", "kg/m^3")
+        else:
+            _positive(o.mass, f"{path}.mass", "kg")
+        if o.inertia_diagonal:
+            _vector3(o.inertia_diagonal, f"{path}.inertia_diagonal")
+            a, b, d = o.inertia_diagonal
+            if not (min(a, b, d) > 0 and a + b >= d and b + d >= a and d + a >= b):
+                raise ScenarioError(f"{path}.inertia_diagonal: must be positive and satisfy the triangle "
+                                    f"inequality, got {o.inertia_diagonal!r}")
+        _vector3(o.xyz, f"{path}.xyz")
+        _vector3(o.rpy_deg, f"{path}.rpy_deg")
+        if len(o.velocity) != 6:
+            raise ScenarioError(f"{path}.velocity: expected 6 numbers [w (rad/s); v (m/s)] in W, got {len(o.velocity)}")
+        if o.fixed and any(o.velocity):
+            raise ScenarioError(f"{path}.velocity: a fixed object does not move; remove the velocity or fixed")
+        if o.contact is not None:
+            _validate_material(o.contact, f"{path}.contact")
 
 
 def _check_calibration_window(s: Scenario, d: DetectorConfig, why: str) -> None:

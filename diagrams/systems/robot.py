@@ -15,7 +15,7 @@ from models import RobotHandles, add_robot
 from models.description import as_description
 
 
-def add_orbital_plant(builder: DiagramBuilder, model="paper_robot"):
+def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), contact_solver=None):
     """Add a continuous plant (``time_step=0``) with the robot and zero gravity.
 
     ``model``: a shipped model's name or a ``models.description.RobotDescription``.
@@ -25,11 +25,19 @@ def add_orbital_plant(builder: DiagramBuilder, model="paper_robot"):
     self-collision would otherwise be a real, unscripted contact that the
     observers duly report).
 
+    ``objects`` (``ObjectConfig``s, with the scenario's ``contact_solver``): rigid bodies that
+    Drake's contact solver makes contacts with (``diagrams.systems.objects``); none by default.
+
     Returns ``(plant, scene_graph, robot)``; the plant is finalized.
     """
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     robot = add_robot(plant, model)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    if objects:
+        from diagrams.systems.objects import add_objects, set_robot_contact_material
+
+        add_objects(plant, objects, contact_solver)
+        set_robot_contact_material(plant, scene_graph, robot, contact_solver)
     plant.Finalize()
     bodies = [plant.get_body(b) for b in plant.GetBodyIndices(robot.instance)]
     scene_graph.collision_filter_manager().Apply(

@@ -1,0 +1,206 @@
+"""Objects that Drake's contact solver makes contacts with: free-floating targets and fixtures.
+
+``add_objects`` puts the scenario's ``objects`` in the plant (before ``Finalize``): each a
+rigid body of its own model instance with one collision and visual shape (box, sphere,
+cylinder, capsule), free-floating, or welded to the world with ``fixed``. The robot's
+collision geometry gets the robot's contact material (``set_robot_contact_material``);
+robot-robot pairs stay filtered (``diagrams.systems.robot.add_orbital_plant``), so the
+solver's contacts are object-robot and object-object ones only.
+
+``SolverContactTruth`` turns the plant's ``ContactResults`` into what the metrics compare
+the observers with: the total force the solver applies on the robot, its moment about the
+world origin, and the force-weighted contact point, all in the world frame.
+
+Contact: point contact (Hunt-Crossley penalty with the materials' stiffness and
+dissipation) on the continuous plant, or hydroelastic with point-contact fallback
+(``contact_solver.model``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
+    AddContactMaterial,
+    Box,
+    Capsule,
+    Cylinder,
+    ProximityProperties,
+    Role,
+    RoleAssign,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import ContactModel, ContactResults, CoulombFriction
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.tree import RotationalInertia, SpatialInertia, UnitInertia
+from pydrake.systems.framework import LeafSystem
+
+OBJECT_SHAPES = ("box", "sphere", "cylinder", "capsule")
+SHAPE_SIZES = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # box edges; radius; radius and length
+CONTACT_MODELS = {"point": ContactModel.kPoint, "hydroelastic_with_fallback": ContactModel.kHydroelasticWithFallback}
+
+
+def shape_of(config):
+    """The Drake shape of an ``ObjectConfig`` (``size``: box edges; radius; radius, length)."""
+    size = config.size
+    return {"box": lambda: Box(*size), "sphere": lambda: Sphere(size[0]),
+            "cylinder": lambda: Cylinder(size[0], size[1]), "capsule": lambda: Capsule(size[0], size[1])}[
+        config.shape]()
+
+
+def unit_inertia_of(config) -> UnitInertia:
+    """The unit inertia of the solid shape about its centre, in its frame (axis z for cylinders)."""
+    size = config.size
+    if config.shape == "box":
+        return UnitInertia.SolidBox(*size)
+    if config.shape == "sphere":
+        return UnitInertia.SolidSphere(size[0])
+    if config.shape == "cylinder":
+        return UnitInertia.SolidCylinder(size[0], size[1], [0.0, 0.0, 1.0])
+    return UnitInertia.SolidCapsule(size[0], size[1], [0.0, 0.0, 1.0])
+
+
+def volume_of(config) -> float:
+    size = config.size
+    if config.shape == "box":
+        return float(np.prod(size))
+    if config.shape == "sphere":
+        return 4.0 / 3.0 * np.pi * size[0] ** 3
+    if config.shape == "cylinder":
+        return np.pi * size[0] ** 2 * size[1]
+    return np.pi * size[0] ** 2 * size[1] + 4.0 / 3.0 * np.pi * size[0] ** 3
+
+
+def object_mass(config) -> float:
+    """``mass``, or ``density`` times the shape's volume."""
+    return config.density * volume_of(config) if config.density is not None else config.mass
+
+
+def contact_properties(material, model: str) -> ProximityProperties:
+    """Proximity properties of a ``ContactMaterialConfig``: point stiffness (N/m), Hunt-Crossley
+    dissipation (s/m), Coulomb friction; for hydroelastic, a compliant hydroelastic modulus (Pa)."""
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=material.dissipation, point_stiffness=material.stiffness,
+                       friction=CoulombFriction(material.friction, material.friction), properties=props)
+    if model == "hydroelastic_with_fallback":
+        AddCompliantHydroelasticProperties(resolution_hint=material.resolution_hint,
+                                           hydroelastic_modulus=material.hydroelastic_modulus, properties=props)
+    return props
+
+
+def add_objects(plant, objects, contact_solver) -> None:
+    """Add ``objects`` (``ObjectConfig`` list) to ``plant`` (registered with a SceneGraph, not
+    finalized), with the scenario's contact model and materials."""
+    plant.set_contact_model(CONTACT_MODELS[contact_solver.model])
+    for config in objects:
+        instance = plant.AddModelInstance(config.name)
+        mass = object_mass(config)
+        if config.inertia_diagonal:
+            M = SpatialInertia.MakeFromCentralInertia(mass, np.zeros(3), RotationalInertia(*config.inertia_diagonal))
+        else:
+            M = SpatialInertia(mass, np.zeros(3), unit_inertia_of(config))
+        body = plant.AddRigidBody(config.name, instance, M)
+        material = config.contact if config.contact is not None else contact_solver.objects
+        shape = shape_of(config)
+        plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{config.name}_collision",
+                                        contact_properties(material, contact_solver.model))
+        plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{config.name}_visual",
+                                     [0.85, 0.55, 0.2, 1.0])
+        X_WO = object_pose(config)
+        if config.fixed:
+            plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WO)
+        else:
+            plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
+
+
+def object_pose(config) -> RigidTransform:
+    return RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), np.asarray(config.xyz, float))
+
+
+def set_robot_contact_material(plant, scene_graph, robot, contact_solver) -> None:
+    """Give the robot's collision geometry the scenario's robot contact material."""
+    props = contact_properties(contact_solver.robot, contact_solver.model)
+    for index in plant.GetBodyIndices(robot.instance):
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
+            # the scenario's material replaces the model file's
+            scene_graph.AssignRole(plant.get_source_id(), geometry, ProximityProperties(props), RoleAssign.kReplace)
+
+
+def set_object_states(plant, plant_context, objects) -> None:
+    """Initial pose and spatial velocity (``[w; v]`` in W) of every free object (``ObjectConfig``s)."""
+    for config in objects:
+        if config.fixed:
+            continue
+        body = plant.GetBodyByName(config.name)
+        plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, body, object_pose(config))
+        w, v = np.asarray(config.velocity[:3], float), np.asarray(config.velocity[3:], float)
+        plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity(w, v))
+
+
+class SolverContactTruth(LeafSystem):
+    """The contact solver's forces on the robot, from the plant's ``ContactResults``.
+
+    Input port ``contact_results`` (abstract ``ContactResults``).
+    Output ports, in W, over the point pairs (and hydroelastic patches, at their centroids)
+    between a robot body and an object, of the force the solver applies on the robot:
+
+    - ``wrench_on_robot`` (6): ``[f (N); m (N m, about the world origin)]``, their sum;
+    - ``contact_point`` (4): ``[p (m, the force-weighted contact point); robot body (index
+      into the plant's bodies, of the largest force)]``, ``[NaN x 3; -1]`` without contact.
+    """
+
+    def __init__(self, plant, scene_graph, robot):
+        super().__init__()
+        self.set_name("solver_contact_truth")
+        self._robot_bodies = {int(b) for b in plant.GetBodyIndices(robot.instance)}
+        inspector = scene_graph.model_inspector()
+        # geometry -> body, for hydroelastic patches (point pairs name their bodies)
+        self._geometry_body = {g: int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
+                               for g in inspector.GetAllGeometryIds(Role.kProximity)}
+        self.contact_results_port = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
+        self.wrench_on_robot_port = self.DeclareVectorOutputPort(
+            "wrench_on_robot", 6, lambda c, o: o.SetFromVector(self._contact(c)[:6]))
+        self.contact_point_port = self.DeclareVectorOutputPort(
+            "contact_point", 4, lambda c, o: o.SetFromVector(self._contact(c)[6:]))
+
+    def forces_on_robot(self, results) -> list:
+        """``(robot body index, force on it in W, application point in W)`` of every contact."""
+        out = []
+        for k in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(k)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            f_B = np.asarray(info.contact_force())  # on body B, in W
+            if b in self._robot_bodies and a not in self._robot_bodies:
+                out.append((b, f_B, np.asarray(info.contact_point())))
+            elif a in self._robot_bodies and b not in self._robot_bodies:
+                out.append((a, -f_B, np.asarray(info.contact_point())))
+        for k in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(k)
+            surface = info.contact_surface()
+            a, b = self._geometry_body[surface.id_M()], self._geometry_body[surface.id_N()]
+            F_Ac_W = info.F_Ac_W()  # on the body of geometry M, at the centroid
+            f_A = np.asarray(F_Ac_W.translational())
+            point = np.asarray(surface.centroid())
+            if a in self._robot_bodies and b not in self._robot_bodies:
+                out.append((a, f_A, point))
+            elif b in self._robot_bodies and a not in self._robot_bodies:
+                out.append((b, -f_A, point))
+        return out
+
+    def _contact(self, context) -> np.ndarray:
+        contacts = self.forces_on_robot(self.contact_results_port.Eval(context))
+        out = np.zeros(10)
+        out[6:9], out[9] = np.nan, -1.0
+        if contacts:
+            forces = np.array([f for _, f, _ in contacts])
+            points = np.array([p for _, _, p in contacts])
+            out[0:3] = forces.sum(axis=0)
+            out[3:6] = np.cross(points, forces).sum(axis=0)
+            weights = np.linalg.norm(forces, axis=1)
+            if weights.sum() > 0:
+                out[6:9] = weights @ points / weights.sum()
+            out[9] = contacts[int(np.argmax(weights))][0]
+        return out
