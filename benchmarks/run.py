@@ -10,8 +10,9 @@ the machine is shared):
    diagram with the paper's sensors (``paper_fig3_fig4.yaml``: plant, both
    observers, four estimates, all sensors, both filters, controllers), and
    of the same plant with its controllers only (fed by noiseless 200 Hz
-   sample holds: no observers, estimators, noisy sensors or filters), in
-   the same process;
+   sample holds: no observers, estimators, noisy sensors or filters), and
+   of the impact scenario (``impact_tumbling_target.yaml``: Drake's contact
+   solver makes the contact), in the same process;
 2. per-sample cost of both observers with their four estimates: a harness
    diagram of just those blocks, fed a new sample every step (the inputs
    fixed on its ports), through what a simulation asks of them per sample:
@@ -70,6 +71,9 @@ def real_time_factors(repeats: int) -> tuple[dict, float]:
         "plant and controllers only": dataclasses.replace(
             full, observers=[], estimates=[], sensors="ideal", sensor_parameters=SENSOR_PRESETS["ideal"](),
             base_velocity="truth", attitude="truth"),
+        # Drake's contact solver at work: a box hits link 4 (point contact, continuous plant)
+        "impact_tumbling_target (solver contacts)": load_scenario(
+            ROOT / "diagrams" / "scenarios" / "impact_tumbling_target.yaml"),
     }
     out = {}
     for name, scenario in variants.items():

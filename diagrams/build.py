@@ -160,17 +160,22 @@ def build_diagram(scenario: Scenario, *, ground_truth: bool = False) -> OrbitalR
     return built
 
 
+def add_integral(builder: DiagramBuilder, name: str, port):
+    """The time integral of ``port`` (Drake's ``Integrator``, from zero); its output port."""
+    integral = builder.AddNamedSystem(name, Integrator(port.size()))
+    builder.Connect(port, integral.get_input_port())
+    return integral.get_output_port()
+
+
 def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log) -> None:
     """Log the contact solver's truth (``SolverContactTruth``: ``solver_wrench``, the force and its
     moment about the world origin; ``solver_contact_point``, the point and body) and the
     impulse (the wrench's integral, N s and N m s, in W: ``solver_impulse``)."""
     truth = builder.AddSystem(SolverContactTruth(plant, scene_graph, robot))
     builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_port)
-    impulse = builder.AddNamedSystem("solver_impulse", Integrator(6))
-    builder.Connect(truth.wrench_on_robot_port, impulse.get_input_port())
     log("solver_wrench", truth.wrench_on_robot_port)
     log("solver_contact_point", truth.contact_point_port)
-    log("solver_impulse", impulse.get_output_port())
+    log("solver_impulse", add_integral(builder, "solver_impulse", truth.wrench_on_robot_port))
 
 
 def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> ContactForceSource:
@@ -272,9 +277,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         log(f"{o.name}_residuals", observer.residuals_port)
         log(f"{o.name}_valid", observer.valid_port)
         if s.objects:  # an impact is judged by its impulse: the residuals' integral
-            integral = builder.AddNamedSystem(f"{o.name}_residual_integral", Integrator(observer.residuals_port.size()))
-            builder.Connect(observer.residuals_port, integral.get_input_port())
-            log(f"{o.name}_integrated_residuals", integral.get_output_port())
+            log(f"{o.name}_integrated_residuals", add_integral(builder, f"{o.name}_residual_integral",
+                                                               observer.residuals_port))
         if ground_truth:
             _add_ground_truth(builder, built, o, source, log)
     kinds = {o.name: o.kind for o in s.observers}
@@ -282,6 +286,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         estimator = estimators[e.name] = apply_estimate_config(
             e, builder, model, sampling, measurements, observers[e.observer], kinds[e.observer])
         log(e.name, estimator.wrench_in_world_port)
+        if s.objects:
+            log(f"{e.name}_integrated", add_integral(builder, f"{e.name}_integral", estimator.wrench_in_world_port))
         log(f"{e.name}_valid", estimator.valid_port)
         log(f"{e.name}_condition_number", estimator.condition_number_port)
         if e.frame != "world":

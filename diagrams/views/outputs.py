@@ -84,6 +84,8 @@ def compute_metrics(result: SimulationResult) -> dict:
     if result.scenario.model_error is not None:
         metrics["model_error"] = dataclasses.asdict(result.scenario.model_error)
     metrics["effort_limits"] = effort_limit_metrics(result)
+    if result.scenario.objects:
+        metrics["impacts"] = impact_metrics(result)
     if result.scenario.detector is not None:
         metrics["detection"] = detection_metrics(result)
     if result.scenario.isolator is not None:
@@ -183,22 +185,92 @@ def detection_metrics(result: SimulationResult) -> dict:
     rises = t[rise_index]
     tau = _detector_time_constant(s)
     contacts = []
-    for c in s.contacts:
-        hits = np.flatnonzero((rises >= c.start) & (rises < c.end))
-        entry = {"start": c.start, "end": c.end, "detected_at": None, "delay_s": None,
+    events = [(c.start, c.end) for c in s.contacts] + [(e["start"], e["end"]) for e in solver_contact_events(result)]
+    for start, end in events:
+        # a short impact is over before the residual can rise: a rise within the 5 time
+        # constants after it counts for it too
+        window_end = end if (start, end) in [(c.start, c.end) for c in s.contacts] else end + SETTLING_TIME_CONSTANTS * tau
+        hits = np.flatnonzero((rises >= start) & (rises < window_end))
+        entry = {"start": start, "end": end, "detected_at": None, "delay_s": None,
                  "released_at": None, "fired_channels": None}
         if len(hits):
             i = rise_index[hits[0]]
             falls = fall_index[fall_index > i]
             last = falls[0] - 1 if len(falls) else len(t) - 1
-            entry.update(detected_at=float(t[i]), delay_s=float(t[i] - c.start),
+            entry.update(detected_at=float(t[i]), delay_s=float(t[i] - start),
                          released_at=float(t[falls[0]]) if len(falls) else None,
                          fired_channels=np.flatnonzero(result["detector_fired_channels"][last] > 0.5).tolist())
         contacts.append(entry)
     false = [float(x) for x in rises
-             if not any(c.start <= x < c.end + SETTLING_TIME_CONSTANTS * tau for c in s.contacts)]
+             if not any(start <= x < end + SETTLING_TIME_CONSTANTS * tau for start, end in events)]
     return {"observer": s.detector.observer, "contacts": contacts, "false_alarms": len(false),
             "false_alarm_times": false}
+
+
+def solver_contact_events(result: SimulationResult, gap: float = 0.02) -> list[dict]:
+    """The contact solver's contacts on the robot as events: runs of logged samples with a
+    force, merged across gaps shorter than ``gap`` (s, a bounce's chatter). Per event: start
+    and end (s, the first and last logged sample with a force), duration, peak force (N), the
+    true impulse (N s, in W: the integral of the solver's force, from ``solver_impulse``) and
+    the body of the peak. Empty without ``objects``."""
+    if "solver_wrench" not in result.signals:
+        return []
+    t, force = result.t, np.linalg.norm(result["solver_wrench"][:, :3], axis=1)
+    on = np.flatnonzero(force > 0)
+    events = []
+    for k in on:
+        if events and t[k] - t[events[-1][1]] <= gap:
+            events[-1][1] = k
+        else:
+            events.append([k, k])
+    out = []
+    impulse = result["solver_impulse"]
+    for first, last in events:
+        before = first - 1 if first > 0 else first
+        peak = first + int(np.argmax(force[first:last + 1]))
+        after = min(last + 1, len(t) - 1)  # the log after the last force sample: the impulse is complete
+        out.append({"start": float(t[first]), "end": float(t[last]), "duration_s": float(t[last] - t[first]),
+                    "peak_force_n": float(force[peak]), "peak_time": float(t[peak]),
+                    "impulse_ns": (impulse[after, :3] - impulse[before, :3]).tolist(),
+                    "body": int(result["solver_contact_point"][peak, 3])})
+    return out
+
+
+def impact_metrics(result: SimulationResult) -> list[dict]:
+    """Per solver contact event: ``solver_contact_events`` and, per observer, its integrated
+    force residual over the event and the 5 time constants after it (N s, rotated to W with
+    the base attitude at the peak), and its ratio to the true impulse (norm of the integral's
+    projection on the impulse over the impulse's norm; 1 is a perfect observer: the
+    momentum observer passes an impulse with unit gain)."""
+    from observers.quaternions import rotation_matrix
+
+    s, t = result.scenario, result.t
+    out = []
+    for event in solver_contact_events(result):
+        impulse = np.array(event["impulse_ns"])
+        peak = int(np.searchsorted(t, event["peak_time"]))
+        R_WB = rotation_matrix(result["robot_state"][peak, :4])
+        before = max(int(np.searchsorted(t, event["start"])) - 1, 0)
+        entry = dict(event, observers={})
+        for o in s.observers:
+            tau = 1.0 / min(o.gains.force, o.gains.moment, o.gains.joints)
+            after = min(int(np.searchsorted(t, event["end"] + SETTLING_TIME_CONSTANTS * tau)), len(t) - 1)
+            integral = result[f"{o.name}_integrated_residuals"]
+            estimated = R_WB @ (integral[after, :3] - integral[before, :3])
+            ratio = float(estimated @ impulse / (impulse @ impulse)) if impulse @ impulse > 0 else None
+            entry["observers"][o.name] = {"integrated_force_ns": estimated.tolist(), "impulse_ratio": ratio,
+                                          "complete": bool(t[after] >= event["end"] + SETTLING_TIME_CONSTANTS * tau - 1e-9)}
+        entry["estimates"] = {}
+        for e in s.estimates:  # in W already; the observer's window
+            o = next(o for o in s.observers if o.name == e.observer)
+            tau = 1.0 / min(o.gains.force, o.gains.moment, o.gains.joints)
+            after = min(int(np.searchsorted(t, event["end"] + SETTLING_TIME_CONSTANTS * tau)), len(t) - 1)
+            integral = result[f"{e.name}_integrated"]
+            estimated = integral[after, :3] - integral[before, :3]
+            entry["estimates"][e.name] = {"integrated_force_ns": estimated.tolist(), "impulse_ratio":
+                                          float(estimated @ impulse / (impulse @ impulse)) if impulse @ impulse > 0 else None}
+        out.append(entry)
+    return out
 
 
 IDENTIFIABLE_MARGIN = 3.0  # noise standard deviations: a contact the data can tell apart from every other body

@@ -1,0 +1,157 @@
+"""Contacts that Drake's contact solver makes: a free-floating box hits the paper robot.
+
+Oracles: conservation of the total momentum of robot plus object (no external force with the
+base actuation off); the plant's own generalized contact forces against ``J^T F`` of the forces
+``SolverContactTruth`` reports; the momentum observer's unit gain for an impulse (its
+integrated residual over the event and 5 time constants is the impulse, eqs. 6, 21); the
+prescribed-contact scenarios are unchanged (``test_regression``).
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.multibody.tree import BodyIndex
+
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import ScenarioError
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios"
+
+
+def impact(**changes):
+    """The shipped impact, noiseless, with the target 0.1 m from link 4's surface (contact at
+    about 1 s)."""
+    s = load_scenario(SCENARIOS / "impact_tumbling_target.yaml")
+    (target,) = s.objects
+    closer = dataclasses.replace(target, xyz=[1.495, 0.0, 1.46])
+    base = dict(sensors="ideal", sensor_parameters=None, base_velocity="truth", attitude="truth", detector=None,
+                duration=1.8, objects=[closer])
+    s = dataclasses.replace(s, **(base | changes))
+    from diagrams.systems.sensors import SENSOR_PRESETS
+
+    return dataclasses.replace(s, sensor_parameters=SENSOR_PRESETS[s.sensors]())
+
+
+@pytest.fixture(scope="module")
+def noiseless():
+    from diagrams.build import simulate
+    from diagrams.views.outputs import compute_metrics
+
+    result = simulate(impact())
+    return result, compute_metrics(result)
+
+
+def test_the_box_hits_link_4_once_and_bounces_off(noiseless):
+    from diagrams.build import build_diagram
+
+    result, metrics = noiseless
+    (event,) = metrics["impacts"]
+    plant = build_diagram(result.scenario).plant
+    assert plant.get_body(BodyIndex(event["body"])).name() == "link4"
+    assert 0.01 < event["duration_s"] < 0.2 and event["peak_force_n"] > 10
+
+
+def test_the_integrated_residual_is_the_impulse(noiseless):
+    """Noiseless: each observer's force residual, integrated over the impact and 5 time
+    constants, is the solver's impulse within 2 % (the residual passes an impulse with unit
+    gain though its 20/s bandwidth cannot follow the 80 N peak)."""
+    _, metrics = noiseless
+    (event,) = metrics["impacts"]
+    impulse = np.array(event["impulse_ns"])
+    for name, o in event["observers"].items():
+        assert o["complete"], name
+        error = np.linalg.norm(np.array(o["integrated_force_ns"]) - impulse) / np.linalg.norm(impulse)
+        assert error < 0.02, (name, error)
+
+
+def test_total_momentum_is_conserved_through_the_impact():
+    """Base actuation off: the solver's contact forces and the joint torques are internal, so the
+    linear and angular momentum of robot plus box (about the world origin) stay constant."""
+    from diagrams.build import build_diagram, make_simulator
+
+    s = impact(base_control=dataclasses.replace(impact().base_control, mode="none"), observers=[], estimates=[])
+    built = build_diagram(s)
+    simulator = make_simulator(built)
+    plant = built.plant
+    instances = [built.robot.instance, plant.GetModelInstanceByName("target")]
+
+    def momentum():
+        context = plant.GetMyContextFromRoot(simulator.get_context())
+        h = plant.CalcSpatialMomentumInWorldAboutPoint(context, instances, np.zeros(3))
+        return np.r_[h.rotational(), h.translational()]
+
+    simulator.Initialize()
+    before = momentum()
+    simulator.AdvanceTo(s.duration)
+    after = momentum()
+    context = plant.GetMyContextFromRoot(simulator.get_context())
+    box = plant.GetBodyByName("target")
+    v_box = plant.EvalBodySpatialVelocityInWorld(context, box).translational()
+    assert np.linalg.norm(v_box - s.objects[0].velocity[3:]) > 0.05  # the box bounced
+    # the impulse is about 2 N s; integration error control is 1e-6
+    np.testing.assert_allclose(after, before, atol=1e-5)
+
+
+def test_solver_forces_are_what_the_plant_applies():
+    """At an instant of contact, ``J^T F`` of the point forces ``SolverContactTruth`` reports is
+    the plant's own generalized contact force on the robot."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from diagrams.build import build_diagram, make_simulator
+    from diagrams.systems.objects import SolverContactTruth
+
+    s = impact(observers=[], estimates=[])
+    built = build_diagram(s)
+    simulator = make_simulator(built)
+    plant = built.plant
+    (truth,) = [system for system in built.diagram.GetSystems() if isinstance(system, SolverContactTruth)]
+    simulator.Initialize()
+    checked = 0
+    while simulator.get_context().get_time() < s.duration and checked < 3:
+        simulator.AdvanceTo(simulator.get_context().get_time() + 0.005)
+        context = plant.GetMyContextFromRoot(simulator.get_context())
+        contacts = truth.forces_on_robot(plant.get_contact_results_output_port().Eval(context))
+        if not contacts:
+            continue
+        expected = np.zeros(plant.num_velocities())
+        for index, force, point in contacts:
+            body = plant.get_body(BodyIndex(index))
+            p_B = plant.EvalBodyPoseInWorld(context, body).inverse() @ point
+            frame = body.body_frame()
+            J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame, p_B,
+                                                        plant.world_frame(), plant.world_frame())
+            expected += J.T @ force
+        generalized = plant.get_generalized_contact_forces_output_port(built.robot.instance).Eval(context)
+        expected = plant.GetVelocitiesFromArray(built.robot.instance, expected)
+        np.testing.assert_allclose(generalized, expected, atol=1e-9 * np.abs(expected).max())
+        checked += 1
+    assert checked == 3
+
+
+def test_with_paper_noise_the_impact_is_detected_within_30_ms_and_nothing_else():
+    from diagrams.build import simulate
+    from diagrams.views.outputs import compute_metrics
+
+    metrics = compute_metrics(simulate(load_scenario(SCENARIOS / "impact_tumbling_target.yaml")))
+    (contact,) = metrics["detection"]["contacts"]
+    (event,) = metrics["impacts"]
+    assert contact["start"] == event["start"]
+    assert contact["delay_s"] is not None and contact["delay_s"] <= 0.03
+    assert metrics["detection"]["false_alarms"] == 0
+
+
+@pytest.mark.parametrize("yaml, message", [
+    ("objects: [{name: t, shape: cone}]", r"objects\[0\]\.shape: must be one of box, sphere, cylinder, capsule"),
+    ("objects: [{name: t, shape: sphere, size: [0.1, 0.2]}]", r"objects\[0\]\.size: a sphere takes 1 positive"),
+    ("objects: [{name: link4}]", r"objects\[0\]\.name: 'link4' is already the name of a robot body"),
+    ("objects: [{name: t, mass: -1}]", r"objects\[0\]\.mass: must be a positive number"),
+    ("objects: [{name: t, velocity: [0, 0, 0]}]", r"objects\[0\]\.velocity: expected 6 numbers"),
+    ("objects: [{name: t, fixed: true, velocity: [0, 0, 0, 0.1, 0, 0]}]", r"objects\[0\]\.velocity: a fixed object"),
+    ("contact_solver: {model: sap}", r"contact_solver\.model: must be one of point, hydroelastic_with_fallback"),
+    ("contact_solver: {robot: {stiffness: 0}}", r"contact_solver\.robot\.stiffness: must be a positive number"),
+])
+def test_bad_objects_name_the_field(yaml, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(data=yaml)
