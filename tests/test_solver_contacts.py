@@ -155,3 +155,24 @@ def test_with_paper_noise_the_impact_is_detected_within_30_ms_and_nothing_else()
 def test_bad_objects_name_the_field(yaml, message):
     with pytest.raises(ScenarioError, match=message):
         load_scenario(data=yaml)
+
+
+def test_a_sustained_push_is_tracked_by_the_decoupled_estimate():
+    """push_free_target.yaml: the impedance keeps the end effector on the free target for about
+    a second; past the onset (0.3 s) and before the release (the last 0.1 s), the decoupled
+    centroid-joints estimate at the touching point tracks the solver's force within 5 % RMS
+    (what is left is the first-order lag, tau dF/dt, of a 50/s observer on a force that
+    decays at some 20 N/s)."""
+    from diagrams.build import simulate
+    from diagrams.views.analysis import true_wrench_about
+    from diagrams.views.outputs import solver_contact_events
+
+    s = load_scenario(SCENARIOS / "push_free_target.yaml")
+    result = simulate(s)
+    (push,) = solver_contact_events(result)
+    assert push["duration_s"] > 0.9
+    sustained = (result.t >= push["start"] + 0.3) & (result.t < push["end"] - 0.1)
+    (e,) = [e for e in s.estimates if e.name == "cj_decoupled"]
+    true = true_wrench_about(result, e.body, e.point)[sustained, :3]
+    error = np.linalg.norm(result[e.name][sustained, :3] - true, axis=1)
+    assert np.sqrt(np.mean(error ** 2)) < 0.05 * np.sqrt(np.mean(np.sum(true ** 2, axis=1)))

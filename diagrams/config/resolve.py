@@ -144,7 +144,8 @@ def joint_control_config(s: Scenario) -> JointControlConfig:
         initial_positions=q0, targets=np.radians(s.joint_targets_deg) if s.joint_targets_deg else q0,
         moves=moves, frequency_hz=s.joint_control.frequency_hz, damping_ratio=s.joint_control.damping_ratio,
         sample_period=sample_period(s),
-        impedance=(impedance.frequency_hz, impedance.damping_ratio) if impedance is not None else None)
+        impedance=(impedance.frequency_hz, impedance.damping_ratio) if impedance is not None else None,
+        impedance_offset=np.asarray(impedance.target_offset, float) if impedance is not None else np.zeros(3))
 
 
 def base_control_config(s: Scenario) -> BaseControlConfig:

@@ -88,6 +88,9 @@ class CartesianImpedanceConfig:
 
     frequency_hz: float = 2.0
     damping_ratio: float = 1.0
+    # m, in B: the set-point is the initial end-effector position plus this (a push into an
+    # object in front of the end effector); zero holds the initial position
+    target_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 @dataclasses.dataclass

@@ -51,6 +51,7 @@ class JointControlConfig:
     damping_ratio: float
     sample_period: float  # s
     impedance: tuple | None = None
+    impedance_offset: np.ndarray | None = None  # m, in B: added to the initial end-effector position
 
 
 @dataclasses.dataclass
@@ -77,7 +78,8 @@ def apply_joint_control_config(config: JointControlConfig, builder: DiagramBuild
         p_ee = robot.ee_frame.GetFixedPoseInBodyFrame().translation()
         K, D = cartesian_impedance_gains(dynamics, c.initial_positions, ee_body, p_ee, *c.impedance)
         controller = builder.AddSystem(CartesianImpedanceController(
-            dynamics, ee_body, p_ee, c.targets, K, D, kp, kd, period=c.sample_period))
+            dynamics, ee_body, p_ee, c.targets, K, D, kp, kd, period=c.sample_period,
+            target_offset=c.impedance_offset))
     elif c.sample_period > 0:
         controller = builder.AddSystem(JointPdController(kp, kd, period=c.sample_period))
         reference = builder.AddSystem(SampledJointReference(c.targets, c.moves, c.sample_period))

@@ -262,7 +262,7 @@ class CartesianImpedanceController(LeafSystem):
     the base frame B (forward kinematics of the measured joint angles),
     ``J`` its fixed-base linear Jacobian (3 x n: ``d x / d q`` in B, the
     joint block of ``FreeFloatingDynamics.point_jacobian``), ``x_d`` the
-    position at ``q_0``, ``K``, ``D`` (3 x 3, N/m, N s/m) from
+    position at ``q_0`` (plus ``target_offset``, m in B, for a push), ``K``, ``D`` (3 x 3, N/m, N s/m) from
     ``cartesian_impedance_gains`` and ``Kp``, ``Kd`` (n x n) the joint PD
     of ``joint_pd_gains``, which holds the posture in the directions the
     end-effector position leaves free. Relative to the base, the law is
@@ -277,7 +277,8 @@ class CartesianImpedanceController(LeafSystem):
     and ``valid`` (1).
     """
 
-    def __init__(self, dynamics: FreeFloatingDynamics, ee_body, p_ee, q0, K, D, kp, kd, period: float):
+    def __init__(self, dynamics: FreeFloatingDynamics, ee_body, p_ee, q0, K, D, kp, kd, period: float,
+                 target_offset=None):
         super().__init__()
         self.set_name("cartesian_impedance")
         n = self._n = dynamics.n
@@ -285,6 +286,8 @@ class CartesianImpedanceController(LeafSystem):
         self._p_ee = np.asarray(p_ee, float).reshape(3)
         self._q0 = np.asarray(q0, float).reshape(n)
         self._x_d = dynamics.point_position(self._q0, ee_body, self._p_ee)
+        if target_offset is not None:  # a set-point beyond the initial position: a push
+            self._x_d = self._x_d + np.asarray(target_offset, float)
         self._K, self._D = np.asarray(K, float), np.asarray(D, float)
         self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)

@@ -60,22 +60,31 @@ def true_wrench_about(result: SimulationResult, body: str, point) -> np.ndarray:
     """The true wrench in W per log sample, its moment about ``point`` (body frame) of ``body``.
 
     The sum over the scenario's contacts of ``[f_i; m_i + (p_i - p) x f_i]``
-    (``contact_wrenches``, points at the logged state): what an estimate at
-    that point must equal. At the contact point itself it is ``true_wrench``.
+    (``contact_wrenches``, points at the logged state), plus the contact solver's wrench
+    on the robot (``solver_wrench``) about the same point: what an estimate at that point
+    must equal. At a prescribed contact's point it is ``true_wrench``.
     """
     contacts = result.scenario.contacts
     out = np.zeros((len(result.t), 6))
-    if not contacts:
+    solver = result.signals.get("solver_wrench")  # Drake's contact solver: [f; m about the W origin]
+    if not contacts and solver is None:
         return out
     plant, robot = analysis_plant(robot_description(result.scenario))
     context = plant.CreateDefaultContext()
     states = result["robot_state"]
-    wrenches = result["contact_wrenches"].reshape(len(result.t), len(contacts), 6)
 
     def in_world(k, name, p):
         plant.SetPositionsAndVelocities(context, robot.instance, states[k])
         return plant.CalcPointsPositions(context, plant.GetBodyByName(name, robot.instance).body_frame(),
                                          np.asarray(p, float).reshape(3, 1), plant.world_frame()).ravel()
+
+    if solver is not None:
+        out[:, :3] += solver[:, :3]
+        for k in np.flatnonzero(np.any(solver[:, :3] != 0, axis=1)):  # the moment about the point
+            out[k, 3:] += solver[k, 3:] - np.cross(in_world(k, body, point), solver[k, :3])
+    if not contacts:
+        return out
+    wrenches = result["contact_wrenches"].reshape(len(result.t), len(contacts), 6)
 
     for i, c in enumerate(contacts):
         f, m = wrenches[:, i, :3], wrenches[:, i, 3:]
