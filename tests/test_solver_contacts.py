@@ -27,6 +27,7 @@ def impact(**changes):
     (target,) = s.objects
     closer = dataclasses.replace(target, xyz=[1.495, 0.0, 1.46])
     base = dict(sensors="ideal", sensor_parameters=None, base_velocity="truth", attitude="truth", detector=None,
+                isolator=None,
                 duration=1.8, objects=[closer])
     s = dataclasses.replace(s, **(base | changes))
     from diagrams.systems.sensors import SENSOR_PRESETS
@@ -140,6 +141,27 @@ def test_with_paper_noise_the_impact_is_detected_within_30_ms_and_nothing_else()
     assert contact["start"] == event["start"]
     assert contact["delay_s"] is not None and contact["delay_s"] <= 0.03
     assert metrics["detection"]["false_alarms"] == 0
+    # and isolated, from the event's integrated residuals, on the link the solver says
+    assert event["isolation"]["status"] == "isolated" and event["isolation"]["body"] == "link4"
+
+
+def test_noiseless_impact_is_isolated_from_its_integrated_residuals_within_2_cm():
+    """The flag falls 0.2 s after an impact of 45 ms, before the residuals settle: the isolator
+    answers from the event's integrated residuals, on link 4 within 2 cm of the solver's point
+    (the point of the peak force, in the link's frame)."""
+    from diagrams.build import simulate
+    from diagrams.config.scenario import DetectorConfig, IsolatorConfig
+    from diagrams.views.outputs import compute_metrics
+
+    shipped = load_scenario(SCENARIOS / "impact_tumbling_target.yaml")
+    s = impact(objects=shipped.objects, duration=3.2,
+               detector=DetectorConfig(observer="centroid_joints", thresholds=[1.0] * 3 + [0.2] * 10),
+               isolator=IsolatorConfig())
+    (event,) = compute_metrics(simulate(s))["impacts"]
+    isolation = event["isolation"]
+    assert isolation["status"] == "isolated" and isolation["body"] == isolation["true_body"] == "link4"
+    assert isolation["answer_time"] > event["end"]  # after the impact: from its whole event
+    assert isolation["point_error_m"] < 0.02
 
 
 @pytest.mark.parametrize("yaml, message", [

@@ -20,3 +20,4 @@ observers:
   - {name: centroid_joints, kind: centroid_joints, gains: {force: 20, moment: 20, joints: 20}}
   - {name: base_joints, kind: base_joints, gains: {force: 20, moment: 20, joints: 20}}
 detector: {observer: centroid_joints, channels: decoupled, calibration_start: 0.5, calibration_end: 2.0}
+isolator: {}

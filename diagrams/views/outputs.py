@@ -8,9 +8,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.tree import BodyIndex
 
 from diagrams.config.resolve import robot_description
-
 from diagrams.views.analysis import analysis_plant, true_point_in_world, true_wrench_about
 from diagrams.build import SimulationResult
 from diagrams.views.plots import plot_force_estimates
@@ -236,6 +236,38 @@ def solver_contact_events(result: SimulationResult, gap: float = 0.02) -> list[d
     return out
 
 
+def _impact_isolation(result: SimulationResult, event: dict) -> dict:
+    """The isolator's answer for a solver contact event (held after the detector's flag falls),
+    against the solver's point at the peak force: body, and the distance between the two
+    points in the hit body's frame (m)."""
+    from observers.contacts.isolation import STATUS
+
+    t, locator = result.t, result.locator
+    flag = result["detector_contact"][:, 0]
+    rises = np.flatnonzero((np.diff(flag) > 0.5) & (t[1:] >= event["start"])) + 1
+    if len(rises) == 0:
+        return {"status": "not_run"}
+    falls = np.flatnonzero((np.diff(flag) < -0.5) & (np.arange(1, len(t)) > rises[0])) + 1
+    final = min(falls[0] + 1, len(t) - 1) if len(falls) else len(t) - 1
+    names = {v: k for k, v in STATUS.items()}
+    status = names[int(result["isolator_status"][final, 0])]
+    plant, robot = analysis_plant(robot_description(result.scenario))
+    true_name = plant.get_body(BodyIndex(event["body"])).name()
+    true_index, _, _ = locator.isolation_body(true_name)
+    out = {"status": status, "true_body": locator.body_names[true_index],
+           "answer_time": float(result["isolator_answer_time"][final, 0])}
+    found = int(result["isolator_candidate_bodies"][final, 0])
+    out["body"] = locator.body_names[found] if found >= 0 else None
+    if status == "isolated" and found == true_index:
+        peak = int(np.searchsorted(t, event["peak_time"]))
+        context = plant.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][peak])
+        X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(locator.body_names[true_index]))
+        solver_point = X_WB.inverse() @ result["solver_contact_point"][peak, :3]
+        out["point_error_m"] = float(np.linalg.norm(result["isolator_point_in_body"][final] - solver_point))
+    return out
+
+
 def impact_metrics(result: SimulationResult) -> list[dict]:
     """Per solver contact event: ``solver_contact_events`` and, per observer, its integrated
     force residual over the event and the 5 time constants after it (N s, rotated to W with
@@ -260,6 +292,8 @@ def impact_metrics(result: SimulationResult) -> list[dict]:
             ratio = float(estimated @ impulse / (impulse @ impulse)) if impulse @ impulse > 0 else None
             entry["observers"][o.name] = {"integrated_force_ns": estimated.tolist(), "impulse_ratio": ratio,
                                           "complete": bool(t[after] >= event["end"] + SETTLING_TIME_CONSTANTS * tau - 1e-9)}
+        if s.isolator is not None:
+            entry["isolation"] = _impact_isolation(result, event)
         entry["estimates"] = {}
         for e in s.estimates:  # in W already; the observer's window
             o = next(o for o in s.observers if o.name == e.observer)

@@ -17,6 +17,9 @@ ANSWER = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_b
 WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured over its last 4 s
 
 
+IMPULSE_SPAN = 3.0  # settling times: a flag that falls sooner marks an impact (isolated on its integral)
+
+
 class ContactIsolator(LeafSystem):
     """Isolates a detected contact from all of its settled data (paper Sect. 5).
 
@@ -63,7 +66,12 @@ class ContactIsolator(LeafSystem):
     calibration alone.
 
     The answer held after the flag falls is the contact's answer, from all its settled data (the
-    block isolates once more when the flag falls, on the whole window). A
+    block isolates once more when the flag falls, on the whole window). An impact is over long
+    before the residuals settle: when the flag falls within ``IMPULSE_SPAN`` settling times
+    of its rise, the answer comes from every sample since the detection instead, the
+    residuals' integral over the event (a generalized impulse ``J^T`` times the force's
+    integral, whose line of action is the force's), with the calibration's noise over that
+    many samples. A
     new detection starts a new window. The instantaneous answers of the
     earlier updates stay available in a log, for the stability of the answer.
 
@@ -136,6 +144,8 @@ class ContactIsolator(LeafSystem):
         self._window_residual_sum = group(np.zeros(6 + n))
         self._window_joint_sum = group(np.zeros(n))
         self._window_rows = group(np.zeros(self._window_capacity * m))  # ring of the last decoupled rows
+        # The event's every sample from the detection on, unfiltered: an impact's integrated residuals
+        self._event = group(np.zeros(2 + (6 + n) + n))  # [detection; count; residual sum; joint sum]
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
@@ -166,15 +176,46 @@ class ContactIsolator(LeafSystem):
         noise = self._calibrate(context, state, t, residuals)
         q_now, q = self._filter_joint_angles(context, state)
         if self.contact_port.Eval(context)[0] >= 0.5:
+            self._accumulate_event(context, state, residuals, q)
             if not self._accumulate(context, state, t, residuals, q, noise):
                 return
         else:
+            event = context.get_discrete_state(self._event).get_value()
+            detected = self.detection_time_port.Eval(context)[0]
+            if event[1] > 0 and event[0] == detected and t - detected < IMPULSE_SPAN * self.settling_time:
+                # The flag fell soon after it rose: an impact, over before the residuals settled. The
+                # event's integrated residuals are a generalized impulse, J^T times the force's
+                # integral, whose line of action is the force's: isolate on them.
+                if noise is not None:
+                    self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise,
+                                  window=self._event_window(event))
+                state.get_mutable_vector(self._event).SetFromVector(np.zeros_like(event))
+                return
             # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
             count = context.get_discrete_state(self._window_count).get_value()[0]
             used = context.get_discrete_state(self._answer).get_value()[ANSWER["window"][0]]
             if count == 0 or round(used / self.sample_period) >= count:
                 return
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise)
+
+    def _accumulate_event(self, context, state, residuals, q) -> None:
+        """Add this sample to the event's integral (every finite sample since the detection)."""
+        if not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
+            return
+        detected = self.detection_time_port.Eval(context)[0]
+        event = context.get_discrete_state(self._event).get_value().copy()
+        if event[0] != detected or event[1] == 0:
+            event[:] = 0.0
+            event[0] = detected
+        event[1] += 1
+        event[2:8 + self._n] += residuals
+        event[8 + self._n:] += q
+        state.get_mutable_vector(self._event).SetFromVector(event)
+
+    def _event_window(self, event):
+        """``(count, mean residuals, mean joint angles, rows for the scatter)`` of an event."""
+        count = event[1]
+        return count, event[2:8 + self._n] / count, event[8 + self._n:] / count, None
 
     def _calibrate(self, context, state, t, residuals):
         """Store the calibration window's rows; at its end, their long-run covariance. Returns it (or None)."""
@@ -260,17 +301,23 @@ class ContactIsolator(LeafSystem):
         floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
         return (noise + scatter) / count + floor * np.eye(self._m)
 
-    def _isolate(self, context, state, t, q_now, noise) -> None:
-        """Isolate on the window's mean; report points where their bodies are at ``q_now``."""
+    def _isolate(self, context, state, t, q_now, noise, window=None) -> None:
+        """Isolate on the window's mean (or on ``window``: an impact's ``_event_window``); report
+        points where their bodies are at ``q_now``."""
         quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
         if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(position))):
             return
-        count = state.get_vector(self._window_count).get_value()[0]
-        mean = state.get_vector(self._window_residual_sum).get_value() / count
-        covariance = self._window_covariance(state, count, mean, noise)
+        if window is None:
+            count = state.get_vector(self._window_count).get_value()[0]
+            mean = state.get_vector(self._window_residual_sum).get_value() / count
+            q_mean = state.get_vector(self._window_joint_sum).get_value() / count
+            covariance = self._window_covariance(state, count, mean, noise)
+        else:  # the calibration's long-run covariance over the event's samples, and the floor
+            count, mean, q_mean, _ = window
+            floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
+            covariance = noise / count + floor * np.eye(self._m)
         workspace = self._workspace.Eval(context)
-        result = self.locator.isolate(mean, state.get_vector(self._window_joint_sum).get_value() / count, covariance,
-                                      self.method, workspace)
+        result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace)
         R = rotation_matrix(quat)
 
         def in_world(body, point_in_body):
