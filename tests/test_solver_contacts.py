@@ -65,6 +65,10 @@ def test_the_integrated_residual_is_the_impulse(noiseless):
         assert o["complete"], name
         error = np.linalg.norm(np.array(o["integrated_force_ns"]) - impulse) / np.linalg.norm(impulse)
         assert error < 0.02, (name, error)
+        # the moment rows: the angular impulse about the CM (centroid-joints) or base origin
+        angular = np.array(o["angular_impulse_nms"])
+        error = np.linalg.norm(np.array(o["integrated_moment_nms"]) - angular) / np.linalg.norm(angular)
+        assert error < 0.02, (name, error)
 
 
 def test_total_momentum_is_conserved_through_the_impact():
@@ -198,3 +202,32 @@ def test_a_sustained_push_is_tracked_by_the_decoupled_estimate():
     true = true_wrench_about(result, e.body, e.point)[sustained, :3]
     error = np.linalg.norm(result[e.name][sustained, :3] - true, axis=1)
     assert np.sqrt(np.mean(error ** 2)) < 0.05 * np.sqrt(np.mean(np.sum(true ** 2, axis=1)))
+
+
+def test_the_impacts_campaign_draws_physically_possible_impacts(tmp_path):
+    """Three cases of impacts.yaml on two worker processes: each object starts clear of the
+    robot, hits it after the detector's calibration and is detected within 30 ms, without a
+    false alarm; where the first impact's window is its own (no bounce into a neighbouring link
+    within it), the centroid-joints moment rows pass the angular impulse (a filtered base
+    velocity does not enter them) within 5 %."""
+    from diagrams.campaigns.campaign import load_campaign
+    from diagrams.campaigns.runner import run_campaign
+    from diagrams.campaigns.store import ResultsStore
+
+    loaded = load_campaign(Path(__file__).resolve().parents[1] / "diagrams" / "campaigns" / "impacts.yaml",
+                           overrides={"samples": 3, "plots": [], "metrics": ["impacts[0].start", "detection.false_alarms",
+                                                                "detection.contacts[0].delay_s",
+                                                                "impacts[0].observers.centroid_joints.complete",
+                                                                "impacts[0].observers.centroid_joints.angular_impulse_ratio"]})
+    run = run_campaign(loaded, tmp_path, workers=2, progress=False)
+    assert run.ran == 3 and run.errors == 0
+    complete = 0
+    with ResultsStore(tmp_path, create=False) as store:
+        for case in store.cases():
+            m = case["metrics"]
+            assert m["impacts[0].start"] > 2.0 and m["detection.false_alarms"] == 0
+            assert m["detection.contacts[0].delay_s"] <= 0.03
+            if m["impacts[0].observers.centroid_joints.complete"]:
+                complete += 1
+                assert abs(m["impacts[0].observers.centroid_joints.angular_impulse_ratio"] - 1) < 0.05
+    assert complete >= 2

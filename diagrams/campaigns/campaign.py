@@ -67,7 +67,12 @@ class DistributionConfig:
     the base, a point on its exposed collision surface at the sample's joint
     angles, world-frame force of norm in ``[force_low, force_high]`` pushing
     into the surface), the isolation study's contact
-    (``diagrams.campaigns.surface_contacts.surface_contact``).
+    (``diagrams.campaigns.surface_contacts.surface_contact``);
+    ``object_impact {links, mass_low, mass_high, speed_low, speed_high, arrival_s, max_tilt_deg}``:
+    an object mapping for ``objects[i]`` (the base scenario's first object, moved): aimed at a
+    point drawn as ``surface_contact`` draws it, on a line within ``max_tilt_deg`` of the inward
+    normal, starting so that it reaches the surface at about ``arrival_s``, with a uniform mass
+    and speed and a slow random tumble (``diagrams.campaigns.surface_contacts.object_impact``).
     """
 
     kind: str = ""
@@ -80,6 +85,13 @@ class DistributionConfig:
     force_low: float = 5.0  # N
     force_high: float = 20.0  # N
     max_tilt_deg: float = 60.0
+    # object_impact: mass (kg), speed (m/s), and when it reaches the surface (s: the start's gap
+    # is the speed times this)
+    mass_low: float = 10.0
+    mass_high: float = 20.0
+    speed_low: float = 0.05
+    speed_high: float = 0.15
+    arrival_s: float = 2.5
 
 
 @dataclasses.dataclass
@@ -127,7 +139,8 @@ class PlotConfig:
     ``scatter``: each metric of ``y`` against the metric ``x``, one point per
     grid point (mean, with standard-deviation bars), a marker per value of
     the parameter ``group``; ``x_span`` ``[low, high]`` shades a range of ``x``
-    (labelled ``x_span_label``).
+    (labelled ``x_span_label``). ``cases``: the same with one point per case
+    (a Monte Carlo campaign's cloud).
     """
 
     kind: str = ""
@@ -182,8 +195,8 @@ class Case:
 
 
 MAX_CASES = 20_000  # a campaign larger than this is more likely a typo than a plan
-DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "integer", "surface_contact")
-PLOT_KINDS = ("versus", "roc", "isolation", "scatter")
+DISTRIBUTIONS = ("uniform", "log_uniform", "normal", "choice", "integer", "surface_contact", "object_impact")
+PLOT_KINDS = ("versus", "roc", "isolation", "scatter", "cases")
 EXECUTORS = ("local", "dask")
 ISOLATION_METRICS = tuple(f"isolation.contacts[0].{k}" for k in (
     "true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable", "point_error_m",
@@ -245,6 +258,12 @@ METRICS_SCHEMA = {
         "start", "end", "true_body", "status", "body", "candidates", "margin", "chi2", "point_sigma_m", "window_s",
         "correct_body", "wrong_isolated", "true_body_in_candidates", "stability", "noiseless_margin",
         "identifiable", "point_error_m", "point_error_world_m", "force_error_N", "force_error_relative")}]},
+    # Drake's contact solver's events (objects); "+": an observer or estimate name of the scenario
+    "impacts": [{**{k: None for k in ("start", "end", "duration_s", "peak_force_n", "peak_time", "impulse_ns", "body")},
+                 "observers": {"+": {k: None for k in ("integrated_force_ns", "impulse_ratio", "angular_impulse_nms",
+                                                       "integrated_moment_nms", "angular_impulse_ratio", "complete")}},
+                 "estimates": {"*": {"integrated_force_ns": None, "impulse_ratio": None}},
+                 "isolation": {k: None for k in ("status", "body", "true_body", "answer_time", "point_error_m")}}],
     "filters": {"kalman_filter": {k: None for k in (
         "model", "initialization", "from_time_s", "velocity_error_rms_m_s", "velocity_sigma_m_s", "nees_mean",
         "camera_updates", "jump_median_m_s", "jump_p95_m_s", "jump_max_m_s")},
@@ -266,16 +285,25 @@ def check_metric_path(tokens, base: Scenario, where: str) -> None:
             raise CampaignError(f"{where}: velocity-filter metrics need base_velocity: kalman in the base scenario")
         if k == 1 and tokens[0] == "filters" and token == "attitude_filter" and base.attitude != "mekf":
             raise CampaignError(f"{where}: attitude-filter metrics need attitude: mekf in the base scenario")
+        if k == 0 and token == "impacts" and not base.objects:
+            raise CampaignError(f"{where}: impact metrics need objects in the base scenario")
         if isinstance(node, list):
             if not isinstance(token, int):
                 raise CampaignError(f"{where}: {here} is a list (one entry per contact); index it, e.g. {here}[0]")
-            if token >= len(base.contacts):
+            # the solver's events are known only after the run (a missing one is None)
+            if token >= len(base.contacts) and not base.objects:
                 raise CampaignError(f"{where}: {here}[{token}]: the base scenario has {len(base.contacts)} contacts")
             node = node[0]
             continue
         if not isinstance(node, dict) or isinstance(token, int):
             raise CampaignError(f"{where}: {here} has no entry {token!r}")
-        if "*" in node:
+        if "+" in node:
+            names = [o.name for o in base.observers]
+            if token not in names:
+                raise CampaignError(f"{where}: unknown observer {token!r}; observers of the base scenario: "
+                                    f"{', '.join(names) or '(none)'}")
+            node = node["+"]
+        elif "*" in node:
             names = [e.name for e in base.estimates]
             if token not in names:
                 raise CampaignError(f"{where}: unknown estimate {token!r}; estimates of the base scenario: "
@@ -364,7 +392,7 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
     elif d.kind == "choice":
         if not d.values:
             raise CampaignError(f"{where}.values: choice needs at least one value")
-    elif d.kind == "surface_contact":
+    elif d.kind in ("surface_contact", "object_impact"):
         if not d.links:
             raise CampaignError(f"{where}.links: surface_contact needs at least one link")
         for i, link in enumerate(d.links):
@@ -377,6 +405,13 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
                                 f"{d.force_low} and {d.force_high}")
         if not 0 <= d.max_tilt_deg < 90:
             raise CampaignError(f"{where}.max_tilt_deg: must be in [0, 90), got {d.max_tilt_deg}")
+        if d.kind == "object_impact":
+            for low, high, unit in (("mass_low", "mass_high", "kg"), ("speed_low", "speed_high", "m/s")):
+                a, b = getattr(d, low), getattr(d, high)
+                if not (0 < a <= b and math.isfinite(b)):
+                    raise CampaignError(f"{where}.{high}: need 0 < {low} <= {high} ({unit}), got {a} and {b}")
+            if not (d.arrival_s > 0 and math.isfinite(d.arrival_s)):
+                raise CampaignError(f"{where}.arrival_s: must be a positive time (s), got {d.arrival_s}")
 
 
 def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
@@ -393,7 +428,19 @@ def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
         return float(rng.normal(float(d.mean), d.std))
     if d.kind == "choice":
         return d.values[int(rng.integers(len(d.values)))]
+    if d.kind == "object_impact":
+        return _object_impact(d, rng, raw)
     return _surface_contact(d, rng, raw)
+
+
+def _object_impact(d: DistributionConfig, rng, raw: dict) -> dict:
+    from diagrams.campaigns.surface_contacts import object_impact, study_locator
+
+    model = raw.get("model", "paper_robot")
+    q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
+    base = (raw.get("objects") or [{}])[0]
+    body = d.links[int(rng.integers(len(d.links)))]
+    return object_impact(rng, study_locator(model), body, np.radians(q_deg), base, d)
 
 
 def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
@@ -525,8 +572,8 @@ def _validate(c: Campaign, base: Scenario) -> None:
         if plot.group and plot.group not in names:
             raise CampaignError(f"{where}.group: must name a parameter; parameters: {', '.join(names)}")
         needed = {"versus": plot.y, "roc": [plot.detected, plot.false_alarms], "isolation": ISOLATION_METRICS,
-                  "scatter": [plot.x] + list(plot.y)}
-        if plot.kind in ("versus", "scatter") and not plot.y:
+                  "scatter": [plot.x] + list(plot.y), "cases": [plot.x] + list(plot.y)}
+        if plot.kind in ("versus", "scatter", "cases") and not plot.y:
             raise CampaignError(f"{where}.y: name at least one metric")
         if plot.x_span and not (len(plot.x_span) == 2 and plot.x_span[0] < plot.x_span[1]):
             raise CampaignError(f"{where}.x_span: must be [low, high] with low < high, got {plot.x_span!r}")

@@ -96,6 +96,24 @@ def plot_scatter(plot, summary: list[dict], scenario):
     return _finish(fig, ax, plot, legend_size=7)
 
 
+def plot_cases(plot, rows: list[dict], scenario):
+    """Each metric of ``plot.y`` against the metric ``plot.x``, one point per finished case."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.4))
+    if plot.x_span:
+        ax.axvspan(*plot.x_span, color="0.85", zorder=0, label=plot.x_span_label or None)
+    for k, metric in enumerate(plot.y):
+        label, color = _metric_style(metric, scenario, k)
+        points = [(r["metrics"][plot.x], r["metrics"][metric]) for r in rows if r["status"] == "ok"
+                  and isinstance(r["metrics"].get(plot.x), (int, float))
+                  and isinstance(r["metrics"].get(metric), (int, float))]
+        if points:
+            x, y = np.array(points, float).T
+            ax.plot(x, y, "o", color=color, ms=4, alpha=0.8, label=f"{label} ({len(points)} cases)")
+    return _finish(fig, ax, plot, legend_size=7)
+
+
 def plot_roc(plot, rates: list[dict]):
     """Left: detection rate against false-alarm rate, one curve per group,
     each point labelled with its threshold. Right: both rates against the

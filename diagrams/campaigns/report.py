@@ -170,6 +170,9 @@ def plot_numbers(loaded: LoadedCampaign, rows: list[dict], summary: list[dict]) 
                                     for r in summary]}
         elif plot.kind == "roc":
             out[name] = {"rates": roc_table(plot, rows)}
+        elif plot.kind == "cases":
+            out[name] = {"points": [{m: r["metrics"].get(m) for m in [plot.x] + list(plot.y)}
+                                    for r in rows if r["status"] == "ok"]}
         elif plot.kind == "isolation":
             iso = isolation_rows(rows)
             out[name] = summarize(iso) if iso else {}
@@ -188,6 +191,8 @@ def figures(loaded: LoadedCampaign, rows: list[dict]) -> dict:
             figs[name] = campaign_plots.plot_versus(plot, summary, loaded.base)
         elif plot.kind == "scatter":
             figs[name] = campaign_plots.plot_scatter(plot, summary, loaded.base)
+        elif plot.kind == "cases":
+            figs[name] = campaign_plots.plot_cases(plot, rows, loaded.base)
         elif plot.kind == "roc":
             figs[name] = campaign_plots.plot_roc(plot, roc_table(plot, rows))
         elif plot.kind == "isolation":

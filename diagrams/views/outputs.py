@@ -191,8 +191,11 @@ def detection_metrics(result: SimulationResult) -> dict:
         # constants after it counts for it too
         window_end = end if (start, end) in [(c.start, c.end) for c in s.contacts] else end + SETTLING_TIME_CONSTANTS * tau
         hits = np.flatnonzero((rises >= start) & (rises < window_end))
+        at = min(int(np.searchsorted(t, start)), len(t) - 1)
         entry = {"start": start, "end": end, "detected_at": None, "delay_s": None,
-                 "released_at": None, "fired_channels": None}
+                 "released_at": None, "fired_channels": None,
+                 # the flag still up from an earlier contact: this one cannot raise it again
+                 "flag_up_at_start": bool(at > 0 and flag[at - 1] > 0.5)}
         if len(hits):
             i = rise_index[hits[0]]
             falls = fall_index[fall_index > i]
@@ -268,37 +271,70 @@ def _impact_isolation(result: SimulationResult, event: dict) -> dict:
     return out
 
 
+def _impact_window_end(t, settled: float, next_start: float) -> tuple[int, bool]:
+    """The log index where an impact's window ends: at ``settled`` (s, its end plus 5 time
+    constants), or before the next event starts; and whether it reached ``settled`` within the run."""
+    if next_start <= settled:
+        return max(int(np.searchsorted(t, next_start)) - 1, 0), False
+    after = int(np.searchsorted(t, settled - 1e-9))
+    return min(after, len(t) - 1), after < len(t)
+
+
 def impact_metrics(result: SimulationResult) -> list[dict]:
     """Per solver contact event: ``solver_contact_events`` and, per observer, its integrated
     force residual over the event and the 5 time constants after it (N s, rotated to W with
-    the base attitude at the peak), and its ratio to the true impulse (norm of the integral's
-    projection on the impulse over the impulse's norm; 1 is a perfect observer: the
-    momentum observer passes an impulse with unit gain)."""
+    the base attitude at the peak), and its ratio to the true impulse (the integral's
+    projection on the impulse over the impulse's norm squared; 1 is a perfect observer: the
+    momentum observer passes an impulse with unit gain); the same for the moment rows against
+    the true angular impulse about the point they are about (the system CM for the
+    centroid-joints observer, the base origin for the base-joints one; N m s). With a
+    filtered base velocity the force rows carry its error times the robot's mass, the
+    centroid-joints moment rows do not (the paper's point)."""
     from observers.quaternions import rotation_matrix
 
     s, t = result.scenario, result.t
     out = []
-    for event in solver_contact_events(result):
+    events = solver_contact_events(result)
+    for number, event in enumerate(events):
         impulse = np.array(event["impulse_ns"])
+        # The window ends where the next event starts (a bounce into a neighbour): "complete" says
+        # whether it spanned the 5 time constants
+        next_start = events[number + 1]["start"] if number + 1 < len(events) else np.inf
         peak = int(np.searchsorted(t, event["peak_time"]))
         R_WB = rotation_matrix(result["robot_state"][peak, :4])
         before = max(int(np.searchsorted(t, event["start"])) - 1, 0)
         entry = dict(event, observers={})
+        # The angular impulse about the points the observers' moment rows are about, at the peak
+        # (the impact is short): the system CM (centroid-joints) and the base origin (base-joints).
+        plant, robot = analysis_plant(robot_description(s))
+        context = plant.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][peak])
+        about = {"centroid_joints": plant.CalcCenterOfMassPositionInWorld(context, [robot.instance]),
+                 "base_joints": plant.EvalBodyPoseInWorld(context, robot.base).translation()}
+        full = result["solver_impulse"]
+        after_event = min(int(np.searchsorted(t, event["end"])) + 1, len(t) - 1)
+        angular_about_origin = full[after_event, 3:] - full[before, 3:]
         for o in s.observers:
             tau = 1.0 / min(o.gains.force, o.gains.moment, o.gains.joints)
-            after = min(int(np.searchsorted(t, event["end"] + SETTLING_TIME_CONSTANTS * tau)), len(t) - 1)
+            after, complete = _impact_window_end(t, event["end"] + SETTLING_TIME_CONSTANTS * tau, next_start)
             integral = result[f"{o.name}_integrated_residuals"]
             estimated = R_WB @ (integral[after, :3] - integral[before, :3])
             ratio = float(estimated @ impulse / (impulse @ impulse)) if impulse @ impulse > 0 else None
-            entry["observers"][o.name] = {"integrated_force_ns": estimated.tolist(), "impulse_ratio": ratio,
-                                          "complete": bool(t[after] >= event["end"] + SETTLING_TIME_CONSTANTS * tau - 1e-9)}
+            angular_true = angular_about_origin - np.cross(about[o.kind], impulse)
+            angular = R_WB @ (integral[after, 3:6] - integral[before, 3:6])
+            entry["observers"][o.name] = {
+                "integrated_force_ns": estimated.tolist(), "impulse_ratio": ratio,
+                "angular_impulse_nms": angular_true.tolist(), "integrated_moment_nms": angular.tolist(),
+                "angular_impulse_ratio": float(angular @ angular_true / (angular_true @ angular_true))
+                if angular_true @ angular_true > 0 else None,
+                "complete": complete}
         if s.isolator is not None:
             entry["isolation"] = _impact_isolation(result, event)
         entry["estimates"] = {}
         for e in s.estimates:  # in W already; the observer's window
             o = next(o for o in s.observers if o.name == e.observer)
             tau = 1.0 / min(o.gains.force, o.gains.moment, o.gains.joints)
-            after = min(int(np.searchsorted(t, event["end"] + SETTLING_TIME_CONSTANTS * tau)), len(t) - 1)
+            after, _ = _impact_window_end(t, event["end"] + SETTLING_TIME_CONSTANTS * tau, next_start)
             integral = result[f"{e.name}_integrated"]
             estimated = integral[after, :3] - integral[before, :3]
             entry["estimates"][e.name] = {"integrated_force_ns": estimated.tolist(), "impulse_ratio":
