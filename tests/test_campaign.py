@@ -302,7 +302,7 @@ def test_bad_campaign_on_the_command_line_exits_2_and_writes_nothing(tiny, tmp_p
 @pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.name)
 def test_shipped_campaigns_load(path):
     loaded = load_campaign(path)
-    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200, "filter_quality": 200}
+    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200, "filter_quality": 200, "impacts": 60}
     assert len(loaded.cases) == sizes[loaded.campaign.name]
     assert len({c.case_id for c in loaded.cases}) == len(loaded.cases)
     assert loaded.campaign.plots
