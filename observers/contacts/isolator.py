@@ -70,8 +70,9 @@ class ContactIsolator(LeafSystem):
     before the residuals settle: when the flag falls within ``IMPULSE_SPAN`` settling times
     of its rise, the answer comes from every sample since the detection instead, the
     residuals' integral over the event (a generalized impulse ``J^T`` times the force's
-    integral, whose line of action is the force's), with the calibration's noise over that
-    many samples. A
+    integral, whose line of action is the force's), with the noise of the sum as above: the
+    calibration's, plus the event's own scatter across the mean's direction (along it the rows
+    follow the impulse response, which is signal), over that many samples. A
     new detection starts a new window. The instantaneous answers of the
     earlier updates stay available in a log, for the stability of the answer.
 
@@ -146,6 +147,8 @@ class ContactIsolator(LeafSystem):
         self._window_rows = group(np.zeros(self._window_capacity * m))  # ring of the last decoupled rows
         # The event's every sample from the detection on, unfiltered: an impact's integrated residuals
         self._event = group(np.zeros(2 + (6 + n) + n))  # [detection; count; residual sum; joint sum]
+        self._event_capacity = int(np.ceil(IMPULSE_SPAN * settling_time / sample_period)) + 1
+        self._event_rows = group(np.zeros(self._event_capacity * m))  # its decoupled rows, for the scatter
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
@@ -188,7 +191,7 @@ class ContactIsolator(LeafSystem):
                 # integral, whose line of action is the force's: isolate on them.
                 if noise is not None:
                     self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise,
-                                  window=self._event_window(event))
+                                  window=self._event_window(state, event))
                 state.get_mutable_vector(self._event).SetFromVector(np.zeros_like(event))
                 return
             # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
@@ -207,15 +210,28 @@ class ContactIsolator(LeafSystem):
         if event[0] != detected or event[1] == 0:
             event[:] = 0.0
             event[0] = detected
+        slot = int(event[1])
         event[1] += 1
         event[2:8 + self._n] += residuals
         event[8 + self._n:] += q
         state.get_mutable_vector(self._event).SetFromVector(event)
+        if slot < self._event_capacity:
+            rows = context.get_discrete_state(self._event_rows).get_value().copy()
+            rows[slot * self._m:(slot + 1) * self._m] = residuals[3:]
+            state.get_mutable_vector(self._event_rows).SetFromVector(rows)
 
-    def _event_window(self, event):
-        """``(count, mean residuals, mean joint angles, rows for the scatter)`` of an event."""
+    def _event_window(self, state, event):
+        """``(count, mean residuals, mean joint angles, scatter)`` of an event: the scatter is the
+        long-run covariance of its rows across the mean's direction (along it they follow the
+        impulse response, which is signal, not noise; across it, the contact's own noise)."""
         count = event[1]
-        return count, event[2:8 + self._n] / count, event[8 + self._n:] / count, None
+        mean = event[2:8 + self._n] / count
+        kept = int(min(count, self._event_capacity))
+        rows = state.get_vector(self._event_rows).get_value()[:kept * self._m].reshape(kept, self._m)
+        u = mean[3:] / np.linalg.norm(mean[3:]) if np.any(mean[3:]) else np.zeros(self._m)
+        across = rows - np.outer(rows @ u, u)
+        scatter = long_run_covariance(across, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
+        return count, mean, event[8 + self._n:] / count, scatter
 
     def _calibrate(self, context, state, t, residuals):
         """Store the calibration window's rows; at its end, their long-run covariance. Returns it (or None)."""
@@ -312,10 +328,10 @@ class ContactIsolator(LeafSystem):
             mean = state.get_vector(self._window_residual_sum).get_value() / count
             q_mean = state.get_vector(self._window_joint_sum).get_value() / count
             covariance = self._window_covariance(state, count, mean, noise)
-        else:  # the calibration's long-run covariance over the event's samples, and the floor
-            count, mean, q_mean, _ = window
+        else:  # (calibration + the event's scatter across its direction) over its samples, and the floor
+            count, mean, q_mean, scatter = window
             floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
-            covariance = noise / count + floor * np.eye(self._m)
+            covariance = (noise + scatter) / count + floor * np.eye(self._m)
         workspace = self._workspace.Eval(context)
         result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace)
         R = rotation_matrix(quat)
