@@ -73,7 +73,18 @@ def _own_robot(text):
     assert len(re.findall(r"UR5 \w+: rank 6 of 6, valid", text)) == 5
 
 
-CHECKS = {"quickstart": _quickstart, "own_robot": _own_robot, "observer_comparison": _observer_comparison,
+def _real_contacts(text):
+    """The solver's impact: detected within 30 ms, no false alarm, isolated on link 4 within
+    2 cm; the centroid-joints moment rows pass the angular impulse within 2 %."""
+    assert int(_numbers(r"detected after (\d+) ms", text)[0]) <= 30
+    assert "false alarms: 0" in text
+    assert re.search(r"isolation: isolated on link4 \(solver: link4\)", text)
+    assert _numbers(r"point error ([\d.]+) cm", text)[0] < 2.0
+    ratio = _numbers(r"centroid_joints: force-row impulse ratio [\d.]+, moment-row angular impulse ratio ([\d.]+)", text)
+    assert abs(ratio[0] - 1) < 0.02
+
+
+CHECKS = {"quickstart": _quickstart, "own_robot": _own_robot, "real_contacts": _real_contacts, "observer_comparison": _observer_comparison,
           "contact_isolation": _contact_isolation, "sect7_experiments": _sect7_experiments,
           "campaigns": _campaigns}
 
