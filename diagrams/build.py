@@ -122,6 +122,7 @@ class OrbitalRobotDiagram:
     scene_graph: object = None
     contact_source: object = None
     observer_dynamics: FreeFloatingDynamics | None = None  # the observers' model (model_error), else dynamics
+    solver_truth: SolverContactTruth | None = None  # with objects: the contact solver's forces on the robot
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
         """Log ``port`` at the scenario's log period as signal ``name``."""
@@ -167,7 +168,7 @@ def add_integral(builder: DiagramBuilder, name: str, port):
     return integral.get_output_port()
 
 
-def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log) -> None:
+def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log) -> SolverContactTruth:
     """Log the contact solver's truth (``SolverContactTruth``: ``solver_wrench``, the force and its
     moment about the world origin; ``solver_contact_point``, the point and body) and the
     impulse (the wrench's integral, N s and N m s, in W: ``solver_impulse``)."""
@@ -176,6 +177,7 @@ def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log)
     log("solver_wrench", truth.wrench_on_robot_port)
     log("solver_contact_point", truth.contact_point_port)
     log("solver_impulse", add_integral(builder, "solver_impulse", truth.wrench_on_robot_port))
+    return truth
 
 
 def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> ContactForceSource:
@@ -269,7 +271,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     for name, port in measurements.extra.items():
         log(name, port)
     if s.objects:
-        log_solver_contacts(builder, plant, scene_graph, robot, log)
+        built.solver_truth = log_solver_contacts(builder, plant, scene_graph, robot, log)
 
     observers, estimators = built.observers, built.estimators
     for o in s.observers:

@@ -144,6 +144,16 @@ def _run(args) -> int:
                       f"margin {contact['margin']:.1f} sigma")
             else:
                 print(f"  isolation: {contact['status']} (true {contact['true_body']})")
+        for impact in metrics.get("impacts", []):  # Drake's contact solver's events
+            ratios = ", ".join(f"{name} {o['angular_impulse_ratio']:.3f}" for name, o in impact["observers"].items()
+                               if o["angular_impulse_ratio"] is not None)
+            iso = impact.get("isolation")
+            print(f"  solver impact at {impact['start']:.3f} s: {1e3 * impact['duration_s']:.0f} ms, peak "
+                  f"{impact['peak_force_n']:.1f} N, impulse {sum(v * v for v in impact['impulse_ns']) ** 0.5:.3f} N s"
+                  + (f"; angular impulse passed: {ratios}" if ratios else "")
+                  + (f"; isolation {iso['status']} on {iso['body']} (solver: {iso['true_body']})"
+                     + (f", {100 * iso['point_error_m']:.1f} cm" if iso.get("point_error_m") is not None else "")
+                     if iso else ""))
         kalman = metrics.get("filters", {}).get("kalman_filter")
         if kalman is not None:
             jumps = (f", jumps at camera updates {1e3 * kalman['jump_median_m_s']:.2f} median / "

@@ -188,3 +188,28 @@ def test_an_ambiguous_answer_draws_its_candidates_and_an_isolated_one_its_point(
     shown = {path for path, value in meshcat.visible.items() if value}
     assert shown == {"/contact_forces/isolated_point"}, shown
     assert np.allclose(meshcat.where["/contact_forces/isolated_point"], [0.1, 0.2, 0.3])
+
+
+def test_with_solver_contacts_the_true_arrow_is_the_solvers():
+    """A scenario whose contacts come from Drake's solver draws the true arrow from the solver's
+    wrench on the robot, at its contact point; the objects are in the scene (SceneGraph), and
+    the scale suits impacts of tens of newtons."""
+    from pydrake.geometry import Meshcat
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.build import add_scenario, make_simulator
+    from diagrams.config.loading import load_scenario
+    from diagrams.views.visualization import SOLVER_FORCE_SCALE, add_visualization, force_scale
+
+    s = load_scenario(ROOT / "diagrams" / "scenarios" / "impact_tumbling_target.yaml")
+    builder = DiagramBuilder()
+    built = add_scenario(builder, s)
+    drawer = add_visualization(builder, built, Meshcat())
+    sources = {(system, port): (source, out) for (system, port), (source, out) in builder.connection_map().items()}
+    wrench_source, _ = sources[(drawer, drawer.GetInputPort("true_wrench").get_index())]
+    assert wrench_source is built.solver_truth
+    assert force_scale(s) == SOLVER_FORCE_SCALE
+    built.diagram = builder.Build()
+    simulator = make_simulator(built)
+    simulator.AdvanceTo(0.05)  # it runs, publishing frames
+    assert built.plant.HasBodyNamed("target")

@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import MatrixGain
 
 from diagrams.views.plots import estimate_color
 from observers.scratch import PlantScratch, declare_scratch
@@ -152,10 +153,16 @@ class PointsInWorld(LeafSystem):
                                                self._plant.world_frame()).ravel()
 
 
+SOLVER_FORCE_SCALE = 0.5 / 50.0  # m per N with solver contacts: impacts peak at tens of newtons
+
+
 def force_scale(scenario) -> float:
-    """Metres per newton: the largest contact force is drawn 0.5 m long."""
+    """Metres per newton: the largest prescribed contact force is drawn 0.5 m long (50 N with
+    only solver contacts)."""
     largest = max((np.linalg.norm(c.force) for c in scenario.contacts), default=0.0)
-    return 0.5 / largest if largest > 0 else 0.05
+    if largest > 0:
+        return 0.5 / largest
+    return SOLVER_FORCE_SCALE if scenario.objects else 0.05
 
 
 def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
@@ -171,11 +178,17 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
     arrows = [("true", TRUE_COLOR)] + [(e.name, estimate_color(s, e.name)) for e in s.estimates]
     drawer = builder.AddSystem(ForceArrows(meshcat, arrows, force_scale(s), isolated_point=built.isolator is not None,
                                            candidates=len(built.locator.bodies) if built.locator is not None else 0))
-    builder.Connect(built.contact_source.true_wrench_port, drawer.GetInputPort("true_wrench"))
-    active = builder.AddSystem(ActiveContactPoint(built.contacts))
-    for i in range(len(built.contacts)):
-        builder.Connect(where.GetOutputPort(f"contact{i}"), active.GetInputPort(f"contact{i}"))
-    builder.Connect(active.get_output_port(), drawer.GetInputPort("true_point"))
+    if built.solver_truth is not None and not built.contacts:  # the true arrow where the solver puts it
+        builder.Connect(built.solver_truth.wrench_on_robot_port, drawer.GetInputPort("true_wrench"))
+        point = builder.AddNamedSystem("solver_contact_point", MatrixGain(np.eye(3, 4)))  # drawn only in contact
+        builder.Connect(built.solver_truth.contact_point_port, point.get_input_port())
+        builder.Connect(point.get_output_port(), drawer.GetInputPort("true_point"))
+    else:
+        builder.Connect(built.contact_source.true_wrench_port, drawer.GetInputPort("true_wrench"))
+        active = builder.AddSystem(ActiveContactPoint(built.contacts))
+        for i in range(len(built.contacts)):
+            builder.Connect(where.GetOutputPort(f"contact{i}"), active.GetInputPort(f"contact{i}"))
+        builder.Connect(active.get_output_port(), drawer.GetInputPort("true_point"))
     for e in s.estimates:
         builder.Connect(built.estimators[e.name].wrench_in_world_port, drawer.GetInputPort(f"{e.name}_wrench"))
         builder.Connect(where.GetOutputPort(e.name), drawer.GetInputPort(f"{e.name}_point"))
