@@ -128,6 +128,13 @@ def test_solver_forces_are_what_the_plant_applies():
             J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame, p_B,
                                                         plant.world_frame(), plant.world_frame())
             expected += J.T @ force
+        # per body: the forces sum to the total, each moment is about that body's own point
+        body_wrenches = truth.body_wrenches_port.Eval(truth.GetMyContextFromRoot(simulator.get_context()))
+        body_wrenches = body_wrenches.reshape(-1, 9)
+        total = truth.wrench_on_robot_port.Eval(truth.GetMyContextFromRoot(simulator.get_context()))
+        np.testing.assert_allclose(body_wrenches[:, :3].sum(axis=0), total[:3], atol=1e-12)
+        np.testing.assert_allclose(sum(w[3:6] + np.cross(w[6:9], w[:3]) for w in body_wrenches), total[3:],
+                                   atol=1e-9 * max(1.0, np.abs(total[3:]).max()))
         generalized = plant.get_generalized_contact_forces_output_port(built.robot.instance).Eval(context)
         expected = plant.GetVelocitiesFromArray(built.robot.instance, expected)
         np.testing.assert_allclose(generalized, expected, atol=1e-9 * np.abs(expected).max())
@@ -231,3 +238,23 @@ def test_the_impacts_campaign_draws_physically_possible_impacts(tmp_path):
                 complete += 1
                 assert abs(m["impacts[0].observers.centroid_joints.angular_impulse_ratio"] - 1) < 0.05
     assert complete >= 2
+
+
+def test_hydroelastic_contact_gives_the_same_physics():
+    """``contact_solver.model: hydroelastic_with_fallback`` (compliant patches, their forces at
+    the patch centroids): the box's impact on link 4 is a longer, softer one, and each observer
+    still passes its impulse and angular impulse within 2 %."""
+    from diagrams.build import simulate
+    from diagrams.views.outputs import compute_metrics
+
+    point = impact()
+    s = dataclasses.replace(point, contact_solver=dataclasses.replace(point.contact_solver,
+                                                                      model="hydroelastic_with_fallback"))
+    result = simulate(s)
+    (event,) = compute_metrics(result)["impacts"]
+    impulse = np.array(event["impulse_ns"])
+    for name, o in event["observers"].items():
+        assert np.linalg.norm(np.array(o["integrated_force_ns"]) - impulse) < 0.02 * np.linalg.norm(impulse), name
+        angular = np.array(o["angular_impulse_nms"])
+        assert np.linalg.norm(np.array(o["integrated_moment_nms"]) - angular) < 0.02 * np.linalg.norm(angular), name
+    assert event["duration_s"] > 0.1  # compliant patches: a longer contact than the point model's 45 ms

@@ -148,13 +148,17 @@ class SolverContactTruth(LeafSystem):
 
     - ``wrench_on_robot`` (6): ``[f (N); m (N m, about the world origin)]``, their sum;
     - ``contact_point`` (4): ``[p (m, the force-weighted contact point); robot body (index
-      into the plant's bodies, of the largest force)]``, ``[NaN x 3; -1]`` without contact.
+      into the plant's bodies, of the largest force)]``, ``[NaN x 3; -1]`` without contact;
+    - ``body_wrenches`` (9 per robot body, in ``body_indices`` order): each body's ``[f (N);
+      m (N m, about its point); its force-weighted contact point (m)]``, zeros without contact.
     """
 
     def __init__(self, plant, scene_graph, robot):
         super().__init__()
         self.set_name("solver_contact_truth")
-        self._robot_bodies = {int(b) for b in plant.GetBodyIndices(robot.instance)}
+        self.body_indices = [int(b) for b in plant.GetBodyIndices(robot.instance)]
+        self._robot_bodies = set(self.body_indices)
+        self._row = {b: k for k, b in enumerate(self.body_indices)}
         inspector = scene_graph.model_inspector()
         # geometry -> body, for hydroelastic patches (point pairs name their bodies)
         self._geometry_body = {g: int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
@@ -165,6 +169,8 @@ class SolverContactTruth(LeafSystem):
             "wrench_on_robot", 6, lambda c, o: o.SetFromVector(self._contact(c)[:6]))
         self.contact_point_port = self.DeclareVectorOutputPort(
             "contact_point", 4, lambda c, o: o.SetFromVector(self._contact(c)[6:]))
+        self.body_wrenches_port = self.DeclareVectorOutputPort(
+            "body_wrenches", 9 * len(self.body_indices), self._calc_body_wrenches)
 
     def forces_on_robot(self, results) -> list:
         """``(robot body index, force on it in W, application point in W)`` of every contact."""
@@ -189,6 +195,22 @@ class SolverContactTruth(LeafSystem):
             elif b in self._robot_bodies and a not in self._robot_bodies:
                 out.append((b, -f_A, point))
         return out
+
+    def _calc_body_wrenches(self, context, output) -> None:
+        out = np.zeros((len(self.body_indices), 9))
+        weight = np.zeros(len(self.body_indices))
+        contacts = self.forces_on_robot(self.contact_results_port.Eval(context))
+        for body, force, point in contacts:
+            k = self._row[body]
+            out[k, 0:3] += force
+            out[k, 6:9] += np.linalg.norm(force) * point
+            weight[k] += np.linalg.norm(force)
+        for k in np.flatnonzero(weight > 0):
+            out[k, 6:9] /= weight[k]
+        for body, force, point in contacts:  # moments about each body's own point
+            k = self._row[body]
+            out[k, 3:6] += np.cross(point - out[k, 6:9], force)
+        output.SetFromVector(out.ravel())
 
     def _contact(self, context) -> np.ndarray:
         contacts = self.forces_on_robot(self.contact_results_port.Eval(context))
