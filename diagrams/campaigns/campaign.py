@@ -297,18 +297,14 @@ def check_metric_path(tokens, base: Scenario, where: str) -> None:
             continue
         if not isinstance(node, dict) or isinstance(token, int):
             raise CampaignError(f"{where}: {here} has no entry {token!r}")
-        if "+" in node:
-            names = [o.name for o in base.observers]
+        wildcard = next((w for w in ("+", "*") if w in node), None)
+        if wildcard is not None:  # a name of the scenario's observers (+) or estimates (*)
+            kind, entries = ("observer", base.observers) if wildcard == "+" else ("estimate", base.estimates)
+            names = [e.name for e in entries]
             if token not in names:
-                raise CampaignError(f"{where}: unknown observer {token!r}; observers of the base scenario: "
+                raise CampaignError(f"{where}: unknown {kind} {token!r}; {kind}s of the base scenario: "
                                     f"{', '.join(names) or '(none)'}")
-            node = node["+"]
-        elif "*" in node:
-            names = [e.name for e in base.estimates]
-            if token not in names:
-                raise CampaignError(f"{where}: unknown estimate {token!r}; estimates of the base scenario: "
-                                    f"{', '.join(names) or '(none)'}")
-            node = node["*"]
+            node = node[wildcard]
         elif token not in node:
             raise CampaignError(f"{where}: unknown metric {token!r} in {here}; allowed: {', '.join(node)}")
         else:
