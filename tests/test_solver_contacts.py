@@ -191,11 +191,11 @@ def test_bad_objects_name_the_field(yaml, message):
 
 
 def test_a_sustained_push_is_tracked_by_the_decoupled_estimate():
-    """push_free_target.yaml: the impedance keeps the end effector on the free target for about
-    a second; past the onset (0.3 s) and before the release (the last 0.1 s), the decoupled
-    centroid-joints estimate at the touching point tracks the solver's force within 5 % RMS
-    (what is left is the first-order lag, tau dF/dt, of a 50/s observer on a force that
-    decays at some 20 N/s)."""
+    """push_free_target.yaml: the impedance keeps the end effector on the free 100 kg target for
+    about a second; past the onset (0.3 s) and before the release (the last 0.1 s), the
+    decoupled centroid-joints estimate at the touching point tracks the solver's force within
+    5 % RMS (what is left is the first-order lag, tau dF/dt, of a 100/s observer on a force
+    that decays over the push: 3.3 %)."""
     from diagrams.build import simulate
     from diagrams.views.analysis import true_wrench_about
     from diagrams.views.outputs import solver_contact_events
