@@ -24,9 +24,10 @@ estimates:
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.name)
 def test_shipped_scenarios_load(path):
     s = load_scenario(path)
-    # Every shipped scenario observes something: estimates of its contacts, or a detector
-    # watching for contacts that should not be there (the long contact-free run).
-    assert s.observers and ((s.contacts and s.estimates) or (not s.contacts and s.detector))
+    # Every shipped scenario observes something: estimates of its contacts (prescribed, or the
+    # contact solver's with its objects), or a detector watching for contacts (the long
+    # contact-free run, the solver's impact).
+    assert s.observers and (((s.contacts or s.objects) and s.estimates) or (not s.contacts and s.detector))
 
 
 def test_defaults_and_valid_string():
