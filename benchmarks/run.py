@@ -63,7 +63,7 @@ def real_time_factors(repeats: int) -> tuple[dict, float]:
     """The real-time factors, and what one Python block computing nothing costs per sample (us)."""
     from diagrams.build import build_diagram, make_simulator
     from diagrams.config.loading import load_scenario
-    from diagrams.config.scenario import SENSOR_PRESETS
+    from diagrams.systems.sensors import SENSOR_PRESETS
 
     full = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
     variants = {
