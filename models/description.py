@@ -205,14 +205,21 @@ def model_text(path: Path, description: RobotDescription, package_map) -> tuple[
     kind = "sdf" if path.suffix.lower() == ".sdf" else "urdf"
     directory = path.parent
     welded = set(description.weld_joints)
+    for link in root.iter("link"):  # a URDF mesh names its file in an attribute, an SDF one in <uri>
+        for role in ("collision", "visual"):
+            for element in link.findall(role):
+                for mesh in element.iter("mesh"):
+                    node = mesh if kind == "urdf" else mesh.find("uri")
+                    if node is None:
+                        continue
+                    uri = node.get("filename", "") if kind == "urdf" else (node.text or "").strip()
+                    file = resolve_uri(uri, package_map, directory, f"link {link.get('name')!r}")
+                    absolute = _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file)
+                    if kind == "urdf":
+                        node.set("filename", absolute)
+                    else:
+                        node.text = absolute
     if kind == "urdf":
-        for link in root.iter("link"):
-            for role in ("collision", "visual"):
-                for element in link.findall(role):
-                    for mesh in element.iter("mesh"):
-                        where = f"link {link.get('name')!r}"
-                        file = resolve_uri(mesh.get("filename", ""), package_map, directory, where)
-                        mesh.set("filename", _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file))
         for joint in root.iter("joint"):
             if joint.get("type") == "floating":  # Drake drops it, leaving a second free body
                 if joint.get("name") not in welded:
@@ -227,16 +234,6 @@ def model_text(path: Path, description: RobotDescription, package_map) -> tuple[
                 for element in joint.findall(tag):
                     joint.remove(element)
     else:
-        for link in root.iter("link"):
-            for role in ("collision", "visual"):
-                for element in link.findall(role):
-                    for mesh in element.iter("mesh"):
-                        uri = mesh.find("uri")
-                        if uri is None:
-                            continue
-                        where = f"link {link.get('name')!r}"
-                        file = resolve_uri((uri.text or "").strip(), package_map, directory, where)
-                        uri.text = _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file)
         for joint in root.iter("joint"):
             if joint.get("name") in welded:
                 for axis in joint.findall("axis"):
@@ -267,7 +264,7 @@ def effort_limits_in_text(text: str, kind: str) -> dict:
     return out
 
 
-def mimic_joints(text: str, kind: str) -> dict:
+def mimic_joints(text: str) -> dict:
     """``{joint: the joint it mimics}`` of a model text."""
     root = ET.fromstring(text)
     out = {}
@@ -301,7 +298,7 @@ def add_robot_from_file(plant, description: RobotDescription):
             raise ModelError(f"robot.weld_joints: no joint {name!r} in {description.label}; joints: "
                              + ", ".join(plant.get_joint(j).name() for j in plant.GetJointIndices(instance)))
     if plant.num_constraints():  # before welding: Drake removes no joint from a plant with constraints
-        mimics = mimic_joints(text, kind)
+        mimics = mimic_joints(text)
         named = ", ".join(f"{j} mimics {m}" for j, m in mimics.items()) or "a constraint of the model"
         raise ModelError(f"robot.weld_joints: {named}; a coupler constraint closes a kinematic loop, which the "
                          "observers do not support: list those joints under robot.weld_joints")
@@ -330,7 +327,7 @@ def _remove_world_welds(plant, instance, notes) -> None:
 
 
 def _locked_pose(joint):
-    """``X_FM`` of a revolute or prismatic joint at its default position."""
+    """``X_FM`` of a revolute or prismatic joint at its default position (welds are skipped)."""
     from pydrake.common.eigen_geometry import AngleAxis
     from pydrake.math import RigidTransform, RotationMatrix
 
@@ -339,8 +336,6 @@ def _locked_pose(joint):
         return RigidTransform(RotationMatrix(AngleAxis(q, joint.revolute_axis())), np.zeros(3))
     if joint.type_name() == "prismatic":
         return RigidTransform(np.asarray(joint.translation_axis()) * q)
-    if joint.type_name() == "weld":
-        return joint.X_FM()
     raise ModelError(f"robot.weld_joints: joint {joint.name()!r} is a {joint.type_name()} joint; only "
                      "revolute, prismatic and (already) fixed joints can be welded")
 

@@ -24,6 +24,7 @@ from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
     Box,
+    CalcVolume,
     Capsule,
     Cylinder,
     ProximityProperties,
@@ -34,8 +35,8 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import ContactModel, ContactResults, CoulombFriction
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.tree import RotationalInertia, SpatialInertia, UnitInertia
-from pydrake.systems.framework import LeafSystem
+from pydrake.multibody.tree import CalcSpatialInertia, RotationalInertia, SpatialInertia
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 OBJECT_SHAPES = ("box", "sphere", "cylinder", "capsule")
 SHAPE_SIZES = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # box edges; radius; radius and length
@@ -50,32 +51,9 @@ def shape_of(config):
         config.shape]()
 
 
-def unit_inertia_of(config) -> UnitInertia:
-    """The unit inertia of the solid shape about its centre, in its frame (axis z for cylinders)."""
-    size = config.size
-    if config.shape == "box":
-        return UnitInertia.SolidBox(*size)
-    if config.shape == "sphere":
-        return UnitInertia.SolidSphere(size[0])
-    if config.shape == "cylinder":
-        return UnitInertia.SolidCylinder(size[0], size[1], [0.0, 0.0, 1.0])
-    return UnitInertia.SolidCapsule(size[0], size[1], [0.0, 0.0, 1.0])
-
-
-def volume_of(config) -> float:
-    size = config.size
-    if config.shape == "box":
-        return float(np.prod(size))
-    if config.shape == "sphere":
-        return 4.0 / 3.0 * np.pi * size[0] ** 3
-    if config.shape == "cylinder":
-        return np.pi * size[0] ** 2 * size[1]
-    return np.pi * size[0] ** 2 * size[1] + 4.0 / 3.0 * np.pi * size[0] ** 3
-
-
 def object_mass(config) -> float:
-    """``mass``, or ``density`` times the shape's volume."""
-    return config.density * volume_of(config) if config.density is not None else config.mass
+    """``mass``, or ``density`` times the shape's volume (Drake's ``CalcVolume``)."""
+    return config.density * CalcVolume(shape_of(config)) if config.density is not None else config.mass
 
 
 def contact_properties(material, model: str) -> ProximityProperties:
@@ -97,13 +75,13 @@ def add_objects(plant, objects, contact_solver) -> None:
     for config in objects:
         instance = plant.AddModelInstance(config.name)
         mass = object_mass(config)
+        shape = shape_of(config)
         if config.inertia_diagonal:
             M = SpatialInertia.MakeFromCentralInertia(mass, np.zeros(3), RotationalInertia(*config.inertia_diagonal))
-        else:
-            M = SpatialInertia(mass, np.zeros(3), unit_inertia_of(config))
+        else:  # the solid shape's, about its centre (Drake's CalcSpatialInertia at the mass's density)
+            M = CalcSpatialInertia(shape, mass / CalcVolume(shape))
         body = plant.AddRigidBody(config.name, instance, M)
         material = config.contact if config.contact is not None else contact_solver.objects
-        shape = shape_of(config)
         plant.RegisterCollisionGeometry(body, RigidTransform(), shape, f"{config.name}_collision",
                                         contact_properties(material, contact_solver.model))
         plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{config.name}_visual",
@@ -165,6 +143,13 @@ class SolverContactTruth(LeafSystem):
                                for g in inspector.GetAllGeometryIds(Role.kProximity)}
         self.contact_results_port = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
+        # The robot's contacts, found once per change of the contact results for all outputs
+        self._contacts = self.DeclareCacheEntry(
+            "contacts_on_robot", ValueProducer(
+                allocate=lambda: AbstractValue.Make([]),
+                calc=lambda context, value: value.set_value(
+                    self.forces_on_robot(self.contact_results_port.Eval(context)))),
+            prerequisites_of_calc={self.input_port_ticket(self.contact_results_port.get_index())})
         self.wrench_on_robot_port = self.DeclareVectorOutputPort(
             "wrench_on_robot", 6, lambda c, o: o.SetFromVector(self._contact(c)[:6]))
         self.contact_point_port = self.DeclareVectorOutputPort(
@@ -199,7 +184,7 @@ class SolverContactTruth(LeafSystem):
     def _calc_body_wrenches(self, context, output) -> None:
         out = np.zeros((len(self.body_indices), 9))
         weight = np.zeros(len(self.body_indices))
-        contacts = self.forces_on_robot(self.contact_results_port.Eval(context))
+        contacts = self._contacts.Eval(context)
         for body, force, point in contacts:
             k = self._row[body]
             out[k, 0:3] += force
@@ -213,7 +198,7 @@ class SolverContactTruth(LeafSystem):
         output.SetFromVector(out.ravel())
 
     def _contact(self, context) -> np.ndarray:
-        contacts = self.forces_on_robot(self.contact_results_port.Eval(context))
+        contacts = self._contacts.Eval(context)
         out = np.zeros(10)
         out[6:9], out[9] = np.nan, -1.0
         if contacts:
