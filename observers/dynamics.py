@@ -49,6 +49,7 @@ from pydrake.multibody.tree import Body, JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles, robot_handles
+from observers import kernels
 from observers.scratch import declare_scratch
 
 
@@ -486,6 +487,13 @@ class _TreeStructure:
 
 def _mass_matrix_derivatives(S: np.ndarray, Ic: np.ndarray, tree: _TreeStructure) -> np.ndarray:
     """``dM/dq`` (n, 6+n, 6+n) in paper order from axes and composite inertias (see above)."""
+    if kernels.compiled():
+        return kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, tree.mask_ancestors, tree.mask_subtree)
+    return _mass_matrix_derivatives_numpy(S, Ic, tree)
+
+
+def _mass_matrix_derivatives_numpy(S: np.ndarray, Ic: np.ndarray, tree: _TreeStructure) -> np.ndarray:
+    """The numpy twin of ``kernels.mass_matrix_derivatives`` (the reference)."""
     Phi = np.concatenate([tree.phi_base, S.T], axis=1)  # 6 x (6+n)
     X = motion_cross(S)
     H = Ic @ X
@@ -558,8 +566,19 @@ def centroidal_terms(M: np.ndarray, dM: np.ndarray | None = None) -> CentroidalT
 
     Uses the inertia-model forms of the paper (eqs. 10, 11, 16, 54), and
     their exact derivatives by the product rule and
-    ``d(A^-1) = -A^-1 dA A^-1``.
+    ``d(A^-1) = -A^-1 dA A^-1``. With derivatives, computed by the
+    compiled ``kernels.centroidal_terms_arrays`` (``kernels.BACKEND``).
     """
+    if dM is not None and kernels.compiled():
+        m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star = kernels.centroidal_terms_arrays(
+            np.ascontiguousarray(M), np.ascontiguousarray(dM))
+        return CentroidalTerms(m=m, p_bc=p_bc, I_c=I_c, I_c_inv=I_c_inv, J_v=J_v, J_w=J_w, M_star=M_star,
+                               dI_c_inv=dI_c_inv, dJ_w=dJ_w, dM_star=dM_star)
+    return centroidal_terms_numpy(M, dM)
+
+
+def centroidal_terms_numpy(M: np.ndarray, dM: np.ndarray | None = None) -> CentroidalTerms:
+    """``centroidal_terms`` in numpy (the reference of ``kernels.centroidal_terms_arrays``)."""
     M_tr, M_r = M[0:3, 3:6], M[3:6, 3:6]
     M_tm, M_rm, M_m = M[0:3, 6:], M[3:6, 6:], M[6:, 6:]
     m = M[0, 0]
@@ -594,6 +613,21 @@ def centroidal_terms(M: np.ndarray, dM: np.ndarray | None = None) -> CentroidalT
 COORDINATES = ("base_joints", "centroid_joints")
 
 
+def centroid_contact_map(terms: CentroidalTerms, A: np.ndarray) -> np.ndarray:
+    """``W A``: a base-joints contact map ``A`` ((6+n) x k) in centroid-joints coordinates (eq. 22).
+
+    ``W`` is ``terms.force_map()``; computed by ``kernels.centroid_contact_map`` (``kernels.BACKEND``).
+    """
+    if kernels.compiled():
+        return kernels.centroid_contact_map(np.ascontiguousarray(A), terms.p_bc, terms.J_v, terms.J_w)
+    return centroid_contact_map_numpy(terms, A)
+
+
+def centroid_contact_map_numpy(terms: CentroidalTerms, A: np.ndarray) -> np.ndarray:
+    """``centroid_contact_map`` in numpy (the reference of the kernel)."""
+    return terms.force_map() @ A
+
+
 def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
                 p_BoP_B: np.ndarray, coordinates: str, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
     """(6+n) x 6 map from a wrench at P (in B) to an observer's residual target.
@@ -614,8 +648,8 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
         if coordinates == "base_joints":
             A = dynamics.point_jacobian(q, body, point, ws).T
         else:
-            A = dynamics.centroidal(q, workspace=ws).force_map() @ contact_map(
-                dynamics, q, body, point, "base_joints", ws)
+            A = centroid_contact_map(dynamics.centroidal(q, workspace=ws),
+                                     contact_map(dynamics, q, body, point, "base_joints", ws))
         A.flags.writeable = False
         memo[key] = A
     return memo[key]

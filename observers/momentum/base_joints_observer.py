@@ -3,10 +3,26 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import ValueProducer
 
+from observers import kernels
 from observers.momentum.momentum_observer import MomentumObserver
+
+
+def base_joints_momentum(M: np.ndarray, dM: np.ndarray, nu: np.ndarray, c: np.ndarray,
+                         applied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(p, beta) = (M nu, applied + Mdot nu - c)``, ``Mdot nu = sum_k qdot_k (dM/dq_k) nu``.
+
+    ``c`` is the bias of eq. 2, so ``Mdot nu - c = C^T nu`` (conventions.md).
+    Computed by ``kernels.base_joints_momentum`` (``kernels.BACKEND``).
+    """
+    if kernels.compiled():
+        return kernels.base_joints_momentum(M, dM, nu, c, applied)
+    return base_joints_momentum_numpy(M, dM, nu, c, applied)
+
+
+def base_joints_momentum_numpy(M, dM, nu, c, applied):
+    """``base_joints_momentum`` in numpy (the reference of the kernel)."""
+    return M @ nu, applied + nu[6:] @ (dM @ nu) - c
 
 
 class BaseJointsObserver(MomentumObserver):
@@ -26,33 +42,11 @@ class BaseJointsObserver(MomentumObserver):
                  dynamics=None, dynamics_period: float = 0.0):
         super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("base_joints_observer")
-        size = 6 + self.n
-        self._terms_cache = self.DeclareCacheEntry(
-            "mass_matrix_and_transposed_coriolis",
-            ValueProducer(allocate=lambda: AbstractValue.Make((np.zeros((size, size)), np.zeros(size))),
-                          calc=self._calc_terms),
-            prerequisites_of_calc={self._matrix_q.ticket} | {
-                self.input_port_ticket(port.get_index()) for port in (
-                    self.joint_velocities_port, self.base_angular_velocity_port, self.base_linear_velocity_port)})
 
-    def _nu(self, context) -> tuple[np.ndarray, np.ndarray]:
-        q, qdot, w = self._inputs(context)
-        v = self.base_linear_velocity_port.Eval(context)
-        return q, np.concatenate([v, w, qdot])
-
-    def _calc_terms(self, context, value) -> None:
-        _, nu = self._nu(context)
+    def _momentum_and_rate(self, context, qdot, w_b, v_b, tau, f_b, m_b):
         q = self.matrix_q(context)
         workspace = self._workspace.Eval(context)
         M, dM = self.dynamics.mass_matrix_and_derivatives(q, workspace)
-        # Mdot nu = sum_k qdot_k (dM/dq_k) nu
-        CT_nu = nu[6:] @ (dM @ nu) - self.dynamics.bias(q, nu, workspace)
-        value.set_value((M, CT_nu))
-
-    def _momentum_and_rate(self, context):
-        _, nu = self._nu(context)
-        M, CT_nu = self._terms_cache.Eval(context)
-        applied = np.concatenate([self.base_force_port.Eval(context),
-                                  self.base_moment_port.Eval(context),
-                                  self.joint_torques_port.Eval(context)])
-        return M @ nu, applied + CT_nu
+        nu = np.concatenate([v_b, w_b, qdot])
+        return base_joints_momentum(M, dM, nu, self.dynamics.bias(q, nu, workspace),
+                                    np.concatenate([f_b, m_b, tau]))

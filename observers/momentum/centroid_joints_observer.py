@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import ValueProducer
 
+from observers import kernels
 from observers.dynamics import CentroidalTerms, cross
 from observers.momentum.momentum_observer import MomentumObserver
 
@@ -33,6 +32,31 @@ def centroid_joint_rates(terms: CentroidalTerms, qdot: np.ndarray, w_b: np.ndarr
     return h, h_rate, terms.M_star @ qdot, joint_rate
 
 
+def centroid_joints_momentum(terms: CentroidalTerms, v_b, w_b, qdot, f_b, m_b, tau):
+    """The centroid-joints momentum ``p = [m v_c; h_c^r; M* qdot]`` and its rate ``beta`` (eqs. 19-20).
+
+    Without the external forces; the actuation transformed by ``W``
+    (``CentroidalTerms.transform_forces``, eqs. 13-14). Only the force row
+    reads ``v_b``. Computed by ``kernels.centroid_joints_momentum``
+    (``kernels.BACKEND``).
+    """
+    if kernels.compiled():
+        return kernels.centroid_joints_momentum(
+            terms.m, terms.p_bc, terms.I_c, terms.J_v, terms.J_w, terms.M_star, terms.dI_c_inv, terms.dJ_w,
+            terms.dM_star, v_b, w_b, qdot, f_b, m_b, tau)
+    return centroid_joints_momentum_numpy(terms, v_b, w_b, qdot, f_b, m_b, tau)
+
+
+def centroid_joints_momentum_numpy(terms: CentroidalTerms, v_b, w_b, qdot, f_b, m_b, tau):
+    """``centroid_joints_momentum`` in numpy (the reference of the kernel)."""
+    f_c, m_c, tau_bar = terms.transform_forces(f_b, m_b, tau)
+    h, h_rate, hj, hj_rate = centroid_joint_rates(terms, qdot, w_b, m_c, tau_bar)
+    # Force row (eqs. 19a/20a): the only place the base linear velocity enters.
+    v_c = v_b + cross(w_b, terms.p_bc) + terms.J_v @ qdot
+    return (np.concatenate([terms.m * v_c, h, hj]),
+            np.concatenate([f_c - terms.m * cross(w_b, v_c), h_rate, hj_rate]))
+
+
 class CentroidJointsObserver(MomentumObserver):
     """Residuals ``[f_ext,c; m_ext,c; tau_bar_ext]`` of eq. 20.
 
@@ -53,25 +77,9 @@ class CentroidJointsObserver(MomentumObserver):
                  dynamics=None, dynamics_period: float = 0.0):
         super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("centroid_joints_observer")
-        self._terms_cache = self.DeclareCacheEntry(
-            "centroidal_terms",
-            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_terms),
-            prerequisites_of_calc={self._matrix_q.ticket})
 
-    def _calc_terms(self, context, value) -> None:
-        # Kept in the block's workspace (its Context) for the last latched configuration.
-        value.set_value(self.dynamics.centroidal(self.matrix_q(context), derivatives=True,
-                                                 workspace=self._workspace.Eval(context)))
-
-    def _momentum_and_rate(self, context):
-        _, qdot, w = self._inputs(context)
-        terms: CentroidalTerms = self._terms_cache.Eval(context)
-        f_c, m_c, tau_bar = terms.transform_forces(
-            self.base_force_port.Eval(context), self.base_moment_port.Eval(context),
-            self.joint_torques_port.Eval(context))
-        h, h_rate, hj, hj_rate = centroid_joint_rates(terms, qdot, w, m_c, tau_bar)
-        # Force row (eqs. 19a/20a): the only place the base linear velocity enters.
-        v_c = self.base_linear_velocity_port.Eval(context) + cross(w, terms.p_bc) + terms.J_v @ qdot
-        p = np.concatenate([terms.m * v_c, h, hj])
-        beta = np.concatenate([f_c - terms.m * cross(w, v_c), h_rate, hj_rate])
-        return p, beta
+    def _momentum_and_rate(self, context, qdot, w_b, v_b, tau, f_b, m_b):
+        # Kept in the workspace (its Context) with the latched configuration.
+        terms = self.dynamics.centroidal(self.matrix_q(context), derivatives=True,
+                                         workspace=self._workspace.Eval(context))
+        return centroid_joints_momentum(terms, v_b, w_b, qdot, f_b, m_b, tau)

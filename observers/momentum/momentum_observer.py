@@ -88,7 +88,8 @@ class MomentumObserver(LeafSystem):
       while an input is not finite)
     - ``momentum_rate`` (6+n): its rate without external forces, ``beta``
 
-    Subclasses implement ``_momentum_and_rate(context) -> (p, beta)`` and
+    Subclasses implement ``_momentum_and_rate(context, qdot, w_b, v_b, tau, f_b, m_b) -> (p, beta)``
+    (the finite inputs after the joint angles, in port order) and
     evaluate their configuration-dependent matrices at ``matrix_q(context)``:
     the measured joint angles or, with ``dynamics_period`` longer than
     ``sample_period`` (a multiple of it), the angles latched every
@@ -135,6 +136,8 @@ class MomentumObserver(LeafSystem):
         self._input_ports = [self.joint_positions_port, self.joint_velocities_port, self.base_angular_velocity_port,
                              self.base_linear_velocity_port, self.joint_torques_port, self.base_force_port,
                              self.base_moment_port]
+        self._all_healthy = np.ones(len(self._input_ports), bool)
+        self._all_healthy.flags.writeable = False
         self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, self.sample_period)
         self._x_index = self.DeclareContinuousState(6 + n)
         # (p, beta, health): health has one flag per input port, p and beta are None when
@@ -178,7 +181,9 @@ class MomentumObserver(LeafSystem):
             prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
 
     # -- subclass hook ---------------------------------------------------------
-    def _momentum_and_rate(self, context) -> tuple[np.ndarray, np.ndarray]:
+    def _momentum_and_rate(self, context, qdot, w_b, v_b, tau, f_b, m_b) -> tuple[np.ndarray, np.ndarray]:
+        """``(p, beta)`` from the finite inputs after ``joint_positions`` (in the port order), with
+        the matrices at ``matrix_q(context)``."""
         raise NotImplementedError
 
     # -- common inputs --------------------------------------------------------
@@ -192,19 +197,16 @@ class MomentumObserver(LeafSystem):
         if self._latch_check is not None:
             self._latch_check.latched(context)
 
-    def _inputs(self, context):
-        return (self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context),
-                self.base_angular_velocity_port.Eval(context))
-
     def _calc_momentum_and_rate(self, context, value) -> None:
         inputs = [port.Eval(context) for port in self._input_ports]
         if finite(np.concatenate(inputs)):
-            health = np.ones(len(inputs), bool)
+            health = self._all_healthy
         else:
             health = np.array([finite(u) for u in inputs])
             value.set_value((None, None, health))
             return
-        p, beta = self._momentum_and_rate(context)
+        # The joint angles of the matrices are matrix_q (maybe latched), not inputs[0].
+        p, beta = self._momentum_and_rate(context, *inputs[1:])
         if not finite(p, beta):
             raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
                                f"t={context.get_time()}")

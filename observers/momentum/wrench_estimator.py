@@ -25,6 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import Body
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from observers import kernels
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 from observers.health import LastGoodValue, finite
 from observers.quaternions import rotation_matrix
@@ -51,6 +52,20 @@ def rank_and_condition(A: np.ndarray, max_condition: float) -> tuple[int, float]
         return 0, np.inf
     rank = int(np.sum(s > s[0] / max_condition))
     return rank, float(s[0] / s[-1]) if s[-1] > s[0] * ROUND_OFF else np.inf
+
+
+def pseudo_inverse_numpy(A: np.ndarray, rcond: float) -> tuple[np.ndarray, float]:
+    """Moore-Penrose pseudo-inverse of ``A`` and its condition number, by LAPACK's SVD.
+
+    Directions with singular values at or below ``s_max rcond`` get no
+    weight, and the condition number is then ``inf``. The reference of
+    ``kernels.pseudo_inverse``.
+    """
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    keep = s > s[0] * rcond
+    if keep.all():
+        return (Vt.T / s) @ U.T, s[0] / s[-1]
+    return (Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf
 
 
 class WrenchEstimator(LeafSystem):
@@ -159,13 +174,9 @@ class WrenchEstimator(LeafSystem):
     def _solve(self, q, workspace):
         A = estimate_map(self.dynamics, q, self.body, self.point, self.coordinates, self.residuals,
                          self._columns.stop == 3, workspace)
-        U, s, Vt = np.linalg.svd(A, full_matrices=False)
-        # Moore-Penrose: directions with singular values below the
-        # round-off level get no weight (and the condition number says so).
-        keep = s > s[0] * self._rcond
-        if keep.all():
-            return (Vt.T / s) @ U.T, s[0] / s[-1]
-        return (Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf
+        if kernels.compiled():
+            return kernels.pseudo_inverse(np.ascontiguousarray(A), self._rcond)
+        return pseudo_inverse_numpy(A, self._rcond)
 
     def _wrenches(self, context):
         """``[f; m]`` in B, in W and in the frame (if any), or None if an input is not finite."""

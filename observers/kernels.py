@@ -1,0 +1,454 @@
+"""Compiled kernels for the observers' and estimators' per-sample arithmetic.
+
+Once per sensor sample the observers compute the closed-form ``dM/dq``
+(``observers.dynamics``), the centroidal terms with their derivatives
+(eqs. 10-18, 54) and the centroid-joints momentum rates (eqs. 19-20), and
+every wrench estimator solves a least-squares problem (eqs. 3, 24-25). The
+arrays are 3 x 3 to (6+n) x (6+n): numpy spends more time per call (1-4 us)
+than on the arithmetic, so these kernels do the same arithmetic in compiled
+loops (numba, ``cache=True``: compiled once per machine, then loaded from
+``__pycache__``).
+
+Each kernel has a numpy twin, the reference implementation, next to its
+caller (``_mass_matrix_derivatives_numpy``, ``centroidal_terms_numpy``,
+``base_joints_momentum_numpy``, ``centroid_joints_momentum_numpy``,
+``pseudo_inverse_numpy``, ``centroid_contact_map_numpy``); they agree to
+round-off (``tests/test_kernels.py`` holds them to 1e-12). ``BACKEND`` picks
+the implementation the callers use: ``"numba"`` (default) or ``"numpy"``,
+also set by the environment variable ``ORBITAL_CONTACT_KERNELS`` before the
+first import.
+
+Loops rather than ``@``: numba's matrix products and ``np.linalg`` need
+SciPy's BLAS/LAPACK, and at these sizes plain loops are as fast. The
+least-squares solve uses a one-sided Jacobi SVD (Hestenes), which is
+accurate to round-off in every singular value, the small ones included.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numba
+import numpy as np
+
+BACKENDS = ("numba", "numpy")
+BACKEND = os.environ.get("ORBITAL_CONTACT_KERNELS", "numba")
+if BACKEND not in BACKENDS:
+    raise ValueError(f"ORBITAL_CONTACT_KERNELS must be one of {BACKENDS}, got {BACKEND!r}")
+
+
+def compiled() -> bool:
+    """True when the callers use the compiled kernels."""
+    return BACKEND == "numba"
+
+
+jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+# No calls between kernels: numba links and re-optimizes a callee into every
+# caller, which costs more compile time than the loops written out.
+
+
+@jit
+def _cross_into(out, a, b):
+    """``out = a x b`` for 3-vectors (the one helper: small enough to inline cheaply)."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@jit
+def mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree):
+    """``dM/dq`` (n, 6+n, 6+n) from joint axes ``S`` (n, 6) and subtree inertias ``Ic`` (n, 6, 6).
+
+    The formula of ``FreeFloatingDynamics.mass_matrix_and_derivatives``;
+    twin of ``observers.dynamics._mass_matrix_derivatives_numpy``. With
+    ``X = S_k x = [[w^, 0], [v^, w^]]``: ``X [a; b] = [w x a; v x a + w x b]``
+    and ``X^T [a; b] = [-w x a - v x b; -w x b]``.
+    """
+    n = S.shape[0]
+    size = 6 + n
+    Phi = np.empty((6, size))
+    for i in range(6):
+        for j in range(6):
+            Phi[i, j] = phi_base[i, j]
+        for j in range(n):
+            Phi[i, 6 + j] = S[j, i]
+    P = np.zeros((n, 6))  # S_j^T Ic_j
+    for j in range(n):
+        for b in range(6):
+            acc = 0.0
+            for a in range(6):
+                acc += S[j, a] * Ic[j, a, b]
+            P[j, b] = acc
+    dM = np.zeros((n, size, size))
+    XPhi = np.empty((6, size))
+    GPhi = np.empty((6, size))
+    y = np.empty(6)
+    for k in range(n):
+        w0, w1, w2, v0, v1, v2 = S[k, 0], S[k, 1], S[k, 2], S[k, 3], S[k, 4], S[k, 5]
+        for c in range(size):
+            a0, a1, a2, b0, b1, b2 = Phi[0, c], Phi[1, c], Phi[2, c], Phi[3, c], Phi[4, c], Phi[5, c]
+            XPhi[0, c] = w1 * a2 - w2 * a1
+            XPhi[1, c] = w2 * a0 - w0 * a2
+            XPhi[2, c] = w0 * a1 - w1 * a0
+            XPhi[3, c] = v1 * a2 - v2 * a1 + w1 * b2 - w2 * b1
+            XPhi[4, c] = v2 * a0 - v0 * a2 + w2 * b0 - w0 * b2
+            XPhi[5, c] = v0 * a1 - v1 * a0 + w0 * b1 - w1 * b0
+            # G Phi = Ic (X Phi) + X^T (Ic Phi)
+            for i in range(6):
+                acc_z = 0.0
+                acc_y = 0.0
+                for r in range(6):
+                    acc_z += Ic[k, i, r] * XPhi[r, c]
+                    acc_y += Ic[k, i, r] * Phi[r, c]
+                GPhi[i, c] = acc_z
+                y[i] = acc_y
+            GPhi[0, c] -= w1 * y[2] - w2 * y[1] + v1 * y[5] - v2 * y[4]
+            GPhi[1, c] -= w2 * y[0] - w0 * y[2] + v2 * y[3] - v0 * y[5]
+            GPhi[2, c] -= w0 * y[1] - w1 * y[0] + v0 * y[4] - v1 * y[3]
+            GPhi[3, c] -= w1 * y[5] - w2 * y[4]
+            GPhi[4, c] -= w2 * y[3] - w0 * y[5]
+            GPhi[5, c] -= w0 * y[4] - w1 * y[3]
+        for a in range(size):
+            for b in range(size):
+                if mask_ancestors[k, a, b] != 0.0:
+                    acc = 0.0
+                    for i in range(6):
+                        acc += Phi[i, a] * GPhi[i, b]
+                    dM[k, a, b] = -acc
+        for j in range(n):
+            for c in range(size):
+                if mask_subtree[k, j, c] != 0.0:
+                    acc = 0.0
+                    for b in range(6):
+                        acc += P[j, b] * XPhi[b, c]
+                    dM[k, 6 + j, c] -= acc
+                    dM[k, c, 6 + j] -= acc
+    return dM
+
+
+@jit
+def centroidal_terms_arrays(M, dM):
+    """The fields of ``CentroidalTerms`` with derivatives, from ``M`` and ``dM/dq``.
+
+    Returns ``(m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w,
+    dM_star)``; twin of ``observers.dynamics.centroidal_terms_numpy``, whose
+    steps these loops follow (blocks of ``M``: ``M_tr = M[0:3, 3:6]``,
+    ``M_r = M[3:6, 3:6]``, ``M_tm = M[0:3, 6:]``, ``M_rm = M[3:6, 6:]``,
+    ``M_m = M[6:, 6:]``).
+    """
+    size = M.shape[0]
+    n = size - 6
+    m = M[0, 0]
+    p_bc = np.empty(3)
+    p_bc[0] = 0.5 * (M[1, 5] - M[2, 4]) / m
+    p_bc[1] = 0.5 * (M[2, 3] - M[0, 5]) / m
+    p_bc[2] = 0.5 * (M[0, 4] - M[1, 3]) / m
+    I_c = np.empty((3, 3))  # M_r - M_tr^T M_tr / m
+    N = np.empty((3, n))  # M_rm - M_tr^T M_tm / m
+    J_v = np.empty((3, n))
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for r in range(3):
+                acc += M[r, 3 + i] * M[r, 3 + j]
+            I_c[i, j] = M[3 + i, 3 + j] - acc / m
+        for j in range(n):
+            acc = 0.0
+            for r in range(3):
+                acc += M[r, 3 + i] * M[r, 6 + j]
+            N[i, j] = M[3 + i, 6 + j] - acc / m
+            J_v[i, j] = M[i, 6 + j] / m
+    # I_c^-1 by the adjugate
+    c00 = I_c[1, 1] * I_c[2, 2] - I_c[1, 2] * I_c[2, 1]
+    c01 = I_c[1, 2] * I_c[2, 0] - I_c[1, 0] * I_c[2, 2]
+    c02 = I_c[1, 0] * I_c[2, 1] - I_c[1, 1] * I_c[2, 0]
+    det = I_c[0, 0] * c00 + I_c[0, 1] * c01 + I_c[0, 2] * c02
+    I_c_inv = np.empty((3, 3))
+    I_c_inv[0, 0] = c00 / det
+    I_c_inv[1, 0] = c01 / det
+    I_c_inv[2, 0] = c02 / det
+    I_c_inv[0, 1] = (I_c[0, 2] * I_c[2, 1] - I_c[0, 1] * I_c[2, 2]) / det
+    I_c_inv[1, 1] = (I_c[0, 0] * I_c[2, 2] - I_c[0, 2] * I_c[2, 0]) / det
+    I_c_inv[2, 1] = (I_c[0, 1] * I_c[2, 0] - I_c[0, 0] * I_c[2, 1]) / det
+    I_c_inv[0, 2] = (I_c[0, 1] * I_c[1, 2] - I_c[0, 2] * I_c[1, 1]) / det
+    I_c_inv[1, 2] = (I_c[0, 2] * I_c[1, 0] - I_c[0, 0] * I_c[1, 2]) / det
+    I_c_inv[2, 2] = (I_c[0, 0] * I_c[1, 1] - I_c[0, 1] * I_c[1, 0]) / det
+    J_w = np.zeros((3, n))  # I_c^-1 N
+    for i in range(3):
+        for j in range(n):
+            for r in range(3):
+                J_w[i, j] += I_c_inv[i, r] * N[r, j]
+    M_star = np.empty((n, n))  # M_m - m J_v^T J_v - N^T J_w
+    for i in range(n):
+        for j in range(n):
+            acc_v = 0.0
+            acc_w = 0.0
+            for r in range(3):
+                acc_v += J_v[r, i] * J_v[r, j]
+                acc_w += N[r, i] * J_w[r, j]
+            M_star[i, j] = M[6 + i, 6 + j] - m * acc_v - acc_w
+    dI_c_inv = np.empty((n, 3, 3))
+    dJ_w = np.empty((n, 3, n))
+    dM_star = np.empty((n, n, n))
+    A = np.empty((3, 3))
+    dI_c = np.empty((3, 3))
+    T = np.empty((3, 3))
+    dN = np.empty((3, n))
+    B = np.empty((n, n))
+    dI_J = np.empty((3, n))
+    for k in range(n):
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc += dM[k, r, 3 + i] * M[r, 3 + j]
+                A[i, j] = acc  # dM_tr^T M_tr
+        for i in range(3):
+            for j in range(3):
+                dI_c[i, j] = dM[k, 3 + i, 3 + j] - (A[i, j] + A[j, i]) / m
+        for i in range(3):  # T = I_c^-1 dI_c
+            for j in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc += I_c_inv[i, r] * dI_c[r, j]
+                T[i, j] = acc
+        for i in range(3):  # d(I_c^-1) = -I_c^-1 dI_c I_c^-1
+            for j in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc += T[i, r] * I_c_inv[r, j]
+                dI_c_inv[k, i, j] = -acc
+        for i in range(3):  # dN = dM_rm - (dM_tr^T M_tm + M_tr^T dM_tm) / m
+            for j in range(n):
+                acc = 0.0
+                for r in range(3):
+                    acc += dM[k, r, 3 + i] * M[r, 6 + j] + M[r, 3 + i] * dM[k, r, 6 + j]
+                dN[i, j] = dM[k, 3 + i, 6 + j] - acc / m
+        for i in range(3):  # dJ_w = dI_c^-1 N + I_c^-1 dN;  dI_J = dI_c J_w
+            for j in range(n):
+                acc = 0.0
+                acc_i = 0.0
+                for r in range(3):
+                    acc += dI_c_inv[k, i, r] * N[r, j] + I_c_inv[i, r] * dN[r, j]
+                    acc_i += dI_c[i, r] * J_w[r, j]
+                dJ_w[k, i, j] = acc
+                dI_J[i, j] = acc_i
+        for i in range(n):  # B = dM_tm^T J_v + dN^T J_w
+            for j in range(n):
+                acc = 0.0
+                for r in range(3):
+                    acc += dM[k, r, 6 + i] * J_v[r, j] + dN[r, i] * J_w[r, j]
+                B[i, j] = acc
+        for i in range(n):  # dM* = dM_m - (B + B^T) + J_w^T dI_c J_w
+            for j in range(n):
+                acc = 0.0
+                for r in range(3):
+                    acc += J_w[r, i] * dI_J[r, j]
+                dM_star[k, i, j] = dM[k, 6 + i, 6 + j] - (B[i, j] + B[j, i]) + acc
+    return m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star
+
+
+@jit
+def centroid_joints_momentum(m, p_bc, I_c, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star,
+                             v_b, w_b, qdot, f_b, m_b, tau):
+    """The centroid-joints momentum ``p`` and its rate ``beta`` (6+n each), eqs. 19-20.
+
+    ``p = [m v_c; h_c^r; M* qdot]`` and ``beta = [f_c - m w_b x v_c;
+    m_c - w_b x h_c^r; d(M* qdot)/dt]`` without external forces, with the
+    actuation transformed by ``W`` (eqs. 13-14). Twin of
+    ``CentroidJointsObserver._momentum_and_rate_numpy``.
+    """
+    n = qdot.shape[0]
+    p = np.zeros(6 + n)
+    beta = np.zeros(6 + n)
+    # m_c = m_b - p_bc x f_b; tau_bar = tau - J_v^T f_b - J_w^T m_c
+    m_c = np.empty(3)
+    _cross_into(m_c, p_bc, f_b)
+    for i in range(3):
+        m_c[i] = m_b[i] - m_c[i]
+    # v_c = v_b + w_b x p_bc + J_v qdot; h = I_c (w_b + J_w qdot)
+    v_c = np.empty(3)
+    _cross_into(v_c, w_b, p_bc)
+    u = np.empty(3)
+    for i in range(3):
+        acc_v = v_b[i] + v_c[i]
+        acc_u = w_b[i]
+        for j in range(n):
+            acc_v += J_v[i, j] * qdot[j]
+            acc_u += J_w[i, j] * qdot[j]
+        v_c[i] = acc_v
+        u[i] = acc_u
+    h = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            h[i] += I_c[i, j] * u[j]
+    wxv = np.empty(3)
+    _cross_into(wxv, w_b, v_c)
+    wxh = np.empty(3)
+    _cross_into(wxh, w_b, h)
+    for i in range(3):
+        p[i] = m * v_c[i]
+        p[3 + i] = h[i]
+        beta[i] = f_b[i] - m * wxv[i]
+        beta[3 + i] = m_c[i] - wxh[i]
+    for k in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += M_star[k, j] * qdot[j]
+        p[6 + k] = acc
+        tau_bar = tau[k]
+        for i in range(3):
+            tau_bar -= J_v[i, k] * f_b[i] + J_w[i, k] * m_c[i]
+        # Rows of eq. 18: qdot^T dM*_k qdot, h^T dI_c^-1_k h, h^T dJ_w_k qdot, (J_w_dot^T h)_k
+        Mq = 0.0
+        for i in range(n):
+            row = 0.0
+            for j in range(n):
+                row += dM_star[k, i, j] * qdot[j]
+            Mq += row * qdot[i]
+        Iq = 0.0
+        Jq = 0.0
+        Jdot_h = 0.0
+        JT_wxh = 0.0
+        for i in range(3):
+            row = 0.0
+            for j in range(3):
+                row += dI_c_inv[k, i, j] * h[j]
+            Iq += row * h[i]
+            row = 0.0
+            for j in range(n):
+                row += dJ_w[k, i, j] * qdot[j]
+            Jq += row * h[i]
+            row = 0.0
+            for j in range(n):
+                row += qdot[j] * dJ_w[j, i, k]
+            Jdot_h += row * h[i]
+            JT_wxh += J_w[i, k] * wxh[i]
+        beta[6 + k] = tau_bar + 0.5 * Mq - (Jdot_h - JT_wxh + 0.5 * Iq - Jq)
+    return p, beta
+
+
+@jit
+def base_joints_momentum(M, dM, nu, c, applied):
+    """The base-joints momentum ``p = M nu`` and rate ``beta = applied + Mdot nu - c`` (eq. 5).
+
+    ``Mdot nu = sum_k qdot_k (dM/dq_k) nu`` with ``qdot = nu[6:]``; ``c``
+    the bias of eq. 2. Twin of ``BaseJointsObserver._momentum_and_rate_numpy``.
+    """
+    size = M.shape[0]
+    n = size - 6
+    p = np.zeros(size)
+    beta = np.empty(size)
+    for a in range(size):
+        acc = 0.0
+        for b in range(size):
+            acc += M[a, b] * nu[b]
+        p[a] = acc
+        beta[a] = applied[a] - c[a]
+    for k in range(n):
+        qd = nu[6 + k]
+        if qd != 0.0:
+            for a in range(size):
+                acc = 0.0
+                for b in range(size):
+                    acc += dM[k, a, b] * nu[b]
+                beta[a] += qd * acc
+    return p, beta
+
+
+@jit
+def pseudo_inverse(A, rcond):
+    """Moore-Penrose pseudo-inverse of ``A`` (m x p, m >= p) and its condition number.
+
+    One-sided Jacobi SVD: column pairs of ``U = A V`` are rotated until
+    orthogonal, then ``s_k = |U_k|``. Directions with ``s_k <= s_max rcond``
+    get no weight and the condition number is then ``inf`` (as
+    ``observers.momentum.wrench_estimator.pseudo_inverse_numpy``).
+    """
+    m, p = A.shape
+    U = A.copy()
+    V = np.zeros((p, p))
+    for i in range(p):
+        V[i, i] = 1.0
+    for _ in range(60):
+        rotated = False
+        for i in range(p - 1):
+            for j in range(i + 1, p):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for r in range(m):
+                    alpha += U[r, i] * U[r, i]
+                    beta += U[r, j] * U[r, j]
+                    gamma += U[r, i] * U[r, j]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for r in range(m):
+                    ui, uj = U[r, i], U[r, j]
+                    U[r, i] = c * ui - s * uj
+                    U[r, j] = s * ui + c * uj
+                for r in range(p):
+                    vi, vj = V[r, i], V[r, j]
+                    V[r, i] = c * vi - s * vj
+                    V[r, j] = s * vi + c * vj
+        if not rotated:
+            break
+    sigma = np.empty(p)
+    s_max = 0.0
+    for k in range(p):
+        acc = 0.0
+        for r in range(m):
+            acc += U[r, k] * U[r, k]
+        sigma[k] = math.sqrt(acc)
+        s_max = max(s_max, sigma[k])
+    pinv = np.zeros((p, m))
+    if not s_max > 0.0:
+        return pinv, math.inf
+    s_min = s_max
+    every = True
+    for k in range(p):
+        if sigma[k] > s_max * rcond:
+            s_min = min(s_min, sigma[k])
+            # V_k s_k^-1 u_k^T with u_k = U_k / s_k
+            scale = 1.0 / (sigma[k] * sigma[k])
+            for a in range(p):
+                vk = V[a, k] * scale
+                for r in range(m):
+                    pinv[a, r] += vk * U[r, k]
+        else:
+            every = False
+    return pinv, (s_max / s_min if every else math.inf)
+
+
+@jit
+def centroid_contact_map(A, p_bc, J_v, J_w):
+    """``W A`` for a base-joints contact map ``A`` ((6+n) x k), ``W`` of ``CentroidalTerms.force_map``.
+
+    ``[f; m - p_bc x f; tau - J_v^T f - J_w^T (m - p_bc x f)]`` column by column.
+    """
+    size, cols = A.shape
+    n = size - 6
+    out = np.empty((size, cols))
+    f = np.empty(3)
+    mc = np.empty(3)
+    for c in range(cols):
+        for i in range(3):
+            f[i] = A[i, c]
+        _cross_into(mc, p_bc, f)
+        for i in range(3):
+            mc[i] = A[3 + i, c] - mc[i]
+            out[i, c] = f[i]
+            out[3 + i, c] = mc[i]
+        for k in range(n):
+            acc = A[6 + k, c]
+            for i in range(3):
+                acc -= J_v[i, k] * f[i] + J_w[i, k] * mc[i]
+            out[6 + k, c] = acc
+    return out

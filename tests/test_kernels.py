@@ -1,0 +1,136 @@
+"""The compiled kernels (``observers.kernels``) against their numpy twins, and a run of each backend.
+
+Every kernel must give its twin's numbers to 1e-12 of their largest
+magnitude, on the paper robot, a branched tree (``test_dynamics``) and a
+generated 14-joint chain, at random configurations and velocities; the
+pseudo-inverse also on rank-deficient and badly scaled matrices. The
+diagram test runs the smoke scenario with each backend.
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from observers import FreeFloatingDynamics, kernels
+from observers.dynamics import (_mass_matrix_derivatives_numpy, centroid_contact_map,
+                                centroid_contact_map_numpy, centroidal_terms, centroidal_terms_numpy)
+from observers.momentum.base_joints_observer import base_joints_momentum, base_joints_momentum_numpy
+from observers.momentum.centroid_joints_observer import (centroid_joints_momentum,
+                                                         centroid_joints_momentum_numpy)
+from observers.momentum.wrench_estimator import ROUND_OFF, pseudo_inverse_numpy
+
+from test_dynamics import BRANCHED_URDF
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def close(actual, expected, rtol=1e-12):
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * max(np.abs(expected).max(), 1e-300))
+
+
+@pytest.fixture(scope="module", params=["paper_robot", "branched", "chain14"])
+def dynamics(request):
+    from diagrams.systems.robot import make_orbital_plant, orbital_plant_from_urdf
+
+    if request.param == "paper_robot":
+        return FreeFloatingDynamics(*make_orbital_plant("paper_robot"))
+    if request.param == "branched":
+        return FreeFloatingDynamics(*orbital_plant_from_urdf(BRANCHED_URDF))
+    from models.chain import BaseSpec, LinkSpec, chain_urdf
+
+    n = 14  # axes z, y, x, ... with lateral offsets, as the benchmark's chains
+    links = [LinkSpec(0.3, 4.0 - 3.0 * k / n, (0.03, 0.03, 0.01), "zyx"[k % 3], 0.04) for k in range(n)]
+    offsets = [(0.02 * ((k % 2) * 2 - 1), 0.01, 0.0) for k in range(n - 1)]
+    urdf = chain_urdf("chain14", BaseSpec(300.0, (200.0, 150.0, 180.0), (1.0, 1.0, 1.0)), links,
+                      (0.0, 0.0, 0.5), offsets)
+    return FreeFloatingDynamics(*orbital_plant_from_urdf(urdf, "chain14"))
+
+
+@pytest.fixture
+def compiled(monkeypatch):
+    monkeypatch.setattr(kernels, "BACKEND", "numba")
+
+
+def test_the_backend_is_compiled_by_default():
+    assert kernels.BACKEND == "numba" and kernels.compiled()
+
+
+def test_kernels_match_their_numpy_twins(dynamics, compiled, rng):
+    n = dynamics.n
+    tip = dynamics.robot.links[-1]
+    for _ in range(4):
+        q = rng.uniform(-np.pi, np.pi, n)
+        workspace = dynamics.new_workspace()
+        M = dynamics.mass_matrix(q, workspace)
+        S, Ic = dynamics._tree.axes_and_composite_inertias(dynamics.plant, dynamics.set_q(q, workspace))
+        tree = dynamics._tree
+        dM_numpy = _mass_matrix_derivatives_numpy(S, Ic, tree)
+        close(kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, tree.mask_ancestors, tree.mask_subtree),
+              dM_numpy)
+
+        terms, reference = centroidal_terms(M, dM_numpy), centroidal_terms_numpy(M, dM_numpy)
+        for field in dataclasses.fields(reference):
+            close(np.asarray(getattr(terms, field.name)), np.asarray(getattr(reference, field.name)))
+
+        nu = rng.normal(0, 0.2, 6 + n)
+        c = dynamics.bias(q, nu, workspace)
+        applied = rng.normal(0, 5, 6 + n)
+        for a, b in zip(base_joints_momentum(M, dM_numpy, nu, c, applied),
+                        base_joints_momentum_numpy(M, dM_numpy, nu, c, applied)):
+            close(a, b)
+        v_b, w_b, qdot = nu[:3], nu[3:6], nu[6:]
+        f_b, m_b, tau = applied[:3], applied[3:6], applied[6:]
+        for a, b in zip(centroid_joints_momentum(reference, v_b, w_b, qdot, f_b, m_b, tau),
+                        centroid_joints_momentum_numpy(reference, v_b, w_b, qdot, f_b, m_b, tau)):
+            close(a, b)
+
+        A = dynamics.point_jacobian(q, tip, rng.normal(0, 0.05, 3), workspace).T
+        close(centroid_contact_map(reference, A), centroid_contact_map_numpy(reference, A))
+        for rows, columns in ((slice(0, None), slice(0, 6)), (slice(3, None), slice(0, 6)),
+                              (slice(3, None), slice(0, 3))):
+            part = np.ascontiguousarray(A[rows, columns])
+            pinv, condition = kernels.pseudo_inverse(part, ROUND_OFF)
+            pinv_numpy, condition_numpy = pseudo_inverse_numpy(part, ROUND_OFF)
+            close(pinv, pinv_numpy)
+            assert condition == pytest.approx(condition_numpy, rel=1e-12)
+
+
+@pytest.mark.parametrize("case", ["zero column", "repeated column", "scaled 1e8", "zero"])
+def test_pseudo_inverse_of_degenerate_matrices(case, rng):
+    A = rng.normal(size=(10, 6))
+    if case == "zero column":
+        A[:, 2] = 0.0
+    elif case == "repeated column":
+        A[:, 4] = A[:, 1]
+    elif case == "scaled 1e8":
+        A[:, 0] *= 1e8
+    else:
+        A[:] = 0.0
+    pinv, condition = kernels.pseudo_inverse(A, ROUND_OFF)
+    pinv_numpy, condition_numpy = pseudo_inverse_numpy(A, ROUND_OFF)
+    if case == "zero":
+        assert not pinv.any() and condition == np.inf
+        return
+    # Round-off decides a repeated column's zero singular value: compare the weighted directions only.
+    np.testing.assert_allclose(A @ pinv @ A, A, rtol=0, atol=1e-10 * np.abs(A).max())
+    close(pinv, pinv_numpy, rtol=1e-10)
+    assert (condition == np.inf) == (condition_numpy == np.inf)
+    if case == "scaled 1e8":
+        assert condition == pytest.approx(condition_numpy, rel=1e-9)
+
+
+def test_a_run_gives_the_same_numbers_with_either_backend(monkeypatch):
+    from diagrams.build import simulate
+    from diagrams.config.loading import load_scenario
+
+    scenario = load_scenario(ROOT / "diagrams" / "scenarios" / "smoke.yaml")
+    runs = {}
+    for backend in kernels.BACKENDS:
+        monkeypatch.setattr(kernels, "BACKEND", backend)
+        runs[backend] = simulate(scenario)
+    for name in ("base_joints_residuals", "centroid_joints_residuals", "bj_all", "cj_decoupled",
+                 "bj_all_condition_number", "cj_decoupled_condition_number"):
+        close(runs["numba"][name], runs["numpy"][name])
+    assert np.abs(runs["numpy"]["bj_all"]).max() > 1.0  # the contact was seen
