@@ -123,6 +123,21 @@ class NullBlock(LeafSystem):
         discrete_state.get_mutable_vector().SetFromVector(
             np.concatenate([port.Eval(context) for port in self.inputs]))
 
+    @staticmethod
+    def make(input_sizes, period: float, continuous_size: int = 0, flags: int = 0) -> "NullBlock":
+        """A ``NullBlock``, or a ``ContinuousNullBlock`` when it has a continuous state.
+
+        Only a block with continuous state overrides ``DoCalcTimeDerivatives``:
+        pydrake calls a Python override at every integrator stage even when
+        the block has no continuous state, which our blocks without one do not pay.
+        """
+        kind = ContinuousNullBlock if continuous_size else NullBlock
+        return kind(input_sizes, period, continuous_size, flags)
+
+
+class ContinuousNullBlock(NullBlock):
+    """A ``NullBlock`` with a continuous state of zero derivative (as an observer's momentum estimate)."""
+
     def DoCalcTimeDerivatives(self, context, derivatives):
         derivatives.get_mutable_vector().SetFromVector(self._zero)
 
@@ -161,7 +176,7 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
                     command.get_input_port())
     builder.Connect(command.get_output_port(), plant.get_actuation_input_port())
     state = plant.get_state_output_port()
-    blocks = [builder.AddSystem(NullBlock([state.size()], period,
+    blocks = [builder.AddSystem(NullBlock.make([state.size()], period,
                                           state.size() if k < structure["continuous_blocks"] else 0))
               for k in range(structure["python_blocks"])]
     for block in blocks:
@@ -315,10 +330,10 @@ class NullHarness(ObserverHarness):
                  "base_linear_velocity": 3, "joint_torques": n, "base_force": 3, "base_moment": 3,
                  "base_attitude": 4}
         builder = DiagramBuilder()
-        observers = [builder.AddSystem(NullBlock([sizes[name] for name in self.INPUTS], period, 6 + n))
+        observers = [builder.AddSystem(NullBlock.make([sizes[name] for name in self.INPUTS], period, 6 + n))
                      for _ in range(2)]
         size = observers[0].get_output_port().size()
-        estimators = [builder.AddSystem(NullBlock([n, 4, size], period, flags=1)) for _ in range(4)]
+        estimators = [builder.AddSystem(NullBlock.make([n, 4, size], period, flags=1)) for _ in range(4)]
         self.ports = {name: builder.ExportInput(observers[0].inputs[k], name) for k, name in enumerate(self.INPUTS)}
         self.ports["base_attitude"] = builder.ExportInput(estimators[0].inputs[1], "base_attitude")
         for k, name in enumerate(self.INPUTS):

@@ -49,7 +49,7 @@ from pydrake.multibody.tree import Body, JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles, robot_handles
-from observers import kernels
+import observers.kernels as kernels
 from observers.scratch import declare_scratch
 
 
@@ -87,6 +87,8 @@ class DynamicsWorkspace:
         self.dynamics = dynamics
         self.context = dynamics.new_plant_context()
         self._memos = {}  # configuration bytes -> results, oldest first
+        self._last = (None, None)  # (key, results) of the latest memo call
+        self.context_q = None  # configuration bytes of the joint angles set in context
         self.context_ad = None  # of dynamics.plant_ad, made on first use
 
     def __deepcopy__(self, memo):
@@ -97,12 +99,16 @@ class DynamicsWorkspace:
     def memo(self, q: np.ndarray) -> dict:
         """The results kept for configuration ``q`` (the oldest configuration is dropped)."""
         key = np.asarray(q, dtype=float).tobytes()
+        last_key, results = self._last
+        if key == last_key:  # most calls of a sample ask for the same configuration
+            return results
         memos = self._memos
         results = memos.get(key)
         if results is None:
             if len(memos) >= self.KEPT_CONFIGURATIONS:
                 del memos[next(iter(memos))]
             results = memos[key] = {}
+        self._last = (key, results)
         return results
 
     def kept(self, q: np.ndarray, key, compute):
@@ -277,11 +283,14 @@ class FreeFloatingDynamics:
     # -- configuration -----------------------------------------------------
     def set_q(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None):
         """Set ``workspace``'s plant context to joint angles ``q``, base at the identity pose; returns it."""
-        context = self.workspace(workspace).context
-        positions = self._q0.copy()
-        positions[self.q_index] = q
-        self.plant.SetPositions(context, positions)
-        return context
+        ws = self.workspace(workspace)
+        key = np.asarray(q, dtype=float).tobytes()
+        if key != ws.context_q:  # setting positions again would invalidate Drake's kinematics cache
+            positions = self._q0.copy()
+            positions[self.q_index] = q
+            self.plant.SetPositions(ws.context, positions)
+            ws.context_q = key
+        return ws.context
 
     def set_q_nu(self, q: np.ndarray, nu: np.ndarray, workspace: DynamicsWorkspace | None = None):
         """``set_q`` and the paper velocities ``nu``; returns the plant context."""
@@ -347,7 +356,7 @@ class FreeFloatingDynamics:
         memo = ws.memo(q)
         if "dM" not in memo:
             self.mass_matrix(q, ws)
-            context = self.set_q(q, ws)  # other queries may have moved the context since M was kept
+            context = self.set_q(q, ws)
             S, Ic = self._tree.axes_and_composite_inertias(self.plant, context)
             dM = _mass_matrix_derivatives(S, Ic, self._tree)
             dM.flags.writeable = False

@@ -452,3 +452,45 @@ def centroid_contact_map(A, p_bc, J_v, J_w):
                 acc -= J_v[i, k] * f[i] + J_w[i, k] * mc[i]
             out[6 + k, c] = acc
     return out
+
+
+@jit
+def wrench_estimate(solver, r, row0, quat):
+    """``[f; m]`` in B and in W from a least-squares solver and residuals, or ``ok = False``.
+
+    ``solver`` (6 or 3 x rows) times ``r[row0:]`` is the wrench in B (a pure
+    force when it has 3 rows: ``m = 0``); ``quat`` (``[w, x, y, z]`` of
+    ``R_WB``, normalized here) rotates it to W. ``ok`` is False when ``r`` or
+    ``quat`` is not finite or ``quat`` is zero. Twin of
+    ``WrenchEstimator._wrenches_numpy``.
+    """
+    out = np.zeros(12)
+    total = 0.0
+    for i in range(r.shape[0]):
+        total += r[i] * r[i]
+    norm2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
+    if not (math.isfinite(total) and math.isfinite(norm2) and norm2 > 0.0):
+        for i in range(r.shape[0]):  # a large finite residual may overflow the sum of squares
+            if not math.isfinite(r[i]):
+                return out, False
+        for i in range(4):
+            if not math.isfinite(quat[i]):
+                return out, False
+        if not norm2 > 0.0:
+            return out, False
+    for a in range(solver.shape[0]):
+        acc = 0.0
+        for i in range(solver.shape[1]):
+            acc += solver[a, i] * r[row0 + i]
+        out[a] = acc
+    s = 1.0 / math.sqrt(norm2)
+    w, x, y, z = quat[0] * s, quat[1] * s, quat[2] * s, quat[3] * s
+    R00, R01, R02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    R10, R11, R12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    R20, R21, R22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    for o in (0, 3):
+        a, b, c = out[o], out[o + 1], out[o + 2]
+        out[6 + o] = R00 * a + R01 * b + R02 * c
+        out[7 + o] = R10 * a + R11 * b + R12 * c
+        out[8 + o] = R20 * a + R21 * b + R22 * c
+    return out, True

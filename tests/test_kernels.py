@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from observers import FreeFloatingDynamics, kernels
+import observers.kernels as kernels
+from observers import FreeFloatingDynamics
 from observers.dynamics import (_mass_matrix_derivatives_numpy, centroid_contact_map,
                                 centroid_contact_map_numpy, centroidal_terms, centroidal_terms_numpy)
 from observers.momentum.base_joints_observer import base_joints_momentum, base_joints_momentum_numpy
@@ -134,3 +135,30 @@ def test_a_run_gives_the_same_numbers_with_either_backend(monkeypatch):
                  "bj_all_condition_number", "cj_decoupled_condition_number"):
         close(runs["numba"][name], runs["numpy"][name])
     assert np.abs(runs["numpy"]["bj_all"]).max() > 1.0  # the contact was seen
+
+
+@pytest.mark.parametrize("residuals, force_only", [("all", False), ("decoupled", False), ("decoupled", True)])
+def test_wrench_estimate_matches_its_numpy_twin(residuals, force_only, rng):
+    from diagrams.systems.robot import make_orbital_plant
+    from observers import WrenchEstimator
+
+    plant, robot = make_orbital_plant("paper_robot")
+    estimator = WrenchEstimator(plant, robot.links[-1], np.zeros(3), residuals=residuals, force_only=force_only,
+                                robot=robot)
+    solver = rng.normal(size=(3 if force_only else 6, 10 if residuals == "decoupled" else 13))
+    for _ in range(5):
+        r, quat = rng.normal(0, 3, 13), rng.normal(size=4)
+        wrench, ok = kernels.wrench_estimate(solver, r, estimator._rows.start, quat)
+        reference, ok_reference = estimator._wrenches_numpy(solver, r, quat)
+        assert ok and ok_reference
+        close(wrench, reference)
+    for bad in (0, 5, 12):  # a non-finite residual anywhere, used rows or not
+        r = rng.normal(0, 3, 13)
+        r[bad] = np.nan
+        assert not kernels.wrench_estimate(solver, r, estimator._rows.start, quat)[1]
+        assert not estimator._wrenches_numpy(solver, r, quat)[1]
+    r = np.full(13, 1e300)  # finite, but its sum of squares overflows
+    assert kernels.wrench_estimate(solver, r, estimator._rows.start, quat)[1]
+    for quat in (np.zeros(4), np.array([1.0, np.inf, 0, 0])):
+        assert not kernels.wrench_estimate(solver, rng.normal(size=13), estimator._rows.start, quat)[1]
+        assert not estimator._wrenches_numpy(solver, rng.normal(size=13), quat)[1]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from observers import kernels
+import observers.kernels as kernels
 from observers.momentum.momentum_observer import MomentumObserver
 
 

@@ -227,12 +227,6 @@ class MomentumObserver(LeafSystem):
         return self.sample_period == 0 or self._xd(context)[-1] == 0.0
 
     # -- Drake callbacks -----------------------------------------------------------
-    def _momentum_estimate(self, context) -> np.ndarray:
-        """``x`` (continuous inputs) or its value latched at the last sample."""
-        if self.sample_period > 0:
-            return self._xd(context)[:6 + self.n]
-        return context.get_continuous_state_vector().CopyToVector()
-
     def _initialize_momentum(self, context, state) -> None:
         p, _, health = self._momentum_cache.Eval(context)
         if p is None:
@@ -270,11 +264,14 @@ class MomentumObserver(LeafSystem):
         discrete_state.get_mutable_vector(self._xk_index).SetFromVector(xd)
 
     def _calc_residuals(self, context, output: BasicVector) -> None:
-        if self._integrating(context):
-            p = self._momentum_cache.Eval(context)[0]
-            output.SetFromVector(self._K * (p - self._momentum_estimate(context)))
-        elif self.sample_period > 0:
-            output.SetFromVector(self._xd(context)[6 + self.n:2 * (6 + self.n)])
+        # As _integrating, reading the cache and the state once.
+        p = self._momentum_cache.Eval(context)[0]
+        if self.sample_period > 0:
+            m = 6 + self.n
+            xd = context.get_discrete_state(self._xk_index).get_value()
+            output.SetFromVector(self._K * (p - xd[:m]) if p is not None and xd[-1] == 0.0 else xd[m:2 * m])
+        elif p is not None:
+            output.SetFromVector(self._K * (p - context.get_continuous_state_vector().CopyToVector()))
         else:  # continuous inputs keep no residual to hold
             output.SetFromVector(np.zeros(6 + self.n))
 

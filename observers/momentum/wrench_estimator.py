@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import Body
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from observers import kernels
+import observers.kernels as kernels
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
 from observers.health import LastGoodValue, finite
 from observers.quaternions import rotation_matrix
@@ -181,15 +181,18 @@ class WrenchEstimator(LeafSystem):
     def _wrenches(self, context):
         """``[f; m]`` in B, in W and in the frame (if any), or None if an input is not finite."""
         solver, _ = self._solver_cache.Eval(context)
+        if solver is None:
+            return None
         r = self.residuals_port.Eval(context)
         quat = self.base_attitude_port.Eval(context)
-        if solver is None or not finite(r, quat) or not quat @ quat > 0:
+        if kernels.compiled():
+            wrench, ok = kernels.wrench_estimate(solver, r, self._rows.start, quat)
+        else:
+            wrench, ok = self._wrenches_numpy(solver, r, quat)
+        if not ok:
             return None
-        wrench = np.zeros(12 if self._frame is None else 18)
-        wrench[self._columns] = solver @ r[self._rows]
-        R = rotation_matrix(quat)
-        wrench[6:9], wrench[9:12] = R @ wrench[0:3], R @ wrench[3:6]
         if self._frame is not None:
+            wrench = np.concatenate([wrench, np.zeros(6)])
             q = self.joint_positions_port.Eval(context)
             if not finite(q):
                 return None
@@ -199,6 +202,16 @@ class WrenchEstimator(LeafSystem):
                 @ self._frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
             wrench[12:15], wrench[15:18] = R_FB @ wrench[0:3], R_FB @ wrench[3:6]
         return wrench
+
+    def _wrenches_numpy(self, solver, r, quat):
+        """``([f; m] in B; in W], ok)``: the reference of ``kernels.wrench_estimate``."""
+        if not finite(r, quat) or not quat @ quat > 0:
+            return np.zeros(12), False
+        wrench = np.zeros(12)
+        wrench[self._columns] = solver @ r[self._rows]
+        R = rotation_matrix(quat)
+        wrench[6:9], wrench[9:12] = R @ wrench[0:3], R @ wrench[3:6]
+        return wrench, True
 
     def latch(self, context) -> None:
         self._matrix_q.latch(context)
