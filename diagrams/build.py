@@ -22,7 +22,7 @@ function:
   of the model when ``model_error`` changes the inertial data), and the
   contact detector and isolator if the scenario has them
   (``diagrams.systems.observer_stack``);
-- loggers (``LogVectorOutput``) for everything ``SimulationResult`` holds.
+- one stacked logger (a ``Multiplexer`` into a ``VectorLogSink``, ``add_logs``) for everything ``SimulationResult`` holds.
 
 ``simulate(scenario)`` runs it and returns the logged signals.
 """
@@ -36,7 +36,8 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import FirstOrderLowPassFilter, Integrator, LogVectorOutput, Saturation, ZeroOrderHold
+from pydrake.systems.primitives import (FirstOrderLowPassFilter, Integrator, LogVectorOutput, Multiplexer, Saturation,
+                                       ZeroOrderHold)
 
 from diagrams.config.data import to_data
 from diagrams.config.resolve import (
@@ -101,6 +102,36 @@ def latch_sample_holds(diagram: Diagram, root_context) -> None:
                 system.latch(context)
 
 
+class SignalLog:
+    """One signal of a stacked log (``OrbitalRobotDiagram.add_logs``), read as a ``VectorLogSink``.
+
+    ``FindLog(context)`` gives the sink's log restricted to the signal's
+    rows: ``sample_times()``, ``data()`` (size x samples), ``num_samples()``.
+    """
+
+    def __init__(self, sink, rows: slice):
+        self.sink, self.rows = sink, rows
+
+    def FindLog(self, context) -> "SignalLogData":
+        return SignalLogData(self.sink.FindLog(context), self.rows)
+
+
+class SignalLogData:
+    """The rows of one signal in a ``VectorLog`` (see ``SignalLog``)."""
+
+    def __init__(self, log, rows: slice):
+        self._log, self._rows = log, rows
+
+    def sample_times(self) -> np.ndarray:
+        return self._log.sample_times()
+
+    def data(self) -> np.ndarray:
+        return self._log.data()[self._rows]
+
+    def num_samples(self) -> int:
+        return self._log.num_samples()
+
+
 @dataclasses.dataclass
 class OrbitalRobotDiagram:
     """A built diagram and handles to the parts a user or test needs."""
@@ -113,7 +144,7 @@ class OrbitalRobotDiagram:
     contacts: list
     observers: dict
     estimators: dict
-    loggers: dict  # signal name -> VectorLogSink
+    loggers: dict  # signal name -> SignalLog (add_logs) or VectorLogSink (add_log)
     joint_command_port: object  # the joint torques applied to the plant
     diagram: Diagram | None = None  # set by build_diagram, or by the caller of add_scenario
     detector: object = None
@@ -125,13 +156,45 @@ class OrbitalRobotDiagram:
     solver_truth: SolverContactTruth | None = None  # with objects: the contact solver's forces on the robot
 
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
-        """Log ``port`` at the scenario's log period as signal ``name``."""
-        if name in self.loggers:
-            raise ScenarioError(f"the logged signal {name!r} would be written twice (an estimate or observer "
-                                f"name that another signal already uses); rename it")
+        """Log ``port`` at the scenario's log period as signal ``name`` (a ``VectorLogSink`` of its own)."""
+        self._check_new_log(name)
         logger = LogVectorOutput(port, builder, self.scenario.log_period)
         logger.set_name(f"log_{name}")
         self.loggers[name] = logger
+
+    def add_logs(self, builder: DiagramBuilder, signals: list) -> None:
+        """Log ``signals`` (``(name, port)`` pairs) at the scenario's log period, through one logger.
+
+        A Drake ``Multiplexer`` stacks the signals into one ``VectorLogSink``:
+        a sink per signal costs a publish event per signal and sample (190 us
+        per 5 ms sample for the 43 signals of ``paper_fig3_fig4.yaml``, 10% of
+        the run, measured). ``loggers[name]`` is a ``SignalLog``, read as a
+        sink is: ``FindLog(context).data()`` has the signal's rows.
+        """
+        for name, _ in signals:
+            self._check_new_log(name)
+        if len({name for name, _ in signals}) < len(signals):
+            names = [name for name, _ in signals]
+            raise ScenarioError(f"the logged signal {next(n for n in names if names.count(n) > 1)!r} would be "
+                                f"written twice (an estimate or observer name that another signal already "
+                                f"uses); rename it")
+        if not signals:
+            return
+        stack = builder.AddSystem(Multiplexer([port.size() for _, port in signals]))
+        stack.set_name(f"logged_signals_{len(self.loggers)}")
+        for k, (_, port) in enumerate(signals):
+            builder.Connect(port, stack.get_input_port(k))
+        sink = LogVectorOutput(stack.get_output_port(), builder, self.scenario.log_period)
+        sink.set_name(f"log_signals_{len(self.loggers)}")
+        row = 0
+        for name, port in signals:
+            self.loggers[name] = SignalLog(sink, slice(row, row + port.size()))
+            row += port.size()
+
+    def _check_new_log(self, name: str) -> None:
+        if name in self.loggers:
+            raise ScenarioError(f"the logged signal {name!r} would be written twice (an estimate or observer "
+                                f"name that another signal already uses); rename it")
 
     def set_initial_state(self, context) -> None:
         """Initial plant state from the scenario, then latch the sample holds."""
@@ -258,8 +321,10 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         contacts=source.contacts, observers={}, estimators={}, loggers={}, joint_command_port=joint_command,
         scene_graph=scene_graph, contact_source=source, observer_dynamics=model.dynamics)
 
+    logged = []  # (name, port): one stacked logger for all of them, at the end
+
     def log(name, port):
-        built.add_log(builder, name, port)
+        logged.append((name, port))
 
     log("true_wrench", source.true_wrench_port)
     if s.contacts:
@@ -312,6 +377,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     stack = [*observers.values(), *estimators.values()] + ([built.isolator] if built.isolator else [])
     if stack:
         connect_workspaces(builder, stack)
+    built.add_logs(builder, logged)
     return built
 
 
