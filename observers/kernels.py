@@ -331,30 +331,42 @@ def centroid_joints_momentum(m, p_bc, I_c, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_
 
 
 @jit
-def base_joints_momentum(M, dM, nu, c, applied):
-    """The base-joints momentum ``p = M nu`` and rate ``beta = applied + Mdot nu - c`` (eq. 5).
+def base_joints_momentum(M, dM, nu, applied):
+    """The base-joints momentum ``p = M nu`` and its rate ``beta = applied + C^T nu`` (eq. 5).
 
-    ``Mdot nu = sum_k qdot_k (dM/dq_k) nu`` with ``qdot = nu[6:]``; ``c``
-    the bias of eq. 2. Twin of ``BaseJointsObserver._momentum_and_rate_numpy``.
+    ``C^T nu`` in the form that needs no bias term: with ``p = [h_t; h_r;
+    h_j]`` (base momenta in B, about the base origin), the base rows are
+    Euler-Poincare's ``[-w_b x h_t; -w_b x h_r - v_b x h_t]`` (B turns and
+    moves with the base) and the joint rows Lagrange's
+    ``nu^T (dM/dq_k) nu / 2`` (``M`` depends on the joint angles only). It
+    equals ``Mdot nu - c``, the twin's form
+    (``base_joints_momentum_numpy``, with Drake's bias ``c``).
     """
     size = M.shape[0]
     n = size - 6
     p = np.zeros(size)
-    beta = np.empty(size)
     for a in range(size):
         acc = 0.0
         for b in range(size):
             acc += M[a, b] * nu[b]
         p[a] = acc
-        beta[a] = applied[a] - c[a]
+    beta = applied.copy()
+    v0, v1, v2, w0, w1, w2 = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    t0, t1, t2, r0, r1, r2 = p[0], p[1], p[2], p[3], p[4], p[5]
+    beta[0] -= w1 * t2 - w2 * t1
+    beta[1] -= w2 * t0 - w0 * t2
+    beta[2] -= w0 * t1 - w1 * t0
+    beta[3] -= w1 * r2 - w2 * r1 + v1 * t2 - v2 * t1
+    beta[4] -= w2 * r0 - w0 * r2 + v2 * t0 - v0 * t2
+    beta[5] -= w0 * r1 - w1 * r0 + v0 * t1 - v1 * t0
     for k in range(n):
-        qd = nu[6 + k]
-        if qd != 0.0:
-            for a in range(size):
-                acc = 0.0
-                for b in range(size):
-                    acc += dM[k, a, b] * nu[b]
-                beta[a] += qd * acc
+        acc = 0.0
+        for a in range(size):
+            row = 0.0
+            for b in range(size):
+                row += dM[k, a, b] * nu[b]
+            acc += nu[a] * row
+        beta[6 + k] += 0.5 * acc
     return p, beta
 
 

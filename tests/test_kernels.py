@@ -78,8 +78,9 @@ def test_kernels_match_their_numpy_twins(dynamics, compiled, rng):
         nu = rng.normal(0, 0.2, 6 + n)
         c = dynamics.bias(q, nu, workspace)
         applied = rng.normal(0, 5, 6 + n)
-        for a, b in zip(base_joints_momentum(M, dM_numpy, nu, c, applied),
-                        base_joints_momentum_numpy(M, dM_numpy, nu, c, applied)):
+        # Two forms of C^T nu: from M and dM/dq alone (kernel), and Mdot nu - c with Drake's bias
+        for a, b in zip(base_joints_momentum(M, dM_numpy, nu, applied, lambda: 1 / 0),
+                        base_joints_momentum_numpy(M, dM_numpy, nu, applied, c)):
             close(a, b)
         v_b, w_b, qdot = nu[:3], nu[3:6], nu[6:]
         f_b, m_b, tau = applied[:3], applied[3:6], applied[6:]

@@ -8,20 +8,23 @@ import observers.kernels as kernels
 from observers.momentum.momentum_observer import MomentumObserver
 
 
-def base_joints_momentum(M: np.ndarray, dM: np.ndarray, nu: np.ndarray, c: np.ndarray,
-                         applied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(p, beta) = (M nu, applied + Mdot nu - c)``, ``Mdot nu = sum_k qdot_k (dM/dq_k) nu``.
+def base_joints_momentum(M: np.ndarray, dM: np.ndarray, nu: np.ndarray, applied: np.ndarray,
+                         bias=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(p, beta) = (M nu, applied + C^T nu)``.
 
-    ``c`` is the bias of eq. 2, so ``Mdot nu - c = C^T nu`` (conventions.md).
-    Computed by ``kernels.base_joints_momentum`` (``kernels.BACKEND``).
+    Compiled (``kernels.base_joints_momentum``): ``C^T nu`` from ``M`` and
+    ``dM/dq`` alone (Euler-Poincare rows for the base, Lagrange rows for the
+    joints). numpy (``kernels.BACKEND``): ``C^T nu = Mdot nu - c``, with
+    ``bias()`` giving ``c``, the bias of eq. 2 (conventions.md). Both are
+    the same to round-off (``tests/test_kernels.py``).
     """
     if kernels.compiled():
-        return kernels.base_joints_momentum(M, dM, nu, c, applied)
-    return base_joints_momentum_numpy(M, dM, nu, c, applied)
+        return kernels.base_joints_momentum(M, dM, nu, applied)
+    return base_joints_momentum_numpy(M, dM, nu, applied, bias())
 
 
-def base_joints_momentum_numpy(M, dM, nu, c, applied):
-    """``base_joints_momentum`` in numpy (the reference of the kernel)."""
+def base_joints_momentum_numpy(M, dM, nu, applied, c):
+    """``(M nu, applied + Mdot nu - c)``, ``Mdot nu = sum_k qdot_k (dM/dq_k) nu``: the twin of the kernel."""
     return M @ nu, applied + nu[6:] @ (dM @ nu) - c
 
 
@@ -30,7 +33,7 @@ class BaseJointsObserver(MomentumObserver):
 
     Momentum ``p = M(q) nu`` with ``nu = [v_b; w_b; qdot]`` (eq. 4 and the
     joint momentum ``h_j``); rate ``beta = [f_b; m_b; tau] + C^T nu`` with
-    ``C^T nu = Mdot nu - c`` (conventions.md), so ``dr/dt = K (Q_ext - r)``
+    ``C^T nu = Mdot nu - c`` (conventions.md; ``base_joints_momentum``), so ``dr/dt = K (Q_ext - r)``
     (eq. 6) where ``Q_ext = [f_ext,b; m_ext,b; tau_ext]`` is the external
     generalized force of eq. 3: force in B, moment about the base origin in
     B, joint torques. Every residual depends on the base linear velocity.
@@ -48,5 +51,5 @@ class BaseJointsObserver(MomentumObserver):
         workspace = self._workspace.Eval(context)
         M, dM = self.dynamics.mass_matrix_and_derivatives(q, workspace)
         nu = np.concatenate([v_b, w_b, qdot])
-        return base_joints_momentum(M, dM, nu, self.dynamics.bias(q, nu, workspace),
-                                    np.concatenate([f_b, m_b, tau]))
+        return base_joints_momentum(M, dM, nu, np.concatenate([f_b, m_b, tau]),
+                                    lambda: self.dynamics.bias(q, nu, workspace))
