@@ -1,6 +1,7 @@
 """Which of our Python functions run how often per sensor sample, and what they cost.
 
     python benchmarks/callbacks.py [diagrams/scenarios/paper_fig3_fig4.yaml] [--duration 2.0] [--top 25]
+    python benchmarks/callbacks.py --census
 
 Simulates the scenario (the first 0.5 s are left out: start-up) under
 ``cProfile`` and prints, for every function defined in ``observers/`` or
@@ -11,19 +12,29 @@ integrator (RK3 evaluates 3 stages, error control one more); once per sample
 is a sampled update. Also prints the integrator's step count per sample.
 The profiler's own overhead inflates the times (about 2x here); the call
 counts are exact.
+
+``--census`` counts instead the calls that Drake makes into our Python per
+sample (callbacks: output ports, cache entries, events, derivatives; calls
+between our own functions are not counted), per block class and in all:
+every callback costs the pybind trampoline on top of its work.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import cProfile
+import collections
+import functools
 import pstats
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# pydrake functions through which Drake calls our Python (the simulator loop, Eval of a port or cache entry).
+DRAKE_ENTRY_POINTS = ("AdvanceTo", "Eval", "Calc")
 
 
-def profile(scenario_path: Path, duration: float, warmup: float = 0.5):
+def _profile(scenario_path: Path, duration: float, warmup: float):
     from diagrams.build import build_diagram, make_simulator
     from diagrams.config.loading import load_scenario
 
@@ -37,15 +48,55 @@ def profile(scenario_path: Path, duration: float, warmup: float = 0.5):
     simulator.AdvanceTo(warmup + duration)
     profiler.disable()
     samples = duration * scenario.sample_rate
-    steps = simulator.get_num_steps_taken() - steps_before
+    return pstats.Stats(profiler).stats, (simulator.get_num_steps_taken() - steps_before) / samples, samples
+
+
+def _ours(filename: str) -> Path | None:
+    path = Path(filename)
+    if ROOT in path.parents and path.parts[len(ROOT.parts)] in ("observers", "diagrams"):
+        return path
+    return None
+
+
+def profile(scenario_path: Path, duration: float, warmup: float = 0.5):
+    stats, steps, samples = _profile(scenario_path, duration, warmup)
     rows = []
-    for (filename, line, name), (_, calls, own, cumulative, _) in pstats.Stats(profiler).stats.items():
-        path = Path(filename)
-        if ROOT in path.parents and path.parts[len(ROOT.parts)] in ("observers", "diagrams"):
+    for (filename, line, name), (_, calls, own, cumulative, _) in stats.items():
+        path = _ours(filename)
+        if path is not None:
             rows.append((f"{path.relative_to(ROOT)}:{line} {name}", calls / samples, 1e6 * own / samples,
                          1e6 * cumulative / samples))
     rows.sort(key=lambda r: -r[3])
-    return rows, steps / samples, samples
+    return rows, steps, samples
+
+
+@functools.lru_cache(maxsize=None)
+def _classes(path: Path) -> list[tuple[int, int, str]]:
+    """(first line, last line, name) of the classes defined in ``path``."""
+    tree = ast.parse(path.read_text())
+    return [(node.lineno, node.end_lineno, node.name) for node in ast.walk(tree) if isinstance(node, ast.ClassDef)]
+
+
+def _owner(path: Path, line: int) -> str:
+    """The innermost class of ``path`` around ``line`` (the block whose method or lambda it is)."""
+    inside = [(first, name) for first, last, name in _classes(path) if first <= line <= last]
+    return max(inside)[1] if inside else f"{path.stem} (module function)"
+
+
+def census(scenario_path: Path, duration: float, warmup: float = 0.5) -> tuple[dict, float]:
+    """``({block class: {function: callbacks per sample}}, callbacks per sample in all)``."""
+    stats, _, samples = _profile(scenario_path, duration, warmup)
+    blocks = collections.defaultdict(dict)
+    for (filename, line, name), (_, _, _, _, callers) in stats.items():
+        path = _ours(filename)
+        if path is None:
+            continue
+        from_drake = sum(counts[1] for (caller_file, _, caller), counts in callers.items()
+                         if caller_file == "~" and any(entry in caller for entry in DRAKE_ENTRY_POINTS))
+        if from_drake:
+            blocks[_owner(path, line)][f"{name} (line {line})"] = from_drake / samples
+    total = sum(sum(functions.values()) for functions in blocks.values())
+    return dict(blocks), total
 
 
 def main() -> None:
@@ -54,7 +105,15 @@ def main() -> None:
                         type=Path)
     parser.add_argument("--duration", type=float, default=2.0, help="s simulated under the profiler")
     parser.add_argument("--top", type=int, default=25)
+    parser.add_argument("--census", action="store_true", help="count Drake's calls into our Python per block")
     args = parser.parse_args()
+    if args.census:
+        blocks, total = census(args.scenario, args.duration)
+        print(f"{args.scenario.name}: {total:.1f} callbacks from Drake into our Python per sample")
+        for block, functions in sorted(blocks.items(), key=lambda kv: -sum(kv[1].values())):
+            print(f"{sum(functions.values()):7.2f}  {block}: " + ", ".join(
+                f"{name} {count:.2f}" for name, count in sorted(functions.items(), key=lambda kv: -kv[1])))
+        return
     rows, steps, samples = profile(args.scenario, args.duration)
     print(f"{args.scenario.name}: {samples:.0f} samples, {steps:.2f} integrator steps per sample")
     print(f"{'function':<78} {'calls/sample':>12} {'own us':>8} {'cum us':>8}")

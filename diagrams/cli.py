@@ -1,4 +1,4 @@
-"""Command line: ``orbital-contact run | diagram | inspect | isolation-study | campaign | report``.
+"""Command line: ``orbital-contact run | diagram | inspect | isolation-study | campaign | report | compile-kernels``.
 
 Exit codes: 0 done, 1 a campaign finished but some of its cases raised
 (they are stored with their errors), 2 bad scenario, campaign or arguments
@@ -303,6 +303,41 @@ def _report(args) -> int:
     return 0
 
 
+def kernel_warm_up_scenario():
+    """A 50 ms run through every compiled kernel (``observers.kernels``) with the argument types of a real run.
+
+    Both observers and estimates from all and decoupled residuals in both
+    coordinates and a force-only one: what a first run of the shipped
+    scenarios compiles (``tests/test_kernels.py`` checks it on the comparison).
+    """
+    import dataclasses
+
+    from diagrams.config.scenario import EstimateConfig
+
+    smoke = load_scenario(Path(__file__).resolve().parent / "scenarios" / "smoke.yaml")
+    estimates = [EstimateConfig(name=f"{observer[0]}j_{residuals}", observer=observer, residuals=residuals)
+                 for observer in ("base_joints", "centroid_joints") for residuals in ("all", "decoupled")]
+    estimates.append(EstimateConfig(name="cj_force", observer="centroid_joints", force_only=True))
+    return dataclasses.replace(smoke, duration=0.05, contacts=[], estimates=estimates)
+
+
+def _compile_kernels(args) -> int:
+    import time
+
+    import observers.kernels as kernels
+    from diagrams.build import simulate
+
+    if not kernels.compiled():
+        print(f"kernels: ORBITAL_CONTACT_KERNELS={kernels.BACKEND}, nothing to compile")
+        return 0
+    start = time.perf_counter()
+    simulate(kernel_warm_up_scenario())
+    if not args.quiet:
+        print(f"kernels compiled and cached (numba, {time.perf_counter() - start:.1f} s; "
+              f"once per installation and change of observers/kernels.py)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="orbital-contact",
@@ -362,6 +397,10 @@ def main(argv: list[str] | None = None) -> int:
     report.add_argument("directory", help="the campaign's --out directory")
     report.add_argument("--quiet", action="store_true")
     report.set_defaults(handler=_report)
+    warm = commands.add_parser("compile-kernels", help="compile the observers' numba kernels into their cache "
+                                                      "(make does it; else the first run does, once)")
+    warm.add_argument("--quiet", action="store_true")
+    warm.set_defaults(handler=_compile_kernels)
     parser.add_argument("--debug", action="store_true", help="a failure prints its Python traceback")
     args = parser.parse_args(argv)
     try:

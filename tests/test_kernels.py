@@ -163,3 +163,32 @@ def test_wrench_estimate_matches_its_numpy_twin(residuals, force_only, rng):
     for quat in (np.zeros(4), np.array([1.0, np.inf, 0, 0])):
         assert not kernels.wrench_estimate(solver, rng.normal(size=13), estimator._rows.start, quat)[1]
         assert not estimator._wrenches_numpy(solver, rng.normal(size=13), quat)[1]
+
+
+def test_the_warm_up_compiles_what_a_run_uses():
+    """``orbital-contact compile-kernels`` (run by make) leaves nothing for a run to compile.
+
+    In a fresh process, so that no other test's calls count: the kernels' signatures
+    after the warm-up must be all that the comparison scenario's run needs.
+    """
+    import subprocess
+    import sys
+
+    script = """
+import observers.kernels as kernels
+from diagrams.build import build_diagram, make_simulator
+from diagrams.cli import main
+from diagrams.config.loading import load_scenario
+assert main(["compile-kernels", "--quiet"]) == 0
+dispatchers = {name: getattr(kernels, name) for name in dir(kernels)
+               if not name.startswith("_") and hasattr(getattr(kernels, name), "signatures")}
+before = {name: len(d.signatures) for name, d in dispatchers.items()}
+assert all(before.values()), before
+simulator = make_simulator(build_diagram(load_scenario("diagrams/scenarios/paper_fig3_fig4.yaml")))
+simulator.Initialize()
+simulator.AdvanceTo(2.6)  # into the contact
+after = {name: len(d.signatures) for name, d in dispatchers.items()}
+assert after == before, (before, after)
+"""
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
