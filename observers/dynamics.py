@@ -246,6 +246,7 @@ class FreeFloatingDynamics:
         self.inertias = dict(inertias or {})
         self._world = plant.world_frame()
         self._tree = _TreeStructure(plant, robot, self.v_index)
+        self._body_inertias = self._tree.body_inertias(self.new_plant_context())
         self._plant_ad = None  # AutoDiff copy (immutable once built), built on first use only
         self._ad_lock = threading.Lock()
         self._default = threading.local()  # the default workspace, one per thread
@@ -356,12 +357,23 @@ class FreeFloatingDynamics:
         memo = ws.memo(q)
         if "dM" not in memo:
             self.mass_matrix(q, ws)
-            context = self.set_q(q, ws)
-            S, Ic = self._tree.axes_and_composite_inertias(self.plant, context)
+            if kernels.compiled():
+                S, Ic, _ = self._axes_inertias_and_poses(q, ws)
+            else:
+                S, Ic = self._tree.axes_and_composite_inertias(self.plant, self.set_q(q, ws))
             dM = _mass_matrix_derivatives(S, Ic, self._tree)
             dM.flags.writeable = False
             memo["dM"] = dM
         return memo["M"], memo["dM"]
+
+    def _axes_inertias_and_poses(self, q: np.ndarray, ws: DynamicsWorkspace):
+        """Joint axes, subtree inertias and the moved bodies' poses at ``q`` (compiled path), kept."""
+        memo = ws.memo(q)
+        if "axes_inertias_and_poses" not in memo:
+            poses = self._tree.body_poses(self.plant, self.set_q(q, ws))
+            S, Ic = self._tree.axes_and_composite_inertias(self.plant, ws.context, self._body_inertias, poses)
+            memo["axes_inertias_and_poses"] = (S, Ic, poses)
+        return memo["axes_inertias_and_poses"]
 
     def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
                                              ) -> tuple[np.ndarray, np.ndarray]:
@@ -404,9 +416,16 @@ class FreeFloatingDynamics:
         with the moment about P, produces the generalized force
         ``[f; m + p_BP x f; J_vp^T f + J_wp^T m]``.
         """
+        point = np.asarray(p_BoP_B, dtype=float)
+        if kernels.compiled():
+            # From the joint axes and body poses (shared with dM/dq at this configuration).
+            row = self._tree.body_row.get(int(body.index()))
+            if row is not None:
+                S, _, poses = self._axes_inertias_and_poses(q, self.workspace(workspace))
+                return kernels.point_jacobian(S, poses[row] if row >= 0 else _IDENTITY_POSE, point,
+                                              self._tree.moving_joints[int(body.index())])
         J = self.plant.CalcJacobianSpatialVelocity(
-            self.set_q(q, workspace), JacobianWrtVariable.kV, body.body_frame(),
-            np.asarray(p_BoP_B, dtype=float), self._world, self._world)
+            self.set_q(q, workspace), JacobianWrtVariable.kV, body.body_frame(), point, self._world, self._world)
         return np.vstack([J[3:6], J[0:3]])[:, self.v_index]
 
     def base_momentum(self, q: np.ndarray, nu: np.ndarray, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
@@ -433,6 +452,9 @@ _CROSS_ENTRIES = [(r0 + i, c0 + j, s0 + k, sign) for r0, c0, s0 in ((0, 0, 0), (
 _CROSS_FLAT = np.array([6 * r + c for r, c, _, _ in _CROSS_ENTRIES])
 _CROSS_COMPONENT = np.array([k for _, _, k, _ in _CROSS_ENTRIES])
 _CROSS_SIGN = np.array([sign for _, _, _, sign in _CROSS_ENTRIES], dtype=float)
+
+
+_IDENTITY_POSE = np.hstack([np.eye(3), np.zeros((3, 1))])  # the base's: at the origin, B = W
 
 
 def motion_cross(S: np.ndarray) -> np.ndarray:
@@ -475,12 +497,52 @@ class _TreeStructure:
         self.phi_base = np.zeros((6, 6))
         self.phi_base[3:6, 0:3] = np.eye(3)
         self.phi_base[0:3, 3:6] = np.eye(3)
+        # For the compiled path (kernels.axes_and_composite_inertias): the moved bodies, which of
+        # them each joint moves, each joint's child body and its frame M there, the axis in M.
+        self.moved = sorted(set().union(*moved))
+        self.bodies = [plant.get_body(index) for index in self.moved]
+        self.body_subtree = np.array([[index in moved[k] for index in self.moved] for k in range(n)], float)
+        self.joint_child = np.array([self.moved.index(j.child_body().index()) for j in robot.joints])
+        self.X_CM = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().GetAsMatrix34() for j in robot.joints])
+        self.axes_M = np.array([j.revolute_axis() for j in robot.joints], float)
+        # Per body: its row among the moved bodies (-1: the base, at the origin) and the joints moving it.
+        self.body_row = {int(robot.base.index()): -1} | {int(index): row for row, index in enumerate(self.moved)}
+        self.moving_joints = {int(index): self.body_subtree[:, row].copy() for row, index in enumerate(self.moved)}
+        self.moving_joints[int(robot.base.index())] = np.zeros(n)
 
-    def axes_and_composite_inertias(self, plant: MultibodyPlant, context) -> tuple[np.ndarray, np.ndarray]:
+    def body_inertias(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Masses, centres of mass (in the body frame) and inertias about them (in the body frame)
+        of the moved bodies, in ``context`` (a model's own inertias, ``FreeFloatingDynamics.inertias``)."""
+        masses, coms, central = [], [], []
+        for body in self.bodies:
+            M = body.CalcSpatialInertiaInBodyFrame(context)
+            m, c = M.get_mass(), (M.get_com() if M.get_mass() > 0 else np.zeros(3))
+            masses.append(m)
+            coms.append(c)
+            # about the body origin, minus the parallel-axis term: about the centre of mass
+            central.append(M.CalcRotationalInertia().CopyToFullMatrix3() - m * (c @ c * np.eye(3) - np.outer(c, c)))
+        return np.array(masses, float), np.array(coms, float), np.array(central, float)
+
+    def body_poses(self, plant: MultibodyPlant, context) -> np.ndarray:
+        """``[R | p]`` (bodies, 3, 4) of the moved bodies in W."""
+        return np.array([plant.EvalBodyPoseInWorld(context, body).GetAsMatrix34() for body in self.bodies])
+
+    def axes_and_composite_inertias(self, plant: MultibodyPlant, context, inertias=None, poses=None
+                                    ) -> tuple[np.ndarray, np.ndarray]:
         """Joint axes ``S`` (n, 6) and subtree inertias ``Ic`` (n, 6, 6), Plucker at the base origin.
 
-        ``context`` has the base at the identity pose, so world = B.
+        ``context`` has the base at the identity pose, so world = B. Compiled
+        (``kernels.BACKEND``): from the moved bodies' poses and ``inertias``
+        (``body_inertias``), summed over each subtree; else from Drake's
+        Jacobian of each leaf and ``CalcSpatialInertia`` of each subtree.
         """
+        if kernels.compiled():
+            if inertias is None:
+                inertias = self.body_inertias(context)
+            if poses is None:
+                poses = self.body_poses(plant, context)
+            return kernels.axes_and_composite_inertias(poses, self.joint_child, self.X_CM, self.axes_M, *inertias,
+                                                       self.body_subtree)
         world = plant.world_frame()
         S = np.empty((len(self.subtree), 6))
         for leaf, joints, columns in self.leaves:

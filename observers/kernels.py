@@ -129,6 +129,106 @@ def mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree):
 
 
 @jit
+def axes_and_composite_inertias(poses, joint_child, X_CM, axes_M, masses, coms, central, body_subtree):
+    """Joint axes ``S`` (n, 6) and subtree inertias ``Ic`` (n, 6, 6), Plucker ``[w; v]`` at the world origin.
+
+    ``poses`` (bodies, 3, 4): ``[R | p]`` of each moved body in W;
+    ``joint_child[j]`` the row of joint ``j``'s child body, ``X_CM[j]`` its
+    joint frame M there, ``axes_M[j]`` its axis in M; ``masses``, ``coms``
+    (in the body frame) and ``central`` inertias (about the centre of mass,
+    in the body frame) per body; ``body_subtree[k, b]`` 1 if joint ``k``
+    moves body ``b``. ``S_j = [a; o x a]`` (axis ``a`` through point ``o``);
+    a body's inertia about the origin is ``[[I_o, m [r]^], [-m [r]^, m 1]]``
+    with ``r`` its centre of mass in W and ``I_o = R I_cm R^T + m (|r|^2 1 - r r^T)``.
+    Twin of the Drake queries in ``_TreeStructure.axes_and_composite_inertias``.
+    """
+    nb = poses.shape[0]
+    n = joint_child.shape[0]
+    Ib = np.zeros((nb, 6, 6))
+    for b in range(nb):
+        m = masses[b]
+        r = np.empty(3)
+        for i in range(3):
+            r[i] = poses[b, i, 3]
+            for j in range(3):
+                r[i] += poses[b, i, j] * coms[b, j]
+        rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0  # (R I_cm R^T)_ij
+                for k in range(3):
+                    row = 0.0
+                    for l in range(3):
+                        row += central[b, k, l] * poses[b, j, l]
+                    acc += poses[b, i, k] * row
+                Ib[b, i, j] = acc + m * ((rr if i == j else 0.0) - r[i] * r[j])
+            Ib[b, 3 + i, 3 + i] = m
+        # m [r]^ top right, its transpose bottom left
+        Ib[b, 0, 4], Ib[b, 0, 5], Ib[b, 1, 3] = -m * r[2], m * r[1], m * r[2]
+        Ib[b, 1, 5], Ib[b, 2, 3], Ib[b, 2, 4] = -m * r[0], -m * r[1], m * r[0]
+        for i in range(3):
+            for j in range(3):
+                Ib[b, 3 + j, i] = Ib[b, i, 3 + j]
+    Ic = np.zeros((n, 6, 6))
+    for k in range(n):
+        for b in range(nb):
+            if body_subtree[k, b] != 0.0:
+                for i in range(6):
+                    for j in range(6):
+                        Ic[k, i, j] += Ib[b, i, j]
+    S = np.empty((n, 6))
+    for j in range(n):
+        c = joint_child[j]
+        for i in range(3):
+            axis = 0.0
+            origin = poses[c, i, 3]
+            for k in range(3):
+                R_WM_ik = 0.0
+                for l in range(3):
+                    R_WM_ik += poses[c, i, l] * X_CM[j, l, k]
+                axis += R_WM_ik * axes_M[j, k]
+                origin += poses[c, i, k] * X_CM[j, k, 3]
+            S[j, i] = axis
+            S[j, 3 + i] = origin  # o for now; v = o x a below
+        o0, o1, o2, a0, a1, a2 = S[j, 3], S[j, 4], S[j, 5], S[j, 0], S[j, 1], S[j, 2]
+        S[j, 3] = o1 * a2 - o2 * a1
+        S[j, 4] = o2 * a0 - o0 * a2
+        S[j, 5] = o0 * a1 - o1 * a0
+    return S, Ic
+
+
+@jit
+def point_jacobian(S, pose, p_B, moving):
+    """6 x (6+n) map from ``nu`` to ``[v_P; w]`` in B of a point P fixed in a body, from the joint axes.
+
+    ``S`` (n, 6): joint axes ``[a; v]`` (Plucker at the origin,
+    ``axes_and_composite_inertias``); ``pose`` ``[R | p]`` of the body;
+    ``p_B`` the point in the body frame; ``moving[j]`` 1 if joint ``j``
+    moves the body. Base columns ``[[1, -[p_P]^], [0, 1]]``; joint ``j``:
+    ``[v_j + a_j x p_P; a_j]``. Twin of Drake's ``CalcJacobianSpatialVelocity``
+    (``FreeFloatingDynamics.point_jacobian``).
+    """
+    n = S.shape[0]
+    p = np.empty(3)
+    for i in range(3):
+        p[i] = pose[i, 3] + pose[i, 0] * p_B[0] + pose[i, 1] * p_B[1] + pose[i, 2] * p_B[2]
+    J = np.zeros((6, 6 + n))
+    for i in range(3):
+        J[i, i] = 1.0
+        J[3 + i, 3 + i] = 1.0
+    J[0, 4], J[0, 5], J[1, 3] = p[2], -p[1], -p[2]
+    J[1, 5], J[2, 3], J[2, 4] = p[0], p[1], -p[0]
+    for j in range(n):
+        if moving[j] != 0.0:
+            a0, a1, a2 = S[j, 0], S[j, 1], S[j, 2]
+            J[0, 6 + j] = S[j, 3] + a1 * p[2] - a2 * p[1]
+            J[1, 6 + j] = S[j, 4] + a2 * p[0] - a0 * p[2]
+            J[2, 6 + j] = S[j, 5] + a0 * p[1] - a1 * p[0]
+            J[3, 6 + j], J[4, 6 + j], J[5, 6 + j] = a0, a1, a2
+    return J
+
+
+@jit
 def centroidal_terms_arrays(M, dM):
     """The fields of ``CentroidalTerms`` with derivatives, from ``M`` and ``dM/dq``.
 

@@ -192,3 +192,56 @@ assert after == before, (before, after)
 """
     done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_axes_and_inertias_from_poses_match_drake(dynamics, monkeypatch, rng):
+    """The kernel's joint axes and subtree inertias against Drake's Jacobian and CalcSpatialInertia."""
+    tree = dynamics._tree
+    for _ in range(3):
+        q = rng.uniform(-np.pi, np.pi, dynamics.n)
+        context = dynamics.set_q(q, dynamics.new_workspace())
+        monkeypatch.setattr(kernels, "BACKEND", "numba")
+        S, Ic = tree.axes_and_composite_inertias(dynamics.plant, context)
+        monkeypatch.setattr(kernels, "BACKEND", "numpy")
+        S_drake, Ic_drake = tree.axes_and_composite_inertias(dynamics.plant, context)
+        close(S, S_drake)
+        close(Ic, Ic_drake)
+
+
+def test_axes_and_inertias_with_a_model_error(monkeypatch, rng):
+    """A model whose link inertia differs from the plant's: both paths use the model's."""
+    from pydrake.multibody.tree import SpatialInertia
+
+    from diagrams.systems.robot import make_orbital_plant
+
+    plant, robot = make_orbital_plant("paper_robot")
+    link = robot.links[2]
+    changed = SpatialInertia.SolidBoxWithMass(9.0, 0.3, 0.2, 0.5)
+    dynamics = FreeFloatingDynamics(plant, robot, inertias={link.index(): changed})
+    q = rng.uniform(-np.pi, np.pi, dynamics.n)
+    context = dynamics.set_q(q, dynamics.new_workspace())
+    monkeypatch.setattr(kernels, "BACKEND", "numba")
+    S, Ic = dynamics._tree.axes_and_composite_inertias(plant, context, dynamics._body_inertias)
+    monkeypatch.setattr(kernels, "BACKEND", "numpy")
+    S_drake, Ic_drake = dynamics._tree.axes_and_composite_inertias(plant, context)
+    close(S, S_drake)
+    close(Ic, Ic_drake)
+    plain = FreeFloatingDynamics(plant, robot)
+    assert not np.allclose(Ic, plain._tree.axes_and_composite_inertias(plant, plain.set_q(q))[1])
+
+
+def test_point_jacobian_from_axes_matches_drake(dynamics, monkeypatch, rng):
+    """Every body (the base, links, welded bodies), random points: the kernel against Drake's Jacobian."""
+    plant = dynamics.plant
+    from pydrake.multibody.tree import BodyIndex
+
+    bodies = [plant.get_body(BodyIndex(index)) for index in dynamics._tree.body_row]
+    for _ in range(2):
+        q = rng.uniform(-np.pi, np.pi, dynamics.n)
+        workspace = dynamics.new_workspace()
+        for body in bodies:
+            point = rng.normal(0, 0.3, 3)
+            monkeypatch.setattr(kernels, "BACKEND", "numba")
+            J = dynamics.point_jacobian(q, body, point, workspace)
+            monkeypatch.setattr(kernels, "BACKEND", "numpy")
+            close(J, dynamics.point_jacobian(q, body, point, workspace))
