@@ -51,9 +51,17 @@ def _profile(scenario_path: Path, duration: float, warmup: float):
     return pstats.Stats(profiler).stats, (simulator.get_num_steps_taken() - steps_before) / samples, samples
 
 
+@functools.lru_cache(maxsize=None)
+def _code_root() -> Path:
+    """The checkout whose ``diagrams`` is imported (another commit's, first on ``PYTHONPATH``)."""
+    import diagrams
+
+    return Path(diagrams.__file__).resolve().parents[1]
+
+
 def _ours(filename: str) -> Path | None:
-    path = Path(filename)
-    if ROOT in path.parents and path.parts[len(ROOT.parts)] in ("observers", "diagrams"):
+    path, root = Path(filename), _code_root()
+    if root in path.parents and path.parts[len(root.parts)] in ("observers", "diagrams"):
         return path
     return None
 
@@ -64,7 +72,7 @@ def profile(scenario_path: Path, duration: float, warmup: float = 0.5):
     for (filename, line, name), (_, calls, own, cumulative, _) in stats.items():
         path = _ours(filename)
         if path is not None:
-            rows.append((f"{path.relative_to(ROOT)}:{line} {name}", calls / samples, 1e6 * own / samples,
+            rows.append((f"{path.relative_to(_code_root())}:{line} {name}", calls / samples, 1e6 * own / samples,
                          1e6 * cumulative / samples))
     rows.sort(key=lambda r: -r[3])
     return rows, steps, samples

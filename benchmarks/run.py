@@ -26,13 +26,20 @@ the machine is shared):
 5. the framework floor of the design: the same two measurements with
    every one of our blocks replaced by a block that computes nothing
    (``NullBlock``: a periodic update copying its input, a state output, and
-   for the observers a continuous state with a zero derivative), so the
+   for the observers a continuous state with a zero derivative, the only
+   ones overriding ``DoCalcTimeDerivatives``), so the
    same number of Python ``LeafSystem``s, with the same sample rate,
    continuous states and loggers, around the same plant. No arithmetic of
    ours can make a diagram faster than its floor. Also the plant alone
    (held actuation, no Python block), hence what one Python block costs
    per sample, and the Drake dynamics queries the observers make per
    sample, timed alone.
+
+6. Drake's calls into our Python per sample of the comparison diagram, per
+   block class (exact counts, ``benchmarks/callbacks.py --census``);
+7. start-up: a fresh process to its first 50 ms of the comparison scenario,
+   with numba's kernel cache warm (as ``make`` leaves it), cold, and with
+   the numpy kernels;
 
 Writes the JSON file and prints a table. ``benchmarks/RESULTS.md`` holds the
 before/after table of the performance work (these measurements, run on
@@ -463,6 +470,61 @@ def isolation_costs(repeats: int) -> dict:
     return out
 
 
+def callbacks_per_sample(duration: float = 2.0) -> dict:
+    """Drake's calls into our Python per 5 ms sample of the comparison diagram, in all and per block class.
+
+    Exact counts (``benchmarks/callbacks.py --census``: cProfile's call counts of
+    our functions called from pydrake's simulator loop or ``Eval``).
+    """
+    from callbacks import census
+
+    blocks, total = census(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml", duration)
+    return {"total": total, "by_block": {block: sum(functions.values()) for block, functions in blocks.items()}}
+
+
+START_UP = """
+import time
+start = time.perf_counter()
+from diagrams.build import build_diagram, make_simulator
+from diagrams.config.loading import load_scenario
+simulator = make_simulator(build_diagram(load_scenario({scenario!r})))
+simulator.Initialize()
+simulator.AdvanceTo(0.05)
+print(time.perf_counter() - start)
+"""
+
+
+def start_up_s(repeats: int) -> dict:
+    """Wall time (s) of a fresh process to its first 50 ms of the comparison scenario, imports included.
+
+    ``warm``: numba's cache of the kernels filled (what ``make`` leaves);
+    ``cold``: an empty numba cache (a first run that compiles the kernels);
+    ``numpy``: ``ORBITAL_CONTACT_KERNELS=numpy``. A commit without
+    ``observers.kernels`` gives the same number for all three.
+    """
+    import os
+    import sys
+    import tempfile
+
+    script = START_UP.format(scenario=str(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"))
+    out = {}
+    for name in ("warm", "cold", "numpy"):
+        times = []
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as empty:
+                env = dict(os.environ)
+                if name == "cold":
+                    env["NUMBA_CACHE_DIR"] = empty
+                if name == "numpy":
+                    env["ORBITAL_CONTACT_KERNELS"] = "numpy"
+                # cwd away from any checkout: "python -c" puts the cwd first on sys.path
+                done = subprocess.run([sys.executable, "-c", script], env=env, cwd=empty, capture_output=True,
+                                      text=True, check=True)
+            times.append(float(done.stdout.strip().splitlines()[-1]))
+        out[name] = spread(times)
+    return out
+
+
 def commit() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
@@ -487,6 +549,8 @@ def main() -> None:
         "per_sample_paper_robot_us": paper_robot_per_sample(args.repeats),
         "scaling": per_sample_costs(args.repeats),
         "isolation_us": isolation_costs(args.repeats),
+        "callbacks_per_sample": callbacks_per_sample(),
+        "start_up_s": start_up_s(min(args.repeats, 3)),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
@@ -509,6 +573,11 @@ def main() -> None:
     print(f"  growth exponent (3-28 joints): {results['scaling']['growth_exponent']:.2f}")
     for method, v in results["isolation_us"].items():
         print(f"  isolation, {method:13s}: {v['median']:8.1f} us [{v['min']:.1f}, {v['max']:.1f}]")
+    calls = results["callbacks_per_sample"]
+    print(f"  Drake's calls into our Python per sample: {calls['total']:.1f}, " + ", ".join(
+        f"{block} {count:.1f}" for block, count in sorted(calls["by_block"].items(), key=lambda kv: -kv[1])))
+    for name, v in results["start_up_s"].items():
+        print(f"  start-up to the first 50 ms, {name:5s}: {v['median']:5.2f} s [{v['min']:.2f}, {v['max']:.2f}]")
     print(f"wrote {args.out}")
 
 
