@@ -33,13 +33,12 @@ the machine is shared):
    ours can make a diagram faster than its floor. Also the plant alone
    (held actuation, no Python block), hence what one Python block costs
    per sample, and the Drake dynamics queries the observers make per
-   sample, timed alone.
-
+   sample, timed alone;
 6. Drake's calls into our Python per sample of the comparison diagram, per
    block class (exact counts, ``benchmarks/callbacks.py --census``);
 7. start-up: a fresh process to its first 50 ms of the comparison scenario,
    with numba's kernel cache warm (as ``make`` leaves it), cold, and with
-   the numpy kernels;
+   the numpy kernels.
 
 Writes the JSON file and prints a table. ``benchmarks/RESULTS.md`` holds the
 before/after table of the performance work (these measurements, run on
