@@ -362,25 +362,38 @@ class NullHarness(ObserverHarness):
 def drake_queries_us(plant, robot, samples: list[dict], repeats: int) -> dict:
     """Per sample, the Drake dynamics queries our blocks make, alone (C++ plus their pydrake calls).
 
-    Those of one ``FreeFloatingDynamics`` per new configuration: ``CalcMassMatrix``, the bias
-    (``SetVelocities``, ``CalcBiasTerm``), the joint axes and subtree inertias of the closed-form
-    ``dM/dq`` (a Jacobian per leaf, a ``CalcSpatialInertia`` per joint) and one point Jacobian
-    (the contact map), each after its ``SetPositions``.
+    Those of one ``FreeFloatingDynamics`` per new configuration, after its
+    ``SetPositions``: ``CalcMassMatrix`` and the moved bodies' poses (the
+    compiled kernels take the joint axes, subtree inertias and contact maps
+    from them). Before the kernels (a checkout without
+    ``_TreeStructure.body_poses``, or ``ORBITAL_CONTACT_KERNELS=numpy``):
+    ``CalcMassMatrix``, the bias (``SetVelocities``, ``CalcBiasTerm``), a
+    Jacobian per leaf, a ``CalcSpatialInertia`` per joint and one point Jacobian.
     """
     from observers import FreeFloatingDynamics
 
+    try:
+        from observers.kernels import compiled
+    except ImportError:
+        compiled = lambda: False  # noqa: E731
     dynamics = FreeFloatingDynamics(plant, robot)
     workspace = dynamics.new_workspace()
+    tree = dynamics._tree
     tip, point = robot.links[-1], np.zeros(3)
+    poses = compiled() and hasattr(tree, "body_poses")
     times = []
     for _ in range(repeats):
         start = time.process_time()
         for sample in samples:
             q = sample["joint_positions"]
+            if poses:
+                plant.CalcMassMatrix(dynamics.set_q(q, workspace))
+                tree.body_poses(plant, workspace.context)
+                continue
             nu = np.r_[sample["base_linear_velocity"], sample["base_angular_velocity"], sample["joint_velocities"]]
             plant.CalcMassMatrix(dynamics.set_q(q, workspace))
             plant.CalcBiasTerm(dynamics.set_q_nu(q, nu, workspace))
-            dynamics._tree.axes_and_composite_inertias(plant, dynamics.set_q(q, workspace))
+            tree.axes_and_composite_inertias(plant, dynamics.set_q(q, workspace))
             dynamics.point_jacobian(q, tip, point, workspace)
         times.append((time.process_time() - start) / len(samples) * 1e6)
     return spread(times)

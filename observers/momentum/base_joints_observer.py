@@ -46,8 +46,7 @@ class BaseJointsObserver(MomentumObserver):
         super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("base_joints_observer")
 
-    def _momentum_and_rate(self, context, qdot, w_b, v_b, tau, f_b, m_b):
-        q = self.matrix_q(context)
+    def _momentum_and_rate(self, context, q, qdot, w_b, v_b, tau, f_b, m_b):
         workspace = self._workspace.Eval(context)
         M, dM = self.dynamics.mass_matrix_and_derivatives(q, workspace)
         nu = np.concatenate([v_b, w_b, qdot])

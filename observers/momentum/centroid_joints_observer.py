@@ -78,8 +78,8 @@ class CentroidJointsObserver(MomentumObserver):
         super().__init__(plant, robot, gains, sample_period, dynamics, dynamics_period)
         self.set_name("centroid_joints_observer")
 
-    def _momentum_and_rate(self, context, qdot, w_b, v_b, tau, f_b, m_b):
-        # Kept in the workspace (its Context) with the latched configuration.
-        terms = self.dynamics.centroidal(self.matrix_q(context), derivatives=True,
+    def _momentum_and_rate(self, context, q, qdot, w_b, v_b, tau, f_b, m_b):
+        # Kept in the workspace (its Context) with the configuration.
+        terms = self.dynamics.centroidal(q, derivatives=True,
                                          workspace=self._workspace.Eval(context))
         return centroid_joints_momentum(terms, v_b, w_b, qdot, f_b, m_b, tau)

@@ -88,9 +88,9 @@ class MomentumObserver(LeafSystem):
       while an input is not finite)
     - ``momentum_rate`` (6+n): its rate without external forces, ``beta``
 
-    Subclasses implement ``_momentum_and_rate(context, qdot, w_b, v_b, tau, f_b, m_b) -> (p, beta)``
+    Subclasses implement ``_momentum_and_rate(context, q, qdot, w_b, v_b, tau, f_b, m_b) -> (p, beta)``
     (the finite inputs after the joint angles, in port order) and
-    evaluate their configuration-dependent matrices at ``matrix_q(context)``:
+    evaluate their configuration-dependent matrices at ``q = matrix_q(context)``:
     the measured joint angles or, with ``dynamics_period`` longer than
     ``sample_period`` (a multiple of it), the angles latched every
     ``dynamics_period`` (the paper's facility: matrices every 5 ms, 1 ms
@@ -181,9 +181,9 @@ class MomentumObserver(LeafSystem):
             prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
 
     # -- subclass hook ---------------------------------------------------------
-    def _momentum_and_rate(self, context, qdot, w_b, v_b, tau, f_b, m_b) -> tuple[np.ndarray, np.ndarray]:
-        """``(p, beta)`` from the finite inputs after ``joint_positions`` (in the port order), with
-        the matrices at ``matrix_q(context)``."""
+    def _momentum_and_rate(self, context, q, qdot, w_b, v_b, tau, f_b, m_b) -> tuple[np.ndarray, np.ndarray]:
+        """``(p, beta)`` with the matrices at joint angles ``q`` (``matrix_q``) from the finite inputs
+        after ``joint_positions`` (in the port order)."""
         raise NotImplementedError
 
     # -- common inputs --------------------------------------------------------
@@ -205,8 +205,9 @@ class MomentumObserver(LeafSystem):
             health = np.array([finite(u) for u in inputs])
             value.set_value((None, None, health))
             return
-        # The joint angles of the matrices are matrix_q (maybe latched), not inputs[0].
-        p, beta = self._momentum_and_rate(context, *inputs[1:])
+        # The matrices' joint angles (matrix_q): these, or those latched every dynamics_period.
+        q = self._matrix_q.value(context) if self._matrix_q.latching else inputs[0]
+        p, beta = self._momentum_and_rate(context, q, *inputs[1:])
         if not finite(p, beta):
             raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
                                f"t={context.get_time()}")
@@ -276,10 +277,11 @@ class MomentumObserver(LeafSystem):
             output.SetFromVector(np.zeros(6 + self.n))
 
     def _calc_derivative(self, context, value) -> None:
-        if not self._integrating(context):
+        _, beta, _ = self._momentum_cache.Eval(context)
+        if beta is None or (self.sample_period > 0 and self._xd(context)[-1] != 0.0):  # not _integrating
             value.set_value(np.zeros(6 + self.n))
             return
-        value.set_value(self._momentum_cache.Eval(context)[1] + self.residuals_port.Eval(context))
+        value.set_value(beta + self.residuals_port.Eval(context))
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
-        derivatives.get_mutable_vector().SetFromVector(self._derivative_cache.Eval(context))
+        derivatives.SetFromVector(self._derivative_cache.Eval(context))
