@@ -245,8 +245,10 @@ class FreeFloatingDynamics:
         # inertias where they differ from the plant's (a model error), set in every context
         self.inertias = dict(inertias or {})
         self._world = plant.world_frame()
-        self._tree = _TreeStructure(plant, robot, self.v_index)
-        self._body_inertias = self._tree.body_inertias(self.new_plant_context())
+        self._tree = _TreeStructure(plant, robot, self.v_index, fj)
+        context = self.new_plant_context()
+        self._body_inertias = self._tree.body_inertias(context)
+        self._base_inertia = robot.base.CalcSpatialInertiaInBodyFrame(context).CopyToFullMatrix6()
         self._plant_ad = None  # AutoDiff copy (immutable once built), built on first use only
         self._ad_lock = threading.Lock()
         self._default = threading.local()  # the default workspace, one per thread
@@ -307,7 +309,11 @@ class FreeFloatingDynamics:
         ws = self.workspace(workspace)
         memo = ws.memo(q)
         if "M" not in memo:
-            M = self.plant.CalcMassMatrix(self.set_q(q, ws)).take(self._M_index)
+            if kernels.compiled():  # composite rigid bodies from the kernels' axes and inertias
+                S, Ic, _, total = self._axes_inertias_and_poses(q, ws)
+                M = kernels.mass_matrix(S, Ic, total, self._tree.phi_base, self._tree.subtree_below)
+            else:
+                M = self.plant.CalcMassMatrix(self.set_q(q, ws)).take(self._M_index)
             M.flags.writeable = False
             memo["M"] = M
         return memo["M"]
@@ -358,7 +364,7 @@ class FreeFloatingDynamics:
         if "dM" not in memo:
             self.mass_matrix(q, ws)
             if kernels.compiled():
-                S, Ic, _ = self._axes_inertias_and_poses(q, ws)
+                S, Ic, _, _ = self._axes_inertias_and_poses(q, ws)
             else:
                 S, Ic = self._tree.axes_and_composite_inertias(self.plant, self.set_q(q, ws))
             dM = _mass_matrix_derivatives(S, Ic, self._tree)
@@ -367,12 +373,17 @@ class FreeFloatingDynamics:
         return memo["M"], memo["dM"]
 
     def _axes_inertias_and_poses(self, q: np.ndarray, ws: DynamicsWorkspace):
-        """Joint axes, subtree inertias and the moved bodies' poses at ``q`` (compiled path), kept."""
+        """Joint axes, subtree inertias, the attached bodies' poses and the robot's whole spatial inertia
+        (Plucker at the base origin) at ``q``: the compiled path's, kept."""
         memo = ws.memo(q)
         if "axes_inertias_and_poses" not in memo:
-            poses = self._tree.body_poses(self.plant, self.set_q(q, ws))
-            S, Ic = self._tree.axes_and_composite_inertias(self.plant, ws.context, self._body_inertias, poses)
-            memo["axes_inertias_and_poses"] = (S, Ic, poses)
+            tree = self._tree
+            fk = tree.kinematics is not None and tree.kinematics.supported
+            context = None if fk else self.set_q(q, ws)  # Drake's kinematics only where ours cannot go
+            poses = tree.body_poses(self.plant, context, q if fk else None)
+            S, Ic, attached = kernels.axes_and_composite_inertias(poses, tree.joint_child, tree.X_CM, tree.axes_M,
+                                                                  *self._body_inertias, tree.body_subtree)
+            memo["axes_inertias_and_poses"] = (S, Ic, poses, self._base_inertia + attached)
         return memo["axes_inertias_and_poses"]
 
     def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
@@ -421,7 +432,7 @@ class FreeFloatingDynamics:
             # From the joint axes and body poses (shared with dM/dq at this configuration).
             row = self._tree.body_row.get(int(body.index()))
             if row is not None:
-                S, _, poses = self._axes_inertias_and_poses(q, self.workspace(workspace))
+                S, _, poses, _ = self._axes_inertias_and_poses(q, self.workspace(workspace))
                 return kernels.point_jacobian(S, poses[row] if row >= 0 else _IDENTITY_POSE, point,
                                               self._tree.moving_joints[int(body.index())])
         J = self.plant.CalcJacobianSpatialVelocity(
@@ -465,6 +476,58 @@ def motion_cross(S: np.ndarray) -> np.ndarray:
     return X.reshape(-1, 6, 6)
 
 
+class _BodyKinematics:
+    """Forward kinematics tables of the bodies attached to the base (``kernels.body_poses``).
+
+    Each body is reached from its parent (the base, at the origin, or another
+    attached body) through its inboard joint: revolute (``q_index`` >= 0, a
+    rotation about ``axis`` in F = M) or weld (``X_FM`` fixed):
+    ``X_WB = X_WP X_PF X_FM X_MB``. ``order`` lists the rows parents first.
+    ``supported`` is False (Drake's kinematics then serve) if some attached
+    body hangs on another kind of joint.
+    """
+
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, rows: list, body_row: dict):
+        from pydrake.multibody.tree import ModelInstanceIndex
+
+        inboard = {}
+        for instance in range(plant.num_model_instances()):
+            for index in plant.GetJointIndices(ModelInstanceIndex(instance)):
+                joint = plant.get_joint(index)
+                inboard[int(joint.child_body().index())] = joint
+        q_of = {int(j.index()): k for k, j in enumerate(robot.joints)}
+        count = len(rows)
+        self.parent = np.full(count, -1)
+        self.q_index = np.full(count, -1)
+        self.X_PF = np.zeros((count, 3, 4))
+        self.X_MB = np.zeros((count, 3, 4))
+        self.X_FM = np.zeros((count, 3, 4))
+        self.axis = np.zeros((count, 3))
+        self.supported = True
+        for row, index in enumerate(rows):
+            joint = inboard.get(int(index))
+            parent = None if joint is None else body_row.get(int(joint.parent_body().index()))
+            if joint is None or parent is None or joint.type_name() not in ("revolute", "weld"):
+                self.supported = False
+                continue
+            self.parent[row] = parent
+            self.X_PF[row] = joint.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix34()
+            self.X_MB[row] = joint.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix34()
+            if joint.type_name() == "revolute":
+                self.q_index[row] = q_of[int(joint.index())]
+                self.axis[row] = joint.revolute_axis()
+            else:
+                self.X_FM[row] = joint.X_FM().GetAsMatrix34()
+        # parents before children
+        depth = np.zeros(count, int)
+        for row in range(count):
+            r, d = row, 0
+            while self.supported and self.parent[r] >= 0 and d <= count:
+                r, d = self.parent[r], d + 1
+            depth[row] = d
+        self.order = np.argsort(depth, kind="stable")
+
+
 class _TreeStructure:
     """What the closed-form ``dM/dq`` needs to know of the kinematic tree, found once.
 
@@ -473,7 +536,7 @@ class _TreeStructure:
     give the masks of the two non-zero parts of ``dM/dq_k``.
     """
 
-    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, v_index: np.ndarray):
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, v_index: np.ndarray, floating_joint=None):
         n = len(robot.joints)
         moved = [plant.GetBodiesKinematicallyAffectedBy([j.index()]) for j in robot.joints]
         # Every body a joint moves (links, and anything welded to them).
@@ -497,18 +560,22 @@ class _TreeStructure:
         self.phi_base = np.zeros((6, 6))
         self.phi_base[3:6, 0:3] = np.eye(3)
         self.phi_base[0:3, 3:6] = np.eye(3)
-        # For the compiled path (kernels.axes_and_composite_inertias): the moved bodies, which of
-        # them each joint moves, each joint's child body and its frame M there, the axis in M.
-        self.moved = sorted(set().union(*moved))
+        # For the compiled path (observers.kernels): every body attached to the base (the moved
+        # ones and those welded to the base), which of them each joint moves, each joint's child
+        # body and its frame M there, the axis in M, and the forward kinematics of each body.
+        attached = set(plant.GetBodiesKinematicallyAffectedBy([floating_joint.index()])) if floating_joint else set()
+        self.moved = sorted((attached | set().union(*moved)) - {robot.base.index()})
         self.bodies = [plant.get_body(index) for index in self.moved]
         self.body_subtree = np.array([[index in moved[k] for index in self.moved] for k in range(n)], float)
         self.joint_child = np.array([self.moved.index(j.child_body().index()) for j in robot.joints])
         self.X_CM = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().GetAsMatrix34() for j in robot.joints])
         self.axes_M = np.array([j.revolute_axis() for j in robot.joints], float)
-        # Per body: its row among the moved bodies (-1: the base, at the origin) and the joints moving it.
+        # Per body: its row (-1: the base, at the origin) and the joints moving it.
         self.body_row = {int(robot.base.index()): -1} | {int(index): row for row, index in enumerate(self.moved)}
         self.moving_joints = {int(index): self.body_subtree[:, row].copy() for row, index in enumerate(self.moved)}
         self.moving_joints[int(robot.base.index())] = np.zeros(n)
+        self.kinematics = _BodyKinematics(plant, robot, self.moved, self.body_row) if floating_joint else None
+        self.subtree_below = self.subtree.astype(float)  # [k, j]: joint j is k or below it
 
     def body_inertias(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Masses, centres of mass (in the body frame) and inertias about them (in the body frame)
@@ -523,8 +590,13 @@ class _TreeStructure:
             central.append(M.CalcRotationalInertia().CopyToFullMatrix3() - m * (c @ c * np.eye(3) - np.outer(c, c)))
         return np.array(masses, float), np.array(coms, float), np.array(central, float)
 
-    def body_poses(self, plant: MultibodyPlant, context) -> np.ndarray:
-        """``[R | p]`` (bodies, 3, 4) of the moved bodies in W."""
+    def body_poses(self, plant: MultibodyPlant, context, q: np.ndarray | None = None) -> np.ndarray:
+        """``[R | p]`` (bodies, 3, 4) of the attached bodies in W: from ``q`` by the compiled forward
+        kinematics (``kernels.body_poses``), else Drake's (``context`` at those joint angles)."""
+        k = self.kinematics
+        if q is not None and k is not None and k.supported:
+            return kernels.body_poses(np.asarray(q, float), k.order, k.parent, k.q_index, k.X_PF, k.X_FM,
+                                      k.X_MB, k.axis)
         return np.array([plant.EvalBodyPoseInWorld(context, body).GetAsMatrix34() for body in self.bodies])
 
     def axes_and_composite_inertias(self, plant: MultibodyPlant, context, inertias=None, poses=None
@@ -542,7 +614,7 @@ class _TreeStructure:
             if poses is None:
                 poses = self.body_poses(plant, context)
             return kernels.axes_and_composite_inertias(poses, self.joint_child, self.X_CM, self.axes_M, *inertias,
-                                                       self.body_subtree)
+                                                       self.body_subtree)[:2]
         world = plant.world_frame()
         S = np.empty((len(self.subtree), 6))
         for leaf, joints, columns in self.leaves:

@@ -130,7 +130,8 @@ def mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree):
 
 @jit
 def axes_and_composite_inertias(poses, joint_child, X_CM, axes_M, masses, coms, central, body_subtree):
-    """Joint axes ``S`` (n, 6) and subtree inertias ``Ic`` (n, 6, 6), Plucker ``[w; v]`` at the world origin.
+    """Joint axes ``S`` (n, 6), subtree inertias ``Ic`` (n, 6, 6) and all bodies' inertia (6, 6), Plucker
+    ``[w; v]`` at the world origin.
 
     ``poses`` (bodies, 3, 4): ``[R | p]`` of each moved body in W;
     ``joint_child[j]`` the row of joint ``j``'s child body, ``X_CM[j]`` its
@@ -170,8 +171,12 @@ def axes_and_composite_inertias(poses, joint_child, X_CM, axes_M, masses, coms, 
             for j in range(3):
                 Ib[b, 3 + j, i] = Ib[b, i, 3 + j]
     Ic = np.zeros((n, 6, 6))
-    for k in range(n):
-        for b in range(nb):
+    attached = np.zeros((6, 6))
+    for b in range(nb):
+        for i in range(6):
+            for j in range(6):
+                attached[i, j] += Ib[b, i, j]
+        for k in range(n):
             if body_subtree[k, b] != 0.0:
                 for i in range(6):
                     for j in range(6):
@@ -194,7 +199,7 @@ def axes_and_composite_inertias(poses, joint_child, X_CM, axes_M, masses, coms, 
         S[j, 3] = o1 * a2 - o2 * a1
         S[j, 4] = o2 * a0 - o0 * a2
         S[j, 5] = o0 * a1 - o1 * a0
-    return S, Ic
+    return S, Ic, attached
 
 
 @jit
@@ -226,6 +231,109 @@ def point_jacobian(S, pose, p_B, moving):
             J[2, 6 + j] = S[j, 5] + a0 * p[1] - a1 * p[0]
             J[3, 6 + j], J[4, 6 + j], J[5, 6 + j] = a0, a1, a2
     return J
+
+
+@jit
+def body_poses(q, order, parent, q_index, X_PF, X_FM, X_MB, axis):
+    """``[R | p]`` (bodies, 3, 4) in W of the bodies attached to the base, the base at the origin.
+
+    Row by row in ``order`` (parents first): ``X_WB = X_WP X_PF X_FM X_MB``
+    with ``X_WP`` the parent's pose (identity for the base, ``parent = -1``)
+    and ``X_FM`` the rotation by ``q[q_index]`` about ``axis`` (Rodrigues) for
+    a revolute joint, the fixed ``X_FM`` for a weld (``q_index = -1``). The
+    tables are ``dynamics._BodyKinematics``'; twin of Drake's ``EvalBodyPoseInWorld``.
+    """
+    count = order.shape[0]
+    poses = np.zeros((count, 3, 4))
+    A = np.empty((3, 4))
+    B = np.empty((3, 4))
+    for b in order:
+        # A = X_WP X_PF
+        for i in range(3):
+            for j in range(4):
+                if parent[b] < 0:
+                    A[i, j] = X_PF[b, i, j]
+                else:
+                    acc = poses[parent[b], i, 3] if j == 3 else 0.0
+                    for k in range(3):
+                        acc += poses[parent[b], i, k] * X_PF[b, k, j]
+                    A[i, j] = acc
+        # B = X_FM
+        if q_index[b] >= 0:
+            angle = q[q_index[b]]
+            c, s = math.cos(angle), math.sin(angle)
+            x, y, z = axis[b, 0], axis[b, 1], axis[b, 2]
+            t = 1.0 - c
+            B[0, 0], B[0, 1], B[0, 2] = c + x * x * t, x * y * t - z * s, x * z * t + y * s
+            B[1, 0], B[1, 1], B[1, 2] = y * x * t + z * s, c + y * y * t, y * z * t - x * s
+            B[2, 0], B[2, 1], B[2, 2] = z * x * t - y * s, z * y * t + x * s, c + z * z * t
+            B[0, 3], B[1, 3], B[2, 3] = 0.0, 0.0, 0.0
+        else:
+            for i in range(3):
+                for j in range(4):
+                    B[i, j] = X_FM[b, i, j]
+        # X_WB = A B X_MB
+        for i in range(3):
+            for j in range(4):
+                acc = A[i, 3] if j == 3 else 0.0
+                for k in range(3):
+                    acc += A[i, k] * B[k, j]
+                B_ij = acc
+                poses[b, i, j] = B_ij
+        for i in range(3):
+            row0, row1, row2, row3 = poses[b, i, 0], poses[b, i, 1], poses[b, i, 2], poses[b, i, 3]
+            for j in range(4):
+                acc = row3 if j == 3 else 0.0
+                acc += row0 * X_MB[b, 0, j] + row1 * X_MB[b, 1, j] + row2 * X_MB[b, 2, j]
+                poses[b, i, j] = acc
+    return poses
+
+
+@jit
+def mass_matrix(S, Ic, total, phi_base, below):
+    """``M(q)`` (6+n, 6+n), paper order, by composite rigid bodies (Plucker ``[w; v]`` at the base origin).
+
+    ``M_bb = Phi^T I_total Phi``, ``M_bj = Phi^T Ic_j S_j``, ``M_jk = S_j^T Ic_k S_k``
+    with ``k`` joint ``j`` or below it (``below[j, k]``), zero for joints on
+    different branches; ``Phi`` (``phi_base``) maps ``[v_b; w_b]`` to the base
+    twist. Twin of Drake's ``CalcMassMatrix`` (``FreeFloatingDynamics.mass_matrix``).
+    """
+    n = S.shape[0]
+    size = 6 + n
+    M = np.zeros((size, size))
+    cols = np.empty((6, size))  # Phi, then S_j
+    for i in range(6):
+        for j in range(6):
+            cols[i, j] = phi_base[i, j]
+        for j in range(n):
+            cols[i, 6 + j] = S[j, i]
+    y = np.empty(6)
+    for a in range(6):  # base block
+        for i in range(6):
+            acc = 0.0
+            for r in range(6):
+                acc += total[i, r] * cols[r, a]
+            y[i] = acc
+        for b in range(6):
+            acc = 0.0
+            for i in range(6):
+                acc += cols[i, b] * y[i]
+            M[b, a] = acc
+    for k in range(n):
+        for i in range(6):  # y = Ic_k S_k
+            acc = 0.0
+            for r in range(6):
+                acc += Ic[k, i, r] * S[k, r]
+            y[i] = acc
+        for a in range(size):  # the base rows, and each joint j with k = j or below it
+            if a >= 6 and below[a - 6, k] == 0.0:
+                continue
+            acc = 0.0
+            for i in range(6):
+                acc += cols[i, a] * y[i]
+            M[a, 6 + k] = acc
+            M[6 + k, a] = acc
+    return M
 
 
 @jit

@@ -245,3 +245,18 @@ def test_point_jacobian_from_axes_matches_drake(dynamics, monkeypatch, rng):
             J = dynamics.point_jacobian(q, body, point, workspace)
             monkeypatch.setattr(kernels, "BACKEND", "numpy")
             close(J, dynamics.point_jacobian(q, body, point, workspace))
+
+
+def test_forward_kinematics_and_mass_matrix_match_drake(dynamics, monkeypatch, rng):
+    """Body poses from the joint angles and M by composite rigid bodies against Drake's."""
+    tree = dynamics._tree
+    assert tree.kinematics.supported
+    for _ in range(3):
+        q = rng.uniform(-np.pi, np.pi, dynamics.n)
+        workspace = dynamics.new_workspace()
+        monkeypatch.setattr(kernels, "BACKEND", "numba")
+        context = dynamics.set_q(q, workspace)
+        close(tree.body_poses(dynamics.plant, None, q), tree.body_poses(dynamics.plant, context))
+        M = dynamics.mass_matrix(q, workspace)
+        monkeypatch.setattr(kernels, "BACKEND", "numpy")
+        close(M, dynamics.mass_matrix(q, dynamics.new_workspace()))
