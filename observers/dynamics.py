@@ -782,12 +782,23 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
     if coordinates not in COORDINATES:
         raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
     point = np.asarray(p_BoP_B, dtype=float)
-    ws = dynamics.workspace(workspace)
+    return kept_contact_map(dynamics, q, body, point, coordinates, contact_map_key(body, point, coordinates),
+                            dynamics.workspace(workspace))
+
+
+def contact_map_key(body: Body, point: np.ndarray, coordinates: str) -> tuple:
+    """The key of a contact map among the results kept with a configuration (``kept_contact_map``)."""
+    return ("contact_map", int(body.index()), np.asarray(point, dtype=float).tobytes(), coordinates)
+
+
+def kept_contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body, point: np.ndarray,
+                     coordinates: str, key: tuple, ws: DynamicsWorkspace) -> np.ndarray:
+    """``contact_map`` with its key made (``contact_map_key``) and its arguments checked by the caller."""
     # Kept with the configuration: calls at the same point share it, and the
     # centroid-joints map is W times the base-joints one.
     memo = ws.memo(q)
-    key = ("contact_map", int(body.index()), point.tobytes(), coordinates)
-    if key not in memo:
+    A = memo.get(key)
+    if A is None:
         if coordinates == "base_joints":
             A = dynamics.point_jacobian(q, body, point, ws).T
         else:
@@ -795,4 +806,4 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
                                      contact_map(dynamics, q, body, point, "base_joints", ws))
         A.flags.writeable = False
         memo[key] = A
-    return memo[key]
+    return A

@@ -26,7 +26,7 @@ from pydrake.multibody.tree import Body
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 import observers.kernels as kernels
-from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map
+from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map, contact_map_key, kept_contact_map
 from observers.health import LastGoodValue, finite
 from observers.quaternions import rotation_matrix
 from observers.sampling import LatchedInput
@@ -124,6 +124,8 @@ class WrenchEstimator(LeafSystem):
         self._rows = slice(0, 6 + n) if residuals == "all" else slice(3, 6 + n)
         self._columns = slice(0, 3) if force_only else slice(0, 6)
         self._rcond = ROUND_OFF
+        self._map_key = contact_map_key(body, self.point, coordinates)
+        self._solver_key = (id(self), "least_squares_solver")  # results of this block, with the configuration
         if not max_condition >= 1:
             raise ValueError(f"max_condition must be >= 1, got {max_condition!r}")
         self.max_condition = float(max_condition)
@@ -165,15 +167,16 @@ class WrenchEstimator(LeafSystem):
 
     def _calc_solver(self, context, value) -> None:
         q = self._matrix_q.value(context)
-        if not finite(q):
-            value.set_value((None, np.inf))
-            return
         workspace = self._workspace.Eval(context)
-        value.set_value(workspace.kept(q, (self, "least_squares_solver"), lambda: self._solve(q, workspace)))
+        memo = workspace.memo(q)  # kept with the configuration (latched ones last several samples)
+        solver = memo.get(self._solver_key)
+        if solver is None:
+            solver = memo[self._solver_key] = self._solve(q, workspace) if finite(q) else (None, np.inf)
+        value.set_value(solver)
 
     def _solve(self, q, workspace):
-        A = estimate_map(self.dynamics, q, self.body, self.point, self.coordinates, self.residuals,
-                         self._columns.stop == 3, workspace)
+        A = kept_contact_map(self.dynamics, q, self.body, self.point, self.coordinates, self._map_key,
+                             workspace)[self._rows, self._columns]  # estimate_map's rows and columns
         if kernels.compiled():
             return kernels.pseudo_inverse(np.ascontiguousarray(A), self._rcond)
         return pseudo_inverse_numpy(A, self._rcond)
