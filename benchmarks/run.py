@@ -95,6 +95,10 @@ def real_time_factors(repeats: int) -> tuple[dict, float]:
     blocks = structure["python_blocks"]
     floor = out[f"framework floor: plant, {blocks} null blocks, {structure['loggers']} loggers"] = \
         null_diagram_real_time_factor(full, structure, repeats)
+    structure["callbacks"] = callbacks_per_sample()["total"]
+    out[f"callback floor: the same, with the diagram's {structure['callbacks']:.0f} Python callbacks per "
+        f"sample"] = null_diagram_real_time_factor(full, structure, repeats)
+    del structure["callbacks"]
     plant = out["plant alone (C++ only: held actuation, same integrator)"] = null_diagram_real_time_factor(
         full, {"python_blocks": 0, "continuous_blocks": 0, "loggers": 0}, repeats)
     # What one null block adds per sample: the floor's CPU time over the plant's, per block.
@@ -166,10 +170,15 @@ def comparison_diagram_structure(scenario) -> dict:
 
 
 def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> dict:
-    """RTF of the plant with ``structure``'s count of ``NullBlock``s and loggers, same integrator."""
+    """RTF of the plant with ``structure``'s count of ``NullBlock``s and loggers, same integrator.
+
+    With ``structure["callbacks"]`` (Drake's calls into our Python per sample, the census of the
+    real diagram) the null blocks have as many: flag outputs read every sample by a logger make up
+    what one update per block and the continuous blocks' derivatives do not.
+    """
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer, ZeroOrderHold
 
     from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import add_orbital_plant
@@ -182,14 +191,25 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
                     command.get_input_port())
     builder.Connect(command.get_output_port(), plant.get_actuation_input_port())
     state = plant.get_state_output_port()
-    blocks = [builder.AddSystem(NullBlock.make([state.size()], period,
-                                          state.size() if k < structure["continuous_blocks"] else 0))
-              for k in range(structure["python_blocks"])]
+    count, continuous = structure["python_blocks"], structure["continuous_blocks"]
+    # Callbacks per sample of the null blocks: one update each, ~3.3 derivative stages per continuous
+    # block; the rest of the diagram's count (its census) as flag outputs that a logger reads.
+    stages = 3.3
+    flags = max(0, round(structure.get("callbacks", 0) - count - stages * continuous))
+    blocks = [builder.AddSystem(NullBlock.make([state.size()], period, state.size() if k < continuous else 0,
+                                               flags // count + (k < flags % count)))
+              for k in range(count)]
     for block in blocks:
         builder.Connect(state, block.inputs[0])
     if structure["loggers"] and not blocks:
         raise ValueError("loggers need at least one null block to log")
-    for k in range(structure["loggers"]):
+    flag_ports = [port for block in blocks for port in block.flag_outputs]
+    if flag_ports:  # one stack of all flags into a logger, as the diagram's stacked logger reads its signals
+        stack = builder.AddSystem(Multiplexer([1] * len(flag_ports)))
+        for k, port in enumerate(flag_ports):
+            builder.Connect(port, stack.get_input_port(k))
+        LogVectorOutput(stack.get_output_port(), builder, scenario.log_period)
+    for k in range(structure["loggers"] - bool(flag_ports)):
         LogVectorOutput(blocks[k % len(blocks)].get_output_port(), builder, scenario.log_period)
     diagram = builder.Build()
     factors = []
