@@ -580,7 +580,7 @@ def base_joints_momentum(M, dM, nu, applied):
 
 @jit
 def pseudo_inverse(A, rcond):
-    """Moore-Penrose pseudo-inverse of ``A`` (m x p, m >= p) and its condition number.
+    """Moore-Penrose pseudo-inverse of ``A`` (m x p) and its condition number.
 
     One-sided Jacobi SVD: column pairs of ``U = A V`` are rotated until
     orthogonal, then ``s_k = |U_k|``. Directions with ``s_k <= s_max rcond``
@@ -632,9 +632,10 @@ def pseudo_inverse(A, rcond):
     if not s_max > 0.0:
         return pinv, math.inf
     s_min = s_max
-    every = True
+    kept = 0
     for k in range(p):
         if sigma[k] > s_max * rcond:
+            kept += 1
             s_min = min(s_min, sigma[k])
             # V_k s_k^-1 u_k^T with u_k = U_k / s_k
             scale = 1.0 / (sigma[k] * sigma[k])
@@ -642,9 +643,8 @@ def pseudo_inverse(A, rcond):
                 vk = V[a, k] * scale
                 for r in range(m):
                     pinv[a, r] += vk * U[r, k]
-        else:
-            every = False
-    return pinv, (s_max / s_min if every else math.inf)
+    # As LAPACK's thin SVD, min(m, p) singular values count (a wide A has p - m zero columns here).
+    return pinv, (s_max / s_min if kept == min(m, p) else math.inf)
 
 
 @jit

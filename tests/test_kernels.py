@@ -99,9 +99,9 @@ def test_kernels_match_their_numpy_twins(dynamics, compiled, rng):
             assert condition == pytest.approx(condition_numpy, rel=1e-12)
 
 
-@pytest.mark.parametrize("case", ["zero column", "repeated column", "scaled 1e8", "zero"])
+@pytest.mark.parametrize("case", ["zero column", "repeated column", "scaled 1e8", "zero", "wide"])
 def test_pseudo_inverse_of_degenerate_matrices(case, rng):
-    A = rng.normal(size=(10, 6))
+    A = rng.normal(size=(4, 6) if case == "wide" else (10, 6))
     if case == "zero column":
         A[:, 2] = 0.0
     elif case == "repeated column":
@@ -119,7 +119,7 @@ def test_pseudo_inverse_of_degenerate_matrices(case, rng):
     np.testing.assert_allclose(A @ pinv @ A, A, rtol=0, atol=1e-10 * np.abs(A).max())
     close(pinv, pinv_numpy, rtol=1e-10)
     assert (condition == np.inf) == (condition_numpy == np.inf)
-    if case == "scaled 1e8":
+    if case in ("scaled 1e8", "wide"):
         assert condition == pytest.approx(condition_numpy, rel=1e-9)
 
 
