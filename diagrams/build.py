@@ -16,8 +16,9 @@ function:
   (``base_control.cm_frequency_hz``) a base force holding the system CM
   (``diagrams.systems.control``); their commands are the base actuation the
   observers read, and the joint torque sensors measure the joint command;
-- the contact force sources, into the plant's applied spatial force port,
-  and the unmodelled joint torques of ``model_error.joint_torque_error``;
+- the contact force sources and the base actuation, into the plant's
+  applied spatial force port, and the unmodelled joint torques of
+  ``model_error.joint_torque_error``;
 - every observer and wrench estimator of the scenario (on a perturbed copy
   of the model when ``model_error`` changes the inertial data), and the
   contact detector and isolator if the scenario has them
@@ -51,6 +52,7 @@ from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.config.validation import validate_scenario
 from diagrams.systems.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce
 from diagrams.systems.control import apply_base_actuation, apply_base_control_config, apply_joint_control_config
+from diagrams.systems.controllers import connect_spatial_forces
 from diagrams.systems.measurement_chain import (
     Measurements,
     apply_measurement_chain_config,
@@ -181,14 +183,13 @@ def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log)
 
 
 def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> ContactForceSource:
-    """The prescribed contact forces (the scenario's ``contacts``) into the plant's applied
-    spatial force port."""
+    """The prescribed contact forces (the scenario's ``contacts``); the caller connects its
+    ``spatial_forces`` to the plant (``connect_spatial_forces``)."""
     source = builder.AddSystem(ContactForceSource([
         Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
                 force=np.array(c.force, float), torque=np.array(c.torque, float), start=c.start, end=c.end,
                 profile=c.profile, expressed_in=robot.ee_frame if c.frame == "end_effector" else None)
         for c in contacts]))
-    builder.Connect(source.spatial_forces_port, plant.get_applied_spatial_force_input_port())
     if source.body_poses_port is not None:
         builder.Connect(plant.get_body_poses_output_port(), source.body_poses_port)
     return source
@@ -248,9 +249,10 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     measurements.base_force, measurements.base_moment = apply_base_control_config(
         base_control_config(s), builder, dynamics, measurements)
     error = s.model_error
-    apply_base_actuation(builder, plant, robot, measurements.base_force, measurements.base_moment,
-                         error.joint_torque_error if error is not None else None)
+    base_forces = apply_base_actuation(builder, plant, robot, measurements.base_force, measurements.base_moment,
+                                       error.joint_torque_error if error is not None else None)
     source = apply_contacts_config(s.contacts, builder, plant, robot)
+    connect_spatial_forces(builder, plant, [source.spatial_forces_port, base_forces])
     model = observer_model(error, plant, robot, dynamics)
 
     built = OrbitalRobotDiagram(

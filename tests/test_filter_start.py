@@ -166,8 +166,8 @@ def _hand_built(s):
     actuator = builder.AddSystem(BaseActuator(plant, robot))
     builder.Connect(base.GetOutputPort("base_force"), actuator.GetInputPort("base_force"))
     builder.Connect(base.GetOutputPort("base_moment"), actuator.GetInputPort("base_moment"))
-    builder.Connect(plant.get_state_output_port(robot.instance), actuator.GetInputPort("robot_state"))
-    builder.Connect(actuator.GetOutputPort("generalized_force"), plant.get_applied_generalized_force_input_port())
+    builder.Connect(plant.get_body_poses_output_port(), actuator.GetInputPort("body_poses"))
+    builder.Connect(actuator.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
     loggers = {name: LogVectorOutput(m.extra[name], builder, s.log_period)
                for name in ("kalman_velocity", "kalman_velocity_covariance", "mekf_attitude", "accelerometer")}
     diagram = builder.Build()

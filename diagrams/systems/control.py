@@ -6,8 +6,9 @@
 - ``apply_base_control_config``: the base attitude PD with zero base force,
   or (``cm_frequency_hz`` > 0) a base force holding the system CM; a free
   base (``mode: none``) gets zero gains and zero commands.
-- ``apply_base_actuation``: the commanded base wrench into the plant's
-  floating joint, plus the unmodelled joint torques of a model error.
+- ``apply_base_actuation``: the commanded base wrench on the base body
+  (its spatial forces, for the plant with the contact forces), plus the
+  unmodelled joint torques of a model error.
 
 The blocks are in ``diagrams.systems.controllers``; the configs come from
 ``diagrams.config.resolve``.
@@ -19,8 +20,6 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, OutputPort
-from pydrake.systems.primitives import Adder
-
 from diagrams.systems.contact_forces import JointTorqueError
 from diagrams.systems.controllers import (
     BaseActuator,
@@ -118,21 +117,18 @@ def apply_base_control_config(config: BaseControlConfig, builder: DiagramBuilder
 
 
 def apply_base_actuation(builder: DiagramBuilder, plant, robot, base_force: OutputPort, base_moment: OutputPort,
-                         joint_torque_error=None) -> None:
-    """The base wrench command into the plant's applied generalized force, plus
-    ``joint_torque_error`` (a ``JointTorqueErrorConfig``: unmodelled joint torques) if it has any."""
-    state_port = plant.get_state_output_port(robot.instance)
+                         joint_torque_error=None) -> OutputPort:
+    """The base wrench command on the base body (``BaseActuator``), plus ``joint_torque_error``
+    (a ``JointTorqueErrorConfig``: unmodelled joint torques, into the plant's applied
+    generalized force) if it has any. Returns the actuator's spatial forces, for the plant's
+    applied spatial force input (``connect_spatial_forces``, with the contact forces)."""
     actuator = builder.AddSystem(BaseActuator(plant, robot))
-    builder.Connect(base_force, actuator.GetInputPort("base_force"))
-    builder.Connect(base_moment, actuator.GetInputPort("base_moment"))
-    builder.Connect(state_port, actuator.GetInputPort("robot_state"))
-    applied = actuator.GetOutputPort("generalized_force")
+    builder.Connect(base_force, actuator.base_force_port)
+    builder.Connect(base_moment, actuator.base_moment_port)
+    builder.Connect(plant.get_body_poses_output_port(), actuator.body_poses_port)
     if joint_torque_error is not None and joint_torque_error.gravity_fraction > 0:
         error = builder.AddSystem(JointTorqueError(plant, robot, joint_torque_error.gravity_fraction,
                                                    joint_torque_error.gravity))
-        builder.Connect(state_port, error.robot_state_port)
-        total = builder.AddNamedSystem("applied_generalized_force", Adder(2, plant.num_velocities()))
-        builder.Connect(applied, total.get_input_port(0))
-        builder.Connect(error.get_output_port(), total.get_input_port(1))
-        applied = total.get_output_port()
-    builder.Connect(applied, plant.get_applied_generalized_force_input_port())
+        builder.Connect(plant.get_state_output_port(robot.instance), error.robot_state_port)
+        builder.Connect(error.get_output_port(), plant.get_applied_generalized_force_input_port())
+    return actuator.spatial_forces_port

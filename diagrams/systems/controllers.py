@@ -5,7 +5,8 @@
 - ``SystemCmController``: PD on the system CM position with the base
   force (the CM control of the paper's ref. 27, Sect. 7).
 - ``BaseActuator``: applies the commanded base force and moment, given in
-  B, to the plant's floating joint.
+  B, to the base body (Drake C++ systems: body-fixed thrusters);
+  ``connect_spatial_forces`` feeds its forces and the contacts' to the plant.
 - ``JointPdController``: stateless joint PD on measured angles and rates.
 - ``CartesianImpedanceController``: end-effector position impedance with
   the fixed-base Jacobian in the base frame, plus a joint PD (Sect. 7).
@@ -25,8 +26,15 @@ carries an integral state that would change at every integrator stage.)
 from __future__ import annotations
 
 import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import LeafSystem
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import (
+    ExternallyAppliedSpatialForceMultiplexer,
+    MultibodyPlant,
+    Propeller,
+    PropellerInfo,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Multiplexer
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms, cross
@@ -201,39 +209,71 @@ def system_cm_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz
     return m * w**2, 2 * damping_ratio * w * m
 
 
-class BaseActuator(LeafSystem):
-    """Applies the base force and moment commanded in B to the floating joint.
+def _base_thrusters(robot: RobotHandles) -> list[PropellerInfo]:
+    """Six ``PropellerInfo``s at the base origin: force along B's x, y, z, then moment about them.
+
+    A ``Propeller`` pushes along (and twists about) the z axis of its frame P.
+    ``R_BP`` are the cyclic permutations of B's axes that put P's z on B's x,
+    y and z (entries exactly 0 or 1, so the force and moment keep every bit
+    of the command on their way to B).
+    """
+    body = robot.base.index()
+    x, y, z = np.eye(3)
+    # Columns [x_P, y_P, z_P] in B: (y, z, x), (z, x, y), (x, y, z) are right-handed.
+    axes = [RotationMatrix(np.column_stack(c)) for c in ((y, z, x), (z, x, y), (x, y, z))]
+    return ([PropellerInfo(body, RigidTransform(R), thrust_ratio=1.0, moment_ratio=0.0) for R in axes]
+            + [PropellerInfo(body, RigidTransform(R), thrust_ratio=0.0, moment_ratio=1.0) for R in axes])
+
+
+class BaseActuator(Diagram):
+    """Applies the base force and moment commanded in B to the base body, at the B origin.
+
+    The base's thrusters are body-fixed: the commanded wrench turns with the
+    base, ``F_W = R_WB [m_b; f_b]`` at the B origin. It is computed by
+    Drake's C++ systems (a ``Multiplexer`` of the two commands into a
+    ``Propeller`` with six unit "propellers" on the base: three forces, three
+    moments, ``_base_thrusters``), so the plant, which reads it at every
+    integrator stage, never calls Python for it.
 
     Input ports: ``base_force`` (3, N, in B), ``base_moment`` (3, N m, about
-    the B origin, in B), ``robot_state`` (the plant's true state of the
-    robot, for ``R_WB``).
-    Output port: ``generalized_force`` (plant nv), for
-    ``plant.get_applied_generalized_force_input_port()``.
+    the B origin, in B), ``body_poses`` (the plant's
+    ``get_body_poses_output_port()``, for ``R_WB``).
+    Output port: ``spatial_forces`` (list of ``ExternallyAppliedSpatialForce``,
+    one per thruster: the spatial force on the base at its origin, in W), for
+    ``plant.get_applied_spatial_force_input_port()`` (with other spatial forces
+    through an ``ExternallyAppliedSpatialForceMultiplexer``; ``connect_spatial_forces``).
     """
 
     def __init__(self, plant: MultibodyPlant, robot: RobotHandles):
         super().__init__()
+        builder = DiagramBuilder()
+        wrench = builder.AddNamedSystem("base_wrench", Multiplexer([3, 3]))
+        thrusters = builder.AddNamedSystem("base_thrusters", Propeller(_base_thrusters(robot)))
+        builder.Connect(wrench.get_output_port(), thrusters.get_command_input_port())
+        builder.ExportInput(wrench.get_input_port(0), "base_force")
+        builder.ExportInput(wrench.get_input_port(1), "base_moment")
+        builder.ExportInput(thrusters.get_body_poses_input_port(), "body_poses")
+        builder.ExportOutput(thrusters.get_spatial_forces_output_port(), "spatial_forces")
+        builder.BuildInto(self)
         self.set_name("base_actuator")
-        self._nv = plant.num_velocities()
-        self._v_start = robot.base.floating_velocities_start_in_v()
-        q_index = plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions()))
-        self._quat = [int(np.flatnonzero(q_index == robot.base.floating_positions_start() + k)[0])
-                      for k in range(4)]
-        self.base_force_port = self.DeclareVectorInputPort("base_force", 3)
-        self.base_moment_port = self.DeclareVectorInputPort("base_moment", 3)
-        self.robot_state_port = self.DeclareVectorInputPort(
-            "robot_state", plant.num_multibody_states(robot.instance))
-        self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc,
-                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+        self.base_force_port = self.GetInputPort("base_force")
+        self.base_moment_port = self.GetInputPort("base_moment")
+        self.body_poses_port = self.GetInputPort("body_poses")
+        self.spatial_forces_port = self.GetOutputPort("spatial_forces")
 
-    def _calc(self, context, output) -> None:
-        quat = self.robot_state_port.Eval(context)[self._quat]
-        R = rotation_matrix(quat)
-        tau = np.zeros(self._nv)
-        # Drake's floating-joint generalized force: [torque; force] in W.
-        tau[self._v_start:self._v_start + 3] = R @ self.base_moment_port.Eval(context)
-        tau[self._v_start + 3:self._v_start + 6] = R @ self.base_force_port.Eval(context)
-        output.SetFromVector(tau)
+
+def connect_spatial_forces(builder: DiagramBuilder, plant: MultibodyPlant, ports) -> None:
+    """Connect every ``ExternallyAppliedSpatialForce`` list of ``ports`` to the plant's applied
+    spatial force input: the one port directly, several through Drake's
+    ``ExternallyAppliedSpatialForceMultiplexer`` (which concatenates the lists)."""
+    ports = list(ports)
+    if len(ports) == 1:
+        builder.Connect(ports[0], plant.get_applied_spatial_force_input_port())
+        return
+    combined = builder.AddNamedSystem("applied_spatial_forces", ExternallyAppliedSpatialForceMultiplexer(len(ports)))
+    for i, port in enumerate(ports):
+        builder.Connect(port, combined.get_input_port(i))
+    builder.Connect(combined.get_output_port(), plant.get_applied_spatial_force_input_port())
 
 
 def cartesian_impedance_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, ee_body, p_ee,

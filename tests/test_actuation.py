@@ -1,0 +1,120 @@
+"""The base actuation: Drake's ``Propeller`` route applies the commanded base wrench as
+body-fixed thrusters, the same generalized force as rotating the command by ``R_WB`` into the
+floating joint's ``[torque; force]`` in W (the actuator's former Python formula)."""
+
+import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.multibody.tree import MultibodyForces
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
+
+from diagrams.systems.controllers import BaseActuator, connect_spatial_forces
+from diagrams.systems.robot import add_orbital_plant
+
+
+def _random_state(plant, context, robot, rng):
+    """A random base pose (attitude far from the identity), joint angles and velocities."""
+    quat = rng.normal(size=4)
+    X_WB = RigidTransform(RotationMatrix(Quaternion(quat / np.linalg.norm(quat))), rng.normal(size=3))
+    plant.SetFreeBodyPose(context, robot.base, X_WB)
+    for joint in robot.joints:
+        joint.set_angle(context, rng.uniform(-1.5, 1.5))
+    plant.SetVelocities(context, rng.normal(scale=0.3, size=plant.num_velocities()))
+    return X_WB.rotation().matrix()
+
+
+def _rotated_command(plant, robot, R, force, moment):
+    """The floating joint's generalized force of a body-fixed wrench: ``[R m; R f]`` at the
+    base's velocities (Drake's order: angular first, in W), zero on the joints."""
+    tau = np.zeros(plant.num_velocities())
+    vs = robot.base.floating_velocities_start_in_v()
+    tau[vs:vs + 3], tau[vs + 3:vs + 6] = R @ moment, R @ force
+    return tau
+
+
+def _actuated(force, moment, extra=None):
+    """A diagram: plant, ``BaseActuator`` on fixed commands (and optionally one more list of
+    spatial forces), both into the plant through ``connect_spatial_forces``."""
+    builder = DiagramBuilder()
+    plant, _, robot = add_orbital_plant(builder, "paper_robot")
+    actuator = builder.AddSystem(BaseActuator(plant, robot))
+    builder.Connect(builder.AddSystem(ConstantVectorSource(force)).get_output_port(), actuator.base_force_port)
+    builder.Connect(builder.AddSystem(ConstantVectorSource(moment)).get_output_port(), actuator.base_moment_port)
+    builder.Connect(plant.get_body_poses_output_port(), actuator.body_poses_port)
+    ports = [actuator.spatial_forces_port]
+    if extra is not None:
+        ports.append(builder.AddSystem(ConstantValueSource(AbstractValue.Make(extra))).get_output_port())
+    connect_spatial_forces(builder, plant, ports)
+    diagram = builder.Build()
+    return diagram, plant, robot, actuator
+
+
+def test_base_actuator_applies_the_command_rotated_by_the_true_attitude():
+    rng = np.random.default_rng(3)
+    force, moment = rng.normal(size=3) * 20, rng.normal(size=3) * 5
+    diagram, plant, robot, actuator = _actuated(force, moment)
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    R = _random_state(plant, plant_context, robot, rng)
+    assert np.linalg.norm(R - np.eye(3)) > 1.0  # a general attitude: axis mix-ups would show
+
+    forces = MultibodyForces(plant)
+    for f in actuator.spatial_forces_port.Eval(actuator.GetMyContextFromRoot(context)):
+        body = plant.get_body(f.body_index)
+        assert body.index() == robot.base.index()
+        R_WB = plant.EvalBodyPoseInWorld(plant_context, body).rotation()
+        body.AddInForce(plant_context, R_WB.multiply(f.p_BoBq_B), f.F_Bq_W, plant.world_frame(), forces)
+    expected = _rotated_command(plant, robot, R, force, moment)
+    np.testing.assert_allclose(plant.CalcGeneralizedForces(plant_context, forces), expected,
+                               rtol=0, atol=1e-13 * np.abs(expected).max())
+
+    # What the plant integrates: the accelerations of that generalized force applied directly.
+    builder = DiagramBuilder()
+    ref_plant, _, ref_robot = add_orbital_plant(builder, "paper_robot")
+    ref_diagram = builder.Build()
+    ref_context = ref_diagram.CreateDefaultContext()
+    ref_plant_context = ref_plant.GetMyMutableContextFromRoot(ref_context)
+    ref_plant.SetPositionsAndVelocities(ref_plant_context, plant.GetPositionsAndVelocities(plant_context))
+    ref_plant.get_applied_generalized_force_input_port().FixValue(ref_plant_context, expected)
+    ref_plant.get_actuation_input_port(ref_robot.instance).FixValue(ref_plant_context, np.zeros(len(ref_robot.joints)))
+    plant.get_actuation_input_port(robot.instance).FixValue(plant_context, np.zeros(len(robot.joints)))
+    xdot = plant.EvalTimeDerivatives(plant_context).CopyToVector()
+    xdot_ref = ref_plant.EvalTimeDerivatives(ref_plant_context).CopyToVector()
+    np.testing.assert_allclose(xdot, xdot_ref, rtol=0, atol=1e-12 * np.abs(xdot_ref).max())
+    assert np.abs(xdot_ref[plant.num_positions():]).max() > 1.0  # the command does accelerate the robot
+
+
+def test_spatial_forces_of_several_sources_all_reach_the_plant():
+    """``connect_spatial_forces``: the base thrusters and another source (a force on link 7)
+    act together, as the sum of their generalized forces."""
+    rng = np.random.default_rng(4)
+    force, moment = rng.normal(size=3) * 20, rng.normal(size=3) * 5
+    diagram, plant, robot, _ = _actuated(force, moment)
+    contact = ExternallyAppliedSpatialForce()
+    contact.body_index = plant.GetBodyByName("link7", robot.instance).index()
+    contact.p_BoBq_B = np.array([0.01, -0.02, 0.05])
+    contact.F_Bq_W = SpatialForce(tau=rng.normal(size=3), f=rng.normal(size=3) * 10)
+    both, both_plant, both_robot, _ = _actuated(force, moment, [contact])
+
+    derivatives = []
+    for d, p, r in ((diagram, plant, robot), (both, both_plant, both_robot)):
+        context = d.CreateDefaultContext()
+        plant_context = p.GetMyMutableContextFromRoot(context)
+        _random_state(p, plant_context, r, np.random.default_rng(5))
+        p.get_actuation_input_port(r.instance).FixValue(plant_context, np.zeros(len(r.joints)))
+        derivatives.append((p, plant_context, p.EvalTimeDerivatives(plant_context).CopyToVector()))
+    (p, ctx, alone), (_, _, together) = derivatives
+    # The contact's own effect, from the plant alone: M^-1 J^T F.
+    forces = MultibodyForces(p)
+    body = p.get_body(contact.body_index)
+    R_WB = p.EvalBodyPoseInWorld(ctx, body).rotation()
+    body.AddInForce(ctx, R_WB.multiply(contact.p_BoBq_B), contact.F_Bq_W, p.world_frame(), forces)
+    vdot_contact = np.linalg.solve(p.CalcMassMatrix(ctx), p.CalcGeneralizedForces(ctx, forces))
+    nq = p.num_positions()
+    np.testing.assert_allclose(together[nq:] - alone[nq:], vdot_contact, rtol=0,
+                               atol=1e-10 * np.abs(vdot_contact).max())
+    assert np.abs(vdot_contact).max() > 1e-2
