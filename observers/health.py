@@ -11,13 +11,14 @@ from pydrake.systems.framework import ValueProducer
 
 def finite(*vectors) -> bool:
     """True if every entry of every vector is finite."""
+    # Fast path: one sum of squares over all vectors is finite only if every entry
+    # is (the terms are >= 0, so an inf or a NaN cannot cancel); a non-finite (or
+    # overflowing) sum falls back to the exact test.
+    total = 0.0
     for v in vectors:
-        v = np.asarray(v)
-        # Fast path: a dot product is finite only if every entry is; a
-        # non-finite (or overflowing) one falls back to the exact test.
-        if not math.isfinite(v.ravel() @ v.ravel()) and not np.isfinite(v).all():
-            return False
-    return True
+        v = np.asarray(v).ravel()
+        total += v @ v
+    return math.isfinite(total) or all(np.isfinite(v).all() for v in vectors)
 
 
 class LastGoodValue:

@@ -38,30 +38,30 @@ class FreeFloatingStateSensor(LeafSystem):
         v_local = {int(i): k for k, i in enumerate(
             plant.GetVelocitiesFromArray(robot.instance, np.arange(plant.num_velocities())))}
         floating = robot.base.floating_positions_start(), robot.base.floating_velocities_start_in_v()
-        self._quat = np.array([q_local[floating[0] + k] for k in range(4)])
-        self._pos = np.array([q_local[floating[0] + 4 + k] for k in range(3)])
-        self._w = np.array([nq_i + v_local[floating[1] + k] for k in range(3)])
-        self._v = np.array([nq_i + v_local[floating[1] + 3 + k] for k in range(3)])
-        self._q = np.array([q_local[j.position_start()] for j in robot.joints])
-        self._qd = np.array([nq_i + v_local[j.velocity_start()] for j in robot.joints])
+        # Slices where the entries are consecutive (always, for a robot's own state).
+        self._quat = _as_slice(np.array([q_local[floating[0] + k] for k in range(4)]))
+        self._pos = _as_slice(np.array([q_local[floating[0] + 4 + k] for k in range(3)]))
+        self._w = _as_slice(np.array([nq_i + v_local[floating[1] + k] for k in range(3)]))
+        self._v = _as_slice(np.array([nq_i + v_local[floating[1] + 3 + k] for k in range(3)]))
+        self._q = _as_slice(np.array([q_local[j.position_start()] for j in robot.joints]))
+        self._qd = _as_slice(np.array([nq_i + v_local[j.velocity_start()] for j in robot.joints]))
         n = len(robot.joints)
 
         self.robot_state_port = self.DeclareVectorInputPort("robot_state", nq_i + nv_i)
         ticket = {self.input_port_ticket(self.robot_state_port.get_index())}
-        self.DeclareVectorOutputPort("joint_positions", n, lambda c, o: o.SetFromVector(self._x(c)[self._q]),
+        q, qd, pos = self._q, self._qd, self._pos
+        self.DeclareVectorOutputPort("joint_positions", n, lambda c, o: o.SetFromVector(self._x(c)[q]),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("joint_velocities", n, lambda c, o: o.SetFromVector(self._x(c)[self._qd]),
+        self.DeclareVectorOutputPort("joint_velocities", n, lambda c, o: o.SetFromVector(self._x(c)[qd]),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("base_attitude", 4, lambda c, o: o.SetFromVector(self._quaternion(c)),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("base_position", 3, lambda c, o: o.SetFromVector(self._x(c)[self._pos]),
+        self.DeclareVectorOutputPort("base_position", 3, lambda c, o: o.SetFromVector(self._x(c)[pos]),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "base_angular_velocity", 3,
-            lambda c, o: o.SetFromVector(self._R(c).T @ self._x(c)[self._w]), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "base_linear_velocity", 3,
-            lambda c, o: o.SetFromVector(self._R(c).T @ self._x(c)[self._v]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("base_angular_velocity", 3, lambda c, o: o.SetFromVector(self._in_base(c, self._w)),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("base_linear_velocity", 3, lambda c, o: o.SetFromVector(self._in_base(c, self._v)),
+                                     prerequisites_of_calc=ticket)
 
     def _x(self, context) -> np.ndarray:
         return self.robot_state_port.Eval(context)
@@ -70,5 +70,14 @@ class FreeFloatingStateSensor(LeafSystem):
         quat = self._x(context)[self._quat]
         return quat / np.linalg.norm(quat)
 
-    def _R(self, context) -> np.ndarray:
-        return rotation_matrix(self._quaternion(context))
+    def _in_base(self, context, index) -> np.ndarray:
+        """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""
+        x = self._x(context)
+        return rotation_matrix(x[self._quat]).T @ x[index]
+
+
+def _as_slice(index: np.ndarray):
+    """``index`` (ascending, consecutive) as a slice: a view, not numpy's fancy-index copy."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index

@@ -114,11 +114,18 @@ SENSOR_PRESETS = {"ideal": ideal_sensors, "paper": paper_sensors}
 
 # -- the noise steps, shared by the systems and their statistical tests -----------
 
-def imu_noise_step(x, b, w_bias, w_white, p: ImuNoiseParameters, dt: float):
-    """One sample of eq. 36: returns ``(y[k+1], b[k+1])``."""
-    b_next = b + p.bias_random_walk * math.sqrt(dt) * w_bias
-    sigma = math.sqrt(p.white_noise**2 / dt + p.bias_random_walk**2 * dt / 12.0)
-    return x + 0.5 * (b_next + b) + sigma * w_white, b_next
+def imu_noise_gains(p: ImuNoiseParameters, dt: float) -> tuple[float, float]:
+    """The gains of eq. 36's discretization: ``(sigma_u sqrt(dt), sqrt(sigma_v^2/dt + sigma_u^2 dt/12))``
+    on the bias walk's and the white noise's standard normals."""
+    return p.bias_random_walk * math.sqrt(dt), math.sqrt(p.white_noise**2 / dt + p.bias_random_walk**2 * dt / 12.0)
+
+
+def imu_noise_step(x, b, w_bias, w_white, p: ImuNoiseParameters, dt: float, gains=None):
+    """One sample of eq. 36: returns ``(y[k+1], b[k+1])``. ``gains``: ``imu_noise_gains(p, dt)``,
+    if already computed."""
+    bias_gain, white_gain = imu_noise_gains(p, dt) if gains is None else gains
+    b_next = b + bias_gain * w_bias
+    return x + 0.5 * (b_next + b) + white_gain * w_white, b_next
 
 
 def correlation_factor(rate: float, correlation_time: float) -> float:
@@ -200,36 +207,40 @@ class ImuNoise(LeafSystem):
         self.period, self.params, self.faults = period, params, list(faults)
         self.ideal_port = self.DeclareVectorInputPort("ideal", 3)
         self.random_port = self.DeclareVectorInputPort("random", 6)
-        self._state = self.DeclareDiscreteState(np.concatenate([np.zeros(3), params.initial_bias]))
+        self._gains = imu_noise_gains(params, period)
+        self._initial_bias = np.asarray(params.initial_bias, float)
+        # Two groups, so that both outputs are Drake's state output ports (no Python to read them).
+        self._measurement = self.DeclareDiscreteState(3)
+        self._bias = self.DeclareDiscreteState(self._initial_bias)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         if acceleration:
             # Second phase: an accelerometer reads the plant's accelerations, so the torques
             # of controllers that read the first-phase samples of the other sensors.
-            self.DeclareInitializationDiscreteUpdateEvent(
-                lambda c, xd: xd.get_mutable_vector(self._state).SetFromVector(self._first_sample(c)))
+            self.DeclareInitializationDiscreteUpdateEvent(lambda c, xd: self._first_sample(c, xd))
         else:
             self.DeclareInitializationUnrestrictedUpdateEvent(
-                lambda c, x: x.get_mutable_discrete_state(self._state).SetFromVector(self._first_sample(c)))
-        self.measurement_port = self.DeclareVectorOutputPort(
-            "measurement", 3, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[:3]),
-            prerequisites_of_calc={self.xd_ticket()})
-        self.bias_port = self.DeclareVectorOutputPort(
-            "bias", 3, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).get_value()[3:]),
-            prerequisites_of_calc={self.xd_ticket()})
+                lambda c, x: self._first_sample(c, x.get_mutable_discrete_state()))
+        self.measurement_port = self.DeclareStateOutputPort("measurement", self._measurement)
+        self.bias_port = self.DeclareStateOutputPort("bias", self._bias)
 
     def _update(self, context, discrete_state) -> None:
-        last = context.get_discrete_state(self._state).get_value()
+        b = context.get_discrete_state(self._bias).get_value()
         w = self.random_port.Eval(context)
-        y, b_next = imu_noise_step(self.ideal_port.Eval(context), last[3:], w[:3], w[3:], self.params, self.period)
-        y, _ = apply_faults(self.faults, context.get_time(), y, last[:3])
-        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([y, b_next]))
+        y, b_next = imu_noise_step(self.ideal_port.Eval(context), b, w[:3], w[3:], self.params, self.period,
+                                   self._gains)
+        if self.faults:
+            y, _ = apply_faults(self.faults, context.get_time(), y,
+                                context.get_discrete_state(self._measurement).get_value())
+        discrete_state.set_value(self._measurement, y)
+        discrete_state.set_value(self._bias, b_next)
 
-    def _first_sample(self, context) -> np.ndarray:
-        b = np.asarray(self.params.initial_bias, float)
-        return np.concatenate([self.ideal_port.Eval(context) + b, b])
+    def _first_sample(self, context, discrete_state) -> None:
+        """The sample of ``t = 0``: the ideal signal plus the initial bias."""
+        discrete_state.set_value(self._measurement, self.ideal_port.Eval(context) + self._initial_bias)
+        discrete_state.set_value(self._bias, self._initial_bias)
 
     def latch(self, context) -> None:
-        context.SetDiscreteState(self._state, self._first_sample(context))
+        self._first_sample(context, context.get_mutable_discrete_state())
 
 
 class WhiteNoiseSampler(LeafSystem):
@@ -253,8 +264,10 @@ class WhiteNoiseSampler(LeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         y = self.ideal_port.Eval(context) + self.sigma * self.random_port.Eval(context)
-        y, _ = apply_faults(self.faults, context.get_time(), y, context.get_discrete_state(self._state).get_value())
-        discrete_state.get_mutable_vector(self._state).SetFromVector(y)
+        if self.faults:
+            y, _ = apply_faults(self.faults, context.get_time(), y,
+                                context.get_discrete_state(self._state).get_value())
+        discrete_state.set_value(self._state, y)
 
     def latch(self, context) -> None:
         context.SetDiscreteState(self._state, self.ideal_port.Eval(context))
@@ -295,8 +308,9 @@ class UniformNoiseAdder(LeafSystem):
                                                              prerequisites_of_calc=tickets)
 
     def _latch_noise(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector(self._noise_index).SetFromVector(
-            np.append(uniform_noise(self.random_port.Eval(context), self.sigma), context.get_time()))
+        latched = discrete_state.get_mutable_value(self._noise_index)  # written in place: no new array
+        latched[:-1] = uniform_noise(self.random_port.Eval(context), self.sigma)
+        latched[-1] = context.get_time()
 
     def _calc(self, context, output) -> None:
         if self._noise_index is None:
@@ -426,21 +440,31 @@ class FrozenSensorMonitor(LeafSystem):
         self.set_name(f"{name}_freeze_monitor")
         self._size, self._repeats = size, repeats
         self.measurement_port = self.DeclareVectorInputPort("measurement", size)
-        # [last sample (size); identical repeats per channel (size)]
-        self._state = self.DeclareDiscreteState(np.concatenate([np.full(size, np.nan), np.zeros(size)]))
+        # [last sample (size); identical repeats per channel (size)], and the flags the counts
+        # give, kept as state so that the outputs are Drake's state output ports.
+        counts = np.zeros(size)
+        self._state = self.DeclareDiscreteState(np.concatenate([np.full(size, np.nan), counts]))
+        flags = self._flags_of(counts)
+        self._flags = self.DeclareDiscreteState(flags)
+        self._frozen = self.DeclareDiscreteState([float(flags.any())])
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.DeclareVectorOutputPort("frozen_channels", size, lambda c, o: o.SetFromVector(self._flags(c)),
-                                     prerequisites_of_calc={self.xd_ticket()})
-        self.DeclareVectorOutputPort("frozen", 1, lambda c, o: o.SetAtIndex(0, float(self._flags(c).any())),
-                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("frozen_channels", self._flags)
+        self.DeclareStateOutputPort("frozen", self._frozen)
 
-    def _flags(self, context) -> np.ndarray:
-        counts = context.get_discrete_state(self._state).get_value()[self._size:]
+    def _flags_of(self, counts: np.ndarray) -> np.ndarray:
         return (counts >= self._repeats - 1).astype(float)
 
     def _update(self, context, discrete_state) -> None:
+        n = self._size
         x = context.get_discrete_state(self._state).get_value()
         y = self.measurement_port.Eval(context)
-        same = (y == x[:self._size])
-        counts = np.where(same, x[self._size:] + 1, 0.0)
-        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([y, counts]))
+        same = y == x[:n]
+        if not same.any() and not x[n:].any():
+            # The usual sample: nothing repeats now or before; counts and flags stay as they are.
+            discrete_state.get_mutable_value(self._state)[:n] = y
+            return
+        counts = np.where(same, x[n:] + 1, 0.0)
+        flags = self._flags_of(counts)
+        discrete_state.set_value(self._state, np.concatenate([y, counts]))
+        discrete_state.set_value(self._flags, flags)
+        discrete_state.set_value(self._frozen, [float(flags.any())])

@@ -11,6 +11,7 @@ from pydrake.systems.framework import LeafSystem
 from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
+    Discretization,
     covariance_factor,
     declare_group_output,
     discretize,
@@ -18,7 +19,8 @@ from observers.filters.kalman import (
     set_groups,
     steady_state_covariance,
 )
-from observers.quaternions import attitude_error, quaternion_multiply, rotation_quaternion
+from observers.health import finite
+from observers.quaternions import attitude_error, quaternion_multiply, rotate_by_increment, rotation_quaternion
 
 
 @dataclasses.dataclass
@@ -45,11 +47,14 @@ def _process_noise(params: AttitudeFilterParameters) -> np.ndarray:
     return Qc
 
 
+_F_BIAS = np.zeros((6, 6))
+_F_BIAS[:3, 3:] = -np.eye(3)
+
+
 def _transition(w: np.ndarray) -> np.ndarray:
     """``F`` of the error state ``[delta_theta; delta_b]`` at body rate ``w``."""
-    F = np.zeros((6, 6))
+    F = _F_BIAS.copy()
     F[:3, :3] = -skew(w)
-    F[:3, 3:] = -np.eye(3)
     return F
 
 
@@ -151,17 +156,19 @@ class AttitudeMEKF(LeafSystem):
         def output(name, size, group, value):
             return declare_group_output(self, name, size, group, value)
 
-        self.attitude_port = output("attitude", 4, self._q, lambda q: q)
+        # Whole state groups are Drake's state output ports: no Python to read them.
+        self.attitude_port = self.DeclareStateOutputPort("attitude", self._q)
         self.angular_velocity_port = self.DeclareVectorOutputPort(
             "angular_velocity", 3,
             lambda c, o: o.SetFromVector(self.gyro_port.Eval(c) - c.get_discrete_state(self._b).get_value()),
             prerequisites_of_calc={self.discrete_state_ticket(self._b),
                                    self.input_port_ticket(self.gyro_port.get_index())})
-        self.gyro_bias_port = output("gyro_bias", 3, self._b, lambda b: b)
-        self.valid_port = output("valid", 1, self._valid, lambda v: v)
+        self.gyro_bias_port = self.DeclareStateOutputPort("gyro_bias", self._b)
+        self.valid_port = self.DeclareStateOutputPort("valid", self._valid)
         self.attitude_covariance_port = output("attitude_covariance", 9, self._P,
                                                lambda P: P.reshape(6, 6)[:3, :3].ravel())
         self._Qc = _process_noise(params)
+        self._discretization = Discretization(self._Qc, period)
         self._R = params.star_tracker_sigma**2 * np.eye(3)
 
     def _groups(self, q, b, P, t, w, started=True):
@@ -193,34 +200,43 @@ class AttitudeMEKF(LeafSystem):
         set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
-        if context.get_discrete_state(self._started).get_value()[0]:
-            state = [context.get_discrete_state(group).get_value()
-                     for group in (self._q, self._b, self._P, self._tracker_time, self._gyro)]
-            q, b, P, t_last, last_gyro = state[0], state[1].copy(), state[2].reshape(6, 6), state[3][0], state[4]
+        # discrete_state holds the current state on entry: only the groups that change are written.
+        xd = context.get_discrete_state()
+        started = xd.get_value(self._started)[0]
+        if started:
+            q, b, t_last = xd.get_value(self._q), xd.get_value(self._b), xd.get_value(self._tracker_time)[0]
+            P, last_gyro = xd.get_value(self._P).reshape(6, 6), xd.get_value(self._gyro)
         else:
             q, b, P, t_last, last_gyro = self._cold_start(context)
         w_measured = self.gyro_port.Eval(context)
-        ok = bool(np.all(np.isfinite(w_measured)))
+        ok = finite(w_measured)
         w_measured = w_measured if ok else last_gyro  # the last finite sample stands in
         w = w_measured - b
         dt = self.period
-        Phi, Q = discretize(_transition(w), self._Qc, dt)
-        q = quaternion_multiply(q, rotation_quaternion(w * dt))
+        Phi, Q, _ = self._discretization(_transition(w))
+        q = rotate_by_increment(q, w * dt)
         P = Phi @ P @ Phi.T + Q
         t_meas = self.star_tracker_sample_time_port.Eval(context)[0]
+        new_time = not started
         if t_meas > t_last:
             measured = self.star_tracker_attitude_port.Eval(context)
-            if np.all(np.isfinite(measured)):  # a non-finite sample is skipped
+            if finite(measured):  # a non-finite sample is skipped
                 # The attitude the filter predicts for the sample's time.
                 q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
                 residual = attitude_error(q_meas_time, measured)
                 dx, P = joseph_update(np.zeros(6), P, residual, H_STAR_TRACKER, self._R)
-                q = quaternion_multiply(q, rotation_quaternion(dx[:3]))
+                q = rotate_by_increment(q, dx[:3])
                 b = b + dx[3:]
             else:
                 ok = False
-            t_last = t_meas
+            t_last, new_time = t_meas, True
         q = q / np.linalg.norm(q)
-        set_groups(discrete_state, ((self._q, q), (self._b, b), (self._P, (0.5 * (P + P.T)).ravel()),
-                                    (self._tracker_time, [t_last]), (self._gyro, w_measured),
-                                    (self._valid, [float(ok)]), (self._started, [1.0])))
+        discrete_state.set_value(self._q, q)
+        discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
+        discrete_state.set_value(self._gyro, w_measured)
+        discrete_state.set_value(self._valid, [float(ok)])
+        if new_time:  # a star-tracker sample used (or the cold start): the time and the bias
+            discrete_state.set_value(self._tracker_time, [t_last])
+            discrete_state.set_value(self._b, b)
+        if not started:
+            discrete_state.set_value(self._started, [1.0])

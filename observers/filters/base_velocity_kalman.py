@@ -11,6 +11,7 @@ from pydrake.systems.framework import LeafSystem
 from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
+    Discretization,
     covariance_factor,
     declare_group_output,
     discretize,
@@ -18,6 +19,7 @@ from observers.filters.kalman import (
     set_groups,
     steady_state_covariance,
 )
+from observers.health import finite
 
 KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
 
@@ -214,7 +216,8 @@ class BaseVelocityKalmanFilter(LeafSystem):
         self._imu = self.DeclareDiscreteState(6)  # the last finite gyro and accelerometer samples
         self._valid = self.DeclareDiscreteState([1.0])
         self._started = self.DeclareDiscreteState([float(converged)])
-        self._correction = self.DeclareDiscreteState(4)  # [time; dv]
+        self._correction_time = self.DeclareDiscreteState(1)  # of the last camera update
+        self._correction = self.DeclareDiscreteState(3)  # dv at that update
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
                 lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
@@ -229,12 +232,16 @@ class BaseVelocityKalmanFilter(LeafSystem):
             self.accelerometer_bias_port = output("accelerometer_bias", 3, self._x, lambda x: x[6:9])
         self.velocity_covariance_port = output("velocity_covariance", 9, self._P,
                                                lambda P: P.reshape(n, n)[3:6, 3:6].ravel())
-        self.velocity_correction_port = output("velocity_correction", 3, self._correction, lambda c: c[1:])
-        self.correction_time_port = output("correction_time", 1, self._correction, lambda c: c[:1])
-        self.valid_port = output("valid", 1, self._valid, lambda v: v)
+        # Whole state groups are Drake's state output ports: no Python to read them.
+        self.velocity_correction_port = self.DeclareStateOutputPort("velocity_correction", self._correction)
+        self.correction_time_port = self.DeclareStateOutputPort("correction_time", self._correction_time)
+        self.valid_port = self.DeclareStateOutputPort("valid", self._valid)
 
         F, Qc, B = _model(params, camera_period)
         self._F0, self._Qc, self._B = F, Qc, B
+        self._discretization = Discretization(Qc, period)
+        # B = [0; I; 0] selects the velocity rows' inputs: (M @ B) is M's columns 3:6, exactly.
+        assert np.array_equal(B, np.eye(n)[:, 3:6])
         self._R = params.camera_sigma**2 * np.eye(3)
 
     def _imu_sample(self, context):
@@ -242,7 +249,8 @@ class BaseVelocityKalmanFilter(LeafSystem):
 
     def _groups(self, x, P, t_camera, imu, started=True):
         return ((self._x, x), (self._P, P.ravel()), (self._camera_time, [t_camera]), (self._imu, imu),
-                (self._valid, [1.0]), (self._started, [float(started)]), (self._correction, np.zeros(4)))
+                (self._valid, [1.0]), (self._started, [float(started)]), (self._correction_time, [0.0]),
+                (self._correction, np.zeros(3)))
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -267,37 +275,46 @@ class BaseVelocityKalmanFilter(LeafSystem):
         set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
+        # discrete_state holds the current state on entry: only the groups that change are written.
         n = self._n
-        if context.get_discrete_state(self._started).get_value()[0]:
-            x = context.get_discrete_state(self._x).get_value().copy()
-            P = context.get_discrete_state(self._P).get_value().reshape(n, n)
-            t_last = context.get_discrete_state(self._camera_time).get_value()[0]
-            last_imu = context.get_discrete_state(self._imu).get_value()
+        xd = context.get_discrete_state()
+        started = xd.get_value(self._started)[0]
+        if started:
+            x, P = xd.get_value(self._x), xd.get_value(self._P).reshape(n, n)
+            t_last, last_imu = xd.get_value(self._camera_time)[0], xd.get_value(self._imu)
         else:
             x, P, t_last, last_imu = self._cold_start(context)
         # A non-finite IMU sample is not used: the last finite one stands in for it.
         imu = self._imu_sample(context)
-        ok = bool(np.all(np.isfinite(imu)))
+        ok = finite(imu)
         imu = imu if ok else last_imu
         w, a = imu[:3], imu[3:]
         W = skew(w)
         F = self._F0.copy()
         F[0:3, 0:3] = F[3:6, 3:6] = -W
-        Phi, Q = discretize(F, self._Qc, self.period)
-        G = (np.eye(n) * self.period + F * self.period**2 / 2 + F @ F * self.period**3 / 6) @ self._B
+        d = self._discretization
+        Phi, Q, F2 = d(F)
+        G = (d.I_dt + F * d.dt2 / 2 + F2 * d.dt3 / 6)[:, 3:6]  # (I dt + F dt^2/2 + F^2 dt^3/6) @ B
         x = Phi @ x + G @ a
         P = Phi @ P @ Phi.T + Q
         t_meas = self.camera_sample_time_port.Eval(context)[0]
+        new_time = not started
         if t_meas > t_last:
             camera = self.camera_position_port.Eval(context)
-            if np.all(np.isfinite(camera)):  # a non-finite sample is skipped
+            if finite(camera):  # a non-finite sample is skipped
                 H = _measurement_matrix(n, context.get_time() - t_meas, W)
                 v_before = x[3:6]
                 x, P = joseph_update(x, P, camera - H @ x, H, self._R)
-                discrete_state.get_mutable_vector(self._correction).SetFromVector(
-                    np.concatenate([[context.get_time()], x[3:6] - v_before]))
+                discrete_state.set_value(self._correction_time, [context.get_time()])
+                discrete_state.set_value(self._correction, x[3:6] - v_before)
             else:
                 ok = False
-            t_last = t_meas
-        set_groups(discrete_state, ((self._x, x), (self._P, (0.5 * (P + P.T)).ravel()), (self._camera_time, [t_last]),
-                                    (self._imu, imu), (self._valid, [float(ok)]), (self._started, [1.0])))
+            t_last, new_time = t_meas, True
+        discrete_state.set_value(self._x, x)
+        discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
+        discrete_state.set_value(self._imu, imu)
+        discrete_state.set_value(self._valid, [float(ok)])
+        if new_time:
+            discrete_state.set_value(self._camera_time, [t_last])
+        if not started:
+            discrete_state.set_value(self._started, [1.0])
