@@ -16,8 +16,7 @@ def finite(*vectors) -> bool:
     # overflowing) sum falls back to the exact test.
     total = 0.0
     for v in vectors:
-        v = np.asarray(v).ravel()
-        total += v @ v
+        total += np.vdot(v, v)  # vdot flattens: any shape, any array-like
     return math.isfinite(total) or all(np.isfinite(v).all() for v in vectors)
 
 

@@ -118,3 +118,34 @@ def test_spatial_forces_of_several_sources_all_reach_the_plant():
     np.testing.assert_allclose(together[nq:] - alone[nq:], vdot_contact, rtol=0,
                                atol=1e-10 * np.abs(vdot_contact).max())
     assert np.abs(vdot_contact).max() > 1e-2
+
+
+def test_switched_contact_forces_follow_their_windows():
+    """``ContactForceSource`` with world-fixed steps (its cached lists): at every time, exactly
+    the contacts with ``start <= t < end``, each with its force, torque, body and point, the
+    same as the general path (a ``half_sine`` contact of zero length elsewhere in time
+    switches it on)."""
+    from diagrams.systems.contact_forces import Contact, ContactForceSource
+
+    builder = DiagramBuilder()
+    plant, _, robot = add_orbital_plant(builder, "paper_robot")
+    link7, link3 = (plant.GetBodyByName(name, robot.instance) for name in ("link7", "link3"))
+    contacts = [Contact(body=link7, point=np.array([0.1, 0.0, 0.02]), force=np.array([-10.0, 5.0, 8.0]),
+                        torque=np.array([0.0, 1.0, 0.0]), start=2.5, end=3.5),
+                Contact(body=link3, point=np.zeros(3), force=np.array([1.0, 2.0, 3.0]), torque=np.zeros(3),
+                        start=3.0, end=4.0)]
+    general = contacts + [Contact(body=link3, point=np.zeros(3), force=np.ones(3), torque=np.zeros(3), start=9.0,
+                                  end=9.5, profile="half_sine")]
+    fixed, reference = ContactForceSource(contacts), ContactForceSource(general)
+    assert fixed._fixed and not reference._fixed
+    contexts = [fixed.CreateDefaultContext(), reference.CreateDefaultContext()]
+    for t in (0.0, 2.5 - 1e-15, 2.5, 2.7, 3.0, 3.5 - 1e-15, 3.5, 3.9, 4.0, 5.0, 2.6, 3.2):
+        lists = []
+        for system, context in zip((fixed, reference), contexts):
+            context.SetTime(t)
+            lists.append([(int(f.body_index), tuple(f.p_BoBq_B), tuple(f.F_Bq_W.get_coeffs()))
+                          for f in system.spatial_forces_port.Eval(context)])
+        expected = [(int(c.body.index()), tuple(c.point), tuple(np.concatenate([c.torque, c.force])))
+                    for c in contacts if c.start <= t < c.end]
+        assert lists[0] == expected, t
+        assert lists[1] == expected, t

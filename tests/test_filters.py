@@ -81,3 +81,51 @@ def test_rotation_matrix_is_drakes_for_any_nonzero_quaternion():
         unit = quat / np.linalg.norm(quat)
         expected = RotationMatrix(Quaternion(unit)).matrix()
         np.testing.assert_allclose(rotation_matrix(quat), expected, rtol=0, atol=2e-15)  # a few ulps of entries <= 1
+
+
+def test_mekf_closed_form_prediction_is_the_discretized_series():
+    """``_prediction`` (the MEKF's per-sample step, blocks written out) against the generic
+    ``discretize`` of ``F = [[-W, -I], [0, 0]]``, at rates and steps large enough for every
+    term of the series to count."""
+    from observers.filters.attitude_mekf import (AttitudeFilterParameters, _prediction, _process_noise,
+                                                 _transition)
+    from observers.filters.kalman import discretize
+
+    params = AttitudeFilterParameters(star_tracker_sigma=1e-4, gyro_white_noise=2e-3, gyro_bias_random_walk=5e-4)
+    rng = np.random.default_rng(7)
+    for w, dt in [(np.zeros(3), 0.005)] + [(rng.normal(size=3) * scale, dt) for scale in (0.02, 1.0, 5.0)
+                                          for dt in (0.005, 0.1)]:
+        Phi, Q = _prediction(w, dt, params.gyro_white_noise**2, params.gyro_bias_random_walk**2)
+        Phi_ref, Q_ref = discretize(_transition(w), _process_noise(params), dt)
+        np.testing.assert_allclose(Phi, Phi_ref, rtol=0, atol=1e-15 * np.abs(Phi_ref).max())
+        np.testing.assert_allclose(Q, Q_ref, rtol=0, atol=1e-15 * np.abs(Q_ref).max())
+
+
+def test_quaternion_helpers_are_drakes():
+    """Products, exponentials and attitude errors on floats against Drake's ``Quaternion`` and
+    ``RotationMatrix`` (and ``rotate_by_increment`` = product with the exponential)."""
+    from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+    from pydrake.math import RotationMatrix
+
+    from observers.quaternions import quaternion_multiply, rotate_by_increment, rotation_quaternion
+
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        a, b = (q / np.linalg.norm(q) for q in rng.normal(size=(2, 4)))
+        ours = quaternion_multiply(a, b)
+        product = (Quaternion(a).multiply(Quaternion(b))).wxyz()
+        product *= np.sign(product @ ours)  # Drake may canonicalize the sign: q and -q are one rotation
+        np.testing.assert_allclose(ours, product, rtol=0, atol=1e-15)
+        theta = rng.normal(size=3) * rng.choice([1e-14, 1e-6, 0.1, 2.0])
+        angle = np.linalg.norm(theta)
+        exp = Quaternion(AngleAxis(angle, theta / angle).rotation()).wxyz()
+        exp *= np.sign(exp @ rotation_quaternion(theta))  # (the sign, as above)
+        np.testing.assert_allclose(rotation_quaternion(theta), exp, rtol=0, atol=1e-15)
+        assert rotation_quaternion(theta)[0] == pytest.approx(np.cos(angle / 2), abs=1e-15)  # exp(theta/2) itself
+        turned = rotate_by_increment(a, theta)
+        np.testing.assert_allclose(turned, quaternion_multiply(a, rotation_quaternion(theta)), rtol=0, atol=1e-15)
+        if angle < np.pi:
+            np.testing.assert_allclose(attitude_error(a, turned), theta, rtol=0, atol=1e-12 * max(angle, 1e-3))
+        R = RotationMatrix(Quaternion(a)).matrix() @ RotationMatrix(Quaternion(exp)).matrix()
+        np.testing.assert_allclose(rotation_matrix(turned), R, rtol=0, atol=1e-14)
+    assert np.isnan(rotation_matrix(np.zeros(4))).all()  # a zero quaternion is no rotation: NaN, not an error

@@ -74,11 +74,17 @@ class ContactForceSource(LeafSystem):
         self.set_name("contact_forces")
         self.contacts = list(contacts)
         self._row = {id(c): i for i, c in enumerate(self.contacts)}  # by identity: two contacts may be equal
-        tickets = {self.time_ticket()}
+        # The forces switch with time (at every integrator stage: a stage at a window's start
+        # time already sees its force, which Drake's events cannot reproduce); none: no inputs.
+        tickets = {self.time_ticket()} if self.contacts else {self.nothing_ticket()}
         self.body_poses_port = None
         if any(c.expressed_in is not None for c in self.contacts):
             self.body_poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
             tickets.add(self.input_port_ticket(self.body_poses_port.get_index()))
+        # World-fixed steps: the forces depend on which contacts are active only. Their lists,
+        # built once per combination (as Drake values, copied in C++ at every stage).
+        self._fixed = all(c.expressed_in is None and c.profile == "constant" for c in self.contacts)
+        self._fixed_values = {}
         self.spatial_forces_port = self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc_forces, prerequisites_of_calc=tickets)
@@ -105,14 +111,16 @@ class ContactForceSource(LeafSystem):
         return out
 
     def _calc_forces(self, context, value) -> None:
-        forces = []
-        for contact, f, m in self._world_wrenches(context):
-            force = ExternallyAppliedSpatialForce()
-            force.body_index = contact.body.index()
-            force.p_BoBq_B = contact.point
-            force.F_Bq_W = SpatialForce(tau=m, f=f)
-            forces.append(force)
-        value.set_value(forces)
+        if self._fixed:
+            t = context.get_time()
+            active = tuple(c.start <= t < c.end for c in self.contacts)  # Contact.active
+            fixed = self._fixed_values.get(active)
+            if fixed is None:
+                fixed = self._fixed_values[active] = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+                fixed.set_value(_applied_forces((c, c.force, c.torque) for c, on in zip(self.contacts, active) if on))
+            value.SetFrom(fixed)
+            return
+        value.set_value(_applied_forces(self._world_wrenches(context)))
 
     def _calc_contact_wrenches(self, context, output) -> None:
         wrenches = np.zeros((len(self.contacts), 6))
@@ -125,6 +133,18 @@ class ContactForceSource(LeafSystem):
         for _, f, m in self._world_wrenches(context):
             wrench += np.concatenate([f, m])
         output.SetFromVector(wrench)
+
+
+def _applied_forces(wrenches) -> list:
+    """``ExternallyAppliedSpatialForce``s of ``(contact, force_W, torque_W)`` triples."""
+    forces = []
+    for contact, f, m in wrenches:
+        force = ExternallyAppliedSpatialForce()
+        force.body_index = contact.body.index()
+        force.p_BoBq_B = contact.point
+        force.F_Bq_W = SpatialForce(tau=m, f=f)
+        forces.append(force)
+    return forces
 
 
 class ExternalGeneralizedForce(LeafSystem):

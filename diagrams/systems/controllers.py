@@ -139,7 +139,7 @@ class BaseAttitudeController(LeafSystem):
     def _moment(self, context):
         quat = self.base_attitude_port.Eval(context)
         w = self.base_angular_velocity_port.Eval(context)
-        if not finite(quat, w) or np.linalg.norm(quat) == 0:
+        if not finite(quat, w) or quat @ quat == 0.0:  # (a zero norm)
             return None
         # Rotation vector of R_target^T R_WB, in B.
         return -self._kp * attitude_error(self._q_target, quat) - self._kd * w

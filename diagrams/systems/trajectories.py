@@ -74,10 +74,11 @@ class TrapezoidalMove:
         return self._sign * pos, self._sign * vel
 
 
-def joint_reference(q0: np.ndarray, moves, t: float) -> np.ndarray:
-    """``[q_ref; qdot_ref]`` at ``t``: ``q0`` plus every move of every joint."""
+def joint_reference(q0: np.ndarray, moves, t: float, rest: np.ndarray | None = None) -> np.ndarray:
+    """``[q_ref; qdot_ref]`` at ``t``: ``q0`` plus every move of every joint. ``rest``:
+    ``[q0; 0]``, if already made (it is copied, not changed)."""
     n = len(q0)
-    ref = np.concatenate([np.asarray(q0, float), np.zeros(n)])
+    ref = np.concatenate([np.asarray(q0, float), np.zeros(n)]) if rest is None else rest.copy()
     for move in moves:
         dq, dqd = move(t)
         ref[move.joint] += dq
@@ -97,13 +98,13 @@ class SampledJointReference(LeafSystem):
         super().__init__()
         self.set_name("joint_reference")
         self._q0, self._moves = np.asarray(q0, float), list(moves)
+        self._rest = joint_reference(self._q0, [], 0.0)
         self._state = self.DeclareDiscreteState(joint_reference(self._q0, self._moves, 0.0))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.joint_reference_port = self.DeclareStateOutputPort("joint_reference", self._state)
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            joint_reference(self._q0, self._moves, context.get_time()))
+        discrete_state.set_value(self._state, joint_reference(self._q0, self._moves, context.get_time(), self._rest))
 
     def latch(self, context) -> None:
         context.SetDiscreteState(self._state, joint_reference(self._q0, self._moves, context.get_time()))

@@ -11,7 +11,6 @@ from pydrake.systems.framework import LeafSystem
 from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
-    Discretization,
     covariance_factor,
     declare_group_output,
     discretize,
@@ -56,6 +55,43 @@ def _transition(w: np.ndarray) -> np.ndarray:
     F = _F_BIAS.copy()
     F[:3, :3] = -skew(w)
     return F
+
+
+def _prediction(w, dt: float, white_variance: float, walk_variance: float) -> tuple[np.ndarray, np.ndarray]:
+    """``discretize(_transition(w), Qc, dt)`` in closed form, on Python floats (the MEKF's
+    per-sample step: numpy's cost per call on 3 x 3 blocks is far more than the arithmetic).
+
+    With ``F = [[-W, -I], [0, 0]]``, ``W = [w]^``, ``W^2 = w w^T - |w|^2 I`` and
+    ``W^3 = -|w|^2 W``, the series of ``discretize`` is, per 3 x 3 block:
+    ``Phi_11 = (1 - |w|^2 dt^2/2) I + w w^T dt^2/2 - W (dt - |w|^2 dt^3/6)``,
+    ``Phi_12 = (|w|^2 dt^3/6 - dt) I + W dt^2/2 - w w^T dt^3/6``, ``Phi_21 = 0``,
+    ``Phi_22 = I``; with ``Qc = diag(sigma_v^2 I, sigma_u^2 I)``:
+    ``Q_11 = (sigma_v^2 dt + (sigma_v^2 |w|^2 + sigma_u^2) dt^3/3) I - sigma_v^2 w w^T dt^3/3``,
+    ``Q_12 = Q_21 = -sigma_u^2 dt^2/2 I``, ``Q_22 = sigma_u^2 dt I``. The same numbers as
+    ``discretize`` to round-off (``tests/test_filters.py``).
+    """
+    x, y, z = w.tolist() if type(w) is np.ndarray else (float(c) for c in w)
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    s = xx + yy + zz
+    h2, h3, t3 = dt * dt / 2, dt**3 / 6, dt**3 / 3
+    a, c, d = 1.0 - s * h2, dt - s * h3, s * h3 - dt
+    k, e = white_variance * t3, white_variance * dt + (white_variance * s + walk_variance) * t3
+    g, u = -walk_variance * h2, walk_variance * dt
+    Phi = np.array([
+        a + h2 * xx, h2 * xy + c * z, h2 * xz - c * y, d - h3 * xx, -h2 * z - h3 * xy, h2 * y - h3 * xz,
+        h2 * xy - c * z, a + h2 * yy, h2 * yz + c * x, h2 * z - h3 * xy, d - h3 * yy, -h2 * x - h3 * yz,
+        h2 * xz + c * y, h2 * yz - c * x, a + h2 * zz, -h2 * y - h3 * xz, h2 * x - h3 * yz, d - h3 * zz,
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 1.0]).reshape(6, 6)
+    Q = np.array([
+        e - k * xx, -k * xy, -k * xz, g, 0.0, 0.0,
+        -k * xy, e - k * yy, -k * yz, 0.0, g, 0.0,
+        -k * xz, -k * yz, e - k * zz, 0.0, 0.0, g,
+        g, 0.0, 0.0, u, 0.0, 0.0,
+        0.0, g, 0.0, 0.0, u, 0.0,
+        0.0, 0.0, g, 0.0, 0.0, u]).reshape(6, 6)
+    return Phi, Q
 
 
 H_STAR_TRACKER = np.hstack([np.eye(3), np.zeros((3, 3))])
@@ -168,7 +204,7 @@ class AttitudeMEKF(LeafSystem):
         self.attitude_covariance_port = output("attitude_covariance", 9, self._P,
                                                lambda P: P.reshape(6, 6)[:3, :3].ravel())
         self._Qc = _process_noise(params)
-        self._discretization = Discretization(self._Qc, period)
+        self._white_variance, self._walk_variance = params.gyro_white_noise**2, params.gyro_bias_random_walk**2
         self._R = params.star_tracker_sigma**2 * np.eye(3)
 
     def _groups(self, q, b, P, t, w, started=True):
@@ -213,7 +249,7 @@ class AttitudeMEKF(LeafSystem):
         w_measured = w_measured if ok else last_gyro  # the last finite sample stands in
         w = w_measured - b
         dt = self.period
-        Phi, Q, _ = self._discretization(_transition(w))
+        Phi, Q = _prediction(w, dt, self._white_variance, self._walk_variance)
         q = rotate_by_increment(q, w * dt)
         P = Phi @ P @ Phi.T + Q
         t_meas = self.star_tracker_sample_time_port.Eval(context)[0]
