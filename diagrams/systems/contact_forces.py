@@ -85,6 +85,7 @@ class ContactForceSource(LeafSystem):
         # built once per combination (as Drake values, copied in C++ at every stage).
         self._fixed = all(c.expressed_in is None and c.profile == "constant" for c in self.contacts)
         self._fixed_values = {}
+        self._windows = [(c.start, c.end) for c in self.contacts]
         self.spatial_forces_port = self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc_forces, prerequisites_of_calc=tickets)
@@ -113,11 +114,15 @@ class ContactForceSource(LeafSystem):
     def _calc_forces(self, context, value) -> None:
         if self._fixed:
             t = context.get_time()
-            active = tuple(c.start <= t < c.end for c in self.contacts)  # Contact.active
+            active = 0  # bit i: contact i is active (Contact.active); a loop, no generator to call
+            for i, (start, end) in enumerate(self._windows):
+                if start <= t < end:
+                    active |= 1 << i
             fixed = self._fixed_values.get(active)
             if fixed is None:
                 fixed = self._fixed_values[active] = AbstractValue.Make([ExternallyAppliedSpatialForce()])
-                fixed.set_value(_applied_forces((c, c.force, c.torque) for c, on in zip(self.contacts, active) if on))
+                fixed.set_value(_applied_forces((c, c.force, c.torque) for i, c in enumerate(self.contacts)
+                                                if active >> i & 1))
             value.SetFrom(fixed)
             return
         value.set_value(_applied_forces(self._world_wrenches(context)))

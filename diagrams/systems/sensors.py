@@ -459,7 +459,7 @@ class FrozenSensorMonitor(LeafSystem):
         x = context.get_discrete_state(self._state).get_value()
         y = self.measurement_port.Eval(context)
         same = y == x[:n]
-        if not same.any() and not x[n:].any():
+        if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
             # The usual sample: nothing repeats now or before; counts and flags stay as they are.
             discrete_state.get_mutable_value(self._state)[:n] = y
             return
