@@ -246,3 +246,45 @@ def test_the_observers_dynamics_run_once_per_sample_not_per_integrator_stage(mon
     simulate(dataclasses.replace(s, duration=0.5, contacts=[]))
     samples = 0.5 * s.sample_rate + 1
     assert len(calls) <= 1.1 * len(s.observers) * samples, len(calls) / samples
+
+
+def test_between_samples_only_the_prescribed_contact_forces_call_our_python():
+    """The integrator evaluates the plant 3-4 times per sample (RK3's stages and error
+    control): what the plant reads then must be Drake's C++ (the base thrusters, the
+    multiplexers) or cached sampled signals. Counted per system instance and function, over
+    0.3 s of the comparison scenario: the sensors, filters, controllers and actuation run once
+    or twice per sample; only ``ContactForceSource``'s forces, which switch at their windows'
+    edges exactly as the integrator's stage times cross them, run at every stage."""
+    import collections
+    import sys
+
+    from pydrake.systems.framework import LeafSystem
+
+    from diagrams.build import build_diagram, make_simulator
+    from diagrams.config.loading import load_scenario
+
+    s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
+    simulator = make_simulator(build_diagram(s))
+    simulator.Initialize()
+    simulator.AdvanceTo(0.3)
+    ours = tuple(str(ROOT / d) for d in ("diagrams", "observers/filters", "observers/health.py",
+                                          "observers/quaternions.py"))
+    counts = collections.Counter()
+
+    def count(frame, event, _):
+        if event == "call" and frame.f_code.co_filename.startswith(ours):
+            # The system a method or an output's closure belongs to (helpers run inside those).
+            owner = next((v for v in frame.f_locals.values() if isinstance(v, LeafSystem)), None)
+            if owner is not None:
+                counts[(frame.f_code.co_name, frame.f_code.co_firstlineno, type(owner).__name__, id(owner))] += 1
+
+    sys.setprofile(count)
+    try:
+        simulator.AdvanceTo(0.6)
+    finally:
+        sys.setprofile(None)
+    samples = 0.3 * s.sample_rate
+    per_sample = {key: n / samples for key, n in counts.items()}
+    per_stage = {key[:3]: rate for key, rate in per_sample.items() if rate > 2.5}
+    assert set(name for _, _, name in per_stage) == {"ContactForceSource"}, per_stage
+    assert len(per_sample) > 20  # the counter sees the sampled systems too
