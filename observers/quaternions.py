@@ -18,6 +18,15 @@ def _floats(v) -> list:
     return v.tolist() if type(v) is np.ndarray else [float(c) for c in v]
 
 
+def normalized(quat) -> np.ndarray:
+    """``quat / |quat|`` (NaN for a zero quaternion, as numpy's 0/0)."""
+    w, x, y, z = _floats(quat)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if n == 0.0:
+        return np.full(4, np.nan)
+    return np.array([w / n, x / n, y / n, z / n])
+
+
 def rotation_matrix(quat) -> np.ndarray:
     """``R`` of the quaternion ``quat`` (normalized here; all NaN for a zero quaternion).
 

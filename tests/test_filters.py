@@ -129,3 +129,29 @@ def test_quaternion_helpers_are_drakes():
         R = RotationMatrix(Quaternion(a)).matrix() @ RotationMatrix(Quaternion(exp)).matrix()
         np.testing.assert_allclose(rotation_matrix(turned), R, rtol=0, atol=1e-14)
     assert np.isnan(rotation_matrix(np.zeros(4))).all()  # a zero quaternion is no rotation: NaN, not an error
+
+
+@pytest.mark.parametrize("model", ["paper", "bias_estimating"])
+def test_velocity_filter_rate_polynomials_are_the_discretized_series(model):
+    """``RateDiscretization`` (the velocity filter's per-sample ``Phi``, ``Q``, ``G``) against
+    ``discretize`` of ``F = F0 - [w]^`` on the position and velocity blocks, and
+    ``G = (I dt + F dt^2/2 + F^2 dt^3/6) B``, at rates and steps where every term counts."""
+    from observers.dynamics import skew
+    from observers.filters.base_velocity_kalman import KalmanFilterParameters, _model, _rate_generators
+    from observers.filters.kalman import RateDiscretization, discretize
+
+    params = KalmanFilterParameters(camera_sigma=0.01, accelerometer_white_noise=2e-3,
+                                    accelerometer_bias_random_walk=1e-3, model=model,
+                                    unmodelled_accelerometer_bias=0.003)
+    F0, Qc, B = _model(params, 1 / 3)
+    n = len(F0)
+    rng = np.random.default_rng(5)
+    for dt in (0.005, 0.2):
+        polynomials = RateDiscretization(F0, _rate_generators(n), Qc, dt, B)
+        for w in [np.zeros(3)] + [rng.normal(size=3) * scale for scale in (0.02, 1.0, 5.0)]:
+            F = F0.copy()
+            F[0:3, 0:3] = F[3:6, 3:6] = -skew(w)
+            Phi_ref, Q_ref = discretize(F, Qc, dt)
+            G_ref = (np.eye(n) * dt + F * dt**2 / 2 + F @ F * dt**3 / 6) @ B
+            for value, ref in zip(polynomials(w), (Phi_ref, Q_ref, G_ref)):
+                np.testing.assert_allclose(value, ref, rtol=0, atol=1e-15 * np.abs(ref).max())

@@ -7,7 +7,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
 from models import RobotHandles
-from observers.quaternions import rotation_matrix
+from observers.quaternions import normalized, rotation_matrix
 
 
 class FreeFloatingStateSensor(LeafSystem):
@@ -67,8 +67,7 @@ class FreeFloatingStateSensor(LeafSystem):
         return self.robot_state_port.Eval(context)
 
     def _quaternion(self, context) -> np.ndarray:
-        quat = self._x(context)[self._quat]
-        return quat / np.linalg.norm(quat)
+        return normalized(self._x(context)[self._quat])
 
     def _in_base(self, context, index) -> np.ndarray:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""

@@ -19,7 +19,13 @@ from observers.filters.kalman import (
     steady_state_covariance,
 )
 from observers.health import finite
-from observers.quaternions import attitude_error, quaternion_multiply, rotate_by_increment, rotation_quaternion
+from observers.quaternions import (
+    attitude_error,
+    normalized,
+    quaternion_multiply,
+    rotate_by_increment,
+    rotation_quaternion,
+)
 
 
 @dataclasses.dataclass
@@ -266,7 +272,7 @@ class AttitudeMEKF(LeafSystem):
             else:
                 ok = False
             t_last, new_time = t_meas, True
-        q = q / np.linalg.norm(q)
+        q = normalized(q)
         discrete_state.set_value(self._q, q)
         discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
         discrete_state.set_value(self._gyro, w_measured)

@@ -11,7 +11,7 @@ from pydrake.systems.framework import LeafSystem
 from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
-    Discretization,
+    RateDiscretization,
     covariance_factor,
     declare_group_output,
     discretize,
@@ -92,6 +92,17 @@ def _model(params: KalmanFilterParameters, camera_period: float):
         Qc[6:9, 6:9] = params.accelerometer_bias_random_walk**2 * E
     B[3:6] = E
     return F, Qc, B
+
+
+def _rate_generators(n: int) -> list[np.ndarray]:
+    """``dF/dw_i``: ``F = F0 + sum_i w_i dF/dw_i`` has ``-[w]^`` on the ``p_bt`` and ``v_b`` blocks
+    (eq. 37's ``-w_b x``)."""
+    out = []
+    for axis in np.eye(3):
+        G = np.zeros((n, n))
+        G[0:3, 0:3] = G[3:6, 3:6] = -skew(axis)
+        out.append(G)
+    return out
 
 
 def _measurement_matrix(n: int, lag: float, W: np.ndarray) -> np.ndarray:
@@ -239,9 +250,7 @@ class BaseVelocityKalmanFilter(LeafSystem):
 
         F, Qc, B = _model(params, camera_period)
         self._F0, self._Qc, self._B = F, Qc, B
-        self._discretization = Discretization(Qc, period)
-        # B = [0; I; 0] selects the velocity rows' inputs: (M @ B) is M's columns 3:6, exactly.
-        assert np.array_equal(B, np.eye(n)[:, 3:6])
+        self._discretization = RateDiscretization(F, _rate_generators(n), Qc, period, B)
         self._R = params.camera_sigma**2 * np.eye(3)
 
     def _imu_sample(self, context):
@@ -289,12 +298,7 @@ class BaseVelocityKalmanFilter(LeafSystem):
         ok = finite(imu)
         imu = imu if ok else last_imu
         w, a = imu[:3], imu[3:]
-        W = skew(w)
-        F = self._F0.copy()
-        F[0:3, 0:3] = F[3:6, 3:6] = -W
-        d = self._discretization
-        Phi, Q, F2 = d(F)
-        G = (d.I_dt + F * d.dt2 / 2 + F2 * d.dt3 / 6)[:, 3:6]  # (I dt + F dt^2/2 + F^2 dt^3/6) @ B
+        Phi, Q, G = self._discretization(w)  # of F = F0 - [w]^ on the p and v blocks (_rate_generators)
         x = Phi @ x + G @ a
         P = Phi @ P @ Phi.T + Q
         t_meas = self.camera_sample_time_port.Eval(context)[0]
@@ -302,7 +306,7 @@ class BaseVelocityKalmanFilter(LeafSystem):
         if t_meas > t_last:
             camera = self.camera_position_port.Eval(context)
             if finite(camera):  # a non-finite sample is skipped
-                H = _measurement_matrix(n, context.get_time() - t_meas, W)
+                H = _measurement_matrix(n, context.get_time() - t_meas, skew(w))
                 v_before = x[3:6]
                 x, P = joseph_update(x, P, camera - H @ x, H, self._R)
                 discrete_state.set_value(self._correction_time, [context.get_time()])

@@ -53,6 +53,58 @@ class Discretization:
         return Phi, 0.5 * (Q + Q.T), F2
 
 
+class RateDiscretization:
+    """``discretize`` of ``F(w) = F0 + w_x F_x + w_y F_y + w_z F_z`` (``w`` the body rate),
+    for a fixed ``Qc`` and ``dt``, and the input matrix ``G = (I dt + F dt^2/2 + F^2 dt^3/6) B``.
+
+    ``Phi`` (a cubic in ``w``), ``Q`` and ``G`` (quadratics) are the same series as
+    ``discretize``'s, expanded once into coefficient matrices of the monomials
+    ``1, w_i, w_i w_j, w_i w_j w_k`` (``i <= j <= k``: 20 of them); per step they cost one
+    product of the 20 monomials with that table instead of some twenty small matrix
+    operations. Equal to ``Discretization`` to round-off (``tests/test_filters.py``).
+    """
+
+    def __init__(self, F0, generators, Qc, dt: float, B):
+        A = [np.asarray(F0, float)] + [np.asarray(g, float) for g in generators]  # A[0] goes with 1
+        if len(A) != 4:
+            raise ValueError("RateDiscretization: three generators, one per rate component")
+        Qc, B = np.asarray(Qc, float), np.asarray(B, float)
+        n, m = len(Qc), B.shape[1]
+        I = np.eye(n)
+        # Monomials of w~ = [1, w]: index tuples a <= b <= c over 0..3 (0: the constant 1).
+        self._monomials = [(a, b, c) for a in range(4) for b in range(a, 4) for c in range(b, 4)]
+        index = {key: k for k, key in enumerate(self._monomials)}
+        table = np.zeros((len(self._monomials), 2 * n * n + n * m))
+        Phi, Q, G = (table[:, :n * n].reshape(-1, n, n), table[:, n * n:2 * n * n].reshape(-1, n, n),
+                     table[:, 2 * n * n:].reshape(-1, n, m))
+
+        def at(*indices):  # the row of the monomial w~_a w~_b (w~_c), padded with the constant 1
+            return index[tuple(sorted(indices + (0,) * (3 - len(indices))))]
+
+        Phi[at()] += I
+        Q[at()] += Qc * dt
+        G[at()] += I @ B * dt
+        for a in range(4):
+            Phi[at(a)] += A[a] * dt
+            Q[at(a)] += (A[a] @ Qc + Qc @ A[a].T) * dt**2 / 2
+            G[at(a)] += A[a] @ B * dt**2 / 2
+            for b in range(4):
+                Phi[at(a, b)] += A[a] @ A[b] * dt**2 / 2
+                Q[at(a, b)] += A[a] @ Qc @ A[b].T * dt**3 / 3
+                G[at(a, b)] += A[a] @ A[b] @ B * dt**3 / 6
+                for c in range(4):
+                    Phi[at(a, b, c)] += A[a] @ A[b] @ A[c] * dt**3 / 6
+        self._table, self._n, self._m = table, n, m
+
+    def __call__(self, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Phi, Q, G)`` at body rate ``w``."""
+        wt = (1.0, *(w.tolist() if type(w) is np.ndarray else (float(c) for c in w)))
+        out = np.array([wt[a] * wt[b] * wt[c] for a, b, c in self._monomials]) @ self._table
+        n, nn = self._n, self._n * self._n
+        Q = out[nn:2 * nn].reshape(n, n)
+        return out[:nn].reshape(n, n), 0.5 * (Q + Q.T), out[2 * nn:].reshape(n, self._m)
+
+
 def joseph_update(x, P, residual, H, R):
     """Kalman measurement update with the Joseph-form covariance."""
     S = H @ P @ H.T + R
