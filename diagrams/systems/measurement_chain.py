@@ -194,11 +194,12 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
                  "joint_encoders": (encoders.measurement_port, sp.joint_encoders.sigma),
                  "joint_rates": (rates.measurement_port, sp.joint_rates.sigma)}
     extra = {}
-    for name, (port, sigma) in monitored.items():
-        if sigma > 0:  # only a noisy sensor is expected never to repeat a sample
-            monitor = builder.AddSystem(FrozenSensorMonitor(port.size(), h, name))
-            builder.Connect(port, monitor.measurement_port)
-            extra[f"{name}_frozen"] = monitor.GetOutputPort("frozen_channels")
+    noisy = {name: port for name, (port, sigma) in monitored.items() if sigma > 0}  # only a noisy sensor
+    if noisy:  # is expected never to repeat a sample; one block watches them all
+        monitor = builder.AddSystem(FrozenSensorMonitor({name: port.size() for name, port in noisy.items()}, h))
+        for name, port in noisy.items():
+            builder.Connect(port, monitor.GetInputPort(name))
+            extra[f"{name}_frozen"] = monitor.GetOutputPort(f"{name}_frozen_channels")
     extra |= {"gyro": gyro.measurement_port, "gyro_bias": gyro.bias_port,
              "accelerometer": accel.measurement_port, "true_base_linear_velocity": held.GetOutputPort("base_linear_velocity"),
              "true_base_attitude": held.GetOutputPort("base_attitude")}

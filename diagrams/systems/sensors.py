@@ -425,46 +425,54 @@ class StarTracker(_CorrelatedSampler):
 
 
 class FrozenSensorMonitor(LeafSystem):
-    """Flags a sensor whose samples repeat exactly: a noisy sensor never does.
+    """Flags sensors whose samples repeat exactly: a noisy sensor never does.
 
-    Every ``period`` it compares the sensor's sample with the previous one,
+    Every ``period`` it compares each sensor's sample with the previous one,
     channel by channel; ``repeats`` identical samples in a row (default 3)
     flag the channel. Meant for sensors with noise (an ideal sensor on a
-    still robot repeats legitimately).
+    still robot repeats legitimately). ``sensors``: ``{name: size}``, all
+    watched by this one block (one periodic update for all of them: a Python
+    block costs about 12 us per sample before it computes anything,
+    ``benchmarks/RESULTS.md``).
 
-    Input port: ``measurement``. Output ports: ``frozen`` (1), ``frozen_channels`` (size).
+    Input ports: ``<name>`` (size) per sensor, its measurement.
+    Output ports per sensor: ``<name>_frozen`` (1: any channel flagged),
+    ``<name>_frozen_channels`` (size: 1 per flagged channel).
     """
 
-    def __init__(self, size: int, period: float, name: str, repeats: int = 3):
+    def __init__(self, sensors: dict, period: float, repeats: int = 3):
         super().__init__()
-        self.set_name(f"{name}_freeze_monitor")
-        self._size, self._repeats = size, repeats
-        self.measurement_port = self.DeclareVectorInputPort("measurement", size)
-        # [last sample (size); identical repeats per channel (size)], and the flags the counts
-        # give, kept as state so that the outputs are Drake's state output ports.
-        counts = np.zeros(size)
-        self._state = self.DeclareDiscreteState(np.concatenate([np.full(size, np.nan), counts]))
-        flags = self._flags_of(counts)
-        self._flags = self.DeclareDiscreteState(flags)
-        self._frozen = self.DeclareDiscreteState([float(flags.any())])
+        self.set_name("sensor_freeze_monitor")
+        self._repeats = repeats
+        # Per sensor: [last sample (size); identical repeats per channel (size)], and the flags
+        # the counts give, kept as state so that the outputs are Drake's state output ports.
+        self._sensors = []
+        for name, size in sensors.items():
+            port = self.DeclareVectorInputPort(name, size)
+            counts = np.zeros(size)
+            flags = self._flags_of(counts)
+            groups = (self.DeclareDiscreteState(np.concatenate([np.full(size, np.nan), counts])),
+                      self.DeclareDiscreteState(flags), self.DeclareDiscreteState([float(flags.any())]))
+            self.DeclareStateOutputPort(f"{name}_frozen_channels", groups[1])
+            self.DeclareStateOutputPort(f"{name}_frozen", groups[2])
+            self._sensors.append((size, port, *groups))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.DeclareStateOutputPort("frozen_channels", self._flags)
-        self.DeclareStateOutputPort("frozen", self._frozen)
 
     def _flags_of(self, counts: np.ndarray) -> np.ndarray:
         return (counts >= self._repeats - 1).astype(float)
 
     def _update(self, context, discrete_state) -> None:
-        n = self._size
-        x = context.get_discrete_state(self._state).get_value()
-        y = self.measurement_port.Eval(context)
-        same = y == x[:n]
-        if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
-            # The usual sample: nothing repeats now or before; counts and flags stay as they are.
-            discrete_state.get_mutable_value(self._state)[:n] = y
-            return
-        counts = np.where(same, x[n:] + 1, 0.0)
-        flags = self._flags_of(counts)
-        discrete_state.set_value(self._state, np.concatenate([y, counts]))
-        discrete_state.set_value(self._flags, flags)
-        discrete_state.set_value(self._frozen, [float(flags.any())])
+        xd = context.get_discrete_state()
+        for n, port, state, flags_group, frozen_group in self._sensors:
+            x = xd.get_value(state)
+            y = port.Eval(context)
+            same = y == x[:n]
+            if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
+                # The usual sample: nothing repeats now or before; counts and flags stay as they are.
+                discrete_state.get_mutable_value(state)[:n] = y
+                continue
+            counts = np.where(same, x[n:] + 1, 0.0)
+            flags = self._flags_of(counts)
+            discrete_state.set_value(state, np.concatenate([y, counts]))
+            discrete_state.set_value(flags_group, flags)
+            discrete_state.set_value(frozen_group, [float(flags.any())])
