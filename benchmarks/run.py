@@ -210,7 +210,7 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
             builder.Connect(port, stack.get_input_port(k))
         LogVectorOutput(stack.get_output_port(), builder, scenario.log_period)
     for k in range(structure["loggers"] - bool(flag_ports)):
-        LogVectorOutput(blocks[k % len(blocks)].get_output_port(), builder, scenario.log_period)
+        LogVectorOutput(blocks[k % len(blocks)].get_output_port(0), builder, scenario.log_period)
     diagram = builder.Build()
     factors = []
     for _ in range(repeats):
