@@ -558,9 +558,12 @@ def start_up_s(repeats: int) -> dict:
 
 
 def commit() -> str:
+    """The commit of the imported checkout (another one's, first on ``PYTHONPATH``, for a before run)."""
+    import diagrams
+
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(diagrams.__file__).resolve().parents[1],
+                              capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
