@@ -380,15 +380,15 @@ class NullHarness(ObserverHarness):
 
 
 def drake_queries_us(plant, robot, samples: list[dict], repeats: int) -> dict:
-    """Per sample, the Drake dynamics queries our blocks make, alone (C++ plus their pydrake calls).
+    """Per sample, the dynamics queries our blocks make for one new configuration, timed alone.
 
-    Those of one ``FreeFloatingDynamics`` per new configuration, after its
-    ``SetPositions``: ``CalcMassMatrix`` and the moved bodies' poses (the
-    compiled kernels take the joint axes, subtree inertias and contact maps
-    from them). Before the kernels (a checkout without
-    ``_TreeStructure.body_poses``, or ``ORBITAL_CONTACT_KERNELS=numpy``):
-    ``CalcMassMatrix``, the bias (``SetVelocities``, ``CalcBiasTerm``), a
-    Jacobian per leaf, a ``CalcSpatialInertia`` per joint and one point Jacobian.
+    With the compiled kernels (``observers.kernels``): none of Drake's; the
+    kernels' forward kinematics, axes, inertias and ``M`` of
+    ``FreeFloatingDynamics`` (``mass_matrix``, which computes them). Before
+    them (a checkout without ``observers.kernels``, or
+    ``ORBITAL_CONTACT_KERNELS=numpy``): Drake's ``CalcMassMatrix``, the bias
+    (``SetVelocities``, ``CalcBiasTerm``), a Jacobian per leaf, a
+    ``CalcSpatialInertia`` per joint and one point Jacobian, each after its ``SetPositions``.
     """
     from observers import FreeFloatingDynamics
 
@@ -400,15 +400,14 @@ def drake_queries_us(plant, robot, samples: list[dict], repeats: int) -> dict:
     workspace = dynamics.new_workspace()
     tree = dynamics._tree
     tip, point = robot.links[-1], np.zeros(3)
-    poses = compiled() and hasattr(tree, "body_poses")
+    kernels = compiled()
     times = []
     for _ in range(repeats):
         start = time.process_time()
         for sample in samples:
             q = sample["joint_positions"]
-            if poses:
-                plant.CalcMassMatrix(dynamics.set_q(q, workspace))
-                tree.body_poses(plant, workspace.context)
+            if kernels:
+                dynamics.mass_matrix(q, workspace)
                 continue
             nu = np.r_[sample["base_linear_velocity"], sample["base_angular_velocity"], sample["joint_velocities"]]
             plant.CalcMassMatrix(dynamics.set_q(q, workspace))
@@ -599,7 +598,7 @@ def main() -> None:
           f"[{v['min']:.1f}, {v['max']:.1f}]")
     print(f"  per sample, the same six blocks computing nothing: {floor['median']:11.1f} us "
           f"[{floor['min']:.1f}, {floor['max']:.1f}]")
-    print(f"  per sample, the Drake dynamics queries they make, alone: {drake['median']:5.1f} us "
+    print(f"  per sample, the dynamics queries they make (Drake's, or the kernels'), alone: {drake['median']:5.1f} us "
           f"[{drake['min']:.1f}, {drake['max']:.1f}]")
     for n, v in results["scaling"]["by_joints"].items():
         c, d = v["observers_and_estimates_us"], v["drake_mass_matrix_and_bias_us"]
