@@ -25,6 +25,15 @@ measured joint angles, joint rates and base velocities:
 ``centroidal_terms`` turns ``M`` and ``dM/dq`` into the centroid-joints
 quantities of Sect. 3.2 (eqs. 7-18, 54) and their partial derivatives.
 
+Two backends (``observers.kernels.BACKEND``). Compiled (default): the
+bodies' poses by forward kinematics from the joint angles, then the joint
+axes, subtree inertias, ``M`` (composite rigid bodies), ``dM/dq``, the
+centroidal terms and the point Jacobians, all in numba kernels, with no
+Drake query per configuration. numpy: the same quantities from Drake's
+queries (``CalcMassMatrix``, ``EvalBodyPoseInWorld``, ``CalcSpatialInertia``,
+``CalcJacobianSpatialVelocity``, ``CalcBiasTerm``) and numpy, the reference
+the kernels are tested against.
+
 Where the scratch lives: ``FreeFloatingDynamics`` is immutable once built
 (indices, tree structure, plant) and may be shared by blocks, Contexts and
 threads. The mutable part, a scratch plant context and the results kept by
