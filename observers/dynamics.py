@@ -387,11 +387,10 @@ class FreeFloatingDynamics:
         memo = ws.memo(q)
         if "axes_inertias_and_poses" not in memo:
             tree = self._tree
-            fk = tree.kinematics is not None and tree.kinematics.supported
+            fk = tree.kinematics.supported
             context = None if fk else self.set_q(q, ws)  # Drake's kinematics only where ours cannot go
             poses = tree.body_poses(self.plant, context, q if fk else None)
-            S, Ic, attached = kernels.axes_and_composite_inertias(poses, tree.joint_child, tree.X_CM, tree.axes_M,
-                                                                  *self._body_inertias, tree.body_subtree)
+            S, Ic, attached = tree.compiled_axes_and_inertias(poses, self._body_inertias)
             memo["axes_inertias_and_poses"] = (S, Ic, poses, self._base_inertia + attached)
         return memo["axes_inertias_and_poses"]
 
@@ -545,7 +544,7 @@ class _TreeStructure:
     give the masks of the two non-zero parts of ``dM/dq_k``.
     """
 
-    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, v_index: np.ndarray, floating_joint=None):
+    def __init__(self, plant: MultibodyPlant, robot: RobotHandles, v_index: np.ndarray, floating_joint):
         n = len(robot.joints)
         moved = [plant.GetBodiesKinematicallyAffectedBy([j.index()]) for j in robot.joints]
         # Every body a joint moves (links, and anything welded to them).
@@ -572,8 +571,8 @@ class _TreeStructure:
         # For the compiled path (observers.kernels): every body attached to the base (the moved
         # ones and those welded to the base), which of them each joint moves, each joint's child
         # body and its frame M there, the axis in M, and the forward kinematics of each body.
-        attached = set(plant.GetBodiesKinematicallyAffectedBy([floating_joint.index()])) if floating_joint else set()
-        self.moved = sorted((attached | set().union(*moved)) - {robot.base.index()})
+        attached = plant.GetBodiesKinematicallyAffectedBy([floating_joint.index()])
+        self.moved = sorted(set(attached) - {robot.base.index()})
         self.bodies = [plant.get_body(index) for index in self.moved]
         self.body_subtree = np.array([[index in moved[k] for index in self.moved] for k in range(n)], float)
         self.joint_child = np.array([self.moved.index(j.child_body().index()) for j in robot.joints])
@@ -583,7 +582,7 @@ class _TreeStructure:
         self.body_row = {int(robot.base.index()): -1} | {int(index): row for row, index in enumerate(self.moved)}
         self.moving_joints = {int(index): self.body_subtree[:, row].copy() for row, index in enumerate(self.moved)}
         self.moving_joints[int(robot.base.index())] = np.zeros(n)
-        self.kinematics = _BodyKinematics(plant, robot, self.moved, self.body_row) if floating_joint else None
+        self.kinematics = _BodyKinematics(plant, robot, self.moved, self.body_row)
         self.subtree_below = self.subtree.astype(float)  # [k, j]: joint j is k or below it
 
     def body_inertias(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -599,11 +598,17 @@ class _TreeStructure:
             central.append(M.CalcRotationalInertia().CopyToFullMatrix3() - m * (c @ c * np.eye(3) - np.outer(c, c)))
         return np.array(masses, float), np.array(coms, float), np.array(central, float)
 
+    def compiled_axes_and_inertias(self, poses: np.ndarray, inertias) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``kernels.axes_and_composite_inertias`` of this tree: joint axes, subtree inertias and the
+        attached bodies' inertia in all, from the bodies' ``poses`` and ``inertias`` (``body_inertias``)."""
+        return kernels.axes_and_composite_inertias(poses, self.joint_child, self.X_CM, self.axes_M, *inertias,
+                                                   self.body_subtree)
+
     def body_poses(self, plant: MultibodyPlant, context, q: np.ndarray | None = None) -> np.ndarray:
         """``[R | p]`` (bodies, 3, 4) of the attached bodies in W: from ``q`` by the compiled forward
         kinematics (``kernels.body_poses``), else Drake's (``context`` at those joint angles)."""
         k = self.kinematics
-        if q is not None and k is not None and k.supported:
+        if q is not None and k.supported:
             return kernels.body_poses(np.asarray(q, float), k.order, k.parent, k.q_index, k.X_PF, k.X_FM,
                                       k.X_MB, k.axis)
         return np.array([plant.EvalBodyPoseInWorld(context, body).GetAsMatrix34() for body in self.bodies])
@@ -622,8 +627,7 @@ class _TreeStructure:
                 inertias = self.body_inertias(context)
             if poses is None:
                 poses = self.body_poses(plant, context)
-            return kernels.axes_and_composite_inertias(poses, self.joint_child, self.X_CM, self.axes_M, *inertias,
-                                                       self.body_subtree)[:2]
+            return self.compiled_axes_and_inertias(poses, inertias)[:2]
         world = plant.world_frame()
         S = np.empty((len(self.subtree), 6))
         for leaf, joints, columns in self.leaves:

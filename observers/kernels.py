@@ -1,22 +1,27 @@
 """Compiled kernels for the observers' and estimators' per-sample arithmetic.
 
-Once per sensor sample the observers compute the closed-form ``dM/dq``
-(``observers.dynamics``), the centroidal terms with their derivatives
-(eqs. 10-18, 54) and the centroid-joints momentum rates (eqs. 19-20), and
-every wrench estimator solves a least-squares problem (eqs. 3, 24-25). The
-arrays are 3 x 3 to (6+n) x (6+n): numpy spends more time per call (1-4 us)
-than on the arithmetic, so these kernels do the same arithmetic in compiled
-loops (numba, ``cache=True``: compiled once per machine, then loaded from
-``__pycache__``).
+Once per sensor sample (per new configuration) the observers and wrench
+estimators need: the poses of the robot's bodies (forward kinematics), the
+joint axes and subtree inertias, ``M`` and the closed-form ``dM/dq``
+(``observers.dynamics``), the centroidal terms with their derivatives (eqs.
+10-18, 54), both observers' momentum and rate (eqs. 5, 19-20), the contact
+maps (eqs. 3, 22) and a least-squares solve with its rotation to W (eqs. 3,
+24-25). The arrays are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more
+time per call (1-4 us) than on the arithmetic, so these kernels do it in
+compiled loops (numba, ``cache=True``: compiled once per installation, then
+loaded from ``__pycache__``; ``orbital-contact compile-kernels`` does it
+ahead).
 
-Each kernel has a numpy twin, the reference implementation, next to its
-caller (``_mass_matrix_derivatives_numpy``, ``centroidal_terms_numpy``,
+Each kernel has a twin, the reference, next to its caller: numpy
+(``_mass_matrix_derivatives_numpy``, ``centroidal_terms_numpy``,
 ``base_joints_momentum_numpy``, ``centroid_joints_momentum_numpy``,
-``pseudo_inverse_numpy``, ``centroid_contact_map_numpy``); they agree to
-round-off (``tests/test_kernels.py`` holds them to 1e-12). ``BACKEND`` picks
-the implementation the callers use: ``"numba"`` (default) or ``"numpy"``,
-also set by the environment variable ``ORBITAL_CONTACT_KERNELS`` before the
-first import.
+``centroid_contact_map_numpy``, ``pseudo_inverse_numpy``,
+``WrenchEstimator._wrenches_numpy``) or Drake's own queries (the body
+poses, axes, inertias, ``M`` and point Jacobians of ``FreeFloatingDynamics``
+and its ``_TreeStructure``); ``tests/test_kernels.py`` holds them equal to
+1e-12. ``BACKEND`` picks the implementation the callers use: ``"numba"``
+(default) or ``"numpy"``, also set by the environment variable
+``ORBITAL_CONTACT_KERNELS`` before the first import.
 
 Loops rather than ``@``: numba's matrix products and ``np.linalg`` need
 SciPy's BLAS/LAPACK, and at these sizes plain loops are as fast. The
@@ -278,8 +283,7 @@ def body_poses(q, order, parent, q_index, X_PF, X_FM, X_MB, axis):
                 acc = A[i, 3] if j == 3 else 0.0
                 for k in range(3):
                     acc += A[i, k] * B[k, j]
-                B_ij = acc
-                poses[b, i, j] = B_ij
+                poses[b, i, j] = acc
         for i in range(3):
             row0, row1, row2, row3 = poses[b, i, 0], poses[b, i, 1], poses[b, i, 2], poses[b, i, 3]
             for j in range(4):

@@ -23,34 +23,13 @@ def discretize(F: np.ndarray, Qc: np.ndarray, dt: float) -> tuple[np.ndarray, np
     ``Phi`` to third order in dt; ``Q`` without its ``(F^2 Qc + Qc F^2T) dt^3 / 6``
     term (so not fully third order): on the paper's filter at 200 Hz, Table-2
     noise and 0.02 rad/s of base rate, that term's largest entry is 1.6e-6 of
-    ``Q``'s largest. A filter that discretizes at every step with the same
-    ``Qc`` and ``dt`` uses ``Discretization`` (the same numbers).
+    ``Q``'s largest.
     """
-    Phi, Q, _ = Discretization(Qc, dt)(F)
-    return Phi, Q
-
-
-class Discretization:
-    """``discretize`` for a fixed ``Qc`` and ``dt``, the filters' case (only ``F`` changes, with
-    the body rate): what does not depend on ``F`` (``I``, ``Qc dt``, the powers of ``dt``) is
-    computed once. Called with ``F``, it returns ``(Phi, Q, F^2)``, the same numbers as
-    ``discretize`` bit for bit (same operations in the same order); ``F^2`` for the
-    caller's input matrix."""
-
-    def __init__(self, Qc: np.ndarray, dt: float):
-        self.Qc, self.dt = np.asarray(Qc, float), float(dt)
-        self.I = np.eye(len(self.Qc))
-        self.I_dt = self.I * self.dt
-        self._Qc_dt = self.Qc * self.dt
-        self.dt2, self.dt3 = self.dt**2, self.dt**3
-
-    def __call__(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        dt, dt2, dt3, Qc = self.dt, self.dt2, self.dt3, self.Qc
-        F2 = F @ F
-        Phi = self.I + F * dt + F2 * dt2 / 2 + F2 @ F * dt3 / 6
-        FQc, Ft = F @ Qc, F.T
-        Q = self._Qc_dt + (FQc + Qc @ Ft) * dt2 / 2 + FQc @ Ft * dt3 / 3
-        return Phi, 0.5 * (Q + Q.T), F2
+    I = np.eye(len(F))
+    F2 = F @ F
+    Phi = I + F * dt + F2 * dt**2 / 2 + F2 @ F * dt**3 / 6
+    Q = Qc * dt + (F @ Qc + Qc @ F.T) * dt**2 / 2 + F @ Qc @ F.T * dt**3 / 3
+    return Phi, 0.5 * (Q + Q.T)
 
 
 class RateDiscretization:
@@ -61,7 +40,7 @@ class RateDiscretization:
     ``discretize``'s, expanded once into coefficient matrices of the monomials
     ``1, w_i, w_i w_j, w_i w_j w_k`` (``i <= j <= k``: 20 of them); per step they cost one
     product of the 20 monomials with that table instead of some twenty small matrix
-    operations. Equal to ``Discretization`` to round-off (``tests/test_filters.py``).
+    operations. Equal to ``discretize`` to round-off (``tests/test_filters.py``).
     """
 
     def __init__(self, F0, generators, Qc, dt: float, B):
