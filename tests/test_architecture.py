@@ -239,8 +239,8 @@ def test_the_observers_dynamics_run_once_per_sample_not_per_integrator_stage(mon
     from observers.momentum.momentum_observer import MomentumObserver
 
     calls = []
-    original = MomentumObserver._calc_momentum_and_rate
-    monkeypatch.setattr(MomentumObserver, "_calc_momentum_and_rate",
+    original = MomentumObserver._calc_sample  # the one cache entry that calls the dynamics
+    monkeypatch.setattr(MomentumObserver, "_calc_sample",
                         lambda self, context, value: (calls.append(context.get_time()), original(self, context, value)))
     s = load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml")
     simulate(dataclasses.replace(s, duration=0.5, contacts=[]))

@@ -37,7 +37,7 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.common.value import AbstractValue
 
 from models import RobotHandles
@@ -140,45 +140,47 @@ class MomentumObserver(LeafSystem):
         self._all_healthy.flags.writeable = False
         self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, self.sample_period)
         self._x_index = self.DeclareContinuousState(6 + n)
-        # (p, beta, health): health has one flag per input port, p and beta are None when
-        # an input is not finite.
-        self._momentum_cache = self.DeclareCacheEntry(
-            "momentum_and_rate",
-            ValueProducer(allocate=lambda: AbstractValue.Make((None, None, np.ones(7, bool))),
-                          calc=self._calc_momentum_and_rate),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self._matrix_q.ticket})
         if self.sample_period > 0:
             # [x_k (6+n); residual held while inputs are bad (6+n); offset of x (6+n); recovering (1)]
             self._xk_index = self.DeclareDiscreteState(3 * (6 + n) + 1)
             self.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0, self._on_sample)
-            state_ticket = self.xd_ticket()
+            # The inputs and x_k change together at every sample, so one cache entry holds all
+            # that a sample implies: Drake calls into Python once for it, and the integrator's
+            # stages, the outputs and the next sample's update read it.
+            sample_tickets = {self.all_input_ports_ticket(), self._matrix_q.ticket, self.xd_ticket()}
+            output_tickets = set()
         else:
-            state_ticket = self.xc_ticket()
+            # Continuous inputs: the residual follows x at every stage, computed where it is read.
+            sample_tickets = {self.all_input_ports_ticket(), self._matrix_q.ticket}
+            output_tickets = {self.xc_ticket()}
+        # (p, beta, health, residual, dx/dt, integrating): health has one flag per input port;
+        # p and beta are None when an input is not finite; residual and dx/dt are None with
+        # continuous inputs (see _residual_and_rate).
+        self._sample_cache = self.DeclareCacheEntry(
+            "sample", ValueProducer(allocate=lambda: AbstractValue.Make((None,) * 6), calc=self._calc_sample),
+            prerequisites_of_calc=sample_tickets)
+        output_tickets.add(self._sample_cache.ticket())
         self.residuals_port = self.DeclareVectorOutputPort(
-            "residuals", 6 + n, self._calc_residuals,
-            prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+            "residuals", 6 + n, lambda c, o: o.SetFromVector(self._residual_and_rate(c)[0]),
+            prerequisites_of_calc=output_tickets)
         self.valid_port = self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._integrating(c))),
-            prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._sample_cache.Eval(c)[5])),
+            prerequisites_of_calc={self._sample_cache.ticket()})
         self.input_health_port = self.DeclareVectorOutputPort(
-            "input_health", 7, lambda c, o: o.SetFromVector(self._momentum_cache.Eval(c)[2].astype(float)),
-            prerequisites_of_calc={self._momentum_cache.ticket()})
+            "input_health", 7, lambda c, o: o.SetFromVector(self._sample_cache.Eval(c)[2].astype(float)),
+            prerequisites_of_calc={self._sample_cache.ticket()})
         nan = np.full(6 + n, np.nan)
         self.momentum_port = self.DeclareVectorOutputPort(
             "momentum", 6 + n, lambda c, o: o.SetFromVector(self._momentum_or(c, 0, nan)),
-            prerequisites_of_calc={self._momentum_cache.ticket()})
+            prerequisites_of_calc={self._sample_cache.ticket()})
         self.momentum_rate_port = self.DeclareVectorOutputPort(
             "momentum_rate", 6 + n, lambda c, o: o.SetFromVector(self._momentum_or(c, 1, nan)),
-            prerequisites_of_calc={self._momentum_cache.ticket()})
+            prerequisites_of_calc={self._sample_cache.ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_momentum)
         self._latch_check = (LatchCheck(self, "its initial momentum is read from sampled inputs")
                              if self.sample_period > 0 else None)
-        # dx/dt: with sampled inputs it is constant between samples, so the
-        # integrator's stages read it from the cache.
-        self._derivative_cache = self.DeclareCacheEntry(
-            "momentum_estimate_rate",
-            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6 + n)), calc=self._calc_derivative),
-            prerequisites_of_calc={state_ticket, self._momentum_cache.ticket()})
+        self._zeros = np.zeros(6 + n)
+        self._zeros.flags.writeable = False
 
     # -- subclass hook ---------------------------------------------------------
     def _momentum_and_rate(self, context, q, qdot, w_b, v_b, tau, f_b, m_b) -> tuple[np.ndarray, np.ndarray]:
@@ -197,39 +199,50 @@ class MomentumObserver(LeafSystem):
         if self._latch_check is not None:
             self._latch_check.latched(context)
 
-    def _calc_momentum_and_rate(self, context, value) -> None:
+    def _calc_sample(self, context, value) -> None:
         inputs = [port.Eval(context) for port in self._input_ports]
         if finite(np.concatenate(inputs)):
+            # The matrices' joint angles (matrix_q): these, or those latched every dynamics_period.
+            q = self._matrix_q.value(context) if self._matrix_q.latching else inputs[0]
+            p, beta = self._momentum_and_rate(context, q, *inputs[1:])
+            if not finite(p, beta):
+                raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
+                                   f"t={context.get_time()}")
             health = self._all_healthy
         else:
+            p = beta = None
             health = np.array([finite(u) for u in inputs])
-            value.set_value((None, None, health))
+        if self.sample_period == 0:
+            value.set_value((p, beta, health, None, None, p is not None))
             return
-        # The matrices' joint angles (matrix_q): these, or those latched every dynamics_period.
-        q = self._matrix_q.value(context) if self._matrix_q.latching else inputs[0]
-        p, beta = self._momentum_and_rate(context, q, *inputs[1:])
-        if not finite(p, beta):
-            raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
-                               f"t={context.get_time()}")
-        value.set_value((p, beta, health))
+        # Sampled: r = K (p_k - x_k), and dx/dt = beta_k + r, both constant over the sample;
+        # while an input is bad or in the sample after (recovering), the held residual and no
+        # integration (see _on_sample).
+        m = 6 + self.n
+        xd = context.get_discrete_state(self._xk_index).get_value()
+        if p is not None and xd[-1] == 0.0:
+            r = self._K * (p - xd[:m])
+            value.set_value((p, beta, health, r, beta + r, True))
+        else:
+            value.set_value((p, beta, health, xd[m:2 * m].copy(), self._zeros, False))
+
+    def _residual_and_rate(self, context):
+        """``(r, dx/dt)`` now: the sample's, or with continuous inputs ``K (p - x)`` and ``beta + r``."""
+        p, beta, _, r, rate, _ = self._sample_cache.Eval(context)
+        if r is not None:
+            return r, rate
+        if p is None:  # continuous inputs keep no residual to hold
+            return self._zeros, self._zeros
+        r = self._K * (p - context.get_continuous_state_vector().CopyToVector())
+        return r, beta + r
 
     def _momentum_or(self, context, index, fallback):
-        value = self._momentum_cache.Eval(context)[index]
+        value = self._sample_cache.Eval(context)[index]
         return fallback if value is None else value
-
-    # -- health ------------------------------------------------------------------
-    def _xd(self, context):
-        return context.get_discrete_state(self._xk_index).get_value()
-
-    def _integrating(self, context) -> bool:
-        """Inputs finite, and not in the sample right after a fault (see ``_on_sample``)."""
-        if self._momentum_cache.Eval(context)[0] is None:
-            return False
-        return self.sample_period == 0 or self._xd(context)[-1] == 0.0
 
     # -- Drake callbacks -----------------------------------------------------------
     def _initialize_momentum(self, context, state) -> None:
-        p, _, health = self._momentum_cache.Eval(context)
+        p, _, health = self._sample_cache.Eval(context)[:3]
         if p is None:
             names = [port.get_name() for port, ok in zip(self._input_ports, health) if not ok]
             raise RuntimeError(f"{self.get_name()}: non-finite inputs at the start: {', '.join(names)}")
@@ -250,8 +263,8 @@ class MomentumObserver(LeafSystem):
         stays a discrete update, simultaneous with the other samplers.
         """
         m = 6 + self.n
-        xd = self._xd(context).copy()
-        p, beta, _ = self._momentum_cache.Eval(context)
+        xd = context.get_discrete_state(self._xk_index).CopyToVector()
+        p, beta, _, r, _, _ = self._sample_cache.Eval(context)
         x = context.get_continuous_state_vector().CopyToVector()
         if p is None:
             xd[-1] = 1.0  # a fault: hold, and recover later
@@ -260,28 +273,9 @@ class MomentumObserver(LeafSystem):
             xd[2 * m:3 * m] = restart - x
             xd[:m], xd[-1] = restart, 0.0
         else:
-            xd[m:2 * m] = self._K * (p - xd[:m])  # the residual of the sample that ends
+            xd[m:2 * m] = r  # the residual of the sample that ends
             xd[:m] = x + xd[2 * m:3 * m]
         discrete_state.get_mutable_vector(self._xk_index).SetFromVector(xd)
 
-    def _calc_residuals(self, context, output: BasicVector) -> None:
-        # As _integrating, reading the cache and the state once.
-        p = self._momentum_cache.Eval(context)[0]
-        if self.sample_period > 0:
-            m = 6 + self.n
-            xd = context.get_discrete_state(self._xk_index).get_value()
-            output.SetFromVector(self._K * (p - xd[:m]) if p is not None and xd[-1] == 0.0 else xd[m:2 * m])
-        elif p is not None:
-            output.SetFromVector(self._K * (p - context.get_continuous_state_vector().CopyToVector()))
-        else:  # continuous inputs keep no residual to hold
-            output.SetFromVector(np.zeros(6 + self.n))
-
-    def _calc_derivative(self, context, value) -> None:
-        _, beta, _ = self._momentum_cache.Eval(context)
-        if beta is None or (self.sample_period > 0 and self._xd(context)[-1] != 0.0):  # not _integrating
-            value.set_value(np.zeros(6 + self.n))
-            return
-        value.set_value(beta + self.residuals_port.Eval(context))
-
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
-        derivatives.SetFromVector(self._derivative_cache.Eval(context))
+        derivatives.SetFromVector(self._residual_and_rate(context)[1])
