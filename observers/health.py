@@ -23,18 +23,23 @@ def finite(*vectors) -> bool:
 class LastGoodValue:
     """For a stateless block: its output, or the last finite one while the inputs are bad.
 
-    ``compute(context)`` returns the fresh value, or None when the inputs are
-    not finite; it is evaluated once per change of ``prerequisites`` (a
-    cache entry, default: all input ports). With ``period > 0`` the last
-    finite value is stored by a periodic update (which sees the inputs of
-    the sample that ends) and returned while ``compute`` gives None; with
-    ``period == 0`` the fallback is ``initial``. Either way the block also
-    reports ``fresh(context)`` for its ``valid`` output, so a held number is
-    never mistaken for a new one.
+    ``compute(context)`` is evaluated once per change of ``prerequisites``
+    (a cache entry, default: all input ports); ``computed(context)`` returns
+    what it returned. Its fresh value (``value_of`` of that, by default the
+    whole of it) is an array, or None when the inputs are not finite; a block
+    that derives more than the held vector from the same inputs returns a
+    tuple and picks the vector with ``value_of``, so all of it is computed in
+    one call. With ``period > 0`` the last finite value is stored by a
+    periodic update (which sees the inputs of the sample that ends) and
+    returned while the fresh value is None; with ``period == 0`` the fallback
+    is ``initial``. Either way the block also reports ``fresh(context)`` for
+    its ``valid`` output, so a held number is never mistaken for a new one.
     """
 
-    def __init__(self, system, size: int, compute, period: float, initial=None, prerequisites=None):
+    def __init__(self, system, size: int, compute, period: float, initial=None, prerequisites=None,
+                 value_of=None):
         self._initial = np.zeros(size) if initial is None else np.asarray(initial, float)
+        self._value_of = (lambda computed: computed) if value_of is None else value_of
         self._fresh = system.DeclareCacheEntry(
             "fresh_value", ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                          calc=lambda context, value: value.set_value(compute(context))),
@@ -48,20 +53,24 @@ class LastGoodValue:
         self.fresh_ticket = self._fresh.ticket()
 
     def _update(self, context, discrete_state) -> None:
-        value = self._fresh.Eval(context)
+        value = self._value_of(self._fresh.Eval(context))
         if value is not None:
-            discrete_state.get_mutable_vector(self._index).SetFromVector(value)
+            discrete_state.set_value(self._index, value)
 
     def latch(self, context) -> None:
-        value = self._fresh.Eval(context)
+        value = self._value_of(self._fresh.Eval(context))
         if value is not None and self._index is not None:
             context.SetDiscreteState(self._index, value)
 
+    def computed(self, context):
+        """What ``compute`` returned for the current inputs."""
+        return self._fresh.Eval(context)
+
     def fresh(self, context) -> bool:
-        return self._fresh.Eval(context) is not None
+        return self._value_of(self._fresh.Eval(context)) is not None
 
     def value(self, context) -> np.ndarray:
-        value = self._fresh.Eval(context)
+        value = self._value_of(self._fresh.Eval(context))
         if value is not None:
             return value
         return context.get_discrete_state(self._index).get_value() if self._index is not None else self._initial

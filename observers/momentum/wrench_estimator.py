@@ -20,10 +20,11 @@ paper does.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import Body
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 import observers.kernels as kernels
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map, contact_map_key, kept_contact_map
@@ -137,14 +138,11 @@ class WrenchEstimator(LeafSystem):
         # The contact map and its solver at the latched joint angles, R_FB at the live ones: a
         # workspace keeps both configurations (DynamicsWorkspace.KEPT_CONFIGURATIONS).
         self._workspace = self.dynamics.declare_workspace(self)
-        self._solver_cache = self.DeclareCacheEntry(
-            "least_squares_solver",
-            ValueProducer(allocate=lambda: AbstractValue.Make((None, 0.0)),
-                          calc=self._calc_solver),
-            prerequisites_of_calc={self._matrix_q.ticket})
-        # [wrench in B; in W; in the frame, if any], computed once per change of the inputs.
+        # ([wrench in B; in W; in the frame, if any] or None, condition number): one call per
+        # change of the inputs; the wrench held while an input is bad.
         self._frame = frame
-        self._held = LastGoodValue(self, 12 if frame is None else 18, self._wrenches, sample_period)
+        self._held = LastGoodValue(self, 12 if frame is None else 18, self._estimate, sample_period,
+                                   value_of=operator.itemgetter(0))
         tickets = {self._held.fresh_ticket, self._held.ticket}
         self.wrench_in_base_port = self.DeclareVectorOutputPort(
             "wrench_in_base", 6, lambda c, o: o.SetFromVector(self._held.value(c)[:6]),
@@ -153,26 +151,27 @@ class WrenchEstimator(LeafSystem):
             "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held.value(c)[6:12]),
             prerequisites_of_calc=tickets)
         self.valid_port = self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c) and
-                                                           self._solver_cache.Eval(c)[1] <= self.max_condition)),
-            prerequisites_of_calc={self._held.fresh_ticket, self._solver_cache.ticket()})
+            "valid", 1, lambda c, o: o.SetAtIndex(0, self._valid(self._held.computed(c))),
+            prerequisites_of_calc={self._held.fresh_ticket})
         if frame is not None:
             self.wrench_in_frame_port = self.DeclareVectorOutputPort(
                 "wrench_in_frame", 6, lambda c, o: o.SetFromVector(self._held.value(c)[12:]),
                 prerequisites_of_calc=tickets)
         self.condition_number_port = self.DeclareVectorOutputPort(
-            "condition_number", 1,
-            lambda context, out: out.SetAtIndex(0, self._solver_cache.Eval(context)[1]),
-            prerequisites_of_calc={self._solver_cache.ticket()})
+            "condition_number", 1, lambda c, o: o.SetAtIndex(0, self._held.computed(c)[1]),
+            prerequisites_of_calc={self._held.fresh_ticket})
 
-    def _calc_solver(self, context, value) -> None:
-        q = self._matrix_q.value(context)
-        workspace = self._workspace.Eval(context)
+    def _valid(self, estimate) -> float:
+        wrench, condition = estimate
+        return float(wrench is not None and condition <= self.max_condition)
+
+    def _solver(self, q, workspace):
+        """``(pseudo-inverse or None, condition number)`` of the map at joint angles ``q``, kept with them."""
         memo = workspace.memo(q)  # kept with the configuration (latched ones last several samples)
         solver = memo.get(self._solver_key)
         if solver is None:
             solver = memo[self._solver_key] = self._solve(q, workspace) if finite(q) else (None, np.inf)
-        value.set_value(solver)
+        return solver
 
     def _solve(self, q, workspace):
         A = kept_contact_map(self.dynamics, q, self.body, self.point, self.coordinates, self._map_key,
@@ -181,11 +180,14 @@ class WrenchEstimator(LeafSystem):
             return kernels.pseudo_inverse(np.ascontiguousarray(A), self._rcond)
         return pseudo_inverse_numpy(A, self._rcond)
 
-    def _wrenches(self, context):
-        """``[f; m]`` in B, in W and in the frame (if any), or None if an input is not finite."""
-        solver, _ = self._solver_cache.Eval(context)
+    def _estimate(self, context):
+        """``([f; m] in B, in W and in the frame (if any), or None if an input is not finite,
+        condition number)``."""
+        q = self._matrix_q.value(context)
+        workspace = self._workspace.Eval(context)
+        solver, condition = self._solver(q, workspace)
         if solver is None:
-            return None
+            return None, condition
         r = self.residuals_port.Eval(context)
         quat = self.base_attitude_port.Eval(context)
         if kernels.compiled():
@@ -193,18 +195,17 @@ class WrenchEstimator(LeafSystem):
         else:
             wrench, ok = self._wrenches_numpy(solver, r, quat)
         if not ok:
-            return None
+            return None, condition
         if self._frame is not None:
             wrench = np.concatenate([wrench, np.zeros(6)])
             q = self.joint_positions_port.Eval(context)
             if not finite(q):
-                return None
-            workspace = self._workspace.Eval(context)
+                return None, condition
             R_FB = workspace.kept(q, (self, "R_FB"), lambda: (
                 self.dynamics.body_pose_in_base(q, self._frame.body(), workspace)
                 @ self._frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
             wrench[12:15], wrench[15:18] = R_FB @ wrench[0:3], R_FB @ wrench[3:6]
-        return wrench
+        return wrench, condition
 
     def _wrenches_numpy(self, solver, r, quat):
         """``([f; m] in B; in W], ok)``: the reference of ``kernels.wrench_estimate``."""
