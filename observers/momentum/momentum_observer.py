@@ -278,4 +278,6 @@ class MomentumObserver(LeafSystem):
         discrete_state.get_mutable_vector(self._xk_index).SetFromVector(xd)
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
-        derivatives.SetFromVector(self._residual_and_rate(context)[1])
+        # At every integrator stage: the sample's dx/dt straight from the cache when it has one.
+        rate = self._sample_cache.Eval(context)[4]
+        derivatives.SetFromVector(rate if rate is not None else self._residual_and_rate(context)[1])
