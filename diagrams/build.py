@@ -72,6 +72,7 @@ from diagrams.systems.observer_stack import (
 from diagrams.systems.robot import add_orbital_plant, model_error_inertias
 from observers import FreeFloatingDynamics
 from observers.dynamics import connect_workspaces
+from observers.momentum.wrench_estimator import ESTIMATE_ROWS
 
 ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
                  "margin", "point_sigma", "window", "answer_time", "candidate_bodies", "candidate_points_in_world",
@@ -165,33 +166,42 @@ class OrbitalRobotDiagram:
         self.loggers[name] = logger
 
     def add_logs(self, builder: DiagramBuilder, signals: list) -> None:
-        """Log ``signals`` (``(name, port)`` pairs) at the scenario's log period, through one logger.
+        """Log ``signals`` at the scenario's log period, through one logger.
 
-        A Drake ``Multiplexer`` stacks the signals into one ``VectorLogSink``:
-        a sink per signal costs a publish event per signal and sample (190 us
-        per 5 ms sample for the 43 signals of ``paper_fig3_fig4.yaml``, 10% of
-        the run, measured). ``loggers[name]`` is a ``SignalLog``, read as a
-        sink is: ``FindLog(context).data()`` has the signal's rows.
+        A signal is ``(name, port)``, or ``(name, port, rows)`` for the rows
+        (a ``slice``) of a port that carries several signals (a
+        ``WrenchEstimator``'s ``estimate``). A Drake ``Multiplexer`` stacks
+        the ports, each once, into one ``VectorLogSink``: a sink per signal
+        costs a publish event per signal and sample (190 us per 5 ms sample
+        for the 43 signals of ``paper_fig3_fig4.yaml``, 10% of the run,
+        measured), and every port of a Python block read costs a call into
+        Python. ``loggers[name]`` is a ``SignalLog``, read as a sink is:
+        ``FindLog(context).data()`` has the signal's rows.
         """
-        for name, _ in signals:
+        for name, *_ in signals:
             self._check_new_log(name)
-        if len({name for name, _ in signals}) < len(signals):
-            names = [name for name, _ in signals]
+        if len({name for name, *_ in signals}) < len(signals):
+            names = [name for name, *_ in signals]
             raise ScenarioError(f"the logged signal {next(n for n in names if names.count(n) > 1)!r} would be "
                                 f"written twice (an estimate or observer name that another signal already "
                                 f"uses); rename it")
         if not signals:
             return
-        stack = builder.AddSystem(Multiplexer([port.size() for _, port in signals]))
+        ports, start = [], {}  # each port once, in the order of its first signal; its first row in the stack
+        for _, port, *_ in signals:
+            if id(port) not in start:
+                start[id(port)] = sum(p.size() for p in ports)
+                ports.append(port)
+        stack = builder.AddSystem(Multiplexer([port.size() for port in ports]))
         stack.set_name(f"logged_signals_{len(self.loggers)}")
-        for k, (_, port) in enumerate(signals):
+        for k, port in enumerate(ports):
             builder.Connect(port, stack.get_input_port(k))
         sink = LogVectorOutput(stack.get_output_port(), builder, self.scenario.log_period)
         sink.set_name(f"log_signals_{len(self.loggers)}")
-        row = 0
-        for name, port in signals:
-            self.loggers[name] = SignalLog(sink, slice(row, row + port.size()))
-            row += port.size()
+        for name, port, *rows in signals:
+            within = rows[0] if rows else slice(0, port.size())
+            first = start[id(port)]
+            self.loggers[name] = SignalLog(sink, slice(first + within.start, first + within.stop))
 
     def _check_new_log(self, name: str) -> None:
         if name in self.loggers:
@@ -323,10 +333,10 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         contacts=source.contacts, observers={}, estimators={}, loggers={}, joint_command_port=joint_command,
         scene_graph=scene_graph, contact_source=source, observer_dynamics=model.dynamics)
 
-    logged = []  # (name, port): one stacked logger for all of them, at the end
+    logged = []  # (name, port, rows): one stacked logger for all of them, at the end
 
-    def log(name, port):
-        logged.append((name, port))
+    def log(name, port, rows=None):
+        logged.append((name, port) if rows is None else (name, port, rows))
 
     log("true_wrench", source.true_wrench_port)
     if s.contacts:
@@ -354,14 +364,15 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     for e in s.estimates:
         estimator = estimators[e.name] = apply_estimate_config(
             e, builder, model, sampling, measurements, observers[e.observer], kinds[e.observer])
-        log(e.name, estimator.wrench_in_world_port)
+        # One port for all of an estimate's logs: one call into Python per sample.
+        log(e.name, estimator.estimate_port, ESTIMATE_ROWS["wrench_in_world"])
         if s.objects:
             log(f"{e.name}_integrated", add_integral(builder, f"{e.name}_integral", estimator.wrench_in_world_port))
-        log(f"{e.name}_valid", estimator.valid_port)
-        log(f"{e.name}_condition_number", estimator.condition_number_port)
+        log(f"{e.name}_valid", estimator.estimate_port, ESTIMATE_ROWS["valid"])
+        log(f"{e.name}_condition_number", estimator.estimate_port, ESTIMATE_ROWS["condition_number"])
         if e.frame != "world":
-            log(f"{e.name}_in_{e.frame}", estimator.wrench_in_frame_port if e.frame == "end_effector"
-                else estimator.wrench_in_base_port)
+            log(f"{e.name}_in_{e.frame}", estimator.estimate_port,
+                ESTIMATE_ROWS["wrench_in_frame" if e.frame == "end_effector" else "wrench_in_base"])
     if s.detector is not None:
         d = s.detector
         built.detector = apply_detector_config(d, builder, len(robot.joints), sampling, observers[d.observer])

@@ -3,6 +3,9 @@
 import ast
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("observers", "diagrams", "models")
 
@@ -288,3 +291,45 @@ def test_between_samples_only_the_prescribed_contact_forces_call_our_python():
     per_stage = {key[:3]: rate for key, rate in per_sample.items() if rate > 2.5}
     assert set(name for _, _, name in per_stage) == {"ContactForceSource"}, per_stage
     assert len(per_sample) > 20  # the counter sees the sampled systems too
+
+
+@pytest.mark.parametrize("with_frame", [False, True])
+def test_the_estimate_port_carries_the_other_outputs_of_a_wrench_estimator(with_frame):
+    """Loggers read a ``WrenchEstimator``'s ``estimate`` (one call into Python per sample):
+    it must be its other outputs, stacked as ``ESTIMATE_ROWS`` says, fresh and while held."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.build import latch_sample_holds
+    from diagrams.systems.robot import make_orbital_plant
+    from observers import WrenchEstimator
+    from observers.momentum.wrench_estimator import ESTIMATE_ROWS
+
+    plant, robot = make_orbital_plant("paper_robot")
+    builder = DiagramBuilder()
+    estimator = builder.AddSystem(WrenchEstimator(
+        plant, robot.links[-1], np.array([0.0, 0.0, 0.05]), coordinates="centroid_joints", residuals="all",
+        robot=robot, sample_period=0.005, frame=robot.ee_frame if with_frame else None))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    own = estimator.GetMyMutableContextFromRoot(context)
+    rng = np.random.default_rng(3)
+    fixed = {name: estimator.GetInputPort(name).FixValue(own, value) for name, value in (
+        ("residuals", rng.normal(0, 2, 13)), ("joint_positions", rng.uniform(-1, 1, 7)),
+        ("base_attitude", np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2])))}
+    latch_sample_holds(diagram, context)
+    names = ["wrench_in_base", "wrench_in_world", "valid", "condition_number"] + (
+        ["wrench_in_frame"] if with_frame else [])
+
+    def check():
+        estimate = estimator.estimate_port.Eval(own)
+        assert estimate.size == (20 if with_frame else 14)
+        for name in names:
+            np.testing.assert_array_equal(estimate[ESTIMATE_ROWS[name]], estimator.GetOutputPort(name).Eval(own))
+        return estimate
+
+    fresh = check()
+    assert fresh[12] == 1.0 and 1 <= fresh[13] < np.inf and np.any(fresh[:6] != 0)
+    fixed["base_attitude"].GetMutableData().get_mutable_value().SetFromVector(np.full(4, np.nan))
+    held = check()  # the wrenches held at the latched values, not valid, the map's condition still known
+    assert held[12] == 0.0 and held[13] == fresh[13]
+    np.testing.assert_array_equal(held[:12], fresh[:12])

@@ -33,6 +33,9 @@ from observers.quaternions import rotation_matrix
 from observers.sampling import LatchedInput
 
 RESIDUAL_SETS = ("all", "decoupled")
+# The rows of each output in the ``estimate`` output port.
+ESTIMATE_ROWS = {"wrench_in_base": slice(0, 6), "wrench_in_world": slice(6, 12), "valid": slice(12, 13),
+                 "condition_number": slice(13, 14), "wrench_in_frame": slice(14, 20)}
 ROUND_OFF = 1e-12  # relative singular value below which a direction gets no weight
 
 
@@ -97,6 +100,10 @@ class WrenchEstimator(LeafSystem):
       still about P) expressed in that frame of the plant, e.g. the
       end-effector frame E; the rotation ``R_FB`` comes from the measured
       joint angles (forward kinematics of the observers' model)
+    - ``estimate`` (14, or 20 with ``frame``): all of the above in one vector,
+      ``[wrench_in_base; wrench_in_world; valid; condition_number]`` then
+      ``wrench_in_frame`` (``ESTIMATE_ROWS``), for loggers: one call into
+      Python per sample instead of one per port
 
     ``force_only=True`` estimates a pure force at P (``m = 0``, the
     assumption of eq. 27): three unknowns instead of six.
@@ -160,6 +167,16 @@ class WrenchEstimator(LeafSystem):
         self.condition_number_port = self.DeclareVectorOutputPort(
             "condition_number", 1, lambda c, o: o.SetAtIndex(0, self._held.computed(c)[1]),
             prerequisites_of_calc={self._held.fresh_ticket})
+        size = 14 if frame is None else 20
+        self.estimate_port = self.DeclareVectorOutputPort("estimate", size, self._calc_estimate_output,
+                                                          prerequisites_of_calc=tickets)
+
+    def _calc_estimate_output(self, context, output) -> None:
+        held = self._held.value(context)
+        estimate = self._held.computed(context)
+        values = np.empty(len(held) + 2)
+        values[:12], values[12], values[13], values[14:] = held[:12], self._valid(estimate), estimate[1], held[12:]
+        output.SetFromVector(values)
 
     def _valid(self, estimate) -> float:
         wrench, condition = estimate
