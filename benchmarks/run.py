@@ -238,7 +238,8 @@ def chain_plant(n: int):
 
 
 class ObserverHarness:
-    """Both observers and their four estimates (all/decoupled at the tip), inputs on ports."""
+    """Both observers and their four estimates (all/decoupled at the tip), inputs on ports, outputs as
+    the diagram logs them."""
 
     INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
               "joint_torques", "base_force", "base_moment")
@@ -273,7 +274,10 @@ class ObserverHarness:
             builder.Connect(observers[k // 2].GetOutputPort("residuals"), estimator.GetInputPort("residuals"))
         connect_workspaces(builder, observers + estimators)  # as build_diagram: one workspace for the stack
         outputs = [(system, "residuals") for system in observers]
-        outputs += [(system, name) for system in estimators for name in ("wrench_in_world", "valid")]
+        # What the diagram logs of an estimate: its stacked `estimate` port (wrenches, valid and
+        # condition number in one call), or, in a checkout before that port, its wrench and valid.
+        logged = ("estimate",) if estimators[0].HasOutputPort("estimate") else ("wrench_in_world", "valid")
+        outputs += [(system, name) for system in estimators for name in logged]
         indices = [builder.ExportOutput(system.GetOutputPort(name), f"{system.get_name()}_{k}_{name}")
                    for k, (system, name) in enumerate(outputs)]
         self.diagram = builder.Build()

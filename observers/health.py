@@ -5,8 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import ValueProducer
 
 
 def finite(*vectors) -> bool:
@@ -21,56 +19,65 @@ def finite(*vectors) -> bool:
 
 
 class LastGoodValue:
-    """For a stateless block: its output, or the last finite one while the inputs are bad.
+    """A stateless block's output, or its last good value while the block's inputs are bad.
 
-    ``compute(context)`` is evaluated once per change of ``prerequisites``
-    (a cache entry, default: all input ports); ``computed(context)`` returns
-    what it returned. Its fresh value (``value_of`` of that, by default the
-    whole of it) is an array, or None when the inputs are not finite; a block
-    that derives more than the held vector from the same inputs returns a
-    tuple and picks the vector with ``value_of``, so all of it is computed in
-    one call. With ``period > 0`` the last finite value is stored by a
-    periodic update (which sees the inputs of the sample that ends) and
-    returned while the fresh value is None; with ``period == 0`` the fallback
-    is ``initial``. Either way the block also reports ``fresh(context)`` for
-    its ``valid`` output, so a held number is never mistaken for a new one.
+    The block's output port computes the fresh value, or, when the inputs are
+    not finite, ``held(context)``: with ``period > 0`` the port's last good
+    value, stored by a periodic update (``hold``) that sees the port's value
+    of the sample that ends (the fresh one, or the held one again); with
+    ``period == 0``, ``initial``. ``declare_output`` declares such a port for
+    a ``compute(context)`` that returns the fresh value or None; a block whose
+    port stacks more than the held vector calls ``hold(port, rows)`` itself.
+    Either way Drake calls into Python twice per sample: for the port, and for
+    the update. Blocks report a ``valid`` output besides, so a held number is
+    never mistaken for a new one. ``ticket``: the held value's cache
+    prerequisite, for the port.
     """
 
-    def __init__(self, system, size: int, compute, period: float, initial=None, prerequisites=None,
-                 value_of=None):
-        self._initial = np.zeros(size) if initial is None else np.asarray(initial, float)
-        self._value_of = (lambda computed: computed) if value_of is None else value_of
-        self._fresh = system.DeclareCacheEntry(
-            "fresh_value", ValueProducer(allocate=lambda: AbstractValue.Make(None),
-                                         calc=lambda context, value: value.set_value(compute(context))),
-            prerequisites_of_calc=prerequisites or {system.all_input_ports_ticket()})
+    def __init__(self, system, size: int, period: float, initial=None):
+        self._system, self._period = system, period
+        self._initial = np.zeros(size) if initial is None else np.asarray(initial, float).reshape(size)
         if period > 0:
             self._index = system.DeclareDiscreteState(self._initial)
-            system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            self.ticket = system.xd_ticket()
+            self.ticket = system.discrete_state_ticket(self._index)
         else:
             self._index, self.ticket = None, system.nothing_ticket()
-        self.fresh_ticket = self._fresh.ticket()
+        self._port = self._rows = None
+
+    def declare_output(self, name: str, size: int, compute, prerequisites=None):
+        """Output port ``name``: ``compute(context)``, or ``held(context)`` when that returns None.
+        ``prerequisites`` of ``compute`` (default: all input ports)."""
+        def calc(context, output):
+            value = compute(context)
+            output.SetFromVector(value if value is not None else self.held(context))
+
+        port = self._system.DeclareVectorOutputPort(
+            name, size, calc, prerequisites_of_calc=set(prerequisites or {self._system.all_input_ports_ticket()})
+            | {self.ticket})
+        self.hold(port)
+        return port
+
+    def hold(self, port, rows=None) -> None:
+        """Hold ``rows`` (a slice or an index array; default: all) of ``port``, an output of the block."""
+        if self._port is not None:
+            raise ValueError(f"{self._system.get_name()}: a LastGoodValue holds one port")
+        self._port, self._rows = port, rows
+        if self._index is not None:
+            self._system.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+
+    def _value(self, context) -> np.ndarray:
+        value = self._port.Eval(context)
+        return value if self._rows is None else value[self._rows]
 
     def _update(self, context, discrete_state) -> None:
-        value = self._value_of(self._fresh.Eval(context))
-        if value is not None:
-            discrete_state.set_value(self._index, value)
+        discrete_state.set_value(self._index, self._value(context))
 
     def latch(self, context) -> None:
-        value = self._value_of(self._fresh.Eval(context))
-        if value is not None and self._index is not None:
-            context.SetDiscreteState(self._index, value)
+        """Hold the port's value now (``diagrams.build.latch_sample_holds``)."""
+        if self._index is not None:
+            context.SetDiscreteState(self._index, self._value(context))
 
-    def computed(self, context):
-        """What ``compute`` returned for the current inputs."""
-        return self._fresh.Eval(context)
-
-    def fresh(self, context) -> bool:
-        return self._value_of(self._fresh.Eval(context)) is not None
-
-    def value(self, context) -> np.ndarray:
-        value = self._value_of(self._fresh.Eval(context))
-        if value is not None:
-            return value
-        return context.get_discrete_state(self._index).get_value() if self._index is not None else self._initial
+    def held(self, context) -> np.ndarray:
+        if self._index is None:
+            return self._initial
+        return context.get_discrete_state(self._index).get_value()

@@ -61,11 +61,14 @@ def base_attitude_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequenc
 def _declare_command_outputs(system: LeafSystem, n: int, period: float) -> None:
     """``joint_torques`` (n, N m) from ``system._command`` (None while a measurement is
     not finite: the last good command is held) and ``valid`` (1)."""
-    system._held = LastGoodValue(system, n, system._command, period)
-    system.joint_torques_port = system.DeclareVectorOutputPort(
-        "joint_torques", n, lambda c, o: o.SetFromVector(system._held.value(c)),
-        prerequisites_of_calc={system.all_input_ports_ticket(), system._held.ticket})
-    system.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(system._held.fresh(c))),
+    system._held = LastGoodValue(system, n, period)
+    system.joint_torques_port = system._held.declare_output("joint_torques", n, system._command)
+    _declare_valid_output(system, system._command)
+
+
+def _declare_valid_output(system: LeafSystem, compute) -> None:
+    """``valid`` (1): 1 while ``compute`` has a fresh value (it computes it again: read it rarely)."""
+    system.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(compute(c) is not None)),
                                    prerequisites_of_calc={system.all_input_ports_ticket()})
 
 
@@ -132,9 +135,8 @@ class BaseAttitudeController(LeafSystem):
         self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
         self.DeclareVectorOutputPort("base_force", 3, lambda c, o: o.SetFromVector(np.zeros(3)),
                                      prerequisites_of_calc={self.nothing_ticket()})
-        self._held = LastGoodValue(self, 3, self._moment, period)
-        self.DeclareVectorOutputPort("base_moment", 3, lambda c, o: o.SetFromVector(self._held.value(c)),
-                                     prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
+        self._held = LastGoodValue(self, 3, period)
+        self._held.declare_output("base_moment", 3, self._moment)
 
     def _moment(self, context):
         quat = self.base_attitude_port.Eval(context)
@@ -180,12 +182,9 @@ class SystemCmController(LeafSystem):
             ("joint_positions", n), ("joint_velocities", n), ("base_position", 3), ("base_attitude", 4),
             ("base_linear_velocity", 3), ("base_angular_velocity", 3))]
         self._workspace = dynamics.declare_workspace(self)  # scratch in the Context (observers.scratch)
-        self._held = LastGoodValue(self, 3, self._force, period)
-        self.base_force_port = self.DeclareVectorOutputPort(
-            "base_force", 3, lambda c, o: o.SetFromVector(self._held.value(c)),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self._held.ticket})
-        self.DeclareVectorOutputPort("valid", 1, lambda c, o: o.SetAtIndex(0, float(self._held.fresh(c))),
-                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+        self._held = LastGoodValue(self, 3, period)
+        self.base_force_port = self._held.declare_output("base_force", 3, self._force)
+        _declare_valid_output(self, self._force)
 
     def _force(self, context):
         q, qd, r_b, quat, v_b, w_b = (port.Eval(context) for port in self._ports)

@@ -20,7 +20,6 @@ paper does.
 
 from __future__ import annotations
 
-import operator
 
 import numpy as np
 from pydrake.multibody.tree import Body
@@ -145,42 +144,39 @@ class WrenchEstimator(LeafSystem):
         # The contact map and its solver at the latched joint angles, R_FB at the live ones: a
         # workspace keeps both configurations (DynamicsWorkspace.KEPT_CONFIGURATIONS).
         self._workspace = self.dynamics.declare_workspace(self)
-        # ([wrench in B; in W; in the frame, if any] or None, condition number): one call per
-        # change of the inputs; the wrench held while an input is bad.
+        # All outputs are rows of `estimate`, computed once per change of the inputs; its wrench
+        # rows are held while an input is bad (LastGoodValue).
         self._frame = frame
-        self._held = LastGoodValue(self, 12 if frame is None else 18, self._estimate, sample_period,
-                                   value_of=operator.itemgetter(0))
-        tickets = {self._held.fresh_ticket, self._held.ticket}
-        self.wrench_in_base_port = self.DeclareVectorOutputPort(
-            "wrench_in_base", 6, lambda c, o: o.SetFromVector(self._held.value(c)[:6]),
-            prerequisites_of_calc=tickets)
-        self.wrench_in_world_port = self.DeclareVectorOutputPort(
-            "wrench_in_world", 6, lambda c, o: o.SetFromVector(self._held.value(c)[6:12]),
-            prerequisites_of_calc=tickets)
-        self.valid_port = self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, self._valid(self._held.computed(c))),
-            prerequisites_of_calc={self._held.fresh_ticket})
-        if frame is not None:
-            self.wrench_in_frame_port = self.DeclareVectorOutputPort(
-                "wrench_in_frame", 6, lambda c, o: o.SetFromVector(self._held.value(c)[12:]),
-                prerequisites_of_calc=tickets)
-        self.condition_number_port = self.DeclareVectorOutputPort(
-            "condition_number", 1, lambda c, o: o.SetAtIndex(0, self._held.computed(c)[1]),
-            prerequisites_of_calc={self._held.fresh_ticket})
         size = 14 if frame is None else 20
-        self.estimate_port = self.DeclareVectorOutputPort("estimate", size, self._calc_estimate_output,
+        self._held = LastGoodValue(self, size - 2, sample_period)
+        tickets = {self.all_input_ports_ticket(), self._matrix_q.ticket, self._held.ticket}
+        self.estimate_port = self.DeclareVectorOutputPort("estimate", size, self._calc_estimate,
                                                           prerequisites_of_calc=tickets)
+        self._held.hold(self.estimate_port, slice(0, 12) if frame is None else np.r_[0:12, 14:20])
 
-    def _calc_estimate_output(self, context, output) -> None:
-        held = self._held.value(context)
-        estimate = self._held.computed(context)
-        values = np.empty(len(held) + 2)
-        values[:12], values[12], values[13], values[14:] = held[:12], self._valid(estimate), estimate[1], held[12:]
+        def rows_of_estimate(name):
+            rows = ESTIMATE_ROWS[name]
+            return self.DeclareVectorOutputPort(
+                name, rows.stop - rows.start, lambda c, o: o.SetFromVector(self.estimate_port.Eval(c)[rows]),
+                prerequisites_of_calc=tickets)
+
+        self.wrench_in_base_port = rows_of_estimate("wrench_in_base")
+        self.wrench_in_world_port = rows_of_estimate("wrench_in_world")
+        self.valid_port = rows_of_estimate("valid")
+        if frame is not None:
+            self.wrench_in_frame_port = rows_of_estimate("wrench_in_frame")
+        self.condition_number_port = rows_of_estimate("condition_number")
+
+    def _calc_estimate(self, context, output) -> None:
+        wrench, condition = self._estimate(context)
+        values = np.empty(output.size())
+        if wrench is None:
+            values[12] = 0.0
+            wrench = self._held.held(context)
+        else:
+            values[12] = float(condition <= self.max_condition)
+        values[:12], values[13], values[14:] = wrench[:12], condition, wrench[12:]
         output.SetFromVector(values)
-
-    def _valid(self, estimate) -> float:
-        wrench, condition = estimate
-        return float(wrench is not None and condition <= self.max_condition)
 
     def _solver(self, q, workspace):
         """``(pseudo-inverse or None, condition number)`` of the map at joint angles ``q``, kept with them."""
