@@ -79,14 +79,20 @@ def rotate_by_increment(q, theta) -> np.ndarray:
     return np.array(_multiply(*_floats(q), *_rotation_quaternion(*_floats(theta))))
 
 
-def attitude_error(q_ref, q) -> np.ndarray:
-    """Rotation vector ``theta`` (in the body frame) with ``q = q_ref (x) exp(theta/2)``."""
-    w0, x0, y0, z0 = _floats(q_ref)
-    w, x, y, z = _multiply(w0, -x0, -y0, -z0, *_floats(q))
+def attitude_error_components(q_ref, q) -> tuple:
+    """``attitude_error`` as three Python floats, for callers that go on computing on floats
+    (``q_ref``, ``q``: four numbers each, any sequence)."""
+    w0, x0, y0, z0 = q_ref
+    w, x, y, z = _multiply(w0, -x0, -y0, -z0, *q)
     if w < 0:
         w, x, y, z = -w, -x, -y, -z
     s = math.sqrt(x * x + y * y + z * z)
     if s < 1e-15:
-        return np.zeros(3)
+        return 0.0, 0.0, 0.0
     k = 2 * math.atan2(s, w)
-    return np.array([k * x / s, k * y / s, k * z / s])
+    return k * x / s, k * y / s, k * z / s
+
+
+def attitude_error(q_ref, q) -> np.ndarray:
+    """Rotation vector ``theta`` (in the body frame) with ``q = q_ref (x) exp(theta/2)``."""
+    return np.array(attitude_error_components(_floats(q_ref), _floats(q)))

@@ -149,3 +149,62 @@ def test_switched_contact_forces_follow_their_windows():
                     for c in contacts if c.start <= t < c.end]
         assert lists[0] == expected, t
         assert lists[1] == expected, t
+
+
+def test_controller_laws_are_their_array_formulas_and_hold_on_bad_measurements():
+    """``JointPdController`` (one stacked error, checked once) and ``BaseAttitudeController``
+    (its law on Python floats) against their former array formulations, kept here as the oracle:
+    ``Kp (q_ref - q) + Kd (qdot_ref - qdot)`` and ``-kp theta - kd w`` with ``theta`` from Drake's
+    ``AngleAxis`` of ``R_target^T R_WB``; the same numbers to round-off. A non-finite measurement
+    (or a zero quaternion) gives no fresh command: the last good one is held, ``valid`` 0."""
+    from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+
+    from diagrams.systems.controllers import BaseAttitudeController, JointPdController
+
+    rng = np.random.default_rng(5)
+    n, h = 7, 0.005
+    A, B = rng.normal(size=(2, n, n))
+    kp, kd = A @ A.T + n * np.eye(n), B @ B.T
+    pd = JointPdController(kp, kd, period=h)
+    pd_context = pd.CreateDefaultContext()
+    target = rng.normal(size=4)
+    gains = rng.uniform(1.0, 50.0, size=(2, 3))
+    attitude = BaseAttitudeController(target, *gains, period=h)
+    attitude_context = attitude.CreateDefaultContext()
+    R_target = RotationMatrix(Quaternion(target / np.linalg.norm(target)))
+    for trial in range(50):
+        reference, q, qd = rng.normal(size=2 * n), rng.normal(size=n), rng.normal(size=n)
+        pd.joint_reference_port.FixValue(pd_context, reference)
+        pd.joint_positions_port.FixValue(pd_context, q)
+        pd.joint_velocities_port.FixValue(pd_context, qd)
+        expected = kp @ (reference[:n] - q) + kd @ (reference[n:] - qd)
+        np.testing.assert_array_equal(pd.joint_torques_port.Eval(pd_context), expected)  # the same operations
+
+        quat, w = rng.normal(size=4), rng.normal(size=3) * 0.1
+        attitude.base_attitude_port.FixValue(attitude_context, quat)
+        attitude.base_angular_velocity_port.FixValue(attitude_context, w)
+        error = AngleAxis((R_target.inverse() @ RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))).matrix())
+        theta = error.angle() * error.axis()
+        np.testing.assert_allclose(attitude.GetOutputPort("base_moment").Eval(attitude_context),
+                                   -gains[0] * theta - gains[1] * w, rtol=0, atol=1e-12 * gains.max())
+        np.testing.assert_array_equal(attitude.GetOutputPort("base_force").Eval(attitude_context), np.zeros(3))
+
+    # Hold: the stored last good command (``latch``, as the periodic update stores it) comes back
+    # while an input is bad.
+    for system, context, port, bad in (
+            (pd, pd_context, pd.joint_torques_port, [(pd.joint_velocities_port, np.full(n, np.inf)),
+                                                     (pd.joint_positions_port, np.full(n, np.nan)),
+                                                     (pd.joint_reference_port, np.full(2 * n, -np.inf))]),
+            (attitude, attitude_context, attitude.GetOutputPort("base_moment"),
+             [(attitude.base_attitude_port, np.zeros(4)), (attitude.base_attitude_port, np.full(4, np.nan)),
+              (attitude.base_angular_velocity_port, np.array([0.0, np.inf, 0.0]))])):
+        good = port.Eval(context).copy()
+        system.latch(context)
+        for input_port, value in bad:
+            before = input_port.Eval(context).copy()
+            input_port.FixValue(context, value)
+            np.testing.assert_array_equal(port.Eval(context), good)
+            if system is pd:
+                assert system.GetOutputPort("valid").Eval(context)[0] == 0.0
+            input_port.FixValue(context, before)
+        np.testing.assert_array_equal(port.Eval(context), good)

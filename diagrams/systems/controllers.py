@@ -39,7 +39,7 @@ from pydrake.systems.primitives import Multiplexer
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms, cross
 from observers.health import LastGoodValue, finite
-from observers.quaternions import attitude_error, rotation_matrix
+from observers.quaternions import attitude_error_components, rotation_matrix
 
 
 def joint_pd_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, frequency_hz: float,
@@ -98,12 +98,17 @@ class JointPdController(LeafSystem):
         _declare_command_outputs(self, n, period)
 
     def _command(self, context):
+        # Once per sample; numpy's cost per call, not the arithmetic, is what counts: one
+        # stacked error [q_ref - q; qdot_ref - qdot], checked once. It is finite exactly when
+        # the measurements and the reference are (a NaN or an infinity in either leaves one in
+        # the difference).
         n = self._n
         reference = self._reference if self._reference is not None else self.joint_reference_port.Eval(context)
-        q, qd = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)
-        if not finite(q, qd, reference):
+        error = reference - np.concatenate((self.joint_positions_port.Eval(context),
+                                            self.joint_velocities_port.Eval(context)))
+        if not finite(error):
             return None
-        return self._kp @ (reference[:n] - q) + self._kd @ (reference[n:] - qd)
+        return self._kp @ error[:n] + self._kd @ error[n:]
 
     def latch(self, context) -> None:
         self._held.latch(context)
@@ -128,6 +133,9 @@ class BaseAttitudeController(LeafSystem):
         self._q_target = quat / np.linalg.norm(quat)
         self._kp = np.broadcast_to(np.asarray(kp, float), (3,)).copy()
         self._kd = np.broadcast_to(np.asarray(kd, float), (3,)).copy()
+        # As Python floats for the per-sample law (_moment): the target and the gains (-kp, kd) per axis.
+        self._q_target_floats = tuple(self._q_target.tolist())
+        self._gains = tuple(zip((-self._kp).tolist(), self._kd.tolist()))
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
         self.DeclareVectorOutputPort("base_force", 3, lambda c, o: o.SetFromVector(np.zeros(3)),
@@ -139,10 +147,15 @@ class BaseAttitudeController(LeafSystem):
     def _moment(self, context):
         quat = self.base_attitude_port.Eval(context)
         w = self.base_angular_velocity_port.Eval(context)
-        if not finite(quat, w) or quat @ quat == 0.0:  # (a zero norm)
+        if not finite(quat, w):
             return None
-        # Rotation vector of R_target^T R_WB, in B.
-        return -self._kp * attitude_error(self._q_target, quat) - self._kd * w
+        qw, qx, qy, qz = quat.tolist()
+        if qw * qw + qx * qx + qy * qy + qz * qz == 0.0:  # a zero quaternion: no attitude
+            return None
+        # Rotation vector of R_target^T R_WB, in B, and the law per axis on Python floats (once
+        # per sample: the same operations as on arrays, without numpy's cost per call).
+        theta = attitude_error_components(self._q_target_floats, (qw, qx, qy, qz))
+        return np.array([mkp * t - kd * r for (mkp, kd), t, r in zip(self._gains, theta, w.tolist())])
 
     def latch(self, context) -> None:
         self._held.latch(context)
