@@ -73,10 +73,17 @@ def rotation_quaternion(theta) -> np.ndarray:
     return np.array(_rotation_quaternion(*_floats(theta)))
 
 
-def rotate_by_increment(q, theta) -> np.ndarray:
+def rotate_by_increment(q, theta, normalize: bool = False) -> np.ndarray:
     """``q (x) exp(theta / 2)``: ``q`` turned by the small rotation ``theta`` (rad, in the
-    frame of ``q``), the attitude filter's propagation and reset, in one call."""
-    return np.array(_multiply(*_floats(q), *_rotation_quaternion(*_floats(theta))))
+    frame of ``q``), the attitude filter's propagation and reset, in one call; with
+    ``normalize``, also divided by its norm (``normalized`` of it, the same numbers)."""
+    w, x, y, z = _multiply(*_floats(q), *_rotation_quaternion(*_floats(theta)))
+    if not normalize:
+        return np.array([w, x, y, z])
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if n == 0.0:
+        return np.full(4, np.nan)
+    return np.array([w / n, x / n, y / n, z / n])
 
 
 def attitude_error_components(q_ref, q) -> tuple:

@@ -155,3 +155,16 @@ def test_velocity_filter_rate_polynomials_are_the_discretized_series(model):
             G_ref = (np.eye(n) * dt + F * dt**2 / 2 + F @ F * dt**3 / 6) @ B
             for value, ref in zip(polynomials(w), (Phi_ref, Q_ref, G_ref)):
                 np.testing.assert_allclose(value, ref, rtol=0, atol=1e-15 * np.abs(ref).max())
+
+
+def test_rate_monomials_written_out_are_the_index_loops_products():
+    """``rate_monomials`` (the per-sample monomials, written out) against the loop over index
+    triples ``a <= b <= c`` of ``w~ = [1, w]`` that ``RateDiscretization``'s table is built on:
+    the same products in the same order, bit for bit."""
+    from observers.filters.kalman import RateDiscretization, rate_monomials
+
+    table = RateDiscretization(np.zeros((6, 6)), [np.eye(6)] * 3, np.eye(6), 0.005, np.ones((6, 3)))
+    rng = np.random.default_rng(7)
+    for w in rng.normal(size=(50, 3)) * rng.choice([1e-3, 1.0, 1e3], size=(50, 1)):
+        wt = (1.0, *w.tolist())
+        assert rate_monomials(*w.tolist()) == [wt[a] * wt[b] * wt[c] for a, b, c in table._monomials]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -101,6 +102,7 @@ def _prediction(w, dt: float, white_variance: float, walk_variance: float) -> tu
 
 
 H_STAR_TRACKER = np.hstack([np.eye(3), np.zeros((3, 3))])
+_VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
 
 
 def cold_covariance(params: AttitudeFilterParameters) -> np.ndarray:
@@ -186,10 +188,10 @@ class AttitudeMEKF(LeafSystem):
         self._q = self.DeclareDiscreteState(q0)
         self._b = self.DeclareDiscreteState(b0)
         self._P = self.DeclareDiscreteState(P0.ravel())
-        self._tracker_time = self.DeclareDiscreteState([0.0])  # of the last star-tracker sample used
+        # The time of the last star-tracker sample used; -inf: none yet, a cold start is pending.
+        self._tracker_time = self.DeclareDiscreteState([0.0 if converged else -math.inf])
         self._gyro = self.DeclareDiscreteState(3)  # the last finite gyro sample
         self._valid = self.DeclareDiscreteState([1.0])
-        self._started = self.DeclareDiscreteState([float(converged)])
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
                 lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
@@ -213,9 +215,9 @@ class AttitudeMEKF(LeafSystem):
         self._white_variance, self._walk_variance = params.gyro_white_noise**2, params.gyro_bias_random_walk**2
         self._R = params.star_tracker_sigma**2 * np.eye(3)
 
-    def _groups(self, q, b, P, t, w, started=True):
+    def _groups(self, q, b, P, t, w):
         return ((self._q, q), (self._b, b), (self._P, P.ravel()), (self._tracker_time, [t]), (self._gyro, w),
-                (self._valid, [1.0]), (self._started, [float(started)]))
+                (self._valid, [1.0]))
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -242,43 +244,46 @@ class AttitudeMEKF(LeafSystem):
         set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
-        # discrete_state holds the current state on entry: only the groups that change are written.
+        # Once per sample, where every pydrake call and numpy temporary (about 1 us each) costs
+        # more than the arithmetic: each group is read once (the last finite gyro sample only
+        # when it is needed), the quaternion is turned and normalized in one call, and only the
+        # groups that change are written (discrete_state holds the current state on entry).
         xd = context.get_discrete_state()
-        started = xd.get_value(self._started)[0]
+        t_last = xd.get_value(self._tracker_time)[0]
+        started = t_last > -math.inf
         if started:
-            q, b, t_last = xd.get_value(self._q), xd.get_value(self._b), xd.get_value(self._tracker_time)[0]
-            P, last_gyro = xd.get_value(self._P).reshape(6, 6), xd.get_value(self._gyro)
+            q, b, P, last_gyro = xd.get_value(self._q), xd.get_value(self._b), xd.get_value(self._P).reshape(6, 6), None
         else:
             q, b, P, t_last, last_gyro = self._cold_start(context)
         w_measured = self.gyro_port.Eval(context)
         ok = finite(w_measured)
-        w_measured = w_measured if ok else last_gyro  # the last finite sample stands in
+        if not ok:  # the last finite sample stands in
+            w_measured = last_gyro if last_gyro is not None else xd.get_value(self._gyro)
         w = w_measured - b
         dt = self.period
         Phi, Q = _prediction(w, dt, self._white_variance, self._walk_variance)
-        q = rotate_by_increment(q, w * dt)
-        P = Phi @ P @ Phi.T + Q
         t_meas = self.star_tracker_sample_time_port.Eval(context)[0]
-        new_time = not started
-        if t_meas > t_last:
+        new_sample = t_meas > t_last
+        # Normalized at once unless a star-tracker update follows (it uses the propagated q as is).
+        q = rotate_by_increment(q, w * dt, normalize=not new_sample)
+        P = Phi @ P @ Phi.T + Q
+        if new_sample:
             measured = self.star_tracker_attitude_port.Eval(context)
             if finite(measured):  # a non-finite sample is skipped
                 # The attitude the filter predicts for the sample's time.
                 q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
                 residual = attitude_error(q_meas_time, measured)
                 dx, P = joseph_update(np.zeros(6), P, residual, H_STAR_TRACKER, self._R)
-                q = rotate_by_increment(q, dx[:3])
+                q = rotate_by_increment(q, dx[:3], normalize=True)
                 b = b + dx[3:]
             else:
                 ok = False
-            t_last, new_time = t_meas, True
-        q = normalized(q)
+                q = normalized(q)
+            t_last = t_meas
         discrete_state.set_value(self._q, q)
         discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
         discrete_state.set_value(self._gyro, w_measured)
-        discrete_state.set_value(self._valid, [float(ok)])
-        if new_time:  # a star-tracker sample used (or the cold start): the time and the bias
+        discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
+        if new_sample or not started:  # a star-tracker sample used (or the cold start): the time and the bias
             discrete_state.set_value(self._tracker_time, [t_last])
             discrete_state.set_value(self._b, b)
-        if not started:
-            discrete_state.set_value(self._started, [1.0])

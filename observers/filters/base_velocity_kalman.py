@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -22,6 +23,7 @@ from observers.filters.kalman import (
 from observers.health import finite
 
 KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
+_VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
 
 
 @dataclasses.dataclass
@@ -223,10 +225,10 @@ class BaseVelocityKalmanFilter(LeafSystem):
             x0, P0 = np.concatenate([np.zeros(3), self._v0, np.zeros(n - 6)]), cold_covariance(params)
         self._x = self.DeclareDiscreteState(x0)  # [p_bt; v_b (; b_a)]
         self._P = self.DeclareDiscreteState(P0.ravel())
-        self._camera_time = self.DeclareDiscreteState([0.0])  # of the last camera sample used
+        # The time of the last camera sample used; -inf: none yet, a cold start is pending.
+        self._camera_time = self.DeclareDiscreteState([0.0 if converged else -math.inf])
         self._imu = self.DeclareDiscreteState(6)  # the last finite gyro and accelerometer samples
         self._valid = self.DeclareDiscreteState([1.0])
-        self._started = self.DeclareDiscreteState([float(converged)])
         self._correction_time = self.DeclareDiscreteState(1)  # of the last camera update
         self._correction = self.DeclareDiscreteState(3)  # dv at that update
         if converged:
@@ -256,10 +258,9 @@ class BaseVelocityKalmanFilter(LeafSystem):
     def _imu_sample(self, context):
         return np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
 
-    def _groups(self, x, P, t_camera, imu, started=True):
+    def _groups(self, x, P, t_camera, imu):
         return ((self._x, x), (self._P, P.ravel()), (self._camera_time, [t_camera]), (self._imu, imu),
-                (self._valid, [1.0]), (self._started, [float(started)]), (self._correction_time, [0.0]),
-                (self._correction, np.zeros(3)))
+                (self._valid, [1.0]), (self._correction_time, [0.0]), (self._correction, np.zeros(3)))
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -284,26 +285,31 @@ class BaseVelocityKalmanFilter(LeafSystem):
         set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
-        # discrete_state holds the current state on entry: only the groups that change are written.
+        # Once per sample, where every pydrake call and numpy temporary (about 1 us each) costs
+        # more than the arithmetic: each group is read once (the last finite IMU samples only
+        # when they are needed), and only the groups that change are written (discrete_state
+        # holds the current state on entry).
         n = self._n
         xd = context.get_discrete_state()
-        started = xd.get_value(self._started)[0]
+        t_last = xd.get_value(self._camera_time)[0]
+        started = t_last > -math.inf
         if started:
-            x, P = xd.get_value(self._x), xd.get_value(self._P).reshape(n, n)
-            t_last, last_imu = xd.get_value(self._camera_time)[0], xd.get_value(self._imu)
+            x, P, last_imu = xd.get_value(self._x), xd.get_value(self._P).reshape(n, n), None
         else:
             x, P, t_last, last_imu = self._cold_start(context)
-        # A non-finite IMU sample is not used: the last finite one stands in for it.
-        imu = self._imu_sample(context)
-        ok = finite(imu)
-        imu = imu if ok else last_imu
-        w, a = imu[:3], imu[3:]
+        w, a = self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)
+        ok = finite(w, a)
+        if ok:
+            imu = np.concatenate((w, a))
+        else:  # a non-finite IMU sample is not used: the last finite one stands in for it
+            imu = last_imu if last_imu is not None else xd.get_value(self._imu)
+            w, a = imu[:3], imu[3:]
         Phi, Q, G = self._discretization(w)  # of F = F0 - [w]^ on the p and v blocks (_rate_generators)
         x = Phi @ x + G @ a
         P = Phi @ P @ Phi.T + Q
         t_meas = self.camera_sample_time_port.Eval(context)[0]
-        new_time = not started
-        if t_meas > t_last:
+        new_sample = t_meas > t_last
+        if new_sample:
             camera = self.camera_position_port.Eval(context)
             if finite(camera):  # a non-finite sample is skipped
                 H = _measurement_matrix(n, context.get_time() - t_meas, skew(w))
@@ -313,12 +319,10 @@ class BaseVelocityKalmanFilter(LeafSystem):
                 discrete_state.set_value(self._correction, x[3:6] - v_before)
             else:
                 ok = False
-            t_last, new_time = t_meas, True
+            t_last = t_meas
         discrete_state.set_value(self._x, x)
         discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
         discrete_state.set_value(self._imu, imu)
-        discrete_state.set_value(self._valid, [float(ok)])
-        if new_time:
+        discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
+        if new_sample or not started:
             discrete_state.set_value(self._camera_time, [t_last])
-        if not started:
-            discrete_state.set_value(self._started, [1.0])

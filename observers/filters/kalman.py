@@ -32,6 +32,16 @@ def discretize(F: np.ndarray, Qc: np.ndarray, dt: float) -> tuple[np.ndarray, np
     return Phi, 0.5 * (Q + Q.T)
 
 
+def rate_monomials(x: float, y: float, z: float) -> list:
+    """The monomials ``w~_a w~_b w~_c`` (``a <= b <= c``, ``w~ = [1, x, y, z]``) in
+    ``RateDiscretization``'s order, written out: the filter's per-sample step, where a loop over
+    index triples costs more than the products. Each is the same product, in the same order, as
+    the loop's (``tests/test_filters.py``)."""
+    xx, xy, xz, yy, yz, zz = x * x, x * y, x * z, y * y, y * z, z * z
+    return [1.0, x, y, z, xx, xy, xz, yy, yz, zz,
+            xx * x, xx * y, xx * z, xy * y, xy * z, xz * z, yy * y, yy * z, yz * z, zz * z]
+
+
 class RateDiscretization:
     """``discretize`` of ``F(w) = F0 + w_x F_x + w_y F_y + w_z F_z`` (``w`` the body rate),
     for a fixed ``Qc`` and ``dt``, and the input matrix ``G = (I dt + F dt^2/2 + F^2 dt^3/6) B``.
@@ -77,8 +87,7 @@ class RateDiscretization:
 
     def __call__(self, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(Phi, Q, G)`` at body rate ``w``."""
-        wt = (1.0, *(w.tolist() if type(w) is np.ndarray else (float(c) for c in w)))
-        out = np.array([wt[a] * wt[b] * wt[c] for a, b, c in self._monomials]) @ self._table
+        out = np.array(rate_monomials(*(w.tolist() if type(w) is np.ndarray else (float(c) for c in w)))) @ self._table
         n, nn = self._n, self._n * self._n
         Q = out[nn:2 * nn].reshape(n, n)
         return out[:nn].reshape(n, n), 0.5 * (Q + Q.T), out[2 * nn:].reshape(n, self._m)
