@@ -168,3 +168,49 @@ def test_rate_monomials_written_out_are_the_index_loops_products():
     for w in rng.normal(size=(50, 3)) * rng.choice([1e-3, 1.0, 1e3], size=(50, 1)):
         wt = (1.0, *w.tolist())
         assert rate_monomials(*w.tolist()) == [wt[a] * wt[b] * wt[c] for a, b, c in table._monomials]
+
+
+@pytest.mark.parametrize("model", ["paper", "bias_estimating"])
+def test_filter_outputs_are_their_state_at_every_step(model):
+    """The outputs kept as copies of the state (state output ports: the velocity and its
+    covariance, the attitude covariance) against the slices of ``x`` and ``P`` they copy (the
+    former Python outputs), step after step of both filters on random IMU samples, camera and
+    star-tracker samples every third step, one of them not finite, and a cold start."""
+    from observers.filters.attitude_mekf import AttitudeFilterParameters, AttitudeMEKF
+    from observers.filters.base_velocity_kalman import BaseVelocityKalmanFilter, KalmanFilterParameters
+    from observers.quaternions import rotation_quaternion
+
+    h, rng = 0.005, np.random.default_rng(9)
+    kf = BaseVelocityKalmanFilter(h, KalmanFilterParameters(camera_sigma=0.01, accelerometer_white_noise=2e-3,
+                                                            accelerometer_bias_random_walk=1e-3, model=model),
+                                  1 / 3, initial_velocity=[0.01, 0.0, -0.02])
+    mekf = AttitudeMEKF(h, AttitudeFilterParameters(star_tracker_sigma=1e-4, gyro_white_noise=2e-3,
+                                                    gyro_bias_random_walk=5e-4))
+    kf_context, mekf_context = kf.CreateDefaultContext(), mekf.CreateDefaultContext()
+    n = kf.params.size
+    for step in range(40):
+        t = step * h
+        kf_context.SetTime(t)
+        mekf_context.SetTime(t)
+        w = rng.normal(size=3) * 0.05
+        kf.angular_velocity_port.FixValue(kf_context, w)
+        kf.acceleration_port.FixValue(kf_context, rng.normal(size=3) * 0.01)
+        mekf.gyro_port.FixValue(mekf_context, w if step != 7 else np.full(3, np.nan))
+        if step % 3 == 0:
+            bad = step == 12
+            kf.camera_position_port.FixValue(kf_context, np.full(3, np.nan) if bad else rng.normal(size=3) + [3, 0, 0])
+            kf.camera_sample_time_port.FixValue(kf_context, [t - 0.001])
+            quat = rotation_quaternion(rng.normal(size=3) * 0.01)
+            mekf.star_tracker_attitude_port.FixValue(mekf_context, np.full(4, np.nan) if bad and step else quat)
+            mekf.star_tracker_sample_time_port.FixValue(mekf_context, [t - 0.002])
+        for system, context in ((kf, kf_context), (mekf, mekf_context)):
+            state = context.get_discrete_state().Clone()
+            system._update(context, state)
+            context.SetDiscreteState(state)
+        x, P = kf_context.get_discrete_state(kf._x).get_value(), kf_context.get_discrete_state(kf._P).get_value()
+        np.testing.assert_array_equal(kf.base_linear_velocity_port.Eval(kf_context), x[3:6])
+        np.testing.assert_array_equal(kf.velocity_covariance_port.Eval(kf_context), P.reshape(n, n)[3:6, 3:6].ravel())
+        np.testing.assert_array_equal(kf.target_position_port.Eval(kf_context), x[0:3])
+        P = mekf_context.get_discrete_state(mekf._P).get_value()
+        np.testing.assert_array_equal(mekf.attitude_covariance_port.Eval(mekf_context), P.reshape(6, 6)[:3, :3].ravel())
+    assert kf.valid_port.Eval(kf_context)[0] == 1.0 and mekf.valid_port.Eval(mekf_context)[0] == 1.0

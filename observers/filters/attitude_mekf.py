@@ -13,7 +13,6 @@ from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
     covariance_factor,
-    declare_group_output,
     discretize,
     joseph_update,
     set_groups,
@@ -105,6 +104,11 @@ H_STAR_TRACKER = np.hstack([np.eye(3), np.zeros((3, 3))])
 _VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
 
 
+def _attitude_block(P: np.ndarray) -> np.ndarray:
+    """The covariance of the attitude error, P's 3 x 3 block, row-major (9)."""
+    return P[:3, :3].ravel()
+
+
 def cold_covariance(params: AttitudeFilterParameters) -> np.ndarray:
     return np.diag([params.star_tracker_sigma**2] * 3 + [params.initial_gyro_bias_sigma**2] * 3)
 
@@ -192,13 +196,14 @@ class AttitudeMEKF(LeafSystem):
         self._tracker_time = self.DeclareDiscreteState([0.0 if converged else -math.inf])
         self._gyro = self.DeclareDiscreteState(3)  # the last finite gyro sample
         self._valid = self.DeclareDiscreteState([1.0])
+        # A copy of the attitude covariance (P's 3 x 3 block), written with P: as a whole group,
+        # Drake outputs it (a state output port) without calling Python, which costs more than
+        # the copy (it is read every sample).
+        self._attitude_covariance = self.DeclareDiscreteState(_attitude_block(P0))
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
                 lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-
-        def output(name, size, group, value):
-            return declare_group_output(self, name, size, group, value)
 
         # Whole state groups are Drake's state output ports: no Python to read them.
         self.attitude_port = self.DeclareStateOutputPort("attitude", self._q)
@@ -209,15 +214,14 @@ class AttitudeMEKF(LeafSystem):
                                    self.input_port_ticket(self.gyro_port.get_index())})
         self.gyro_bias_port = self.DeclareStateOutputPort("gyro_bias", self._b)
         self.valid_port = self.DeclareStateOutputPort("valid", self._valid)
-        self.attitude_covariance_port = output("attitude_covariance", 9, self._P,
-                                               lambda P: P.reshape(6, 6)[:3, :3].ravel())
+        self.attitude_covariance_port = self.DeclareStateOutputPort("attitude_covariance", self._attitude_covariance)
         self._Qc = _process_noise(params)
         self._white_variance, self._walk_variance = params.gyro_white_noise**2, params.gyro_bias_random_walk**2
         self._R = params.star_tracker_sigma**2 * np.eye(3)
 
     def _groups(self, q, b, P, t, w):
         return ((self._q, q), (self._b, b), (self._P, P.ravel()), (self._tracker_time, [t]), (self._gyro, w),
-                (self._valid, [1.0]))
+                (self._valid, [1.0]), (self._attitude_covariance, _attitude_block(P)))
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -280,8 +284,10 @@ class AttitudeMEKF(LeafSystem):
                 ok = False
                 q = normalized(q)
             t_last = t_meas
+        P = 0.5 * (P + P.T)
         discrete_state.set_value(self._q, q)
-        discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
+        discrete_state.set_value(self._P, P.ravel())
+        discrete_state.set_value(self._attitude_covariance, _attitude_block(P))
         discrete_state.set_value(self._gyro, w_measured)
         discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
         if new_sample or not started:  # a star-tracker sample used (or the cold start): the time and the bias

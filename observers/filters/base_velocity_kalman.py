@@ -115,6 +115,11 @@ def _measurement_matrix(n: int, lag: float, W: np.ndarray) -> np.ndarray:
     return H
 
 
+def _velocity_block(P: np.ndarray) -> np.ndarray:
+    """The covariance of ``v_b``, P's 3 x 3 block, row-major (9)."""
+    return P[3:6, 3:6].ravel()
+
+
 def cold_covariance(params: KalmanFilterParameters) -> np.ndarray:
     """The a priori covariance of a cold start (at the first camera sample)."""
     sigmas = [params.camera_sigma] * 3 + [params.initial_velocity_sigma] * 3
@@ -231,6 +236,11 @@ class BaseVelocityKalmanFilter(LeafSystem):
         self._valid = self.DeclareDiscreteState([1.0])
         self._correction_time = self.DeclareDiscreteState(1)  # of the last camera update
         self._correction = self.DeclareDiscreteState(3)  # dv at that update
+        # Copies of v_b (x[3:6]) and of its covariance (P's 3 x 3 block), written with x and P:
+        # as whole groups, Drake outputs them (state output ports) without calling Python, which
+        # costs more than the copy (they are read every sample).
+        self._velocity = self.DeclareDiscreteState(x0[3:6])
+        self._velocity_covariance = self.DeclareDiscreteState(_velocity_block(P0))
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
                 lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
@@ -240,12 +250,11 @@ class BaseVelocityKalmanFilter(LeafSystem):
             return declare_group_output(self, name, size, group, value)
 
         self.target_position_port = output("target_position", 3, self._x, lambda x: x[0:3])
-        self.base_linear_velocity_port = output("base_linear_velocity", 3, self._x, lambda x: x[3:6])
+        # Whole state groups are Drake's state output ports: no Python to read them.
+        self.base_linear_velocity_port = self.DeclareStateOutputPort("base_linear_velocity", self._velocity)
         if n == 9:
             self.accelerometer_bias_port = output("accelerometer_bias", 3, self._x, lambda x: x[6:9])
-        self.velocity_covariance_port = output("velocity_covariance", 9, self._P,
-                                               lambda P: P.reshape(n, n)[3:6, 3:6].ravel())
-        # Whole state groups are Drake's state output ports: no Python to read them.
+        self.velocity_covariance_port = self.DeclareStateOutputPort("velocity_covariance", self._velocity_covariance)
         self.velocity_correction_port = self.DeclareStateOutputPort("velocity_correction", self._correction)
         self.correction_time_port = self.DeclareStateOutputPort("correction_time", self._correction_time)
         self.valid_port = self.DeclareStateOutputPort("valid", self._valid)
@@ -260,7 +269,8 @@ class BaseVelocityKalmanFilter(LeafSystem):
 
     def _groups(self, x, P, t_camera, imu):
         return ((self._x, x), (self._P, P.ravel()), (self._camera_time, [t_camera]), (self._imu, imu),
-                (self._valid, [1.0]), (self._correction_time, [0.0]), (self._correction, np.zeros(3)))
+                (self._valid, [1.0]), (self._correction_time, [0.0]), (self._correction, np.zeros(3)),
+                (self._velocity, x[3:6]), (self._velocity_covariance, _velocity_block(P)))
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -320,8 +330,11 @@ class BaseVelocityKalmanFilter(LeafSystem):
             else:
                 ok = False
             t_last = t_meas
+        P = 0.5 * (P + P.T)
         discrete_state.set_value(self._x, x)
-        discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
+        discrete_state.set_value(self._P, P.ravel())
+        discrete_state.set_value(self._velocity, x[3:6])
+        discrete_state.set_value(self._velocity_covariance, _velocity_block(P))
         discrete_state.set_value(self._imu, imu)
         discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
         if new_sample or not started:
