@@ -149,6 +149,13 @@ def test_switched_contact_forces_follow_their_windows():
                     for c in contacts if c.start <= t < c.end]
         assert lists[0] == expected, t
         assert lists[1] == expected, t
+        # The wrenches too: the cached arrays of the fixed path are the general path's numbers.
+        true_wrench = sum((np.concatenate([c.force, c.torque]) for c in contacts if c.start <= t < c.end), np.zeros(6))
+        each = np.concatenate([np.concatenate([c.force, c.torque]) * (c.start <= t < c.end) for c in contacts])
+        for system, context in zip((fixed, reference), contexts):
+            np.testing.assert_array_equal(system.true_wrench_port.Eval(context), true_wrench)
+            np.testing.assert_array_equal(system.contact_wrenches_port.Eval(context)[:12], each)
+        assert not reference.contact_wrenches_port.Eval(contexts[1])[12:].any()
 
 
 def test_controller_laws_are_their_array_formulas_and_hold_on_bad_measurements():

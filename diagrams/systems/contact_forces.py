@@ -81,10 +81,11 @@ class ContactForceSource(LeafSystem):
         if any(c.expressed_in is not None for c in self.contacts):
             self.body_poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
             tickets.add(self.input_port_ticket(self.body_poses_port.get_index()))
-        # World-fixed steps: the forces depend on which contacts are active only. Their lists,
-        # built once per combination (as Drake values, copied in C++ at every stage).
+        # World-fixed steps: the outputs depend on which contacts are active only. They are
+        # built once per combination (the lists as Drake values, copied in C++ at every stage;
+        # the wrenches as arrays) by the general path, so they are its numbers.
         self._fixed = all(c.expressed_in is None and c.profile == "constant" for c in self.contacts)
-        self._fixed_values = {}
+        self._fixed_values = {}  # active mask -> (spatial forces value, true wrench, contact wrenches)
         self._windows = [(c.start, c.end) for c in self.contacts]
         self.spatial_forces_port = self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
@@ -111,33 +112,52 @@ class ContactForceSource(LeafSystem):
             out.append((contact, f, m))
         return out
 
+    def _fixed_outputs(self, context):
+        """World-fixed steps: ``(spatial forces value, true wrench, contact wrenches)`` of the
+        contacts active at this time, built at the first time that combination is active."""
+        t = context.get_time()
+        active = 0  # bit i: contact i is active (Contact.active); a loop, no generator to call
+        for i, (start, end) in enumerate(self._windows):
+            if start <= t < end:
+                active |= 1 << i
+        outputs = self._fixed_values.get(active)
+        if outputs is None:
+            wrenches = [(c, c.force, c.torque) for i, c in enumerate(self.contacts) if active >> i & 1]
+            forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+            forces.set_value(_applied_forces(wrenches))
+            outputs = self._fixed_values[active] = (forces, _true_wrench(wrenches),
+                                                    self._contact_wrenches(wrenches))
+            for array in outputs[1:]:
+                array.setflags(write=False)  # shared by every later evaluation
+        return outputs
+
     def _calc_forces(self, context, value) -> None:
         if self._fixed:
-            t = context.get_time()
-            active = 0  # bit i: contact i is active (Contact.active); a loop, no generator to call
-            for i, (start, end) in enumerate(self._windows):
-                if start <= t < end:
-                    active |= 1 << i
-            fixed = self._fixed_values.get(active)
-            if fixed is None:
-                fixed = self._fixed_values[active] = AbstractValue.Make([ExternallyAppliedSpatialForce()])
-                fixed.set_value(_applied_forces((c, c.force, c.torque) for i, c in enumerate(self.contacts)
-                                                if active >> i & 1))
-            value.SetFrom(fixed)
+            value.SetFrom(self._fixed_outputs(context)[0])
             return
         value.set_value(_applied_forces(self._world_wrenches(context)))
 
+    def _contact_wrenches(self, wrenches) -> np.ndarray:
+        out = np.zeros((len(self.contacts), 6))
+        for contact, f, m in wrenches:
+            out[self._row[id(contact)]] = np.concatenate([f, m])
+        return out.ravel()
+
     def _calc_contact_wrenches(self, context, output) -> None:
-        wrenches = np.zeros((len(self.contacts), 6))
-        for contact, f, m in self._world_wrenches(context):
-            wrenches[self._row[id(contact)]] = np.concatenate([f, m])
-        output.SetFromVector(wrenches.ravel())
+        output.SetFromVector(self._fixed_outputs(context)[2] if self._fixed
+                             else self._contact_wrenches(self._world_wrenches(context)))
 
     def _calc_true_wrench(self, context, output) -> None:
-        wrench = np.zeros(6)
-        for _, f, m in self._world_wrenches(context):
-            wrench += np.concatenate([f, m])
-        output.SetFromVector(wrench)
+        output.SetFromVector(self._fixed_outputs(context)[1] if self._fixed
+                             else _true_wrench(self._world_wrenches(context)))
+
+
+def _true_wrench(wrenches) -> np.ndarray:
+    """The sum of the ``[f; m]`` of ``(contact, force_W, torque_W)`` triples (6)."""
+    wrench = np.zeros(6)
+    for _, f, m in wrenches:
+        wrench += np.concatenate([f, m])
+    return wrench
 
 
 def _applied_forces(wrenches) -> list:
