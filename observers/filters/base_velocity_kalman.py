@@ -308,10 +308,9 @@ class BaseVelocityKalmanFilter(LeafSystem):
         else:
             x, P, t_last, last_imu = self._cold_start(context)
         w, a = self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)
-        ok = finite(w, a)
-        if ok:
-            imu = np.concatenate((w, a))
-        else:  # a non-finite IMU sample is not used: the last finite one stands in for it
+        imu = np.concatenate((w, a))
+        ok = finite(imu)  # (one vector: the check's cost is per call)
+        if not ok:  # a non-finite IMU sample is not used: the last finite one stands in for it
             imu = last_imu if last_imu is not None else xd.get_value(self._imu)
             w, a = imu[:3], imu[3:]
         Phi, Q, G = self._discretization(w)  # of F = F0 - [w]^ on the p and v blocks (_rate_generators)

@@ -83,14 +83,15 @@ class RateDiscretization:
                 G[at(a, b)] += A[a] @ A[b] @ B * dt**3 / 6
                 for c in range(4):
                     Phi[at(a, b, c)] += A[a] @ A[b] @ A[c] * dt**3 / 6
+        # Q symmetrized once here, coefficient by coefficient, rather than at every step.
+        Q[:] = 0.5 * (Q + Q.transpose(0, 2, 1))
         self._table, self._n, self._m = table, n, m
 
     def __call__(self, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(Phi, Q, G)`` at body rate ``w``."""
         out = np.array(rate_monomials(*(w.tolist() if type(w) is np.ndarray else (float(c) for c in w)))) @ self._table
         n, nn = self._n, self._n * self._n
-        Q = out[nn:2 * nn].reshape(n, n)
-        return out[:nn].reshape(n, n), 0.5 * (Q + Q.T), out[2 * nn:].reshape(n, self._m)
+        return out[:nn].reshape(n, n), out[nn:2 * nn].reshape(n, n), out[2 * nn:].reshape(n, self._m)
 
 
 def joseph_update(x, P, residual, H, R):
