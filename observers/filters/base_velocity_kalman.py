@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -22,6 +23,7 @@ from observers.filters.kalman import (
 from observers.health import finite
 
 KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
+_VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
 
 
 @dataclasses.dataclass
@@ -111,6 +113,11 @@ def _measurement_matrix(n: int, lag: float, W: np.ndarray) -> np.ndarray:
     H = np.zeros((3, n))
     H[:, 0:3], H[:, 3:6] = E + lag * W, lag * E
     return H
+
+
+def _velocity_block(P: np.ndarray) -> np.ndarray:
+    """The covariance of ``v_b``, P's 3 x 3 block, row-major (9)."""
+    return P[3:6, 3:6].ravel()
 
 
 def cold_covariance(params: KalmanFilterParameters) -> np.ndarray:
@@ -223,12 +230,17 @@ class BaseVelocityKalmanFilter(LeafSystem):
             x0, P0 = np.concatenate([np.zeros(3), self._v0, np.zeros(n - 6)]), cold_covariance(params)
         self._x = self.DeclareDiscreteState(x0)  # [p_bt; v_b (; b_a)]
         self._P = self.DeclareDiscreteState(P0.ravel())
-        self._camera_time = self.DeclareDiscreteState([0.0])  # of the last camera sample used
+        # The time of the last camera sample used; -inf: none yet, a cold start is pending.
+        self._camera_time = self.DeclareDiscreteState([0.0 if converged else -math.inf])
         self._imu = self.DeclareDiscreteState(6)  # the last finite gyro and accelerometer samples
         self._valid = self.DeclareDiscreteState([1.0])
-        self._started = self.DeclareDiscreteState([float(converged)])
         self._correction_time = self.DeclareDiscreteState(1)  # of the last camera update
         self._correction = self.DeclareDiscreteState(3)  # dv at that update
+        # Copies of v_b (x[3:6]) and of its covariance (P's 3 x 3 block), written with x and P:
+        # as whole groups, Drake outputs them (state output ports) without calling Python, which
+        # costs more than the copy (they are read every sample).
+        self._velocity = self.DeclareDiscreteState(x0[3:6])
+        self._velocity_covariance = self.DeclareDiscreteState(_velocity_block(P0))
         if converged:
             self.DeclareInitializationUnrestrictedUpdateEvent(
                 lambda c, state: set_groups(state.get_mutable_discrete_state(), self._converged_start(c)))
@@ -238,12 +250,11 @@ class BaseVelocityKalmanFilter(LeafSystem):
             return declare_group_output(self, name, size, group, value)
 
         self.target_position_port = output("target_position", 3, self._x, lambda x: x[0:3])
-        self.base_linear_velocity_port = output("base_linear_velocity", 3, self._x, lambda x: x[3:6])
+        # Whole state groups are Drake's state output ports: no Python to read them.
+        self.base_linear_velocity_port = self.DeclareStateOutputPort("base_linear_velocity", self._velocity)
         if n == 9:
             self.accelerometer_bias_port = output("accelerometer_bias", 3, self._x, lambda x: x[6:9])
-        self.velocity_covariance_port = output("velocity_covariance", 9, self._P,
-                                               lambda P: P.reshape(n, n)[3:6, 3:6].ravel())
-        # Whole state groups are Drake's state output ports: no Python to read them.
+        self.velocity_covariance_port = self.DeclareStateOutputPort("velocity_covariance", self._velocity_covariance)
         self.velocity_correction_port = self.DeclareStateOutputPort("velocity_correction", self._correction)
         self.correction_time_port = self.DeclareStateOutputPort("correction_time", self._correction_time)
         self.valid_port = self.DeclareStateOutputPort("valid", self._valid)
@@ -256,10 +267,10 @@ class BaseVelocityKalmanFilter(LeafSystem):
     def _imu_sample(self, context):
         return np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
 
-    def _groups(self, x, P, t_camera, imu, started=True):
+    def _groups(self, x, P, t_camera, imu):
         return ((self._x, x), (self._P, P.ravel()), (self._camera_time, [t_camera]), (self._imu, imu),
-                (self._valid, [1.0]), (self._started, [float(started)]), (self._correction_time, [0.0]),
-                (self._correction, np.zeros(3)))
+                (self._valid, [1.0]), (self._correction_time, [0.0]), (self._correction, np.zeros(3)),
+                (self._velocity, x[3:6]), (self._velocity_covariance, _velocity_block(P)))
 
     def _converged_start(self, context):
         z = self.random_start_port.Eval(context)
@@ -284,26 +295,30 @@ class BaseVelocityKalmanFilter(LeafSystem):
         set_groups(context.get_mutable_discrete_state(), groups)
 
     def _update(self, context, discrete_state) -> None:
-        # discrete_state holds the current state on entry: only the groups that change are written.
+        # Once per sample, where every pydrake call and numpy temporary (about 1 us each) costs
+        # more than the arithmetic: each group is read once (the last finite IMU samples only
+        # when they are needed), and only the groups that change are written (discrete_state
+        # holds the current state on entry).
         n = self._n
         xd = context.get_discrete_state()
-        started = xd.get_value(self._started)[0]
+        t_last = xd.get_value(self._camera_time)[0]
+        started = t_last > -math.inf
         if started:
-            x, P = xd.get_value(self._x), xd.get_value(self._P).reshape(n, n)
-            t_last, last_imu = xd.get_value(self._camera_time)[0], xd.get_value(self._imu)
+            x, P, last_imu = xd.get_value(self._x), xd.get_value(self._P).reshape(n, n), None
         else:
             x, P, t_last, last_imu = self._cold_start(context)
-        # A non-finite IMU sample is not used: the last finite one stands in for it.
-        imu = self._imu_sample(context)
-        ok = finite(imu)
-        imu = imu if ok else last_imu
-        w, a = imu[:3], imu[3:]
+        w, a = self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)
+        imu = np.concatenate((w, a))
+        ok = finite(imu)  # (one vector: the check's cost is per call)
+        if not ok:  # a non-finite IMU sample is not used: the last finite one stands in for it
+            imu = last_imu if last_imu is not None else xd.get_value(self._imu)
+            w, a = imu[:3], imu[3:]
         Phi, Q, G = self._discretization(w)  # of F = F0 - [w]^ on the p and v blocks (_rate_generators)
         x = Phi @ x + G @ a
         P = Phi @ P @ Phi.T + Q
         t_meas = self.camera_sample_time_port.Eval(context)[0]
-        new_time = not started
-        if t_meas > t_last:
+        new_sample = t_meas > t_last
+        if new_sample:
             camera = self.camera_position_port.Eval(context)
             if finite(camera):  # a non-finite sample is skipped
                 H = _measurement_matrix(n, context.get_time() - t_meas, skew(w))
@@ -313,12 +328,13 @@ class BaseVelocityKalmanFilter(LeafSystem):
                 discrete_state.set_value(self._correction, x[3:6] - v_before)
             else:
                 ok = False
-            t_last, new_time = t_meas, True
+            t_last = t_meas
+        P = 0.5 * (P + P.T)
         discrete_state.set_value(self._x, x)
-        discrete_state.set_value(self._P, (0.5 * (P + P.T)).ravel())
+        discrete_state.set_value(self._P, P.ravel())
+        discrete_state.set_value(self._velocity, x[3:6])
+        discrete_state.set_value(self._velocity_covariance, _velocity_block(P))
         discrete_state.set_value(self._imu, imu)
-        discrete_state.set_value(self._valid, [float(ok)])
-        if new_time:
+        discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
+        if new_sample or not started:
             discrete_state.set_value(self._camera_time, [t_last])
-        if not started:
-            discrete_state.set_value(self._started, [1.0])
