@@ -44,8 +44,9 @@ import typing
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.systems.framework import LeafSystem
-from pydrake.systems.primitives import RandomSource
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import (Adder, Demultiplexer, DiscreteTimeDelay, Gain, MatrixGain,
+                                       Multiplexer, RandomSource)
 
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
@@ -325,6 +326,164 @@ class UniformNoiseAdder(LeafSystem):
                 raise ValueError("joint torque sensors: a freeze fault needs a sampled sensor; use failure or nan")
             y, _ = apply_faults(self.faults, t_k, y, y)
         output.SetFromVector(y)
+
+
+# -- fault-free sensors from Drake's C++ primitives ----------------------------------
+#
+# Without faults a sensor's noise is linear in its inputs, so Drake's primitives compute it with
+# no Python per sample: ``Gain``s and ``Adder``s in the order of the Python blocks' own
+# arithmetic (every sample is the same double, to the last bit), held by ``SampleHold``s, a
+# Drake ``DiscreteTimeDelay`` that takes its first sample in an initialization event (the only
+# Python of a chain, run once). What the observers read is a state output or a ``MatrixGain``
+# of one: Drake invalidates ``Adder``, ``Gain`` and ``Multiplexer`` outputs at every change of
+# time, so such an output would make every cache downstream recompute at every integrator
+# stage. No block of a chain draws from the diagram's random generator (a ``LinearSystem`` with
+# state would, and shift every ``RandomSource`` added after it): the random streams are the
+# Python blocks'. The choice between a chain and the Python block is made at build time
+# (``imu_noise``, ``white_noise_sampler``): the Python blocks only where faults are configured on
+# that sensor. The joint torque sensors stay ``UniformNoiseAdder``: their measurement is the live
+# command plus the latched noise, a sum of two signals, and Drake's ``Adder`` would make the
+# observers' caches (which depend on all their inputs) recompute at every integrator stage.
+
+
+class SampleHold(DiscreteTimeDelay):
+    """Drake's ``DiscreteTimeDelay`` of zero steps: samples its input (size) every ``period``
+    (s) at ``t_k`` and holds it, in C++. Its state starts at ``initial(input)`` (a function of
+    the input's value), set in an initialization event (``second_phase``: Drake's second
+    phase, see the module doc) and by ``latch``. Not a ``ZeroOrderHold``, which starts at zero
+    and which ``latch_sample_holds`` sets to its current input.
+
+    Input port: ``u`` (size). Output port: ``y`` (size, the held sample).
+    """
+
+    def __init__(self, size: int, period: float, initial, second_phase: bool = False):
+        DiscreteTimeDelay.__init__(self, period, 0, size)
+        self._initial = initial
+        if second_phase:
+            self.DeclareInitializationDiscreteUpdateEvent(
+                lambda c, xd: xd.get_mutable_vector(0).SetFromVector(self._start(c)))
+        else:
+            self.DeclareInitializationUnrestrictedUpdateEvent(
+                lambda c, x: x.get_mutable_discrete_state(0).SetFromVector(self._start(c)))
+
+    def _start(self, context) -> np.ndarray:
+        return self._initial(self.get_input_port().Eval(context))
+
+    def latch(self, context) -> None:
+        context.SetDiscreteState(0, self._start(context))
+
+
+class _SensorChain(Diagram):
+    """A fault-free sensor built from Drake's primitives (see above): a ``Diagram`` whose named
+    ports are also attributes ``<name>_port``."""
+
+    def _build(self, builder: DiagramBuilder, name: str) -> None:
+        builder.BuildInto(self)
+        self.set_name(name)
+        for port in [self.get_input_port(i) for i in range(self.num_input_ports())] + \
+                [self.get_output_port(i) for i in range(self.num_output_ports())]:
+            setattr(self, f"{port.get_name()}_port", port)
+
+
+def _held_measurement(builder, sample, size: int, period: float, offset=None, second_phase: bool = False) -> None:
+    """Hold ``sample`` (an output port) every ``period`` and export it as ``measurement``; the
+    first sample (initialization) is the ``ideal`` input itself, plus ``offset``. The hold
+    holds ``[sample; ideal]`` so that its initialization event sees the ideal signal; a
+    ``MatrixGain`` selects the sample (exactly: ones and zeros)."""
+    stacked = builder.AddNamedSystem("sample_and_ideal", Multiplexer([size, size]))
+    builder.Connect(sample, stacked.get_input_port(0))
+    builder.ConnectInput("ideal", stacked.get_input_port(1))
+
+    def initial(u):
+        ideal = u[size:]
+        return np.concatenate([ideal if offset is None else ideal + offset, ideal])
+
+    held = builder.AddNamedSystem("held_sample", SampleHold(2 * size, period, initial, second_phase))
+    builder.Connect(stacked.get_output_port(), held.get_input_port())
+    measurement = builder.AddNamedSystem(
+        "measurement", MatrixGain(np.hstack([np.eye(size), np.zeros((size, size))])))
+    builder.Connect(held.get_output_port(), measurement.get_input_port())
+    builder.ExportOutput(measurement.get_output_port(), "measurement")
+
+
+class ImuNoiseChain(_SensorChain):
+    """``ImuNoise`` without faults, from Drake's primitives: eq. 36 discretized as Crassidis
+    and Markley (module doc), ``b[k+1] = b[k] + g_b w_b``,
+    ``y[k+1] = x[k+1] + (b[k+1] + b[k]) / 2 + g_w w_w`` (``imu_noise_gains``), sampled every
+    ``period`` (s); the same samples as ``ImuNoise``, including the first (ideal plus initial
+    bias; ``acceleration=True``, the accelerometer, in the second
+    initialization phase).
+
+    Input ports: ``ideal`` (3, the ideal sensor output), ``random`` (6, standard normal: 3 for
+    the bias walk, 3 for the white noise). Output ports: ``measurement`` (3), ``bias`` (3, the
+    true current bias, for analysis); units of the sensor (rad/s or m/s^2), sensor frame.
+    """
+
+    def __init__(self, period: float, params: ImuNoiseParameters, name: str, acceleration: bool = False):
+        super().__init__()
+        self.period, self.params = period, params
+        bias_gain, white_gain = imu_noise_gains(params, period)
+        builder = DiagramBuilder()
+        add, connect = builder.AddNamedSystem, builder.Connect
+        initial_bias = np.asarray(params.initial_bias, float)
+        random = add("random_split", Demultiplexer([3, 3]))  # [w_b; w_w]
+        walk_step = add("bias_walk_step", Gain(bias_gain, 3))
+        white = add("white_noise", Gain(white_gain, 3))
+        bias = add("bias", SampleHold(3, period, lambda u: initial_bias))  # b[k]
+        next_bias = add("next_bias", Adder(2, 3))  # b[k] + g_b w_b
+        bias_sum = add("bias_sum", Adder(2, 3))  # b[k+1] + b[k]
+        mean_bias = add("mean_bias", Gain(0.5, 3))
+        sample = add("sample", Adder(3, 3))  # x + mean bias + g_w w_w
+        connect(random.get_output_port(0), walk_step.get_input_port())
+        connect(random.get_output_port(1), white.get_input_port())
+        connect(bias.get_output_port(), next_bias.get_input_port(0))
+        connect(walk_step.get_output_port(), next_bias.get_input_port(1))
+        connect(next_bias.get_output_port(), bias.get_input_port())
+        connect(next_bias.get_output_port(), bias_sum.get_input_port(0))
+        connect(bias.get_output_port(), bias_sum.get_input_port(1))
+        connect(bias_sum.get_output_port(), mean_bias.get_input_port())
+        connect(mean_bias.get_output_port(), sample.get_input_port(1))
+        connect(white.get_output_port(), sample.get_input_port(2))
+        builder.ExportInput(sample.get_input_port(0), "ideal")
+        builder.ExportInput(random.get_input_port(), "random")
+        _held_measurement(builder, sample.get_output_port(), 3, period, initial_bias, second_phase=acceleration)
+        builder.ExportOutput(bias.get_output_port(), "bias")
+        self._build(builder, name)
+
+
+class WhiteNoiseChain(_SensorChain):
+    """``WhiteNoiseSampler`` without faults, from Drake's primitives: ``y_k = x(t_k) + sigma w_k``
+    sampled every ``period`` (s), the first sample (initialization) the ideal signal itself.
+
+    Input ports: ``ideal`` (size), ``random`` (size, standard normal). Output port:
+    ``measurement`` (size); units of the ideal signal.
+    """
+
+    def __init__(self, size: int, period: float, sigma: float, name: str):
+        super().__init__()
+        self.period, self.sigma = period, sigma
+        builder = DiagramBuilder()
+        scaled = builder.AddNamedSystem("scaled_noise", Gain(sigma, size))
+        sample = builder.AddNamedSystem("sample", Adder(2, size))  # x + sigma w
+        builder.Connect(scaled.get_output_port(), sample.get_input_port(1))
+        builder.ExportInput(sample.get_input_port(0), "ideal")
+        builder.ExportInput(scaled.get_input_port(), "random")
+        _held_measurement(builder, sample.get_output_port(), size, period)
+        self._build(builder, name)
+
+
+def imu_noise(period: float, params: ImuNoiseParameters, name: str, faults=(), acceleration: bool = False):
+    """The gyro or accelerometer of eq. 36: ``ImuNoise`` (Python) if ``faults``, else ``ImuNoiseChain``."""
+    if faults:
+        return ImuNoise(period, params, name, faults, acceleration)
+    return ImuNoiseChain(period, params, name, acceleration)
+
+
+def white_noise_sampler(size: int, period: float, sigma: float, name: str, faults=()):
+    """``WhiteNoiseSampler`` (Python) if ``faults``, else ``WhiteNoiseChain``."""
+    if faults:
+        return WhiteNoiseSampler(size, period, sigma, name, faults)
+    return WhiteNoiseChain(size, period, sigma, name)
 
 
 class _CorrelatedSampler(LeafSystem):
