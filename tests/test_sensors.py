@@ -291,3 +291,74 @@ def test_faulty_sensors_keep_the_python_blocks():
     assert type(imu_noise(0.005, PAPER_ACCELEROMETER, "gyro")) is ImuNoiseChain
     assert type(white_noise_sampler(7, 0.005, 5e-5, "joint_encoders", freeze)) is WhiteNoiseSampler
     assert type(white_noise_sampler(7, 0.005, 5e-5, "joint_encoders")) is WhiteNoiseChain
+
+
+def test_frozen_sensor_monitor_flags_repeats_per_channel_and_sensor():
+    """Random samples with channels held for a few samples: the flags after each update are
+    those of an independent per-channel count (``repeats`` identical samples in a row)."""
+    from diagrams.systems.sensors import FrozenSensorMonitor
+
+    rng = np.random.default_rng(3)
+    sizes, repeats = {"a": 3, "b": 4}, 3
+    monitor = FrozenSensorMonitor(sizes, 0.005, repeats)
+    context = monitor.CreateDefaultContext()
+    last = {name: None for name in sizes}
+    run_length = {name: np.zeros(size) for name, size in sizes.items()}
+    held = {("a", 1): range(5, 12), ("b", 0): range(20, 23), ("b", 3): range(30, 31), ("a", 2): range(40, 60)}
+    current = {name: rng.normal(size=size) for name, size in sizes.items()}
+    flagged = 0
+    for k in range(70):
+        for name, size in sizes.items():
+            fresh = rng.normal(size=size)
+            for channel in range(size):
+                if k not in held.get((name, channel), ()):
+                    current[name][channel] = fresh[channel]
+            monitor.GetInputPort(name).FixValue(context, current[name])
+        context.SetDiscreteState(monitor.EvalUniquePeriodicDiscreteUpdate(context))
+        for name in sizes:
+            same = last[name] == current[name] if last[name] is not None else np.zeros(sizes[name], bool)
+            run_length[name] = np.where(same, run_length[name] + 1, 0)
+            last[name] = current[name].copy()
+            expected = (run_length[name] >= repeats - 1).astype(float)
+            got = monitor.GetOutputPort(f"{name}_frozen_channels").Eval(context)
+            np.testing.assert_array_equal(got, expected, err_msg=f"{name} at update {k}")
+            assert monitor.GetOutputPort(f"{name}_frozen").Eval(context)[0] == float(expected.any())
+            flagged += int(expected.sum())
+    assert flagged > 20  # the held channels were flagged, for a while
+
+
+def test_state_sensor_outputs_against_the_plants_own_queries():
+    """A random state of the robot: the joint angles and rates (Drake ``MatrixGain`` rows) are
+    the joints' own, the base position, attitude and velocities in B those of the plant's
+    base pose and spatial velocity (``R_WB^T`` of the W vectors), to the last bit where they
+    are copies."""
+    from pydrake.math import RollPitchYaw, RigidTransform
+
+    from diagrams.systems.measurements import FreeFloatingStateSensor
+    from diagrams.systems.robot import add_orbital_plant
+
+    builder = DiagramBuilder()
+    plant, _, robot = add_orbital_plant(builder)
+    sensor = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
+    builder.Connect(plant.get_state_output_port(robot.instance), sensor.robot_state_port)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    rng = np.random.default_rng(5)
+    plant.SetFreeBodyPose(plant_context, robot.base, RigidTransform(RollPitchYaw(rng.normal(size=3)), rng.normal(size=3)))
+    plant.SetVelocities(plant_context, rng.normal(size=plant.num_velocities()))
+    for joint in robot.joints:
+        joint.set_angle(plant_context, rng.normal())
+    own = sensor.GetMyContextFromRoot(context)
+    out = {name: sensor.GetOutputPort(name).Eval(own) for name in (
+        "joint_positions", "joint_velocities", "base_attitude", "base_position", "base_angular_velocity",
+        "base_linear_velocity")}
+    np.testing.assert_array_equal(out["joint_positions"], [j.get_angle(plant_context) for j in robot.joints])
+    np.testing.assert_array_equal(out["joint_velocities"], [j.get_angular_rate(plant_context) for j in robot.joints])
+    X_WB = plant.EvalBodyPoseInWorld(plant_context, robot.base)
+    V_WB = plant.EvalBodySpatialVelocityInWorld(plant_context, robot.base)
+    R = X_WB.rotation().matrix()
+    np.testing.assert_array_equal(out["base_position"], X_WB.translation())
+    np.testing.assert_allclose(out["base_attitude"], X_WB.rotation().ToQuaternion().wxyz(), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out["base_angular_velocity"], R.T @ V_WB.rotational(), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(out["base_linear_velocity"], R.T @ V_WB.translational(), rtol=0, atol=1e-14)

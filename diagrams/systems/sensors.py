@@ -592,7 +592,9 @@ class FrozenSensorMonitor(LeafSystem):
     still robot repeats legitimately). ``sensors``: ``{name: size}``, all
     watched by this one block (one periodic update for all of them: a Python
     block costs about 12 us per sample before it computes anything,
-    ``benchmarks/RESULTS.md``).
+    ``benchmarks/RESULTS.md``), their samples and repeat counts in one state
+    group, so that the usual sample (nothing repeats, now or before) is one
+    comparison and one write.
 
     Input ports: ``<name>`` (size) per sensor, its measurement.
     Output ports per sensor: ``<name>_frozen`` (1: any channel flagged),
@@ -603,35 +605,37 @@ class FrozenSensorMonitor(LeafSystem):
         super().__init__()
         self.set_name("sensor_freeze_monitor")
         self._repeats = repeats
-        # Per sensor: [last sample (size); identical repeats per channel (size)], and the flags
-        # the counts give, kept as state so that the outputs are Drake's state output ports.
-        self._sensors = []
+        self._ports, self._groups = [], []  # per sensor: input port; (rows, flags group, frozen group)
+        start = 0
         for name, size in sensors.items():
-            port = self.DeclareVectorInputPort(name, size)
-            counts = np.zeros(size)
-            flags = self._flags_of(counts)
-            groups = (self.DeclareDiscreteState(np.concatenate([np.full(size, np.nan), counts])),
-                      self.DeclareDiscreteState(flags), self.DeclareDiscreteState([float(flags.any())]))
-            self.DeclareStateOutputPort(f"{name}_frozen_channels", groups[1])
-            self.DeclareStateOutputPort(f"{name}_frozen", groups[2])
-            self._sensors.append((size, port, *groups))
+            self._ports.append(self.DeclareVectorInputPort(name, size))
+            # The flags the counts give, kept as state so that the outputs are Drake's state output ports.
+            flags = self._flags_of(np.zeros(size))
+            groups = (self.DeclareDiscreteState(flags), self.DeclareDiscreteState([float(flags.any())]))
+            self.DeclareStateOutputPort(f"{name}_frozen_channels", groups[0])
+            self.DeclareStateOutputPort(f"{name}_frozen", groups[1])
+            self._groups.append((slice(start, start + size), *groups))
+            start += size
+        self._n = start
+        # [last samples of all the sensors (n); identical repeats per channel (n)]
+        self._history = self.DeclareDiscreteState(np.concatenate([np.full(start, np.nan), np.zeros(start)]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _flags_of(self, counts: np.ndarray) -> np.ndarray:
         return (counts >= self._repeats - 1).astype(float)
 
     def _update(self, context, discrete_state) -> None:
-        xd = context.get_discrete_state()
-        for n, port, state, flags_group, frozen_group in self._sensors:
-            x = xd.get_value(state)
-            y = port.Eval(context)
-            same = y == x[:n]
-            if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
-                # The usual sample: nothing repeats now or before; counts and flags stay as they are.
-                discrete_state.get_mutable_value(state)[:n] = y
-                continue
-            counts = np.where(same, x[n:] + 1, 0.0)
-            flags = self._flags_of(counts)
-            discrete_state.set_value(state, np.concatenate([y, counts]))
+        n = self._n
+        y = np.concatenate([port.Eval(context) for port in self._ports])
+        x = context.get_discrete_state(self._history).get_value()
+        same = y == x[:n]
+        if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
+            # The usual sample: nothing repeats now or before; counts and flags stay as they are.
+            discrete_state.get_mutable_value(self._history)[:n] = y
+            return
+        counts = np.where(same, x[n:] + 1, 0.0)
+        discrete_state.set_value(self._history, np.concatenate([y, counts]))
+        for rows, flags_group, frozen_group in self._groups:
+            flags = self._flags_of(counts[rows])
             discrete_state.set_value(flags_group, flags)
             discrete_state.set_value(frozen_group, [float(flags.any())])
