@@ -45,8 +45,7 @@ import typing
 import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import (Adder, Demultiplexer, DiscreteTimeDelay, Gain, MatrixGain,
-                                       Multiplexer, RandomSource)
+from pydrake.systems.primitives import Adder, DiscreteTimeDelay, MatrixGain, Multiplexer, RandomSource
 
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
@@ -331,13 +330,15 @@ class UniformNoiseAdder(LeafSystem):
 # -- fault-free sensors from Drake's C++ primitives ----------------------------------
 #
 # Without faults a sensor's noise is linear in its inputs, so Drake's primitives compute it with
-# no Python per sample: ``Gain``s and ``Adder``s in the order of the Python blocks' own
-# arithmetic (every sample is the same double, to the last bit), held by ``SampleHold``s, a
+# no Python per sample: ``MatrixGain``s (diagonal, or one entry per row) and ``Adder``s in the
+# order of the Python blocks' own arithmetic (every sample is the same double, to the last bit),
+# held by ``SampleHold``s, a
 # Drake ``DiscreteTimeDelay`` that takes its first sample in an initialization event (the only
 # Python of a chain, run once). What the observers read is a state output or a ``MatrixGain``
-# of one: Drake invalidates ``Adder``, ``Gain`` and ``Multiplexer`` outputs at every change of
-# time, so such an output would make every cache downstream recompute at every integrator
-# stage. No block of a chain draws from the diagram's random generator (a ``LinearSystem`` with
+# of one: Drake invalidates ``Adder``, ``Gain``, ``Demultiplexer`` and ``Multiplexer`` outputs at
+# every change of time, so such an output would make every cache downstream recompute at every
+# integrator stage (and every such block costs a notification at each stage: the noise path uses
+# ``MatrixGain``s, which Drake does not tie to time). No block of a chain draws from the diagram's random generator (a ``LinearSystem`` with
 # state would, and shift every ``RandomSource`` added after it): the random streams are the
 # Python blocks'. The choice between a chain and the Python block is made at build time
 # (``imu_noise``, ``white_noise_sampler``): the Python blocks only where faults are configured on
@@ -426,16 +427,14 @@ class ImuNoiseChain(_SensorChain):
         builder = DiagramBuilder()
         add, connect = builder.AddNamedSystem, builder.Connect
         initial_bias = np.asarray(params.initial_bias, float)
-        random = add("random_split", Demultiplexer([3, 3]))  # [w_b; w_w]
-        walk_step = add("bias_walk_step", Gain(bias_gain, 3))
-        white = add("white_noise", Gain(white_gain, 3))
+        eye, zero = np.eye(3), np.zeros((3, 3))
+        walk_step = add("bias_walk_step", MatrixGain(np.hstack([bias_gain * eye, zero])))  # g_b w_b
+        white = add("white_noise", MatrixGain(np.hstack([zero, white_gain * eye])))  # g_w w_w
         bias = add("bias", SampleHold(3, period, lambda u: initial_bias))  # b[k]
         next_bias = add("next_bias", Adder(2, 3))  # b[k] + g_b w_b
         bias_sum = add("bias_sum", Adder(2, 3))  # b[k+1] + b[k]
-        mean_bias = add("mean_bias", Gain(0.5, 3))
+        mean_bias = add("mean_bias", MatrixGain(0.5 * eye))
         sample = add("sample", Adder(3, 3))  # x + mean bias + g_w w_w
-        connect(random.get_output_port(0), walk_step.get_input_port())
-        connect(random.get_output_port(1), white.get_input_port())
         connect(bias.get_output_port(), next_bias.get_input_port(0))
         connect(walk_step.get_output_port(), next_bias.get_input_port(1))
         connect(next_bias.get_output_port(), bias.get_input_port())
@@ -445,7 +444,8 @@ class ImuNoiseChain(_SensorChain):
         connect(mean_bias.get_output_port(), sample.get_input_port(1))
         connect(white.get_output_port(), sample.get_input_port(2))
         builder.ExportInput(sample.get_input_port(0), "ideal")
-        builder.ExportInput(random.get_input_port(), "random")
+        builder.ExportInput(walk_step.get_input_port(), "random")  # [w_b; w_w]
+        builder.ConnectInput("random", white.get_input_port())
         _held_measurement(builder, sample.get_output_port(), 3, period, initial_bias, second_phase=acceleration)
         builder.ExportOutput(bias.get_output_port(), "bias")
         self._build(builder, name)
@@ -463,7 +463,7 @@ class WhiteNoiseChain(_SensorChain):
         super().__init__()
         self.period, self.sigma = period, sigma
         builder = DiagramBuilder()
-        scaled = builder.AddNamedSystem("scaled_noise", Gain(sigma, size))
+        scaled = builder.AddNamedSystem("scaled_noise", MatrixGain(sigma * np.eye(size)))
         sample = builder.AddNamedSystem("sample", Adder(2, size))  # x + sigma w
         builder.Connect(scaled.get_output_port(), sample.get_input_port(1))
         builder.ExportInput(sample.get_input_port(0), "ideal")
