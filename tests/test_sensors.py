@@ -18,11 +18,13 @@ from diagrams.systems.sensors import (
     ImuNoiseParameters,
     TargetCamera,
     UniformNoiseAdder,
+    UniformNoiseChain,
     WhiteNoiseChain,
     WhiteNoiseSampler,
     add_random_source,
     correlation_factor,
     imu_noise,
+    uniform_noise_adder,
     white_noise_sampler,
 )
 
@@ -111,9 +113,12 @@ def test_correlated_camera_error_has_the_eq39_autocorrelation():
     assert np.allclose(np.std(e, axis=0), params.sigma, rtol=sigma_tolerance(effective))
 
 
-def test_uniform_torque_noise_bounds_and_standard_deviation():
+@pytest.mark.parametrize("adder", [lambda s: UniformNoiseAdder(7, s, "joint_torque_sensors"),
+                                   lambda s: UniformNoiseAdder(7, s, "joint_torque_sensors", period=0.005),
+                                   lambda s: UniformNoiseChain(7, s, "joint_torque_sensors", 0.005)])
+def test_uniform_torque_noise_bounds_and_standard_deviation(adder):
     sigma = 0.2
-    out = run(UniformNoiseAdder(7, sigma, "joint_torque_sensors"), {"signal": np.full(7, 5.0)}, 7, 0.005, 50.0,
+    out = run(adder(sigma), {"signal": np.full(7, 5.0)}, 7, 0.005, 50.0,
               ["measurement"], distribution=RandomDistribution.kUniform)["measurement"]
     noise = out - 5.0
     assert np.all(np.abs(noise) <= sigma * math.sqrt(3))
@@ -258,17 +263,26 @@ def test_white_noise_chain_gives_the_python_blocks_samples_to_the_last_bit(latch
 
 
 @pytest.mark.parametrize("chain", [lambda: ImuNoiseChain(0.1, PAPER_ACCELEROMETER, "a"),
-                                   lambda: WhiteNoiseChain(3, 0.1, 0.01, "e")])
+                                   lambda: WhiteNoiseChain(3, 0.1, 0.01, "e"),
+                                   lambda: UniformNoiseChain(3, 0.2, "t", 0.1)])
 def test_a_chains_outputs_change_only_at_its_samples(chain):
     """Downstream caches are recomputed when the chain samples, not when time or the ideal
     signal change between samples (as at every integrator stage): the outputs are holds'
-    states, not an ``Adder``'s output, which Drake invalidates at every change of time."""
+    states, not an ``Adder``'s output, which Drake invalidates at every change of time (the
+    torque sensors: with a held signal, as the held command is)."""
     from pydrake.systems.primitives import Sine
 
     builder = DiagramBuilder()
     sensor = builder.AddSystem(chain())
     ideal = builder.AddSystem(Sine(np.ones(3), np.ones(3), np.zeros(3)))
-    builder.Connect(ideal.get_output_port(0), sensor.GetInputPort("ideal"))
+    if sensor.HasInputPort("ideal"):
+        builder.Connect(ideal.get_output_port(0), sensor.GetInputPort("ideal"))
+    else:  # the torque sensors: a signal held between samples, as the held command is
+        from pydrake.systems.primitives import DiscreteTimeDelay
+
+        held = builder.AddSystem(DiscreteTimeDelay(0.1, 0, 3))
+        builder.Connect(ideal.get_output_port(0), held.get_input_port())
+        builder.Connect(held.get_output_port(), sensor.GetInputPort("signal"))
     builder.Connect(add_random_source(builder, sensor.GetInputPort("random").size(), 0.1).get_output_port(),
                     sensor.GetInputPort("random"))
     counters = {}
@@ -291,6 +305,10 @@ def test_faulty_sensors_keep_the_python_blocks():
     assert type(imu_noise(0.005, PAPER_ACCELEROMETER, "gyro")) is ImuNoiseChain
     assert type(white_noise_sampler(7, 0.005, 5e-5, "joint_encoders", freeze)) is WhiteNoiseSampler
     assert type(white_noise_sampler(7, 0.005, 5e-5, "joint_encoders")) is WhiteNoiseChain
+    assert type(uniform_noise_adder(7, 0.2, "joint_torque_sensors", [Fault("failure", 0.1, 0.2)], 0.005)) \
+        is UniformNoiseAdder
+    assert type(uniform_noise_adder(7, 0.2, "joint_torque_sensors", (), 0.0)) is UniformNoiseAdder  # unsampled
+    assert type(uniform_noise_adder(7, 0.2, "joint_torque_sensors", (), 0.005)) is UniformNoiseChain
 
 
 def test_frozen_sensor_monitor_flags_repeats_per_channel_and_sensor():
@@ -362,3 +380,33 @@ def test_state_sensor_outputs_against_the_plants_own_queries():
     np.testing.assert_allclose(out["base_attitude"], X_WB.rotation().ToQuaternion().wxyz(), rtol=0, atol=1e-15)
     np.testing.assert_allclose(out["base_angular_velocity"], R.T @ V_WB.rotational(), rtol=0, atol=1e-14)
     np.testing.assert_allclose(out["base_linear_velocity"], R.T @ V_WB.translational(), rtol=0, atol=1e-14)
+
+
+def test_torque_chain_gives_the_python_blocks_samples_to_the_last_bit():
+    """``UniformNoiseChain`` and ``UniformNoiseAdder`` (latched) fed the same signal (a
+    time-varying one, read live) and the same uniform stream: the same measurements, to the
+    last bit, before the first sample too (the signal alone)."""
+    from pydrake.systems.primitives import Sine
+
+    def measure(sensor):
+        builder = DiagramBuilder()
+        sensor = builder.AddSystem(sensor)
+        signal = builder.AddSystem(Sine(np.linspace(1, 2, 7), np.linspace(3, 5, 7), np.linspace(0, 1, 7)))
+        builder.Connect(signal.get_output_port(0), sensor.GetInputPort("signal"))
+        source = add_random_source(builder, 7, 0.005, RandomDistribution.kUniform)
+        builder.Connect(source.get_output_port(), sensor.GetInputPort("random"))
+        log = LogVectorOutput(sensor.GetOutputPort("measurement"), builder, 0.0025)  # mid-sample too
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        context = simulator.get_mutable_context()
+        diagram.SetRandomContext(context, RandomGenerator(11))
+        simulator.Initialize()
+        first = sensor.GetOutputPort("measurement").Eval(sensor.GetMyContextFromRoot(context)).copy()
+        simulator.AdvanceTo(0.5)
+        return first, log.FindLog(context).data()
+
+    expected = measure(UniformNoiseAdder(7, 0.2, "t", period=0.005))
+    got = measure(UniformNoiseChain(7, 0.2, "t", 0.005))
+    np.testing.assert_array_equal(got[0], expected[0])
+    np.testing.assert_array_equal(got[1], expected[1])
+    assert got[1].shape == (7, 201)

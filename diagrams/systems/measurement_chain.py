@@ -47,7 +47,7 @@ from diagrams.systems.sensors import (
     TargetCamera,
     add_random_source,
     imu_noise,
-    UniformNoiseAdder,
+    uniform_noise_adder,
     white_noise_sampler,
 )
 from observers.filters.attitude_mekf import AttitudeFilterParameters, AttitudeMEKF
@@ -262,7 +262,7 @@ def apply_torque_sensor_config(config: TorqueSensorConfig, builder: DiagramBuild
     """Joint torque sensors: the torque the plant applies (``command``: its net actuation, the
     held command clamped to the effort limits) plus uniform noise."""
     size, period = command.size(), config.period
-    adder = builder.AddSystem(UniformNoiseAdder(size, config.sigma, "joint_torque_sensors", config.faults, period))
+    adder = builder.AddSystem(uniform_noise_adder(size, config.sigma, "joint_torque_sensors", config.faults, period))
     builder.Connect(command, adder.signal_port)
     builder.Connect(add_random_source(builder, size, period, RandomDistribution.kUniform).get_output_port(),
                     adder.random_port)

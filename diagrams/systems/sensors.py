@@ -45,7 +45,7 @@ import typing
 import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, DiscreteTimeDelay, MatrixGain, Multiplexer, RandomSource
+from pydrake.systems.primitives import Adder, AffineSystem, DiscreteTimeDelay, MatrixGain, Multiplexer, RandomSource
 
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
@@ -332,19 +332,18 @@ class UniformNoiseAdder(LeafSystem):
 # Without faults a sensor's noise is linear in its inputs, so Drake's primitives compute it with
 # no Python per sample: ``MatrixGain``s (diagonal, or one entry per row) and ``Adder``s in the
 # order of the Python blocks' own arithmetic (every sample is the same double, to the last bit),
-# held by ``SampleHold``s, a
-# Drake ``DiscreteTimeDelay`` that takes its first sample in an initialization event (the only
-# Python of a chain, run once). What the observers read is a state output or a ``MatrixGain``
-# of one: Drake invalidates ``Adder``, ``Gain``, ``Demultiplexer`` and ``Multiplexer`` outputs at
-# every change of time, so such an output would make every cache downstream recompute at every
-# integrator stage (and every such block costs a notification at each stage: the noise path uses
-# ``MatrixGain``s, which Drake does not tie to time). No block of a chain draws from the diagram's random generator (a ``LinearSystem`` with
+# held by ``SampleHold``s, a Drake ``DiscreteTimeDelay`` that takes its first sample in an
+# initialization event (the only Python of a chain, run once). What the observers read is a state
+# output or a ``MatrixGain`` of one: Drake invalidates ``Adder``, ``Gain``, ``Demultiplexer`` and
+# ``Multiplexer`` outputs at every change of time, so such an output would make every cache
+# downstream recompute at every integrator stage (and each such block costs a dependency
+# notification at every stage: the noise paths use ``MatrixGain``s, which Drake does not tie to
+# time). No block of a chain draws from the diagram's random generator (a ``LinearSystem`` with
 # state would, and shift every ``RandomSource`` added after it): the random streams are the
 # Python blocks'. The choice between a chain and the Python block is made at build time
-# (``imu_noise``, ``white_noise_sampler``): the Python blocks only where faults are configured on
-# that sensor. The joint torque sensors stay ``UniformNoiseAdder``: their measurement is the live
-# command plus the latched noise, a sum of two signals, and Drake's ``Adder`` would make the
-# observers' caches (which depend on all their inputs) recompute at every integrator stage.
+# (``imu_noise``, ``white_noise_sampler``, ``uniform_noise_adder``): the Python blocks only where
+# faults are configured on that sensor. The joint torque sensors' one sum, the live command plus
+# the latched noise, is a small Python block (``SignalPlusHeldNoise``), for the reason above.
 
 
 class SampleHold(DiscreteTimeDelay):
@@ -472,6 +471,58 @@ class WhiteNoiseChain(_SensorChain):
         self._build(builder, name)
 
 
+class SignalPlusHeldNoise(LeafSystem):
+    """``signal + noise``: the one sum of a ``UniformNoiseChain`` that Drake's primitives cannot
+    do without tying it to time (an ``Adder``'s output is invalidated at every change of time,
+    and with it every cache of the observers that read the measurement). Its output depends on
+    its two inputs only; both change only at samples, so it runs once per sample.
+
+    Input ports: ``signal`` (size), ``noise`` (size, the latched noise). Output port:
+    ``measurement`` (size), the signal's unit.
+    """
+
+    def __init__(self, size: int):
+        super().__init__()
+        self.set_name("signal_plus_noise")
+        self.signal_port = self.DeclareVectorInputPort("signal", size)
+        self.noise_port = self.DeclareVectorInputPort("noise", size)
+        self.measurement_port = self.DeclareVectorOutputPort(
+            "measurement", size, lambda c, o: o.SetFromVector(self.signal_port.Eval(c) + self.noise_port.Eval(c)),
+            prerequisites_of_calc={self.input_port_ticket(self.signal_port.get_index()),
+                                   self.input_port_ticket(self.noise_port.get_index())})
+
+
+class UniformNoiseChain(_SensorChain):
+    """``UniformNoiseAdder`` without faults (``period`` > 0): ``signal + n_k``,
+    ``n_k = sigma sqrt(3) (2 u_k - 1)`` from ``u_k`` uniform on [0, 1) (a stateless
+    ``AffineSystem`` and a ``MatrixGain``), latched at each sample instant by a
+    ``DiscreteTimeDelay`` of zero steps (zero before the first sample, as in
+    ``UniformNoiseAdder``, for the reason its doc gives), all Drake's; the sum by
+    ``SignalPlusHeldNoise``. The same samples as ``UniformNoiseAdder``.
+
+    Input ports: ``signal`` (size, already sampled: the clamped joint command, N m), ``random``
+    (size, uniform on [0, 1)). Output port: ``measurement`` (size, N m).
+    """
+
+    def __init__(self, size: int, sigma: float, name: str, period: float):
+        super().__init__()
+        if not period > 0:
+            raise ValueError("UniformNoiseChain latches its noise: it needs the sample period")
+        self.period, self.sigma = period, sigma
+        builder = DiagramBuilder()
+        centred = builder.AddNamedSystem("centred", AffineSystem(D=2.0 * np.eye(size), y0=np.full(size, -1.0)))
+        scaled = builder.AddNamedSystem("scaled", MatrixGain(sigma * math.sqrt(3.0) * np.eye(size)))
+        latched = builder.AddNamedSystem("latched_noise", DiscreteTimeDelay(period, 0, size))
+        total = builder.AddNamedSystem("measurement", SignalPlusHeldNoise(size))
+        builder.Connect(centred.get_output_port(), scaled.get_input_port())
+        builder.Connect(scaled.get_output_port(), latched.get_input_port())
+        builder.Connect(latched.get_output_port(), total.noise_port)
+        builder.ExportInput(total.signal_port, "signal")
+        builder.ExportInput(centred.get_input_port(), "random")
+        builder.ExportOutput(total.measurement_port, "measurement")
+        self._build(builder, name)
+
+
 def imu_noise(period: float, params: ImuNoiseParameters, name: str, faults=(), acceleration: bool = False):
     """The gyro or accelerometer of eq. 36: ``ImuNoise`` (Python) if ``faults``, else ``ImuNoiseChain``."""
     if faults:
@@ -484,6 +535,13 @@ def white_noise_sampler(size: int, period: float, sigma: float, name: str, fault
     if faults:
         return WhiteNoiseSampler(size, period, sigma, name, faults)
     return WhiteNoiseChain(size, period, sigma, name)
+
+
+def uniform_noise_adder(size: int, sigma: float, name: str, faults=(), period: float = 0.0):
+    """``UniformNoiseAdder`` (Python) if ``faults`` or unsampled, else ``UniformNoiseChain``."""
+    if faults or not period > 0:
+        return UniformNoiseAdder(size, sigma, name, faults, period)
+    return UniformNoiseChain(size, sigma, name, period)
 
 
 class _CorrelatedSampler(LeafSystem):
