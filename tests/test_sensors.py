@@ -7,25 +7,18 @@ import numpy as np
 import pytest
 from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from diagrams.systems.sensors import (
     CameraParameters,
-    Fault,
     ImuNoise,
-    ImuNoiseChain,
     ImuNoiseParameters,
     TargetCamera,
     UniformNoiseAdder,
-    UniformNoiseChain,
-    WhiteNoiseChain,
     WhiteNoiseSampler,
     add_random_source,
     correlation_factor,
-    imu_noise,
-    uniform_noise_adder,
-    white_noise_sampler,
 )
 
 
@@ -53,28 +46,23 @@ def sigma_tolerance(samples: int) -> float:
     return 5.0 / math.sqrt(2.0 * samples)
 
 
-IMU_BLOCKS = pytest.mark.parametrize("imu_block", [ImuNoise, ImuNoiseChain])
-
-
-@IMU_BLOCKS
-def test_imu_white_noise_standard_deviation(imu_block):
+def test_imu_white_noise_standard_deviation():
     dt = 1 / 200.0
     params = ImuNoiseParameters(white_noise=0.316e-6, bias_random_walk=0.0, initial_bias=[0, 0, 0])
     x = np.array([1e-3, -2e-3, 0.5e-3])
-    out = run(imu_block(dt, params, "gyro"), {"ideal": x}, 6, dt, 100.0, ["measurement"])["measurement"]
+    out = run(ImuNoise(dt, params, "gyro"), {"ideal": x}, 6, dt, 100.0, ["measurement"])["measurement"]
     sigma = params.white_noise / math.sqrt(dt)  # per-sample standard deviation
     assert np.allclose(np.std(out - x, axis=0), sigma, rtol=sigma_tolerance(len(out)))  # 2.5% for 20000
     assert np.all(np.abs(np.mean(out - x, axis=0)) < 4 * sigma / math.sqrt(len(out)))
 
 
-@IMU_BLOCKS
-def test_imu_white_part_carries_the_bias_walk_term(imu_block):
+def test_imu_white_part_carries_the_bias_walk_term():
     """Eq. 36 discretized (Crassidis-Markley): the sample minus the truth and the interval's
     mean bias ``(b[k+1] + b[k]) / 2`` has variance ``sigma_v^2 / dt + sigma_u^2 dt / 12``; the
     second term (the bias moving within the interval) made dominant here, at 10 Hz."""
     dt = 0.1
     params = ImuNoiseParameters(white_noise=1e-4, bias_random_walk=0.05, initial_bias=[0, 0, 0])
-    logs = run(imu_block(dt, params, "gyro"), {"ideal": np.zeros(3)}, 6, dt, 2000.0, ["measurement", "bias"])
+    logs = run(ImuNoise(dt, params, "gyro"), {"ideal": np.zeros(3)}, 6, dt, 2000.0, ["measurement", "bias"])
     y, b = logs["measurement"][1:], logs["bias"]
     white = y - 0.5 * (b[1:] + b[:-1])
     expected = math.sqrt(params.white_noise**2 / dt + params.bias_random_walk**2 * dt / 12)
@@ -82,11 +70,10 @@ def test_imu_white_part_carries_the_bias_walk_term(imu_block):
     assert np.allclose(np.std(white, axis=0), expected, rtol=sigma_tolerance(len(white)))
 
 
-@IMU_BLOCKS
-def test_imu_bias_random_walk_variance_grows_linearly(imu_block):
+def test_imu_bias_random_walk_variance_grows_linearly():
     dt = 1 / 200.0
     params = ImuNoiseParameters(white_noise=1e-6, bias_random_walk=6e-5, initial_bias=[0.003] * 3)
-    bias = run(imu_block(dt, params, "accelerometer"), {"ideal": np.zeros(3)}, 6, dt, 200.0, ["bias"])["bias"]
+    bias = run(ImuNoise(dt, params, "accelerometer"), {"ideal": np.zeros(3)}, 6, dt, 200.0, ["bias"])["bias"]
     # Structure function: Var(b(t + L) - b(t)) = sigma_u^2 L, from non-overlapping windows.
     lags = np.array([0.5, 1.0, 2.0, 4.0])
     variances = []
@@ -113,12 +100,9 @@ def test_correlated_camera_error_has_the_eq39_autocorrelation():
     assert np.allclose(np.std(e, axis=0), params.sigma, rtol=sigma_tolerance(effective))
 
 
-@pytest.mark.parametrize("adder", [lambda s: UniformNoiseAdder(7, s, "joint_torque_sensors"),
-                                   lambda s: UniformNoiseAdder(7, s, "joint_torque_sensors", period=0.005),
-                                   lambda s: UniformNoiseChain(7, s, "joint_torque_sensors", 0.005)])
-def test_uniform_torque_noise_bounds_and_standard_deviation(adder):
+def test_uniform_torque_noise_bounds_and_standard_deviation():
     sigma = 0.2
-    out = run(adder(sigma), {"signal": np.full(7, 5.0)}, 7, 0.005, 50.0,
+    out = run(UniformNoiseAdder(7, sigma, "joint_torque_sensors"), {"signal": np.full(7, 5.0)}, 7, 0.005, 50.0,
               ["measurement"], distribution=RandomDistribution.kUniform)["measurement"]
     noise = out - 5.0
     assert np.all(np.abs(noise) <= sigma * math.sqrt(3))
@@ -128,9 +112,8 @@ def test_uniform_torque_noise_bounds_and_standard_deviation(adder):
     assert np.abs(noise).max() > 0.95 * sigma * math.sqrt(3)  # it does fill its range
 
 
-@pytest.mark.parametrize("sampler", [WhiteNoiseSampler, WhiteNoiseChain])
-def test_white_gaussian_sampler_standard_deviation(sampler):
-    out = run(sampler(7, 0.005, 5e-5, "joint_encoders"), {"ideal": np.zeros(7)}, 7, 0.005, 50.0,
+def test_white_gaussian_sampler_standard_deviation():
+    out = run(WhiteNoiseSampler(7, 0.005, 5e-5, "joint_encoders"), {"ideal": np.zeros(7)}, 7, 0.005, 50.0,
               ["measurement"])["measurement"]
     assert np.allclose(np.std(out, axis=0), 5e-5, rtol=sigma_tolerance(len(out)))
 
@@ -146,169 +129,6 @@ def test_same_seed_same_numbers_other_seed_other_numbers():
     for name in ("cj_decoupled", "bj_all", "kalman_velocity", "gyro", "centroid_joints_residuals"):
         np.testing.assert_array_equal(a[name], b[name])
         assert not np.array_equal(a[name], c[name]), name
-
-
-# -- the fault-free chains of Drake primitives against the Python blocks --------------------
-
-class _Counter(LeafSystem):
-    """Copies its input ``u``; counts the copies (its cache is recomputed only when ``u`` changes)."""
-
-    def __init__(self, size):
-        super().__init__()
-        self.calls = 0
-        self.u = self.DeclareVectorInputPort("u", size)
-
-        def calc(context, output):
-            self.calls += 1
-            output.SetFromVector(self.u.Eval(context))
-
-        self.DeclareVectorOutputPort("y", size, calc, prerequisites_of_calc={self.input_port_ticket(self.u.get_index())})
-
-
-class _FirstPhaseSample(LeafSystem):
-    """A state set in the first initialization phase to 1, 2, 3 (and left there): an ideal
-    signal that the first phase changes, as the controllers' torques change the plant's
-    accelerations."""
-
-    def __init__(self):
-        super().__init__()
-        index = self.DeclareDiscreteState(3)
-        self.DeclareInitializationUnrestrictedUpdateEvent(
-            lambda c, x: x.get_mutable_discrete_state(index).SetFromVector([1.0, 2.0, 3.0]))
-        self.DeclareStateOutputPort("y", index)
-
-
-def _chain_run(sensor, size, random_size, *, latch=False, second_phase_input=False, duration=1.0, period=0.005):
-    """``sensor`` fed a time-varying ideal signal (Drake ``Sine``; or, ``second_phase_input``,
-    a first-phase state plus it) and its ``RandomSource`` (added after the sensor, so that a
-    block drawing from the random generator would shift it). Returns the measurement (and
-    bias) after ``Simulator.Initialize`` and their logs at the period."""
-    from pydrake.systems.primitives import Adder, Sine
-
-    builder = DiagramBuilder()
-    sensor = builder.AddSystem(sensor)
-    ideal = builder.AddSystem(Sine(np.linspace(1, 2, size), np.linspace(3, 5, size), np.linspace(0, 1, size)))
-    ideal_port = ideal.get_output_port(0)
-    if second_phase_input:
-        first = builder.AddSystem(_FirstPhaseSample())
-        total = builder.AddSystem(Adder(2, size))
-        builder.Connect(ideal_port, total.get_input_port(0))
-        builder.Connect(first.get_output_port(), total.get_input_port(1))
-        ideal_port = total.get_output_port()
-    builder.Connect(ideal_port, sensor.GetInputPort("ideal"))
-    source = add_random_source(builder, random_size, period)
-    builder.Connect(source.get_output_port(), sensor.GetInputPort("random"))
-    names = [n for n in ("measurement", "bias") if sensor.HasOutputPort(n)]
-    logs = {n: LogVectorOutput(sensor.GetOutputPort(n), builder, period) for n in names}
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    diagram.SetRandomContext(context, RandomGenerator(7))
-    if latch:
-        from diagrams.build import latch_sample_holds
-
-        latch_sample_holds(diagram, context)
-    simulator.Initialize()
-    own = sensor.GetMyContextFromRoot(context)
-    first = {n: sensor.GetOutputPort(n).Eval(own).copy() for n in names}
-    simulator.AdvanceTo(duration)
-    return first, {n: log.FindLog(context).data() for n, log in logs.items()}
-
-
-PAPER_ACCELEROMETER = ImuNoiseParameters(white_noise=9.81e-5, bias_random_walk=6e-5, initial_bias=[0.003, -0.002, 0.001])
-
-
-@pytest.mark.parametrize("latch", [False, True])
-@pytest.mark.parametrize("acceleration", [False, True])
-def test_imu_chain_gives_the_python_blocks_samples_to_the_last_bit(acceleration, latch):
-    """Same ideal signal, same random stream: every sample of the measurement and the bias,
-    and the first sample (ideal plus initial bias, the bias the initial bias), are the same
-    doubles, with or without ``latch_sample_holds``."""
-    p, h = PAPER_ACCELEROMETER, 0.005
-    expected = _chain_run(ImuNoise(h, p, "a", acceleration=acceleration), 3, 6, latch=latch)
-    got = _chain_run(ImuNoiseChain(h, p, "a", acceleration=acceleration), 3, 6, latch=latch)
-    for name in ("measurement", "bias"):
-        np.testing.assert_array_equal(got[0][name], expected[0][name], err_msg=name)
-        np.testing.assert_array_equal(got[1][name], expected[1][name], err_msg=name)
-    np.testing.assert_array_equal(got[0]["bias"], p.initial_bias)
-    assert got[1]["measurement"].shape == (3, 201)
-    assert np.abs(np.diff(got[1]["bias"], axis=1)).min() > 0  # the bias does walk
-
-
-def test_accelerometer_chain_takes_its_first_sample_in_the_second_phase():
-    """An ideal signal that the first initialization phase changes (here a state set to
-    [1, 2, 3] then, in the diagram, the controllers' torques): the accelerometer samples it
-    after that phase, as the Python block does; the gyro (first phase) before it."""
-    p, h = PAPER_ACCELEROMETER, 0.005
-    sine_at_zero = np.linspace(1, 2, 3) * np.sin(np.linspace(0, 1, 3))  # amplitude sin(phase)
-    for acceleration, seen in ((True, [1.0, 2.0, 3.0]), (False, [0.0, 0.0, 0.0])):
-        expected = _chain_run(ImuNoise(h, p, "a", acceleration=acceleration), 3, 6, second_phase_input=True,
-                              duration=0.1)
-        got = _chain_run(ImuNoiseChain(h, p, "a", acceleration=acceleration), 3, 6, second_phase_input=True,
-                         duration=0.1)
-        np.testing.assert_array_equal(got[0]["measurement"], expected[0]["measurement"])
-        np.testing.assert_allclose(got[0]["measurement"], sine_at_zero + seen + p.initial_bias, rtol=0, atol=1e-15)
-        np.testing.assert_array_equal(got[1]["measurement"], expected[1]["measurement"])
-
-
-@pytest.mark.parametrize("latch", [False, True])
-def test_white_noise_chain_gives_the_python_blocks_samples_to_the_last_bit(latch):
-    h = 0.005
-    expected = _chain_run(WhiteNoiseSampler(7, h, 5e-5, "e"), 7, 7, latch=latch)
-    got = _chain_run(WhiteNoiseChain(7, h, 5e-5, "e"), 7, 7, latch=latch)
-    np.testing.assert_array_equal(got[0]["measurement"], expected[0]["measurement"])
-    np.testing.assert_allclose(got[0]["measurement"], np.linspace(1, 2, 7) * np.sin(np.linspace(0, 1, 7)),
-                               rtol=0, atol=1e-15)  # the ideal
-    np.testing.assert_array_equal(got[1]["measurement"], expected[1]["measurement"])
-
-
-@pytest.mark.parametrize("chain", [lambda: ImuNoiseChain(0.1, PAPER_ACCELEROMETER, "a"),
-                                   lambda: WhiteNoiseChain(3, 0.1, 0.01, "e"),
-                                   lambda: UniformNoiseChain(3, 0.2, "t", 0.1)])
-def test_a_chains_outputs_change_only_at_its_samples(chain):
-    """Downstream caches are recomputed when the chain samples, not when time or the ideal
-    signal change between samples (as at every integrator stage): the outputs are holds'
-    states, not an ``Adder``'s output, which Drake invalidates at every change of time (the
-    torque sensors: with a held signal, as the held command is)."""
-    from pydrake.systems.primitives import Sine
-
-    builder = DiagramBuilder()
-    sensor = builder.AddSystem(chain())
-    ideal = builder.AddSystem(Sine(np.ones(3), np.ones(3), np.zeros(3)))
-    if sensor.HasInputPort("ideal"):
-        builder.Connect(ideal.get_output_port(0), sensor.GetInputPort("ideal"))
-    else:  # the torque sensors: a signal held between samples, as the held command is
-        from pydrake.systems.primitives import DiscreteTimeDelay
-
-        held = builder.AddSystem(DiscreteTimeDelay(0.1, 0, 3))
-        builder.Connect(ideal.get_output_port(0), held.get_input_port())
-        builder.Connect(held.get_output_port(), sensor.GetInputPort("signal"))
-    builder.Connect(add_random_source(builder, sensor.GetInputPort("random").size(), 0.1).get_output_port(),
-                    sensor.GetInputPort("random"))
-    counters = {}
-    for name in ("measurement", "bias"):
-        if sensor.HasOutputPort(name):
-            counters[name] = builder.AddSystem(_Counter(3))
-            builder.Connect(sensor.GetOutputPort(name), counters[name].u)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    for t in (0.01, 0.02, 0.03):
-        context.SetTime(t)
-        for counter in counters.values():
-            counter.get_output_port().Eval(counter.GetMyContextFromRoot(context))
-    assert {name: c.calls for name, c in counters.items()} == {name: 1 for name in counters}
-
-
-def test_faulty_sensors_keep_the_python_blocks():
-    freeze = [Fault("freeze", 0.1, 0.2)]
-    assert type(imu_noise(0.005, PAPER_ACCELEROMETER, "gyro", freeze)) is ImuNoise
-    assert type(imu_noise(0.005, PAPER_ACCELEROMETER, "gyro")) is ImuNoiseChain
-    assert type(white_noise_sampler(7, 0.005, 5e-5, "joint_encoders", freeze)) is WhiteNoiseSampler
-    assert type(white_noise_sampler(7, 0.005, 5e-5, "joint_encoders")) is WhiteNoiseChain
-    assert type(uniform_noise_adder(7, 0.2, "joint_torque_sensors", [Fault("failure", 0.1, 0.2)], 0.005)) \
-        is UniformNoiseAdder
-    assert type(uniform_noise_adder(7, 0.2, "joint_torque_sensors", (), 0.0)) is UniformNoiseAdder  # unsampled
-    assert type(uniform_noise_adder(7, 0.2, "joint_torque_sensors", (), 0.005)) is UniformNoiseChain
 
 
 def test_frozen_sensor_monitor_flags_repeats_per_channel_and_sensor():
@@ -380,33 +200,3 @@ def test_state_sensor_outputs_against_the_plants_own_queries():
     np.testing.assert_allclose(out["base_attitude"], X_WB.rotation().ToQuaternion().wxyz(), rtol=0, atol=1e-15)
     np.testing.assert_allclose(out["base_angular_velocity"], R.T @ V_WB.rotational(), rtol=0, atol=1e-14)
     np.testing.assert_allclose(out["base_linear_velocity"], R.T @ V_WB.translational(), rtol=0, atol=1e-14)
-
-
-def test_torque_chain_gives_the_python_blocks_samples_to_the_last_bit():
-    """``UniformNoiseChain`` and ``UniformNoiseAdder`` (latched) fed the same signal (a
-    time-varying one, read live) and the same uniform stream: the same measurements, to the
-    last bit, before the first sample too (the signal alone)."""
-    from pydrake.systems.primitives import Sine
-
-    def measure(sensor):
-        builder = DiagramBuilder()
-        sensor = builder.AddSystem(sensor)
-        signal = builder.AddSystem(Sine(np.linspace(1, 2, 7), np.linspace(3, 5, 7), np.linspace(0, 1, 7)))
-        builder.Connect(signal.get_output_port(0), sensor.GetInputPort("signal"))
-        source = add_random_source(builder, 7, 0.005, RandomDistribution.kUniform)
-        builder.Connect(source.get_output_port(), sensor.GetInputPort("random"))
-        log = LogVectorOutput(sensor.GetOutputPort("measurement"), builder, 0.0025)  # mid-sample too
-        diagram = builder.Build()
-        simulator = Simulator(diagram)
-        context = simulator.get_mutable_context()
-        diagram.SetRandomContext(context, RandomGenerator(11))
-        simulator.Initialize()
-        first = sensor.GetOutputPort("measurement").Eval(sensor.GetMyContextFromRoot(context)).copy()
-        simulator.AdvanceTo(0.5)
-        return first, log.FindLog(context).data()
-
-    expected = measure(UniformNoiseAdder(7, 0.2, "t", period=0.005))
-    got = measure(UniformNoiseChain(7, 0.2, "t", 0.005))
-    np.testing.assert_array_equal(got[0], expected[0])
-    np.testing.assert_array_equal(got[1], expected[1])
-    assert got[1].shape == (7, 201)

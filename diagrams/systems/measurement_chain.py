@@ -43,12 +43,12 @@ from diagrams.systems.measurements import FreeFloatingStateSensor
 from diagrams.systems.sensors import (
     FrozenSensorMonitor,
     SensorParameters,
+    ImuNoise,
     StarTracker,
     TargetCamera,
+    UniformNoiseAdder,
+    WhiteNoiseSampler,
     add_random_source,
-    imu_noise,
-    uniform_noise_adder,
-    white_noise_sampler,
 )
 from observers.filters.attitude_mekf import AttitudeFilterParameters, AttitudeMEKF
 from observers.filters.base_velocity_kalman import BaseVelocityKalmanFilter, KalmanFilterParameters
@@ -177,17 +177,16 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
         builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
     builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel_ideal.get_body_accelerations_input_port())
-    # Drake's C++ primitives where no fault is configured on the sensor (sensors.py, "fault-free").
-    gyro = _noisy(builder, imu_noise(h, sp.gyro, "gyro", c.faults_of("gyro")),
+    gyro = _noisy(builder, ImuNoise(h, sp.gyro, "gyro", c.faults_of("gyro")),
                   gyro_ideal.get_measurement_output_port(), 6, h)
-    accel = _noisy(builder, imu_noise(h, sp.accelerometer, "accelerometer", c.faults_of("accelerometer"),
-                                      acceleration=True),
+    accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", c.faults_of("accelerometer"),
+                                  acceleration=True),
                    accel_ideal.get_measurement_output_port(), 6, h)
-    encoders = _noisy(builder, white_noise_sampler(n, h, sp.joint_encoders.sigma, "joint_encoders",
-                                                   c.faults_of("joint_encoders")),
+    encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders",
+                                                 c.faults_of("joint_encoders")),
                       truth.GetOutputPort("joint_positions"), n, h)
-    rates = _noisy(builder, white_noise_sampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors",
-                                                c.faults_of("joint_rates")),
+    rates = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors",
+                                              c.faults_of("joint_rates")),
                    truth.GetOutputPort("joint_velocities"), n, h)
 
     monitored = {"gyro": (gyro.measurement_port, sp.gyro.white_noise), "accelerometer":
@@ -247,7 +246,7 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
         if kalman.params.model == "bias_estimating":
             extra["kalman_accelerometer_bias"] = kalman.accelerometer_bias_port
     elif c.base_velocity == "white_noise":
-        noisy = _noisy(builder, white_noise_sampler(3, h, c.base_velocity_white_noise, "base_velocity_noise"),
+        noisy = _noisy(builder, WhiteNoiseSampler(3, h, c.base_velocity_white_noise, "base_velocity_noise"),
                        truth.GetOutputPort("base_linear_velocity"), 3, h)
         linear_velocity = noisy.measurement_port
     else:
@@ -262,7 +261,7 @@ def apply_torque_sensor_config(config: TorqueSensorConfig, builder: DiagramBuild
     """Joint torque sensors: the torque the plant applies (``command``: its net actuation, the
     held command clamped to the effort limits) plus uniform noise."""
     size, period = command.size(), config.period
-    adder = builder.AddSystem(uniform_noise_adder(size, config.sigma, "joint_torque_sensors", config.faults, period))
+    adder = builder.AddSystem(UniformNoiseAdder(size, config.sigma, "joint_torque_sensors", config.faults, period))
     builder.Connect(command, adder.signal_port)
     builder.Connect(add_random_source(builder, size, period, RandomDistribution.kUniform).get_output_port(),
                     adder.random_port)
