@@ -69,7 +69,7 @@ from diagrams.systems.observer_stack import (
     apply_isolator_config,
     apply_observer_config,
 )
-from diagrams.systems.robot import add_orbital_plant, model_error_inertias
+from diagrams.systems.robot import add_orbital_plant, model_error_inertias, retire_robot_proximity
 from observers import FreeFloatingDynamics
 from observers.dynamics import connect_workspaces
 from observers.momentum.wrench_estimator import ESTIMATE_ROWS
@@ -386,6 +386,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         built.locator = built.isolator.locator
         for name in ISOLATOR_LOGS:
             log(f"isolator_{name}", built.isolator.GetOutputPort(name))
+    if not s.objects:  # nothing to touch: no proximity queries at every stage (the isolator has read the shapes)
+        retire_robot_proximity(plant, scene_graph, robot)
     # The observer stack reads one set of sampled joint angles: one workspace for all of it.
     stack = [*observers.values(), *estimators.values()] + ([built.isolator] if built.isolator else [])
     if stack:

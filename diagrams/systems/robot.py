@@ -45,6 +45,26 @@ def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), 
     return plant, scene_graph, robot
 
 
+def retire_robot_proximity(plant: MultibodyPlant, scene_graph, robot: RobotHandles) -> None:
+    """Take the robot's collision geometry out of SceneGraph's proximity engine.
+
+    For a diagram with nothing for Drake's contact solver to touch (no
+    objects: the robot's self-collisions are filtered, ``add_orbital_plant``):
+    the continuous plant queries the engine for contacts at every integrator
+    stage, and over no proximity geometry that query is nearly free (3% of
+    ``paper_fig3_fig4.yaml``'s run, measured). The geometries stay, with their
+    shapes and poses (``plant.GetCollisionGeometriesForBody``, the model
+    inspector: what contact isolation reads) and their illustration. Call it
+    last, once nothing in the diagram needs proximity queries of the robot.
+    """
+    from pydrake.geometry import Role
+
+    source = plant.get_source_id()
+    for index in plant.GetBodyIndices(robot.instance):
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
+            scene_graph.RemoveRole(source, geometry, Role.kProximity)
+
+
 def make_orbital_plant(model="paper_robot", gravity=None) -> tuple[MultibodyPlant, RobotHandles]:
     """A standalone finalized plant of the robot (no diagram, no geometry), gravity off.
 
