@@ -258,3 +258,22 @@ def test_hydroelastic_contact_gives_the_same_physics():
         angular = np.array(o["angular_impulse_nms"])
         assert np.linalg.norm(np.array(o["integrated_moment_nms"]) - angular) < 0.02 * np.linalg.norm(angular), name
     assert event["duration_s"] > 0.1  # compliant patches: a longer contact than the point model's 45 ms
+
+
+def test_the_robot_leaves_the_proximity_engine_only_when_there_is_nothing_to_touch():
+    """Without objects the plant's per-stage contact query runs over no proximity geometry
+    (``retire_robot_proximity``); with objects the robot keeps its proximity role, or the
+    impact could not happen. Either way its collision shapes stay for isolation."""
+    from pydrake.geometry import Role
+
+    from diagrams.build import build_diagram
+
+    for name, touchable in (("paper_fig5.yaml", False), ("impact_tumbling_target.yaml", True)):
+        built = build_diagram(load_scenario(SCENARIOS / name))
+        plant, inspector = built.plant, built.scene_graph.model_inspector()
+        robot_geometries = [g for b in plant.GetBodyIndices(built.robot.instance)
+                            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+        assert robot_geometries
+        proximity = set(inspector.GetAllGeometryIds(Role.kProximity))
+        assert all((g in proximity) == touchable for g in robot_geometries), name
+        assert all(inspector.GetShape(g) is not None for g in robot_geometries)
