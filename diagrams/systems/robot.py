@@ -51,8 +51,8 @@ def retire_robot_proximity(plant: MultibodyPlant, scene_graph, robot: RobotHandl
     For a diagram with nothing for Drake's contact solver to touch (no
     objects: the robot's self-collisions are filtered, ``add_orbital_plant``):
     the continuous plant queries the engine for contacts at every integrator
-    stage, and over no proximity geometry that query is nearly free (3% of
-    ``paper_fig3_fig4.yaml``'s run, measured). The geometries stay, with their
+    stage, and over no proximity geometry that query is nearly free (1.4% of
+    ``paper_fig3_fig4.yaml``'s instructions, callgrind). The geometries stay, with their
     shapes and poses (``plant.GetCollisionGeometriesForBody``, the model
     inspector: what contact isolation reads) and their illustration. Call it
     last, once nothing in the diagram needs proximity queries of the robot.

@@ -20,7 +20,6 @@ paper does.
 
 from __future__ import annotations
 
-
 import numpy as np
 from pydrake.multibody.tree import Body
 from pydrake.systems.framework import LeafSystem
