@@ -149,11 +149,12 @@ class WorkspaceAccess:
         self._own = declare_scratch(system, description, dynamics.new_workspace)
         self._port = system.dynamics_workspace_port = system.DeclareAbstractInputPort(
             self.PORT, AbstractValue.Make(object()))
+        self._connected, self._shared = self._port.HasValue, self._port.Eval  # bound once: every sample
         system.workspace_dynamics = dynamics
 
     def Eval(self, context) -> DynamicsWorkspace:
-        if self._port.HasValue(context):
-            workspace = self._port.Eval(context)
+        if self._connected(context):
+            workspace = self._shared(context)
             if workspace.dynamics is not self.dynamics:
                 raise ValueError(f"{self._port.get_system().get_name()}: its dynamics_workspace input comes "
                                  "from a DynamicsWorkspaceSource of another robot model")
@@ -317,7 +318,8 @@ class FreeFloatingDynamics:
         """``M(q)`` of eq. 2, paper order, (6+n) x (6+n). Read-only; kept in the workspace."""
         ws = self.workspace(workspace)
         memo = ws.memo(q)
-        if "M" not in memo:
+        M = memo.get("M")
+        if M is None:
             if kernels.compiled():  # composite rigid bodies from the kernels' axes and inertias
                 S, Ic, _, total = self._axes_inertias_and_poses(q, ws)
                 M = kernels.mass_matrix(S, Ic, total, self._tree.phi_base, self._tree.subtree_below)
@@ -325,7 +327,7 @@ class FreeFloatingDynamics:
                 M = self.plant.CalcMassMatrix(self.set_q(q, ws)).take(self._M_index)
             M.flags.writeable = False
             memo["M"] = M
-        return memo["M"]
+        return M
 
     def centroidal(self, q: np.ndarray, derivatives: bool = False,
                    workspace: DynamicsWorkspace | None = None) -> "CentroidalTerms":
@@ -337,14 +339,16 @@ class FreeFloatingDynamics:
         """
         ws = self.workspace(workspace)
         memo = ws.memo(q)
-        if "terms_d" in memo:
-            return memo["terms_d"]
+        terms = memo.get("terms_d")
+        if terms is not None:
+            return terms
         if derivatives:
-            memo["terms_d"] = centroidal_terms(*self.mass_matrix_and_derivatives(q, ws))
-            return memo["terms_d"]
-        if "terms" not in memo:
-            memo["terms"] = centroidal_terms(self.mass_matrix(q, ws))
-        return memo["terms"]
+            terms = memo["terms_d"] = centroidal_terms(*self.mass_matrix_and_derivatives(q, ws))
+            return terms
+        terms = memo.get("terms")
+        if terms is None:
+            terms = memo["terms"] = centroidal_terms(self.mass_matrix(q, ws))
+        return terms
 
     def mass_matrix_and_derivatives(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
                                     ) -> tuple[np.ndarray, np.ndarray]:
@@ -370,29 +374,31 @@ class FreeFloatingDynamics:
         """
         ws = self.workspace(workspace)
         memo = ws.memo(q)
-        if "dM" not in memo:
-            self.mass_matrix(q, ws)
+        dM = memo.get("dM")
+        if dM is None:
+            M = self.mass_matrix(q, ws)
             if kernels.compiled():
                 S, Ic, _, _ = self._axes_inertias_and_poses(q, ws)
             else:
                 S, Ic = self._tree.axes_and_composite_inertias(self.plant, self.set_q(q, ws))
-            dM = _mass_matrix_derivatives(S, Ic, self._tree)
+            dM = memo["dM"] = _mass_matrix_derivatives(S, Ic, self._tree)
             dM.flags.writeable = False
-            memo["dM"] = dM
-        return memo["M"], memo["dM"]
+            return M, dM
+        return memo["M"], dM
 
     def _axes_inertias_and_poses(self, q: np.ndarray, ws: DynamicsWorkspace):
         """Joint axes, subtree inertias, the attached bodies' poses and the robot's whole spatial inertia
         (Plucker at the base origin) at ``q``: the compiled path's, kept."""
         memo = ws.memo(q)
-        if "axes_inertias_and_poses" not in memo:
+        kept = memo.get("axes_inertias_and_poses")
+        if kept is None:
             tree = self._tree
             fk = tree.kinematics.supported
             context = None if fk else self.set_q(q, ws)  # Drake's kinematics only where ours cannot go
             poses = tree.body_poses(self.plant, context, q if fk else None)
             S, Ic, attached = tree.compiled_axes_and_inertias(poses, self._body_inertias)
-            memo["axes_inertias_and_poses"] = (S, Ic, poses, self._base_inertia + attached)
-        return memo["axes_inertias_and_poses"]
+            kept = memo["axes_inertias_and_poses"] = (S, Ic, poses, self._base_inertia + attached)
+        return kept
 
     def mass_matrix_and_derivatives_autodiff(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
                                              ) -> tuple[np.ndarray, np.ndarray]:

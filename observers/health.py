@@ -62,11 +62,12 @@ class LastGoodValue:
         if self._port is not None:
             raise ValueError(f"{self._system.get_name()}: a LastGoodValue holds one port")
         self._port, self._rows = port, rows
+        self._port_value = port.Eval  # bound once: read at every sample
         if self._index is not None:
             self._system.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
     def _value(self, context) -> np.ndarray:
-        value = self._port.Eval(context)
+        value = self._port_value(context)
         return value if self._rows is None else value[self._rows]
 
     def _update(self, context, discrete_state) -> None:

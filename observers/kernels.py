@@ -679,16 +679,16 @@ def centroid_contact_map(A, p_bc, J_v, J_w):
 
 
 @jit
-def wrench_estimate(solver, r, row0, quat):
-    """``[f; m]`` in B and in W from a least-squares solver and residuals, or ``ok = False``.
+def wrench_estimate(solver, r, row0, quat, out):
+    """``[f; m]`` in B and in W from a least-squares solver and residuals into ``out[0:12]``; ``ok``.
 
     ``solver`` (6 or 3 x rows) times ``r[row0:]`` is the wrench in B (a pure
     force when it has 3 rows: ``m = 0``); ``quat`` (``[w, x, y, z]`` of
-    ``R_WB``, normalized here) rotates it to W. ``ok`` is False when ``r`` or
-    ``quat`` is not finite or ``quat`` is zero. Twin of
-    ``WrenchEstimator._wrenches_numpy``.
+    ``R_WB``, normalized here) rotates it to W. Returns False, with ``out``
+    untouched, when ``r`` or ``quat`` is not finite or ``quat`` is zero.
+    ``out`` is the caller's (the estimate it stacks: one array, no copies).
+    Twin of ``WrenchEstimator._wrenches_numpy``.
     """
-    out = np.zeros(12)
     total = 0.0
     for i in range(r.shape[0]):
         total += r[i] * r[i]
@@ -696,12 +696,14 @@ def wrench_estimate(solver, r, row0, quat):
     if not (math.isfinite(total) and math.isfinite(norm2) and norm2 > 0.0):
         for i in range(r.shape[0]):  # a large finite residual may overflow the sum of squares
             if not math.isfinite(r[i]):
-                return out, False
+                return False
         for i in range(4):
             if not math.isfinite(quat[i]):
-                return out, False
+                return False
         if not norm2 > 0.0:
-            return out, False
+            return False
+    for a in range(6):
+        out[a] = 0.0
     for a in range(solver.shape[0]):
         acc = 0.0
         for i in range(solver.shape[1]):
@@ -717,4 +719,4 @@ def wrench_estimate(solver, r, row0, quat):
         out[6 + o] = R00 * a + R01 * b + R02 * c
         out[7 + o] = R10 * a + R11 * b + R12 * c
         out[8 + o] = R20 * a + R21 * b + R22 * c
-    return out, True
+    return True

@@ -84,6 +84,7 @@ class LatchedInput:
                                              f"from an initial value")
         else:
             self._index, self.ticket = None, system.input_port_ticket(port.get_index())
+        self._port_value = port.Eval  # bound once: read at every sample
 
     def _update(self, context, discrete_state) -> None:
         value = self._port.Eval(context)
@@ -100,4 +101,4 @@ class LatchedInput:
     def value(self, context) -> np.ndarray:
         if self.latching:
             return context.get_discrete_state(self._index).get_value()
-        return self._port.Eval(context)
+        return self._port_value(context)

@@ -147,21 +147,30 @@ def test_wrench_estimate_matches_its_numpy_twin(residuals, force_only, rng):
     estimator = WrenchEstimator(plant, robot.links[-1], np.zeros(3), residuals=residuals, force_only=force_only,
                                 robot=robot)
     solver = rng.normal(size=(3 if force_only else 6, 10 if residuals == "decoupled" else 13))
+
+    def estimate(r, quat):
+        """The kernel writing into a dirty buffer longer than the wrench (as the estimate port's)."""
+        out = np.full(14, 7.0)
+        ok = kernels.wrench_estimate(solver, r, estimator._rows.start, quat, out)
+        return out, ok
+
     for _ in range(5):
         r, quat = rng.normal(0, 3, 13), rng.normal(size=4)
-        wrench, ok = kernels.wrench_estimate(solver, r, estimator._rows.start, quat)
+        out, ok = estimate(r, quat)
         reference, ok_reference = estimator._wrenches_numpy(solver, r, quat)
         assert ok and ok_reference
-        close(wrench, reference)
+        close(out[:12], reference)
+        assert (out[12:] == 7.0).all()  # rows past the wrench are the caller's
     for bad in (0, 5, 12):  # a non-finite residual anywhere, used rows or not
         r = rng.normal(0, 3, 13)
         r[bad] = np.nan
-        assert not kernels.wrench_estimate(solver, r, estimator._rows.start, quat)[1]
+        out, ok = estimate(r, quat)
+        assert not ok and (out == 7.0).all()  # refused: nothing written
         assert not estimator._wrenches_numpy(solver, r, quat)[1]
     r = np.full(13, 1e300)  # finite, but its sum of squares overflows
-    assert kernels.wrench_estimate(solver, r, estimator._rows.start, quat)[1]
+    assert estimate(r, quat)[1]
     for quat in (np.zeros(4), np.array([1.0, np.inf, 0, 0])):
-        assert not kernels.wrench_estimate(solver, rng.normal(size=13), estimator._rows.start, quat)[1]
+        assert not estimate(rng.normal(size=13), quat)[1]
         assert not estimator._wrenches_numpy(solver, rng.normal(size=13), quat)[1]
 
 

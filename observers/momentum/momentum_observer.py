@@ -160,14 +160,18 @@ class MomentumObserver(LeafSystem):
             "sample", ValueProducer(allocate=lambda: AbstractValue.Make((None,) * 6), calc=self._calc_sample),
             prerequisites_of_calc=sample_tickets)
         output_tickets.add(self._sample_cache.ticket())
+        # Bound once: the stages, the outputs and the update call these every sample, and a pybind
+        # attribute lookup costs about as much as a small read.
+        self._sample = self._sample_cache.Eval
+        self._input_evals = tuple(port.Eval for port in self._input_ports)
         self.residuals_port = self.DeclareVectorOutputPort(
             "residuals", 6 + n, lambda c, o: o.SetFromVector(self._residual_and_rate(c)[0]),
             prerequisites_of_calc=output_tickets)
         self.valid_port = self.DeclareVectorOutputPort(
-            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._sample_cache.Eval(c)[5])),
+            "valid", 1, lambda c, o: o.SetAtIndex(0, float(self._sample(c)[5])),
             prerequisites_of_calc={self._sample_cache.ticket()})
         self.input_health_port = self.DeclareVectorOutputPort(
-            "input_health", 7, lambda c, o: o.SetFromVector(self._sample_cache.Eval(c)[2].astype(float)),
+            "input_health", 7, lambda c, o: o.SetFromVector(self._sample(c)[2].astype(float)),
             prerequisites_of_calc={self._sample_cache.ticket()})
         nan = np.full(6 + n, np.nan)
         self.momentum_port = self.DeclareVectorOutputPort(
@@ -200,7 +204,7 @@ class MomentumObserver(LeafSystem):
             self._latch_check.latched(context)
 
     def _calc_sample(self, context, value) -> None:
-        inputs = [port.Eval(context) for port in self._input_ports]
+        inputs = [evaluate(context) for evaluate in self._input_evals]
         if finite(np.concatenate(inputs)):
             # The matrices' joint angles (matrix_q): these, or those latched every dynamics_period.
             q = self._matrix_q.value(context) if self._matrix_q.latching else inputs[0]
@@ -228,7 +232,7 @@ class MomentumObserver(LeafSystem):
 
     def _residual_and_rate(self, context):
         """``(r, dx/dt)`` now: the sample's, or with continuous inputs ``K (p - x)`` and ``beta + r``."""
-        p, beta, _, r, rate, _ = self._sample_cache.Eval(context)
+        p, beta, _, r, rate, _ = self._sample(context)
         if r is not None:
             return r, rate
         if p is None:  # continuous inputs keep no residual to hold
@@ -237,12 +241,12 @@ class MomentumObserver(LeafSystem):
         return r, beta + r
 
     def _momentum_or(self, context, index, fallback):
-        value = self._sample_cache.Eval(context)[index]
+        value = self._sample(context)[index]
         return fallback if value is None else value
 
     # -- Drake callbacks -----------------------------------------------------------
     def _initialize_momentum(self, context, state) -> None:
-        p, _, health = self._sample_cache.Eval(context)[:3]
+        p, _, health = self._sample(context)[:3]
         if p is None:
             names = [port.get_name() for port, ok in zip(self._input_ports, health) if not ok]
             raise RuntimeError(f"{self.get_name()}: non-finite inputs at the start: {', '.join(names)}")
@@ -264,7 +268,7 @@ class MomentumObserver(LeafSystem):
         """
         m = 6 + self.n
         xd = context.get_discrete_state(self._xk_index).CopyToVector()
-        p, beta, _, r, _, _ = self._sample_cache.Eval(context)
+        p, beta, _, r, _, _ = self._sample(context)
         x = context.get_continuous_state_vector().CopyToVector()
         if p is None:
             xd[-1] = 1.0  # a fault: hold, and recover later
@@ -275,9 +279,9 @@ class MomentumObserver(LeafSystem):
         else:
             xd[m:2 * m] = r  # the residual of the sample that ends
             xd[:m] = x + xd[2 * m:3 * m]
-        discrete_state.get_mutable_vector(self._xk_index).SetFromVector(xd)
+        discrete_state.set_value(self._xk_index, xd)
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
         # At every integrator stage: the sample's dx/dt straight from the cache when it has one.
-        rate = self._sample_cache.Eval(context)[4]
+        rate = self._sample(context)[4]
         derivatives.SetFromVector(rate if rate is not None else self._residual_and_rate(context)[1])

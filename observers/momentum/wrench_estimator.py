@@ -140,13 +140,14 @@ class WrenchEstimator(LeafSystem):
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self._matrix_q = LatchedInput(self, self.joint_positions_port, dynamics_period, sample_period)
+        self._residuals, self._base_attitude = self.residuals_port.Eval, self.base_attitude_port.Eval  # bound once
         # The contact map and its solver at the latched joint angles, R_FB at the live ones: a
         # workspace keeps both configurations (DynamicsWorkspace.KEPT_CONFIGURATIONS).
         self._workspace = self.dynamics.declare_workspace(self)
         # All outputs are rows of `estimate`, computed once per change of the inputs; its wrench
         # rows are held while an input is bad (LastGoodValue).
         self._frame = frame
-        size = 14 if frame is None else 20
+        size = self._estimate_size = 14 if frame is None else 20
         self._held = LastGoodValue(self, size - 2, sample_period)
         tickets = {self.all_input_ports_ticket(), self._matrix_q.ticket, self._held.ticket}
         self.estimate_port = self.DeclareVectorOutputPort("estimate", size, self._calc_estimate,
@@ -167,14 +168,14 @@ class WrenchEstimator(LeafSystem):
         self.condition_number_port = rows_of_estimate("condition_number")
 
     def _calc_estimate(self, context, output) -> None:
-        wrench, condition = self._estimate(context)
-        values = np.empty(output.size())
-        if wrench is None:
-            values[12] = 0.0
-            wrench = self._held.held(context)
-        else:
+        values = np.empty(self._estimate_size)
+        ok, condition = self._estimate(context, values)
+        if ok:
             values[12] = float(condition <= self.max_condition)
-        values[:12], values[13], values[14:] = wrench[:12], condition, wrench[12:]
+        else:
+            held = self._held.held(context)
+            values[:12], values[14:], values[12] = held[:12], held[12:], 0.0
+        values[13] = condition
         output.SetFromVector(values)
 
     def _solver(self, q, workspace):
@@ -192,32 +193,32 @@ class WrenchEstimator(LeafSystem):
             return kernels.pseudo_inverse(np.ascontiguousarray(A), self._rcond)
         return pseudo_inverse_numpy(A, self._rcond)
 
-    def _estimate(self, context):
-        """``([f; m] in B, in W and in the frame (if any), or None if an input is not finite,
-        condition number)``."""
+    def _estimate(self, context, values):
+        """``(ok, condition number)``: with ``ok``, ``[f; m]`` in B, in W and in the frame (if any)
+        written to ``values``' rows of them (``ESTIMATE_ROWS``); not ``ok`` if an input is not finite."""
         q = self._matrix_q.value(context)
         workspace = self._workspace.Eval(context)
         solver, condition = self._solver(q, workspace)
         if solver is None:
-            return None, condition
-        r = self.residuals_port.Eval(context)
-        quat = self.base_attitude_port.Eval(context)
+            return False, condition
+        r = self._residuals(context)
+        quat = self._base_attitude(context)
         if kernels.compiled():
-            wrench, ok = kernels.wrench_estimate(solver, r, self._rows.start, quat)
+            ok = kernels.wrench_estimate(solver, r, self._rows.start, quat, values)
         else:
             wrench, ok = self._wrenches_numpy(solver, r, quat)
+            values[:12] = wrench
         if not ok:
-            return None, condition
+            return False, condition
         if self._frame is not None:
-            wrench = np.concatenate([wrench, np.zeros(6)])
             q = self.joint_positions_port.Eval(context)
             if not finite(q):
-                return None, condition
+                return False, condition
             R_FB = workspace.kept(q, (self, "R_FB"), lambda: (
                 self.dynamics.body_pose_in_base(q, self._frame.body(), workspace)
                 @ self._frame.GetFixedPoseInBodyFrame()).rotation().matrix().T)
-            wrench[12:15], wrench[15:18] = R_FB @ wrench[0:3], R_FB @ wrench[3:6]
-        return wrench, condition
+            values[14:17], values[17:20] = R_FB @ values[0:3], R_FB @ values[3:6]
+        return True, condition
 
     def _wrenches_numpy(self, solver, r, quat):
         """``([f; m] in B; in W], ok)``: the reference of ``kernels.wrench_estimate``."""
