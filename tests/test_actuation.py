@@ -2,6 +2,8 @@
 body-fixed thrusters, the same generalized force as rotating the command by ``R_WB`` into the
 floating joint's ``[torque; force]`` in W (the actuator's former Python formula)."""
 
+import dataclasses
+
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
@@ -121,10 +123,13 @@ def test_spatial_forces_of_several_sources_all_reach_the_plant():
 
 
 def test_switched_contact_forces_follow_their_windows():
-    """``ContactForceSource`` with world-fixed steps (its cached lists): at every time, exactly
-    the contacts with ``start <= t < end``, each with its force, torque, body and point, the
-    same as the general path (a ``half_sine`` contact of zero length elsewhere in time
-    switches it on)."""
+    """``ContactForceSource``: the forces the plant feels switch by events at the windows' edges
+    (state: after ``AdvanceTo(t)``, the windows that acted just before ``t``, so an edge switches
+    as the step after it starts), world-fixed steps (state output ports) as the general path
+    (a ``half_sine`` contact of zero length elsewhere in time switches it on); each with its
+    force, torque, body and point. The truth outputs follow ``start <= t < end`` at any time."""
+    from pydrake.systems.analysis import Simulator
+
     from diagrams.systems.contact_forces import Contact, ContactForceSource
 
     builder = DiagramBuilder()
@@ -138,24 +143,35 @@ def test_switched_contact_forces_follow_their_windows():
                                   end=9.5, profile="half_sine")]
     fixed, reference = ContactForceSource(contacts), ContactForceSource(general)
     assert fixed._fixed and not reference._fixed
+
+    def applied(system, context):
+        return [(int(f.body_index), tuple(f.p_BoBq_B), tuple(f.F_Bq_W.get_coeffs()))
+                for f in system.spatial_forces_port.Eval(context)]
+
+    def expected(acting):
+        return [(int(c.body.index()), tuple(c.point), tuple(np.concatenate([c.torque, c.force])))
+                for c in contacts if acting(c)]
+
+    simulators = [Simulator(fixed), Simulator(reference)]
+    for simulator in simulators:
+        simulator.Initialize()
+    for t in (0.0, 1.0, 2.5 - 1e-9, 2.5, 2.5 + 1e-9, 2.7, 3.0, 3.2, 3.5, 3.5 + 1e-9, 3.9, 4.0, 4.0 + 1e-9, 5.0):
+        for system, simulator in zip((fixed, reference), simulators):
+            simulator.AdvanceTo(t)
+            assert applied(system, simulator.get_context()) == expected(lambda c: c.start < t <= c.end), (t, system)
+
     contexts = [fixed.CreateDefaultContext(), reference.CreateDefaultContext()]
     for t in (0.0, 2.5 - 1e-15, 2.5, 2.7, 3.0, 3.5 - 1e-15, 3.5, 3.9, 4.0, 5.0, 2.6, 3.2):
-        lists = []
-        for system, context in zip((fixed, reference), contexts):
-            context.SetTime(t)
-            lists.append([(int(f.body_index), tuple(f.p_BoBq_B), tuple(f.F_Bq_W.get_coeffs()))
-                          for f in system.spatial_forces_port.Eval(context)])
-        expected = [(int(c.body.index()), tuple(c.point), tuple(np.concatenate([c.torque, c.force])))
-                    for c in contacts if c.start <= t < c.end]
-        assert lists[0] == expected, t
-        assert lists[1] == expected, t
-        # The wrenches too: the cached arrays of the fixed path are the general path's numbers.
         true_wrench = sum((np.concatenate([c.force, c.torque]) for c in contacts if c.start <= t < c.end), np.zeros(6))
         each = np.concatenate([np.concatenate([c.force, c.torque]) * (c.start <= t < c.end) for c in contacts])
         for system, context in zip((fixed, reference), contexts):
+            context.SetTime(t)
             np.testing.assert_array_equal(system.true_wrench_port.Eval(context), true_wrench)
             np.testing.assert_array_equal(system.contact_wrenches_port.Eval(context)[:12], each)
         assert not reference.contact_wrenches_port.Eval(contexts[1])[12:].any()
+    # A fresh context starts with the windows of t = 0: a contact from the start acts at once.
+    from_start = ContactForceSource([dataclasses.replace(contacts[0], start=0.0)])
+    assert applied(from_start, from_start.CreateDefaultContext()) == expected(lambda c: c is contacts[0])
 
 
 def test_controller_laws_are_their_array_formulas_and_hold_on_bad_measurements():

@@ -251,13 +251,13 @@ def test_the_observers_dynamics_run_once_per_sample_not_per_integrator_stage(mon
     assert len(calls) <= 1.1 * len(s.observers) * samples, len(calls) / samples
 
 
-def test_between_samples_only_the_prescribed_contact_forces_call_our_python():
+def test_between_samples_none_of_our_blocks_but_the_observers_integrators_runs():
     """The integrator evaluates the plant 3-4 times per sample (RK3's stages and error
     control): what the plant reads then must be Drake's C++ (the base thrusters, the
-    multiplexers) or cached sampled signals. Counted per system instance and function, over
-    0.3 s of the comparison scenario: the sensors, filters, controllers and actuation run once
-    or twice per sample; only ``ContactForceSource``'s forces, which switch at their windows'
-    edges exactly as the integrator's stage times cross them, run at every stage."""
+    multiplexers, the contact forces' state output port) or cached sampled signals. Counted per
+    system instance and function, over 0.3 s of the comparison scenario: the sensors, filters,
+    controllers, actuation and contact forces run once or twice per sample, none at every stage
+    (the observers' derivatives, which must, are not counted: ``observers/momentum``)."""
     import collections
     import sys
 
@@ -289,7 +289,7 @@ def test_between_samples_only_the_prescribed_contact_forces_call_our_python():
     samples = 0.3 * s.sample_rate
     per_sample = {key: n / samples for key, n in counts.items()}
     per_stage = {key[:3]: rate for key, rate in per_sample.items() if rate > 2.5}
-    assert set(name for _, _, name in per_stage) == {"ContactForceSource"}, per_stage
+    assert not per_stage, per_stage
     assert len(per_sample) > 20  # the counter sees the sampled systems too
 
 

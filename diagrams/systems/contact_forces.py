@@ -43,15 +43,31 @@ class Contact:
 
     def scale(self, t: float) -> float:
         """The profile's factor at ``t`` (0 outside ``[start, end)``)."""
-        if not self.active(t):
-            return 0.0
+        return self.profile_factor(t) if self.active(t) else 0.0
+
+    def profile_factor(self, t: float) -> float:
+        """The profile's factor at ``t`` while the contact acts (``ContactForceSource`` keeps
+        which contacts act: at a stage that ends a window's last step, ``t`` is its end)."""
         if self.profile == "half_sine":
             return float(np.sin(np.pi * (t - self.start) / (self.end - self.start)))
         return 1.0
 
 
+# The period of an edge's event: longer than any run, so it fires once (at its offset, the edge);
+# were a run ever longer, a second firing would set the same windows again.
+_EDGE_EVENT_PERIOD = 1e9  # s
+
+
 class ContactForceSource(LeafSystem):
     """Switched contact wrenches, fed to the plant's applied spatial force port.
+
+    A contact acts on ``[start, end)``. The forces applied to the plant
+    switch by events, one at each window edge: the simulator ends a step
+    there, so no integrator step straddles a switch (a stage at an edge
+    would otherwise see the next window, and error control would shrink the
+    steps around it until that error is below its tolerance). Which
+    contacts the plant feels is state, set by those events and at
+    initialization from the time.
 
     Input port ``body_poses`` (the plant's ``get_body_poses_output_port()``),
     declared only when a contact is expressed in a body-fixed frame: it
@@ -59,11 +75,16 @@ class ContactForceSource(LeafSystem):
 
     Output ports:
 
-    - ``spatial_forces``: list of ``ExternallyAppliedSpatialForce`` (active
-      contacts only)
+    - ``spatial_forces``: list of ``ExternallyAppliedSpatialForce`` (the
+      contacts that act, as the plant sees them). For world-fixed steps
+      (the usual case) a state output port, read by Drake without calling
+      Python: no Python runs at the integrator's stages. A ``half_sine``
+      profile or a body-fixed contact is computed when read, from the
+      windows that act, the time and the body poses.
     - ``true_wrench`` (6): ``[f; m]`` in W, the sum over active contacts of
       each contact's force and torque (the wrench at the contact point when
-      one contact is active)
+      one contact is active), with ``active`` as ``Contact.active`` at the
+      time of the read (at an edge: the window that starts there)
     - ``contact_wrenches`` (6 per contact): each contact's ``[f; m]`` in W,
       ``m`` about its own point, zero while it is not active (for the true
       wrench about any other point: ``diagrams.views.analysis.true_wrench_about``)
@@ -74,35 +95,68 @@ class ContactForceSource(LeafSystem):
         self.set_name("contact_forces")
         self.contacts = list(contacts)
         self._row = {id(c): i for i, c in enumerate(self.contacts)}  # by identity: two contacts may be equal
-        # The forces switch with time (at every integrator stage: a stage at a window's start
-        # time already sees its force, which Drake's events cannot reproduce); none: no inputs.
-        tickets = {self.time_ticket()} if self.contacts else {self.nothing_ticket()}
+        self._windows = [(c.start, c.end) for c in self.contacts]
+        self._fixed = all(c.expressed_in is None and c.profile == "constant" for c in self.contacts)
+        self._fixed_values = {}  # active contacts -> (spatial forces list, true wrench, contact wrenches)
         self.body_poses_port = None
+        truth_tickets = {self.time_ticket()} if self.contacts else {self.nothing_ticket()}
         if any(c.expressed_in is not None for c in self.contacts):
             self.body_poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-            tickets.add(self.input_port_ticket(self.body_poses_port.get_index()))
-        # World-fixed steps: the outputs depend on which contacts are active only. They are
-        # built once per combination (the lists as Drake values, copied in C++ at every stage;
-        # the wrenches as arrays) by the general path, so they are its numbers.
-        self._fixed = all(c.expressed_in is None and c.profile == "constant" for c in self.contacts)
-        self._fixed_values = {}  # active mask -> (spatial forces value, true wrench, contact wrenches)
-        self._windows = [(c.start, c.end) for c in self.contacts]
-        self.spatial_forces_port = self.DeclareAbstractOutputPort(
-            "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc_forces, prerequisites_of_calc=tickets)
+            truth_tickets.add(self.input_port_ticket(self.body_poses_port.get_index()))
+        if self._fixed:
+            model = AbstractValue.Make([ExternallyAppliedSpatialForce()])  # the list's type, for no contact too
+            model.set_value(self._fixed_outputs(self._active(0.0))[0])
+            self._applied = self.DeclareAbstractState(model)
+            self.spatial_forces_port = self.DeclareStateOutputPort("spatial_forces", self._applied)
+        else:
+            self._applied = self.DeclareDiscreteState([float(a) for a in self._active(0.0)])  # 1 per contact acting
+            self.spatial_forces_port = self.DeclareAbstractOutputPort(
+                "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                lambda c, v: v.set_value(_applied_forces(self._world_wrenches(c, self._applied_mask(c)))),
+                prerequisites_of_calc=truth_tickets | {self.discrete_state_ticket(self._applied)})
         self.true_wrench_port = self.DeclareVectorOutputPort(
-            "true_wrench", 6, self._calc_true_wrench, prerequisites_of_calc=tickets)
+            "true_wrench", 6, self._calc_true_wrench, prerequisites_of_calc=truth_tickets)
         self.contact_wrenches_port = self.DeclareVectorOutputPort(
-            "contact_wrenches", 6 * len(self.contacts), self._calc_contact_wrenches, prerequisites_of_calc=tickets)
+            "contact_wrenches", 6 * len(self.contacts), self._calc_contact_wrenches, prerequisites_of_calc=truth_tickets)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._switch)
+        for edge in sorted({t for window in self._windows for t in window if t > 0.0}):
+            self.DeclarePeriodicUnrestrictedUpdateEvent(_EDGE_EVENT_PERIOD, edge, self._switch)
 
-    def _world_wrenches(self, context):
-        """``(contact, force_W, torque_W)`` of every active contact at this time."""
+    def _active(self, t: float) -> tuple:
+        """Which contacts act at ``t`` (``Contact.active``), one bool each."""
+        return tuple(start <= t < end for start, end in self._windows)
+
+    def _switch(self, context, state) -> None:
+        """At an edge (and at initialization): the windows that act from now on."""
+        active = self._active(context.get_time())
+        if self._fixed:
+            state.get_mutable_abstract_state(self._applied).set_value(self._fixed_outputs(active)[0])
+        else:
+            state.get_mutable_discrete_state(self._applied).SetFromVector([float(a) for a in active])
+
+    def _applied_mask(self, context) -> tuple:
+        return tuple(context.get_discrete_state(self._applied).get_value() != 0.0)
+
+    def _fixed_outputs(self, active: tuple):
+        """World-fixed steps: ``(spatial forces list, true wrench, contact wrenches)`` of the
+        contacts ``active``, made once per combination (read-only arrays, shared)."""
+        outputs = self._fixed_values.get(active)
+        if outputs is None:
+            wrenches = [(c, c.force, c.torque) for c, a in zip(self.contacts, active) if a]
+            outputs = self._fixed_values[active] = (_applied_forces(wrenches), _true_wrench(wrenches),
+                                                    self._contact_wrenches(wrenches))
+            for array in outputs[1:]:
+                array.setflags(write=False)
+        return outputs
+
+    def _world_wrenches(self, context, active: tuple):
+        """``(contact, force_W, torque_W)`` of the contacts ``active``, at this time and pose."""
         t = context.get_time()
         out = []
-        for contact in self.contacts:
-            if not contact.active(t):
+        for contact, acting in zip(self.contacts, active):
+            if not acting:
                 continue
-            k = contact.scale(t)
+            k = contact.profile_factor(t)
             f, m = k * contact.force, k * contact.torque
             if contact.expressed_in is not None:
                 frame = contact.expressed_in
@@ -112,31 +166,6 @@ class ContactForceSource(LeafSystem):
             out.append((contact, f, m))
         return out
 
-    def _fixed_outputs(self, context):
-        """World-fixed steps: ``(spatial forces value, true wrench, contact wrenches)`` of the
-        contacts active at this time, built at the first time that combination is active."""
-        t = context.get_time()
-        active = 0  # bit i: contact i is active (Contact.active); a loop, no generator to call
-        for i, (start, end) in enumerate(self._windows):
-            if start <= t < end:
-                active |= 1 << i
-        outputs = self._fixed_values.get(active)
-        if outputs is None:
-            wrenches = [(c, c.force, c.torque) for i, c in enumerate(self.contacts) if active >> i & 1]
-            forces = AbstractValue.Make([ExternallyAppliedSpatialForce()])
-            forces.set_value(_applied_forces(wrenches))
-            outputs = self._fixed_values[active] = (forces, _true_wrench(wrenches),
-                                                    self._contact_wrenches(wrenches))
-            for array in outputs[1:]:
-                array.setflags(write=False)  # shared by every later evaluation
-        return outputs
-
-    def _calc_forces(self, context, value) -> None:
-        if self._fixed:
-            value.SetFrom(self._fixed_outputs(context)[0])
-            return
-        value.set_value(_applied_forces(self._world_wrenches(context)))
-
     def _contact_wrenches(self, wrenches) -> np.ndarray:
         out = np.zeros((len(self.contacts), 6))
         for contact, f, m in wrenches:
@@ -144,12 +173,14 @@ class ContactForceSource(LeafSystem):
         return out.ravel()
 
     def _calc_contact_wrenches(self, context, output) -> None:
-        output.SetFromVector(self._fixed_outputs(context)[2] if self._fixed
-                             else self._contact_wrenches(self._world_wrenches(context)))
+        active = self._active(context.get_time())
+        output.SetFromVector(self._fixed_outputs(active)[2] if self._fixed
+                             else self._contact_wrenches(self._world_wrenches(context, active)))
 
     def _calc_true_wrench(self, context, output) -> None:
-        output.SetFromVector(self._fixed_outputs(context)[1] if self._fixed
-                             else _true_wrench(self._world_wrenches(context)))
+        active = self._active(context.get_time())
+        output.SetFromVector(self._fixed_outputs(active)[1] if self._fixed
+                             else _true_wrench(self._world_wrenches(context, active)))
 
 
 def _true_wrench(wrenches) -> np.ndarray:
