@@ -58,6 +58,11 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+try:  # the base of our blocks, so that the null blocks cost the framework what ours do
+    from observers.leaf_system import WitnessFreeLeafSystem as BlockBase
+except ImportError:  # a checkout before it (measured as "before"): its blocks were plain LeafSystems
+    BlockBase = LeafSystem
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -106,7 +111,7 @@ def real_time_factors(repeats: int) -> tuple[dict, float]:
     return out, block_us
 
 
-class NullBlock(LeafSystem):
+class NullBlock(BlockBase):
     """A block that computes nothing, with the event structure of one of ours.
 
     One input port per entry of ``input_sizes``; a periodic update copies

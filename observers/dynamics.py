@@ -55,9 +55,10 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Body, JacobianWrtVariable
-from pydrake.systems.framework import LeafSystem
+
 
 from models import RobotHandles, robot_handles
+from observers.leaf_system import WitnessFreeLeafSystem
 import observers.kernels as kernels
 from observers.scratch import declare_scratch
 
@@ -162,7 +163,7 @@ class WorkspaceAccess:
         return self._own.Eval(context)
 
 
-class DynamicsWorkspaceSource(LeafSystem):
+class DynamicsWorkspaceSource(WitnessFreeLeafSystem):
     """The ``DynamicsWorkspace`` that the blocks of one robot model share, one per Context.
 
     Output ``dynamics_workspace`` (abstract): scratch, not a signal. It depends

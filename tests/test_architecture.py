@@ -333,3 +333,71 @@ def test_the_estimate_port_carries_the_other_outputs_of_a_wrench_estimator(with_
     held = check()  # the wrenches held at the latched values, not valid, the map's condition still known
     assert held[12] == 0.0 and held[13] == fresh[13]
     np.testing.assert_array_equal(held[:12], fresh[:12])
+
+
+def test_no_block_of_ours_misses_an_attribute_drake_looks_for():
+    """Drake gathers the witness functions of every system after each unrestricted update (the
+    ``RandomSource``s make one every sample). pybind11 remembers a lookup for a Python override
+    only when it finds a C++ function, so a Python block without ``DoGetWitnessFunctions`` made
+    and cleared an ``AttributeError`` per sample (``WitnessFreeLeafSystem`` names the C++ one).
+    Counted over 0.2 s of the comparison scenario, on every block class of ours: no attribute
+    looked up and missing."""
+    import collections
+
+    from diagrams.build import build_diagram, make_simulator
+    from diagrams.config.loading import load_scenario
+
+    built = build_diagram(load_scenario(ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml"))
+    classes = {type(system) for system in built.diagram.GetSystems()
+               if type(system).__module__.split(".")[0] in ("diagrams", "observers")}
+    assert len(classes) > 10
+    missing = collections.Counter()
+
+    def recorder(cls):
+        def __getattr__(self, name):  # Python calls it only for an attribute not found
+            missing[(cls.__name__, name)] += 1
+            raise AttributeError(name)
+        return __getattr__
+
+    simulator = make_simulator(built)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.1)
+    for cls in classes:
+        cls.__getattr__ = recorder(cls)
+    try:
+        simulator.AdvanceTo(0.3)
+    finally:
+        for cls in classes:
+            del cls.__getattr__
+    assert not missing, missing
+
+
+def test_a_witness_free_block_may_still_declare_witness_functions():
+    """``WitnessFreeLeafSystem`` only answers pybind11 for blocks without witness functions: a
+    subclass that overrides ``DoGetWitnessFunctions`` in Python has its witness seen by the
+    simulator (the step ends at the crossing, t = 0.3 s, and its event runs there)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import PublishEvent, WitnessFunctionDirection
+
+    from observers.leaf_system import WitnessFreeLeafSystem
+
+    class Crossing(WitnessFreeLeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareContinuousState(1)
+            self.times = []
+            self.witness = self.MakeWitnessFunction(
+                "t_minus_0.3", WitnessFunctionDirection.kCrossesZero, lambda c: c.get_time() - 0.3,
+                PublishEvent(lambda c, e: self.times.append(c.get_time())))
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            derivatives.SetFromVector([1.0])
+
+        def DoGetWitnessFunctions(self, context):
+            return [self.witness]
+
+    block = Crossing()
+    simulator = Simulator(block)
+    simulator.get_mutable_context().SetAccuracy(1e-8)  # how finely the simulator isolates a crossing
+    simulator.AdvanceTo(1.0)
+    assert len(block.times) == 1 and abs(block.times[0] - 0.3) < 1e-6, block.times

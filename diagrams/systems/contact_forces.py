@@ -10,10 +10,11 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import Body, MultibodyForces
-from pydrake.systems.framework import LeafSystem
+
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.scratch import PlantScratch, declare_scratch
 
 
@@ -58,7 +59,7 @@ class Contact:
 _EDGE_EVENT_PERIOD = 1e9  # s
 
 
-class ContactForceSource(LeafSystem):
+class ContactForceSource(WitnessFreeLeafSystem):
     """Switched contact wrenches, fed to the plant's applied spatial force port.
 
     A contact acts on ``[start, end)``. The forces applied to the plant
@@ -203,7 +204,7 @@ def _applied_forces(wrenches) -> list:
     return forces
 
 
-class ExternalGeneralizedForce(LeafSystem):
+class ExternalGeneralizedForce(WitnessFreeLeafSystem):
     """Ground truth: the external generalized force in an observer's coordinates.
 
     Computed with Drake's ``CalcGeneralizedForces`` from the applied spatial
@@ -257,7 +258,7 @@ class ExternalGeneralizedForce(LeafSystem):
         output.SetFromVector(Q_paper)
 
 
-class JointTorqueError(LeafSystem):
+class JointTorqueError(WitnessFreeLeafSystem):
     """Unmodelled joint torques ``tau_err(q) = fraction * tau_g(q)`` (Sect. 7.1's facility).
 
     ``tau_g(q)`` is the joint part of the generalized gravity force of the

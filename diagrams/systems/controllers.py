@@ -39,6 +39,7 @@ from pydrake.systems.primitives import Multiplexer
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms, cross
 from observers.health import LastGoodValue, finite
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import attitude_error_components, rotation_matrix
 
 
@@ -72,7 +73,7 @@ def _declare_valid_output(system: LeafSystem, compute) -> None:
                                    prerequisites_of_calc={system.all_input_ports_ticket()})
 
 
-class JointPdController(LeafSystem):
+class JointPdController(WitnessFreeLeafSystem):
     """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)``.
 
     ``kp``, ``kd``: n x n gain matrices (or length-n diagonals). With
@@ -117,7 +118,7 @@ class JointPdController(LeafSystem):
         self._held.latch(context)
 
 
-class BaseAttitudeController(LeafSystem):
+class BaseAttitudeController(WitnessFreeLeafSystem):
     """PD on the base attitude: ``m_b = -kp * theta - kd * w_b``, ``f_b = 0``.
 
     ``theta`` is the rotation vector of ``R_target^T R_WB`` (expressed in B).
@@ -163,7 +164,7 @@ class BaseAttitudeController(LeafSystem):
         self._held.latch(context)
 
 
-class SystemCmController(LeafSystem):
+class SystemCmController(WitnessFreeLeafSystem):
     """Holds the system CM with the base force: ``f_b = R_WB^T (kp (r_c0 - r_c) - kd rdot_c)``.
 
     ``r_c = r_B + R_WB p_bc(q)`` is the system CM in W and
@@ -305,7 +306,7 @@ def cartesian_impedance_gains(dynamics: FreeFloatingDynamics, q0: np.ndarray, ee
     return w**2 * Lambda, 2 * damping_ratio * w * Lambda
 
 
-class CartesianImpedanceController(LeafSystem):
+class CartesianImpedanceController(WitnessFreeLeafSystem):
     """End-effector position impedance plus a joint PD (the arm of paper Sect. 7).
 
     ``tau = J^T (K (x_d - x) - D J qdot) + Kp (q_0 - q) - Kd qdot``

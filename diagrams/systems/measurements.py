@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import LeafSystem
+
 
 from models import RobotHandles
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import normalized, rotation_matrix
 
 
-class FreeFloatingStateSensor(LeafSystem):
+class FreeFloatingStateSensor(WitnessFreeLeafSystem):
     """Splits a robot's plant state into the signals the observers read.
 
     Input port ``robot_state``: ``plant.get_state_output_port(robot.instance)``

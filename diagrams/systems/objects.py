@@ -36,7 +36,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import ContactModel, ContactResults, CoulombFriction
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.tree import CalcSpatialInertia, RotationalInertia, SpatialInertia
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import ValueProducer
+
+from observers.leaf_system import WitnessFreeLeafSystem
 
 OBJECT_SHAPES = ("box", "sphere", "cylinder", "capsule")
 SHAPE_SIZES = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # box edges; radius; radius and length
@@ -117,7 +119,7 @@ def set_object_states(plant, plant_context, objects) -> None:
         plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity(w, v))
 
 
-class SolverContactTruth(LeafSystem):
+class SolverContactTruth(WitnessFreeLeafSystem):
     """The contact solver's forces on the robot, from the plant's ``ContactResults``.
 
     Input port ``contact_results`` (abstract ``ContactResults``).

@@ -44,9 +44,10 @@ import typing
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.systems.framework import LeafSystem
+
 from pydrake.systems.primitives import RandomSource
 
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
 # -- parameters --------------------------------------------------------------------
@@ -191,7 +192,7 @@ def add_random_source(builder, size: int, period: float, distribution=RandomDist
     return builder.AddSystem(RandomSource(distribution, size, period))
 
 
-class ImuNoise(LeafSystem):
+class ImuNoise(WitnessFreeLeafSystem):
     """Gyro or accelerometer noise of eq. 36, sampled every ``period``.
 
     Input ports: ``ideal`` (3, the ideal sensor output), ``random`` (6,
@@ -243,7 +244,7 @@ class ImuNoise(LeafSystem):
         self._first_sample(context, context.get_mutable_discrete_state())
 
 
-class WhiteNoiseSampler(LeafSystem):
+class WhiteNoiseSampler(WitnessFreeLeafSystem):
     """Samples a vector every ``period`` and adds white Gaussian noise ``sigma``.
 
     Input ports: ``ideal`` (size), ``random`` (size, standard normal).
@@ -273,7 +274,7 @@ class WhiteNoiseSampler(LeafSystem):
         context.SetDiscreteState(self._state, self.ideal_port.Eval(context))
 
 
-class UniformNoiseAdder(LeafSystem):
+class UniformNoiseAdder(WitnessFreeLeafSystem):
     """``signal + uniform noise`` of standard deviation ``sigma``.
 
     For a signal that is already sampled (the commanded joint torques), fed
@@ -327,7 +328,7 @@ class UniformNoiseAdder(LeafSystem):
         output.SetFromVector(y)
 
 
-class _CorrelatedSampler(LeafSystem):
+class _CorrelatedSampler(WitnessFreeLeafSystem):
     """Common part of the camera and the star tracker: eq. 39 error state,
     a measurement, and the time it was taken.
 
@@ -424,7 +425,7 @@ class StarTracker(_CorrelatedSampler):
         return measured / np.linalg.norm(measured)
 
 
-class FrozenSensorMonitor(LeafSystem):
+class FrozenSensorMonitor(WitnessFreeLeafSystem):
     """Flags sensors whose samples repeat exactly: a noisy sensor never does.
 
     Every ``period`` it compares each sensor's sample with the previous one,

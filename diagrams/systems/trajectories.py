@@ -6,7 +6,8 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+
+from observers.leaf_system import WitnessFreeLeafSystem
 
 
 @dataclasses.dataclass
@@ -86,7 +87,7 @@ def joint_reference(q0: np.ndarray, moves, t: float, rest: np.ndarray | None = N
     return ref
 
 
-class SampledJointReference(LeafSystem):
+class SampledJointReference(WitnessFreeLeafSystem):
     """The joint reference, sampled every ``period`` (the controller's rate).
 
     Output port: ``joint_reference`` (2n: ``[q_ref; qdot_ref]``, rad, rad/s).

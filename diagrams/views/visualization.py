@@ -27,10 +27,11 @@ import re
 import numpy as np
 from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import LeafSystem
+
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.views.plots import estimate_color
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.scratch import PlantScratch, declare_scratch
 
 FRAMES_PER_SECOND = 30.0
@@ -65,7 +66,7 @@ def _arrow_pose(point: np.ndarray, force: np.ndarray, length: float) -> RigidTra
     return RigidTransform(R, point - 0.5 * length * direction)
 
 
-class ForceArrows(LeafSystem):
+class ForceArrows(WitnessFreeLeafSystem):
     """Draws force arrows (and an isolated point) in Meshcat every frame.
 
     ``arrows``: list of ``(name, rgb)``; each gets input ports
@@ -129,7 +130,7 @@ class ForceArrows(LeafSystem):
                     self._meshcat.SetTransform(path, RigidTransform(point), t)
 
 
-class PointsInWorld(LeafSystem):
+class PointsInWorld(WitnessFreeLeafSystem):
     """World positions of fixed points on bodies, from the plant's true state.
 
     Input port ``plant_state``; one output port per point, named as given.
@@ -199,7 +200,7 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
     return drawer
 
 
-class ActiveContactPoint(LeafSystem):
+class ActiveContactPoint(WitnessFreeLeafSystem):
     """World point of the contact active now (the first one if none is).
 
     Input ports ``contact<i>`` (3, m); output port ``point`` (3, m).

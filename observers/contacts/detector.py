@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+
+from observers.leaf_system import WitnessFreeLeafSystem
+
 
 DEFAULT_THRESHOLD_MULTIPLE = 10.0
 
@@ -18,7 +20,7 @@ def residual_channels(n: int, channels: str = "decoupled") -> np.ndarray:
     raise ValueError(f"channels must be 'decoupled' or 'all', got {channels!r}")
 
 
-class ContactDetector(LeafSystem):
+class ContactDetector(WitnessFreeLeafSystem):
     """Raises a contact flag when monitored residuals exceed their thresholds.
 
     Thresholds per channel, either given (``thresholds``, units of the

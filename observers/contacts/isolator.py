@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+
 
 from observers.contacts.isolation import METHODS, STATUS, ContactLocator
 from observers.quaternions import rotation_matrix
 from observers.contacts.residual_noise import long_run_covariance
+from observers.leaf_system import WitnessFreeLeafSystem
 
 KEEP_FRACTION = 0.75  # of the running mean, below which a sample is past the contact's plateau
 # The answer's output ports and their slices of the answer state.
@@ -20,7 +21,7 @@ WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured ove
 IMPULSE_SPAN = 3.0  # settling times: a flag that falls sooner marks an impact (isolated on its integral)
 
 
-class ContactIsolator(LeafSystem):
+class ContactIsolator(WitnessFreeLeafSystem):
     """Isolates a detected contact from all of its settled data (paper Sect. 5).
 
     One residual sample is too noisy to tell neighbouring links apart (on

@@ -7,7 +7,7 @@ import functools
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+
 
 from observers.dynamics import skew
 from observers.filters.kalman import (
@@ -19,6 +19,7 @@ from observers.filters.kalman import (
     steady_state_covariance,
 )
 from observers.health import finite
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import (
     attitude_error,
     normalized,
@@ -131,7 +132,7 @@ def converged_covariance(params: AttitudeFilterParameters, period: float, star_t
     return np.array(_steady_state(dataclasses.astuple(params), period, star_tracker_period))
 
 
-class AttitudeMEKF(LeafSystem):
+class AttitudeMEKF(WitnessFreeLeafSystem):
     """Multiplicative EKF on the base attitude quaternion with gyro-bias states.
 
     Error state ``[delta_theta (body frame); delta_b]`` (6). Propagation every

@@ -7,7 +7,7 @@ import functools
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+
 
 from observers.dynamics import skew
 from observers.filters.kalman import (
@@ -21,6 +21,7 @@ from observers.filters.kalman import (
     steady_state_covariance,
 )
 from observers.health import finite
+from observers.leaf_system import WitnessFreeLeafSystem
 
 KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
 _VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
@@ -149,7 +150,7 @@ def converged_covariance(params: KalmanFilterParameters, period: float, camera_p
     return np.array(_steady_state(dataclasses.astuple(params), period, camera_period))
 
 
-class BaseVelocityKalmanFilter(LeafSystem):
+class BaseVelocityKalmanFilter(WitnessFreeLeafSystem):
     """Kalman filter for the target position ``p_bt`` and base velocity ``v_b``.
 
     Kinematics of eq. 37 in the rotating base frame B:

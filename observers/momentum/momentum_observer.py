@@ -37,12 +37,13 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import ValueProducer
 from pydrake.common.value import AbstractValue
 
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
 from observers.health import finite
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.sampling import LatchCheck, LatchedInput
 
 
@@ -65,7 +66,7 @@ class ObserverGains:
                                np.full(n, float(self.joints))])
 
 
-class MomentumObserver(LeafSystem):
+class MomentumObserver(WitnessFreeLeafSystem):
     """Base class: ports, state and residual of a momentum observer.
 
     Input ports (all vectors, paper conventions):

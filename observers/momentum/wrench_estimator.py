@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.multibody.tree import Body
-from pydrake.systems.framework import LeafSystem
+
 
 import observers.kernels as kernels
 from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map, contact_map_key, kept_contact_map
 from observers.health import LastGoodValue, finite
+from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import rotation_matrix
 from observers.sampling import LatchedInput
 
@@ -70,7 +71,7 @@ def pseudo_inverse_numpy(A: np.ndarray, rcond: float) -> tuple[np.ndarray, float
     return (Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf
 
 
-class WrenchEstimator(LeafSystem):
+class WrenchEstimator(WitnessFreeLeafSystem):
     """Estimate of the contact wrench at a known point from observer residuals.
 
     Input ports:
