@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -120,7 +121,7 @@ class ContactForceSource(WitnessFreeLeafSystem):
         self.contact_wrenches_port = self.DeclareVectorOutputPort(
             "contact_wrenches", 6 * len(self.contacts), self._calc_contact_wrenches, prerequisites_of_calc=truth_tickets)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._switch)
-        for edge in sorted({t for window in self._windows for t in window if t > 0.0}):
+        for edge in sorted({t for window in self._windows for t in window if 0.0 < t < math.inf}):
             self.DeclarePeriodicUnrestrictedUpdateEvent(_EDGE_EVENT_PERIOD, edge, self._switch)
 
     def _active(self, t: float) -> tuple:
