@@ -43,10 +43,6 @@ class Contact:
     def active(self, t: float) -> bool:
         return self.start <= t < self.end
 
-    def scale(self, t: float) -> float:
-        """The profile's factor at ``t`` (0 outside ``[start, end)``)."""
-        return self.profile_factor(t) if self.active(t) else 0.0
-
     def profile_factor(self, t: float) -> float:
         """The profile's factor at ``t`` while the contact acts (``ContactForceSource`` keeps
         which contacts act: at a stage that ends a window's last step, ``t`` is its end)."""
@@ -97,7 +93,6 @@ class ContactForceSource(WitnessFreeLeafSystem):
         self.set_name("contact_forces")
         self.contacts = list(contacts)
         self._row = {id(c): i for i, c in enumerate(self.contacts)}  # by identity: two contacts may be equal
-        self._windows = [(c.start, c.end) for c in self.contacts]
         self._fixed = all(c.expressed_in is None and c.profile == "constant" for c in self.contacts)
         self._fixed_values = {}  # active contacts -> (spatial forces list, true wrench, contact wrenches)
         self.body_poses_port = None
@@ -121,12 +116,12 @@ class ContactForceSource(WitnessFreeLeafSystem):
         self.contact_wrenches_port = self.DeclareVectorOutputPort(
             "contact_wrenches", 6 * len(self.contacts), self._calc_contact_wrenches, prerequisites_of_calc=truth_tickets)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._switch)
-        for edge in sorted({t for window in self._windows for t in window if 0.0 < t < math.inf}):
+        for edge in sorted({t for c in self.contacts for t in (c.start, c.end) if 0.0 < t < math.inf}):
             self.DeclarePeriodicUnrestrictedUpdateEvent(_EDGE_EVENT_PERIOD, edge, self._switch)
 
     def _active(self, t: float) -> tuple:
         """Which contacts act at ``t`` (``Contact.active``), one bool each."""
-        return tuple(start <= t < end for start, end in self._windows)
+        return tuple(c.active(t) for c in self.contacts)
 
     def _switch(self, context, state) -> None:
         """At an edge (and at initialization): the windows that act from now on."""
