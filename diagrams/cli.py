@@ -307,18 +307,22 @@ def kernel_warm_up_scenario():
     """A 50 ms run through every compiled kernel (``observers.kernels``) with the argument types of a real run.
 
     Both observers and estimates from all and decoupled residuals in both
-    coordinates and a force-only one: what a first run of the shipped
-    scenarios compiles (``tests/test_kernels.py`` checks it on the comparison).
+    coordinates and a force-only one, with the paper's sensors and both
+    filters: what a first run of the shipped scenarios compiles
+    (``tests/test_kernels.py`` checks it on the comparison).
     """
     import dataclasses
 
     from diagrams.config.scenario import EstimateConfig
+    from diagrams.systems.sensors import SENSOR_PRESETS
 
     smoke = load_scenario(Path(__file__).resolve().parent / "scenarios" / "smoke.yaml")
     estimates = [EstimateConfig(name=f"{observer[0]}j_{residuals}", observer=observer, residuals=residuals)
                  for observer in ("base_joints", "centroid_joints") for residuals in ("all", "decoupled")]
     estimates.append(EstimateConfig(name="cj_force", observer="centroid_joints", force_only=True))
-    return dataclasses.replace(smoke, duration=0.05, contacts=[], estimates=estimates)
+    return dataclasses.replace(smoke, duration=0.05, contacts=[], estimates=estimates, sensors="paper",
+                               sensor_parameters=SENSOR_PRESETS["paper"](), base_velocity="kalman",
+                               attitude="mekf")
 
 
 def _compile_kernels(args) -> int:

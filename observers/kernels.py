@@ -720,3 +720,158 @@ def wrench_estimate(solver, r, row0, quat, out):
         out[7 + o] = R10 * a + R11 * b + R12 * c
         out[8 + o] = R20 * a + R21 * b + R22 * c
     return True
+
+
+@jit
+def mekf_propagate(q, b, P, gyro, w_measured, dt, white_variance, walk_variance, finish, attitude_covariance):
+    """The attitude MEKF's prediction over one step, in place; True if ``w_measured`` is finite.
+
+    ``gyro`` (3) becomes ``w_measured`` when that is finite (else it is the
+    last finite sample, which stands in); with ``w = gyro - b``, ``q`` (4)
+    becomes ``q (x) exp(w dt / 2)`` and ``P`` (36, row-major 6 x 6)
+    ``Phi P Phi^T + Q`` of ``attitude_mekf._prediction`` (the closed form,
+    written out again here). With ``finish`` (no star-tracker update follows)
+    ``q`` is normalized, ``P`` symmetrized and ``attitude_covariance`` (9) set
+    to its 3 x 3 block. Twin of ``attitude_mekf.mekf_propagate_numpy``.
+    """
+    ok = True
+    for i in range(3):
+        if not math.isfinite(w_measured[i]):
+            ok = False
+    if ok:
+        for i in range(3):
+            gyro[i] = w_measured[i]
+    x, y, z = gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2]
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    s = xx + yy + zz
+    h2, h3, t3 = dt * dt / 2, dt**3 / 6, dt**3 / 3
+    a, c, d = 1.0 - s * h2, dt - s * h3, s * h3 - dt
+    k, e = white_variance * t3, white_variance * dt + (white_variance * s + walk_variance) * t3
+    g, u = -walk_variance * h2, walk_variance * dt
+    Phi = np.zeros((6, 6))
+    Phi[0, 0], Phi[0, 1], Phi[0, 2] = a + h2 * xx, h2 * xy + c * z, h2 * xz - c * y
+    Phi[0, 3], Phi[0, 4], Phi[0, 5] = d - h3 * xx, -h2 * z - h3 * xy, h2 * y - h3 * xz
+    Phi[1, 0], Phi[1, 1], Phi[1, 2] = h2 * xy - c * z, a + h2 * yy, h2 * yz + c * x
+    Phi[1, 3], Phi[1, 4], Phi[1, 5] = h2 * z - h3 * xy, d - h3 * yy, -h2 * x - h3 * yz
+    Phi[2, 0], Phi[2, 1], Phi[2, 2] = h2 * xz + c * y, h2 * yz - c * x, a + h2 * zz
+    Phi[2, 3], Phi[2, 4], Phi[2, 5] = -h2 * y - h3 * xz, h2 * x - h3 * yz, d - h3 * zz
+    Phi[3, 3], Phi[4, 4], Phi[5, 5] = 1.0, 1.0, 1.0
+    Q = np.zeros((6, 6))
+    Q[0, 0], Q[0, 1], Q[0, 2] = e - k * xx, -k * xy, -k * xz
+    Q[1, 0], Q[1, 1], Q[1, 2] = -k * xy, e - k * yy, -k * yz
+    Q[2, 0], Q[2, 1], Q[2, 2] = -k * xz, -k * yz, e - k * zz
+    for i in range(3):
+        Q[i, 3 + i] = g
+        Q[3 + i, i] = g
+        Q[3 + i, 3 + i] = u
+    # q (x) exp(theta / 2), theta = w dt (quaternions._rotation_quaternion and _multiply)
+    tx, ty, tz = x * dt, y * dt, z * dt
+    angle = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if angle < 1e-12:
+        w2, x2, y2, z2 = 1.0, 0.5 * tx, 0.5 * ty, 0.5 * tz
+        n2 = math.sqrt(w2 * w2 + x2 * x2 + y2 * y2 + z2 * z2)
+        w2, x2, y2, z2 = w2 / n2, x2 / n2, y2 / n2, z2 / n2
+    else:
+        sh = math.sin(angle / 2)
+        w2, x2, y2, z2 = math.cos(angle / 2), sh * tx / angle, sh * ty / angle, sh * tz / angle
+    w1, x1, y1, z1 = q[0], q[1], q[2], q[3]
+    qw = w1 * w2 - (x1 * x2 + y1 * y2 + z1 * z2)
+    qx = w1 * x2 + w2 * x1 + (y1 * z2 - z1 * y2)
+    qy = w1 * y2 + w2 * y1 + (z1 * x2 - x1 * z2)
+    qz = w1 * z2 + w2 * z1 + (x1 * y2 - y1 * x2)
+    if finish:
+        norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if norm == 0.0:
+            qw = qx = qy = qz = math.nan
+        else:
+            qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
+    q[0], q[1], q[2], q[3] = qw, qx, qy, qz
+    # P <- Phi P Phi^T + Q
+    T = np.empty((6, 6))
+    for i in range(6):
+        for j in range(6):
+            acc = 0.0
+            for l in range(6):
+                acc += Phi[i, l] * P[6 * l + j]
+            T[i, j] = acc
+    R = np.empty((6, 6))
+    for i in range(6):
+        for j in range(6):
+            acc = 0.0
+            for l in range(6):
+                acc += T[i, l] * Phi[j, l]
+            R[i, j] = acc + Q[i, j]
+    for i in range(6):
+        for j in range(6):
+            P[6 * i + j] = 0.5 * (R[i, j] + R[j, i]) if finish else R[i, j]
+    if finish:
+        for i in range(3):
+            for j in range(3):
+                attitude_covariance[3 * i + j] = P[6 * i + j]
+    return ok
+
+
+@jit
+def kalman_propagate(x, P, imu, imu_measured, table, finish, velocity, velocity_covariance):
+    """The base-velocity filter's prediction over one step, in place; True if ``imu_measured`` is finite.
+
+    ``imu`` (6: gyro, accelerometer) becomes ``imu_measured`` when that is
+    finite (else it is the last finite sample, which stands in); then with
+    ``w, a = imu[:3], imu[3:]`` and ``(Phi, Q, G)`` the 20 rate monomials of
+    ``w`` times ``table`` (``kalman.RateDiscretization``), ``x`` (n) becomes
+    ``Phi x + G a`` and ``P`` (n n, row-major) ``Phi P Phi^T + Q``. With
+    ``finish`` (no camera update follows) ``P`` is symmetrized, ``velocity``
+    (3) set to ``x[3:6]`` and ``velocity_covariance`` (9) to ``P``'s 3 x 3
+    block there. Twin of ``base_velocity_kalman.kalman_propagate_numpy``.
+    """
+    ok = True
+    for i in range(6):
+        if not math.isfinite(imu_measured[i]):
+            ok = False
+    if ok:
+        for i in range(6):
+            imu[i] = imu_measured[i]
+    n = x.shape[0]
+    nn = n * n
+    m = (table.shape[1] - 2 * nn) // n
+    wx, wy, wz = imu[0], imu[1], imu[2]
+    xx, xy, xz, yy, yz, zz = wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz
+    monomials = np.array([1.0, wx, wy, wz, xx, xy, xz, yy, yz, zz, xx * wx, xx * wy, xx * wz, xy * wy,
+                          xy * wz, xz * wz, yy * wy, yy * wz, yz * wz, zz * wz])
+    coefficients = np.zeros(table.shape[1])
+    for r in range(20):
+        mr = monomials[r]
+        for col in range(table.shape[1]):
+            coefficients[col] += mr * table[r, col]
+    x_next = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for l in range(n):
+            acc += coefficients[n * i + l] * x[l]
+        for l in range(m):
+            acc += coefficients[2 * nn + m * i + l] * imu[3 + l]
+        x_next[i] = acc
+    T = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for l in range(n):
+                acc += coefficients[n * i + l] * P[n * l + j]
+            T[i, j] = acc
+    R = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for l in range(n):
+                acc += T[i, l] * coefficients[n * j + l]
+            R[i, j] = acc + coefficients[nn + n * i + j]
+    for i in range(n):
+        x[i] = x_next[i]
+        for j in range(n):
+            P[n * i + j] = 0.5 * (R[i, j] + R[j, i]) if finish else R[i, j]
+    if finish:
+        for i in range(3):
+            velocity[i] = x[3 + i]
+            for j in range(3):
+                velocity_covariance[3 * i + j] = P[n * (3 + i) + 3 + j]
+    return ok

@@ -174,6 +174,51 @@ def test_wrench_estimate_matches_its_numpy_twin(residuals, force_only, rng):
         assert not estimator._wrenches_numpy(solver, rng.normal(size=13), quat)[1]
 
 
+@pytest.mark.parametrize("finish", [True, False])
+def test_filter_predictions_match_their_numpy_twins(finish, rng):
+    """The MEKF's and the velocity filter's per-sample prediction (in place on their state) against
+    their numpy twins, from random states and covariances, with a good and a non-finite IMU sample."""
+    from observers.filters.attitude_mekf import mekf_propagate_numpy
+    from observers.filters.base_velocity_kalman import (KalmanFilterParameters, _model, _rate_generators,
+                                                        kalman_propagate_numpy)
+    from observers.filters.kalman import RateDiscretization
+
+    dt = 0.005
+    for model in ("paper", "bias_estimating"):
+        params = KalmanFilterParameters(camera_sigma=0.01, accelerometer_white_noise=1e-4,
+                                        accelerometer_bias_random_walk=6e-5, model=model)
+        n = params.size
+        F, Qc, B = _model(params, 1 / 3)
+        table = RateDiscretization(F, _rate_generators(n), Qc, dt, B).table
+        for bad in (False, True):
+            L = rng.normal(size=(n, n))
+            state = [rng.normal(size=n), (L @ L.T).ravel(), rng.normal(size=6)]
+            measured = rng.normal(0, 0.3, 6)
+            if bad:
+                measured[4] = np.nan
+            outputs = [np.full(3, 7.0), np.full(9, 7.0)]
+            copies = [[a.copy() for a in state + outputs] for _ in range(2)]
+            oks = [f(*c[:3], measured, table, finish, *c[3:])
+                   for f, c in zip((kernels.kalman_propagate, kalman_propagate_numpy), copies)]
+            assert oks[0] == oks[1] == (not bad)
+            for a, b in zip(*copies):
+                close(a, b)
+            if not finish:
+                assert (copies[0][3] == 7.0).all() and (copies[0][4] == 7.0).all()
+    for bad in (False, True):
+        L = rng.normal(0, 1e-3, size=(6, 6))
+        q = rng.normal(size=4)
+        state = [q / np.linalg.norm(q), rng.normal(0, 1e-4, 3), (L @ L.T).ravel(), rng.normal(0, 0.02, 3)]
+        measured = np.array([np.inf, 0.0, 0.0]) if bad else rng.normal(0, 0.05, 3)
+        copies = [[a.copy() for a in state + [np.full(9, 7.0)]] for _ in range(2)]
+        oks = [f(*c[:4], measured, dt, 1e-12, 1e-19, finish, c[4])
+               for f, c in zip((kernels.mekf_propagate, mekf_propagate_numpy), copies)]
+        assert oks[0] == oks[1] == (not bad)
+        for a, b in zip(*copies):
+            close(a, b)
+        assert np.isclose(np.linalg.norm(copies[0][0]), 1.0, rtol=0, atol=1e-15 if finish else 1e-6)
+
+
 def test_the_warm_up_compiles_what_a_run_uses():
     """``orbital-contact compile-kernels`` (run by make) leaves nothing for a run to compile.
 

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 
+import observers.kernels as kernels
 from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
@@ -101,8 +102,25 @@ def _prediction(w, dt: float, white_variance: float, walk_variance: float) -> tu
     return Phi, Q
 
 
+def mekf_propagate_numpy(q, b, P, gyro, w_measured, dt: float, white_variance: float, walk_variance: float,
+                         finish: bool, attitude_covariance) -> bool:
+    """``kernels.mekf_propagate`` in numpy (its reference): the MEKF's prediction over one step,
+    in place on ``q`` (4), ``P`` (36), ``gyro`` (3) and, with ``finish``, ``attitude_covariance`` (9)."""
+    ok = finite(w_measured)
+    if ok:
+        gyro[:] = w_measured
+    w = gyro - b
+    Phi, Q = _prediction(w, dt, white_variance, walk_variance)
+    q[:] = rotate_by_increment(q, w * dt, normalize=finish)
+    P6 = Phi @ P.reshape(6, 6) @ Phi.T + Q
+    if finish:
+        P6 = 0.5 * (P6 + P6.T)
+        attitude_covariance[:] = _attitude_block(P6)
+    P[:] = P6.ravel()
+    return ok
+
+
 H_STAR_TRACKER = np.hstack([np.eye(3), np.zeros((3, 3))])
-_VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
 
 
 def _attitude_block(P: np.ndarray) -> np.ndarray:
@@ -219,6 +237,7 @@ class AttitudeMEKF(WitnessFreeLeafSystem):
         self._Qc = _process_noise(params)
         self._white_variance, self._walk_variance = params.gyro_white_noise**2, params.gyro_bias_random_walk**2
         self._R = params.star_tracker_sigma**2 * np.eye(3)
+        self._propagate = kernels.mekf_propagate if kernels.compiled() else mekf_propagate_numpy
 
     def _groups(self, q, b, P, t, w):
         return ((self._q, q), (self._b, b), (self._P, P.ravel()), (self._tracker_time, [t]), (self._gyro, w),
@@ -250,47 +269,47 @@ class AttitudeMEKF(WitnessFreeLeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         # Once per sample, where every pydrake call and numpy temporary (about 1 us each) costs
-        # more than the arithmetic: each group is read once (the last finite gyro sample only
-        # when it is needed), the quaternion is turned and normalized in one call, and only the
-        # groups that change are written (discrete_state holds the current state on entry).
-        xd = context.get_discrete_state()
-        t_last = xd.get_value(self._tracker_time)[0]
+        # more than the arithmetic: the groups are read and written in place (discrete_state
+        # holds the current state on entry), and the prediction is one call
+        # (kernels.mekf_propagate, or its numpy twin).
+        group = discrete_state.get_mutable_value
+        q, b, P, gyro = group(self._q), group(self._b), group(self._P), group(self._gyro)
+        attitude_covariance = group(self._attitude_covariance)
+        t_last = discrete_state.get_value(self._tracker_time)[0]
         started = t_last > -math.inf
-        if started:
-            q, b, P, last_gyro = xd.get_value(self._q), xd.get_value(self._b), xd.get_value(self._P).reshape(6, 6), None
-        else:
-            q, b, P, t_last, last_gyro = self._cold_start(context)
-        w_measured = self.gyro_port.Eval(context)
-        ok = finite(w_measured)
-        if not ok:  # the last finite sample stands in
-            w_measured = last_gyro if last_gyro is not None else xd.get_value(self._gyro)
-        w = w_measured - b
-        dt = self.period
-        Phi, Q = _prediction(w, dt, self._white_variance, self._walk_variance)
+        if not started:
+            q[:], b[:], P_cold, t_last, gyro[:] = self._cold_start(context)
+            P[:] = P_cold.ravel()
         t_meas = self.star_tracker_sample_time_port.Eval(context)[0]
         new_sample = t_meas > t_last
-        # Normalized at once unless a star-tracker update follows (it uses the propagated q as is).
-        q = rotate_by_increment(q, w * dt, normalize=not new_sample)
-        P = Phi @ P @ Phi.T + Q
+        # Normalized and symmetrized at once unless a star-tracker update follows (it uses the
+        # propagated q and P as they are).
+        ok = self._propagate(q, b, P, gyro, self.gyro_port.Eval(context), self.period, self._white_variance,
+                             self._walk_variance, not new_sample, attitude_covariance)
         if new_sample:
-            measured = self.star_tracker_attitude_port.Eval(context)
-            if finite(measured):  # a non-finite sample is skipped
-                # The attitude the filter predicts for the sample's time.
-                q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
-                residual = attitude_error(q_meas_time, measured)
-                dx, P = joseph_update(np.zeros(6), P, residual, H_STAR_TRACKER, self._R)
-                q = rotate_by_increment(q, dx[:3], normalize=True)
-                b = b + dx[3:]
-            else:
-                ok = False
-                q = normalized(q)
-            t_last = t_meas
-        P = 0.5 * (P + P.T)
-        discrete_state.set_value(self._q, q)
-        discrete_state.set_value(self._P, P.ravel())
-        discrete_state.set_value(self._attitude_covariance, _attitude_block(P))
-        discrete_state.set_value(self._gyro, w_measured)
-        discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
-        if new_sample or not started:  # a star-tracker sample used (or the cold start): the time and the bias
-            discrete_state.set_value(self._tracker_time, [t_last])
-            discrete_state.set_value(self._b, b)
+            ok = self._star_tracker_update(context, t_meas, q, b, P, gyro, attitude_covariance) and ok
+        if new_sample or not started:  # a star-tracker sample used (or the cold start): its time
+            discrete_state.set_value(self._tracker_time, [t_meas if new_sample else t_last])
+        group(self._valid)[0] = 1.0 if ok else 0.0
+
+    def _star_tracker_update(self, context, t_meas, q, b, P, gyro, attitude_covariance) -> bool:
+        """The update with a new star-tracker sample (taken at ``t_meas``), in place on the
+        propagated ``q``, ``b``, ``P``; then ``q`` normalized, ``P`` symmetrized. False if the
+        sample is not finite (it is skipped)."""
+        measured = self.star_tracker_attitude_port.Eval(context)
+        P6 = P.reshape(6, 6)
+        ok = finite(measured)
+        if ok:
+            # The attitude the filter predicts for the sample's time.
+            w = gyro - b
+            q_meas_time = quaternion_multiply(q, rotation_quaternion(-w * (context.get_time() - t_meas)))
+            residual = attitude_error(q_meas_time, measured)
+            dx, P6 = joseph_update(np.zeros(6), P6, residual, H_STAR_TRACKER, self._R)
+            q[:] = rotate_by_increment(q, dx[:3], normalize=True)
+            b += dx[3:]
+        else:
+            q[:] = normalized(q)
+        P6 = 0.5 * (P6 + P6.T)
+        P[:] = P6.ravel()
+        attitude_covariance[:] = _attitude_block(P6)
+        return ok

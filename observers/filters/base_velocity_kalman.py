@@ -9,10 +9,12 @@ import math
 import numpy as np
 
 
+import observers.kernels as kernels
 from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
     RateDiscretization,
+    rate_monomials,
     covariance_factor,
     declare_group_output,
     discretize,
@@ -24,7 +26,6 @@ from observers.health import finite
 from observers.leaf_system import WitnessFreeLeafSystem
 
 KALMAN_FILTER_MODELS = ("paper", "bias_estimating")
-_VALID, _INVALID = np.ones(1), np.zeros(1)  # the values of the valid state group
 
 
 @dataclasses.dataclass
@@ -150,6 +151,25 @@ def converged_covariance(params: KalmanFilterParameters, period: float, camera_p
     return np.array(_steady_state(dataclasses.astuple(params), period, camera_period))
 
 
+def kalman_propagate_numpy(x, P, imu, imu_measured, table, finish: bool, velocity, velocity_covariance) -> bool:
+    """``kernels.kalman_propagate`` in numpy (its reference): the filter's prediction over one step,
+    in place on ``x`` (n), ``P`` (n n), ``imu`` (6) and, with ``finish``, ``velocity`` (3) and
+    ``velocity_covariance`` (9); ``table`` is ``RateDiscretization.table``."""
+    ok = finite(imu_measured)
+    if ok:
+        imu[:] = imu_measured
+    n = len(x)
+    Phi, Q, G = RateDiscretization.split(np.array(rate_monomials(*imu[:3].tolist())) @ table, n)
+    x[:] = Phi @ x + G @ imu[3:]
+    Pn = Phi @ P.reshape(n, n) @ Phi.T + Q
+    if finish:
+        Pn = 0.5 * (Pn + Pn.T)
+        velocity[:] = x[3:6]
+        velocity_covariance[:] = _velocity_block(Pn)
+    P[:] = Pn.ravel()
+    return ok
+
+
 class BaseVelocityKalmanFilter(WitnessFreeLeafSystem):
     """Kalman filter for the target position ``p_bt`` and base velocity ``v_b``.
 
@@ -264,6 +284,7 @@ class BaseVelocityKalmanFilter(WitnessFreeLeafSystem):
         self._F0, self._Qc, self._B = F, Qc, B
         self._discretization = RateDiscretization(F, _rate_generators(n), Qc, period, B)
         self._R = params.camera_sigma**2 * np.eye(3)
+        self._propagate = kernels.kalman_propagate if kernels.compiled() else kalman_propagate_numpy
 
     def _imu_sample(self, context):
         return np.concatenate([self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)])
@@ -297,45 +318,44 @@ class BaseVelocityKalmanFilter(WitnessFreeLeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         # Once per sample, where every pydrake call and numpy temporary (about 1 us each) costs
-        # more than the arithmetic: each group is read once (the last finite IMU samples only
-        # when they are needed), and only the groups that change are written (discrete_state
-        # holds the current state on entry).
-        n = self._n
-        xd = context.get_discrete_state()
-        t_last = xd.get_value(self._camera_time)[0]
+        # more than the arithmetic: the groups are read and written in place (discrete_state
+        # holds the current state on entry), and the prediction is one call
+        # (kernels.kalman_propagate, or its numpy twin).
+        group = discrete_state.get_mutable_value
+        x, P, imu = group(self._x), group(self._P), group(self._imu)
+        velocity, velocity_covariance = group(self._velocity), group(self._velocity_covariance)
+        t_last = discrete_state.get_value(self._camera_time)[0]
         started = t_last > -math.inf
-        if started:
-            x, P, last_imu = xd.get_value(self._x), xd.get_value(self._P).reshape(n, n), None
-        else:
-            x, P, t_last, last_imu = self._cold_start(context)
-        w, a = self.angular_velocity_port.Eval(context), self.acceleration_port.Eval(context)
-        imu = np.concatenate((w, a))
-        ok = finite(imu)  # (one vector: the check's cost is per call)
-        if not ok:  # a non-finite IMU sample is not used: the last finite one stands in for it
-            imu = last_imu if last_imu is not None else xd.get_value(self._imu)
-            w, a = imu[:3], imu[3:]
-        Phi, Q, G = self._discretization(w)  # of F = F0 - [w]^ on the p and v blocks (_rate_generators)
-        x = Phi @ x + G @ a
-        P = Phi @ P @ Phi.T + Q
+        if not started:
+            x[:], P_cold, t_last, imu[:] = self._cold_start(context)
+            P[:] = P_cold.ravel()
         t_meas = self.camera_sample_time_port.Eval(context)[0]
         new_sample = t_meas > t_last
+        # Symmetrized at once unless a camera update follows.
+        ok = self._propagate(x, P, imu, self._imu_sample(context), self._discretization.table, not new_sample,
+                             velocity, velocity_covariance)
         if new_sample:
-            camera = self.camera_position_port.Eval(context)
-            if finite(camera):  # a non-finite sample is skipped
-                H = _measurement_matrix(n, context.get_time() - t_meas, skew(w))
-                v_before = x[3:6]
-                x, P = joseph_update(x, P, camera - H @ x, H, self._R)
-                discrete_state.set_value(self._correction_time, [context.get_time()])
-                discrete_state.set_value(self._correction, x[3:6] - v_before)
-            else:
-                ok = False
-            t_last = t_meas
-        P = 0.5 * (P + P.T)
-        discrete_state.set_value(self._x, x)
-        discrete_state.set_value(self._P, P.ravel())
-        discrete_state.set_value(self._velocity, x[3:6])
-        discrete_state.set_value(self._velocity_covariance, _velocity_block(P))
-        discrete_state.set_value(self._imu, imu)
-        discrete_state.set_value(self._valid, _VALID if ok else _INVALID)
-        if new_sample or not started:
-            discrete_state.set_value(self._camera_time, [t_last])
+            ok = self._camera_update(context, discrete_state, t_meas, x, P, imu[:3], velocity,
+                                     velocity_covariance) and ok
+        if new_sample or not started:  # a camera sample used (or the cold start): its time
+            discrete_state.set_value(self._camera_time, [t_meas if new_sample else t_last])
+        group(self._valid)[0] = 1.0 if ok else 0.0
+
+    def _camera_update(self, context, discrete_state, t_meas, x, P, w, velocity, velocity_covariance) -> bool:
+        """The update with a new camera sample (taken at ``t_meas``), in place on the propagated
+        ``x`` and ``P``; then ``P`` symmetrized. False if the sample is not finite (it is skipped)."""
+        n = self._n
+        camera = self.camera_position_port.Eval(context)
+        Pn = P.reshape(n, n)
+        ok = finite(camera)
+        if ok:
+            H = _measurement_matrix(n, context.get_time() - t_meas, skew(w))
+            v_before = x[3:6].copy()
+            x[:], Pn = joseph_update(x, Pn, camera - H @ x, H, self._R)
+            discrete_state.set_value(self._correction_time, [context.get_time()])
+            discrete_state.set_value(self._correction, x[3:6] - v_before)
+        Pn = 0.5 * (Pn + Pn.T)
+        P[:] = Pn.ravel()
+        velocity[:] = x[3:6]
+        velocity_covariance[:] = _velocity_block(Pn)
+        return ok

@@ -85,13 +85,20 @@ class RateDiscretization:
                     Phi[at(a, b, c)] += A[a] @ A[b] @ A[c] * dt**3 / 6
         # Q symmetrized once here, coefficient by coefficient, rather than at every step.
         Q[:] = 0.5 * (Q + Q.transpose(0, 2, 1))
-        self._table, self._n, self._m = table, n, m
+        # (20, 2 n^2 + n m): row r holds the coefficients of monomial r, Phi's then Q's then G's, row-major
+        self.table, self._n = table, n
+        self.table.flags.writeable = False
 
     def __call__(self, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(Phi, Q, G)`` at body rate ``w``."""
-        out = np.array(rate_monomials(*(w.tolist() if type(w) is np.ndarray else (float(c) for c in w)))) @ self._table
-        n, nn = self._n, self._n * self._n
-        return out[:nn].reshape(n, n), out[nn:2 * nn].reshape(n, n), out[2 * nn:].reshape(n, self._m)
+        return self.split(np.array(rate_monomials(*(w.tolist() if type(w) is np.ndarray else (float(c) for c in w))))
+                          @ self.table, self._n)
+
+    @staticmethod
+    def split(coefficients: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Phi, Q, G)`` from the monomials times ``table`` (views)."""
+        nn = n * n
+        return coefficients[:nn].reshape(n, n), coefficients[nn:2 * nn].reshape(n, n), coefficients[2 * nn:].reshape(n, -1)
 
 
 def joseph_update(x, P, residual, H, R):
