@@ -154,13 +154,18 @@ class WorkspaceAccess:
         system.workspace_dynamics = dynamics
 
     def Eval(self, context) -> DynamicsWorkspace:
-        if self._connected(context):
+        # The shared workspace first (one call into pydrake, at every sample); an unconnected
+        # port raises, and the block then uses its own.
+        try:
             workspace = self._shared(context)
-            if workspace.dynamics is not self.dynamics:
-                raise ValueError(f"{self._port.get_system().get_name()}: its dynamics_workspace input comes "
-                                 "from a DynamicsWorkspaceSource of another robot model")
-            return workspace
-        return self._own.Eval(context)
+        except RuntimeError:
+            if self._connected(context):
+                raise
+            return self._own.Eval(context)
+        if workspace.dynamics is not self.dynamics:
+            raise ValueError(f"{self._port.get_system().get_name()}: its dynamics_workspace input comes "
+                             "from a DynamicsWorkspaceSource of another robot model")
+        return workspace
 
 
 class DynamicsWorkspaceSource(WitnessFreeLeafSystem):
@@ -318,11 +323,15 @@ class FreeFloatingDynamics:
     def mass_matrix(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
         """``M(q)`` of eq. 2, paper order, (6+n) x (6+n). Read-only; kept in the workspace."""
         ws = self.workspace(workspace)
-        memo = ws.memo(q)
+        return self._mass_matrix(q, ws, ws.memo(q))
+
+    # The private twins of the queries take the configuration's memo (``DynamicsWorkspace.memo``),
+    # looked up once per public call: a lookup makes the key (the bytes of q) again.
+    def _mass_matrix(self, q: np.ndarray, ws: DynamicsWorkspace, memo: dict) -> np.ndarray:
         M = memo.get("M")
         if M is None:
             if kernels.compiled():  # composite rigid bodies from the kernels' axes and inertias
-                S, Ic, _, total = self._axes_inertias_and_poses(q, ws)
+                S, Ic, _, total = self._axes_inertias_and_poses(q, ws, memo)
                 M = kernels.mass_matrix(S, Ic, total, self._tree.phi_base, self._tree.subtree_below)
             else:
                 M = self.plant.CalcMassMatrix(self.set_q(q, ws)).take(self._M_index)
@@ -339,16 +348,18 @@ class FreeFloatingDynamics:
         same joint angles share one computation.
         """
         ws = self.workspace(workspace)
-        memo = ws.memo(q)
+        return self._centroidal(q, derivatives, ws, ws.memo(q))
+
+    def _centroidal(self, q: np.ndarray, derivatives: bool, ws: DynamicsWorkspace, memo: dict) -> "CentroidalTerms":
         terms = memo.get("terms_d")
         if terms is not None:
             return terms
         if derivatives:
-            terms = memo["terms_d"] = centroidal_terms(*self.mass_matrix_and_derivatives(q, ws))
+            terms = memo["terms_d"] = centroidal_terms(*self._mass_matrix_and_derivatives(q, ws, memo))
             return terms
         terms = memo.get("terms")
         if terms is None:
-            terms = memo["terms"] = centroidal_terms(self.mass_matrix(q, ws))
+            terms = memo["terms"] = centroidal_terms(self._mass_matrix(q, ws, memo))
         return terms
 
     def mass_matrix_and_derivatives(self, q: np.ndarray, workspace: DynamicsWorkspace | None = None
@@ -374,12 +385,15 @@ class FreeFloatingDynamics:
         Kept in the workspace with the configuration; the returned arrays are read-only.
         """
         ws = self.workspace(workspace)
-        memo = ws.memo(q)
+        return self._mass_matrix_and_derivatives(q, ws, ws.memo(q))
+
+    def _mass_matrix_and_derivatives(self, q: np.ndarray, ws: DynamicsWorkspace, memo: dict
+                                     ) -> tuple[np.ndarray, np.ndarray]:
         dM = memo.get("dM")
         if dM is None:
-            M = self.mass_matrix(q, ws)
+            M = self._mass_matrix(q, ws, memo)
             if kernels.compiled():
-                S, Ic, _, _ = self._axes_inertias_and_poses(q, ws)
+                S, Ic, _, _ = self._axes_inertias_and_poses(q, ws, memo)
             else:
                 S, Ic = self._tree.axes_and_composite_inertias(self.plant, self.set_q(q, ws))
             dM = memo["dM"] = _mass_matrix_derivatives(S, Ic, self._tree)
@@ -387,10 +401,9 @@ class FreeFloatingDynamics:
             return M, dM
         return memo["M"], dM
 
-    def _axes_inertias_and_poses(self, q: np.ndarray, ws: DynamicsWorkspace):
+    def _axes_inertias_and_poses(self, q: np.ndarray, ws: DynamicsWorkspace, memo: dict):
         """Joint axes, subtree inertias, the attached bodies' poses and the robot's whole spatial inertia
-        (Plucker at the base origin) at ``q``: the compiled path's, kept."""
-        memo = ws.memo(q)
+        (Plucker at the base origin) at ``q``: the compiled path's, kept in ``memo``."""
         kept = memo.get("axes_inertias_and_poses")
         if kept is None:
             tree = self._tree
@@ -442,16 +455,20 @@ class FreeFloatingDynamics:
         with the moment about P, produces the generalized force
         ``[f; m + p_BP x f; J_vp^T f + J_wp^T m]``.
         """
-        point = np.asarray(p_BoP_B, dtype=float)
+        ws = self.workspace(workspace)
+        return self._point_jacobian(q, body, int(body.index()), np.asarray(p_BoP_B, dtype=float), ws, ws.memo(q))
+
+    def _point_jacobian(self, q: np.ndarray, body: Body, body_index: int, point: np.ndarray,
+                        ws: DynamicsWorkspace, memo: dict) -> np.ndarray:
         if kernels.compiled():
             # From the joint axes and body poses (shared with dM/dq at this configuration).
-            row = self._tree.body_row.get(int(body.index()))
+            row = self._tree.body_row.get(body_index)
             if row is not None:
-                S, _, poses, _ = self._axes_inertias_and_poses(q, self.workspace(workspace))
+                S, _, poses, _ = self._axes_inertias_and_poses(q, ws, memo)
                 return kernels.point_jacobian(S, poses[row] if row >= 0 else _IDENTITY_POSE, point,
-                                              self._tree.moving_joints[int(body.index())])
+                                              self._tree.moving_joints[body_index])
         J = self.plant.CalcJacobianSpatialVelocity(
-            self.set_q(q, workspace), JacobianWrtVariable.kV, body.body_frame(), point, self._world, self._world)
+            self.set_q(q, ws), JacobianWrtVariable.kV, body.body_frame(), point, self._world, self._world)
         return np.vstack([J[3:6], J[0:3]])[:, self.v_index]
 
     def base_momentum(self, q: np.ndarray, nu: np.ndarray, workspace: DynamicsWorkspace | None = None) -> np.ndarray:
@@ -802,28 +819,38 @@ def contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body,
     if coordinates not in COORDINATES:
         raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
     point = np.asarray(p_BoP_B, dtype=float)
-    return kept_contact_map(dynamics, q, body, point, coordinates, contact_map_key(body, point, coordinates),
-                            dynamics.workspace(workspace))
+    ws = dynamics.workspace(workspace)
+    return kept_contact_map(dynamics, q, ContactMapKeys(body, point, coordinates), ws, ws.memo(q))
 
 
-def contact_map_key(body: Body, point: np.ndarray, coordinates: str) -> tuple:
-    """The key of a contact map among the results kept with a configuration (``kept_contact_map``)."""
-    return ("contact_map", int(body.index()), np.asarray(point, dtype=float).tobytes(), coordinates)
+class ContactMapKeys:
+    """The keys of a contact map among the results kept with a configuration (``kept_contact_map``):
+    its own and, for the centroid-joints map (eq. 22), the base-joints map it is made from. Made
+    once by a block that asks for the same map at every sample."""
+
+    def __init__(self, body: Body, point: np.ndarray, coordinates: str):
+        self.body, self.body_index = body, int(body.index())
+        self.point, self.coordinates = np.asarray(point, dtype=float), coordinates
+        bytes_ = self.point.tobytes()
+        self.key = ("contact_map", self.body_index, bytes_, coordinates)
+        self.base_key = ("contact_map", self.body_index, bytes_, "base_joints")
 
 
-def kept_contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body, point: np.ndarray,
-                     coordinates: str, key: tuple, ws: DynamicsWorkspace) -> np.ndarray:
-    """``contact_map`` with its key made (``contact_map_key``) and its arguments checked by the caller."""
+def kept_contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, keys: ContactMapKeys, ws: DynamicsWorkspace,
+                     memo: dict) -> np.ndarray:
+    """``contact_map`` at ``q`` with its keys made (``ContactMapKeys``) and the configuration's
+    ``memo`` (``ws.memo(q)``) looked up by the caller."""
     # Kept with the configuration: calls at the same point share it, and the
     # centroid-joints map is W times the base-joints one.
-    memo = ws.memo(q)
-    A = memo.get(key)
+    A = memo.get(keys.key)
     if A is None:
-        if coordinates == "base_joints":
-            A = dynamics.point_jacobian(q, body, point, ws).T
-        else:
-            A = centroid_contact_map(dynamics.centroidal(q, workspace=ws),
-                                     contact_map(dynamics, q, body, point, "base_joints", ws))
-        A.flags.writeable = False
-        memo[key] = A
+        A = memo.get(keys.base_key)
+        if A is None:
+            A = dynamics._point_jacobian(q, keys.body, keys.body_index, keys.point, ws, memo).T
+            A.flags.writeable = False
+            memo[keys.base_key] = A
+        if keys.coordinates != "base_joints":
+            A = centroid_contact_map(dynamics._centroidal(q, False, ws, memo), A)
+            A.flags.writeable = False
+            memo[keys.key] = A
     return A

@@ -84,7 +84,8 @@ class LatchedInput:
                                              f"from an initial value")
         else:
             self._index, self.ticket = None, system.input_port_ticket(port.get_index())
-        self._port_value = port.Eval  # bound once: read at every sample
+        # value(context): the port's Eval itself when nothing is latched (one call less at every sample)
+        self.value = self._latched_value if self.latching else port.Eval
 
     def _update(self, context, discrete_state) -> None:
         value = self._port.Eval(context)
@@ -98,7 +99,5 @@ class LatchedInput:
                 context.SetDiscreteState(self._index, value)
             self._check.latched(context)
 
-    def value(self, context) -> np.ndarray:
-        if self.latching:
-            return context.get_discrete_state(self._index).get_value()
-        return self._port_value(context)
+    def _latched_value(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._index).get_value()

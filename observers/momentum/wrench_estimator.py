@@ -25,7 +25,7 @@ from pydrake.multibody.tree import Body
 
 
 import observers.kernels as kernels
-from observers.dynamics import COORDINATES, FreeFloatingDynamics, contact_map, contact_map_key, kept_contact_map
+from observers.dynamics import COORDINATES, ContactMapKeys, FreeFloatingDynamics, contact_map, kept_contact_map
 from observers.health import LastGoodValue, finite
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import rotation_matrix
@@ -131,7 +131,7 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         self._rows = slice(0, 6 + n) if residuals == "all" else slice(3, 6 + n)
         self._columns = slice(0, 3) if force_only else slice(0, 6)
         self._rcond = ROUND_OFF
-        self._map_key = contact_map_key(body, self.point, coordinates)
+        self._map_keys = ContactMapKeys(body, self.point, coordinates)
         self._solver_key = (id(self), "least_squares_solver")  # results of this block, with the configuration
         if not max_condition >= 1:
             raise ValueError(f"max_condition must be >= 1, got {max_condition!r}")
@@ -179,17 +179,9 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         values[13] = condition
         output.SetFromVector(values)
 
-    def _solver(self, q, workspace):
-        """``(pseudo-inverse or None, condition number)`` of the map at joint angles ``q``, kept with them."""
-        memo = workspace.memo(q)  # kept with the configuration (latched ones last several samples)
-        solver = memo.get(self._solver_key)
-        if solver is None:
-            solver = memo[self._solver_key] = self._solve(q, workspace) if finite(q) else (None, np.inf)
-        return solver
-
-    def _solve(self, q, workspace):
-        A = kept_contact_map(self.dynamics, q, self.body, self.point, self.coordinates, self._map_key,
-                             workspace)[self._rows, self._columns]  # estimate_map's rows and columns
+    def _solve(self, q, workspace, memo):
+        """``(pseudo-inverse, condition number)`` of the map at joint angles ``q`` (``memo``: theirs)."""
+        A = kept_contact_map(self.dynamics, q, self._map_keys, workspace, memo)[self._rows, self._columns]
         if kernels.compiled():
             return kernels.pseudo_inverse(np.ascontiguousarray(A), self._rcond)
         return pseudo_inverse_numpy(A, self._rcond)
@@ -199,7 +191,12 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         written to ``values``' rows of them (``ESTIMATE_ROWS``); not ``ok`` if an input is not finite."""
         q = self._matrix_q.value(context)
         workspace = self._workspace.Eval(context)
-        solver, condition = self._solver(q, workspace)
+        # The solver is kept with the configuration (latched joint angles last several samples).
+        memo = workspace.memo(q)
+        kept = memo.get(self._solver_key)
+        if kept is None:
+            kept = memo[self._solver_key] = self._solve(q, workspace, memo) if finite(q) else (None, np.inf)
+        solver, condition = kept
         if solver is None:
             return False, condition
         r = self._residuals(context)
