@@ -112,7 +112,7 @@ class JointPdController(WitnessFreeLeafSystem):
                                             self.joint_velocities_port.Eval(context)))
         if not finite(error):
             return None
-        return self._kp @ error[:n] + self._kd @ error[n:]
+        return self._kp.dot(error[:n]) + self._kd.dot(error[n:])  # (dot: the same BLAS call as @, less numpy around it)
 
     def latch(self, context) -> None:
         self._held.latch(context)

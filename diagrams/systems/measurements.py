@@ -73,7 +73,7 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
     def _in_base(self, context, index) -> np.ndarray:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""
         x = self._x(context)
-        return rotation_matrix(x[self._quat]).T @ x[index]
+        return rotation_matrix(x[self._quat]).T.dot(x[index])  # (dot: the same BLAS call as @, less numpy around it)
 
 
 def _as_slice(index: np.ndarray):

@@ -469,11 +469,11 @@ class FrozenSensorMonitor(WitnessFreeLeafSystem):
     def _update(self, context, discrete_state) -> None:
         n = self._n
         y = np.concatenate([port.Eval(context) for port in self._ports])
-        x = context.get_discrete_state(self._history).get_value()
+        x = discrete_state.get_mutable_value(self._history)  # holds the current value on entry
         same = y == x[:n]
         if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
             # The usual sample: nothing repeats now or before; counts and flags stay as they are.
-            discrete_state.get_mutable_value(self._history)[:n] = y
+            x[:n] = y
             return
         counts = np.where(same, x[n:] + 1, 0.0)
         discrete_state.set_value(self._history, np.concatenate([y, counts]))

@@ -268,7 +268,7 @@ class MomentumObserver(WitnessFreeLeafSystem):
         stays a discrete update, simultaneous with the other samplers.
         """
         m = 6 + self.n
-        xd = context.get_discrete_state(self._xk_index).CopyToVector()
+        xd = discrete_state.get_mutable_value(self._xk_index)  # holds the current value: updated in place
         p, beta, _, r, _, _ = self._sample(context)
         x = context.get_continuous_state_vector().CopyToVector()
         if p is None:
@@ -280,7 +280,6 @@ class MomentumObserver(WitnessFreeLeafSystem):
         else:
             xd[m:2 * m] = r  # the residual of the sample that ends
             xd[:m] = x + xd[2 * m:3 * m]
-        discrete_state.set_value(self._xk_index, xd)
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
         # At every integrator stage: the sample's dx/dt straight from the cache when it has one.
