@@ -225,7 +225,7 @@ class ImuNoise(WitnessFreeLeafSystem):
         self.bias_port = self.DeclareStateOutputPort("bias", self._bias)
 
     def _update(self, context, discrete_state) -> None:
-        b = context.get_discrete_state(self._bias).get_value()
+        b = discrete_state.get_mutable_value(self._bias)  # the current bias on entry, written in place
         w = self.random_port.Eval(context)
         y, b_next = imu_noise_step(self.ideal_port.Eval(context), b, w[:3], w[3:], self.params, self.period,
                                    self._gains)
@@ -233,7 +233,7 @@ class ImuNoise(WitnessFreeLeafSystem):
             y, _ = apply_faults(self.faults, context.get_time(), y,
                                 context.get_discrete_state(self._measurement).get_value())
         discrete_state.set_value(self._measurement, y)
-        discrete_state.set_value(self._bias, b_next)
+        b[:] = b_next
 
     def _first_sample(self, context, discrete_state) -> None:
         """The sample of ``t = 0``: the ideal signal plus the initial bias."""
