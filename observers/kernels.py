@@ -6,7 +6,8 @@ joint axes and subtree inertias, ``M`` and the closed-form ``dM/dq``
 (``observers.dynamics``), the centroidal terms with their derivatives (eqs.
 10-18, 54), both observers' momentum and rate (eqs. 5, 19-20), the contact
 maps (eqs. 3, 22) and a least-squares solve with its rotation to W (eqs. 3,
-24-25). The arrays are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more
+24-25); the attitude MEKF and the base-velocity Kalman filter need their
+prediction step (Sect. 6.2). The arrays are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more
 time per call (1-4 us) than on the arithmetic, so these kernels do it in
 compiled loops (numba, ``cache=True``: compiled once per installation, then
 loaded from ``__pycache__``; ``orbital-contact compile-kernels`` does it
@@ -16,7 +17,8 @@ Each kernel has a twin, the reference, next to its caller: numpy
 (``_mass_matrix_derivatives_numpy``, ``centroidal_terms_numpy``,
 ``base_joints_momentum_numpy``, ``centroid_joints_momentum_numpy``,
 ``centroid_contact_map_numpy``, ``pseudo_inverse_numpy``,
-``WrenchEstimator._wrenches_numpy``) or Drake's own queries (the body
+``WrenchEstimator._wrenches_numpy``, ``mekf_propagate_numpy``,
+``kalman_propagate_numpy``) or Drake's own queries (the body
 poses, axes, inertias, ``M`` and point Jacobians of ``FreeFloatingDynamics``
 and its ``_TreeStructure``); ``tests/test_kernels.py`` holds them equal to
 1e-12. ``BACKEND`` picks the implementation the callers use: ``"numba"``
@@ -51,12 +53,13 @@ def compiled() -> bool:
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 # No calls between kernels: numba links and re-optimizes a callee into every
-# caller, which costs more compile time than the loops written out.
+# caller, which costs more compile time than the loops written out. The helpers
+# below are small enough to inline cheaply.
 
 
 @jit
 def _cross_into(out, a, b):
-    """``out = a x b`` for 3-vectors (the one helper: small enough to inline cheaply)."""
+    """``out = a x b`` for 3-vectors."""
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
@@ -723,6 +726,18 @@ def wrench_estimate(solver, r, row0, quat, out):
 
 
 @jit
+def _take_if_finite(sample, last):
+    """``last[:] = sample`` if every entry of ``sample`` is finite; whether it was (a filter's
+    input sample: a non-finite one is not used, the last finite one stands in)."""
+    for i in range(sample.shape[0]):
+        if not math.isfinite(sample[i]):
+            return False
+    for i in range(sample.shape[0]):
+        last[i] = sample[i]
+    return True
+
+
+@jit
 def mekf_propagate(q, b, P, gyro, w_measured, dt, white_variance, walk_variance, finish, attitude_covariance):
     """The attitude MEKF's prediction over one step, in place; True if ``w_measured`` is finite.
 
@@ -734,13 +749,7 @@ def mekf_propagate(q, b, P, gyro, w_measured, dt, white_variance, walk_variance,
     ``q`` is normalized, ``P`` symmetrized and ``attitude_covariance`` (9) set
     to its 3 x 3 block. Twin of ``attitude_mekf.mekf_propagate_numpy``.
     """
-    ok = True
-    for i in range(3):
-        if not math.isfinite(w_measured[i]):
-            ok = False
-    if ok:
-        for i in range(3):
-            gyro[i] = w_measured[i]
+    ok = _take_if_finite(w_measured, gyro)
     x, y, z = gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2]
     xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
     s = xx + yy + zz
@@ -824,13 +833,7 @@ def kalman_propagate(x, P, imu, imu_measured, table, finish, velocity, velocity_
     (3) set to ``x[3:6]`` and ``velocity_covariance`` (9) to ``P``'s 3 x 3
     block there. Twin of ``base_velocity_kalman.kalman_propagate_numpy``.
     """
-    ok = True
-    for i in range(6):
-        if not math.isfinite(imu_measured[i]):
-            ok = False
-    if ok:
-        for i in range(6):
-            imu[i] = imu_measured[i]
+    ok = _take_if_finite(imu_measured, imu)
     n = x.shape[0]
     nn = n * n
     m = (table.shape[1] - 2 * nn) // n
