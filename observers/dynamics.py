@@ -83,8 +83,8 @@ class DynamicsWorkspace:
 
     ``context`` is a context of the plant the calls set (positions, velocities);
     ``memo(q)`` the results computed at configuration ``q`` (``M``, ``dM/dq``,
-    centroidal terms, contact maps, and whatever a block keeps with them
-    through ``kept``), for the last ``KEPT_CONFIGURATIONS`` configurations: the
+    centroidal terms, contact maps, whether ``q`` is finite (``"finite"``), and whatever a
+    block keeps with them through ``kept``), for the last ``KEPT_CONFIGURATIONS`` configurations: the
     joint angles latched every ``dynamics_period`` and the live ones can both
     be in use at one sample. One lives in each Context, never shared between
     two (``declare_workspace``); a copy (``copy.deepcopy``, as pydrake makes

@@ -195,7 +195,10 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         memo = workspace.memo(q)
         kept = memo.get(self._solver_key)
         if kept is None:
-            kept = memo[self._solver_key] = self._solve(q, workspace, memo) if finite(q) else (None, np.inf)
+            q_finite = memo.get("finite")  # (checked once per configuration for all its readers)
+            if q_finite is None:
+                q_finite = memo["finite"] = finite(q)
+            kept = memo[self._solver_key] = self._solve(q, workspace, memo) if q_finite else (None, np.inf)
         solver, condition = kept
         if solver is None:
             return False, condition
