@@ -1,7 +1,7 @@
 """Real-time factor of a scenario on two checkouts, run alternately (before/after on a shared machine).
 
     python benchmarks/rtf_pairs.py BEFORE_DIR AFTER_DIR [--pairs 9] [--scenario paper_fig3_fig4.yaml]
-                                   [--no-observers]
+                                   [--no-observers | --harness]
 
 Each run is a fresh process in its checkout (working directory and ``PYTHONPATH``): it builds the scenario,
 initializes the simulator and times ``AdvanceTo(duration)`` in CPU time (``process_time``).
@@ -9,6 +9,10 @@ Before and after alternate, so a change in the machine's load hits both alike; p
 side's median with its interquartile range and the median of the per-pair ratios (after /
 before), the steadier figure on a shared machine. ``--no-observers`` drops the observers and
 estimates (what is left: plant, sensors, filters, controllers, actuation, contact source).
+``--harness`` times instead ``run.py``'s per-sample cost of both observers with their four
+estimates (``ObserverHarness``, paper robot, 400 samples, the least of 3 runs in the process,
+the cost of fixing the inputs subtracted), in us: this script's ``run.py`` on each checkout's
+blocks.
 """
 
 from __future__ import annotations
@@ -35,11 +39,24 @@ print(s.duration / (time.process_time() - start))
 """
 
 
-def rtf(checkout: str, scenario: str, no_observers: bool) -> float:
+HARNESS = """
+import sys
+sys.path.insert(0, sys.argv[1])  # this script's benchmarks/run.py, on the checkout's blocks
+from run import ObserverHarness
+from diagrams.systems.robot import make_orbital_plant
+harness = ObserverHarness(*make_orbital_plant("paper_robot"))
+samples = harness.samples(400)
+print(min(total - fixing for total, fixing in (harness.run(samples) for _ in range(3))))
+"""
+
+
+def measure(checkout: str, scenario: str, no_observers: bool, harness: bool) -> float:
     env = dict(os.environ, PYTHONPATH=checkout)
     # In the checkout: ``python -c`` puts the working directory first on the path.
-    out = subprocess.run([sys.executable, "-c", RUN, checkout, scenario, "1" if no_observers else "0"],
-                         env=env, cwd=checkout, check=True, capture_output=True, text=True).stdout
+    args = [HARNESS, os.path.dirname(os.path.abspath(__file__))] if harness else [
+        RUN, checkout, scenario, "1" if no_observers else "0"]
+    out = subprocess.run([sys.executable, "-c", *args], env=env, cwd=checkout, check=True, capture_output=True,
+                         text=True).stdout
     return float(out.split()[-1])
 
 
@@ -54,13 +71,20 @@ def main() -> None:
     parser.add_argument("after")
     parser.add_argument("--pairs", type=int, default=9)
     parser.add_argument("--scenario", default="paper_fig3_fig4.yaml")
-    parser.add_argument("--no-observers", action="store_true")
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument("--no-observers", action="store_true")
+    kind.add_argument("--harness", action="store_true")
     args = parser.parse_args()
+    if args.pairs < 1:
+        parser.error(f"--pairs must be >= 1, got {args.pairs}")
     before, after = [], []
     for _ in range(args.pairs):
-        before.append(rtf(args.before, args.scenario, args.no_observers))
-        after.append(rtf(args.after, args.scenario, args.no_observers))
-    print(f"{args.scenario}{' without observers' if args.no_observers else ''}, {args.pairs} pairs, CPU-time RTF")
+        before.append(measure(args.before, args.scenario, args.no_observers, args.harness))
+        after.append(measure(args.after, args.scenario, args.no_observers, args.harness))
+    if args.harness:
+        print(f"both observers + 4 estimates, paper robot, {args.pairs} pairs, CPU us per sample")
+    else:
+        print(f"{args.scenario}{' without observers' if args.no_observers else ''}, {args.pairs} pairs, CPU-time RTF")
     print(f"  before {summary(before)}")
     print(f"  after  {summary(after)}")
     print(f"  after / before, per pair {summary([a / b for a, b in zip(after, before)])}")
