@@ -112,7 +112,8 @@ class JointPdController(WitnessFreeLeafSystem):
                                             self.joint_velocities_port.Eval(context)))
         if not finite(error):
             return None
-        return self._kp.dot(error[:n]) + self._kd.dot(error[n:])  # (dot: the same BLAS call as @, less numpy around it)
+        # dot rather than @: the same numbers, with less of numpy's machinery around the call.
+        return self._kp.dot(error[:n]) + self._kd.dot(error[n:])
 
     def latch(self, context) -> None:
         self._held.latch(context)

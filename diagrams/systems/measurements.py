@@ -73,7 +73,8 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
     def _in_base(self, context, index) -> np.ndarray:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""
         x = self._x(context)
-        return rotation_matrix(x[self._quat]).T.dot(x[index])  # (dot: the same BLAS call as @, less numpy around it)
+        # dot rather than @: the same numbers, with less of numpy's machinery around the call.
+        return rotation_matrix(x[self._quat]).T.dot(x[index])
 
 
 def _as_slice(index: np.ndarray):
