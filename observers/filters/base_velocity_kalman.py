@@ -14,7 +14,6 @@ from observers.dynamics import skew
 from observers.filters.kalman import (
     FILTER_INITIALIZATIONS,
     RateDiscretization,
-    rate_monomials,
     covariance_factor,
     declare_group_output,
     discretize,
@@ -159,7 +158,7 @@ def kalman_propagate_numpy(x, P, imu, imu_measured, table, finish: bool, velocit
     if ok:
         imu[:] = imu_measured
     n = len(x)
-    Phi, Q, G = RateDiscretization.split(np.array(rate_monomials(*imu[:3].tolist())) @ table, n)
+    Phi, Q, G = RateDiscretization.at(table, n, imu[:3])
     x[:] = Phi @ x + G @ imu[3:]
     Pn = Phi @ P.reshape(n, n) @ Phi.T + Q
     if finish:

@@ -91,14 +91,16 @@ class RateDiscretization:
 
     def __call__(self, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(Phi, Q, G)`` at body rate ``w``."""
-        return self.split(np.array(rate_monomials(*(w.tolist() if type(w) is np.ndarray else (float(c) for c in w))))
-                          @ self.table, self._n)
+        return self.at(self.table, self._n, w)
 
     @staticmethod
-    def split(coefficients: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Phi, Q, G)`` from the monomials times ``table`` (views)."""
+    def at(table: np.ndarray, n: int, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Phi, Q, G)`` at body rate ``w`` from a ``table`` of a state of size ``n``."""
+        rate = w.tolist() if type(w) is np.ndarray else [float(c) for c in w]
+        coefficients = np.array(rate_monomials(*rate)) @ table
         nn = n * n
-        return coefficients[:nn].reshape(n, n), coefficients[nn:2 * nn].reshape(n, n), coefficients[2 * nn:].reshape(n, -1)
+        return (coefficients[:nn].reshape(n, n), coefficients[nn:2 * nn].reshape(n, n),
+                coefficients[2 * nn:].reshape(n, -1))
 
 
 def joseph_update(x, P, residual, H, R):
