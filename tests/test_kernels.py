@@ -314,3 +314,79 @@ def test_forward_kinematics_and_mass_matrix_match_drake(dynamics, monkeypatch, r
         M = dynamics.mass_matrix(q, workspace)
         monkeypatch.setattr(kernels, "BACKEND", "numpy")
         close(M, dynamics.mass_matrix(q, dynamics.new_workspace()))
+
+
+def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
+    """The blocks around the observers (state sensor, joint PD, attitude PD, IMU noise, freeze
+    monitor): their kernels against their numpy lines, on random inputs and on bad ones (a zero
+    or non-finite quaternion, a NaN measurement), where both must refuse alike."""
+    from diagrams.systems.controllers import BaseAttitudeController, JointPdController
+    from diagrams.systems.measurements import FreeFloatingStateSensor
+    from diagrams.systems.robot import make_orbital_plant
+    from diagrams.systems.sensors import ImuNoiseParameters, imu_noise_gains, imu_noise_step
+
+    plant, robot = make_orbital_plant("paper_robot")
+    sensor = FreeFloatingStateSensor(plant, robot)
+    x = rng.normal(size=sensor.robot_state_port.size())
+    for quat in (rng.normal(size=4), np.array([0.0, 0.0, 0.0, 1e-3]), np.zeros(4)):
+        x[sensor._quat] = quat
+        for rows in (sensor._w, sensor._v):
+            out = np.full(3, 7.0)
+            kernels.vector_in_base(x, sensor._quat.start, rows.start, out)
+            sensor._x = lambda context: x
+            expected = sensor._in_base_numpy(None, rows)
+            if not quat.any():
+                assert np.isnan(out).all() and np.isnan(expected).all()
+            else:
+                close(out, expected)
+
+    n = 7
+    L = rng.normal(size=(n, n))
+    pd = JointPdController(L @ L.T, rng.uniform(1, 2, n))
+    for bad in (None, 3, n + 2):
+        reference, q, qdot = rng.normal(size=2 * n), rng.normal(size=n), rng.normal(size=n)
+        if bad is not None:
+            (q if bad < n else reference)[bad % n] = np.nan
+        out = np.full(n, 7.0)
+        ok = kernels.joint_pd_torques(reference, q, qdot, pd._kp, pd._kd, out)
+        expected = pd._command_numpy(reference, q, qdot)
+        assert ok == (expected is not None) == (bad is None)
+        if ok:
+            close(out, expected)
+        else:
+            assert (out == 7.0).all()
+
+    target = rng.normal(size=4)
+    attitude = BaseAttitudeController(target, rng.uniform(1, 5, 3), rng.uniform(1, 5, 3))
+    near = attitude._q_target.copy()  # the target itself: theta below 1e-15, no moment but the damping
+    for quat, w in ((rng.normal(size=4), rng.normal(size=3)), (-attitude._q_target, rng.normal(size=3)),
+                    (near, rng.normal(size=3)), (np.zeros(4), np.ones(3)),
+                    (np.array([1.0, np.inf, 0, 0]), np.ones(3)), (np.array([1.0, 0, 0, 0]), np.array([0, np.nan, 0]))):
+        out = np.full(3, 7.0)
+        ok = kernels.attitude_pd_moment(attitude._q_target, quat, w, attitude._minus_kp, attitude._kd, out)
+        expected = attitude._moment_numpy(quat, w)
+        assert ok == (expected is not None)
+        if ok:
+            np.testing.assert_array_equal(out, expected)  # the same floats in the same order
+        else:
+            assert (out == 7.0).all()
+
+    p = ImuNoiseParameters(white_noise=1e-4, bias_random_walk=6e-5, initial_bias=[0.003] * 3)
+    gains = imu_noise_gains(p, 0.005)
+    ideal, bias, random = rng.normal(size=3), rng.normal(0, 1e-3, 3), rng.normal(size=6)
+    y, b_next = imu_noise_step(ideal, bias, random[:3], random[3:], p, 0.005, gains)
+    measurement, b = np.empty(3), bias.copy()
+    kernels.imu_noise_update(ideal, b, random, *gains, measurement)
+    np.testing.assert_array_equal(measurement, y)
+    np.testing.assert_array_equal(b, b_next)
+
+    last = rng.normal(size=5)
+    for y, counts, usual in ((rng.normal(size=5), np.zeros(5), True), (last.copy(), np.zeros(5), False),
+                             (np.r_[last[:1], rng.normal(size=4)], np.zeros(5), False),
+                             (rng.normal(size=5), np.r_[0, 0, 1.0, 0, 0], False),
+                             (np.full(5, np.nan), np.zeros(5), True)):
+        history = np.r_[last, counts]
+        before = history.copy()
+        assert kernels.no_repeats_step(y, history) == usual
+        assert usual == (not np.count_nonzero(y == before[:5]) and not np.count_nonzero(before[5:]))
+        np.testing.assert_array_equal(history, np.r_[y, counts] if usual else before)

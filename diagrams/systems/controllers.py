@@ -37,6 +37,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Multiplexer
 
 from models import RobotHandles
+from observers import kernels
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms, cross
 from observers.health import LastGoodValue, finite
 from observers.leaf_system import WitnessFreeLeafSystem
@@ -90,7 +91,8 @@ class JointPdController(WitnessFreeLeafSystem):
     def __init__(self, kp, kd, reference=None, period: float = 0.0):
         super().__init__()
         self.set_name("joint_pd")
-        self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
+        self._kp, self._kd = (np.ascontiguousarray(np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float))
+                              for g in (kp, kd))
         n = self._n = len(self._kp)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
@@ -102,18 +104,21 @@ class JointPdController(WitnessFreeLeafSystem):
         _declare_command_outputs(self, n, period)
 
     def _command(self, context):
-        # Once per sample; numpy's cost per call, not the arithmetic, is what counts: one
-        # stacked error [q_ref - q; qdot_ref - qdot], checked once. It is finite exactly when
-        # the measurements and the reference are (a NaN or an infinity in either leaves one in
-        # the difference).
-        n = self._n
         reference = self._reference if self._reference is not None else self.joint_reference_port.Eval(context)
-        error = reference - np.concatenate((self.joint_positions_port.Eval(context),
-                                            self.joint_velocities_port.Eval(context)))
+        q, qdot = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)
+        if not kernels.compiled():
+            return self._command_numpy(reference, q, qdot)
+        torques = np.empty(self._n)
+        return torques if kernels.joint_pd_torques(reference, q, qdot, self._kp, self._kd, torques) else None
+
+    def _command_numpy(self, reference, q, qdot):
+        """The reference of ``kernels.joint_pd_torques``: the torques, or None if an error is not finite."""
+        n = self._n
+        # The stacked error is finite exactly when the measurements and the reference are.
+        error = reference - np.concatenate((q, qdot))
         if not finite(error):
             return None
-        # dot rather than @: the same numbers, with less of numpy's machinery around the call.
-        return self._kp.dot(error[:n]) + self._kd.dot(error[n:])
+        return self._kp @ error[:n] + self._kd @ error[n:]
 
     def latch(self, context) -> None:
         self._held.latch(context)
@@ -138,9 +143,7 @@ class BaseAttitudeController(WitnessFreeLeafSystem):
         self._q_target = quat / np.linalg.norm(quat)
         self._kp = np.broadcast_to(np.asarray(kp, float), (3,)).copy()
         self._kd = np.broadcast_to(np.asarray(kd, float), (3,)).copy()
-        # As Python floats for the per-sample law (_moment): the target and the gains (-kp, kd) per axis.
-        self._q_target_floats = tuple(self._q_target.tolist())
-        self._gains = tuple(zip((-self._kp).tolist(), self._kd.tolist()))
+        self._minus_kp = -self._kp  # the law's gains per axis: (-kp, kd)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.base_angular_velocity_port = self.DeclareVectorInputPort("base_angular_velocity", 3)
         self.DeclareVectorOutputPort("base_force", 3, lambda c, o: o.SetFromVector(np.zeros(3)),
@@ -151,15 +154,23 @@ class BaseAttitudeController(WitnessFreeLeafSystem):
     def _moment(self, context):
         quat = self.base_attitude_port.Eval(context)
         w = self.base_angular_velocity_port.Eval(context)
+        if not kernels.compiled():
+            return self._moment_numpy(quat, w)
+        moment = np.empty(3)
+        return moment if kernels.attitude_pd_moment(self._q_target, quat, w, self._minus_kp, self._kd,
+                                                    moment) else None
+
+    def _moment_numpy(self, quat, w):
+        """The reference of ``kernels.attitude_pd_moment``: the moment, or None if an input is bad."""
         if not finite(quat, w):
             return None
         qw, qx, qy, qz = quat.tolist()
         if qw * qw + qx * qx + qy * qy + qz * qz == 0.0:  # a zero quaternion: no attitude
             return None
-        # Rotation vector of R_target^T R_WB, in B, and the law per axis on Python floats (once
-        # per sample: the same operations as on arrays, without numpy's cost per call).
-        theta = attitude_error_components(self._q_target_floats, (qw, qx, qy, qz))
-        return np.array([mkp * t - kd * r for (mkp, kd), t, r in zip(self._gains, theta, w.tolist())])
+        # Rotation vector of R_target^T R_WB, in B, and the law per axis.
+        theta = attitude_error_components(self._q_target.tolist(), (qw, qx, qy, qz))
+        return np.array([mkp * t - kd * r for mkp, kd, t, r in
+                         zip(self._minus_kp.tolist(), self._kd.tolist(), theta, w.tolist())])
 
     def latch(self, context) -> None:
         self._held.latch(context)
@@ -343,7 +354,8 @@ class CartesianImpedanceController(WitnessFreeLeafSystem):
         if target_offset is not None:  # a set-point beyond the initial position: a push
             self._x_d = self._x_d + np.asarray(target_offset, float)
         self._K, self._D = np.asarray(K, float), np.asarray(D, float)
-        self._kp, self._kd = (np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float) for g in (kp, kd))
+        self._kp, self._kd = (np.ascontiguousarray(np.diag(g) if np.ndim(g) == 1 else np.asarray(g, float))
+                              for g in (kp, kd))
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.joint_velocities_port = self.DeclareVectorInputPort("joint_velocities", n)
         self._workspace = dynamics.declare_workspace(self)  # scratch in the Context (observers.scratch)

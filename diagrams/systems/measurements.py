@@ -7,6 +7,7 @@ from pydrake.multibody.plant import MultibodyPlant
 
 
 from models import RobotHandles
+from observers import kernels
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import normalized, rotation_matrix
 
@@ -44,6 +45,8 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
         self._pos = _as_slice(np.array([q_local[floating[0] + 4 + k] for k in range(3)]))
         self._w = _as_slice(np.array([nq_i + v_local[floating[1] + k] for k in range(3)]))
         self._v = _as_slice(np.array([nq_i + v_local[floating[1] + 3 + k] for k in range(3)]))
+        if not all(isinstance(rows, slice) for rows in (self._quat, self._w, self._v)):  # a floating joint's are
+            raise ValueError(f"{robot.base.name()}: its floating joint's state is not contiguous")
         self._q = _as_slice(np.array([q_local[j.position_start()] for j in robot.joints]))
         self._qd = _as_slice(np.array([nq_i + v_local[j.velocity_start()] for j in robot.joints]))
         n = len(robot.joints)
@@ -72,9 +75,16 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
 
     def _in_base(self, context, index) -> np.ndarray:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""
+        if not kernels.compiled():
+            return self._in_base_numpy(context, index)
+        out = np.empty(3)
+        kernels.vector_in_base(self._x(context), self._quat.start, index.start, out)
+        return out
+
+    def _in_base_numpy(self, context, index) -> np.ndarray:
+        """The reference of ``kernels.vector_in_base``."""
         x = self._x(context)
-        # dot rather than @: the same numbers, with less of numpy's machinery around the call.
-        return rotation_matrix(x[self._quat]).T.dot(x[index])
+        return rotation_matrix(x[self._quat]).T @ x[index]
 
 
 def _as_slice(index: np.ndarray):

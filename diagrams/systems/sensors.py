@@ -47,6 +47,7 @@ from pydrake.common import RandomDistribution
 
 from pydrake.systems.primitives import RandomSource
 
+from observers import kernels
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
@@ -225,15 +226,17 @@ class ImuNoise(WitnessFreeLeafSystem):
         self.bias_port = self.DeclareStateOutputPort("bias", self._bias)
 
     def _update(self, context, discrete_state) -> None:
-        b = discrete_state.get_mutable_value(self._bias)  # the current bias on entry, written in place
-        w = self.random_port.Eval(context)
-        y, b_next = imu_noise_step(self.ideal_port.Eval(context), b, w[:3], w[3:], self.params, self.period,
-                                   self._gains)
+        # Both groups hold their current values on entry: written in place.
+        b = discrete_state.get_mutable_value(self._bias)
+        y = discrete_state.get_mutable_value(self._measurement)
+        last = y.copy() if self.faults else None
+        x, w = self.ideal_port.Eval(context), self.random_port.Eval(context)
+        if kernels.compiled():
+            kernels.imu_noise_update(x, b, w, *self._gains, y)
+        else:
+            y[:], b[:] = imu_noise_step(x, b, w[:3], w[3:], self.params, self.period, self._gains)
         if self.faults:
-            y, _ = apply_faults(self.faults, context.get_time(), y,
-                                context.get_discrete_state(self._measurement).get_value())
-        discrete_state.set_value(self._measurement, y)
-        b[:] = b_next
+            y[:], _ = apply_faults(self.faults, context.get_time(), y, last)
 
     def _first_sample(self, context, discrete_state) -> None:
         """The sample of ``t = 0``: the ideal signal plus the initial bias."""
@@ -470,11 +473,14 @@ class FrozenSensorMonitor(WitnessFreeLeafSystem):
         n = self._n
         y = np.concatenate([port.Eval(context) for port in self._ports])
         x = discrete_state.get_mutable_value(self._history)  # holds the current value on entry
-        same = y == x[:n]
-        if not np.count_nonzero(same) and not np.count_nonzero(x[n:]):  # (count_nonzero: no Python wrapper)
-            # The usual sample: nothing repeats now or before; counts and flags stay as they are.
+        # The usual sample: nothing repeats now or before; counts and flags stay as they are.
+        if kernels.compiled():
+            if kernels.no_repeats_step(y, x):
+                return
+        elif not np.count_nonzero(y == x[:n]) and not np.count_nonzero(x[n:]):
             x[:n] = y
             return
+        same = y == x[:n]
         counts = np.where(same, x[n:] + 1, 0.0)
         discrete_state.set_value(self._history, np.concatenate([y, counts]))
         for rows, flags_group, frozen_group in self._groups:
