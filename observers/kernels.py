@@ -985,3 +985,11 @@ def no_repeats_step(y, history):
     for i in range(n):
         history[i] = y[i]
     return True
+
+
+@jit
+def white_noise_sample(ideal, random, sigma, out):
+    """``out = ideal + sigma random``, element by element: ``WhiteNoiseSampler``'s sample (its
+    numpy line is the twin)."""
+    for i in range(ideal.shape[0]):
+        out[i] = ideal[i] + sigma * random[i]

@@ -201,7 +201,10 @@ def test_controller_laws_are_their_array_formulas_and_hold_on_bad_measurements()
         pd.joint_positions_port.FixValue(pd_context, q)
         pd.joint_velocities_port.FixValue(pd_context, qd)
         expected = kp @ (reference[:n] - q) + kd @ (reference[n:] - qd)
-        np.testing.assert_array_equal(pd.joint_torques_port.Eval(pd_context), expected)  # the same operations
+        # The compiled law sums the products in its own order (BLAS in another): round-off of
+        # 2n terms, far below 1e-14 of the largest torque.
+        np.testing.assert_allclose(pd.joint_torques_port.Eval(pd_context), expected,
+                                   rtol=0, atol=1e-14 * np.abs(expected).max())
 
         quat, w = rng.normal(size=4), rng.normal(size=3) * 0.1
         attitude.base_attitude_port.FixValue(attitude_context, quat)

@@ -317,8 +317,8 @@ def test_forward_kinematics_and_mass_matrix_match_drake(dynamics, monkeypatch, r
 
 
 def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
-    """The blocks around the observers (state sensor, joint PD, attitude PD, IMU noise, freeze
-    monitor): their kernels against their numpy lines, on random inputs and on bad ones (a zero
+    """The blocks around the observers (state sensor, joint PD, attitude PD, IMU noise, white
+    noise, freeze monitor): their kernels against their numpy lines, on random inputs and on bad ones (a zero
     or non-finite quaternion, a NaN measurement), where both must refuse alike."""
     from diagrams.systems.controllers import BaseAttitudeController, JointPdController
     from diagrams.systems.measurements import FreeFloatingStateSensor
@@ -379,6 +379,10 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
     kernels.imu_noise_update(ideal, b, random, *gains, measurement)
     np.testing.assert_array_equal(measurement, y)
     np.testing.assert_array_equal(b, b_next)
+
+    ideal, random, out = rng.normal(size=7), rng.normal(size=7), np.empty(7)
+    kernels.white_noise_sample(ideal, random, 1e-4, out)
+    np.testing.assert_array_equal(out, ideal + 1e-4 * random)
 
     last = rng.normal(size=5)
     for y, counts, usual in ((rng.normal(size=5), np.zeros(5), True), (last.copy(), np.zeros(5), False),

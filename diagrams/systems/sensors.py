@@ -267,11 +267,15 @@ class WhiteNoiseSampler(WitnessFreeLeafSystem):
         self.measurement_port = self.DeclareStateOutputPort("measurement", self._state)
 
     def _update(self, context, discrete_state) -> None:
-        y = self.ideal_port.Eval(context) + self.sigma * self.random_port.Eval(context)
+        y = discrete_state.get_mutable_value(self._state)  # the last sample on entry: written in place
+        last = y.copy() if self.faults else None
+        ideal, random = self.ideal_port.Eval(context), self.random_port.Eval(context)
+        if kernels.compiled():
+            kernels.white_noise_sample(ideal, random, self.sigma, y)
+        else:
+            y[:] = ideal + self.sigma * random
         if self.faults:
-            y, _ = apply_faults(self.faults, context.get_time(), y,
-                                context.get_discrete_state(self._state).get_value())
-        discrete_state.set_value(self._state, y)
+            y[:], _ = apply_faults(self.faults, context.get_time(), y, last)
 
     def latch(self, context) -> None:
         context.SetDiscreteState(self._state, self.ideal_port.Eval(context))
