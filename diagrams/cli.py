@@ -325,6 +325,21 @@ def kernel_warm_up_scenario():
                                attitude="mekf")
 
 
+def _warm_up_one_by_one(scenario) -> None:
+    """``M`` asked for before ``dM/dq`` at a configuration: the kernels that a sample's single
+    ``configuration_terms`` call fuses, called one by one (the run compiles only the fused one)."""
+    import numpy as np
+
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import make_orbital_plant
+    from observers import FreeFloatingDynamics
+
+    dynamics = FreeFloatingDynamics(*make_orbital_plant(robot_description(scenario)))
+    workspace, q = dynamics.new_workspace(), np.zeros(dynamics.n)
+    dynamics.mass_matrix(q, workspace)
+    dynamics.mass_matrix_and_derivatives(q, workspace)
+
+
 def _compile_kernels(args) -> int:
     import time
 
@@ -335,7 +350,9 @@ def _compile_kernels(args) -> int:
         print(f"kernels: ORBITAL_CONTACT_KERNELS={kernels.BACKEND}, nothing to compile")
         return 0
     start = time.perf_counter()
-    simulate(kernel_warm_up_scenario())
+    scenario = kernel_warm_up_scenario()
+    simulate(scenario)
+    _warm_up_one_by_one(scenario)
     if not args.quiet:
         print(f"kernels compiled and cached (numba, {time.perf_counter() - start:.1f} s; "
               f"once per installation and change of observers/kernels.py)")

@@ -265,6 +265,12 @@ class FreeFloatingDynamics:
         context = self.new_plant_context()
         self._body_inertias = self._tree.body_inertias(context)
         self._base_inertia = robot.base.CalcSpatialInertiaInBodyFrame(context).CopyToFullMatrix6()
+        tree, k = self._tree, self._tree.kinematics
+        # The tables of kernels.configuration_terms, after q (None: Drake's kinematics are needed).
+        self._configuration_args = (
+            k.order, k.parent, k.q_index, k.X_PF, k.X_FM, k.X_MB, k.axis, tree.joint_child, tree.X_CM,
+            tree.axes_M, *self._body_inertias, tree.body_subtree, self._base_inertia, tree.phi_base,
+            tree.subtree_below, tree.mask_ancestors, tree.mask_subtree) if k.supported else None
         self._plant_ad = None  # AutoDiff copy (immutable once built), built on first use only
         self._ad_lock = threading.Lock()
         self._default = threading.local()  # the default workspace, one per thread
@@ -390,6 +396,13 @@ class FreeFloatingDynamics:
     def _mass_matrix_and_derivatives(self, q: np.ndarray, ws: DynamicsWorkspace, memo: dict
                                      ) -> tuple[np.ndarray, np.ndarray]:
         dM = memo.get("dM")
+        if dM is None and "M" not in memo and self._configuration_args is not None and kernels.compiled():
+            # Nothing of this configuration yet (the usual first query of a sample): all of it in one call.
+            poses, S, Ic, total, M, dM = kernels.configuration_terms(np.asarray(q, float), *self._configuration_args)
+            memo["axes_inertias_and_poses"] = (S, Ic, poses, total)
+            M.flags.writeable = dM.flags.writeable = False
+            memo["M"], memo["dM"] = M, dM
+            return M, dM
         if dM is None:
             M = self._mass_matrix(q, ws, memo)
             if kernels.compiled():

@@ -344,6 +344,28 @@ def mass_matrix(S, Ic, total, phi_base, below):
 
 
 @jit
+def configuration_terms(q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint_child, X_CM, axes_M,
+                        masses, coms, central, body_subtree, base_inertia, phi_base, below,
+                        mask_ancestors, mask_subtree):
+    """``(poses, S, Ic, total, M, dM)`` at joint angles ``q`` in one call: ``body_poses``, then
+    ``axes_and_composite_inertias`` (``total``: ``base_inertia`` plus the attached bodies'),
+    ``mass_matrix`` and ``mass_matrix_derivatives``, the same operations as those four called in turn
+    (their twins are its twins). Once per sample, what both observers and their estimates share;
+    one call saves three calls' cost, which inside a diagram is most of a small kernel's.
+
+    The one exception to "no calls between kernels" (module comment): the compile time of the
+    four again, once per installation, for about 20 us per sample.
+    """
+    poses = body_poses(q, order, parent, q_index, X_PF, X_FM, X_MB, axis)
+    S, Ic, attached = axes_and_composite_inertias(poses, joint_child, X_CM, axes_M, masses, coms, central,
+                                                  body_subtree)
+    total = base_inertia + attached
+    M = mass_matrix(S, Ic, total, phi_base, below)
+    dM = mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree)
+    return poses, S, Ic, total, M, dM
+
+
+@jit
 def centroidal_terms_arrays(M, dM):
     """The fields of ``CentroidalTerms`` with derivatives, from ``M`` and ``dM/dq``.
 

@@ -394,3 +394,28 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
         assert kernels.no_repeats_step(y, history) == usual
         assert usual == (not np.count_nonzero(y == before[:5]) and not np.count_nonzero(before[5:]))
         np.testing.assert_array_equal(history, np.r_[y, counts] if usual else before)
+
+
+def test_configuration_terms_are_the_four_kernels_in_turn(dynamics, compiled, rng):
+    """``kernels.configuration_terms`` (one call per sample) gives exactly the numbers of the kernels it
+    fuses, called one after another as ``FreeFloatingDynamics`` calls them, and fills the same memo."""
+    tree, k = dynamics._tree, dynamics._tree.kinematics
+    for _ in range(3):
+        q = rng.uniform(-np.pi, np.pi, dynamics.n)
+        fused = kernels.configuration_terms(q, *dynamics._configuration_args)
+        poses = kernels.body_poses(q, k.order, k.parent, k.q_index, k.X_PF, k.X_FM, k.X_MB, k.axis)
+        S, Ic, attached = tree.compiled_axes_and_inertias(poses, dynamics._body_inertias)
+        total = dynamics._base_inertia + attached
+        M = kernels.mass_matrix(S, Ic, total, tree.phi_base, tree.subtree_below)
+        dM = kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, tree.mask_ancestors, tree.mask_subtree)
+        for a, b in zip(fused, (poses, S, Ic, total, M, dM)):
+            np.testing.assert_array_equal(a, b)
+        one_call, in_turn = dynamics.new_workspace(), dynamics.new_workspace()
+        dynamics.mass_matrix_and_derivatives(q, one_call)
+        dynamics._mass_matrix(q, in_turn, in_turn.memo(q))  # M first: the kernels one by one
+        dynamics.mass_matrix_and_derivatives(q, in_turn)
+        memos = one_call.memo(q), in_turn.memo(q)
+        assert memos[0].keys() == memos[1].keys()
+        for key in memos[0]:
+            for a, b in zip(*(m[key] if isinstance(m[key], tuple) else (m[key],) for m in memos)):
+                np.testing.assert_array_equal(a, b)
