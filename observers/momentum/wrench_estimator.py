@@ -169,7 +169,7 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         self.condition_number_port = rows_of_estimate("condition_number")
 
     def _calc_estimate(self, context, output) -> None:
-        values = np.empty(self._estimate_size)
+        values = output.get_mutable_value()  # the output's own storage: every row is written below
         ok, condition = self._estimate(context, values)
         if ok:
             values[12] = float(condition <= self.max_condition)
@@ -177,7 +177,6 @@ class WrenchEstimator(WitnessFreeLeafSystem):
             held = self._held.held(context)
             values[:12], values[14:], values[12] = held[:12], held[12:], 0.0
         values[13] = condition
-        output.SetFromVector(values)
 
     def _solve(self, q, workspace, memo):
         """``(pseudo-inverse, condition number)`` of the map at joint angles ``q`` (``memo``: theirs)."""
