@@ -859,7 +859,8 @@ def kept_contact_map(dynamics: FreeFloatingDynamics, q: np.ndarray, keys: Contac
     if A is None:
         A = memo.get(keys.base_key)
         if A is None:
-            A = dynamics._point_jacobian(q, keys.body, keys.body_index, keys.point, ws, memo).T
+            # Row-major, as the centroid-joints map (the kernels then take one layout of both).
+            A = np.ascontiguousarray(dynamics._point_jacobian(q, keys.body, keys.body_index, keys.point, ws, memo).T)
             A.flags.writeable = False
             memo[keys.base_key] = A
         if keys.coordinates != "base_joints":

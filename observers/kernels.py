@@ -608,16 +608,20 @@ def base_joints_momentum(M, dM, nu, applied):
 
 
 @jit
-def pseudo_inverse(A, rcond):
-    """Moore-Penrose pseudo-inverse of ``A`` (m x p) and its condition number.
+def pseudo_inverse(A, row0, cols, rcond):
+    """Moore-Penrose pseudo-inverse of the block ``A[row0:, :cols]`` (m x p) and its condition number.
+
+    The block is copied here (a contact map is kept whole: its estimators take
+    different rows and columns of it, and a slice made outside would be copied
+    twice).
 
     One-sided Jacobi SVD: column pairs of ``U = A V`` are rotated until
     orthogonal, then ``s_k = |U_k|``. Directions with ``s_k <= s_max rcond``
     get no weight and the condition number is then ``inf`` (as
     ``observers.momentum.wrench_estimator.pseudo_inverse_numpy``).
     """
-    m, p = A.shape
-    U = A.copy()
+    U = A[row0:, :cols].copy()
+    m, p = U.shape
     V = np.zeros((p, p))
     for i in range(p):
         V[i, i] = 1.0

@@ -92,9 +92,8 @@ def test_kernels_match_their_numpy_twins(dynamics, compiled, rng):
         close(centroid_contact_map(reference, A), centroid_contact_map_numpy(reference, A))
         for rows, columns in ((slice(0, None), slice(0, 6)), (slice(3, None), slice(0, 6)),
                               (slice(3, None), slice(0, 3))):
-            part = np.ascontiguousarray(A[rows, columns])
-            pinv, condition = kernels.pseudo_inverse(part, ROUND_OFF)
-            pinv_numpy, condition_numpy = pseudo_inverse_numpy(part, ROUND_OFF)
+            pinv, condition = kernels.pseudo_inverse(A, rows.start, columns.stop, ROUND_OFF)  # the block of A
+            pinv_numpy, condition_numpy = pseudo_inverse_numpy(A[rows, columns], ROUND_OFF)
             close(pinv, pinv_numpy)
             assert condition == pytest.approx(condition_numpy, rel=1e-12)
 
@@ -110,7 +109,7 @@ def test_pseudo_inverse_of_degenerate_matrices(case, rng):
         A[:, 0] *= 1e8
     else:
         A[:] = 0.0
-    pinv, condition = kernels.pseudo_inverse(A, ROUND_OFF)
+    pinv, condition = kernels.pseudo_inverse(A, 0, A.shape[1], ROUND_OFF)
     pinv_numpy, condition_numpy = pseudo_inverse_numpy(A, ROUND_OFF)
     if case == "zero":
         assert not pinv.any() and condition == np.inf

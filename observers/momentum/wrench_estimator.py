@@ -180,10 +180,10 @@ class WrenchEstimator(WitnessFreeLeafSystem):
 
     def _solve(self, q, workspace, memo):
         """``(pseudo-inverse, condition number)`` of the map at joint angles ``q`` (``memo``: theirs)."""
-        A = kept_contact_map(self.dynamics, q, self._map_keys, workspace, memo)[self._rows, self._columns]
+        A = kept_contact_map(self.dynamics, q, self._map_keys, workspace, memo)
         if kernels.compiled():
-            return kernels.pseudo_inverse(np.ascontiguousarray(A), self._rcond)
-        return pseudo_inverse_numpy(A, self._rcond)
+            return kernels.pseudo_inverse(A, self._rows.start, self._columns.stop, self._rcond)
+        return pseudo_inverse_numpy(A[self._rows, self._columns], self._rcond)
 
     def _estimate(self, context, values):
         """``(ok, condition number)``: with ``ok``, ``[f; m]`` in B, in W and in the frame (if any)
