@@ -1019,3 +1019,24 @@ def white_noise_sample(ideal, random, sigma, out):
     numpy line is the twin)."""
     for i in range(ideal.shape[0]):
         out[i] = ideal[i] + sigma * random[i]
+
+
+@jit
+def normalized_quaternion(x, start, out):
+    """``out = x[start:start + 4] / |x[start:start + 4]|`` (all NaN for a zero quaternion), the
+    operations of ``quaternions.normalized`` (its twin)."""
+    w, a, b, c = x[start], x[start + 1], x[start + 2], x[start + 3]
+    n = math.sqrt(w * w + a * a + b * b + c * c)
+    if n == 0.0:
+        for i in range(4):
+            out[i] = np.nan
+        return
+    out[0], out[1], out[2], out[3] = w / n, a / n, b / n, c / n
+
+
+@jit
+def uniform_noise_into(u, sigma, out):
+    """``out = sensors.uniform_noise(u, sigma)`` (its twin): ``sigma sqrt(3) (2 u - 1)``."""
+    gain = sigma * math.sqrt(3.0)
+    for i in range(u.shape[0]):
+        out[i] = gain * (2.0 * u[i] - 1.0)

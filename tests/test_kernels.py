@@ -317,12 +317,13 @@ def test_forward_kinematics_and_mass_matrix_match_drake(dynamics, monkeypatch, r
 
 def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
     """The blocks around the observers (state sensor, joint PD, attitude PD, IMU noise, white
-    noise, freeze monitor): their kernels against their numpy lines, on random inputs and on bad ones (a zero
+    and uniform noise, freeze monitor): their kernels against their numpy lines, on random inputs and on bad ones (a zero
     or non-finite quaternion, a NaN measurement), where both must refuse alike."""
     from diagrams.systems.controllers import BaseAttitudeController, JointPdController
     from diagrams.systems.measurements import FreeFloatingStateSensor
     from diagrams.systems.robot import make_orbital_plant
-    from diagrams.systems.sensors import ImuNoiseParameters, imu_noise_gains, imu_noise_step
+    from diagrams.systems.sensors import ImuNoiseParameters, imu_noise_gains, imu_noise_step, uniform_noise
+    from observers.quaternions import normalized
 
     plant, robot = make_orbital_plant("paper_robot")
     sensor = FreeFloatingStateSensor(plant, robot)
@@ -382,6 +383,13 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
     ideal, random, out = rng.normal(size=7), rng.normal(size=7), np.empty(7)
     kernels.white_noise_sample(ideal, random, 1e-4, out)
     np.testing.assert_array_equal(out, ideal + 1e-4 * random)
+    u, latched = rng.uniform(size=7), np.full(8, 7.0)
+    kernels.uniform_noise_into(u, 0.2, latched)
+    np.testing.assert_array_equal(latched, np.r_[uniform_noise(u, 0.2), 7.0])  # the time's entry untouched
+    for quat in (rng.normal(size=4), np.zeros(4)):
+        x, out = np.r_[rng.normal(size=3), quat], np.empty(4)
+        kernels.normalized_quaternion(x, 3, out)
+        np.testing.assert_array_equal(out, normalized(quat))  # (NaN == NaN here)
 
     last = rng.normal(size=5)
     for y, counts, usual in ((rng.normal(size=5), np.zeros(5), True), (last.copy(), np.zeros(5), False),

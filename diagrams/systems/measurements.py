@@ -58,8 +58,7 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("joint_velocities", n, lambda c, o: o.SetFromVector(self._x(c)[qd]),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("base_attitude", 4, lambda c, o: o.SetFromVector(self._quaternion(c)),
-                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("base_attitude", 4, self._calc_quaternion, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("base_position", 3, lambda c, o: o.SetFromVector(self._x(c)[pos]),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("base_angular_velocity", 3, lambda c, o: o.SetFromVector(self._in_base(c, self._w)),
@@ -70,8 +69,11 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
     def _x(self, context) -> np.ndarray:
         return self.robot_state_port.Eval(context)
 
-    def _quaternion(self, context) -> np.ndarray:
-        return normalized(self._x(context)[self._quat])
+    def _calc_quaternion(self, context, output) -> None:
+        if kernels.compiled():  # into the output's own storage
+            kernels.normalized_quaternion(self._x(context), self._quat.start, output.get_mutable_value())
+        else:
+            output.SetFromVector(normalized(self._x(context)[self._quat]))
 
     def _in_base(self, context, index) -> np.ndarray:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""

@@ -317,7 +317,10 @@ class UniformNoiseAdder(WitnessFreeLeafSystem):
 
     def _latch_noise(self, context, discrete_state) -> None:
         latched = discrete_state.get_mutable_value(self._noise_index)  # written in place: no new array
-        latched[:-1] = uniform_noise(self.random_port.Eval(context), self.sigma)
+        if kernels.compiled():
+            kernels.uniform_noise_into(self.random_port.Eval(context), self.sigma, latched)  # all but the last
+        else:
+            latched[:-1] = uniform_noise(self.random_port.Eval(context), self.sigma)
         latched[-1] = context.get_time()
 
     def _calc(self, context, output) -> None:
@@ -326,6 +329,9 @@ class UniformNoiseAdder(WitnessFreeLeafSystem):
                                  + uniform_noise(self.random_port.Eval(context), self.sigma))
             return
         latched = context.get_discrete_state(self._noise_index).get_value()
+        if not self.faults:  # into the output's own storage
+            np.add(self.signal_port.Eval(context), latched[:-1], out=output.get_mutable_value())
+            return
         y = self.signal_port.Eval(context) + latched[:-1]
         if self.faults:
             t_k = latched[-1]

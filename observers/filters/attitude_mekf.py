@@ -228,7 +228,8 @@ class AttitudeMEKF(WitnessFreeLeafSystem):
         self.attitude_port = self.DeclareStateOutputPort("attitude", self._q)
         self.angular_velocity_port = self.DeclareVectorOutputPort(
             "angular_velocity", 3,
-            lambda c, o: o.SetFromVector(self.gyro_port.Eval(c) - c.get_discrete_state(self._b).get_value()),
+            lambda c, o: np.subtract(self.gyro_port.Eval(c), c.get_discrete_state(self._b).get_value(),
+                                     out=o.get_mutable_value()),
             prerequisites_of_calc={self.discrete_state_ticket(self._b),
                                    self.input_port_ticket(self.gyro_port.get_index())})
         self.gyro_bias_port = self.DeclareStateOutputPort("gyro_bias", self._b)
