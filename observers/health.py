@@ -71,7 +71,8 @@ class LastGoodValue:
         return value if self._rows is None else value[self._rows]
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.set_value(self._index, self._value(context))
+        value = self._port_value(context)  # (_value written out: this runs every sample)
+        discrete_state.set_value(self._index, value if self._rows is None else value[self._rows])
 
     def latch(self, context) -> None:
         """Hold the port's value now (``diagrams.build.latch_sample_holds``)."""
