@@ -2,6 +2,7 @@
 
     python benchmarks/callbacks.py [diagrams/scenarios/paper_fig3_fig4.yaml] [--duration 2.0] [--top 25]
     python benchmarks/callbacks.py --census
+    python benchmarks/callbacks.py --timers
 
 Simulates the scenario (the first 0.5 s are left out: start-up) under
 ``cProfile`` and prints, for every function defined in ``observers/`` or
@@ -17,6 +18,13 @@ counts are exact.
 sample (callbacks: output ports, cache entries, events, derivatives; calls
 between our own functions are not counted), per block class and in all:
 every callback costs the pybind trampoline on top of its work.
+
+``--timers`` times every callback instead, without the profiler: a
+``perf_counter`` around each (0.1 us of its own), its time less the nested
+callbacks' (the C++ work it sets off, upstream systems included, stays in
+it). These are what our Python costs inside the whole diagram, where a
+numpy or pydrake call costs several times what it costs alone (the
+diagram's code and data do not stay in the caches from one call to the next).
 """
 
 from __future__ import annotations
@@ -107,14 +115,109 @@ def census(scenario_path: Path, duration: float, warmup: float = 0.5) -> tuple[d
     return dict(blocks), total
 
 
+def callback_timers(scenario_path: Path, duration: float, warmup: float = 0.5) -> tuple[dict, float]:
+    """``({callback: (calls per sample, us per sample)}, us of CPU per sample in all)``; each callback's
+    time excludes the callbacks nested in it."""
+    import sys
+    import time
+
+    from pydrake.systems.framework import LeafSystem
+
+    import diagrams.build  # noqa: F401  (every block's module, before the patches)
+    from observers.leaf_system import WitnessFreeLeafSystem
+
+    totals = collections.defaultdict(lambda: [0, 0.0])
+    nested = [0.0]  # per open callback: the time of the callbacks inside it
+    clock = time.perf_counter
+
+    def timed(key, function):
+        def callback(*args):
+            nested.append(0.0)
+            start = clock()
+            try:
+                return function(*args)
+            finally:
+                elapsed = clock() - start
+                inside = nested.pop()
+                nested[-1] += elapsed
+                entry = totals[key]
+                entry[0] += 1
+                entry[1] += elapsed - inside
+        return callback
+
+    def declaring(method, index):
+        declare = getattr(LeafSystem, method)
+
+        def patched(self, *args, **kwargs):
+            args = list(args)
+            if len(args) > index and callable(args[index]):
+                name = args[0] if isinstance(args[0], str) else method.replace("Declare", "").replace("Event", "")
+                args[index] = timed(f"{type(self).__name__} {name} ({getattr(args[index], '__name__', '')})",
+                                    args[index])
+            return declare(self, *args, **kwargs)
+        return patched
+
+    patches = [(WitnessFreeLeafSystem, method, declaring(method, index)) for method, index in (
+        ("DeclareVectorOutputPort", 2), ("DeclareAbstractOutputPort", 2), ("DeclarePeriodicDiscreteUpdateEvent", 2),
+        ("DeclarePeriodicUnrestrictedUpdateEvent", 2), ("DeclarePeriodicPublishEvent", 2))]
+    from pydrake.systems.framework import ValueProducer
+
+    def producer(allocate=None, calc=None):
+        return ValueProducer(allocate=allocate, calc=timed(f"cache entry ({calc.__qualname__})", calc))
+    patches += [(module, "ValueProducer", producer) for name, module in list(sys.modules.items())
+                if name.startswith(("observers", "diagrams")) and getattr(module, "ValueProducer", None) is ValueProducer]
+    classes, stack = [], [WitnessFreeLeafSystem]
+    while stack:  # every block class, for the ones that integrate a continuous state
+        cls = stack.pop()
+        classes.append(cls)
+        stack.extend(cls.__subclasses__())
+    patches += [(cls, "DoCalcTimeDerivatives", timed(f"{cls.__name__} DoCalcTimeDerivatives", cls.DoCalcTimeDerivatives))
+                for cls in set(classes) if "DoCalcTimeDerivatives" in vars(cls)]
+    saved = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
+    try:
+        for owner, name, value in patches:
+            setattr(owner, name, value)
+        from diagrams.build import build_diagram, make_simulator
+        from diagrams.config.loading import load_scenario
+
+        scenario = load_scenario(scenario_path)
+        simulator = make_simulator(build_diagram(scenario))
+        simulator.Initialize()
+        simulator.AdvanceTo(warmup)
+        totals.clear()
+        start = time.process_time()
+        simulator.AdvanceTo(warmup + duration)
+        cpu = time.process_time() - start
+    finally:
+        for owner, name, value in saved:
+            if value is None:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, value)
+    samples = duration * scenario.sample_rate
+    return ({key: (calls / samples, 1e6 * seconds / samples) for key, (calls, seconds) in totals.items()},
+            1e6 * cpu / samples)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("scenario", nargs="?", default=ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml",
                         type=Path)
     parser.add_argument("--duration", type=float, default=2.0, help="s simulated under the profiler")
     parser.add_argument("--top", type=int, default=25)
-    parser.add_argument("--census", action="store_true", help="count Drake's calls into our Python per block")
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument("--census", action="store_true", help="count Drake's calls into our Python per block")
+    kind.add_argument("--timers", action="store_true", help="time each callback in the diagram (no profiler)")
     args = parser.parse_args()
+    if args.timers:
+        rows, cpu = callback_timers(args.scenario, args.duration)
+        ours = sum(us for _, us in rows.values())
+        print(f"{args.scenario.name}: {cpu:.1f} us of CPU per sample, {ours:.1f} us of it in our callbacks "
+              f"({sum(calls for calls, _ in rows.values()):.1f} per sample)")
+        print(f"{'callback':<86} {'calls/sample':>12} {'us/sample':>10}")
+        for key, (calls, us) in sorted(rows.items(), key=lambda kv: -kv[1][1])[:args.top]:
+            print(f"{key[:86]:<86} {calls:12.2f} {us:10.1f}")
+        return
     if args.census:
         blocks, total = census(args.scenario, args.duration)
         print(f"{args.scenario.name}: {total:.1f} callbacks from Drake into our Python per sample")
