@@ -1,4 +1,4 @@
-"""Compiled kernels for the observers' and estimators' per-sample arithmetic.
+"""Compiled kernels for the per-sample arithmetic of the observers, the estimators and the blocks around them.
 
 Once per sensor sample (per new configuration) the observers and wrench
 estimators need: the poses of the robot's bodies (forward kinematics), the
@@ -7,7 +7,8 @@ joint axes and subtree inertias, ``M`` and the closed-form ``dM/dq``
 10-18, 54), both observers' momentum and rate (eqs. 5, 19-20), the contact
 maps (eqs. 3, 22) and a least-squares solve with its rotation to W (eqs. 3,
 24-25); the attitude MEKF and the base-velocity Kalman filter need their
-prediction step (Sect. 6.2). The arrays are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more
+prediction step (Sect. 6.2); the sensors their noise (eq. 36, the joint sensors' white and uniform noise), the
+controllers their PD laws. The arrays are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more
 time per call (1-4 us) than on the arithmetic, so these kernels do it in
 compiled loops (numba, ``cache=True``: compiled once per installation, then
 loaded from ``__pycache__``; ``orbital-contact compile-kernels`` does it
@@ -18,7 +19,8 @@ Each kernel has a twin, the reference, next to its caller: numpy
 ``base_joints_momentum_numpy``, ``centroid_joints_momentum_numpy``,
 ``centroid_contact_map_numpy``, ``pseudo_inverse_numpy``,
 ``WrenchEstimator._wrenches_numpy``, ``mekf_propagate_numpy``,
-``kalman_propagate_numpy``) or Drake's own queries (the body
+``kalman_propagate_numpy``; for the sensors and controllers their blocks'
+numpy lines, e.g. ``JointPdController._command_numpy``) or Drake's own queries (the body
 poses, axes, inertias, ``M`` and point Jacobians of ``FreeFloatingDynamics``
 and its ``_TreeStructure``); ``tests/test_kernels.py`` holds them equal to
 1e-12. ``BACKEND`` picks the implementation the callers use: ``"numba"``
