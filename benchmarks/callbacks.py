@@ -165,13 +165,15 @@ def callback_timers(scenario_path: Path, duration: float, warmup: float = 0.5) -
     def producer(allocate=None, calc=None):
         return ValueProducer(allocate=allocate, calc=timed(f"cache entry ({calc.__qualname__})", calc))
     patches += [(module, "ValueProducer", producer) for name, module in list(sys.modules.items())
-                if name.startswith(("observers", "diagrams")) and getattr(module, "ValueProducer", None) is ValueProducer]
+                if name.startswith(("observers", "diagrams"))
+                and getattr(module, "ValueProducer", None) is ValueProducer]
     classes, stack = [], [WitnessFreeLeafSystem]
     while stack:  # every block class, for the ones that integrate a continuous state
         cls = stack.pop()
         classes.append(cls)
         stack.extend(cls.__subclasses__())
-    patches += [(cls, "DoCalcTimeDerivatives", timed(f"{cls.__name__} DoCalcTimeDerivatives", cls.DoCalcTimeDerivatives))
+    patches += [(cls, "DoCalcTimeDerivatives",
+                 timed(f"{cls.__name__} DoCalcTimeDerivatives", cls.DoCalcTimeDerivatives))
                 for cls in set(classes) if "DoCalcTimeDerivatives" in vars(cls)]
     saved = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
     try:

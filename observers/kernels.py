@@ -7,9 +7,10 @@ joint axes and subtree inertias, ``M`` and the closed-form ``dM/dq``
 10-18, 54), both observers' momentum and rate (eqs. 5, 19-20), the contact
 maps (eqs. 3, 22) and a least-squares solve with its rotation to W (eqs. 3,
 24-25); the attitude MEKF and the base-velocity Kalman filter need their
-prediction step (Sect. 6.2); the sensors their noise (eq. 36, the joint sensors' white and uniform noise), the
-controllers their PD laws. The arrays are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more
-time per call (1-4 us) than on the arithmetic, so these kernels do it in
+prediction step (Sect. 6.2); the sensors their noise (eq. 36, the joint
+sensors' white and uniform noise), the controllers their PD laws. The arrays
+are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more time per call (1-4 us;
+several times that inside a whole diagram) than on the arithmetic, so these kernels do it in
 compiled loops (numba, ``cache=True``: compiled once per installation, then
 loaded from ``__pycache__``; ``orbital-contact compile-kernels`` does it
 ahead).
