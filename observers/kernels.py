@@ -918,6 +918,17 @@ def kalman_propagate(x, P, imu, imu_measured, table, finish, velocity, velocity_
 
 
 @jit
+def _unit_quaternion(x, start):
+    """``(w, x, y, z, n)``: ``x[start:start + 4]`` divided by its norm ``n``, as ``quaternions.normalized``
+    does (all zero with ``n = 0`` for a zero quaternion)."""
+    w, a, b, c = x[start], x[start + 1], x[start + 2], x[start + 3]
+    n = math.sqrt(w * w + a * a + b * b + c * c)
+    if n == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    return w / n, a / n, b / n, c / n, n
+
+
+@jit
 def vector_in_base(x, quat_start, vector_start, out):
     """``out = R_WB^T u``: the W vector ``u = x[vector_start:vector_start + 3]`` in B.
 
@@ -925,13 +936,11 @@ def vector_in_base(x, quat_start, vector_start, out):
     (normalized; ``out`` all NaN for a zero quaternion). Twin of
     ``FreeFloatingStateSensor._in_base_numpy``.
     """
-    w, a, b, c = x[quat_start], x[quat_start + 1], x[quat_start + 2], x[quat_start + 3]
-    n = math.sqrt(w * w + a * a + b * b + c * c)
+    w, a, b, c, n = _unit_quaternion(x, quat_start)
     if n == 0.0:
         for i in range(3):
             out[i] = np.nan
         return
-    w, a, b, c = w / n, a / n, b / n, c / n
     u0, u1, u2 = x[vector_start], x[vector_start + 1], x[vector_start + 2]
     out[0] = (1 - 2 * (b * b + c * c)) * u0 + 2 * (a * b + w * c) * u1 + 2 * (a * c - w * b) * u2
     out[1] = 2 * (a * b - w * c) * u0 + (1 - 2 * (a * a + c * c)) * u1 + 2 * (b * c + w * a) * u2
@@ -1028,13 +1037,12 @@ def white_noise_sample(ideal, random, sigma, out):
 def normalized_quaternion(x, start, out):
     """``out = x[start:start + 4] / |x[start:start + 4]|`` (all NaN for a zero quaternion), the
     operations of ``quaternions.normalized`` (its twin)."""
-    w, a, b, c = x[start], x[start + 1], x[start + 2], x[start + 3]
-    n = math.sqrt(w * w + a * a + b * b + c * c)
+    w, a, b, c, n = _unit_quaternion(x, start)
     if n == 0.0:
         for i in range(4):
             out[i] = np.nan
         return
-    out[0], out[1], out[2], out[3] = w / n, a / n, b / n, c / n
+    out[0], out[1], out[2], out[3] = w, a, b, c
 
 
 @jit
