@@ -1051,3 +1051,19 @@ def uniform_noise_into(u, sigma, out):
     gain = sigma * math.sqrt(3.0)
     for i in range(u.shape[0]):
         out[i] = gain * (2.0 * u[i] - 1.0)
+
+
+@jit
+def sampled_residual(p, beta, K, x_k, r, rate):
+    """A sampled observer's residual and integrator rate for the sample: ``r = K (p - x_k)`` and
+    ``rate = beta + r`` (eqs. 6, 21), into ``r`` and ``rate``; False, with both untouched, if
+    ``p`` or ``beta`` is not finite (``x_k``: the first ``len(p)`` entries are read).
+    Twin: ``MomentumObserver._calc_sample``'s numpy lines."""
+    m = p.shape[0]
+    for i in range(m):
+        if not (math.isfinite(p[i]) and math.isfinite(beta[i])):
+            return False
+    for i in range(m):
+        r[i] = K[i] * (p[i] - x_k[i])
+        rate[i] = beta[i] + r[i]
+    return True

@@ -426,3 +426,39 @@ def test_configuration_terms_are_the_four_kernels_in_turn(dynamics, compiled, rn
         for key in memos[0]:
             for a, b in zip(*(m[key] if isinstance(m[key], tuple) else (m[key],) for m in memos)):
                 np.testing.assert_array_equal(a, b)
+
+
+def test_sampled_residual_matches_the_observers_numpy_lines(rng):
+    """``kernels.sampled_residual`` against ``r = K (p - x_k)``, ``dx/dt = beta + r``; a non-finite
+    momentum or rate leaves its outputs untouched, and the observer then refuses (either backend)."""
+    m = 13
+    p, beta, K, x_k = rng.normal(size=m), rng.normal(size=m), rng.uniform(1, 50, m), rng.normal(size=3 * m + 1)
+    r, rate = np.empty(m), np.empty(m)
+    assert kernels.sampled_residual(p, beta, K, x_k, r, rate)
+    np.testing.assert_array_equal(r, K * (p - x_k[:m]))
+    np.testing.assert_array_equal(rate, beta + K * (p - x_k[:m]))
+    for bad in (p, beta):
+        bad[4] = np.inf
+        r, rate = np.full(m, 7.0), np.full(m, 7.0)
+        assert not kernels.sampled_residual(p, beta, K, x_k, r, rate)
+        assert (r == 7.0).all() and (rate == 7.0).all()
+        bad[4] = 0.0
+
+
+@pytest.mark.parametrize("backend", kernels.BACKENDS)
+def test_a_sampled_observer_refuses_a_non_finite_momentum_from_finite_inputs(backend, monkeypatch):
+    from diagrams.systems.robot import make_orbital_plant
+    from observers import BaseJointsObserver
+
+    monkeypatch.setattr(kernels, "BACKEND", backend)
+    plant, robot = make_orbital_plant("paper_robot")
+    observer = BaseJointsObserver(plant, robot, sample_period=0.005)
+    context = observer.CreateDefaultContext()
+    for port in observer._input_ports:
+        port.FixValue(context, np.zeros(port.size()))
+    observer.latch(context)
+    n = observer.n
+    monkeypatch.setattr(observer, "_momentum_and_rate",
+                        lambda *args: (np.zeros(6 + n), np.r_[np.zeros(5 + n), np.nan]))
+    with pytest.raises(RuntimeError, match="non-finite momentum or rate from finite inputs"):
+        observer.residuals_port.Eval(context)

@@ -40,6 +40,7 @@ import numpy as np
 from pydrake.systems.framework import ValueProducer
 from pydrake.common.value import AbstractValue
 
+import observers.kernels as kernels
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
 from observers.health import finite
@@ -210,14 +211,12 @@ class MomentumObserver(WitnessFreeLeafSystem):
             # The matrices' joint angles (matrix_q): these, or those latched every dynamics_period.
             q = self._matrix_q.value(context) if self._matrix_q.latching else inputs[0]
             p, beta = self._momentum_and_rate(context, q, *inputs[1:])
-            if not finite(p, beta):
-                raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
-                                   f"t={context.get_time()}")
             health = self._all_healthy
         else:
             p = beta = None
             health = np.array([finite(u) for u in inputs])
         if self.sample_period == 0:
+            self._check_finite(context, p, beta)
             value.set_value((p, beta, health, None, None, p is not None))
             return
         # Sampled: r = K (p_k - x_k), and dx/dt = beta_k + r, both constant over the sample;
@@ -226,10 +225,24 @@ class MomentumObserver(WitnessFreeLeafSystem):
         m = 6 + self.n
         xd = context.get_discrete_state(self._xk_index).get_value()
         if p is not None and xd[-1] == 0.0:
-            r = self._K * (p - xd[:m])
-            value.set_value((p, beta, health, r, beta + r, True))
+            if kernels.compiled():  # the finiteness check, r and dx/dt in one call
+                r, rate = np.empty(m), np.empty(m)
+                if not kernels.sampled_residual(p, beta, self._K, xd, r, rate):
+                    self._check_finite(context, p, beta)
+            else:
+                self._check_finite(context, p, beta)
+                r = self._K * (p - xd[:m])
+                rate = beta + r
+            value.set_value((p, beta, health, r, rate, True))
         else:
+            self._check_finite(context, p, beta)
             value.set_value((p, beta, health, xd[m:2 * m].copy(), self._zeros, False))
+
+    def _check_finite(self, context, p, beta) -> None:
+        """Raise if the momentum or its rate (from finite inputs; None when an input was not) is not finite."""
+        if p is not None and not finite(p, beta):
+            raise RuntimeError(f"{self.get_name()}: non-finite momentum or rate from finite inputs at "
+                               f"t={context.get_time()}")
 
     def _residual_and_rate(self, context):
         """``(r, dx/dt)`` now: the sample's, or with continuous inputs ``K (p - x)`` and ``beta + r``."""
