@@ -332,12 +332,10 @@ class UniformNoiseAdder(WitnessFreeLeafSystem):
         if not self.faults:  # into the output's own storage
             np.add(self.signal_port.Eval(context), latched[:-1], out=output.get_mutable_value())
             return
+        if any(f.kind == "freeze" for f in self.faults):
+            raise ValueError("joint torque sensors: a freeze fault needs a sampled sensor; use failure or nan")
         y = self.signal_port.Eval(context) + latched[:-1]
-        if self.faults:
-            t_k = latched[-1]
-            if any(f.kind == "freeze" for f in self.faults):
-                raise ValueError("joint torque sensors: a freeze fault needs a sampled sensor; use failure or nan")
-            y, _ = apply_faults(self.faults, t_k, y, y)
+        y, _ = apply_faults(self.faults, latched[-1], y, y)  # faults switch with the sample, at t_k
         output.SetFromVector(y)
 
 
