@@ -121,7 +121,7 @@ def callback_timers(scenario_path: Path, duration: float, warmup: float = 0.5) -
     import sys
     import time
 
-    from pydrake.systems.framework import LeafSystem
+    from pydrake.systems.framework import LeafSystem, ValueProducer
 
     import diagrams.build  # noqa: F401  (every block's module, before the patches)
     from observers.leaf_system import WitnessFreeLeafSystem
@@ -160,7 +160,6 @@ def callback_timers(scenario_path: Path, duration: float, warmup: float = 0.5) -
     patches = [(WitnessFreeLeafSystem, method, declaring(method, index)) for method, index in (
         ("DeclareVectorOutputPort", 2), ("DeclareAbstractOutputPort", 2), ("DeclarePeriodicDiscreteUpdateEvent", 2),
         ("DeclarePeriodicUnrestrictedUpdateEvent", 2), ("DeclarePeriodicPublishEvent", 2))]
-    from pydrake.systems.framework import ValueProducer
 
     def producer(allocate=None, calc=None):
         return ValueProducer(allocate=allocate, calc=timed(f"cache entry ({calc.__qualname__})", calc))

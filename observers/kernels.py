@@ -357,7 +357,9 @@ def configuration_terms(q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint
     one call saves three calls' cost, which inside a diagram is most of a small kernel's.
 
     The one exception to "no calls between kernels" (module comment): the compile time of the
-    four again, once per installation, for about 20 us per sample.
+    four again, once per installation, for one dispatch instead of four and no Python between
+    them (12.6 us alone against 12.9 us for the four and their glue; more in a whole diagram,
+    benchmarks/RESULTS.md).
     """
     poses = body_poses(q, order, parent, q_index, X_PF, X_FM, X_MB, axis)
     S, Ic, attached = axes_and_composite_inertias(poses, joint_child, X_CM, axes_M, masses, coms, central,
