@@ -190,7 +190,7 @@ def null_diagram_real_time_factor(scenario, structure: dict, repeats: int) -> di
 
     period = 1.0 / scenario.sample_rate
     builder = DiagramBuilder()
-    plant, _, _ = add_orbital_plant(builder, robot_description(scenario))
+    plant, _, _ = add_orbital_plant(builder, robot_description(scenario), collision_geometry=False)  # as built
     command = builder.AddSystem(ZeroOrderHold(period, plant.num_actuated_dofs()))
     builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuated_dofs()))).get_output_port(),
                     command.get_input_port())

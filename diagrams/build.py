@@ -69,7 +69,7 @@ from diagrams.systems.observer_stack import (
     apply_isolator_config,
     apply_observer_config,
 )
-from diagrams.systems.robot import add_orbital_plant, model_error_inertias, retire_robot_proximity
+from diagrams.systems.robot import add_orbital_plant, model_error_inertias, shared_orbital_plant
 from observers import FreeFloatingDynamics
 from observers.dynamics import connect_workspaces
 from observers.momentum.wrench_estimator import ESTIMATE_ROWS
@@ -153,7 +153,7 @@ class OrbitalRobotDiagram:
     detector: object = None
     isolator: object = None
     locator: object = None  # the isolator's ContactLocator (its model and geometry)
-    scene_graph: object = None
+    scene_graph: object = None  # the robot's visual geometry; its collision geometry only with objects
     contact_source: object = None
     observer_dynamics: FreeFloatingDynamics | None = None  # the observers' model (model_error), else dynamics
     solver_truth: SolverContactTruth | None = None  # with objects: the contact solver's forces on the robot
@@ -290,7 +290,10 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     """
     validate_scenario(scenario)
     s = scenario
-    plant, scene_graph, robot = add_orbital_plant(builder, robot_description(s), s.objects, s.contact_solver)
+    # The robot's collision geometry only where Drake's contact solver has something to touch: without
+    # it the continuous plant makes no contact query at its integrator stages (add_orbital_plant).
+    plant, scene_graph, robot = add_orbital_plant(builder, robot_description(s), s.objects, s.contact_solver,
+                                                  collision_geometry=bool(s.objects))
     dynamics = FreeFloatingDynamics(plant, robot)
     sampling = Sampling(sample_period(s), s.dynamics_period)
 
@@ -380,14 +383,13 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
             log(f"detector_{name}", built.detector.GetOutputPort(name))
     if s.isolator is not None:
         d = s.detector
+        geometry_plant, geometry, _ = shared_orbital_plant(robot_description(s))  # the robot's shapes
         built.isolator = apply_isolator_config(
-            s.isolator, builder, plant, scene_graph, model, sampling, measurements, observers[d.observer],
+            s.isolator, builder, geometry_plant, geometry, model, sampling, measurements, observers[d.observer],
             kinds[d.observer], (d.calibration_start, d.calibration_end), built.detector)
         built.locator = built.isolator.locator
         for name in ISOLATOR_LOGS:
             log(f"isolator_{name}", built.isolator.GetOutputPort(name))
-    if not s.objects:  # nothing to touch: no proximity queries at every stage (the isolator has read the shapes)
-        retire_robot_proximity(plant, scene_graph, robot)
     # The observer stack reads one set of sampled joint angles: one workspace for all of it.
     stack = [*observers.values(), *estimators.values()] + ([built.isolator] if built.isolator else [])
     if stack:

@@ -39,7 +39,7 @@ from pydrake.multibody.tree import (
 )
 
 from models.description import MODEL_FILE_SUFFIXES, ModelError, RobotDescription, add_robot_from_file, \
-    as_description
+    as_description, without_collision_geometry
 
 MODELS_DIR = Path(__file__).resolve().parent
 SHIPPED_MODELS = {
@@ -74,17 +74,19 @@ def model_path(model: str) -> Path:
 
 
 def add_robot(plant: MultibodyPlant, model: "str | RobotDescription" = "paper_robot",
-              name: str | None = None) -> RobotHandles:
+              name: str | None = None, collision_geometry: bool = True) -> RobotHandles:
     """Parse a robot into ``plant`` (not yet finalized): a shipped model's name, or a
     ``RobotDescription`` (a shipped model, or a URDF/SDF file made a free-floating
     revolute tree by ``models.description.add_robot_from_file``).
 
     ``name`` renames the model instance (default: the model name), so two
-    copies can live in one plant.
+    copies can live in one plant. ``collision_geometry=False`` leaves out the
+    links' collision geometry and keeps their visual geometry
+    (``models.description.without_collision_geometry``).
     """
     description = as_description(model)
     if description.is_file:
-        instance, base, joints, ee, notes = add_robot_from_file(plant, description)
+        instance, base, joints, ee, notes = add_robot_from_file(plant, description, collision_geometry)
         if name is not None:
             plant.RenameModelInstance(instance, name)
         return RobotHandles(model=description.model, instance=instance, base=base, joints=joints,
@@ -95,10 +97,14 @@ def add_robot(plant: MultibodyPlant, model: "str | RobotDescription" = "paper_ro
     model = description.model
     parser = Parser(plant)
     path = model_path(model)
-    if name is None or name == model:
+    if (name is None or name == model) and collision_geometry:
         (instance,) = parser.AddModels(str(path))
     else:
-        text = path.read_text().replace(f'<robot name="{model}">', f'<robot name="{name}">', 1)
+        text = path.read_text()  # the shipped models are URDF with no mesh files: parsed from text alike
+        if name is not None:
+            text = text.replace(f'<robot name="{model}">', f'<robot name="{name}">', 1)
+        if not collision_geometry:
+            text = without_collision_geometry(text)
         (instance,) = parser.AddModelsFromString(text, "urdf")
     return dataclasses.replace(robot_handles(plant, instance, model), description=description)
 

@@ -195,9 +195,11 @@ def convex_hull_ready_mesh(path: Path) -> Path:
 
 # -- the model text -------------------------------------------------------------------------
 
-def model_text(path: Path, description: RobotDescription, package_map) -> tuple[str, str]:
+def model_text(path: Path, description: RobotDescription, package_map, collision_geometry: bool = True
+               ) -> tuple[str, str]:
     """``(text, "urdf" | "sdf")`` of the model file ``path`` with every mesh path absolute and
-    collision meshes convex-hull ready, and the mimic tags of welded joints dropped."""
+    collision meshes convex-hull ready, and the mimic tags of welded joints dropped.
+    ``collision_geometry=False`` drops the links' ``<collision>`` elements (``without_collision_geometry``)."""
     try:
         root = ET.fromstring(path.read_text())
     except (OSError, ET.ParseError) as e:
@@ -205,6 +207,8 @@ def model_text(path: Path, description: RobotDescription, package_map) -> tuple[
     kind = "sdf" if path.suffix.lower() == ".sdf" else "urdf"
     directory = path.parent
     welded = set(description.weld_joints)
+    if not collision_geometry:
+        _drop_collision_elements(root)
     for link in root.iter("link"):  # a URDF mesh names its file in an attribute, an SDF one in <uri>
         for role in ("collision", "visual"):
             for element in link.findall(role):
@@ -244,6 +248,26 @@ def model_text(path: Path, description: RobotDescription, package_map) -> tuple[
     return ET.tostring(root, encoding="unicode"), kind
 
 
+def without_collision_geometry(text: str) -> str:
+    """A URDF or SDF model ``text`` without its links' ``<collision>`` elements.
+
+    Its ``<visual>`` elements stay: the robot is drawn as before, but a plant
+    parsed from it has no collision geometry, so the continuous plant makes no
+    contact query at its integrator stages (``MultibodyPlant`` skips the query
+    when it has no collision geometry at all). For a diagram with nothing for
+    Drake's contact solver to touch (``diagrams.systems.robot.add_orbital_plant``).
+    """
+    root = ET.fromstring(text)
+    _drop_collision_elements(root)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _drop_collision_elements(root) -> None:
+    for link in root.iter("link"):  # the same element in URDF and SDF
+        for element in link.findall("collision"):
+            link.remove(element)
+
+
 def _file_uri(path: Path) -> str:
     return "file://" + str(path)  # Drake takes only URIs in a model parsed from a string
 
@@ -276,14 +300,15 @@ def mimic_joints(text: str) -> dict:
 
 # -- the plant ------------------------------------------------------------------------------
 
-def add_robot_from_file(plant, description: RobotDescription):
+def add_robot_from_file(plant, description: RobotDescription, collision_geometry: bool = True):
     """Parse ``description`` (a model file) into ``plant`` (not finalized) and make it a
-    free-floating revolute tree; returns ``(instance, base body, joints, ee frame, notes)``."""
+    free-floating revolute tree; returns ``(instance, base body, joints, ee frame, notes)``.
+    ``collision_geometry=False``: without the links' collision elements (``without_collision_geometry``)."""
     from pydrake.multibody.parsing import Parser
 
     parser = Parser(plant)
     path = populate_package_map(parser.package_map(), description)
-    text, kind = model_text(path, description, parser.package_map())
+    text, kind = model_text(path, description, parser.package_map(), collision_geometry)
     try:
         instances = parser.AddModelsFromString(text, kind)
     except Exception as e:  # Drake's parser raises RuntimeError with its own message

@@ -1028,11 +1028,11 @@ def no_repeats_step(y, history):
 
 
 @jit
-def white_noise_sample(ideal, random, sigma, out):
-    """``out = ideal + sigma random``, element by element: ``WhiteNoiseSampler``'s sample (its
-    numpy line is the twin)."""
-    for i in range(ideal.shape[0]):
-        out[i] = ideal[i] + sigma * random[i]
+def white_noise_sample(ideal, rows, random, sigma, out):
+    """``out = ideal[rows] + sigma random``, element by element: ``WhiteNoiseSampler``'s sample
+    of its rows of the ideal input (its numpy line is the twin)."""
+    for i in range(out.shape[0]):
+        out[i] = ideal[rows[i]] + sigma * random[i]
 
 
 @jit

@@ -9,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from diagrams.build import build_diagram, simulate
 from diagrams.campaigns.surface_contacts import surface_contact
 from diagrams.views.outputs import compute_metrics
-from diagrams.systems.robot import add_orbital_plant
+from diagrams.systems.robot import add_orbital_plant, shared_orbital_plant
 from diagrams.config.loading import load_scenario
 from diagrams.config.scenario import ContactConfig, DetectorConfig, IsolatorConfig, ModelErrorConfig, ObserverConfig, Scenario
 from observers import FreeFloatingDynamics, ObserverGains
@@ -263,7 +263,8 @@ def test_isolator_uses_the_observers_perturbed_model():
     point = np.array([-0.0409, -0.0439, 0.65])
     link4 = built.dynamics.plant.GetBodyByName("link4")
     residuals = contact_map(built.dynamics, q, link4, point, "centroid_joints") @ np.r_[-10.0, 5.0, 8.0, 0, 0, 0]
-    exact = ContactLocator(built.plant, built.scene_graph, built.robot, "centroid_joints", dynamics=built.dynamics)
+    geometry_plant, geometry, _ = shared_orbital_plant(built.robot.description)  # the simulated plant has none
+    exact = ContactLocator(geometry_plant, geometry, built.robot, "centroid_joints", dynamics=built.dynamics)
     f_exact = exact.isolate(residuals, q, TINY ** 2 * np.eye(exact.m)).candidates[0].force_in_base
     f_model = built.locator.isolate(residuals, q, TINY ** 2 * np.eye(exact.m)).candidates[0].force_in_base
     assert np.allclose(f_exact, [-10, 5, 8], atol=1e-6) and not np.allclose(f_model, f_exact, atol=1e-3)

@@ -380,9 +380,10 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
     np.testing.assert_array_equal(measurement, y)
     np.testing.assert_array_equal(b, b_next)
 
-    ideal, random, out = rng.normal(size=7), rng.normal(size=7), np.empty(7)
-    kernels.white_noise_sample(ideal, random, 1e-4, out)
-    np.testing.assert_array_equal(out, ideal + 1e-4 * random)
+    ideal, random, out = rng.normal(size=27), rng.normal(size=7), np.empty(7)
+    for rows in (np.arange(7), np.arange(7, 14), np.array([20, 3, 9, 4, 26, 0, 1])):  # rows of a longer input
+        kernels.white_noise_sample(ideal, rows, random, 1e-4, out)
+        np.testing.assert_array_equal(out, ideal[rows] + 1e-4 * random)
     u, latched = rng.uniform(size=7), np.full(8, 7.0)
     kernels.uniform_noise_into(u, 0.2, latched)
     np.testing.assert_array_equal(latched, np.r_[uniform_noise(u, 0.2), 7.0])  # the time's entry untouched

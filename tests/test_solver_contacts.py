@@ -260,20 +260,34 @@ def test_hydroelastic_contact_gives_the_same_physics():
     assert event["duration_s"] > 0.1  # compliant patches: a longer contact than the point model's 45 ms
 
 
-def test_the_robot_leaves_the_proximity_engine_only_when_there_is_nothing_to_touch():
-    """Without objects the plant's per-stage contact query runs over no proximity geometry
-    (``retire_robot_proximity``); with objects the robot keeps its proximity role, or the
-    impact could not happen. Either way its collision shapes stay for isolation."""
+def test_the_robot_has_collision_geometry_only_when_there_is_something_to_touch():
+    """Without objects the simulated plant has no collision geometry at all, so it makes no
+    contact query at its integrator stages; the robot is still drawn (its visual geometry, as
+    much as the full model has) and the isolator reads the shapes from the robot's shared plant.
+    With objects the robot keeps its collision geometry in the proximity engine, or the impact
+    could not happen."""
     from pydrake.geometry import Role
 
     from diagrams.build import build_diagram
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
 
     for name, touchable in (("paper_fig5.yaml", False), ("impact_tumbling_target.yaml", True)):
         built = build_diagram(load_scenario(SCENARIOS / name))
         plant, inspector = built.plant, built.scene_graph.model_inspector()
-        robot_geometries = [g for b in plant.GetBodyIndices(built.robot.instance)
-                            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
-        assert robot_geometries
+        bodies = [plant.get_body(b) for b in plant.GetBodyIndices(built.robot.instance)]
+        robot_geometries = [g for b in bodies for g in plant.GetCollisionGeometriesForBody(b)]
+        assert bool(robot_geometries) == touchable, name
+        assert (plant.num_collision_geometries() > 0) == touchable, name
         proximity = set(inspector.GetAllGeometryIds(Role.kProximity))
-        assert all((g in proximity) == touchable for g in robot_geometries), name
-        assert all(inspector.GetShape(g) is not None for g in robot_geometries)
+        assert all(g in proximity for g in robot_geometries)
+        full, full_scene_graph, _ = shared_orbital_plant(robot_description(built.scenario))
+
+        def drawn(plant, inspector):  # the robot's illustration geometries, by name
+            instance = plant.GetModelInstanceByName(built.plant.GetModelInstanceName(built.robot.instance))
+            return sorted(inspector.GetName(g) for b in plant.GetBodyIndices(instance)
+                          for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kIllustration))
+
+        assert drawn(plant, inspector) == drawn(full, full_scene_graph.model_inspector()) != [], name
+        if built.locator is not None:
+            assert all(len(surface.shapes) > 0 for surface in built.locator.surfaces), name

@@ -182,12 +182,14 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
     accel = _noisy(builder, ImuNoise(h, sp.accelerometer, "accelerometer", c.faults_of("accelerometer"),
                                   acceleration=True),
                    accel_ideal.get_measurement_output_port(), 6, h)
+    # The encoders and rate sensors sample their rows of the robot's state themselves.
+    state, size = plant.get_state_output_port(robot.instance), truth.robot_state_port.size()
     encoders = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_encoders.sigma, "joint_encoders",
-                                                 c.faults_of("joint_encoders")),
-                      truth.GetOutputPort("joint_positions"), n, h)
+                                                 c.faults_of("joint_encoders"), truth.joint_position_rows, size),
+                      state, n, h)
     rates = _noisy(builder, WhiteNoiseSampler(n, h, sp.joint_rates.sigma, "joint_rate_sensors",
-                                              c.faults_of("joint_rates")),
-                   truth.GetOutputPort("joint_velocities"), n, h)
+                                              c.faults_of("joint_rates"), truth.joint_velocity_rows, size),
+                   state, n, h)
 
     monitored = {"gyro": (gyro.measurement_port, sp.gyro.white_noise), "accelerometer":
                  (accel.measurement_port, sp.accelerometer.white_noise),

@@ -47,8 +47,12 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
         self._v = _as_slice(np.array([nq_i + v_local[floating[1] + 3 + k] for k in range(3)]))
         if not all(isinstance(rows, slice) for rows in (self._quat, self._w, self._v)):  # a floating joint's are
             raise ValueError(f"{robot.base.name()}: its floating joint's state is not contiguous")
-        self._q = _as_slice(np.array([q_local[j.position_start()] for j in robot.joints]))
-        self._qd = _as_slice(np.array([nq_i + v_local[j.velocity_start()] for j in robot.joints]))
+        # The joint angles' and rates' rows of the robot state, in the paper's q order: what sensors
+        # that sample them straight from the plant's state select (WhiteNoiseSampler's rows).
+        self.joint_position_rows = np.array([q_local[j.position_start()] for j in robot.joints], dtype=np.int64)
+        self.joint_velocity_rows = np.array([nq_i + v_local[j.velocity_start()] for j in robot.joints],
+                                            dtype=np.int64)
+        self._q, self._qd = _as_slice(self.joint_position_rows), _as_slice(self.joint_velocity_rows)
         n = len(robot.joints)
 
         self.robot_state_port = self.DeclareVectorInputPort("robot_state", nq_i + nv_i)

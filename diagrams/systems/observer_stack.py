@@ -81,7 +81,8 @@ def apply_isolator_config(config, builder: DiagramBuilder, plant, scene_graph, m
                           calibration_window: tuple, detector) -> ContactIsolator:
     """Isolation (Sect. 5) of the contacts ``detector`` flags, on ``observer``'s residuals.
 
-    The collision geometry is the true plant's (``plant``, ``scene_graph``); the
+    The collision geometry is the robot's (``plant``, ``scene_graph``: a plant that has it,
+    ``shared_orbital_plant``; the simulated plant keeps it only with objects); the
     residuals are the observer's, so the locator uses the observer's model.
     The settling time and noise bandwidth follow the observer's slowest gain.
     """

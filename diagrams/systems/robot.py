@@ -15,23 +15,33 @@ from models import RobotHandles, add_robot
 from models.description import as_description
 
 
-def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), contact_solver=None):
+def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), contact_solver=None,
+                      collision_geometry: bool = True):
     """Add a continuous plant (``time_step=0``) with the robot and zero gravity.
 
     ``model``: a shipped model's name or a ``models.description.RobotDescription``.
-    The robot's collision geometry is for contact isolation and display;
-    collisions among its own bodies are filtered out, so the only external
-    forces are the ones fed to the applied spatial force port (a
+    The robot's collision geometry is for contact isolation and for Drake's
+    contact solver; collisions among its own bodies are filtered out, so the
+    only external forces are the ones fed to the applied spatial force port (a
     self-collision would otherwise be a real, unscripted contact that the
     observers duly report).
 
     ``objects`` (``ObjectConfig``s, with the scenario's ``contact_solver``): rigid bodies that
     Drake's contact solver makes contacts with (``diagrams.systems.objects``); none by default.
 
+    ``collision_geometry=False`` (no ``objects`` allowed): the robot without its collision
+    geometry, drawn by its visual geometry as before. With no collision geometry at all the
+    continuous plant makes no contact query at its integrator stages, where SceneGraph
+    would otherwise update every geometry's pose for nothing to touch. For a simulated
+    diagram without objects; isolation reads the shapes from a plant that has them
+    (``shared_orbital_plant``).
+
     Returns ``(plant, scene_graph, robot)``; the plant is finalized.
     """
+    if objects and not collision_geometry:
+        raise ValueError("add_orbital_plant: objects need the robot's collision geometry (collision_geometry=True)")
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    robot = add_robot(plant, model)
+    robot = add_robot(plant, model, collision_geometry=collision_geometry)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     if objects:
         from diagrams.systems.objects import add_objects, set_robot_contact_material
@@ -43,26 +53,6 @@ def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), 
     scene_graph.collision_filter_manager().Apply(
         CollisionFilterDeclaration().ExcludeWithin(plant.CollectRegisteredGeometries(bodies)))
     return plant, scene_graph, robot
-
-
-def retire_robot_proximity(plant: MultibodyPlant, scene_graph, robot: RobotHandles) -> None:
-    """Take the robot's collision geometry out of SceneGraph's proximity engine.
-
-    For a diagram with nothing for Drake's contact solver to touch (no
-    objects: the robot's self-collisions are filtered, ``add_orbital_plant``):
-    the continuous plant queries the engine for contacts at every integrator
-    stage, and over no proximity geometry that query is nearly free (1.4% of
-    ``paper_fig3_fig4.yaml``'s instructions, callgrind). The geometries stay, with their
-    shapes and poses (``plant.GetCollisionGeometriesForBody``, the model
-    inspector: what contact isolation reads) and their illustration. Call it
-    last, once nothing in the diagram needs proximity queries of the robot.
-    """
-    from pydrake.geometry import Role
-
-    source = plant.get_source_id()
-    for index in plant.GetBodyIndices(robot.instance):
-        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
-            scene_graph.RemoveRole(source, geometry, Role.kProximity)
 
 
 def make_orbital_plant(model="paper_robot", gravity=None) -> tuple[MultibodyPlant, RobotHandles]:

@@ -250,35 +250,51 @@ class ImuNoise(WitnessFreeLeafSystem):
 class WhiteNoiseSampler(WitnessFreeLeafSystem):
     """Samples a vector every ``period`` and adds white Gaussian noise ``sigma``.
 
-    Input ports: ``ideal`` (size), ``random`` (size, standard normal).
-    Output port: ``measurement`` (size).
+    Input ports: ``ideal`` (size, or ``ideal_size`` with ``rows``), ``random`` (size,
+    standard normal). Output port: ``measurement`` (size).
+
+    ``rows`` (``size`` row indices of a longer ``ideal`` input of ``ideal_size``): the
+    sensor samples those rows, e.g. the joint encoders the joint angles of the plant's
+    state, with no block in between to select them (one call into Python less per sample).
     """
 
-    def __init__(self, size: int, period: float, sigma: float, name: str, faults=()):
+    def __init__(self, size: int, period: float, sigma: float, name: str, faults=(),
+                 rows=None, ideal_size: int | None = None):
         super().__init__()
         self.set_name(name)
         self.period, self.sigma, self.faults = period, sigma, list(faults)
-        self.ideal_port = self.DeclareVectorInputPort("ideal", size)
+        if rows is None:
+            rows, ideal_size = np.arange(size), size
+        rows = np.asarray(rows)
+        if not (rows.shape == (size,) and rows.dtype.kind == "i" and ideal_size is not None
+                and (size == 0 or (rows.min() >= 0 and rows.max() < ideal_size))):
+            raise ValueError(f"{name}: rows must be {size} row indices of the ideal input (of ideal_size "
+                             f"{ideal_size!r}), got {rows!r}")
+        self._rows = np.ascontiguousarray(rows, dtype=np.int64)
+        self.ideal_port = self.DeclareVectorInputPort("ideal", ideal_size)
         self.random_port = self.DeclareVectorInputPort("random", size)
         self._state = self.DeclareDiscreteState(size)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(  # first phase: the input is the plant's state
-            lambda c, x: x.get_mutable_discrete_state(self._state).SetFromVector(self.ideal_port.Eval(c)))
+            lambda c, x: x.get_mutable_discrete_state(self._state).SetFromVector(self._ideal(c)))
         self.measurement_port = self.DeclareStateOutputPort("measurement", self._state)
+
+    def _ideal(self, context) -> np.ndarray:
+        return self.ideal_port.Eval(context)[self._rows]
 
     def _update(self, context, discrete_state) -> None:
         y = discrete_state.get_mutable_value(self._state)  # the last sample on entry: written in place
         last = y.copy() if self.faults else None
         ideal, random = self.ideal_port.Eval(context), self.random_port.Eval(context)
         if kernels.compiled():
-            kernels.white_noise_sample(ideal, random, self.sigma, y)
+            kernels.white_noise_sample(ideal, self._rows, random, self.sigma, y)
         else:
-            y[:] = ideal + self.sigma * random
+            y[:] = ideal[self._rows] + self.sigma * random
         if self.faults:
             y[:], _ = apply_faults(self.faults, context.get_time(), y, last)
 
     def latch(self, context) -> None:
-        context.SetDiscreteState(self._state, self.ideal_port.Eval(context))
+        context.SetDiscreteState(self._state, self._ideal(context))
 
 
 class UniformNoiseAdder(WitnessFreeLeafSystem):
