@@ -118,6 +118,23 @@ def test_white_gaussian_sampler_standard_deviation():
     assert np.allclose(np.std(out, axis=0), 5e-5, rtol=sigma_tolerance(len(out)))
 
 
+def test_white_gaussian_sampler_of_rows_samples_those_rows():
+    """With ``rows`` the sampler reads its rows of a longer input (the joint angles of the plant's
+    state): the same numbers as the same sampler fed those rows alone; rows outside the input or
+    of the wrong count are refused by name."""
+    state = np.arange(27.0)
+    rows = np.array([7, 8, 9, 10, 11, 12, 13])
+    whole = run(WhiteNoiseSampler(7, 0.005, 5e-5, "joint_encoders", rows=rows, ideal_size=27), {"ideal": state},
+                7, 0.005, 0.5, ["measurement"])["measurement"]
+    alone = run(WhiteNoiseSampler(7, 0.005, 5e-5, "joint_encoders"), {"ideal": state[rows]}, 7, 0.005, 0.5,
+                ["measurement"])["measurement"]
+    np.testing.assert_array_equal(whole, alone)
+    assert not np.array_equal(whole, np.broadcast_to(state[rows], whole.shape))  # noisy, about those rows
+    for bad in (np.array([20, 21, 22, 23, 24, 25, 27]), np.arange(6)):
+        with pytest.raises(ValueError, match="joint_encoders: rows must be 7 row indices"):
+            WhiteNoiseSampler(7, 0.005, 5e-5, "joint_encoders", rows=bad, ideal_size=27)
+
+
 def test_same_seed_same_numbers_other_seed_other_numbers():
     from diagrams.build import simulate
     from diagrams.config.loading import load_scenario
