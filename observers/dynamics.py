@@ -270,7 +270,7 @@ class FreeFloatingDynamics:
         self._configuration_args = (
             k.order, k.parent, k.q_index, k.X_PF, k.X_FM, k.X_MB, k.axis, tree.joint_child, tree.X_CM,
             tree.axes_M, *self._body_inertias, tree.body_subtree, self._base_inertia, tree.phi_base,
-            tree.subtree_below, tree.mask_ancestors, tree.mask_subtree) if k.supported else None
+            tree.subtree_below, *tree.derivative_indices) if k.supported else None
         self._plant_ad = None  # AutoDiff copy (immutable once built), built on first use only
         self._ad_lock = threading.Lock()
         self._default = threading.local()  # the default workspace, one per thread
@@ -592,6 +592,9 @@ class _TreeStructure:
         affected[:, 6:] = self.subtree.T & ~np.eye(n, dtype=bool)
         self.mask_ancestors = (affected[:, :, None] & affected[:, None, :]).astype(float)
         self.mask_subtree = (self.subtree[:, :, None] & affected[:, None, :]).astype(float)
+        # The same as index lists, for the kernel (kernels.mass_matrix_derivatives): per joint k the
+        # columns of A_k and the joints of its subtree, ascending, padded.
+        self.derivative_indices = (*_index_lists(affected), *_index_lists(self.subtree))
         # One Jacobian per leaf body gives the axes of every joint above it.
         self.leaves = []  # (body, the joints (paper numbers) whose axes it gives, their Drake v)
         given = np.zeros(n, bool)
@@ -678,10 +681,20 @@ class _TreeStructure:
         return S, Ic
 
 
+def _index_lists(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(indices, counts)`` of a boolean matrix: row ``k``'s true columns, ascending, in
+    ``indices[k, :counts[k]]`` (padded with 0)."""
+    indices = np.zeros(rows.shape, np.int64)
+    counts = rows.sum(axis=1).astype(np.int64)
+    for k, row in enumerate(rows):
+        indices[k, :counts[k]] = np.flatnonzero(row)
+    return indices, counts
+
+
 def _mass_matrix_derivatives(S: np.ndarray, Ic: np.ndarray, tree: _TreeStructure) -> np.ndarray:
     """``dM/dq`` (n, 6+n, 6+n) in paper order from axes and composite inertias (see above)."""
     if kernels.compiled():
-        return kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, tree.mask_ancestors, tree.mask_subtree)
+        return kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, *tree.derivative_indices)
     return _mass_matrix_derivatives_numpy(S, Ic, tree)
 
 

@@ -69,13 +69,17 @@ def _cross_into(out, a, b):
 
 
 @jit
-def mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree):
+def mass_matrix_derivatives(S, Ic, phi_base, ancestors, ancestor_count, subtree, subtree_count):
     """``dM/dq`` (n, 6+n, 6+n) from joint axes ``S`` (n, 6) and subtree inertias ``Ic`` (n, 6, 6).
 
     The formula of ``FreeFloatingDynamics.mass_matrix_and_derivatives``;
     twin of ``observers.dynamics._mass_matrix_derivatives_numpy``. With
     ``X = S_k x = [[w^, 0], [v^, w^]]``: ``X [a; b] = [w x a; v x a + w x b]``
-    and ``X^T [a; b] = [-w x a - v x b; -w x b]``.
+    and ``X^T [a; b] = [-w x a - v x b; -w x b]``. ``ancestors[k, :ancestor_count[k]]``:
+    the columns of ``A_k`` (the base's and the strict ancestors' of joint ``k``), ascending;
+    ``subtree[k, :subtree_count[k]]``: the joints in the subtree of ``k``
+    (``_TreeStructure``). Only those columns enter ``dM/dq_k``, so only they are
+    transformed (about two thirds of them on a serial arm).
     """
     n = S.shape[0]
     size = 6 + n
@@ -98,7 +102,9 @@ def mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree):
     y = np.empty(6)
     for k in range(n):
         w0, w1, w2, v0, v1, v2 = S[k, 0], S[k, 1], S[k, 2], S[k, 3], S[k, 4], S[k, 5]
-        for c in range(size):
+        count = ancestor_count[k]
+        for t in range(count):
+            c = ancestors[k, t]
             a0, a1, a2, b0, b1, b2 = Phi[0, c], Phi[1, c], Phi[2, c], Phi[3, c], Phi[4, c], Phi[5, c]
             XPhi[0, c] = w1 * a2 - w2 * a1
             XPhi[1, c] = w2 * a0 - w0 * a2
@@ -121,21 +127,23 @@ def mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree):
             GPhi[3, c] -= w1 * y[5] - w2 * y[4]
             GPhi[4, c] -= w2 * y[3] - w0 * y[5]
             GPhi[5, c] -= w0 * y[4] - w1 * y[3]
-        for a in range(size):
-            for b in range(size):
-                if mask_ancestors[k, a, b] != 0.0:
-                    acc = 0.0
-                    for i in range(6):
-                        acc += Phi[i, a] * GPhi[i, b]
-                    dM[k, a, b] = -acc
-        for j in range(n):
-            for c in range(size):
-                if mask_subtree[k, j, c] != 0.0:
-                    acc = 0.0
-                    for b in range(6):
-                        acc += P[j, b] * XPhi[b, c]
-                    dM[k, 6 + j, c] -= acc
-                    dM[k, c, 6 + j] -= acc
+        for ta in range(count):
+            a = ancestors[k, ta]
+            for tb in range(count):
+                b = ancestors[k, tb]
+                acc = 0.0
+                for i in range(6):
+                    acc += Phi[i, a] * GPhi[i, b]
+                dM[k, a, b] = -acc
+        for tj in range(subtree_count[k]):  # (rows and columns apart from A_k's: each entry once)
+            j = subtree[k, tj]
+            for t in range(count):
+                c = ancestors[k, t]
+                acc = 0.0
+                for b in range(6):
+                    acc += P[j, b] * XPhi[b, c]
+                dM[k, 6 + j, c] -= acc
+                dM[k, c, 6 + j] -= acc
     return dM
 
 
@@ -349,7 +357,7 @@ def mass_matrix(S, Ic, total, phi_base, below):
 @jit
 def configuration_terms(q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint_child, X_CM, axes_M,
                         masses, coms, central, body_subtree, base_inertia, phi_base, below,
-                        mask_ancestors, mask_subtree):
+                        ancestors, ancestor_count, subtree, subtree_count):
     """``(poses, S, Ic, total, M, dM)`` at joint angles ``q`` in one call: ``body_poses``, then
     ``axes_and_composite_inertias`` (``total``: ``base_inertia`` plus the attached bodies'),
     ``mass_matrix`` and ``mass_matrix_derivatives``, the same operations as those four called in turn
@@ -366,7 +374,7 @@ def configuration_terms(q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint
                                                   body_subtree)
     total = base_inertia + attached
     M = mass_matrix(S, Ic, total, phi_base, below)
-    dM = mass_matrix_derivatives(S, Ic, phi_base, mask_ancestors, mask_subtree)
+    dM = mass_matrix_derivatives(S, Ic, phi_base, ancestors, ancestor_count, subtree, subtree_count)
     return poses, S, Ic, total, M, dM
 
 
@@ -573,8 +581,10 @@ def centroid_joints_momentum(m, p_bc, I_c, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_
 
 
 @jit
-def base_joints_momentum(M, dM, nu, applied):
-    """The base-joints momentum ``p = M nu`` and its rate ``beta = applied + C^T nu`` (eq. 5).
+def base_joints_momentum(M, dM, v_b, w_b, qdot, f_b, m_b, tau):
+    """The base-joints momentum ``p = M nu`` and its rate ``beta = applied + C^T nu`` (eq. 5),
+    with ``nu = [v_b; w_b; qdot]`` and ``applied = [f_b; m_b; tau]`` (stacked here: the
+    observer's inputs as they come).
 
     ``C^T nu`` in the form that needs no bias term: with ``p = [h_t; h_r;
     h_j]`` (base momenta in B, about the base origin), the base rows are
@@ -586,13 +596,19 @@ def base_joints_momentum(M, dM, nu, applied):
     """
     size = M.shape[0]
     n = size - 6
+    nu = np.empty(size)
+    beta = np.empty(size)
+    for i in range(3):
+        nu[i], nu[3 + i] = v_b[i], w_b[i]
+        beta[i], beta[3 + i] = f_b[i], m_b[i]
+    for j in range(n):
+        nu[6 + j], beta[6 + j] = qdot[j], tau[j]
     p = np.zeros(size)
     for a in range(size):
         acc = 0.0
         for b in range(size):
             acc += M[a, b] * nu[b]
         p[a] = acc
-    beta = applied.copy()
     v0, v1, v2, w0, w1, w2 = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
     t0, t1, t2, r0, r1, r2 = p[0], p[1], p[2], p[3], p[4], p[5]
     beta[0] -= w1 * t2 - w2 * t1
@@ -1053,6 +1069,22 @@ def uniform_noise_into(u, sigma, out):
     gain = sigma * math.sqrt(3.0)
     for i in range(u.shape[0]):
         out[i] = gain * (2.0 * u[i] - 1.0)
+
+
+@jit
+def _finite_vector(u):
+    for i in range(u.shape[0]):
+        if not math.isfinite(u[i]):
+            return False
+    return True
+
+
+@jit
+def observer_inputs_finite(q, qdot, w_b, v_b, tau, f_b, m_b):
+    """True if every entry of an observer's seven inputs is finite; twin:
+    ``health.finite(np.concatenate(inputs))``."""
+    return (_finite_vector(q) and _finite_vector(qdot) and _finite_vector(w_b) and _finite_vector(v_b)
+            and _finite_vector(tau) and _finite_vector(f_b) and _finite_vector(m_b))
 
 
 @jit

@@ -68,7 +68,7 @@ def test_kernels_match_their_numpy_twins(dynamics, compiled, rng):
         S, Ic = dynamics._tree.axes_and_composite_inertias(dynamics.plant, dynamics.set_q(q, workspace))
         tree = dynamics._tree
         dM_numpy = _mass_matrix_derivatives_numpy(S, Ic, tree)
-        close(kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, tree.mask_ancestors, tree.mask_subtree),
+        close(kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, *tree.derivative_indices),
               dM_numpy)
 
         terms, reference = centroidal_terms(M, dM_numpy), centroidal_terms_numpy(M, dM_numpy)
@@ -415,7 +415,7 @@ def test_configuration_terms_are_the_four_kernels_in_turn(dynamics, compiled, rn
         S, Ic, attached = tree.compiled_axes_and_inertias(poses, dynamics._body_inertias)
         total = dynamics._base_inertia + attached
         M = kernels.mass_matrix(S, Ic, total, tree.phi_base, tree.subtree_below)
-        dM = kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, tree.mask_ancestors, tree.mask_subtree)
+        dM = kernels.mass_matrix_derivatives(S, Ic, tree.phi_base, *tree.derivative_indices)
         for a, b in zip(fused, (poses, S, Ic, total, M, dM)):
             np.testing.assert_array_equal(a, b)
         one_call, in_turn = dynamics.new_workspace(), dynamics.new_workspace()
@@ -444,6 +444,22 @@ def test_sampled_residual_matches_the_observers_numpy_lines(rng):
         assert not kernels.sampled_residual(p, beta, K, x_k, r, rate)
         assert (r == 7.0).all() and (rate == 7.0).all()
         bad[4] = 0.0
+
+
+def test_observer_inputs_finite_matches_the_finiteness_of_the_stacked_inputs(rng):
+    """``kernels.observer_inputs_finite`` against ``finite(np.concatenate(inputs))``, its twin: a
+    NaN or an infinity in any entry of any of the seven inputs is seen."""
+    from observers.health import finite
+
+    sizes = (7, 7, 3, 3, 7, 3, 3)
+    inputs = [rng.normal(size=k) for k in sizes]
+    assert kernels.observer_inputs_finite(*inputs) and finite(np.concatenate(inputs))
+    for k, size in enumerate(sizes):
+        for i in (0, size - 1):
+            for bad in (np.nan, np.inf, -np.inf):
+                inputs[k][i], keep = bad, inputs[k][i]
+                assert not kernels.observer_inputs_finite(*inputs) and not finite(np.concatenate(inputs))
+                inputs[k][i] = keep
 
 
 @pytest.mark.parametrize("backend", kernels.BACKENDS)

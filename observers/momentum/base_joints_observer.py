@@ -19,7 +19,7 @@ def base_joints_momentum(M: np.ndarray, dM: np.ndarray, nu: np.ndarray, applied:
     the same to round-off (``tests/test_kernels.py``).
     """
     if kernels.compiled():
-        return kernels.base_joints_momentum(M, dM, nu, applied)
+        return kernels.base_joints_momentum(M, dM, nu[:3], nu[3:6], nu[6:], applied[:3], applied[3:6], applied[6:])
     return base_joints_momentum_numpy(M, dM, nu, applied, bias())
 
 
@@ -49,6 +49,8 @@ class BaseJointsObserver(MomentumObserver):
     def _momentum_and_rate(self, context, q, qdot, w_b, v_b, tau, f_b, m_b):
         workspace = self._workspace.Eval(context)
         M, dM = self.dynamics.mass_matrix_and_derivatives(q, workspace)
+        if kernels.compiled():  # the inputs as they come: the kernel stacks them
+            return kernels.base_joints_momentum(M, dM, v_b, w_b, qdot, f_b, m_b, tau)
         nu = np.concatenate([v_b, w_b, qdot])
         return base_joints_momentum(M, dM, nu, np.concatenate([f_b, m_b, tau]),
                                     lambda: self.dynamics.bias(q, nu, workspace))

@@ -207,7 +207,7 @@ class MomentumObserver(WitnessFreeLeafSystem):
 
     def _calc_sample(self, context, value) -> None:
         inputs = [evaluate(context) for evaluate in self._input_evals]
-        if finite(np.concatenate(inputs)):
+        if kernels.observer_inputs_finite(*inputs) if kernels.compiled() else finite(np.concatenate(inputs)):
             # The matrices' joint angles (matrix_q): these, or those latched every dynamics_period.
             q = self._matrix_q.value(context) if self._matrix_q.latching else inputs[0]
             p, beta = self._momentum_and_rate(context, q, *inputs[1:])
