@@ -1072,7 +1072,8 @@ def uniform_noise_into(u, sigma, out):
 
 
 @jit
-def _finite_vector(u):
+def finite_vector(u):
+    """True if every entry of the vector ``u`` is finite; twin: ``health.finite(u)``."""
     for i in range(u.shape[0]):
         if not math.isfinite(u[i]):
             return False
@@ -1083,8 +1084,8 @@ def _finite_vector(u):
 def observer_inputs_finite(q, qdot, w_b, v_b, tau, f_b, m_b):
     """True if every entry of an observer's seven inputs is finite; twin:
     ``health.finite(np.concatenate(inputs))``."""
-    return (_finite_vector(q) and _finite_vector(qdot) and _finite_vector(w_b) and _finite_vector(v_b)
-            and _finite_vector(tau) and _finite_vector(f_b) and _finite_vector(m_b))
+    return (finite_vector(q) and finite_vector(qdot) and finite_vector(w_b) and finite_vector(v_b)
+            and finite_vector(tau) and finite_vector(f_b) and finite_vector(m_b))
 
 
 @jit

@@ -447,18 +447,21 @@ def test_sampled_residual_matches_the_observers_numpy_lines(rng):
 
 
 def test_observer_inputs_finite_matches_the_finiteness_of_the_stacked_inputs(rng):
-    """``kernels.observer_inputs_finite`` against ``finite(np.concatenate(inputs))``, its twin: a
-    NaN or an infinity in any entry of any of the seven inputs is seen."""
+    """``kernels.observer_inputs_finite`` against ``finite(np.concatenate(inputs))``, its twin, and
+    ``kernels.finite_vector`` against ``finite``: a NaN or an infinity in any entry of any of the
+    seven inputs is seen."""
     from observers.health import finite
 
     sizes = (7, 7, 3, 3, 7, 3, 3)
     inputs = [rng.normal(size=k) for k in sizes]
     assert kernels.observer_inputs_finite(*inputs) and finite(np.concatenate(inputs))
+    assert all(kernels.finite_vector(u) for u in inputs)
     for k, size in enumerate(sizes):
         for i in (0, size - 1):
             for bad in (np.nan, np.inf, -np.inf):
                 inputs[k][i], keep = bad, inputs[k][i]
                 assert not kernels.observer_inputs_finite(*inputs) and not finite(np.concatenate(inputs))
+                assert not kernels.finite_vector(inputs[k]) and not finite(inputs[k])
                 inputs[k][i] = keep
 
 

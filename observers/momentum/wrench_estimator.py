@@ -196,7 +196,7 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         if kept is None:
             q_finite = memo.get("finite")  # (checked once per configuration for all its readers)
             if q_finite is None:
-                q_finite = memo["finite"] = finite(q)
+                q_finite = memo["finite"] = kernels.finite_vector(q) if kernels.compiled() else finite(q)
             kept = memo[self._solver_key] = self._solve(q, workspace, memo) if q_finite else (None, np.inf)
         solver, condition = kept
         if solver is None:
