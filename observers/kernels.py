@@ -1089,6 +1089,17 @@ def observer_inputs_finite(q, qdot, w_b, v_b, tau, f_b, m_b):
 
 
 @jit
+def latch_sample(xd, r, x):
+    """A sampled observer's usual update at ``t_k`` (its discrete state ``xd`` =
+    ``[x_k; held residual; offset of x; recovering]``, written in place): the residual of the
+    sample that ends held, ``x_k = x + offset``. Twin: ``MomentumObserver._on_sample``'s numpy lines."""
+    m = r.shape[0]
+    for i in range(m):
+        xd[m + i] = r[i]
+        xd[i] = x[i] + xd[2 * m + i]
+
+
+@jit
 def sampled_residual(p, beta, K, x_k, r, rate):
     """A sampled observer's residual and integrator rate for the sample: ``r = K (p - x_k)`` and
     ``rate = beta + r`` (eqs. 6, 21), into ``r`` and ``rate``; False, with both untouched, if

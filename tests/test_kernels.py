@@ -446,6 +446,18 @@ def test_sampled_residual_matches_the_observers_numpy_lines(rng):
         bad[4] = 0.0
 
 
+def test_latch_sample_matches_the_observers_numpy_lines(rng):
+    """``kernels.latch_sample`` against ``_on_sample``'s usual lines: the residual held, ``x_k = x +
+    offset``; the offset and the recovering flag untouched."""
+    m = 13
+    xd, r, x = rng.normal(size=3 * m + 1), rng.normal(size=m), rng.normal(size=m)
+    expected = xd.copy()
+    expected[m:2 * m] = r
+    expected[:m] = x + expected[2 * m:3 * m]
+    kernels.latch_sample(xd, r, x)
+    np.testing.assert_array_equal(xd, expected)
+
+
 def test_observer_inputs_finite_matches_the_finiteness_of_the_stacked_inputs(rng):
     """``kernels.observer_inputs_finite`` against ``finite(np.concatenate(inputs))``, its twin, and
     ``kernels.finite_vector`` against ``finite``: a NaN or an infinity in any entry of any of the

@@ -80,11 +80,17 @@ def joint_reference(q0: np.ndarray, moves, t: float, rest: np.ndarray | None = N
     ``[q0; 0]``, if already made (it is copied, not changed)."""
     n = len(q0)
     ref = np.concatenate([np.asarray(q0, float), np.zeros(n)]) if rest is None else rest.copy()
+    add_moves(ref, moves, t)
+    return ref
+
+
+def add_moves(ref: np.ndarray, moves, t: float) -> None:
+    """Add every move's offset and rate at ``t`` to ``ref`` (``[q; qdot]``, in place)."""
+    n = len(ref) // 2
     for move in moves:
         dq, dqd = move(t)
         ref[move.joint] += dq
         ref[n + move.joint] += dqd
-    return ref
 
 
 class SampledJointReference(WitnessFreeLeafSystem):
@@ -105,7 +111,10 @@ class SampledJointReference(WitnessFreeLeafSystem):
         self.joint_reference_port = self.DeclareStateOutputPort("joint_reference", self._state)
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.set_value(self._state, joint_reference(self._q0, self._moves, context.get_time(), self._rest))
+        # In place (the state holds the last reference on entry): the rest, then every move added.
+        ref = discrete_state.get_mutable_value(self._state)
+        ref[:] = self._rest
+        add_moves(ref, self._moves, context.get_time())
 
     def latch(self, context) -> None:
         context.SetDiscreteState(self._state, joint_reference(self._q0, self._moves, context.get_time()))

@@ -290,6 +290,8 @@ class MomentumObserver(WitnessFreeLeafSystem):
             restart = p + beta * self.sample_period
             xd[2 * m:3 * m] = restart - x
             xd[:m], xd[-1] = restart, 0.0
+        elif kernels.compiled():
+            kernels.latch_sample(xd, r, x)
         else:
             xd[m:2 * m] = r  # the residual of the sample that ends
             xd[:m] = x + xd[2 * m:3 * m]
