@@ -291,3 +291,10 @@ def test_the_robot_has_collision_geometry_only_when_there_is_something_to_touch(
         assert drawn(plant, inspector) == drawn(full, full_scene_graph.model_inspector()) != [], name
         if built.locator is not None:
             assert all(len(surface.shapes) > 0 for surface in built.locator.surfaces), name
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.systems.robot import add_orbital_plant
+
+    objects = load_scenario(SCENARIOS / "impact_tumbling_target.yaml").objects
+    with pytest.raises(ValueError, match="objects need the robot's collision geometry"):
+        add_orbital_plant(DiagramBuilder(), "paper_robot", objects, collision_geometry=False)
