@@ -65,9 +65,9 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
         self.DeclareVectorOutputPort("base_attitude", 4, self._calc_quaternion, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("base_position", 3, lambda c, o: o.SetFromVector(self._x(c)[pos]),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("base_angular_velocity", 3, lambda c, o: o.SetFromVector(self._in_base(c, self._w)),
+        self.DeclareVectorOutputPort("base_angular_velocity", 3, lambda c, o: self._calc_in_base(c, self._w, o),
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("base_linear_velocity", 3, lambda c, o: o.SetFromVector(self._in_base(c, self._v)),
+        self.DeclareVectorOutputPort("base_linear_velocity", 3, lambda c, o: self._calc_in_base(c, self._v, o),
                                      prerequisites_of_calc=ticket)
 
     def _x(self, context) -> np.ndarray:
@@ -79,13 +79,12 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
         else:
             output.SetFromVector(normalized(self._x(context)[self._quat]))
 
-    def _in_base(self, context, index) -> np.ndarray:
+    def _calc_in_base(self, context, index, output) -> None:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""
-        if not kernels.compiled():
-            return self._in_base_numpy(context, index)
-        out = np.empty(3)
-        kernels.vector_in_base(self._x(context), self._quat.start, index.start, out)
-        return out
+        if kernels.compiled():  # into the output's own storage
+            kernels.vector_in_base(self._x(context), self._quat.start, index.start, output.get_mutable_value())
+        else:
+            output.SetFromVector(self._in_base_numpy(context, index))
 
     def _in_base_numpy(self, context, index) -> np.ndarray:
         """The reference of ``kernels.vector_in_base``."""
