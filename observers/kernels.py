@@ -1105,11 +1105,9 @@ def sampled_residual(p, beta, K, x_k, r, rate):
     ``rate = beta + r`` (eqs. 6, 21), into ``r`` and ``rate``; False, with both untouched, if
     ``p`` or ``beta`` is not finite (``x_k``: the first ``len(p)`` entries are read).
     Twin: ``MomentumObserver._calc_sample``'s numpy lines."""
-    m = p.shape[0]
-    for i in range(m):
-        if not (math.isfinite(p[i]) and math.isfinite(beta[i])):
-            return False
-    for i in range(m):
+    if not (finite_vector(p) and finite_vector(beta)):
+        return False
+    for i in range(p.shape[0]):
         r[i] = K[i] * (p[i] - x_k[i])
         rate[i] = beta[i] + r[i]
     return True

@@ -75,11 +75,9 @@ class TrapezoidalMove:
         return self._sign * pos, self._sign * vel
 
 
-def joint_reference(q0: np.ndarray, moves, t: float, rest: np.ndarray | None = None) -> np.ndarray:
-    """``[q_ref; qdot_ref]`` at ``t``: ``q0`` plus every move of every joint. ``rest``:
-    ``[q0; 0]``, if already made (it is copied, not changed)."""
-    n = len(q0)
-    ref = np.concatenate([np.asarray(q0, float), np.zeros(n)]) if rest is None else rest.copy()
+def joint_reference(q0: np.ndarray, moves, t: float) -> np.ndarray:
+    """``[q_ref; qdot_ref]`` at ``t``: ``q0`` plus every move of every joint."""
+    ref = np.concatenate([np.asarray(q0, float), np.zeros(len(q0))])
     add_moves(ref, moves, t)
     return ref
 
