@@ -381,6 +381,14 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
         if not 0 < iso.fit_quantile < 1:
             raise ScenarioError(f"isolator.fit_quantile: must be in (0, 1), got {iso.fit_quantile}")
         _positive(iso.max_condition, "isolator.max_condition", "-")
+        if isinstance(iso.max_contacts, bool) or not isinstance(iso.max_contacts, int) or iso.max_contacts < 0:
+            raise ScenarioError(f"isolator.max_contacts: must be an integer >= 0 (0: as many as the residual rows "
+                                f"allow), got {iso.max_contacts!r}")
+        if iso.max_contacts > 1 and iso.method != "surface_fit":
+            raise ScenarioError(f"isolator.max_contacts: several contacts need method surface_fit, "
+                                f"got method {iso.method!r}")
+        if not 0 < iso.change_false_alarm < 1:
+            raise ScenarioError(f"isolator.change_false_alarm: must be in (0, 1), got {iso.change_false_alarm}")
         # The isolator measures the residual noise in the detector's calibration window, even with
         # given thresholds.
         _check_calibration_window(s, d, "the isolator needs it contact-free to measure the noise")

@@ -94,7 +94,8 @@ def apply_isolator_config(config, builder: DiagramBuilder, plant, scene_graph, m
     isolator = builder.AddSystem(ContactIsolator(
         locator, sampling.sample_period, gains.joints, calibration_window, config.method,
         settling_time=config.settling_time_constants * slowest, period=config.period,
-        noise_bandwidth=3 * slowest))
+        noise_bandwidth=3 * slowest, change_false_alarm=config.change_false_alarm,
+        max_contacts=_max_contacts(config, locator)))
     builder.Connect(observer.residuals_port, isolator.residuals_port)
     builder.Connect(measurements.joint_positions, isolator.joint_positions_port)
     builder.Connect(measurements.base_attitude, isolator.base_attitude_port)
@@ -102,3 +103,11 @@ def apply_isolator_config(config, builder: DiagramBuilder, plant, scene_graph, m
     builder.Connect(detector.contact_port, isolator.contact_port)
     builder.Connect(detector.detection_time_port, isolator.detection_time_port)
     return isolator
+
+
+def _max_contacts(config, locator) -> int:
+    """The isolator's contact list: ``config.max_contacts`` (0: as many as the rows allow; only
+    ``surface_fit`` can hold known contacts). A request beyond the rows is refused by the block."""
+    if config.method != "surface_fit":
+        return 1
+    return config.max_contacts or locator.max_known_contacts() + 1

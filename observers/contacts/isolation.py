@@ -105,6 +105,30 @@ class IsolationResult:
 
 
 @dataclasses.dataclass(frozen=True)
+class KnownContact:
+    """A contact already isolated: its point rides on its body, only its force is unknown."""
+
+    body: int  # index into ContactLocator.bodies
+    point_in_body: np.ndarray  # m, body frame
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactForces:
+    """The forces of several contacts at known points, fitted jointly (eq. 3/22 with stacked maps)."""
+
+    forces_in_base: np.ndarray  # (k, 3) N, in B
+    covariance: np.ndarray  # (3k, 3k) N^2: of the stacked forces, from the residuals' noise
+    chi2: float  # what the forces leave unexplained, in noise units
+    dof: int  # rows less the 3k forces
+    rank: int  # of the stacked whitened map (3k when every force is observed)
+
+    def significance(self, k: int) -> float:
+        """``f' C^-1 f`` of contact ``k``'s force: chi-square with 3 dof when its force is zero."""
+        f, C = self.forces_in_base[k], self.covariance[3 * k:3 * k + 3, 3 * k:3 * k + 3]
+        return float(f @ np.linalg.pinv(C) @ f)
+
+
+@dataclasses.dataclass(frozen=True)
 class _Surface:
     shapes: list  # geometry.Shape, in the body frame (the body's and its welded bodies')
     points: np.ndarray  # grid on the surface, body frame
@@ -252,7 +276,10 @@ class ContactLocator:
         the whitened force maps at the points, their normal matrices).
         """
         A = Af[None] + np.einsum("ik,nkj->nij", Am, _skews(D))
-        G = np.einsum("nki,nkj->nij", A, A) + 1e-12 * np.eye(3)
+        G = np.einsum("nki,nkj->nij", A, A)
+        # Relative as well: maps projected off known contacts lose rank near them (a second point on a
+        # known contact's body cannot tell a force along the line joining the two).
+        G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(3)
         g = np.einsum("nki,k->ni", A, r)
         f = np.linalg.solve(G, g[..., None])[..., 0]
         pull = np.sum(f * N, axis=1)
@@ -361,8 +388,41 @@ class ContactLocator:
             raise ValueError(f"noise_covariance must be a finite {self.m} x {self.m} matrix")
         return np.linalg.inv(np.linalg.cholesky(0.5 * (S + S.T)))
 
+    def max_known_contacts(self) -> int:
+        """How many known contacts ``isolate`` can hold while a new one stays overdetermined: each
+        known contact takes 3 rows (its force), the new one 5, and at least one must be left over."""
+        return max(0, (self.m - SURFACE_PARAMETERS - 1) // 3)
+
+    def force_maps(self, contacts, q: np.ndarray, workspace=None) -> np.ndarray:
+        """(3+n) x 3k: the decoupled rows' maps of pure forces (in B) at ``contacts``
+        (``KnownContact``s), side by side (eq. 22 or 3 at each point, force columns)."""
+        columns = []
+        for c in contacts:
+            point = np.asarray(c.point_in_body, float)
+            if point.shape != (3,) or not np.all(np.isfinite(point)) or not 0 <= c.body < len(self.bodies):
+                raise ValueError(f"a known contact needs a body index in [0, {len(self.bodies)}) and a finite "
+                                 f"3-vector point, got body {c.body}, point {c.point_in_body}")
+            columns.append(contact_map(self.dynamics, q, self.bodies[c.body], point, self.coordinates,
+                                       workspace)[3:, :3])
+        return np.hstack(columns) if columns else np.zeros((self.m, 0))
+
+    def contact_forces(self, residuals: np.ndarray, q: np.ndarray, contacts, noise_covariance=None,
+                       workspace=None) -> ContactForces:
+        """The forces of ``contacts`` (``KnownContact``s) that best explain the decoupled rows of
+        ``residuals`` in noise units: the weighted least squares of the stacked maps, with its
+        covariance ``(A' S^-1 A)^+`` and what it leaves unexplained."""
+        W = self._whitening(noise_covariance)
+        r = W @ np.asarray(residuals, float)[3:]
+        A = W @ self.force_maps(contacts, q, workspace)
+        U, s, Vt = np.linalg.svd(A, full_matrices=False)
+        rank = int(np.sum(s > (s[0] if len(s) else 0.0) * 1e-9))
+        inverse = Vt[:rank].T / s[:rank]
+        g = inverse @ (U[:, :rank].T @ r)
+        e = A @ g - r
+        return ContactForces(g.reshape(-1, 3), inverse @ inverse.T, float(e @ e), self.m - rank, rank)
+
     def isolate(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
-                method: str = "surface_fit", workspace=None) -> IsolationResult:
+                method: str = "surface_fit", workspace=None, known: tuple = ()) -> IsolationResult:
         """Isolate from ``residuals`` (6+n, the observer's) at joint angles ``q``.
 
         ``noise_covariance``: the (3+n) x (3+n) covariance of the noise of the
@@ -371,19 +431,34 @@ class ContactLocator:
         block passes the one in its Context; default: the dynamics' default
         workspace of the calling thread). The locator itself holds no mutable
         state, so one locator can serve several Contexts and threads.
+        ``known``: contacts already isolated (``KnownContact``: a body and a point on it), whose
+        forces are unknown and fitted jointly with the new contact's: the new contact is isolated
+        on what they cannot explain (variable projection: every map and the residuals are
+        projected off the span of the known contacts' whitened force maps, so each ``chi2`` is
+        the joint minimum over every force). ``surface_fit`` only; at most
+        ``max_known_contacts()``.
         """
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        known = tuple(known)
+        if known and method != "surface_fit":
+            raise ValueError(f"isolation with known contacts needs method 'surface_fit', got {method!r}")
+        if len(known) > self.max_known_contacts():
+            raise ValueError(f"at most {self.max_known_contacts()} known contacts leave a new contact overdetermined "
+                             f"on {self.m} residual rows, got {len(known)}")
         residuals, q = np.asarray(residuals, float), np.asarray(q, float)
         W = self._whitening(noise_covariance)
         r = W @ residuals[3:]
         R, p = self._poses(q, workspace)
         near = self._neighbours(R, p)
         bodies = [i for i in range(len(self.bodies)) if self.surfaces[i].shapes]
+        P = known_projector(W @ self.force_maps(known, q, workspace)) if known else None
+        if P is not None:
+            r = P @ r
         maps = {}
         for i in bodies:
             A = contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[3:]
-            maps[i] = (A, W @ A)
+            maps[i] = (A, W @ A if P is None else P @ (W @ A))
         # The best pure force on any line, per body: a lower bound on its surface fit, and that fit itself
         # when the line enters the body's exposed surface (the residuals depend on the line only).
         chi2_line, wrenches, solved = pure_force_fits(np.array([maps[i][1] for i in bodies]), r)
@@ -413,11 +488,13 @@ class ContactLocator:
 
         while pending and bounds[pending[0]] < limit():
             j = pending.pop(0)
-            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace)
+            fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace,
+                                 paper_lines=not known)
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
-        result = self._decide(fits, min((bounds[i] for i in pending), default=np.inf))
+        result = self._decide(fits, min((bounds[i] for i in pending), default=np.inf),
+                              dof=self.m - SURFACE_PARAMETERS - 3 * len(known))
         if result.status == "isolated" and not np.isfinite(result.point_sigma_m):
             result = dataclasses.replace(result, point_sigma_m=self._point_sigma(
                 result.body, maps[result.body][1], r, result.point_in_body, R, p))
@@ -442,16 +519,18 @@ class ContactLocator:
         _, f, _, A, G = self._fit(WA[:, :3], WA[:, 3:], r, pts @ R[i].T, normals @ R[i].T)
         return float(_largest_sigma(self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G)[0])[0])
 
-    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None, workspace=None) -> Candidate | None:
+    def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None, workspace=None,
+                  paper_lines: bool = True) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None.
 
         ``line``: for ``surface_fit``, the body's best pure force on any line (``pure_force_fits``),
-        which seeds the search where it passes.
+        which seeds the search where it passes. ``paper_lines``: also seed from the paper's lines
+        of action (unweighted, of the raw residuals: not with known contacts, which they ignore).
         """
         surface = self.surfaces[i]
         A, WA = maps
         Af, Am = WA[:, :3], WA[:, 3:]
-        seeds = self._line_seeds(i, A, residuals, q, R, p, method, workspace)
+        seeds = self._line_seeds(i, A, residuals, q, R, p, method, workspace) if paper_lines else []
         if method == "surface_fit":
             # Free steps find the optimum where it is exposed; steps that stay exposed find it on the burial
             # boundary otherwise (the best line entering just where another body covers this one). Seeds: the
@@ -486,7 +565,16 @@ class ContactLocator:
         k = int(np.argmin(chi2))
         if not np.isfinite(chi2[k]):
             return None
-        return Candidate(i, self.body_names[i], pts[k], R[i] @ pts[k] + p[i], forces[k], float(chi2[k]), float(sigma[k]))
+        point_sigma = float(sigma[k])
+        if not paper_lines and method == "surface_fit":
+            # With known contacts the projected map can lose rank, and one body can then hold several
+            # separate points that fit alike (a force on the known contact makes up the difference):
+            # the local sigma does not see them. The point is only known to within the farthest
+            # seed's end point that fits within the ambiguity margin, and never to worse than the body.
+            alike = np.isfinite(chi2) & (chi2 <= chi2[k] + self.ambiguity_margin ** 2)
+            spread = float(np.max(np.linalg.norm(pts[alike] - pts[k], axis=1)))
+            point_sigma = min(max(point_sigma, spread), 2.0 * surface.radius)
+        return Candidate(i, self.body_names[i], pts[k], R[i] @ pts[k] + p[i], forces[k], float(chi2[k]), point_sigma)
 
     def _line_seeds(self, i, A, residuals, q, R, p, method, workspace=None) -> list:
         """Entry points on body i (body frame) of the paper's lines of action (Sects. 5.1-5.2)."""
@@ -511,15 +599,17 @@ class ContactLocator:
                 seeds.append(surface.points[np.argmin(_distance2_to_line(surface.points, p_L, u_L))])
         return seeds
 
-    def _decide(self, fits: list, unrefined: float) -> IsolationResult:
-        """Status from the fits, best first; ``unrefined``: the lowest lower bound of the bodies not fitted."""
+    def _decide(self, fits: list, unrefined: float, dof: int | None = None) -> IsolationResult:
+        """Status from the fits, best first; ``unrefined``: the lowest lower bound of the bodies not fitted;
+        ``dof``: the degrees of freedom of the best fit's chi2 (default: one contact alone)."""
         if not fits:
             return IsolationResult("no_fit")
         best = fits[0]
         margins = [np.sqrt(max(c.chi2 - best.chi2, 0.0)) for c in fits]
         margin = min(margins[1] if len(fits) > 1 else np.inf, np.sqrt(max(unrefined - best.chi2, 0.0)))
         common = dict(chi2=best.chi2, margin=float(margin), candidates=tuple(fits))
-        if best.chi2 > chi2_quantile(self.fit_quantile, max(1, self.m - SURFACE_PARAMETERS)):
+        dof = self.m - SURFACE_PARAMETERS if dof is None else dof
+        if best.chi2 > chi2_quantile(self.fit_quantile, max(1, dof)):
             return IsolationResult("no_fit", **common)
         if margin < self.ambiguity_margin:
             close = tuple(c for c, d in zip(fits, margins) if d < self.ambiguity_margin)
@@ -527,6 +617,13 @@ class ContactLocator:
         return IsolationResult("isolated", body=best.body, body_name=best.body_name, point_in_body=best.point_in_body,
                                point_in_base=best.point_in_base, force_in_base=best.force_in_base,
                                point_sigma_m=best.point_sigma_m, **common)
+
+
+def known_projector(K: np.ndarray) -> np.ndarray:
+    """``I - K K^+``: projects off the span of the (whitened) maps ``K`` of the known contacts."""
+    U, s, _ = np.linalg.svd(K, full_matrices=False)
+    U = U[:, s > (s[0] if len(s) else 0.0) * 1e-9]
+    return np.eye(len(K)) - U @ U.T
 
 
 _Q = 0.5 * np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))]])  # w' Q w = f . m

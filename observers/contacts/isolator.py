@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 
-from observers.contacts.isolation import METHODS, STATUS, ContactLocator
+from observers.contacts.isolation import METHODS, STATUS, ContactLocator, KnownContact
+from observers.contacts.residual_noise import chi2_quantile
 from observers.quaternions import rotation_matrix
 from observers.contacts.residual_noise import long_run_covariance
 from observers.leaf_system import WitnessFreeLeafSystem
@@ -19,6 +20,12 @@ WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured ove
 
 
 IMPULSE_SPAN = 3.0  # settling times: a flag that falls sooner marks an impact (isolated on its integral)
+# One reported contact's slots in the ``contacts`` output (one row per contact, ``max_contacts`` rows).
+CONTACT = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_world": (5, 8),
+           "force_in_world": (8, 11), "point_sigma": (11, 12), "margin": (12, 13), "start": (13, 14),
+           "end": (14, 15)}
+CONTACT_SIZE = 15
+_EMPTY_CONTACT = np.r_[0.0, -1.0, np.full(CONTACT_SIZE - 4, np.nan), np.nan, -1.0]  # start NaN: unused
 
 
 class ContactIsolator(WitnessFreeLeafSystem):
@@ -102,7 +109,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
                  calibration_window=(0.5, 2.0), method: str = "surface_fit", settling_time: float = 0.15,
                  period: float = 0.05,
                  noise_bandwidth: float = 0.15, noise_shrinkage: float = 0.5, noise_floor: float = 1e-4,
-                 relative_noise_floor: float = 1e-4):
+                 relative_noise_floor: float = 1e-4, max_contacts: int | None = None,
+                 change_false_alarm: float = 1e-4, change_block: float | None = None):
         super().__init__()
         self.set_name("contact_isolator")
         if method not in METHODS:
@@ -120,6 +128,15 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._window = (start, end)
         self._bandwidth = max(0, int(round(noise_bandwidth / sample_period)))
         self._shrinkage, self._floor, self._relative_floor = noise_shrinkage, noise_floor, relative_noise_floor
+        most = locator.max_known_contacts() + 1 if method == "surface_fit" else 1  # only surface_fit holds known contacts
+        max_contacts = most if max_contacts is None else int(max_contacts)
+        if not 1 <= max_contacts <= most:
+            raise ValueError(f"max_contacts must be in [1, {most}] ({3 + locator.dynamics.n} residual rows: each "
+                             f"contact takes 3, the newest 5, and one must be left over), got {max_contacts}")
+        if not 0 < change_false_alarm < 1:
+            raise ValueError(f"change_false_alarm must be in (0, 1), got {change_false_alarm}")
+        self.max_contacts, self.change_false_alarm = max_contacts, change_false_alarm
+        self._block = max(2, int(round((settling_time if change_block is None else change_block) / sample_period)))
         n = locator.dynamics.n
         m, b = 3 + n, len(locator.bodies)
         self._n, self._m, self._b = n, m, b
@@ -153,6 +170,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
+        # Several contacts: the reported list, the newest's index and start, and the change test's block.
+        self._contacts = group(np.tile(_EMPTY_CONTACT, max_contacts))
+        self._sequence = group(np.array([-1.0, -1.0, -1.0]))  # [episode's detection, newest index, newest start]
+        self._change_block = group(np.zeros(1 + (6 + n) + n))  # [count; residual sum; joint sum]
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
         for name, (lo, hi) in ANSWER.items():
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._answer, lo, hi),
@@ -162,6 +183,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._candidates, lo, hi),
                                          prerequisites_of_calc={self.discrete_state_ticket(self._candidates)})
         self.DeclareStateOutputPort("noise_covariance", self._answer_noise)
+        self.contacts_port = self.DeclareStateOutputPort("contacts", self._contacts)
+        self.contact_count_port = self.DeclareVectorOutputPort(
+            "contact_count", 1, self._count, prerequisites_of_calc={self.discrete_state_ticket(self._contacts)})
 
     def _slice(self, group, lo, hi):
         def calc(context, output):
@@ -180,13 +204,20 @@ class ContactIsolator(WitnessFreeLeafSystem):
         noise = self._calibrate(context, state, t, residuals)
         q_now, q = self._filter_joint_angles(context, state)
         if self.contact_port.Eval(context)[0] >= 0.5:
+            start = self._newest_start(context, state)
             self._accumulate_event(context, state, residuals, q)
-            if not self._accumulate(context, state, t, residuals, q, noise):
+            if self._test_change(context, state, t, residuals, q, noise):
+                return  # a new contact: its window starts a settling time from now
+            start = state.get_vector(self._sequence).get_value()[2]
+            if not self._accumulate(context, state, t, residuals, q, noise, start):
                 return
         else:
+            self._end_contacts(context, state, t)
             event = context.get_discrete_state(self._event).get_value()
             detected = self.detection_time_port.Eval(context)[0]
-            if event[1] > 0 and event[0] == detected and t - detected < IMPULSE_SPAN * self.settling_time:
+            newest = context.get_discrete_state(self._sequence).get_value()[1]
+            if event[1] > 0 and event[0] == detected and t - detected < IMPULSE_SPAN * self.settling_time \
+                    and newest <= 0:
                 # The flag fell soon after it rose: an impact, over before the residuals settled. The
                 # event's integrated residuals are a generalized impulse, J^T times the force's
                 # integral, whose line of action is the force's: isolate on them.
@@ -201,6 +232,101 @@ class ContactIsolator(WitnessFreeLeafSystem):
             if count == 0 or round(used / self.sample_period) >= count:
                 return
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise)
+
+    # -- several contacts ------------------------------------------------------------------
+    def _count(self, context, output) -> None:
+        rows = context.get_discrete_state(self._contacts).get_value().reshape(self.max_contacts, CONTACT_SIZE)
+        output.SetAtIndex(0, float(np.sum((rows[:, 0] == STATUS["isolated"]) | (rows[:, 0] == STATUS["ambiguous"]))))
+
+    def _rows(self, state) -> np.ndarray:
+        return state.get_vector(self._contacts).get_value().reshape(self.max_contacts, CONTACT_SIZE).copy()
+
+    def _newest_start(self, context, state) -> float:
+        """The start of the newest contact of this detection's episode; a new detection starts a new list."""
+        detected = self.detection_time_port.Eval(context)[0]
+        sequence = context.get_discrete_state(self._sequence).get_value()
+        if sequence[0] == detected:
+            return sequence[2]
+        rows = np.tile(_EMPTY_CONTACT, (self.max_contacts, 1))
+        rows[0, CONTACT["start"][0]] = detected
+        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+        state.get_mutable_vector(self._sequence).SetFromVector([detected, 0.0, detected])
+        state.get_mutable_vector(self._change_block).SetFromVector(np.zeros(1 + 6 + 2 * self._n))
+        return detected
+
+    def _known(self, rows, newest: int, during: float | None = None) -> list:
+        """Indices of the contacts with a fitted point before ``newest`` (and ``newest`` itself when
+        ``during`` is None) that act now, or (``during``: a start time) that acted after it."""
+        end, body = CONTACT["end"][0], CONTACT["body"][0]
+        last = newest if during is None else newest - 1
+        return [k for k in range(last + 1) if rows[k, body] >= 0
+                and (rows[k, end] < 0 if during is None else (rows[k, end] < 0 or rows[k, end] > during))]
+
+    @staticmethod
+    def _known_contacts(rows, indices) -> tuple:
+        lo, hi = CONTACT["point_in_body"]
+        return tuple(KnownContact(int(rows[k, CONTACT["body"][0]]), rows[k, lo:hi].copy()) for k in indices)
+
+    def _test_change(self, context, state, t, residuals, q, noise) -> bool:
+        """The change test: does the set of contacts still explain the residuals? Returns whether a
+        new contact started now.
+
+        Over blocks of ``change_block`` s (non-overlapping), the mean residuals are fitted by the
+        forces of the contacts that act (at their points, as ``ContactLocator.contact_forces``)
+        with the noise of a mean of that many samples (as the window's: calibration plus the
+        window's own scatter, and the floor). Unexplained: its chi2 beyond the ``1 -
+        change_false_alarm`` quantile of a chi-square with the rows less 3 per contact: a new
+        contact, which starts a new window (its isolation holds the others as known). A contact
+        whose force falls within the same quantile of a chi-square with 3 dof has ended.
+        """
+        if self.max_contacts == 1 or noise is None:
+            return False
+        sequence = state.get_vector(self._sequence).get_value()
+        newest, start = int(sequence[1]), sequence[2]
+        rows = self._rows(state)
+        if rows[newest, CONTACT["body"][0]] < 0 or not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
+            return False  # the newest contact has no fit yet: nothing to test against
+        block = state.get_vector(self._change_block).get_value().copy()
+        block[0] += 1
+        block[1:7 + self._n] += residuals
+        block[7 + self._n:] += q
+        if block[0] < self._block:
+            state.get_mutable_vector(self._change_block).SetFromVector(block)
+            return False
+        state.get_mutable_vector(self._change_block).SetFromVector(np.zeros_like(block))
+        count = block[0]
+        mean, q_mean = block[1:7 + self._n] / count, block[7 + self._n:] / count
+        active = self._known(rows, newest)
+        if not active:
+            return False
+        workspace = self._workspace.Eval(context)
+        covariance = self._window_covariance(state, count, mean, noise)
+        fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, active), covariance, workspace)
+        ended = chi2_quantile(1.0 - self.change_false_alarm, 3)
+        begun = t - count * self.sample_period
+        for k, index in enumerate(active):
+            if fit.significance(k) < ended:
+                rows[index, CONTACT["end"][0]] = begun
+        changed = fit.chi2 > chi2_quantile(1.0 - self.change_false_alarm, max(1, fit.dof))
+        if changed and newest + 1 < self.max_contacts and len(self._known(rows, newest)) < self.max_contacts:
+            newest += 1
+            rows[newest] = _EMPTY_CONTACT
+            rows[newest, CONTACT["start"][0]] = t
+            state.get_mutable_vector(self._sequence).SetFromVector([sequence[0], newest, t])
+            state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+            return True
+        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+        return False
+
+    def _end_contacts(self, context, state, t) -> None:
+        """The detector's flag is down: every contact that still acts ends now."""
+        rows = state.get_vector(self._contacts).get_value()
+        open_ = (rows.reshape(self.max_contacts, CONTACT_SIZE)[:, CONTACT["end"][0]] < 0) & np.isfinite(
+            rows.reshape(self.max_contacts, CONTACT_SIZE)[:, CONTACT["start"][0]])
+        if open_.any():
+            rows = self._rows(state)
+            rows[open_, CONTACT["end"][0]] = t
+            state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
 
     def _accumulate_event(self, context, state, residuals, q) -> None:
         """Add this sample to the event's integral (every finite sample since the detection)."""
@@ -274,9 +400,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
             state.get_mutable_vector(self._filtered_q).SetFromVector(following)
         return q_now, (q_now if np.isnan(q_filtered[0]) else q_filtered)
 
-    def _accumulate(self, context, state, t, residuals, q, noise) -> bool:
-        """Add this sample to the contact's window; whether to isolate now."""
-        detected = self.detection_time_port.Eval(context)[0]
+    def _accumulate(self, context, state, t, residuals, q, noise, detected) -> bool:
+        """Add this sample to the newest contact's window (it started at ``detected``); whether to isolate now."""
         if t - detected < self.settling_time - 1e-12:
             return False
         if noise is None:
@@ -334,7 +459,13 @@ class ContactIsolator(WitnessFreeLeafSystem):
             floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
             covariance = (noise + scatter) / count + floor * np.eye(self._m)
         workspace = self._workspace.Eval(context)
-        result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace)
+        sequence = state.get_vector(self._sequence).get_value()
+        newest, start = int(sequence[1]), sequence[2]
+        rows = self._rows(state)
+        # The contacts that acted during the newest one's window hold their points; their forces are fitted with it.
+        known = self._known(rows, newest, during=start) if newest > 0 else []
+        known_contacts = self._known_contacts(rows, known)
+        result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts)
         R = rotation_matrix(quat)
 
         def in_world(body, point_in_body):
@@ -357,3 +488,39 @@ class ContactIsolator(WitnessFreeLeafSystem):
             candidates[4 * b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
         state.get_mutable_vector(self._candidates).SetFromVector(candidates)
         state.get_mutable_vector(self._answer_noise).SetFromVector(covariance.ravel())
+        if newest >= 0:
+            self._report(context, state, rows, newest, known, result, mean, q_mean, q_now, covariance, workspace,
+                         in_world, R)
+
+    def _report(self, context, state, rows, newest, known, result, mean, q_mean, q_now, covariance, workspace,
+                in_world, R) -> None:
+        """Write the newest contact's answer into the list, and every listed contact's force, fitted
+        jointly at their points on the same mean. A newest contact that the others explain on its own
+        window was a false change: it is taken back, and the one before it is newest again."""
+        if known and state.get_vector(self._window_count).get_value()[0] >= self._block:
+            alone = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, known), covariance, workspace)
+            if alone.chi2 <= chi2_quantile(self.locator.fit_quantile, max(1, alone.dof)):
+                rows[newest] = _EMPTY_CONTACT
+                sequence = state.get_vector(self._sequence).get_value()
+                previous = newest - 1
+                state.get_mutable_vector(self._sequence).SetFromVector(
+                    [sequence[0], previous, rows[previous, CONTACT["start"][0]]])
+                state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+                return
+        row = rows[newest]
+        row[CONTACT["status"][0]] = STATUS[result.status]
+        best = result.candidates[0] if result.candidates else None
+        row[CONTACT["body"][0]] = best.body if best is not None else -1
+        for key in ("point_in_body", "point_in_world", "force_in_world"):
+            row[slice(*CONTACT[key])] = np.nan
+        row[CONTACT["point_sigma"][0]] = result.point_sigma_m
+        row[CONTACT["margin"][0]] = result.margin
+        if best is not None:
+            row[slice(*CONTACT["point_in_body"])] = best.point_in_body
+            listed = list(known) + [newest]
+            fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, listed), covariance, workspace)
+            for k, index in enumerate(listed):
+                rows[index, slice(*CONTACT["point_in_world"])] = in_world(
+                    int(rows[index, CONTACT["body"][0]]), rows[index, slice(*CONTACT["point_in_body"])])[1]
+                rows[index, slice(*CONTACT["force_in_world"])] = R @ fit.forces_in_base[k]
+        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
