@@ -25,9 +25,11 @@ estimates:
 def test_shipped_scenarios_load(path):
     s = load_scenario(path)
     # Every shipped scenario observes something: estimates of its contacts (prescribed, or the
-    # contact solver's with its objects), or a detector watching for contacts (the long
-    # contact-free run, the solver's impact).
-    assert s.observers and (((s.contacts or s.objects) and s.estimates) or (not s.contacts and s.detector))
+    # contact solver's with its objects), an isolator that finds and estimates them (several
+    # contacts, where one known point does not hold them all), or a detector watching for
+    # contacts (the long contact-free run, the solver's impact).
+    assert s.observers and (((s.contacts or s.objects) and (s.estimates or s.isolator))
+                            or (not s.contacts and s.detector))
 
 
 def test_defaults_and_valid_string():

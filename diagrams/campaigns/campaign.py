@@ -37,7 +37,7 @@ import numpy as np
 
 from diagrams.config.data import build_data, check_data
 from diagrams.config.loading import load_scenario, read_scenario_data, read_yaml, scenario_from_data
-from diagrams.config.scenario import Scenario, ScenarioError
+from diagrams.config.scenario import ContactConfig, Scenario, ScenarioError
 from diagrams.config.paths import check_scenario_path, format_path, parse_path, set_path
 
 
@@ -67,7 +67,9 @@ class DistributionConfig:
     the base, a point on its exposed collision surface at the sample's joint
     angles, world-frame force of norm in ``[force_low, force_high]`` pushing
     into the surface), the isolation study's contact
-    (``diagrams.campaigns.surface_contacts.surface_contact``);
+    (``diagrams.campaigns.surface_contacts.surface_contact``); ``distinct_from``: paths of
+    contacts of the same case (``contacts[0]``, set by earlier parameters or the base) whose
+    bodies the draw avoids, so that several random contacts of a case are on distinct bodies;
     ``object_impact {links, mass_low, mass_high, speed_low, speed_high, arrival_s, max_tilt_deg}``:
     an object mapping for ``objects[i]`` (the base scenario's first object, moved): aimed at a
     point drawn as ``surface_contact`` draws it, on a line within ``max_tilt_deg`` of the inward
@@ -85,6 +87,8 @@ class DistributionConfig:
     force_low: float = 5.0  # N
     force_high: float = 20.0  # N
     max_tilt_deg: float = 60.0
+    # surface_contact: contacts of the case (paths, e.g. contacts[0]) whose bodies it must not draw
+    distinct_from: typing.List[str] = dataclasses.field(default_factory=list)
     # object_impact: mass (kg), speed (m/s), and when it reaches the surface (s: the start's gap
     # is the speed times this)
     mass_low: float = 10.0
@@ -254,7 +258,9 @@ METRICS_SCHEMA = {
                    for r in ("all", "decoupled")},
     "detection": {"observer": None, "false_alarms": None, "false_alarm_times": None,
                   "contacts": [{"start": None, "detected_at": None, "delay_s": None}]},
-    "isolation": {"method": None, "contacts": [{k: None for k in (
+    # extra_isolated (isolated answers that match no true contact) and count_reported (the
+    # contacts the isolator reported): a run's; None in results of code that has no such count
+    "isolation": {"method": None, "extra_isolated": None, "count_reported": None, "contacts": [{k: None for k in (
         "start", "end", "true_body", "status", "body", "candidates", "margin", "chi2", "point_sigma_m", "window_s",
         "correct_body", "wrong_isolated", "true_body_in_candidates", "stability", "noiseless_margin",
         "identifiable", "point_error_m", "point_error_world_m", "force_error_N", "force_error_relative")}]},
@@ -388,6 +394,9 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
     elif d.kind == "choice":
         if not d.values:
             raise CampaignError(f"{where}.values: choice needs at least one value")
+    if d.distinct_from and d.kind != "surface_contact":
+        raise CampaignError(f"{where}.distinct_from: only kind surface_contact takes it (it draws a contact's "
+                            f"body); got kind {d.kind}")
     elif d.kind in ("surface_contact", "object_impact"):
         if not d.links:
             raise CampaignError(f"{where}.links: surface_contact needs at least one link")
@@ -401,6 +410,9 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
                                 f"{d.force_low} and {d.force_high}")
         if not 0 <= d.max_tilt_deg < 90:
             raise CampaignError(f"{where}.max_tilt_deg: must be in [0, 90), got {d.max_tilt_deg}")
+        if d.distinct_from and len(set(d.links)) <= len(d.distinct_from):
+            raise CampaignError(f"{where}.links: {len(set(d.links))} bodies leave none for a contact on a body "
+                                f"distinct from the {len(d.distinct_from)} of distinct_from; list more links")
         if d.kind == "object_impact":
             for low, high, unit in (("mass_low", "mass_high", "kg"), ("speed_low", "speed_high", "m/s")):
                 a, b = getattr(d, low), getattr(d, high)
@@ -408,6 +420,50 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
                     raise CampaignError(f"{where}.{high}: need 0 < {low} <= {high} ({unit}), got {a} and {b}")
             if not (d.arrival_s > 0 and math.isfinite(d.arrival_s)):
                 raise CampaignError(f"{where}.arrival_s: must be a positive time (s), got {d.arrival_s}")
+
+
+def _overlap(a, b) -> bool:
+    """Whether token paths ``a`` and ``b`` name the same field, or one holds the other."""
+    n = min(len(a), len(b))
+    return a[:n] == b[:n]
+
+
+def check_distinct_from(c: Campaign, i: int, base: Scenario) -> None:
+    """Reject ``distinct_from`` paths of parameter ``i`` that do not name a contact of the case
+    as it stands when parameter ``i`` draws (the base's, or set by an earlier parameter)."""
+    d = c.parameters[i].distribution
+    own = [parse_path(t, t, CampaignError) for t in c.parameters[i].targets()]
+    seen = set()
+    for j, path in enumerate(d.distinct_from):
+        field = f"parameters[{i}].distribution.distinct_from[{j}]"
+        tokens = parse_path(path, field, CampaignError)
+        if len(tokens) != 2 or tokens[0] != "contacts" or not isinstance(tokens[1], int):
+            raise CampaignError(f"{field}: must name a contact of the case, e.g. contacts[0]; got {path!r}")
+        check_scenario_path(tokens, base, field, CampaignError)
+        if tokens[1] in seen:
+            raise CampaignError(f"{field}: {path} is listed twice")
+        seen.add(tokens[1])
+        if any(_overlap(tokens, t) for t in own):
+            raise CampaignError(f"{field}: {path} is the contact this parameter draws; name the other contacts")
+        for k in range(i + 1, len(c.parameters)):
+            if any(_overlap(tokens, parse_path(t, t, CampaignError)) for t in c.parameters[k].targets()):
+                raise CampaignError(f"{field}: {path} is set by parameters[{k}], after this one; "
+                                    f"list that parameter first")
+
+
+def _contact_bodies(paths, raw: dict, locator) -> set:
+    """The bodies the isolation answers for the contacts at ``paths`` (``contacts[i]``) of the
+    raw case ``raw``: a body welded to a link counts as that link."""
+    bodies = set()
+    for path in paths:
+        index = parse_path(path, path, CampaignError)[1]
+        body = raw["contacts"][index].get("body", ContactConfig().body)
+        try:
+            body = locator.body_names[locator.isolation_body(body)[0]]
+        except ValueError:  # not a body of the model: the case's scenario check names it
+            pass
+        bodies.add(body)
+    return bodies
 
 
 def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
@@ -443,9 +499,14 @@ def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
     from diagrams.campaigns.surface_contacts import body_rotation_in_world, study_locator, surface_contact
 
     model = raw.get("model", "paper_robot")
-    body = d.links[int(rng.integers(len(d.links)))]
-    q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
     locator = study_locator(model)
+    # Without distinct_from this is the draw of before (the same bodies for the same seeds).
+    taken = _contact_bodies(d.distinct_from, raw, locator)
+    links = [link for link in d.links if link not in taken]
+    if not links:  # check_distribution makes this impossible for the bodies it knows
+        raise CampaignError(f"distinct_from: the contacts {', '.join(d.distinct_from)} take every body of links")
+    body = links[int(rng.integers(len(links)))]
+    q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
     if (not isinstance(q_deg, list) or len(q_deg) != locator.dynamics.n  # drawn at these angles: check first
             or not all(_is_number(v) and math.isfinite(v) for v in q_deg)):
         raise CampaignError(f"initial_joint_positions_deg: model {model!r} has {locator.dynamics.n} joints, "
@@ -545,6 +606,7 @@ def _validate(c: Campaign, base: Scenario) -> None:
                                 f"{', '.join(given) or 'none'}")
         if p.distribution is not None:
             check_distribution(p.distribution, f"{where}.distribution", base.model)
+            check_distinct_from(c, i, base)
         else:
             grid_values(p, where)
     if not c.metrics:

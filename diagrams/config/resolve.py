@@ -14,7 +14,7 @@ import numpy as np
 from diagrams.config.scenario import SENSOR_NAMES, Scenario, ScenarioError
 from diagrams.systems.control import BaseControlConfig, JointControlConfig
 from diagrams.systems.measurement_chain import KalmanFilterStart, MeasurementChainConfig, TorqueSensorConfig
-from diagrams.systems.sensors import SENSOR_PRESETS, Fault, SensorParameters
+from diagrams.systems.sensors import SENSOR_PRESETS, Fault, SensorParameters, scaled_noise
 from diagrams.systems.trajectories import TrapezoidalMove
 from observers.filters import attitude_mekf, base_velocity_kalman
 from observers.filters.attitude_mekf import AttitudeFilterParameters
@@ -57,9 +57,14 @@ def sensor_faults(s: Scenario) -> dict[str, list[Fault]]:
 
 
 def sensor_parameters(s: Scenario) -> SensorParameters:
+    """The sensors of ``s``: the preset with the file's ``sensor_parameters``, every noise
+    standard deviation times ``sensor_noise_scale`` (``diagrams.systems.sensors.scaled_noise``).
+    Everything that reads the sensors' noise (the sensors, the filters' noise levels left null,
+    the torque sensors, the checks) reads it from here."""
     if s.sensors not in SENSOR_PRESETS:
         raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {s.sensors!r}")
-    return s.sensor_parameters if s.sensor_parameters is not None else SENSOR_PRESETS[s.sensors]()
+    sp = s.sensor_parameters if s.sensor_parameters is not None else SENSOR_PRESETS[s.sensors]()
+    return scaled_noise(sp, s.sensor_noise_scale)
 
 
 def _filter_parameters(config, cls, sensor_values: dict):

@@ -363,6 +363,12 @@ class Scenario:
     # Sensor parameters; a scenario file gives only what it changes from the
     # preset. None (in Python) means the preset's.
     sensor_parameters: typing.Optional[SensorParameters] = None
+    # Multiplies every sensor noise standard deviation (> 0): the gyro's and accelerometer's
+    # white noise, bias random walk and initial bias, and the joint encoders', joint rates',
+    # joint torques', camera's and star tracker's sigma (not the rates or correlation times).
+    # The filters' noise levels left null follow (they are the sensors'); values set in
+    # kalman_filter or attitude_filter, base_velocity_white_noise and fault magnitudes do not.
+    sensor_noise_scale: float = 1.0
     base_velocity: str = "truth"  # truth | kalman | white_noise
     base_velocity_white_noise: float = 1e-3  # m/s, sigma for base_velocity: white_noise
     attitude: str = "truth"  # truth | mekf

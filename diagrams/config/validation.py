@@ -29,6 +29,10 @@ from observers.momentum.wrench_estimator import RESIDUAL_SETS
 
 
 def _validate_sensors(s: Scenario) -> None:
+    # first: every sigma below is the scaled one, and a bad scale must be named as itself
+    if not (math.isfinite(s.sensor_noise_scale) and s.sensor_noise_scale > 0):
+        raise ScenarioError(f"sensor_noise_scale: must be a positive number (a factor on every sensor noise "
+                            f"standard deviation; sensors: ideal for none), got {s.sensor_noise_scale!r}")
     sp = sensor_parameters(s)
     for name in ("gyro", "accelerometer"):
         imu = getattr(sp, name)

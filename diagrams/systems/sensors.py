@@ -114,6 +114,24 @@ def paper_sensors() -> SensorParameters:
 SENSOR_PRESETS = {"ideal": ideal_sensors, "paper": paper_sensors}
 
 
+def scaled_noise(p: SensorParameters, factor: float) -> SensorParameters:
+    """``p`` with every noise standard deviation times ``factor``: the gyro's and the
+    accelerometer's white noise, bias random walk and initial bias, and the ``sigma`` of the
+    joint encoders, joint rates, joint torques, camera and star tracker. Rates, correlation
+    times and the camera's target stay as they are. ``factor`` 1 returns ``p`` itself."""
+    if factor == 1.0:
+        return p
+
+    def imu(n: ImuNoiseParameters) -> ImuNoiseParameters:
+        return dataclasses.replace(n, white_noise=factor * n.white_noise, bias_random_walk=factor * n.bias_random_walk,
+                                   initial_bias=[factor * b for b in n.initial_bias])
+
+    return dataclasses.replace(
+        p, gyro=imu(p.gyro), accelerometer=imu(p.accelerometer),
+        **{name: dataclasses.replace(getattr(p, name), sigma=factor * getattr(p, name).sigma)
+           for name in ("joint_encoders", "joint_rates", "joint_torques", "camera", "star_tracker")})
+
+
 # -- the noise steps, shared by the systems and their statistical tests -----------
 
 def imu_noise_gains(p: ImuNoiseParameters, dt: float) -> tuple[float, float]:

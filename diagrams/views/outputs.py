@@ -355,115 +355,182 @@ def true_configuration(model: str, robot_state: np.ndarray):
     return X.rotation().matrix(), X.translation(), np.array([j.get_angle(context) for j in robot.joints])
 
 
-def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_covariance) -> float:
+def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_covariance, known=()) -> float:
     """How far, in noise standard deviations, the best other body's fit misses the noiseless
     residuals of a pushing force ``force_in_base`` at ``point_in_body`` of ``body`` at joint angles ``q``.
 
+    ``known``: earlier contacts that act with it, ``(body name, point in body, force in B)`` each;
+    their residuals are added and their points held as known, as the isolator holds them.
     The residuals come from ``locator``'s own model and its observer's contact map (eq. 22 or 3), so
     the margin measures what the geometry and the noise let the data tell apart, not the noise draw.
     """
+    from observers.contacts.isolation import KnownContact
     from observers.dynamics import contact_map
 
+    def residuals_of(name, point, force):
+        i = locator.body_names.index(name)
+        return contact_map(locator.dynamics, q, locator.bodies[i], np.asarray(point, float),
+                           locator.coordinates) @ np.r_[force, 0.0, 0.0, 0.0]
+
     i = locator.body_names.index(body)
-    wrench = np.r_[force_in_base, 0.0, 0.0, 0.0]
-    residuals = contact_map(locator.dynamics, q, locator.bodies[i], np.asarray(point_in_body, float),
-                            locator.coordinates) @ wrench
-    fit = locator.isolate(residuals, q, noise_covariance, "surface_fit")
+    residuals = residuals_of(body, point_in_body, force_in_base) + sum(
+        (residuals_of(*k) for k in known), np.zeros(6 + locator.dynamics.n))
+    held = tuple(KnownContact(locator.body_names.index(name), np.asarray(point, float)) for name, point, _ in known)
+    fit = locator.isolate(residuals, q, noise_covariance, "surface_fit", known=held)
     if not fit.candidates or fit.candidates[0].body != i:
         return 0.0  # another body fits the noiseless residuals as well as the true one
     return float(fit.margin)
 
 
-def isolation_metrics(result: SimulationResult) -> dict:
-    """Per contact: the isolator's final answer and what it is worth.
+def _episodes(t: np.ndarray, flag: np.ndarray) -> list[tuple[int, int]]:
+    """(rise, final) log indices of each detection: the final answer is logged one sample after the fall."""
+    rises = np.flatnonzero(np.diff(flag) > 0.5) + 1
+    out = []
+    for rise in rises:
+        falls = np.flatnonzero((np.diff(flag) < -0.5) & (np.arange(1, len(t)) > rise)) + 1
+        out.append((int(rise), int(min(falls[0] + 1, len(t) - 1)) if len(falls) else len(t) - 1))
+    return out
 
-    The final answer is the one the isolator holds when the detector
-    releases the contact (or at the end of the run): it comes from all the
-    contact's settled data. Per contact:
+
+def isolation_metrics(result: SimulationResult) -> dict:
+    """Per true contact: the isolator's final answer for it and what it is worth; and the count.
+
+    The isolator lists the contacts of each detection (``ContactIsolator``'s ``contacts``: the
+    first from the detection, later ones from its change test). A true contact is matched to
+    the earliest listed contact of the detection it falls in that started within its window
+    ``[start, end)``; the answer is the list's when the detector releases the contact (or at the
+    end of the run): it comes from all the contact's settled data. Per contact:
 
     - ``status`` (isolated | ambiguous | no_fit | not_run), ``body`` (the
       best body, also for ambiguous), ``candidates`` (ambiguous: the bodies
-      within the margin, best first), ``margin`` and ``chi2`` (noise units),
-      ``point_sigma_m``, ``window_s`` (settled data averaged);
+      within the margin, best first), ``margin`` (noise units),
+      ``point_sigma_m``, ``detected_s`` (when the isolator's list took it up);
+      ``chi2`` and ``window_s`` (settled data averaged) for a detection's first contact;
     - ``true_body``: the contact's body, or the link (or base) it is welded
       to (``ContactLocator.isolation_body``): the body isolation answers;
     - ``correct_body`` (isolated on the true body), ``wrong_isolated``
       (isolated on another body: the confident wrong answer),
       ``true_body_in_candidates`` (ambiguous);
     - ``point_error_m``: the distance between the isolated point and the
-      true one, in the world frame at the time of the final answer, with
-      the true base pose (the isolation's error; ``point_error_world_m``
-      uses the isolator's own world point, which adds the navigation error
-      of the measured base pose); ``force_error_N`` and
-      ``force_error_relative`` of the mean force over the window;
-    - ``noiseless_margin`` (``noiseless_margin`` of the true contact with the
-      noise covariance of the final answer) and ``identifiable`` (at least
-      ``IDENTIFIABLE_MARGIN``): contacts below it are ambiguous by geometry;
-    - ``stability``: the fraction of the isolation updates during the
-      window whose best body is the final one.
+      true one on the body (in its frame: the isolation's error;
+      ``point_error_world_m`` uses the isolator's own world point, which adds the navigation
+      error of the measured base pose); ``force_error_N`` and ``force_error_relative`` of the
+      force fitted at the listed points (jointly with the detection's other contacts);
+    - ``noiseless_margin`` (``noiseless_margin`` of the true contact, with the true earlier
+      contacts that act with it held as known, and the noise covariance of the final answer)
+      and ``identifiable`` (at least ``IDENTIFIABLE_MARGIN``): contacts below it are ambiguous
+      by geometry;
+    - ``stability``: the fraction of the isolation updates while it was the newest contact
+      whose best body is the final one.
+
+    Case-level: ``count_true`` (contacts of the scenario), ``count_reported`` (listed contacts
+    isolated or ambiguous), ``extra_isolated`` (listed isolated contacts matched to no true one).
     """
     from observers.contacts.isolation import STATUS
+    from observers.contacts.isolator import CONTACT, CONTACT_SIZE
 
     s, t = result.scenario, result.t
     locator = result.locator
     names = {v: k for k, v in STATUS.items()}
     body_names = locator.body_names
-    status = result["isolator_status"][:, 0]
     best = result["isolator_candidate_bodies"][:, 0]
+    status_log = result["isolator_status"][:, 0]
     flag = result["detector_contact"][:, 0]
+    listed = result["isolator_contacts"]
+    slot = CONTACT_SIZE + len(body_names)
     m = locator.m
+    episodes = _episodes(t, flag)
+    model = robot_description(s)
+    field = lambda row, key: row[slice(*CONTACT[key])]  # noqa: E731
+    matched = {}  # (episode, row) -> contact index
     out = []
-    for c in s.contacts:
+    for index, c in enumerate(s.contacts):
         # A contact on a body welded to a link (a hand on its flange) is a contact on that link.
         true_index, R_LB, p_LB = locator.isolation_body(c.body)
         true_body, true_point = body_names[true_index], R_LB @ np.asarray(c.point, float) + p_LB
         entry = {"start": c.start, "end": c.end, "true_body": true_body}
-        rises = np.flatnonzero((np.diff(flag) > 0.5) & (t[1:] >= c.start) & (t[1:] < c.end)) + 1
-        if len(rises) == 0:
+        found = None
+        for e, (rise, final) in enumerate(episodes):
+            if t[rise] >= c.end or t[final] < c.start:
+                continue
+            rows = listed[final].reshape(-1, slot)
+            starts = rows[:, CONTACT["start"][0]]
+            for k in np.argsort(np.where(np.isfinite(starts), starts, np.inf)):
+                if (e, k) not in matched and c.start <= starts[k] < c.end and rows[k, 0] > 0:
+                    found = (e, int(k))
+                    break
+            if found:
+                break
+        if found is None:
             out.append(entry | {"status": "not_run"})
             continue
-        falls = np.flatnonzero((np.diff(flag) < -0.5) & (np.arange(1, len(t)) > rises[0])) + 1
-        # The logged answer lags the isolator's last update by one log period.
-        final = min(falls[0] + 1, len(t) - 1) if len(falls) else len(t) - 1
-        window = np.arange(rises[0], final + 1)
-        window = window[status[window] > 0]
-        if len(window) == 0:
-            out.append(entry | {"status": "not_run"})
-            continue
-        entry["status"] = names[int(status[final])]
-        found = int(best[final])
-        entry["body"] = body_names[found] if found >= 0 else None
-        entry["candidates"] = [body_names[int(b)] for b in result["isolator_candidate_bodies"][final] if b >= 0] \
+        matched[found] = index
+        e, k = found
+        rise, final = episodes[e]
+        row = listed[final].reshape(-1, slot)[k]
+        entry["status"] = names[int(row[0])]
+        body = int(field(row, "body")[0])
+        entry["body"] = body_names[body] if body >= 0 else None
+        entry["detected_s"] = float(field(row, "start")[0])
+        entry["candidates"] = [body_names[int(b)] for b in row[CONTACT_SIZE:] if b >= 0] \
             if entry["status"] == "ambiguous" else []
-        for key in ("margin", "chi2", "point_sigma", "window"):
-            value = float(result[f"isolator_{key}"][final, 0])
-            entry[{"point_sigma": "point_sigma_m", "window": "window_s"}.get(key, key)] = value if np.isfinite(value) else None
+        for key, name in (("margin", "margin"), ("point_sigma", "point_sigma_m")):
+            value = float(field(row, key)[0])
+            entry[name] = value if np.isfinite(value) else None
+        if k == 0:  # the detection's first contact: the answer ports' window and chi2 (the newest's) are its own
+            only = np.all(listed[final].reshape(-1, slot)[1:, 0] == 0)
+            for key, name in (("chi2", "chi2"), ("window", "window_s")):
+                value = float(result[f"isolator_{key}"][final, 0])
+                entry[name] = value if only and np.isfinite(value) else None
         entry["correct_body"] = entry["status"] == "isolated" and entry["body"] == true_body
         entry["wrong_isolated"] = entry["status"] == "isolated" and entry["body"] != true_body
         entry["true_body_in_candidates"] = true_body in entry["candidates"]
-        entry["stability"] = float(np.mean(best[window] == found)) if found >= 0 else 0.0
-        # The truth over the averaged window: mean force and joint angles while the contact acted.
-        settled = window[(t[window] >= c.start) & (t[window] < c.end)]
-        settled = settled if len(settled) else window
-        poses = [true_configuration(robot_description(s), result["robot_state"][k]) for k in settled]
-        f_B = np.mean([R.T @ result["true_wrench"][k, :3] for (R, _, _), k in zip(poses, settled)], axis=0)
+        # Its isolation updates: from its detection until the next contact of the list took over.
+        later = [x for x in listed[final].reshape(-1, slot)[k + 1:, CONTACT["start"][0]] if np.isfinite(x)]
+        until = min(later) if later else t[final] + 1e-9
+        window = np.flatnonzero((t >= entry["detected_s"]) & (t <= until) & (status_log > 0))
+        window = window[(window >= rise) & (window <= final)]
+        entry["stability"] = float(np.mean(best[window] == body)) if body >= 0 and len(window) else 0.0
+        # The truth over the contact's settled part of the detection.
+        settled = np.flatnonzero((t >= max(c.start, t[rise])) & (t < min(c.end, t[final])))
+        settled = settled if len(settled) else np.arange(rise, final + 1)
+        poses = [true_configuration(model, result["robot_state"][j]) for j in settled]
+        R_mean = np.mean([R for R, _, _ in poses], axis=0)
         q = np.mean([qj for _, _, qj in poses], axis=0)
+        factor = np.mean([np.sin(np.pi * (t[j] - c.start) / (c.end - c.start)) if c.profile == "half_sine" else 1.0
+                          for j in settled])
+        force_W = factor * np.asarray(c.force, float)
+        if len(s.contacts) == 1:
+            force_W = np.mean(result["true_wrench"][settled, :3], axis=0)
+        f_B = R_mean.T @ force_W
+        # The true contacts that act with it and came before it: the isolator holds them as known.
+        known = []
+        for other in s.contacts:
+            if other is not c and other.start < c.start and other.end > c.start:
+                o_index, o_R, o_p = locator.isolation_body(other.body)
+                known.append((body_names[o_index], o_R @ np.asarray(other.point, float) + o_p,
+                              R_mean.T @ np.asarray(other.force, float)))
         covariance = result["isolator_noise_covariance"][final].reshape(m, m)
-        entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance)
+        known = known[-locator.max_known_contacts():] if locator.max_known_contacts() else []
+        entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance, known)
         entry["identifiable"] = entry["noiseless_margin"] >= IDENTIFIABLE_MARGIN
         if entry["status"] == "isolated":
-            # The true point where the body was when the isolator computed its answer.
-            at = min(int(np.searchsorted(t, result["isolator_answer_time"][final, 0] - 1e-9)), len(t) - 1)
-            R, p, _ = true_configuration(robot_description(s), result["robot_state"][at])
-            truth = true_point_in_world(robot_description(s), result["robot_state"][at], c.body, c.point)
-            entry["point_error_m"] = float(np.linalg.norm(R @ result["isolator_point_in_base"][final] + p - truth))
-            entry["point_error_world_m"] = float(np.linalg.norm(result["isolator_point_in_world"][final] - truth))
-            force_error = np.linalg.norm(result["isolator_force_in_world"][final] - np.mean(
-                result["true_wrench"][settled, :3], axis=0))
+            entry["point_error_m"] = float(np.linalg.norm(field(row, "point_in_body") - true_point))
+            truth = true_point_in_world(model, result["robot_state"][final], c.body, c.point)
+            entry["point_error_world_m"] = float(np.linalg.norm(field(row, "point_in_world") - truth))
+            force_error = np.linalg.norm(field(row, "force_in_world") - force_W)
             entry["force_error_N"] = float(force_error)
             entry["force_error_relative"] = float(force_error / np.linalg.norm(c.force))
         out.append(entry)
-    return {"method": s.isolator.method, "contacts": out}
+    reported = extra = 0
+    for e, (_, final) in enumerate(episodes):
+        rows = listed[final].reshape(-1, slot)
+        for k, row in enumerate(rows):
+            if row[0] in (STATUS["isolated"], STATUS["ambiguous"]):
+                reported += 1
+                extra += int(row[0] == STATUS["isolated"] and (e, k) not in matched)
+    return {"method": s.isolator.method, "contacts": out, "count_true": len(s.contacts),
+            "count_reported": reported, "extra_isolated": extra}
 
 
 def compare_observers(scenario, estimates: dict) -> dict:

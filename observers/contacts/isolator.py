@@ -103,6 +103,24 @@ class ContactIsolator(WitnessFreeLeafSystem):
     or the isolated body; -1 pads), ``candidate_points_in_world`` (3b, m),
     ``candidate_margins`` (b); ``noise_covariance`` ((3+n)^2, the
     covariance of the mean rows the last answer used, row-major).
+
+    Several contacts (``max_contacts`` > 1, ``surface_fit``): once the newest contact of a
+    detection has a fit, a change test (``_test_change``) asks, over blocks of ``change_block``
+    s (default: the settling time), whether the contacts found so far, at their points and with
+    their forces refitted, still explain the mean residuals within the noise (false-alarm
+    probability ``change_false_alarm`` per block). When they do not, a new contact has begun: its
+    window starts then, and it is isolated with the earlier ones held as known
+    (``ContactLocator.isolate(known=...)``: their points ride on their bodies, their forces are
+    fitted with the new one's). A contact whose refitted force falls within the noise has ended;
+    all end when the detector's flag falls. A new contact that the others explain on its own
+    window (at least a block of it) was a false change and is taken back. The answer ports above
+    follow the newest contact; ``contacts`` (``max_contacts`` x (15 + b), row-major) lists them
+    all, one row each: ``CONTACT``'s fields (status; body and point of the best fit, also when
+    ambiguous, -1 and NaN before one; point in W; force in W, fitted jointly with the others on
+    the newest window's mean; ``point_sigma``; margin; start, s, when it was detected; end, s,
+    -1 while it acts; unused rows have status 0 and start NaN), then the bodies of its answer
+    (ambiguous: the candidates, isolated: its body; -1 pads); ``contact_count`` (1: rows
+    isolated or ambiguous).
     """
 
     def __init__(self, locator: ContactLocator, sample_period: float, residual_gain: float,
@@ -171,7 +189,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
         # Several contacts: the reported list, the newest's index and start, and the change test's block.
-        self._contacts = group(np.tile(_EMPTY_CONTACT, max_contacts))
+        # A contact's row: CONTACT's fields, then the bodies of its answer (ambiguous: the candidates within
+        # the margin, best first; isolated: its body; -1 pads).
+        self._slot = CONTACT_SIZE + b
+        self._empty = np.r_[_EMPTY_CONTACT, np.full(b, -1.0)]
+        self._contacts = group(np.tile(self._empty, max_contacts))
         self._sequence = group(np.array([-1.0, -1.0, -1.0]))  # [episode's detection, newest index, newest start]
         self._change_block = group(np.zeros(1 + (6 + n) + n))  # [count; residual sum; joint sum]
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
@@ -235,11 +257,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
 
     # -- several contacts ------------------------------------------------------------------
     def _count(self, context, output) -> None:
-        rows = context.get_discrete_state(self._contacts).get_value().reshape(self.max_contacts, CONTACT_SIZE)
+        rows = context.get_discrete_state(self._contacts).get_value().reshape(self.max_contacts, self._slot)
         output.SetAtIndex(0, float(np.sum((rows[:, 0] == STATUS["isolated"]) | (rows[:, 0] == STATUS["ambiguous"]))))
 
     def _rows(self, state) -> np.ndarray:
-        return state.get_vector(self._contacts).get_value().reshape(self.max_contacts, CONTACT_SIZE).copy()
+        return state.get_vector(self._contacts).get_value().reshape(self.max_contacts, self._slot).copy()
 
     def _newest_start(self, context, state) -> float:
         """The start of the newest contact of this detection's episode; a new detection starts a new list."""
@@ -247,7 +269,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         sequence = context.get_discrete_state(self._sequence).get_value()
         if sequence[0] == detected:
             return sequence[2]
-        rows = np.tile(_EMPTY_CONTACT, (self.max_contacts, 1))
+        rows = np.tile(self._empty, (self.max_contacts, 1))
         rows[0, CONTACT["start"][0]] = detected
         state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
         state.get_mutable_vector(self._sequence).SetFromVector([detected, 0.0, detected])
@@ -310,7 +332,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         changed = fit.chi2 > chi2_quantile(1.0 - self.change_false_alarm, max(1, fit.dof))
         if changed and newest + 1 < self.max_contacts and len(self._known(rows, newest)) < self.max_contacts:
             newest += 1
-            rows[newest] = _EMPTY_CONTACT
+            rows[newest] = self._empty
             rows[newest, CONTACT["start"][0]] = t
             state.get_mutable_vector(self._sequence).SetFromVector([sequence[0], newest, t])
             state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
@@ -321,8 +343,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
     def _end_contacts(self, context, state, t) -> None:
         """The detector's flag is down: every contact that still acts ends now."""
         rows = state.get_vector(self._contacts).get_value()
-        open_ = (rows.reshape(self.max_contacts, CONTACT_SIZE)[:, CONTACT["end"][0]] < 0) & np.isfinite(
-            rows.reshape(self.max_contacts, CONTACT_SIZE)[:, CONTACT["start"][0]])
+        open_ = (rows.reshape(self.max_contacts, self._slot)[:, CONTACT["end"][0]] < 0) & np.isfinite(
+            rows.reshape(self.max_contacts, self._slot)[:, CONTACT["start"][0]])
         if open_.any():
             rows = self._rows(state)
             rows[open_, CONTACT["end"][0]] = t
@@ -500,7 +522,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if known and state.get_vector(self._window_count).get_value()[0] >= self._block:
             alone = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, known), covariance, workspace)
             if alone.chi2 <= chi2_quantile(self.locator.fit_quantile, max(1, alone.dof)):
-                rows[newest] = _EMPTY_CONTACT
+                rows[newest] = self._empty
                 sequence = state.get_vector(self._sequence).get_value()
                 previous = newest - 1
                 state.get_mutable_vector(self._sequence).SetFromVector(
@@ -513,6 +535,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
         row[CONTACT["body"][0]] = best.body if best is not None else -1
         for key in ("point_in_body", "point_in_world", "force_in_world"):
             row[slice(*CONTACT[key])] = np.nan
+        row[CONTACT_SIZE:] = -1.0
+        listed_bodies = [c.body for c in (result.ambiguous if result.status == "ambiguous" else
+                                          result.candidates[:1] if result.status == "isolated" else ())]
+        row[CONTACT_SIZE:CONTACT_SIZE + len(listed_bodies)] = listed_bodies
         row[CONTACT["point_sigma"][0]] = result.point_sigma_m
         row[CONTACT["margin"][0]] = result.margin
         if best is not None:
