@@ -1,0 +1,167 @@
+"""Several contacts: isolation with known contacts, forces at known points, the isolator's change test."""
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.build import simulate
+from diagrams.config.loading import load_scenario
+from diagrams.config.scenario import ScenarioError
+from diagrams.systems.robot import add_orbital_plant
+from diagrams.views.outputs import isolation_metrics
+from observers import FreeFloatingDynamics
+from observers.contacts.isolation import ContactLocator, KnownContact
+from observers.contacts.isolator import CONTACT, CONTACT_SIZE
+from observers.dynamics import contact_map
+
+Q0_DEG = [0, 40, 0, 110, 0, 45, 0]
+TINY = 1e-4  # N m: a noise level at which only geometry can make two contact sets fit alike
+
+
+@pytest.fixture(scope="module")
+def locator():
+    builder = DiagramBuilder()
+    plant, scene_graph, robot = add_orbital_plant(builder)
+    builder.Build()
+    return ContactLocator(plant, scene_graph, robot, "centroid_joints", dynamics=FreeFloatingDynamics(plant, robot))
+
+
+def pushing_contact(locator, q, body, rng):
+    """An exposed grid point of ``body``, a 5-20 N force pushing into it within 60 deg of the
+    inward normal (in B), and its noiseless residuals."""
+    surface = locator.surfaces[body]
+    k = rng.choice(np.flatnonzero(locator.exposed(body, surface.points, q)))
+    point, normal = surface.points[k], surface.normals[k]
+    R = locator.dynamics.body_pose_in_base(q, locator.bodies[body]).rotation().matrix()
+    side = rng.normal(size=3)
+    side -= (side @ normal) * normal
+    tilt = rng.uniform(0, np.radians(60))
+    force = rng.uniform(5, 20) * (R @ (-np.cos(tilt) * normal + np.sin(tilt) * side / np.linalg.norm(side)))
+    residuals = contact_map(locator.dynamics, q, locator.bodies[body], point, locator.coordinates) @ np.r_[force, 0, 0, 0]
+    return point, force, residuals
+
+
+def test_decoupled_rows_hold_one_known_contact(locator):
+    """10 decoupled rows: a known contact takes 3 (its force), a new one 5; a second known one would
+    leave the new contact underdetermined, and is refused with the count in the message."""
+    assert locator.m == 10 and locator.max_known_contacts() == 1
+    q = np.radians(Q0_DEG)
+    residuals = np.zeros(6 + 7)
+    known = (KnownContact(4, np.zeros(3)),) * 2
+    with pytest.raises(ValueError, match="at most 1 known contacts"):
+        locator.isolate(residuals, q, known=known)
+    with pytest.raises(ValueError, match="method 'surface_fit'"):
+        locator.isolate(residuals, q, method="decoupled", known=known[:1])
+    with pytest.raises(ValueError, match="body index in"):
+        locator.contact_forces(residuals, q, [KnownContact(99, np.zeros(3))])
+
+
+def test_noiseless_second_contact_with_the_first_known(locator):
+    """Pairs of exposed points on distinct bodies, at q0 and a configuration 20 deg away per joint,
+    the first contact known (its point, not its force): the second is isolated on its body within
+    1 mm, or within its reported point sigma, or comes back ambiguous with its body among the
+    candidates. Never isolated on a wrong body. The forces of both, fitted jointly at the true
+    points, are the true ones (the oracle of ``contact_forces``)."""
+    rng = np.random.default_rng(11)
+    covariance = TINY ** 2 * np.eye(locator.m)
+    statuses = {"isolated": 0, "ambiguous": 0, "no_fit": 0}
+    precise = 0
+    for q in (np.radians(Q0_DEG), np.radians(Q0_DEG) + rng.normal(0, np.radians(20), 7)):
+        for _ in range(20):
+            first, second = rng.choice(len(locator.bodies), 2, replace=False)
+            p1, f1, r1 = pushing_contact(locator, q, first, rng)
+            p2, f2, r2 = pushing_contact(locator, q, second, rng)
+            result = locator.isolate(r1 + r2, q, covariance, known=(KnownContact(int(first), p1),))
+            statuses[result.status] += 1
+            if result.status == "isolated":
+                assert result.body == second, (first, second, result.body, result.margin)
+                error = np.linalg.norm(result.point_in_body - p2)
+                assert error < 1e-3 or error <= result.point_sigma_m * (1 + 1e-9), (first, second, error, result.point_sigma_m)
+                precise += error < 1e-3
+            elif result.status == "ambiguous":
+                assert second in [c.body for c in result.ambiguous]
+            fit = locator.contact_forces(r1 + r2, q, [KnownContact(int(first), p1), KnownContact(int(second), p2)],
+                                         covariance)
+            assert fit.rank == 6 and fit.dof == locator.m - 6
+            np.testing.assert_allclose(fit.forces_in_base, [f1, f2], atol=1e-6 * max(1, np.abs(f1).max()))
+            assert fit.chi2 < 1e-6
+    assert statuses["no_fit"] == 0, statuses
+    # Most pairs are identifiable: a known first contact leaves 7 rows for the second's 5 unknowns.
+    assert statuses["isolated"] >= 30 and precise >= 25, (statuses, precise)
+
+
+def test_contact_forces_covariance_is_the_noise_of_the_fit(locator):
+    """``contact_forces``' covariance is what its forces scatter by over noise draws (the
+    weighted least squares' ``(A' S^-1 A)^-1``), and the force significance of a contact with
+    no force is chi-square with 3 dof (mean 3)."""
+    rng = np.random.default_rng(2)
+    q = np.radians(Q0_DEG)
+    p1, f1, r1 = pushing_contact(locator, q, 4, rng)
+    p2, _, _ = pushing_contact(locator, q, 7, rng)
+    contacts = [KnownContact(4, p1), KnownContact(7, p2)]
+    L = np.diag(rng.uniform(0.05, 0.5, locator.m))
+    covariance = L @ L.T
+    draws = [locator.contact_forces(r1 + np.r_[np.zeros(3), L @ rng.normal(size=locator.m)], q, contacts, covariance)
+             for _ in range(3000)]
+    forces = np.array([d.forces_in_base.ravel() for d in draws])
+    C = draws[0].covariance
+    np.testing.assert_allclose(np.mean(forces, axis=0), np.r_[f1, 0, 0, 0], atol=4 * np.sqrt(np.diag(C) / 3000).max())
+    np.testing.assert_allclose(np.cov(forces.T), C, rtol=0.1, atol=0.1 * np.abs(C).max())
+    significance = np.array([d.significance(1) for d in draws])
+    assert abs(np.mean(significance) - 3.0) < 0.2, np.mean(significance)
+    # What the forces leave unexplained: chi-square with the rows less the 6 forces.
+    assert abs(np.mean([d.chi2 for d in draws]) - (locator.m - 6)) < 0.3
+
+
+@pytest.fixture(scope="module")
+def two_contacts():
+    scenario = load_scenario("diagrams/scenarios/two_sustained_contacts.yaml")
+    result = simulate(scenario)
+    return scenario, result, isolation_metrics(result)
+
+
+def test_two_contacts_in_sequence_both_isolated_with_paper_noise(two_contacts):
+    """``two_sustained_contacts.yaml`` (paper noise): a push on link 4, then one on the wrist while
+    the first holds. The change test takes up the second within 0.15 s of its start (and not
+    before), each contact is isolated on its own body with its point within three reported
+    sigmas, the jointly fitted forces are within 5 % of the truth, and nothing else is reported."""
+    scenario, result, metrics = two_contacts
+    first, second = metrics["contacts"]
+    assert metrics["count_true"] == 2 and metrics["count_reported"] == 2 and metrics["extra_isolated"] == 0
+    for entry, truth in ((first, scenario.contacts[0]), (second, scenario.contacts[1])):
+        assert entry["status"] == "isolated" and entry["correct_body"], entry
+        assert entry["identifiable"]
+        assert entry["point_error_m"] <= 3 * entry["point_sigma_m"], entry
+        assert entry["force_error_relative"] < 0.05, entry
+        assert truth.start <= entry["detected_s"] < truth.start + 0.15
+    # Both end when the detector's flag falls, after the forces are released at 5.0 s.
+    rows = result["isolator_contacts"][-1].reshape(-1, CONTACT_SIZE + len(result.locator.body_names))
+    ends = rows[:2, CONTACT["end"][0]]
+    assert np.all((ends > 5.0) & (ends < 5.3)), ends
+    assert result["isolator_contact_count"][-1, 0] == 2
+
+
+def test_one_contact_held_isolator_lists_one(two_contacts):
+    """The same robot and noise with only the first push, held for 2.5 s (about 16 change-test
+    blocks after its answer): the change test raises no new contact (its design false-alarm
+    probability is 1e-4 a block), and the one contact's answer is the one-contact isolator's
+    (``max_contacts: 1``) to the bit."""
+    scenario = load_scenario("diagrams/scenarios/two_sustained_contacts.yaml")
+    scenario.contacts = scenario.contacts[:1]
+    several = simulate(scenario)
+    metrics = isolation_metrics(several)
+    assert metrics["count_reported"] == 1 and metrics["extra_isolated"] == 0
+    scenario.isolator.max_contacts = 1
+    one = simulate(scenario)
+    for name in ("status", "body", "point_in_body", "force_in_world", "margin", "point_sigma"):
+        np.testing.assert_array_equal(several[f"isolator_{name}"], one[f"isolator_{name}"])
+
+
+def test_isolator_max_contacts_is_checked():
+    base = open("diagrams/scenarios/two_sustained_contacts.yaml").read()
+    with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: must be an integer >= 0"):
+        load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: -1}"))
+    with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: several contacts need method surface_fit"):
+        load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: 2, method: decoupled}"))
+    with pytest.raises(ScenarioError, match=r"isolator\.change_false_alarm: must be in \(0, 1\)"):
+        load_scenario(data=base.replace("isolator: {}", "isolator: {change_false_alarm: 0}"))
