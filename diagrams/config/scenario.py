@@ -260,7 +260,8 @@ class IsolatorConfig:
     fit_quantile: float = 0.9999  # chi-square quantile above which the best body does not fit (no_fit)
     max_condition: float = 1000.0  # eq. 32 rank threshold of the paper's lines of action
     # contacts held at once: 1 answers one contact per detection; 0 the most the rows allow
-    # (3 per known contact's force, 5 for the newest, one left over: 2 on the decoupled rows of a 7-joint arm)
+    # (3 per known contact's force, 5 for the newest, one left over: 3 on the 13 rows of a 7-joint arm, the
+    # force rows used only for the third)
     max_contacts: int = 0
     change_false_alarm: float = 1e-4  # per block of a settling time: the change test's false-alarm probability
 

@@ -110,4 +110,4 @@ def _max_contacts(config, locator) -> int:
     ``surface_fit`` can hold known contacts). A request beyond the rows is refused by the block."""
     if config.method != "surface_fit":
         return 1
-    return config.max_contacts or locator.max_known_contacts() + 1
+    return config.max_contacts or locator.max_known_contacts("all") + 1

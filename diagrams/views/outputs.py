@@ -355,12 +355,14 @@ def true_configuration(model: str, robot_state: np.ndarray):
     return X.rotation().matrix(), X.translation(), np.array([j.get_angle(context) for j in robot.joints])
 
 
-def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_covariance, known=()) -> float:
+def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_covariance, known=(),
+                     rows: str = "decoupled") -> float:
     """How far, in noise standard deviations, the best other body's fit misses the noiseless
     residuals of a pushing force ``force_in_base`` at ``point_in_body`` of ``body`` at joint angles ``q``.
 
     ``known``: earlier contacts that act with it, ``(body name, point in body, force in B)`` each;
     their residuals are added and their points held as known, as the isolator holds them.
+    ``rows``: the residual rows of the fit (``noise_covariance`` is theirs).
     The residuals come from ``locator``'s own model and its observer's contact map (eq. 22 or 3), so
     the margin measures what the geometry and the noise let the data tell apart, not the noise draw.
     """
@@ -376,7 +378,7 @@ def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_
     residuals = residuals_of(body, point_in_body, force_in_base) + sum(
         (residuals_of(*k) for k in known), np.zeros(6 + locator.dynamics.n))
     held = tuple(KnownContact(locator.body_names.index(name), np.asarray(point, float)) for name, point, _ in known)
-    fit = locator.isolate(residuals, q, noise_covariance, "surface_fit", known=held)
+    fit = locator.isolate(residuals, q, noise_covariance, "surface_fit", known=held, rows=rows)
     if not fit.candidates or fit.candidates[0].body != i:
         return 0.0  # another body fits the noiseless residuals as well as the true one
     return float(fit.margin)
@@ -474,7 +476,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
         entry["detected_s"] = float(field(row, "start")[0])
         entry["candidates"] = [body_names[int(b)] for b in row[CONTACT_SIZE:] if b >= 0] \
             if entry["status"] == "ambiguous" else []
-        for key, name in (("margin", "margin"), ("point_sigma", "point_sigma_m")):
+        for key, name in (("margin", "margin"), ("point_sigma", "point_sigma_m"), ("force_sigma", "force_sigma_N")):
             value = float(field(row, key)[0])
             entry[name] = value if np.isfinite(value) else None
         if k == 0:  # the detection's first contact: the answer ports' window and chi2 (the newest's) are its own
@@ -510,9 +512,13 @@ def isolation_metrics(result: SimulationResult) -> dict:
                 o_index, o_R, o_p = locator.isolation_body(other.body)
                 known.append((body_names[o_index], o_R @ np.asarray(other.point, float) + o_p,
                               R_mean.T @ np.asarray(other.force, float)))
-        covariance = result["isolator_noise_covariance"][final].reshape(m, m)
-        known = known[-locator.max_known_contacts():] if locator.max_known_contacts() else []
-        entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance, known)
+        # As the isolator: the decoupled rows while they leave the contact overdetermined, else all rows.
+        rows = "decoupled" if len(known) <= locator.max_known_contacts("decoupled") else "all"
+        covariance = result["isolator_noise_covariance"][final].reshape(m, m) if rows == "decoupled" else \
+            result["isolator_noise_covariance_all"][final].reshape(m + 3, m + 3)
+        known = known[-locator.max_known_contacts("all"):] if rows == "all" else known
+        entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance, known, rows) \
+            if np.all(np.isfinite(covariance)) else 0.0
         entry["identifiable"] = entry["noiseless_margin"] >= IDENTIFIABLE_MARGIN
         if entry["status"] == "isolated":
             entry["point_error_m"] = float(np.linalg.norm(field(row, "point_in_body") - true_point))

@@ -67,6 +67,7 @@ from observers.contacts.geometry import bounding_sphere, closest_surface_point, 
 from observers.contacts.residual_noise import chi2_quantile
 
 METHODS = ("surface_fit", "decoupled", "all_residuals")
+ROWS = ("decoupled", "all")  # the residual rows a fit uses: without or with the force rows
 STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
 SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
 EXACT_MARGIN = 3.0  # noise standard deviations: margins up to this are exact (every decision is), larger ones lower bounds
@@ -380,22 +381,31 @@ class ContactLocator:
         J -= np.einsum("nij,njk->nik", A, np.linalg.solve(G, np.einsum("nki,nkj->nij", A, J)))
         return J, t1, t2
 
-    def _whitening(self, noise_covariance):
+    def _whitening(self, noise_covariance, rows: str = "decoupled"):
+        m = self.rows_count(rows)
         if noise_covariance is None:
-            return np.eye(self.m)
+            return np.eye(m)
         S = np.asarray(noise_covariance, float)
-        if S.shape != (self.m, self.m) or not np.all(np.isfinite(S)):
-            raise ValueError(f"noise_covariance must be a finite {self.m} x {self.m} matrix")
+        if S.shape != (m, m) or not np.all(np.isfinite(S)):
+            raise ValueError(f"noise_covariance must be a finite {m} x {m} matrix ({rows} rows)")
         return np.linalg.inv(np.linalg.cholesky(0.5 * (S + S.T)))
 
-    def max_known_contacts(self) -> int:
+    def rows_count(self, rows: str = "decoupled") -> int:
+        """The residual rows a fit uses: ``decoupled`` (moment and joints, ``residuals[3:]``: 3+n)
+        or ``all`` (with the force rows, which read the base linear velocity: 6+n)."""
+        if rows not in ROWS:
+            raise ValueError(f"rows must be one of {ROWS}, got {rows!r}")
+        return self.m + (3 if rows == "all" else 0)
+
+    def max_known_contacts(self, rows: str = "decoupled") -> int:
         """How many known contacts ``isolate`` can hold while a new one stays overdetermined: each
         known contact takes 3 rows (its force), the new one 5, and at least one must be left over."""
-        return max(0, (self.m - SURFACE_PARAMETERS - 1) // 3)
+        return max(0, (self.rows_count(rows) - SURFACE_PARAMETERS - 1) // 3)
 
-    def force_maps(self, contacts, q: np.ndarray, workspace=None) -> np.ndarray:
-        """(3+n) x 3k: the decoupled rows' maps of pure forces (in B) at ``contacts``
+    def force_maps(self, contacts, q: np.ndarray, workspace=None, rows: str = "decoupled") -> np.ndarray:
+        """m x 3k: the ``rows``' maps of pure forces (in B) at ``contacts``
         (``KnownContact``s), side by side (eq. 22 or 3 at each point, force columns)."""
+        first = 6 + self.dynamics.n - self.rows_count(rows)
         columns = []
         for c in contacts:
             point = np.asarray(c.point_in_body, float)
@@ -403,26 +413,29 @@ class ContactLocator:
                 raise ValueError(f"a known contact needs a body index in [0, {len(self.bodies)}) and a finite "
                                  f"3-vector point, got body {c.body}, point {c.point_in_body}")
             columns.append(contact_map(self.dynamics, q, self.bodies[c.body], point, self.coordinates,
-                                       workspace)[3:, :3])
-        return np.hstack(columns) if columns else np.zeros((self.m, 0))
+                                       workspace)[first:, :3])
+        return np.hstack(columns) if columns else np.zeros((self.rows_count(rows), 0))
 
     def contact_forces(self, residuals: np.ndarray, q: np.ndarray, contacts, noise_covariance=None,
-                       workspace=None) -> ContactForces:
-        """The forces of ``contacts`` (``KnownContact``s) that best explain the decoupled rows of
-        ``residuals`` in noise units: the weighted least squares of the stacked maps, with its
-        covariance ``(A' S^-1 A)^+`` and what it leaves unexplained."""
-        W = self._whitening(noise_covariance)
-        r = W @ np.asarray(residuals, float)[3:]
-        A = W @ self.force_maps(contacts, q, workspace)
+                       workspace=None, rows: str = "decoupled") -> ContactForces:
+        """The forces of ``contacts`` (``KnownContact``s) that best explain the ``rows`` of
+        ``residuals`` in noise units (``noise_covariance``: of those rows): the weighted least
+        squares of the stacked maps, with its covariance ``(A' S^-1 A)^+`` and what it leaves
+        unexplained."""
+        W = self._whitening(noise_covariance, rows)
+        m = self.rows_count(rows)
+        r = W @ np.asarray(residuals, float)[6 + self.dynamics.n - m:]
+        A = W @ self.force_maps(contacts, q, workspace, rows)
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         rank = int(np.sum(s > (s[0] if len(s) else 0.0) * 1e-9))
         inverse = Vt[:rank].T / s[:rank]
         g = inverse @ (U[:, :rank].T @ r)
         e = A @ g - r
-        return ContactForces(g.reshape(-1, 3), inverse @ inverse.T, float(e @ e), self.m - rank, rank)
+        return ContactForces(g.reshape(-1, 3), inverse @ inverse.T, float(e @ e), m - rank, rank)
 
     def isolate(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
-                method: str = "surface_fit", workspace=None, known: tuple = ()) -> IsolationResult:
+                method: str = "surface_fit", workspace=None, known: tuple = (),
+                rows: str = "decoupled") -> IsolationResult:
         """Isolate from ``residuals`` (6+n, the observer's) at joint angles ``q``.
 
         ``noise_covariance``: the (3+n) x (3+n) covariance of the noise of the
@@ -436,28 +449,35 @@ class ContactLocator:
         on what they cannot explain (variable projection: every map and the residuals are
         projected off the span of the known contacts' whitened force maps, so each ``chi2`` is
         the joint minimum over every force). ``surface_fit`` only; at most
-        ``max_known_contacts()``.
+        ``max_known_contacts(rows)``.
+        ``rows``: ``decoupled`` (default) or ``all``, the force rows too (``surface_fit`` only;
+        ``noise_covariance`` then covers all 6+n rows): where the decoupled rows leave too few
+        to spare (a third contact in sequence on a 7-joint arm).
         """
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         known = tuple(known)
         if known and method != "surface_fit":
             raise ValueError(f"isolation with known contacts needs method 'surface_fit', got {method!r}")
-        if len(known) > self.max_known_contacts():
-            raise ValueError(f"at most {self.max_known_contacts()} known contacts leave a new contact overdetermined "
-                             f"on {self.m} residual rows, got {len(known)}")
+        m = self.rows_count(rows)
+        if rows != "decoupled" and method != "surface_fit":
+            raise ValueError(f"isolation on {rows!r} rows needs method 'surface_fit', got {method!r}")
+        if len(known) > self.max_known_contacts(rows):
+            raise ValueError(f"at most {self.max_known_contacts(rows)} known contacts leave a new contact "
+                             f"overdetermined on {m} residual rows, got {len(known)}")
         residuals, q = np.asarray(residuals, float), np.asarray(q, float)
-        W = self._whitening(noise_covariance)
-        r = W @ residuals[3:]
+        first = 6 + self.dynamics.n - m
+        W = self._whitening(noise_covariance, rows)
+        r = W @ residuals[first:]
         R, p = self._poses(q, workspace)
         near = self._neighbours(R, p)
         bodies = [i for i in range(len(self.bodies)) if self.surfaces[i].shapes]
-        P = known_projector(W @ self.force_maps(known, q, workspace)) if known else None
+        P = known_projector(W @ self.force_maps(known, q, workspace, rows)) if known else None
         if P is not None:
             r = P @ r
         maps = {}
         for i in bodies:
-            A = contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[3:]
+            A = contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[first:]
             maps[i] = (A, W @ A if P is None else P @ (W @ A))
         # The best pure force on any line, per body: a lower bound on its surface fit, and that fit itself
         # when the line enters the body's exposed surface (the residuals depend on the line only).
@@ -489,12 +509,12 @@ class ContactLocator:
         while pending and bounds[pending[0]] < limit():
             j = pending.pop(0)
             fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace,
-                                 paper_lines=not known)
+                                 paper_lines=not known and rows == "decoupled")
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
         result = self._decide(fits, min((bounds[i] for i in pending), default=np.inf),
-                              dof=self.m - SURFACE_PARAMETERS - 3 * len(known))
+                              dof=m - SURFACE_PARAMETERS - 3 * len(known))
         if result.status == "isolated" and not np.isfinite(result.point_sigma_m):
             result = dataclasses.replace(result, point_sigma_m=self._point_sigma(
                 result.body, maps[result.body][1], r, result.point_in_body, R, p))

@@ -23,9 +23,9 @@ IMPULSE_SPAN = 3.0  # settling times: a flag that falls sooner marks an impact (
 # One reported contact's slots in the ``contacts`` output (one row per contact, ``max_contacts`` rows).
 CONTACT = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_world": (5, 8),
            "force_in_world": (8, 11), "point_sigma": (11, 12), "margin": (12, 13), "start": (13, 14),
-           "end": (14, 15)}
-CONTACT_SIZE = 15
-_EMPTY_CONTACT = np.r_[0.0, -1.0, np.full(CONTACT_SIZE - 4, np.nan), np.nan, -1.0]  # start NaN: unused
+           "end": (14, 15), "force_sigma": (15, 16)}
+CONTACT_SIZE = 16
+_EMPTY_CONTACT = np.r_[0.0, -1.0, np.full(11, np.nan), np.nan, -1.0, np.nan]  # start NaN: unused
 
 
 class ContactIsolator(WitnessFreeLeafSystem):
@@ -114,11 +114,12 @@ class ContactIsolator(WitnessFreeLeafSystem):
     fitted with the new one's). A contact whose refitted force falls within the noise has ended;
     all end when the detector's flag falls. A new contact that the others explain on its own
     window (at least a block of it) was a false change and is taken back. The answer ports above
-    follow the newest contact; ``contacts`` (``max_contacts`` x (15 + b), row-major) lists them
+    follow the newest contact; ``contacts`` (``max_contacts`` x (16 + b), row-major) lists them
     all, one row each: ``CONTACT``'s fields (status; body and point of the best fit, also when
     ambiguous, -1 and NaN before one; point in W; force in W, fitted jointly with the others on
     the newest window's mean; ``point_sigma``; margin; start, s, when it was detected; end, s,
-    -1 while it acts; unused rows have status 0 and start NaN), then the bodies of its answer
+    -1 while it acts; ``force_sigma``, N, the largest standard deviation of that force, inf
+    where the points leave it unobserved; unused rows have status 0 and start NaN), then the bodies of its answer
     (ambiguous: the candidates, isolated: its body; -1 pads); ``contact_count`` (1: rows
     isolated or ambiguous).
     """
@@ -146,10 +147,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._window = (start, end)
         self._bandwidth = max(0, int(round(noise_bandwidth / sample_period)))
         self._shrinkage, self._floor, self._relative_floor = noise_shrinkage, noise_floor, relative_noise_floor
-        most = locator.max_known_contacts() + 1 if method == "surface_fit" else 1  # only surface_fit holds known contacts
+        most = locator.max_known_contacts("all") + 1 if method == "surface_fit" else 1  # only surface_fit holds known contacts
         max_contacts = most if max_contacts is None else int(max_contacts)
         if not 1 <= max_contacts <= most:
-            raise ValueError(f"max_contacts must be in [1, {most}] ({3 + locator.dynamics.n} residual rows: each "
+            raise ValueError(f"max_contacts must be in [1, {most}] ({6 + locator.dynamics.n} residual rows: each "
                              f"contact takes 3, the newest 5, and one must be left over), got {max_contacts}")
         if not 0 < change_false_alarm < 1:
             raise ValueError(f"change_false_alarm must be in (0, 1), got {change_false_alarm}")
@@ -158,6 +159,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         n = locator.dynamics.n
         m, b = 3 + n, len(locator.bodies)
         self._n, self._m, self._b = n, m, b
+        self._M = 6 + n  # all rows: stored, so that fits that need the force rows can have them
         # The locator holds no mutable state; its dynamics queries use this block's workspace,
         # kept in the Context (observers.scratch).
         self._workspace = locator.dynamics.declare_workspace(self)
@@ -172,15 +174,16 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self.detection_time_port = self.DeclareVectorInputPort("detection_time", 1)
         # One state group per quantity.
         group = self.DeclareDiscreteState
-        self._calibration_rows = group(np.zeros(self._capacity * m))
+        self._calibration_rows = group(np.zeros(self._capacity * self._M))
         self._calibration_count = group(np.zeros(1))
         self._noise = group(np.full(m * m, np.nan))  # long-run covariance per sample; NaN until calibrated
+        self._noise_all = group(np.full(self._M ** 2, np.nan))  # the same of all 6+n rows
         self._filtered_q = group(np.full(n, np.nan))  # joint angles through the residuals' filter
         self._window_detection = group(np.array([-1.0]))  # the detection the window belongs to
         self._window_count = group(np.zeros(1))
         self._window_residual_sum = group(np.zeros(6 + n))
         self._window_joint_sum = group(np.zeros(n))
-        self._window_rows = group(np.zeros(self._window_capacity * m))  # ring of the last decoupled rows
+        self._window_rows = group(np.zeros(self._window_capacity * self._M))  # ring of the last residuals
         # The event's every sample from the detection on, unfiltered: an impact's integrated residuals
         self._event = group(np.zeros(2 + (6 + n) + n))  # [detection; count; residual sum; joint sum]
         self._event_capacity = int(np.ceil(IMPULSE_SPAN * settling_time / sample_period)) + 1
@@ -188,6 +191,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
+        self._answer_noise_all = group(np.full(self._M ** 2, np.nan))  # when the answer used all rows
         # Several contacts: the reported list, the newest's index and start, and the change test's block.
         # A contact's row: CONTACT's fields, then the bodies of its answer (ambiguous: the candidates within
         # the margin, best first; isolated: its body; -1 pads).
@@ -205,6 +209,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._candidates, lo, hi),
                                          prerequisites_of_calc={self.discrete_state_ticket(self._candidates)})
         self.DeclareStateOutputPort("noise_covariance", self._answer_noise)
+        self.DeclareStateOutputPort("noise_covariance_all", self._answer_noise_all)
         self.contacts_port = self.DeclareStateOutputPort("contacts", self._contacts)
         self.contact_count_port = self.DeclareVectorOutputPort(
             "contact_count", 1, self._count, prerequisites_of_calc={self.discrete_state_ticket(self._contacts)})
@@ -322,15 +327,21 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if not active:
             return False
         workspace = self._workspace.Eval(context)
-        covariance = self._window_covariance(state, count, mean, noise)
-        fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, active), covariance, workspace)
+        fit_rows, fit_noise = self._rows_for(state, len(active) - 1, noise)
+        if fit_noise is None:
+            return False
+        covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
+        fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, active), covariance, workspace,
+                                          fit_rows)
         ended = chi2_quantile(1.0 - self.change_false_alarm, 3)
         begun = t - count * self.sample_period
         for k, index in enumerate(active):
             if fit.significance(k) < ended:
                 rows[index, CONTACT["end"][0]] = begun
         changed = fit.chi2 > chi2_quantile(1.0 - self.change_false_alarm, max(1, fit.dof))
-        if changed and newest + 1 < self.max_contacts and len(self._known(rows, newest)) < self.max_contacts:
+        acting = len(self._known(rows, newest))
+        if changed and newest + 1 < self.max_contacts and acting < self.max_contacts \
+                and self._rows_for(state, acting, noise)[1] is not None:
             newest += 1
             rows[newest] = self._empty
             rows[newest, CONTACT["start"][0]] = t
@@ -393,7 +404,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if start <= t < end:
             if count < self._capacity and np.all(np.isfinite(residuals[3:])):
                 rows = rows.copy()
-                rows[count * self._m:(count + 1) * self._m] = residuals[3:]
+                rows[count * self._M:(count + 1) * self._M] = residuals
                 state.get_mutable_vector(self._calibration_rows).SetFromVector(rows)
                 state.get_mutable_vector(self._calibration_count).SetFromVector([count + 1])
             return None
@@ -402,8 +413,13 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if count < 2:
             raise RuntimeError("contact_isolator: fewer than two finite residual samples in the "
                                f"calibration window [{start}, {end}) s")
-        S = long_run_covariance(rows[:count * self._m].reshape(count, self._m), self._bandwidth, self._shrinkage)
+        rows = rows[:count * self._M].reshape(count, self._M)
+        S = long_run_covariance(rows[:, 3:], self._bandwidth, self._shrinkage)
         state.get_mutable_vector(self._noise).SetFromVector(S.ravel())
+        finite = rows[np.all(np.isfinite(rows), axis=1)]
+        if len(finite) >= 2:  # else the force rows stay unavailable (NaN)
+            S_all = long_run_covariance(finite, self._bandwidth, self._shrinkage)
+            state.get_mutable_vector(self._noise_all).SetFromVector(S_all.ravel())
         return S
 
     def _filter_joint_angles(self, context, state):
@@ -435,7 +451,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         value = context.get_discrete_state
         if value(self._window_detection).get_value()[0] != detected:  # a new contact: a new window
             count, residual_sum, joint_sum = 0, np.zeros(6 + self._n), np.zeros(self._n)
-            ring = np.zeros(self._window_capacity * self._m)
+            ring = np.zeros(self._window_capacity * self._M)
             state.get_mutable_vector(self._window_detection).SetFromVector([detected])
         else:
             count = int(value(self._window_count).get_value()[0])
@@ -449,21 +465,33 @@ class ContactIsolator(WitnessFreeLeafSystem):
             if residuals[3:] @ mean < KEEP_FRACTION * (mean @ mean):
                 return False
         slot = count % self._window_capacity
-        ring[slot * self._m:(slot + 1) * self._m] = residuals[3:]
+        ring[slot * self._M:(slot + 1) * self._M] = residuals
         for index, value_ in ((self._window_count, [count + 1]), (self._window_residual_sum, residual_sum + residuals),
                               (self._window_joint_sum, joint_sum + q), (self._window_rows, ring)):
             state.get_mutable_vector(index).SetFromVector(value_)
         return int(round((t - detected - self.settling_time) / self.sample_period)) % self._every == 0
 
-    def _window_covariance(self, state, count, mean, noise) -> np.ndarray:
-        """Noise covariance of the window's mean rows: (calibration + the window's scatter) / count + floor."""
+    def _window_covariance(self, state, count, mean, noise, rows: str = "decoupled") -> np.ndarray:
+        """Noise covariance of the window's mean ``rows`` (``noise``: the calibration's of those rows):
+        (calibration + the window's scatter) / count + floor."""
+        first = 3 if rows == "decoupled" else 0
+        m = self._M - first
         kept = int(min(count, self._window_capacity))
-        rows = state.get_vector(self._window_rows).get_value()[:kept * self._m].reshape(kept, self._m)
+        ring = state.get_vector(self._window_rows).get_value()[:kept * self._M].reshape(kept, self._M)[:, first:]
         if count > self._window_capacity:  # oldest first, for the lags
-            rows = np.roll(rows, -int(count % self._window_capacity), axis=0)
-        scatter = long_run_covariance(rows, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
-        floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
-        return (noise + scatter) / count + floor * np.eye(self._m)
+            ring = np.roll(ring, -int(count % self._window_capacity), axis=0)
+        scatter = long_run_covariance(ring, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
+        floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[first:])) ** 2 / m
+        return (noise + scatter) / count + floor * np.eye(m)
+
+    def _rows_for(self, state, known: int, noise) -> tuple[str, np.ndarray | None]:
+        """The rows a fit with ``known`` contacts held uses, and their calibrated noise: the
+        decoupled ones while they leave the newest contact overdetermined, else all of them (the
+        force rows read the base linear velocity: used only where needed). None: not available."""
+        if known <= self.locator.max_known_contacts("decoupled"):
+            return "decoupled", noise
+        S = state.get_vector(self._noise_all).get_value()
+        return "all", None if np.isnan(S[0]) else S.reshape(self._M, self._M)
 
     def _isolate(self, context, state, t, q_now, noise, window=None) -> None:
         """Isolate on the window's mean (or on ``window``: an impact's ``_event_window``); report
@@ -471,23 +499,27 @@ class ContactIsolator(WitnessFreeLeafSystem):
         quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
         if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(position))):
             return
-        if window is None:
-            count = state.get_vector(self._window_count).get_value()[0]
-            mean = state.get_vector(self._window_residual_sum).get_value() / count
-            q_mean = state.get_vector(self._window_joint_sum).get_value() / count
-            covariance = self._window_covariance(state, count, mean, noise)
-        else:  # (calibration + the event's scatter across its direction) over its samples, and the floor
-            count, mean, q_mean, scatter = window
-            floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
-            covariance = (noise + scatter) / count + floor * np.eye(self._m)
-        workspace = self._workspace.Eval(context)
         sequence = state.get_vector(self._sequence).get_value()
         newest, start = int(sequence[1]), sequence[2]
         rows = self._rows(state)
         # The contacts that acted during the newest one's window hold their points; their forces are fitted with it.
         known = self._known(rows, newest, during=start) if newest > 0 else []
+        fit_rows, fit_noise = self._rows_for(state, len(known), noise)
+        if fit_noise is None:
+            return
+        if window is None:
+            count = state.get_vector(self._window_count).get_value()[0]
+            mean = state.get_vector(self._window_residual_sum).get_value() / count
+            q_mean = state.get_vector(self._window_joint_sum).get_value() / count
+            covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
+        else:  # (calibration + the event's scatter across its direction) over its samples, and the floor
+            count, mean, q_mean, scatter = window
+            floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
+            covariance = (noise + scatter) / count + floor * np.eye(self._m)
+        workspace = self._workspace.Eval(context)
         known_contacts = self._known_contacts(rows, known)
-        result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts)
+        result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts,
+                                      rows=fit_rows)
         R = rotation_matrix(quat)
 
         def in_world(body, point_in_body):
@@ -509,18 +541,22 @@ class ContactIsolator(WitnessFreeLeafSystem):
             candidates[b + 3 * k:b + 3 * k + 3] = in_world(c.body, c.point_in_body)[1]
             candidates[4 * b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
         state.get_mutable_vector(self._candidates).SetFromVector(candidates)
-        state.get_mutable_vector(self._answer_noise).SetFromVector(covariance.ravel())
+        decoupled = covariance if fit_rows == "decoupled" else self._window_covariance(state, count, mean, noise)
+        state.get_mutable_vector(self._answer_noise).SetFromVector(decoupled.ravel())
+        state.get_mutable_vector(self._answer_noise_all).SetFromVector(
+            covariance.ravel() if fit_rows == "all" else np.full(self._M ** 2, np.nan))
         if newest >= 0:
-            self._report(context, state, rows, newest, known, result, mean, q_mean, q_now, covariance, workspace,
-                         in_world, R)
+            self._report(state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R,
+                         fit_rows)
 
-    def _report(self, context, state, rows, newest, known, result, mean, q_mean, q_now, covariance, workspace,
-                in_world, R) -> None:
+    def _report(self, state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R,
+                fit_rows) -> None:
         """Write the newest contact's answer into the list, and every listed contact's force, fitted
         jointly at their points on the same mean. A newest contact that the others explain on its own
         window was a false change: it is taken back, and the one before it is newest again."""
         if known and state.get_vector(self._window_count).get_value()[0] >= self._block:
-            alone = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, known), covariance, workspace)
+            alone = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, known), covariance, workspace,
+                                                fit_rows)
             if alone.chi2 <= chi2_quantile(self.locator.fit_quantile, max(1, alone.dof)):
                 rows[newest] = self._empty
                 sequence = state.get_vector(self._sequence).get_value()
@@ -543,10 +579,16 @@ class ContactIsolator(WitnessFreeLeafSystem):
         row[CONTACT["margin"][0]] = result.margin
         if best is not None:
             row[slice(*CONTACT["point_in_body"])] = best.point_in_body
+        if result.status == "isolated":
+            # Forces need every point: with the newest one ambiguous, the others' stay as they were.
             listed = list(known) + [newest]
-            fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, listed), covariance, workspace)
+            fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, listed), covariance, workspace,
+                                              fit_rows)
             for k, index in enumerate(listed):
                 rows[index, slice(*CONTACT["point_in_world"])] = in_world(
                     int(rows[index, CONTACT["body"][0]]), rows[index, slice(*CONTACT["point_in_body"])])[1]
                 rows[index, slice(*CONTACT["force_in_world"])] = R @ fit.forces_in_base[k]
+                block = fit.covariance[3 * k:3 * k + 3, 3 * k:3 * k + 3]
+                rows[index, CONTACT["force_sigma"][0]] = np.sqrt(max(np.linalg.eigvalsh(block)[-1], 0.0)) \
+                    if fit.rank == fit.covariance.shape[0] else np.inf
         state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
