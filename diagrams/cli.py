@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -214,11 +215,28 @@ def _isolation_study(args) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"error: --workers must be at least 1, got {args.workers}", file=sys.stderr)
         return 2
-    from diagrams.campaigns.isolation_study import run_study
+    from diagrams.campaigns.isolation_study import ARRIVALS, CONTACT_COUNTS, run_study
 
+    # read here rather than by argparse: a bad value is one line naming the allowed ones
+    if args.contacts not in [str(n) for n in CONTACT_COUNTS]:
+        print(f"error: --contacts must be one of {', '.join(map(str, CONTACT_COUNTS))}, got {args.contacts!r}",
+              file=sys.stderr)
+        return 2
+    if args.arrival not in ARRIVALS:
+        print(f"error: --arrival must be one of {', '.join(ARRIVALS)}, got {args.arrival!r}", file=sys.stderr)
+        return 2
+    try:
+        noise_scale = float(args.noise_scale)
+    except ValueError:
+        noise_scale = math.nan
+    if not (math.isfinite(noise_scale) and noise_scale > 0):
+        print(f"error: --noise-scale must be a positive number (a factor on every sensor noise sigma), "
+              f"got {args.noise_scale!r}", file=sys.stderr)
+        return 2
     try:
         summary = run_study(args.cases, args.seed, Path(args.out), workers=args.workers, progress=not args.quiet,
-                            keep_old_cases=args.keep_old_cases)
+                            keep_old_cases=args.keep_old_cases, contacts=int(args.contacts), arrival=args.arrival,
+                            noise_scale=noise_scale)
     except ValueError as e:  # cases of other code in the store
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -394,7 +412,14 @@ def main(argv: list[str] | None = None) -> int:
     inspect.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")
     inspect.set_defaults(handler=_inspect)
     study = commands.add_parser("isolation-study", help="isolation accuracy over random contacts (Sect. 5.2)")
-    study.add_argument("--cases", type=int, required=True, help="number of random contacts")
+    study.add_argument("--cases", type=int, required=True, help="number of cases (random contacts, or sets of them)")
+    study.add_argument("--contacts", default="1", metavar="1|2|3",
+                       help="contacts per case, each on a body of its own (default 1)")
+    study.add_argument("--arrival", default="sequential", metavar="sequential|simultaneous",
+                       help="several contacts: one every 0.8 s while the earlier ones go on, or all at once "
+                            "(default sequential)")
+    study.add_argument("--noise-scale", default="1", metavar="X",
+                       help="multiplies every sensor noise standard deviation (> 0; default 1: the paper's)")
     study.add_argument("--seed", type=int, default=0, help="seed of the whole study")
     study.add_argument("--out", required=True, help="output directory (cases.csv, summary.json, histogram.png)")
     study.add_argument("--workers", type=int, default=None, help="processes (default: every core)")

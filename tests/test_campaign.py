@@ -302,7 +302,9 @@ def test_bad_campaign_on_the_command_line_exits_2_and_writes_nothing(tiny, tmp_p
 @pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.name)
 def test_shipped_campaigns_load(path):
     loaded = load_campaign(path)
-    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200, "filter_quality": 200, "impacts": 60}
+    sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200, "filter_quality": 200, "impacts": 60,
+             "isolation_two_contacts_sequential": 200, "isolation_three_contacts_sequential": 200,
+             "isolation_two_contacts_simultaneous": 200, "isolation_three_contacts_simultaneous": 200}
     assert len(loaded.cases) == sizes[loaded.campaign.name]
     assert len({c.case_id for c in loaded.cases}) == len(loaded.cases)
     assert loaded.campaign.plots
@@ -371,3 +373,102 @@ metrics: [estimates.bj_all.force_rms_norm]
 """
     with pytest.raises(CampaignError, match=r"^parameters\[0\]\.path: scale needs a number .* 'base_joints'"):
         load_campaign(data=kind)
+
+
+TWO_CONTACTS = ROOT / "diagrams" / "campaigns" / "scenarios" / "random_two_contacts_simultaneous.yaml"
+SURFACE = "{kind: surface_contact, links: [link4, link5, link6]"
+DISTINCT_BAD = [
+    ("parameters[1].distribution.distinct_from: only kind surface_contact takes it",
+     f"- {{path: 'contacts[1].force[0]', distribution: {{kind: uniform, low: 1, high: 2, distinct_from: ['contacts[0]']}}}}"),
+    ("parameters[1].distribution.distinct_from[0]: index [2] is out of range",
+     f"- {{path: 'contacts[1]', distribution: {SURFACE}, distinct_from: ['contacts[2]']}}}}"),
+    ("parameters[1].distribution.distinct_from[0]: must name a contact of the case, e.g. contacts[0]; got 'contacts[0].body'",
+     f"- {{path: 'contacts[1]', distribution: {SURFACE}, distinct_from: ['contacts[0].body']}}}}"),
+    ("parameters[1].distribution.distinct_from[0]: malformed path",
+     f"- {{path: 'contacts[1]', distribution: {SURFACE}, distinct_from: ['contacts[']}}}}"),
+    ("parameters[1].distribution.distinct_from[0]: contacts[1] is the contact this parameter draws",
+     f"- {{path: 'contacts[1]', distribution: {SURFACE}, distinct_from: ['contacts[1]']}}}}"),
+    ("parameters[1].distribution.distinct_from[1]: contacts[0] is listed twice",
+     f"- {{path: 'contacts[1]', distribution: {SURFACE}, distinct_from: ['contacts[0]', 'contacts[0]']}}}}"),
+    ("parameters[1].distribution.links: too few bodies (1) for a contact on a body distinct from the 1 contacts",
+     "- {path: 'contacts[1]', distribution: {kind: surface_contact, links: [link4], distinct_from: ['contacts[0]']}}"),
+    ("parameters[0].distribution.distinct_from[0]: contacts[1] is set by parameters[1], after this one",
+     f"- {{path: 'contacts[1].body', values: [link5]}}"),
+]
+
+
+@pytest.mark.parametrize("message, second", DISTINCT_BAD, ids=[str(i) for i in range(len(DISTINCT_BAD))])
+def test_distinct_from_is_checked_naming_the_field(message, second):
+    first = (f"- {{path: 'contacts[0]', distribution: {SURFACE}, distinct_from: ['contacts[1]']}}}}"
+             if "after this one" in message else f"- {{path: 'contacts[0]', distribution: {SURFACE}}}}}")
+    text = f"""
+name: distinct
+scenario: {TWO_CONTACTS}
+parameters:
+  {first}
+  {second}
+metrics: ['isolation.contacts[0].status']
+"""
+    with pytest.raises(CampaignError) as e:
+        load_campaign(data=text)
+    assert str(e.value).startswith(message), str(e.value)
+
+
+def test_two_sequential_contacts_expand_on_distinct_bodies_at_the_base_times():
+    """``isolation-study --contacts 2 --arrival sequential``: two contacts per case on distinct
+    bodies (drawn, not fixed), 2.0-3.6 s and 2.8-3.6 s of a 3.8 s run, contact 0 that of the
+    one-contact study's case; every per-contact metric for both and the case's counts."""
+    from diagrams.campaigns.isolation_study import study_campaign
+
+    loaded = study_campaign(40, 5, contacts=2, arrival="sequential")
+    one = study_campaign(40, 5)
+    seconds = set()
+    for case, single in zip(loaded.cases, one.cases):
+        scenario = json.loads(case.scenario_json)
+        first, second = scenario["contacts"]
+        assert scenario["duration"] == 3.8
+        assert (first["start"], first["end"], second["start"], second["end"]) == (2.0, 3.6, 2.8, 3.6)
+        assert first["body"] != second["body"]
+        seconds.add(second["body"])
+        assert {k: first[k] for k in ("body", "point", "force")} == {
+            k: json.loads(single.scenario_json)["contacts"][0][k] for k in ("body", "point", "force")}
+        assert case.seed == single.seed
+        scenario_from_data(scenario)  # a valid scenario
+    assert len(seconds) >= 6  # the second body is drawn too
+    metrics = loaded.campaign.metrics
+    for i in (0, 1):
+        for field in ("true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
+                      "correct_body", "point_error_m", "point_sigma_m", "force_error_N", "force_error_relative",
+                      "stability"):
+            assert f"isolation.contacts[{i}].{field}" in metrics
+        assert f"detection.contacts[{i}].delay_s" in metrics
+    assert {"isolation.extra_isolated", "isolation.count_reported"} <= set(metrics)
+
+
+@pytest.mark.parametrize("contacts, arrival, times, duration", [
+    (3, "sequential", [(2.0, 4.4), (2.8, 4.4), (3.6, 4.4)], 4.6),
+    (2, "simultaneous", [(2.0, 2.8)] * 2, 3.0),
+    (3, "simultaneous", [(2.0, 2.8)] * 3, 3.0)])
+def test_the_other_study_campaigns_expand_on_distinct_bodies(contacts, arrival, times, duration):
+    from diagrams.campaigns.isolation_study import study_campaign
+
+    for case in study_campaign(15, 1, contacts=contacts, arrival=arrival).cases:
+        scenario = json.loads(case.scenario_json)
+        assert scenario["duration"] == duration
+        assert [(c["start"], c["end"]) for c in scenario["contacts"]] == times
+        assert len({c["body"] for c in scenario["contacts"]}) == contacts
+
+
+def test_the_study_noise_scale_is_a_grid_value_on_the_same_contacts():
+    """``--noise-scale 0.1``: the same cases with ``sensor_noise_scale`` 0.1; 1 leaves the
+    campaign file's cases (and their ids) as they are."""
+    from diagrams.campaigns.isolation_study import CAMPAIGN, study_campaign
+
+    file_ids = [c.case_id for c in load_campaign(CAMPAIGN, overrides={"samples": 3, "seed": 5}).cases]
+    assert [c.case_id for c in study_campaign(3, 5, noise_scale=1.0).cases] == file_ids
+    scaled = study_campaign(3, 5, contacts=2, noise_scale=0.1).cases
+    plain = study_campaign(3, 5, contacts=2).cases
+    for a, b in zip(plain, scaled):
+        sa, sb = json.loads(a.scenario_json), json.loads(b.scenario_json)
+        assert sb.pop("sensor_noise_scale") == 0.1 and "sensor_noise_scale" not in sa
+        assert sa == sb and b.parameters["noise_scale"] == 0.1

@@ -199,6 +199,30 @@ def test_isolation_study_rejects_bad_arguments(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+STUDY_BAD = [
+    (["--contacts", "4"], "error: --contacts must be one of 1, 2, 3, got '4'"),
+    (["--contacts", "two"], "error: --contacts must be one of 1, 2, 3, got 'two'"),
+    (["--contacts", "0"], "error: --contacts must be one of 1, 2, 3, got '0'"),
+    (["--arrival", "staggered"], "error: --arrival must be one of sequential, simultaneous, got 'staggered'"),
+    (["--noise-scale", "0"], "error: --noise-scale must be a positive number"),
+    (["--noise-scale", "-0.5"], "error: --noise-scale must be a positive number"),
+    (["--noise-scale", "nan"], "error: --noise-scale must be a positive number"),
+    (["--noise-scale", "loud"], "error: --noise-scale must be a positive number"),
+]
+
+
+@pytest.mark.parametrize("args, message", STUDY_BAD, ids=[" ".join(a) for a, _ in STUDY_BAD])
+def test_isolation_study_rejects_bad_contacts_arrival_and_noise_scale(tmp_path, capsys, args, message):
+    """Exit 2 with one line naming the option and what it allows, before anything runs."""
+    from diagrams import cli
+
+    out = tmp_path / "x"
+    assert cli.main(["isolation-study", "--cases", "2", "--contacts", "2", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1, err
+    assert not out.exists()
+
+
 def test_same_scenario_and_seed_give_identical_files_in_two_processes(tmp_path):
     text = (ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml").read_text()
     text = text.replace("duration: 6.0", "duration: 1.0").replace("start: 2.5, end: 3.5", "start: 0.4, end: 0.8")

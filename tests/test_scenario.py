@@ -152,3 +152,42 @@ faults:
     # A source not chosen gets no filter.
     truth = measurement_chain_config(load_scenario(data="sensors: paper"))
     assert truth.kalman_filter is None and truth.attitude_filter is None
+
+
+def test_sensor_noise_scale_multiplies_every_noise_sigma_and_only_those():
+    """``sensor_noise_scale: 0.1``: every noise standard deviation the measurement chain, the
+    torque sensors and the filters (their levels left null) get is a tenth of the preset's;
+    rates, correlation times and the camera's target do not change, nor a filter's own level."""
+    import dataclasses
+
+    from diagrams.config.resolve import measurement_chain_config, torque_sensor_config
+
+    text = "sensors: paper\nbase_velocity: kalman\nattitude: mekf\nattitude_filter: {star_tracker_sigma: 2.0e-4}\n"
+    one, tenth = load_scenario(data=text), load_scenario(data=text + "sensor_noise_scale: 0.1\n")
+    a, b = measurement_chain_config(one).sensors, measurement_chain_config(tenth).sensors
+    noise = {"white_noise", "bias_random_walk", "initial_bias", "sigma"}
+    checked = set()
+    for sensor in dataclasses.fields(a):
+        for field in dataclasses.fields(getattr(a, sensor.name)):
+            x, y = getattr(getattr(a, sensor.name), field.name), getattr(getattr(b, sensor.name), field.name)
+            if field.name in noise:
+                assert x != 0 and y == pytest.approx([0.1 * v for v in x] if isinstance(x, list) else 0.1 * x, rel=1e-12)
+                checked.add(f"{sensor.name}.{field.name}")
+            else:
+                assert y == x, f"{sensor.name}.{field.name}"
+    assert len(checked) == 2 * 3 + 5  # gyro, accelerometer: 3 each; 5 sigmas
+    assert torque_sensor_config(tenth).sigma == pytest.approx(0.1 * torque_sensor_config(one).sigma)
+    kalman = measurement_chain_config(tenth).kalman_filter
+    assert kalman.camera_sigma == pytest.approx(0.1 * measurement_chain_config(one).kalman_filter.camera_sigma)
+    attitude = measurement_chain_config(tenth).attitude_filter
+    assert attitude.gyro_white_noise == pytest.approx(0.1 * a.gyro.white_noise)
+    assert attitude.star_tracker_sigma == 2.0e-4  # set in the file: the filter's assumption, not a sensor's
+    assert measurement_chain_config(load_scenario(data=text + "sensor_noise_scale: 1\n")).sensors == a
+
+
+@pytest.mark.parametrize("value, message", [("0", "must be a positive number .*, got 0.0"),
+                                            ("-0.5", "must be a positive number .*, got -0.5"),
+                                            (".inf", "must be finite")])
+def test_sensor_noise_scale_must_be_positive(value, message):
+    with pytest.raises(ScenarioError, match=rf"^sensor_noise_scale: {message}"):
+        load_scenario(data=f"sensors: paper\nsensor_noise_scale: {value}\n")

@@ -368,6 +368,9 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
     model_bodies = robot_summary(model).body_names
     if d.kind not in DISTRIBUTIONS:
         raise CampaignError(f"{where}.kind: must be one of {', '.join(DISTRIBUTIONS)}; got {d.kind!r}")
+    if d.distinct_from and d.kind != "surface_contact":
+        raise CampaignError(f"{where}.distinct_from: only kind surface_contact takes it (it draws a contact's "
+                            f"body); got kind {d.kind}")
     if d.kind in ("uniform", "log_uniform", "integer"):
         for name in ("low", "high"):
             if getattr(d, name) is None:
@@ -394,9 +397,6 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
     elif d.kind == "choice":
         if not d.values:
             raise CampaignError(f"{where}.values: choice needs at least one value")
-    if d.distinct_from and d.kind != "surface_contact":
-        raise CampaignError(f"{where}.distinct_from: only kind surface_contact takes it (it draws a contact's "
-                            f"body); got kind {d.kind}")
     elif d.kind in ("surface_contact", "object_impact"):
         if not d.links:
             raise CampaignError(f"{where}.links: surface_contact needs at least one link")
@@ -411,8 +411,8 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
         if not 0 <= d.max_tilt_deg < 90:
             raise CampaignError(f"{where}.max_tilt_deg: must be in [0, 90), got {d.max_tilt_deg}")
         if d.distinct_from and len(set(d.links)) <= len(d.distinct_from):
-            raise CampaignError(f"{where}.links: {len(set(d.links))} bodies leave none for a contact on a body "
-                                f"distinct from the {len(d.distinct_from)} of distinct_from; list more links")
+            raise CampaignError(f"{where}.links: too few bodies ({len(set(d.links))}) for a contact on a body "
+                                f"distinct from the {len(d.distinct_from)} contacts of distinct_from; list more")
         if d.kind == "object_impact":
             for low, high, unit in (("mass_low", "mass_high", "kg"), ("speed_low", "speed_high", "m/s")):
                 a, b = getattr(d, low), getattr(d, high)

@@ -1,9 +1,12 @@
 """How a set of isolation answers scores (the isolation study's statistics and histogram).
 
-Rows are the study's (``FIELDS``: one per contact, the final answer a user
-acts on). ``summarize`` scores them over ``all``, ``identifiable``,
-``ambiguous_by_geometry`` (by each case's noiseless margin,
-``diagrams.views.outputs.noiseless_margin``) and ``per_link``.
+Rows are the study's (``FIELDS``: one per true contact, the final answer a
+user acts on; ``case`` and ``contact`` say which, ``count`` how many true
+contacts the case has). ``summarize`` scores them over ``all``,
+``identifiable``, ``ambiguous_by_geometry`` (by each contact's noiseless
+margin, ``diagrams.views.outputs.noiseless_margin``) and ``per_link``; a
+study of several contacts per case is scored per case as well (every
+contact on its true body, nothing extra isolated: ``summarize``).
 """
 
 from __future__ import annotations
@@ -11,17 +14,40 @@ from __future__ import annotations
 import numpy as np
 
 FIELDS = ["case", "seed", "true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
-          "point_error_m", "point_sigma_m", "force_error_relative", "stability", "detection_delay_s"]
+          "point_error_m", "point_sigma_m", "force_error_relative", "stability", "detection_delay_s",
+          # the contact's index in its case, the case's true contacts, and the case's isolated answers
+          # that match no true contact and reported contacts (None where the results have no such count)
+          "contact", "count", "extra_isolated", "count_reported"]
+# A case is all correct when, besides every body, every point is within this of the truth (m);
+# about the 95th percentile of the one-contact study's identifiable contacts (2.22 cm, README).
+POINT_TOLERANCE_M = 0.0225
 
 
 def _rate(rows, test):
     return float(np.mean([bool(test(r)) for r in rows])) if rows else None
 
 
+def _percentile(values, q):
+    return float(np.percentile(values, q)) if len(values) else None
+
+
+def _on_true_body(r) -> bool:
+    return r["status"] == "isolated" and r["body"] == r["true_body"]
+
+
+def _point_errors(rows) -> tuple[np.ndarray, np.ndarray]:
+    """Point errors (m) of the answers of ``rows`` isolated on their true body, and those errors
+    over the answers' own ``point_sigma_m`` (where it is given and positive): how honest the
+    reported sigma is."""
+    right = [r for r in rows if _on_true_body(r) and r["point_error_m"] is not None]
+    ratio = [r["point_error_m"] / r["point_sigma_m"] for r in right
+             if r.get("point_sigma_m") is not None and r["point_sigma_m"] > 0]
+    return np.array([r["point_error_m"] for r in right]), np.array(ratio)
+
+
 def _group(rows: list[dict]) -> dict:
     """Scores of the final answers of ``rows`` (the isolated answer is the one a user acts on)."""
-    point = np.array([r["point_error_m"] for r in rows if r["status"] == "isolated" and r["body"] == r["true_body"]
-                      and r["point_error_m"] is not None])
+    point, over_sigma = _point_errors(rows)
     return {
         "cases": len(rows),
         "correct_link_rate": _rate(rows, lambda r: r["status"] == "isolated" and r["body"] == r["true_body"]),
@@ -35,11 +61,24 @@ def _group(rows: list[dict]) -> dict:
         "median_point_error_m": float(np.median(point)) if len(point) else None,
         "p95_point_error_m": float(np.percentile(point, 95)) if len(point) else None,
         "max_point_error_m": float(np.max(point)) if len(point) else None,
+        "error_over_sigma_p95": _percentile(over_sigma, 95),
     }
 
 
 def summarize(rows: list[dict]) -> dict:
-    """``all``, ``identifiable``, ``ambiguous_by_geometry`` and ``per_link`` scores of the study's rows."""
+    """``all``, ``identifiable``, ``ambiguous_by_geometry`` and ``per_link`` scores of the study's rows.
+
+    Rows of one contact per case (``count`` 1 or absent): the scores of each answer
+    (``_group``), and ``count_correct_rate`` (``_count_correct``). Rows of cases with several
+    contacts: ``summarize_cases``.
+    """
+    if any((r.get("count") or 1) > 1 for r in rows):
+        return summarize_cases(rows)
+    return _summarize_contacts(rows) | {"count_correct_rate": _rate_known([[r] for r in rows], _count_correct)}
+
+
+def _summarize_contacts(rows: list[dict]) -> dict:
+    """The one-contact study's scores: every row an answer on its own."""
     force = np.array([r["force_error_relative"] for r in rows if r["force_error_relative"] is not None])
     delays = np.array([r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None])
     stability = np.array([r["stability"] for r in rows if r["stability"] is not None])
@@ -54,13 +93,144 @@ def summarize(rows: list[dict]) -> dict:
         "all": _group(rows),
         "identifiable": _group([r for r in labelled if r["identifiable"]]),
         "ambiguous_by_geometry": _group([r for r in labelled if not r["identifiable"]]),
-        "per_link": {body: _group([r for r in rows if r["true_body"] == body]) | {
-            "identifiable": sum(bool(r["identifiable"]) for r in rows if r["true_body"] == body)}
-            for body in sorted({r["true_body"] for r in rows}, key=lambda b: (b != "base", b))},
+        "per_link": _per_link(rows),
         "median_force_error_relative": float(np.median(force)) if len(force) else None,
         "median_detection_delay_s": float(np.median(delays)) if len(delays) else None,
         "median_stability": float(np.median(stability)) if len(stability) else None,
     }
+
+
+def _per_link(rows: list[dict]) -> dict:
+    return {body: _group([r for r in rows if r["true_body"] == body]) | {
+        "identifiable": sum(bool(r["identifiable"]) for r in rows if r["true_body"] == body)}
+        for body in sorted({r["true_body"] for r in rows}, key=lambda b: (b != "base", b))}
+
+
+# -- cases of several contacts ---------------------------------------------------------
+
+def _cases(rows: list[dict]) -> list[list[dict]]:
+    """The rows grouped by ``case`` (in order of first appearance), each by ``contact``."""
+    cases: dict = {}
+    for r in rows:
+        cases.setdefault(r["case"], []).append(r)
+    return [sorted(c, key=lambda r: r.get("contact") or 0) for c in cases.values()]
+
+
+def _case_value(case: list[dict], key: str):
+    """A case-level value (the same on each of its rows), None where the results lack it."""
+    return next((r.get(key) for r in case if r.get(key) is not None), None)
+
+
+def _extra(case: list[dict]) -> int:
+    """Extra isolated answers of a case; a case without the count is scored on its contacts
+    alone (``cases_without_counts`` says how many)."""
+    return _case_value(case, "extra_isolated") or 0
+
+
+def _all_bodies_correct(case: list[dict]) -> bool:
+    return all(_on_true_body(r) for r in case) and _extra(case) == 0
+
+
+def _all_correct(case: list[dict]) -> bool:
+    return _all_bodies_correct(case) and all(r["point_error_m"] is not None
+                                             and r["point_error_m"] <= POINT_TOLERANCE_M for r in case)
+
+
+def _wrong_isolated(case: list[dict]) -> bool:
+    """An answer isolated on a body no true contact of the case is on, or an extra one."""
+    truth = {r["true_body"] for r in case}
+    return any(r["status"] == "isolated" and r["body"] not in truth for r in case) or _extra(case) > 0
+
+
+def _true_bodies_listed(case: list[dict]) -> bool:
+    """Every true body isolated by its answer, or among its ambiguous answer's candidates."""
+    return all(_on_true_body(r) or (r["status"] == "ambiguous" and r["true_body"] in r["candidates"])
+               for r in case)
+
+
+def _count_correct(case: list[dict]):
+    """As many contacts reported as there are and none isolated extra; None if not counted."""
+    reported, extra = _case_value(case, "count_reported"), _case_value(case, "extra_isolated")
+    if reported is None or extra is None:
+        return None
+    return reported == (case[0].get("count") or len(case)) and extra == 0
+
+
+def _rate_known(cases, test):
+    """The rate of ``test`` over the cases where it is known (not None); None if nowhere."""
+    known = [v for v in (test(c) for c in cases) if v is not None]
+    return float(np.mean([bool(v) for v in known])) if known else None
+
+
+def _case_group(cases: list[list[dict]]) -> dict:
+    """Scores of whole cases: all their answers together."""
+    point, over_sigma = _point_errors([r for c in cases for r in c])
+    return {
+        "cases": len(cases),
+        # every true contact isolated on its true body, and no isolated answer beyond them
+        "all_bodies_correct_rate": _rate(cases, _all_bodies_correct),
+        # the same, with every point within POINT_TOLERANCE_M
+        "all_correct_rate": _rate(cases, _all_correct),
+        "wrong_isolated_rate": _rate(cases, _wrong_isolated),
+        "true_bodies_listed_rate": _rate(cases, _true_bodies_listed),
+        "median_point_error_m": float(np.median(point)) if len(point) else None,
+        "p95_point_error_m": _percentile(point, 95),
+        "error_over_sigma_p95": _percentile(over_sigma, 95),
+    }
+
+
+def _identifiable(case: list[dict]):
+    """True when every contact of the case is identifiable, False when one is not, else None."""
+    labels = [r["identifiable"] for r in case]
+    if any(v is False for v in labels):
+        return False
+    return True if all(v is True for v in labels) else None
+
+
+def summarize_cases(rows: list[dict]) -> dict:
+    """Scores of a study of several contacts per case.
+
+    Per case (``all``, and ``identifiable`` when every contact of the case is,
+    ``ambiguous_by_geometry`` when one is not): ``_case_group``; over all cases
+    ``count_correct_rate`` (the isolator reported as many contacts as there are and
+    isolated none extra; over the cases that have the counts). Per answer: ``per_contact``
+    (by the contact's index, its arrival order) and ``per_link`` (by true body), scored as
+    the one-contact study. ``detected_rate``: cases where the detector rose for a contact; a
+    contact that arrives while the flag is up for an earlier one has no delay of its own,
+    so ``median_detection_delay_s`` is mostly the first arrivals'. ``per_count`` when the
+    cases have different numbers of contacts.
+    """
+    cases = _cases(rows)
+    labels = [_identifiable(c) for c in cases]
+    force = np.array([r["force_error_relative"] for r in rows if r["force_error_relative"] is not None])
+    delays = np.array([r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None])
+    stability = np.array([r["stability"] for r in rows if r["stability"] is not None])
+    statuses = {}
+    for r in rows:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    counts = sorted({c[0].get("count") or len(c) for c in cases})
+    out = {
+        "cases": len(cases),
+        "contacts_scored": len(rows),
+        "status_counts": statuses,
+        "detected_rate": _rate(cases, lambda c: any(r["detection_delay_s"] is not None for r in c)),
+        "all": _case_group(cases),
+        "identifiable": _case_group([c for c, v in zip(cases, labels) if v is True]),
+        "ambiguous_by_geometry": _case_group([c for c, v in zip(cases, labels) if v is False]),
+        "count_correct_rate": _rate_known(cases, _count_correct),
+        # cases whose results lack extra_isolated or count_reported: scored on their contacts alone
+        "cases_without_counts": sum(_count_correct(c) is None for c in cases),
+        "per_contact": {str(i): _group([r for r in rows if (r.get("contact") or 0) == i])
+                        for i in sorted({r.get("contact") or 0 for r in rows})},
+        "per_link": _per_link(rows),
+        "median_force_error_relative": float(np.median(force)) if len(force) else None,
+        "median_detection_delay_s": float(np.median(delays)) if len(delays) else None,
+        "median_stability": float(np.median(stability)) if len(stability) else None,
+    }
+    if len(counts) > 1:
+        out["per_count"] = {str(n): _case_group(group) | {"count_correct_rate": _rate_known(group, _count_correct)}
+                            for n in counts for group in [[c for c in cases if (c[0].get("count") or len(c)) == n]]}
+    return out
 
 
 def isolation_histograms(rows: list[dict]):

@@ -12,11 +12,18 @@ campaign ``campaigns/isolation_accuracy.yaml`` (its sampler is
 ``--cases`` samples: a process pool, a results store in the output
 directory, resumable.
 
-Every case is labelled by its noiseless margin (``diagrams.views.outputs.
+With ``--contacts 2`` or ``3`` each case has that many such contacts, each on
+a body of its own: ``sequential`` (one arriving every 0.8 s while the earlier
+ones go on) or ``simultaneous`` (all from 2.0 to 2.8 s); the campaigns are
+``CAMPAIGNS``. ``--noise-scale`` multiplies every sensor noise standard
+deviation (the scenario field ``sensor_noise_scale``).
+
+Every contact is labelled by its noiseless margin (``diagrams.views.outputs.
 noiseless_margin``): ``identifiable`` when every other body misses the
 noiseless residuals by at least 3 noise standard deviations, else
 ``ambiguous_by_geometry``. ``diagrams.campaigns.isolation_scores.summarize`` scores
-the final answer (the one a user acts on) over each group and per body.
+the final answer (the one a user acts on) over each group and per body, and
+the cases of several contacts as wholes.
 """
 
 from __future__ import annotations
@@ -26,33 +33,68 @@ import json
 import os
 from pathlib import Path
 
-from diagrams.campaigns.campaign import load_campaign
+from diagrams.campaigns.campaign import CampaignError, load_campaign
 from diagrams.campaigns.report import isolation_rows
 from diagrams.campaigns.runner import run_campaign
 from diagrams.campaigns.runner import run_case as run_campaign_case
 from diagrams.campaigns.store import ResultsStore
 from diagrams.campaigns.isolation_scores import FIELDS, isolation_histograms, summarize
+from diagrams.config.loading import read_yaml
 
-CAMPAIGN = Path(__file__).resolve().parent / "isolation_accuracy.yaml"
+HERE = Path(__file__).resolve().parent
+CAMPAIGN = HERE / "isolation_accuracy.yaml"
+CONTACT_COUNTS = (1, 2, 3)
+ARRIVALS = ("sequential", "simultaneous")
+# (contacts, arrival) -> campaign file; one contact arrives the same either way
+CAMPAIGNS = {(1, "sequential"): CAMPAIGN, (1, "simultaneous"): CAMPAIGN} | {
+    (n, arrival): HERE / f"isolation_{word}_contacts_{arrival}.yaml"
+    for n, word in ((2, "two"), (3, "three")) for arrival in ARRIVALS}
 
 
-def study_campaign(cases: int, seed: int):
-    """The isolation campaign with ``cases`` samples and campaign seed ``seed``.
+def campaign_file(contacts: int = 1, arrival: str = "sequential") -> Path:
+    """The campaign file of a study of ``contacts`` contacts per case arriving ``arrival``."""
+    if contacts not in CONTACT_COUNTS:
+        raise ValueError(f"contacts: must be one of {', '.join(map(str, CONTACT_COUNTS))}; got {contacts!r}")
+    if arrival not in ARRIVALS:
+        raise ValueError(f"arrival: must be one of {', '.join(ARRIVALS)}; got {arrival!r}")
+    return CAMPAIGNS[contacts, arrival]
+
+
+def study_campaign(cases: int, seed: int, contacts: int = 1, arrival: str = "sequential",
+                   noise_scale: float = 1.0):
+    """The isolation campaign of ``contacts`` contacts arriving ``arrival`` with ``cases``
+    samples, campaign seed ``seed`` and every sensor noise sigma times ``noise_scale``.
 
     Case ``k`` depends only on ``seed`` and ``k``, so a study with more cases
-    extends a smaller one (and its results store).
+    extends a smaller one (and its results store). The noise scale is a grid
+    parameter of one value (``sensor_noise_scale``): it draws nothing, so case ``k``
+    has the same contacts at every scale; at 1 it is left out, and the cases are
+    those of the campaign file as it is.
     """
-    return load_campaign(CAMPAIGN, overrides={"samples": cases, "seed": seed})
+    path = campaign_file(contacts, arrival)
+    overrides = {"samples": cases, "seed": seed}
+    if noise_scale != 1.0:
+        _, raw = read_yaml(path, None, "campaign", CampaignError)
+        overrides["parameters"] = list(raw["parameters"]) + [
+            {"name": "noise_scale", "path": "sensor_noise_scale", "values": [float(noise_scale)]}]
+    return load_campaign(path, overrides=overrides)
 
 
-def run_case(args) -> dict:
-    """Simulate case ``case`` of a study seeded with ``seed`` here; return its row (``FIELDS``)."""
-    case, seed = args
-    c = study_campaign(case + 1, seed).cases[case]
+def run_case_rows(case: int, seed: int, contacts: int = 1, arrival: str = "sequential",
+                  noise_scale: float = 1.0) -> list[dict]:
+    """Simulate case ``case`` of a study (``study_campaign``'s arguments) here; return its rows
+    (``FIELDS``), one per contact."""
+    c = study_campaign(case + 1, seed, contacts, arrival, noise_scale).cases[case]
     result = run_campaign_case(c.payload())
     if result["status"] != "ok":
         raise RuntimeError(f"isolation case {case}: {result['error']}")
-    return isolation_rows([{"case_index": c.index, "seed": c.seed, "status": "ok", "metrics": result["metrics"]}])[0]
+    return isolation_rows([{"case_index": c.index, "seed": c.seed, "status": "ok", "metrics": result["metrics"]}])
+
+
+def run_case(args) -> dict:
+    """Simulate case ``case`` of a one-contact study seeded with ``seed`` here; return its row (``FIELDS``)."""
+    case, seed = args
+    return run_case_rows(case, seed)[0]
 
 
 def plot_histograms(rows: list[dict], path: Path) -> None:
@@ -70,18 +112,21 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
 
 
 def run_study(cases: int, seed: int, out: Path, workers: int | None = None, progress: bool = True,
-              keep_old_cases: bool = False) -> dict:
-    """Run the isolation campaign (``campaigns/isolation_accuracy.yaml``) with ``cases``
-    samples into ``out/results.sqlite`` (a rerun resumes it), then write ``cases.csv``,
-    ``summary.json``, ``histogram.png`` and ``scatter.png``."""
-    loaded = study_campaign(cases, seed)
+              keep_old_cases: bool = False, contacts: int = 1, arrival: str = "sequential",
+              noise_scale: float = 1.0) -> dict:
+    """Run the isolation campaign (``study_campaign``) with ``cases`` samples into
+    ``out/results.sqlite`` (a rerun resumes it), then write ``cases.csv`` (a row per
+    contact), ``summary.json`` (``summarize``, and the study's arguments), ``histogram.png``
+    and ``scatter.png``."""
+    loaded = study_campaign(cases, seed, contacts, arrival, noise_scale)
     run = run_campaign(loaded, out, workers=workers, progress=progress, keep_old_cases=keep_old_cases)
     ids = {c.case_id for c in loaded.cases}
     with ResultsStore(out) as store:
         stored = [r for r in store.cases() if r["case_id"] in ids]
     rows = isolation_rows(stored)
     summary = (summarize(rows) if rows else {"cases": 0}) | {
-        "seed": seed, "workers": workers or os.cpu_count() or 1, "wall_time_s": run.wall_time_s,
+        "seed": seed, "contacts": contacts, "arrival": arrival, "noise_scale": noise_scale,
+        "workers": workers or os.cpu_count() or 1, "wall_time_s": run.wall_time_s,
         "cases_that_raised": sum(r["status"] != "ok" for r in stored), "interrupted": run.interrupted}
     with open(out / "cases.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=FIELDS)

@@ -139,19 +139,27 @@ def roc_table(plot, rows: list[dict]) -> list[dict]:
 
 
 def isolation_rows(rows: list[dict]) -> list[dict]:
-    """Stored cases as the isolation study's rows (``diagrams.campaigns.isolation_scores.FIELDS``)."""
+    """Stored cases as the isolation study's rows (``diagrams.campaigns.isolation_scores.FIELDS``):
+    one per true contact whose ``isolation.contacts[i]`` metrics the campaign keeps."""
     out = []
     for r in rows:
         if r["status"] != "ok":
             continue
         m = r["metrics"]
-        row = {"case": r["case_index"], "seed": r["seed"]}
-        for field in ("true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
-                      "point_error_m", "point_sigma_m", "force_error_relative", "stability"):
-            row[field] = m.get(f"isolation.contacts[0].{field}")
-        row["candidates"] = row["candidates"] or []
-        row["detection_delay_s"] = m.get("detection.contacts[0].delay_s")
-        out.append(row)
+        count = 0
+        while f"isolation.contacts[{count}].true_body" in m:
+            count += 1
+        for i in range(count):
+            row = {"case": r["case_index"], "seed": r["seed"]}
+            for field in ("true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
+                          "point_error_m", "point_sigma_m", "force_error_relative", "stability"):
+                row[field] = m.get(f"isolation.contacts[{i}].{field}")
+            row["candidates"] = row["candidates"] or []
+            row["detection_delay_s"] = m.get(f"detection.contacts[{i}].delay_s")
+            # the case's counts: None where the campaign or the code that ran it has none
+            row |= {"contact": i, "count": count, "extra_isolated": m.get("isolation.extra_isolated"),
+                    "count_reported": m.get("isolation.count_reported")}
+            out.append(row)
     return out
 
 

@@ -130,6 +130,18 @@ class ContactForces:
 
 
 @dataclasses.dataclass(frozen=True)
+class PairResult:
+    """Two contacts at once (``ContactLocator.isolate_pair``): the best pair of bodies, or why not."""
+
+    status: str
+    contacts: tuple = ()  # the best pair's two Candidates (each with its force and point sigma)
+    chi2: float = np.nan
+    margin: float = np.nan  # sqrt(chi2 of the best other pair of bodies - chi2 of the best), noise sds
+    candidates: tuple = ()  # (chi2, Candidate, Candidate) per pair of bodies, best first
+    ambiguous: tuple = ()  # with status ambiguous: the pairs within the margin, best first
+
+
+@dataclasses.dataclass(frozen=True)
 class _Surface:
     shapes: list  # geometry.Shape, in the body frame (the body's and its welded bodies')
     points: np.ndarray  # grid on the surface, body frame
@@ -520,6 +532,236 @@ class ContactLocator:
                 result.body, maps[result.body][1], r, result.point_in_body, R, p))
         return result
 
+    def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
+                     workspace=None, rows: str = "all", seeds_per_body: int = 24, seeds_per_pair: int = 10,
+                     iterations: int = 20) -> "PairResult":
+        """Isolate two contacts that act at once, on two distinct bodies.
+
+        The same noise-weighted pushing-force fit as ``isolate``, extended to two points: for
+        every pair of bodies, ``min |W (A_a(p_a) f_a + A_b(p_b) f_b - r)|^2`` over exposed points
+        ``p_a``, ``p_b`` and forces pushing into their surfaces. Ten unknowns: on a 7-joint arm
+        only all 13 rows (``rows="all"``, the default; ``noise_covariance`` is theirs) leave any
+        to spare. Per pair: seeds from the best ``seeds_per_pair`` of ``seeds_per_body`` x
+        ``seeds_per_body`` exposed grid points (the six forces solved at each combination) and
+        from each grid point's exact partner (``_pair_line_seeds``), then ``iterations`` of
+        Levenberg-Marquardt on both points at once along their surfaces (variable projection:
+        the six forces solved at every step). Each point's sigma comes from the joint Jacobian
+        of both points (the forces re-solved).
+        ``isolated``: the best pair fits (``chi2`` within the ``fit_quantile`` quantile of a
+        chi-square with the rows less 10) and every other pair of bodies misses by
+        ``ambiguity_margin``; ``ambiguous``: the pairs within it are listed; ``no_fit``: no pair
+        fits. The pair searches are local: a margin is exact only as far as the seeds reach.
+        """
+        from itertools import combinations
+
+        m = self.rows_count(rows)
+        first = 6 + self.dynamics.n - m
+        residuals, q = np.asarray(residuals, float), np.asarray(q, float)
+        W = self._whitening(noise_covariance, rows)
+        r = W @ residuals[first:]
+        R, p = self._poses(q, workspace)
+        near = self._neighbours(R, p)
+        maps, seeds = {}, {}
+        for i in range(len(self.bodies)):
+            surface = self.surfaces[i]
+            if not surface.shapes:
+                continue
+            exposed = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, near))
+            if not len(exposed):
+                continue
+            pick = exposed[np.unique(np.linspace(0, len(exposed) - 1, seeds_per_body).astype(int))]
+            WA = W @ contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[first:]
+            maps[i] = WA
+            D = surface.points[pick] @ R[i].T
+            seeds[i] = (surface.points[pick], WA[None, :, :3] + np.einsum("ik,nkj->nij", WA[:, 3:], _skews(D)))
+        fits = []
+        for a, b in combinations(sorted(seeds), 2):
+            # Seeds: the best combinations of grid points (the six forces solved at each), and a grid point on
+            # one body with the other's exact best point given it (its best line of action on what the held
+            # contact leaves, where the line enters its exposed surface).
+            (Pa, Fa), (Pb, Fb) = seeds[a], seeds[b]
+            A = np.concatenate([np.repeat(Fa, len(Fb), axis=0), np.tile(Fb, (len(Fa), 1, 1))], axis=2)
+            G = np.einsum("nki,nkj->nij", A, A)
+            G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(6)
+            g = np.einsum("nki,k->ni", A, r)
+            chi2 = r @ r - np.einsum("ni,ni->n", g, np.linalg.solve(G, g[..., None])[..., 0])
+            starts = [(Pa[k // len(Fb)], Pb[k % len(Fb)]) for k in np.argsort(chi2)[:seeds_per_pair]]
+            for held, moving in ((a, b), (b, a)):
+                for p_held, p_moving, _ in self._pair_line_seeds(held, moving, seeds[held], maps, r, R, p, near):
+                    starts.append((p_held, p_moving) if held == a else (p_moving, p_held))
+            fits += self._pair_descent(a, b, np.array([x[0] for x in starts]), np.array([x[1] for x in starts]),
+                                       maps, r, R, p, near, iterations)
+        best_per_pair = {}
+        for fit in sorted(fits, key=lambda f: f[0]):
+            best_per_pair.setdefault((fit[1].body, fit[2].body), fit)
+        ranked = sorted(best_per_pair.values(), key=lambda f: f[0])
+        if not ranked:
+            return PairResult("no_fit")
+        chi2, first_contact, second_contact = ranked[0]
+        margins = [np.sqrt(max(f[0] - chi2, 0.0)) for f in ranked]
+        margin = margins[1] if len(ranked) > 1 else np.inf
+        common = dict(chi2=float(chi2), margin=float(margin), contacts=(first_contact, second_contact),
+                      candidates=tuple(ranked))
+        if chi2 > chi2_quantile(self.fit_quantile, max(1, m - 2 * SURFACE_PARAMETERS)):
+            return PairResult("no_fit", **common)
+        if margin < self.ambiguity_margin:
+            return PairResult("ambiguous", ambiguous=tuple(f for f, d in zip(ranked, margins)
+                                                         if d < self.ambiguity_margin), **common)
+        return PairResult("isolated", **common)
+
+    def _pair_line_seeds(self, held, moving, held_seeds, maps, r, R, p, near) -> list:
+        """(point on ``held``, point on ``moving``, chi2) for each seed point of ``held``: the moving
+        body's point is where its best line of action (``pure_force_fits`` on the rows projected off
+        the held contact) enters its exposed surface; the grid point nearest the line where it does not."""
+        points, F = held_seeds
+        U = [np.linalg.svd(Fk, full_matrices=False)[0] for Fk in F]
+        P = np.eye(len(r))[None] - np.einsum("nik,njk->nij", np.array(U), np.array(U))
+        M = P @ maps[moving]
+        chi2, wrenches, _ = pure_force_fits(M, P @ r)
+        surface = self.surfaces[moving]
+        grid = np.flatnonzero(~self._buried(moving, surface.points, surface.shape_of_point, R, p, near))
+        out = []
+        for k in np.argsort(chi2)[:4]:
+            f, m = wrenches[k][:3], wrenches[k][3:]
+            if f @ f == 0:
+                continue
+            p_L, u_L = _line_in_body(R[moving], f, m)
+            hit = entry_point(p_L, u_L, surface.shapes)
+            if hit is None and len(grid):
+                hit = surface.points[grid[np.argmin(_distance2_to_line(surface.points[grid], p_L, u_L))]]
+            if hit is not None:
+                out.append((points[k], hit, float(chi2[k])))
+        return out
+
+    def _pair_forces(self, a, b, pa, pb, maps, r, R):
+        """Per seed, the six forces (unconstrained least squares) and the whitened error at points
+        ``pa`` on body a and ``pb`` on body b (body frames, (S, 3) each)."""
+        F = [maps[i][None, :, :3] + np.einsum("ik,nkj->nij", maps[i][:, 3:], _skews(x @ R[i].T))
+             for i, x in ((a, pa), (b, pb))]
+        A = np.concatenate(F, axis=2)
+        G = np.einsum("nki,nkj->nij", A, A)
+        G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(6)
+        f = np.linalg.solve(G, np.einsum("nki,k->ni", A, r)[..., None])[..., 0]
+        return f, np.einsum("nij,nj->ni", A, f) - r
+
+    def _pair_descent(self, a, b, seeds_a, seeds_b, maps, r, R, p, near, iterations) -> list:
+        """Levenberg-Marquardt from each seed pair on both surfaces at once: [(chi2, Candidate a, Candidate b)].
+
+        The Jacobian along each point's two surface tangents is taken by finite differences of
+        the variable-projection error. A fit whose point ends buried is dropped; one whose force
+        pulls is refitted with that force in its tangent plane (the pushing constraint active)."""
+        pa, na, _ = self._project(a, seeds_a)
+        pb, nb, _ = self._project(b, seeds_b)
+        f, e = self._pair_forces(a, b, pa, pb, maps, r, R)
+        chi2 = np.sum(e * e, axis=1)
+        damping = np.full(len(pa), 1e-3)
+        limit = min(self.surfaces[a].spacing, self.surfaces[b].spacing)
+        h = 1e-5
+        for _ in range(iterations):
+            ta, tb = _tangents(na), _tangents(nb)
+            columns = [(self._pair_forces(a, b, pa + h * t, pb, maps, r, R)[1] - e) / h for t in ta]
+            columns += [(self._pair_forces(a, b, pa, pb + h * t, maps, r, R)[1] - e) / h for t in tb]
+            J = np.stack(columns, axis=2)
+            H = np.einsum("nki,nkj->nij", J, J)
+            grad = np.einsum("nki,nk->ni", J, e)
+            scale = np.einsum("nii->ni", H)
+            step = -np.linalg.solve(H + (damping[:, None] * scale + 1e-18)[..., None] * np.eye(4),
+                                    grad[..., None])[..., 0]
+            for half in (step[:, :2], step[:, 2:]):
+                norm = np.linalg.norm(half, axis=1, keepdims=True)
+                half *= np.minimum(1.0, limit / np.maximum(norm, 1e-300))
+            qa, ma, _ = self._project(a, pa + step[:, :1] * ta[0] + step[:, 1:2] * ta[1])
+            qb, mb, _ = self._project(b, pb + step[:, 2:3] * tb[0] + step[:, 3:] * tb[1])
+            qf, qe = self._pair_forces(a, b, qa, qb, maps, r, R)
+            trial = np.sum(qe * qe, axis=1)
+            better = trial < chi2
+            keep = better[:, None]
+            pa, na, pb, nb = (np.where(keep, x, y) for x, y in ((qa, pa), (ma, na), (qb, pb), (mb, nb)))
+            f, e, chi2 = np.where(keep, qf, f), np.where(keep, qe, e), np.where(better, trial, chi2)
+            damping = np.where(better, damping / 3.0, damping * 4.0)
+            if np.all(~better | (chi2 - trial < CONVERGED_CHI2 * np.maximum(1.0, chi2))) and np.all(damping > 1e3):
+                break
+        out = []
+        ids_a, ids_b = self._project(a, pa)[2], self._project(b, pb)[2]
+        buried = self._buried(a, pa, ids_a, R, p, near) | self._buried(b, pb, ids_b, R, p, near)
+        for k in np.flatnonzero(~buried):
+            forces, c = f[k], float(chi2[k])
+            normals = (R[a] @ na[k], R[b] @ nb[k])
+            pulls = [j for j in range(2) if forces[3 * j:3 * j + 3] @ normals[j] > 0]
+            if pulls:  # the pushing constraint is active: that force in its tangent plane
+                columns = [self._point_force_map(i, x, maps, R, p) for i, x in ((a, pa[k]), (b, pb[k]))]
+                basis = []
+                for j in range(2):
+                    T = np.stack(_tangents(normals[j][None]), axis=2)[0] if j in pulls else np.eye(3)
+                    basis.append(columns[j] @ T)
+                y = np.linalg.lstsq(np.hstack(basis), r, rcond=None)[0]
+                c = float(np.sum((np.hstack(basis) @ y - r) ** 2))
+                sizes = [b_.shape[1] for b_ in basis]
+                parts = [y[:sizes[0]], y[sizes[0]:]]
+                forces = np.concatenate([(np.stack(_tangents(normals[j][None]), axis=2)[0] @ parts[j]) if j in pulls
+                                         else parts[j] for j in range(2)])
+            out.append((c, k, forces))
+        results = []
+        for c, k, forces in sorted(out, key=lambda x: x[0])[:1]:
+            points = {a: pa[k], b: pb[k]}
+            sigmas = self._pair_sigmas((a, b), points, maps, r, R, p)
+            results.append((c,) + tuple(Candidate(i, self.body_names[i], points[i], R[i] @ points[i] + p[i],
+                                                  forces[3 * j:3 * j + 3], c, sigmas[j])
+                                        for j, i in enumerate((a, b))))
+        return results
+
+    def _pair_refine(self, a, b, point_a, point_b, maps, r, R, p, near, rounds):
+        """Alternating surface fits of a pair from seed points: (chi2, Candidate a, Candidate b), or None."""
+        points = {a: np.asarray(point_a, float), b: np.asarray(point_b, float)}
+        chi2 = np.inf
+        for _ in range(rounds):
+            for moving, held in ((a, b), (b, a)):
+                held_map = self._point_force_map(held, points[held], maps, R, p)
+                P = known_projector(held_map)
+                WA = P @ maps[moving]
+                c, pts, _, _ = self._refine(moving, WA[:, :3], WA[:, 3:], P @ r, points[moving][None],
+                                            np.ones(1, bool), R, p, near)
+                if not np.isfinite(c[0]):
+                    return None
+                points[moving], chi2 = pts[0], float(c[0])
+        # The forces at both points (pushing into each surface, as each was refined), and the points' sigmas
+        # from the joint Jacobian of both points with the forces re-solved.
+        columns = [self._point_force_map(i, points[i], maps, R, p) for i in (a, b)]
+        A = np.hstack(columns)
+        f = np.linalg.lstsq(A, r, rcond=None)[0]
+        sigmas = self._pair_sigmas((a, b), points, maps, r, R, p)
+        out = []
+        for k, i in enumerate((a, b)):
+            out.append(Candidate(i, self.body_names[i], points[i], R[i] @ points[i] + p[i], f[3 * k:3 * k + 3], chi2,
+                                 sigmas[k]))
+        return chi2, out[0], out[1]
+
+    def _point_force_map(self, i, point_L, maps, R, p) -> np.ndarray:
+        """The whitened map (m x 3) of a force at ``point_L`` (body i's frame)."""
+        WA = maps[i]
+        return WA[:, :3] + WA[:, 3:] @ _skews((R[i] @ point_L)[None])[0]
+
+    def _pair_sigmas(self, bodies, points, maps, r, R, p, step: float = 1e-4) -> list:
+        """Per point, the largest standard deviation along its surface, from the Jacobian of the
+        variable-projection error of both points (finite differences along the surface tangents)."""
+        def error(pts):
+            A = np.hstack([self._point_force_map(i, pts[i], maps, R, p) for i in bodies])
+            return A @ np.linalg.lstsq(A, r, rcond=None)[0] - r
+
+        e0 = error(points)
+        J = []
+        for i in bodies:
+            normal = self._project(i, points[i][None])[1]
+            for t in _tangents(normal):
+                moved = dict(points)
+                moved[i] = self._project(i, (points[i] + step * t[0])[None])[0][0]
+                J.append((error(moved) - e0) / step)
+        J = np.array(J).T
+        C = np.linalg.pinv(J.T @ J)
+        radii = [2.0 * self.surfaces[i].radius for i in bodies]
+        return [float(min(np.sqrt(max(np.linalg.eigvalsh(C[2 * k:2 * k + 2, 2 * k:2 * k + 2])[-1], 0.0)), radii[k]))
+                for k in range(2)]
+
     def _line_candidate(self, i, wrench, chi2, R, p, near) -> Candidate | None:
         """Body i's fit from its best line of action, if that line enters its exposed surface."""
         f, m = wrench[:3], wrench[3:]
@@ -650,7 +892,8 @@ _Q = 0.5 * np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))
 
 
 def pure_force_fits(A: np.ndarray, r: np.ndarray):
-    """The best pure force ``[f; m]`` with ``f . m = 0`` for each map ``A[k]`` (m x 6): ``min |A w - r|``.
+    """The best pure force ``[f; m]`` with ``f . m = 0`` for each map ``A[k]`` (m x 6): ``min |A w - r|``
+    (``r``: one vector for all maps, or one per map, ``r[k]``).
 
     A quadratic program with one quadratic equality: its global minimiser
     solves ``(A'A + lam Q) w = A'r`` for the one ``lam`` that keeps
@@ -661,7 +904,7 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray):
     rank-deficient or the root lies on the boundary (the "hard case").
     """
     M = np.einsum("kij,kil->kjl", A, A)
-    b = np.einsum("kij,i->kj", A, r)
+    b = np.einsum("kij,i->kj", A, r) if r.ndim == 1 else np.einsum("kij,ki->kj", A, r)  # one r, or one per map
     scale = np.trace(M, axis1=1, axis2=2)[:, None, None]
     L = np.linalg.cholesky(M + 1e-12 * scale * np.eye(6))
     Li = np.linalg.inv(L)
