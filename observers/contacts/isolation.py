@@ -107,10 +107,16 @@ class IsolationResult:
 
 @dataclasses.dataclass(frozen=True)
 class KnownContact:
-    """A contact already isolated: its point rides on its body, only its force is unknown."""
+    """A contact already isolated: its point rides on its body, only its force is unknown.
+
+    ``point_sigma`` (m) and ``force_in_base`` (N, in B; its last estimate): the point's own
+    uncertainty, carried into the fits that hold it (``ContactLocator.held_point_covariance``);
+    0 holds the point as exact."""
 
     body: int  # index into ContactLocator.bodies
     point_in_body: np.ndarray  # m, body frame
+    point_sigma: float = 0.0  # m
+    force_in_base: np.ndarray | None = None  # N, in B
 
 
 @dataclasses.dataclass(frozen=True)
@@ -428,14 +434,44 @@ class ContactLocator:
                                        workspace)[first:, :3])
         return np.hstack(columns) if columns else np.zeros((self.rows_count(rows), 0))
 
+    def held_point_covariance(self, contacts, q: np.ndarray, workspace=None, rows: str = "decoupled") -> np.ndarray:
+        """m x m: what the points' own uncertainty adds to the noise of residuals that hold them.
+
+        A point off by ``d`` (in B) moves its force's moment by ``d x f``, so the rows move by
+        ``-A_m [f]^ d`` (``A_m``: the body map's moment columns); with ``d`` of covariance
+        ``point_sigma^2 E`` (isotropic: the largest standard deviation in every direction,
+        conservative), that adds ``point_sigma^2 A_m [f]^ [f]^T A_m^T``. Linear in the point error,
+        at the contact's last force estimate. Contacts without both are held as exact."""
+        m = self.rows_count(rows)
+        first = 6 + self.dynamics.n - m
+        C = np.zeros((m, m))
+        for c in contacts:
+            if not (c.point_sigma > 0 and c.force_in_base is not None and np.all(np.isfinite(c.force_in_base))):
+                continue
+            sigma = c.point_sigma if np.isfinite(c.point_sigma) else 2.0 * self.surfaces[c.body].radius
+            A_m = contact_map(self.dynamics, q, self.bodies[c.body], np.zeros(3), self.coordinates,
+                              workspace)[first:, 3:]
+            J = A_m @ _skews(np.asarray(c.force_in_base, float)[None])[0]
+            C += sigma ** 2 * (J @ J.T)
+        return C
+
     def contact_forces(self, residuals: np.ndarray, q: np.ndarray, contacts, noise_covariance=None,
                        workspace=None, rows: str = "decoupled") -> ContactForces:
         """The forces of ``contacts`` (``KnownContact``s) that best explain the ``rows`` of
         ``residuals`` in noise units (``noise_covariance``: of those rows): the weighted least
         squares of the stacked maps, with its covariance ``(A' S^-1 A)^+`` and what it leaves
-        unexplained."""
-        W = self._whitening(noise_covariance, rows)
+        unexplained. The points' own uncertainty (``held_point_covariance``) adds to the noise."""
         m = self.rows_count(rows)
+        contacts = tuple(contacts)
+        if noise_covariance is not None and any(c.point_sigma > 0 for c in contacts):
+            # The points' uncertainty scales with their forces: those of a first pass where not given.
+            first_pass = self.contact_forces(residuals, q, [dataclasses.replace(c, point_sigma=0.0) for c in contacts],
+                                             noise_covariance, workspace, rows).forces_in_base
+            contacts = tuple(c if c.force_in_base is not None and np.all(np.isfinite(c.force_in_base))
+                             else dataclasses.replace(c, force_in_base=f) for c, f in zip(contacts, first_pass))
+            noise_covariance = np.asarray(noise_covariance, float) + self.held_point_covariance(contacts, q, workspace,
+                                                                                                rows)
+        W = self._whitening(noise_covariance, rows)
         r = W @ np.asarray(residuals, float)[6 + self.dynamics.n - m:]
         A = W @ self.force_maps(contacts, q, workspace, rows)
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
@@ -479,6 +515,8 @@ class ContactLocator:
                              f"overdetermined on {m} residual rows, got {len(known)}")
         residuals, q = np.asarray(residuals, float), np.asarray(q, float)
         first = 6 + self.dynamics.n - m
+        if known and noise_covariance is not None:  # the known points' own uncertainty is noise to the new fit
+            noise_covariance = np.asarray(noise_covariance, float) + self.held_point_covariance(known, q, workspace, rows)
         W = self._whitening(noise_covariance, rows)
         r = W @ residuals[first:]
         R, p = self._poses(q, workspace)
@@ -799,11 +837,19 @@ class ContactLocator:
             # lines of action, the best grid points, and the exposed grid point nearest the best line.
             grid = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, near))
             exposed_seeds = []
+            grid_fit = None
             if len(grid):
                 c = self._fit(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)[0]
                 order = np.argsort(c)
                 seeds += [surface.points[grid[k]] for k in order[:2]]
                 exposed_seeds = [surface.points[grid[order[0]]]]
+                grid_fit = (surface.points[grid], c)
+                if not paper_lines:
+                    # Known contacts can leave a second valley on the same body: seed its best grid point too.
+                    far = np.linalg.norm(surface.points[grid] - surface.points[grid[order[0]]], axis=1) > \
+                        3 * surface.spacing
+                    if far.any():
+                        seeds.append(surface.points[grid[np.flatnonzero(far)[np.argmin(c[far])]]])
                 if line is not None and line[:3] @ line[:3] > 0:
                     p_L, u_L = _line_in_body(R[i], line[:3], line[3:])
                     hit = entry_point(p_L, u_L, surface.shapes)
@@ -832,9 +878,13 @@ class ContactLocator:
             # With known contacts the projected map can lose rank, and one body can then hold several
             # separate points that fit alike (a force on the known contact makes up the difference):
             # the local sigma does not see them. The point is only known to within the farthest
-            # seed's end point that fits within the ambiguity margin, and never to worse than the body.
-            alike = np.isfinite(chi2) & (chi2 <= chi2[k] + self.ambiguity_margin ** 2)
-            spread = float(np.max(np.linalg.norm(pts[alike] - pts[k], axis=1)))
+            # point that fits within the ambiguity margin (refined seeds, and grid points, whose chi2
+            # is an upper bound of their neighbourhood's), and never to worse than the body.
+            level = chi2[k] + self.ambiguity_margin ** 2
+            alike = [pts[np.isfinite(chi2) & (chi2 <= level)]]
+            if grid_fit is not None:
+                alike.append(grid_fit[0][grid_fit[1] <= level])
+            spread = float(np.max(np.linalg.norm(np.vstack(alike) - pts[k], axis=1)))
             point_sigma = min(max(point_sigma, spread), 2.0 * surface.radius)
         return Candidate(i, self.body_names[i], pts[k], R[i] @ pts[k] + p[i], forces[k], float(chi2[k]), point_sigma)
 

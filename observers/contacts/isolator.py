@@ -200,6 +200,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._contacts = group(np.tile(self._empty, max_contacts))
         self._sequence = group(np.array([-1.0, -1.0, -1.0]))  # [episode's detection, newest index, newest start]
         self._change_block = group(np.zeros(1 + (6 + n) + n))  # [count; residual sum; joint sum]
+        self._quiet = group(np.zeros(max_contacts))  # per contact, the blocks running its force was within the noise
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
         for name, (lo, hi) in ANSWER.items():
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._answer, lo, hi),
@@ -279,6 +280,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
         state.get_mutable_vector(self._sequence).SetFromVector([detected, 0.0, detected])
         state.get_mutable_vector(self._change_block).SetFromVector(np.zeros(1 + 6 + 2 * self._n))
+        state.get_mutable_vector(self._quiet).SetFromVector(np.zeros(self.max_contacts))
         return detected
 
     def _known(self, rows, newest: int, during: float | None = None) -> list:
@@ -290,9 +292,20 @@ class ContactIsolator(WitnessFreeLeafSystem):
                 and (rows[k, end] < 0 if during is None else (rows[k, end] < 0 or rows[k, end] > during))]
 
     @staticmethod
-    def _known_contacts(rows, indices) -> tuple:
+    def _known_contacts(rows, indices, R_WB=None) -> tuple:
+        """The listed contacts ``indices`` as ``KnownContact``s: with ``R_WB`` (the base attitude),
+        with their point sigma and last force, so that fits holding them count the points' own
+        uncertainty (an ambiguous contact's point, NaN sigma, is known to within its body)."""
         lo, hi = CONTACT["point_in_body"]
-        return tuple(KnownContact(int(rows[k, CONTACT["body"][0]]), rows[k, lo:hi].copy()) for k in indices)
+        out = []
+        for k in indices:
+            force = rows[k, slice(*CONTACT["force_in_world"])]
+            sigma = rows[k, CONTACT["point_sigma"][0]]
+            if rows[k, CONTACT["status"][0]] != STATUS["isolated"]:
+                sigma = np.inf
+            out.append(KnownContact(int(rows[k, CONTACT["body"][0]]), rows[k, lo:hi].copy(),
+                                    *(() if R_WB is None else (float(sigma), R_WB.T @ force))))
+        return tuple(out)
 
     def _test_change(self, context, state, t, residuals, q, noise) -> bool:
         """The change test: does the set of contacts still explain the residuals? Returns whether a
@@ -303,8 +316,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
         with the noise of a mean of that many samples (as the window's: calibration plus the
         window's own scatter, and the floor). Unexplained: its chi2 beyond the ``1 -
         change_false_alarm`` quantile of a chi-square with the rows less 3 per contact: a new
-        contact, which starts a new window (its isolation holds the others as known). A contact
-        whose force falls within the same quantile of a chi-square with 3 dof has ended.
+        contact, which starts a new window (its isolation holds the others as known). The points'
+        own uncertainty counts as noise (``ContactLocator.held_point_covariance``). A contact
+        whose force falls within the same quantile of a chi-square with 3 dof for two blocks
+        running has ended (at the first of them).
         """
         if self.max_contacts == 1 or noise is None:
             return False
@@ -331,13 +346,20 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if fit_noise is None:
             return False
         covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
-        fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, active), covariance, workspace,
+        R_WB = rotation_matrix(self.base_attitude_port.Eval(context))
+        fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, active, R_WB), covariance, workspace,
                                           fit_rows)
+        # Ends: a force within the noise, two blocks running (judged at the points as they are: a zero force
+        # has no point error to carry).
+        forces = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, active), covariance, workspace,
+                                             fit_rows)
         ended = chi2_quantile(1.0 - self.change_false_alarm, 3)
-        begun = t - count * self.sample_period
+        quiet = state.get_vector(self._quiet).get_value().copy()
         for k, index in enumerate(active):
-            if fit.significance(k) < ended:
-                rows[index, CONTACT["end"][0]] = begun
+            quiet[index] = quiet[index] + 1 if forces.significance(k) < ended else 0
+            if quiet[index] >= 2:
+                rows[index, CONTACT["end"][0]] = t - 2 * count * self.sample_period
+        state.get_mutable_vector(self._quiet).SetFromVector(quiet)
         changed = fit.chi2 > chi2_quantile(1.0 - self.change_false_alarm, max(1, fit.dof))
         acting = len(self._known(rows, newest))
         if changed and newest + 1 < self.max_contacts and acting < self.max_contacts \
@@ -517,10 +539,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
             floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
             covariance = (noise + scatter) / count + floor * np.eye(self._m)
         workspace = self._workspace.Eval(context)
-        known_contacts = self._known_contacts(rows, known)
+        R = rotation_matrix(quat)
+        known_contacts = self._known_contacts(rows, known, R)
         result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts,
                                       rows=fit_rows)
-        R = rotation_matrix(quat)
 
         def in_world(body, point_in_body):
             X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body], workspace)
@@ -555,7 +577,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         jointly at their points on the same mean. A newest contact that the others explain on its own
         window was a false change: it is taken back, and the one before it is newest again."""
         if known and state.get_vector(self._window_count).get_value()[0] >= self._block:
-            alone = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, known), covariance, workspace,
+            alone = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, known, R), covariance, workspace,
                                                 fit_rows)
             if alone.chi2 <= chi2_quantile(self.locator.fit_quantile, max(1, alone.dof)):
                 rows[newest] = self._empty
@@ -582,7 +604,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if result.status == "isolated":
             # Forces need every point: with the newest one ambiguous, the others' stay as they were.
             listed = list(known) + [newest]
-            fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, listed), covariance, workspace,
+            fit = self.locator.contact_forces(mean, q_mean, self._known_contacts(rows, listed, R), covariance, workspace,
                                               fit_rows)
             for k, index in enumerate(listed):
                 rows[index, slice(*CONTACT["point_in_world"])] = in_world(
