@@ -91,7 +91,7 @@ def _run(args) -> int:
         meshcat = make_meshcat(args.host)
         builder = DiagramBuilder()
         built = add_scenario(builder, scenario)
-        add_visualization(builder, built, meshcat)
+        drawer = add_visualization(builder, built, meshcat)
         built.diagram = builder.Build()
         if args.meshcat:
             print(f"live view: {meshcat.web_url()}", flush=True)
@@ -113,7 +113,8 @@ def _run(args) -> int:
             meshcat.StopRecording()
             meshcat.PublishRecording()
             (staging / "replay.html").write_text(
-                replay_html(meshcat, scenario, force_scale(scenario), isolated_point=scenario.isolator is not None))
+                replay_html(meshcat, scenario, force_scale(scenario), isolated_point=scenario.isolator is not None,
+                            listed_contacts=drawer.listed_drawn))
             files.append(staging / "replay.html")
         out.mkdir(exist_ok=True)
         for f in files:
@@ -130,21 +131,20 @@ def _run(args) -> int:
     if not args.quiet:
         for contact in metrics.get("detection", {}).get("contacts", []):
             delay, released = contact["delay_s"], contact.get("released_at")
+            # A contact that begins while an earlier one holds the flag up cannot raise it again:
+            # the isolator's change test takes it up (its line below), not the detector.
+            missed = "flag already up (an earlier contact)" if contact.get("flag_up_at_start") else "not detected"
             print(f"  contact at {contact['start']:g} s: " + (f"detected after {1e3 * delay:.0f} ms" if delay is not None
-                                                           else "not detected")
+                                                           else missed)
                   + (f", released at {released:.3f} s" if released is not None else ""))
-        for contact in metrics.get("isolation", {}).get("contacts", []):
-            if contact["status"] == "isolated":
-                at_least = ">= " if contact["margin"] > EXACT_MARGIN else ""
-                print(f"  isolated on {contact['body']} (true {contact['true_body']}), margin {at_least}"
-                      f"{contact['margin']:.1f} sigma, point error {100 * contact['point_error_m']:.1f} cm "
-                      f"(sigma {100 * contact['point_sigma_m']:.1f} cm), force error "
-                      f"{100 * contact['force_error_relative']:.1f}%")
-            elif contact["status"] == "ambiguous":
-                print(f"  isolation: ambiguous between {', '.join(contact['candidates'])} (true {contact['true_body']}), "
-                      f"margin {contact['margin']:.1f} sigma")
-            else:
-                print(f"  isolation: {contact['status']} (true {contact['true_body']})")
+        isolation = metrics.get("isolation")
+        if isolation is not None:
+            for index, contact in enumerate(isolation["contacts"]):
+                print(f"  contact {index} on {contact['true_body']}: {_isolation_answer(contact, EXACT_MARGIN)}")
+            reported, true = isolation["count_reported"], isolation["count_true"]
+            if not scenario.objects:  # the solver's contacts are not counted as true ones: see its impacts
+                print(f"  isolation: {reported} contact{'s' if reported != 1 else ''} reported, {true} true, "
+                      f"{isolation['extra_isolated']} extra isolated")
         for impact in metrics.get("impacts", []):  # Drake's contact solver's events
             ratios = ", ".join(f"{name} {o['angular_impulse_ratio']:.3f}" for name, o in impact["observers"].items()
                                if o["angular_impulse_ratio"] is not None)
@@ -170,6 +170,33 @@ def _run(args) -> int:
                 print(f"  {name:>24s}: force error RMS {m['force_rms_norm']:.4f} N during contact"
                       + (f", peak {m['peak_force_outside_contact']:.4f} N outside" if "peak_force_outside_contact" in m else ""))
     return 0
+
+
+def _isolation_answer(contact: dict, exact_margin: float) -> str:
+    """The isolator's answer for one true contact (an entry of ``isolation_metrics``'s
+    ``contacts``), in words: its status and body, the point error and sigma (cm), the force
+    error fitted at the listed points (N and % of the true force), and when it was taken up."""
+    status = contact["status"]
+    if status == "not_run":
+        return "not_run (no listed contact started within it)"
+    margin = contact.get("margin")
+    margin_text = ("margin " + (">= " if margin > exact_margin else "") + f"{margin:.1f} sigma"
+                   if margin is not None else "no margin")
+    detected = f"detected at {contact['detected_s']:.3f} s"
+    if status == "isolated":
+        sigma = contact.get("point_sigma_m")
+        sigma_text = f"sigma {100 * sigma:.1f} cm" if sigma is not None else "no sigma"
+        if contact["correct_body"]:
+            point = f"point error {100 * contact['point_error_m']:.1f} cm ({sigma_text})"
+        else:  # a point on another body: its distance to the true one means nothing
+            point = f"WRONG body (point {sigma_text})"
+        force = (f"force error {contact['force_error_N']:.2f} N ({100 * contact['force_error_relative']:.1f}%)"
+                 if contact.get("force_error_N") is not None else "no force")
+        return f"isolated on {contact['body']}, {margin_text}, {point}, {force}, {detected}"
+    if status == "ambiguous":
+        return f"ambiguous between {', '.join(contact['candidates'])}, {margin_text}, {detected}"
+    best = f" (best fit on {contact['body']})" if contact.get("body") else ""
+    return f"{status}{best}, {detected}"
 
 
 def _diagram(args) -> int:

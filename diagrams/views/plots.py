@@ -2,8 +2,11 @@
 
 Colours are fixed per observer kind and residual set, in every figure:
 base-joints blue (all) and green (decoupled), centroid-joints orange (all)
-and red (decoupled); the truth is black. Functions return matplotlib
-figures (or axes) and take a ``SimulationResult``.
+and red (decoupled); the truth is black. The contacts the isolator lists
+have a colour per index (``contact_color``: purple, cyan, pink, olive, brown),
+their true contacts a darker one (``true_contact_color``) when a run has
+several. Functions return matplotlib figures (or axes) and take a
+``SimulationResult``.
 """
 
 from __future__ import annotations
@@ -19,6 +22,19 @@ COLORS = {
     ("centroid_joints", "decoupled"): (0.84, 0.15, 0.16),
 }
 OBSERVER_COLORS = {"base_joints": COLORS[("base_joints", "all")], "centroid_joints": COLORS[("centroid_joints", "decoupled")]}
+# Per contact index: none of the estimates' colours, nor black (the truth), red (the isolated
+# point) or orange (an ambiguous answer's candidates).
+CONTACT_COLORS = ((0.58, 0.40, 0.74), (0.09, 0.75, 0.81), (0.89, 0.47, 0.76), (0.74, 0.74, 0.13), (0.55, 0.34, 0.29))
+
+
+def contact_color(index: int):
+    """RGB of the isolator's listed contact ``index`` (cycling after five)."""
+    return CONTACT_COLORS[index % len(CONTACT_COLORS)]
+
+
+def true_contact_color(index: int):
+    """RGB of true contact ``index`` when a run has several: its contact colour, darker."""
+    return tuple(0.55 * c for c in contact_color(index))
 
 
 def estimate_color(scenario, name: str):

@@ -4,13 +4,18 @@
 ``MeshcatVisualizer`` for the robot and a ``ForceArrows`` system that draws,
 every frame:
 
-- the true contact force (black) at its point of application, while the
-  contact is on;
+- the true contact force at its point of application, while the contact is
+  on: one black arrow for a run with one contact (and for the contact
+  solver's, at its force-weighted point); with several contacts, one arrow per
+  contact, each with its own force at its own point, in a darker shade of its
+  contact colour (``diagrams.views.plots.true_contact_color``);
 - one arrow per estimate (colours of ``diagrams.views.plots``) at the point it is
   estimated at (the estimate's body and point, placed with the true
   kinematics);
-- the isolated contact point as a red sphere, when isolation runs, and the candidates of an
-  ambiguous answer as orange spheres.
+- when isolation runs: the isolated point of the newest contact as a red sphere and the
+  candidates of an ambiguous answer as orange spheres; and one arrow and one sphere per
+  contact of the isolator's list (its ``contacts`` port; ``contact_color`` of the row's index):
+  the row's fitted force at its point in W, while the row has both (hidden otherwise).
 
 Arrows end at their point (the force pushes there); their length is
 ``scale`` metres per newton. With ``meshcat.StartRecording()`` before the
@@ -28,9 +33,9 @@ import numpy as np
 from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 
-from pydrake.systems.primitives import MatrixGain
+from pydrake.systems.primitives import Demultiplexer, MatrixGain
 
-from diagrams.views.plots import estimate_color
+from diagrams.views.plots import contact_color, estimate_color, true_contact_color
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.scratch import PlantScratch, declare_scratch
 
@@ -76,10 +81,17 @@ class ForceArrows(WitnessFreeLeafSystem):
     ``isolation_status`` (1; the point is drawn when 1, isolated) and
     ``candidate_points`` (3 ``candidates``, m, world; an ambiguous answer's
     candidates, drawn as orange spheres when the status is 2; NaN pads).
+    With ``listed_contacts`` > 0: input port ``isolator_contacts`` (``listed_contacts`` rows of
+    ``CONTACT_SIZE + candidates``: the isolator's ``contacts``). Row ``k``'s force is drawn at
+    its point in W (an arrow ``/contact_forces/listed_<k>`` and a sphere
+    ``/contact_points/listed_<k>``, in ``contact_color(k)``) while both are finite. A row's
+    objects are made the first time it has them (``listed_drawn``: those rows), so the scene
+    holds the contacts the run listed and no empty rows.
     """
 
     def __init__(self, meshcat: Meshcat, arrows, scale: float, isolated_point: bool = False,
-                 frames_per_second: float = FRAMES_PER_SECOND, radius: float = 0.02, candidates: int = 0):
+                 frames_per_second: float = FRAMES_PER_SECOND, radius: float = 0.02, candidates: int = 0,
+                 listed_contacts: int = 0):
         super().__init__()
         self.set_name("force_arrows")
         self._meshcat, self._scale, self._arrows = meshcat, scale, list(arrows)
@@ -90,7 +102,16 @@ class ForceArrows(WitnessFreeLeafSystem):
             meshcat.SetProperty(path, "visible", False)
             self._ports.append((path, self.DeclareVectorInputPort(f"{name}_wrench", 6),
                                 self.DeclareVectorInputPort(f"{name}_point", 3)))
+        self._radius = radius
         self._isolated = None
+        self._listed, self.listed_drawn = None, set()
+        if listed_contacts:
+            from observers.contacts.isolator import CONTACT, CONTACT_SIZE
+
+            self._listed_fields = (slice(*CONTACT["point_in_world"]), slice(*CONTACT["force_in_world"]))
+            self._listed_shape = (listed_contacts, CONTACT_SIZE + candidates)
+            self._listed = self.DeclareVectorInputPort("isolator_contacts",
+                                                       listed_contacts * (CONTACT_SIZE + candidates))
         if isolated_point:
             meshcat.SetObject("/contact_forces/isolated_point", Sphere(0.03), Rgba(0.85, 0.1, 0.1, 1.0))
             meshcat.SetProperty("/contact_forces/isolated_point", "visible", False)
@@ -103,17 +124,47 @@ class ForceArrows(WitnessFreeLeafSystem):
             self._candidate_points = self.DeclareVectorInputPort("candidate_points", 3 * candidates)
         self.DeclarePeriodicPublishEvent(1.0 / frames_per_second, 0.0, self._publish)
 
+    def _draw_arrow(self, path: str, force: np.ndarray, point: np.ndarray, t: float) -> None:
+        """The arrow at ``path``: ``force`` ending at ``point`` (m, W), hidden for a force under 1 mN."""
+        magnitude = np.linalg.norm(force)
+        visible = bool(np.isfinite(magnitude) and magnitude > 1e-3)
+        self._meshcat.SetProperty(path, "visible", visible, t)
+        if visible:
+            length = self._scale * magnitude
+            self._meshcat.SetTransform(path, _arrow_pose(point, force, length), t)
+            self._meshcat.SetProperty(path, "scale", [1.0, 1.0, length], t)
+
+    def _make_listed(self, k: int) -> None:
+        """The arrow and sphere of listed contact ``k``, hidden so far. In a recording too: before
+        its first keyframe an animated object would show that keyframe's visibility."""
+        rgba = Rgba(*contact_color(k), 1.0)
+        for path, shape in ((f"/contact_forces/listed_{k}", Cylinder(self._radius, 1.0)),
+                            (f"/contact_points/listed_{k}", Sphere(0.025))):
+            self._meshcat.SetObject(path, shape, rgba)
+            self._meshcat.SetProperty(path, "visible", False)
+            self._meshcat.SetProperty(path, "visible", False, 0.0)
+        self.listed_drawn.add(k)
+
     def _publish(self, context) -> None:
         t = context.get_time()
         for path, force_port, point_port in self._ports:
-            force = force_port.Eval(context)[:3]
-            magnitude = np.linalg.norm(force)
-            visible = bool(np.isfinite(magnitude) and magnitude > 1e-3)
-            self._meshcat.SetProperty(path, "visible", visible, t)
-            if visible:
-                length = self._scale * magnitude
-                self._meshcat.SetTransform(path, _arrow_pose(point_port.Eval(context), force, length), t)
-                self._meshcat.SetProperty(path, "scale", [1.0, 1.0, length], t)
+            self._draw_arrow(path, force_port.Eval(context)[:3], point_port.Eval(context), t)
+        if self._listed is not None:
+            at, along = self._listed_fields
+            for k, row in enumerate(self._listed.Eval(context).reshape(self._listed_shape)):
+                point, force = row[at], row[along]
+                drawable = bool(np.all(np.isfinite(point)) and np.all(np.isfinite(force)))
+                if k not in self.listed_drawn:
+                    if not drawable:
+                        continue
+                    self._make_listed(k)
+                sphere = f"/contact_points/listed_{k}"
+                self._meshcat.SetProperty(sphere, "visible", drawable, t)
+                if drawable:
+                    self._meshcat.SetTransform(sphere, RigidTransform(point), t)
+                    self._draw_arrow(f"/contact_forces/listed_{k}", force, point, t)
+                else:
+                    self._meshcat.SetProperty(f"/contact_forces/listed_{k}", "visible", False, t)
         if self._isolated is not None:
             point_port, status_port = self._isolated
             shown = status_port.Eval(context)[0] == 1
@@ -166,8 +217,17 @@ def force_scale(scenario) -> float:
     return SOLVER_FORCE_SCALE if scenario.objects else 0.05
 
 
+def true_arrows(scenario) -> list:
+    """``(name, rgb, legend label)`` of the true force arrows: one ``true`` (black) for one
+    contact or the solver's, else ``true_<i>`` per contact (``true_contact_color``)."""
+    if len(scenario.contacts) <= 1:
+        return [("true", TRUE_COLOR, "true force")]
+    return [(f"true_{i}", true_contact_color(i), f"true force {i} ({c.body})") for i, c in enumerate(scenario.contacts)]
+
+
 def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
-    """Robot, true force, estimates and isolated point in ``meshcat`` (see module doc)."""
+    """Robot, true forces, estimates, isolated point and listed contacts in ``meshcat`` (see
+    module doc)."""
     s, plant = built.scenario, built.plant
     meshcat.SetCameraPose([2.6, -2.6, 2.0], [0.5, 0.0, 1.0])  # the whole arm of the paper robot in view
     MeshcatVisualizer.AddToBuilder(builder, built.scene_graph, meshcat,
@@ -176,10 +236,18 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
     points += [(e.name, plant.GetBodyByName(e.body, built.robot.instance), e.point) for e in s.estimates]
     where = builder.AddSystem(PointsInWorld(plant, points))
     builder.Connect(plant.get_state_output_port(), where.GetInputPort("plant_state"))
-    arrows = [("true", TRUE_COLOR)] + [(e.name, estimate_color(s, e.name)) for e in s.estimates]
+    truth = true_arrows(s)
+    arrows = [(name, rgb) for name, rgb, _ in truth] + [(e.name, estimate_color(s, e.name)) for e in s.estimates]
     drawer = builder.AddSystem(ForceArrows(meshcat, arrows, force_scale(s), isolated_point=built.isolator is not None,
-                                           candidates=len(built.locator.bodies) if built.locator is not None else 0))
-    if built.solver_truth is not None and not built.contacts:  # the true arrow where the solver puts it
+                                           candidates=len(built.locator.bodies) if built.locator is not None else 0,
+                                           listed_contacts=built.isolator.max_contacts if built.isolator else 0))
+    if len(truth) > 1:  # each contact's own force (zero while it does not act) at its own point
+        split = builder.AddNamedSystem("true_contact_wrenches", Demultiplexer([6] * len(built.contacts)))
+        builder.Connect(built.contact_source.contact_wrenches_port, split.get_input_port())
+        for i, (name, _, _) in enumerate(truth):
+            builder.Connect(split.get_output_port(i), drawer.GetInputPort(f"{name}_wrench"))
+            builder.Connect(where.GetOutputPort(f"contact{i}"), drawer.GetInputPort(f"{name}_point"))
+    elif built.solver_truth is not None and not built.contacts:  # the true arrow where the solver puts it
         builder.Connect(built.solver_truth.wrench_on_robot_port, drawer.GetInputPort("true_wrench"))
         point = builder.AddNamedSystem("solver_contact_point", MatrixGain(np.eye(3, 4)))  # drawn only in contact
         builder.Connect(built.solver_truth.contact_point_port, point.get_input_port())
@@ -197,6 +265,7 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
         builder.Connect(built.isolator.GetOutputPort("point_in_world"), drawer.GetInputPort("isolated_point"))
         builder.Connect(built.isolator.GetOutputPort("status"), drawer.GetInputPort("isolation_status"))
         builder.Connect(built.isolator.GetOutputPort("candidate_points_in_world"), drawer.GetInputPort("candidate_points"))
+        builder.Connect(built.isolator.contacts_port, drawer.GetInputPort("isolator_contacts"))
     return drawer
 
 
@@ -230,10 +299,18 @@ def inline_replay(page: str, height: int = 500):
                 "</iframe>")
 
 
-def replay_html(meshcat: Meshcat, scenario, arrows_scale: float, isolated_point: bool = False) -> str:
-    """The recorded replay as one self-contained HTML page, with legend and scale."""
+def replay_html(meshcat: Meshcat, scenario, arrows_scale: float, isolated_point: bool = False,
+                listed_contacts=()) -> str:
+    """The recorded replay as one self-contained HTML page, with legend and scale.
+
+    ``listed_contacts``: the indices of the isolator's listed contacts drawn (``ForceArrows``'s
+    ``listed_drawn``), each named in the legend in its colour."""
     page = meshcat.StaticHtml()
-    items = [("true force", TRUE_COLOR)] + [(e.name, estimate_color(scenario, e.name)) for e in scenario.estimates]
+    items = [(label, rgb) for _, rgb, label in true_arrows(scenario)]
+    items += [(e.name, estimate_color(scenario, e.name)) for e in scenario.estimates]
+    title = f"<title>orbital-contact replay: {html.escape(', '.join(n for n, _ in items))}</title>"
+    items += [(f"isolator's contact {k} (arrow: its force, sphere: its point)", contact_color(k))
+              for k in sorted(listed_contacts)]
     legend = "".join(
         f'<div><span style="display:inline-block;width:14px;height:14px;margin-right:6px;'
         f'background:rgb({int(255 * r)},{int(255 * g)},{int(255 * b)})"></span>{html.escape(name)}</div>'
@@ -241,9 +318,8 @@ def replay_html(meshcat: Meshcat, scenario, arrows_scale: float, isolated_point:
     overlay = (f'<div id="orbital-contact-legend" style="position:fixed;top:8px;left:8px;z-index:10;'
                f'background:rgba(255,255,255,0.85);padding:6px 10px;font:13px sans-serif">'
                f'<b>Contact forces</b>{legend}<div>arrow length: {arrows_scale:.4g} m per N</div>'
-               + ('<div>red sphere: isolated contact point</div><div>orange spheres: the candidates of an '
+               + ('<div>red sphere: the newest contact\'s isolated point</div><div>orange spheres: the candidates of an '
                   'ambiguous answer</div>' if isolated_point else '') + '</div>')
-    title = f"<title>orbital-contact replay: {html.escape(', '.join(n for n, _ in items))}</title>"
     page = re.sub(r"<title>.*?</title>", title, page, count=1) if "<title>" in page else title + page
     page = page.replace("<body>", "<body>" + overlay, 1) if "<body>" in page else page + overlay
     # Once the recorded commands have run, note on the legend how many arrows the

@@ -571,7 +571,7 @@ class ContactLocator:
         return result
 
     def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
-                     workspace=None, rows: str = "all", seeds_per_body: int = 24, seeds_per_pair: int = 10,
+                     workspace=None, rows: str = "all", seeds_per_body: int = 16, seeds_per_pair: int = 4,
                      iterations: int = 20) -> "PairResult":
         """Isolate two contacts that act at once, on two distinct bodies.
 
@@ -581,7 +581,8 @@ class ContactLocator:
         only all 13 rows (``rows="all"``, the default; ``noise_covariance`` is theirs) leave any
         to spare. Per pair: seeds from the best ``seeds_per_pair`` of ``seeds_per_body`` x
         ``seeds_per_body`` exposed grid points (the six forces solved at each combination) and
-        from each grid point's exact partner (``_pair_line_seeds``), then ``iterations`` of
+        from the best of every exposed grid point's exact partner (``_pair_line_seeds``), then
+        ``iterations`` of
         Levenberg-Marquardt on both points at once along their surfaces (variable projection:
         the six forces solved at every step). Each point's sigma comes from the joint Jacobian
         of both points (the forces re-solved).
@@ -610,14 +611,17 @@ class ContactLocator:
             pick = exposed[np.unique(np.linspace(0, len(exposed) - 1, seeds_per_body).astype(int))]
             WA = W @ contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[first:]
             maps[i] = WA
-            D = surface.points[pick] @ R[i].T
-            seeds[i] = (surface.points[pick], WA[None, :, :3] + np.einsum("ik,nkj->nij", WA[:, 3:], _skews(D)))
+            D = surface.points[exposed] @ R[i].T
+            F = WA[None, :, :3] + np.einsum("ik,nkj->nij", WA[:, 3:], _skews(D))
+            # Every exposed grid point for the exact partners, a subsample for the combinations.
+            seeds[i] = (surface.points[exposed], F, np.searchsorted(exposed, pick))
         fits = []
         for a, b in combinations(sorted(seeds), 2):
             # Seeds: the best combinations of grid points (the six forces solved at each), and a grid point on
             # one body with the other's exact best point given it (its best line of action on what the held
             # contact leaves, where the line enters its exposed surface).
-            (Pa, Fa), (Pb, Fb) = seeds[a], seeds[b]
+            (Pa, Fa, ka), (Pb, Fb, kb) = seeds[a], seeds[b]
+            Pa, Fa, Pb, Fb = Pa[ka], Fa[ka], Pb[kb], Fb[kb]
             A = np.concatenate([np.repeat(Fa, len(Fb), axis=0), np.tile(Fb, (len(Fa), 1, 1))], axis=2)
             G = np.einsum("nki,nkj->nij", A, A)
             G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(6)
@@ -651,15 +655,15 @@ class ContactLocator:
         """(point on ``held``, point on ``moving``, chi2) for each seed point of ``held``: the moving
         body's point is where its best line of action (``pure_force_fits`` on the rows projected off
         the held contact) enters its exposed surface; the grid point nearest the line where it does not."""
-        points, F = held_seeds
-        U = [np.linalg.svd(Fk, full_matrices=False)[0] for Fk in F]
-        P = np.eye(len(r))[None] - np.einsum("nik,njk->nij", np.array(U), np.array(U))
+        points, F = held_seeds[:2]
+        U = np.linalg.svd(F, full_matrices=False)[0]
+        P = np.eye(len(r))[None] - np.einsum("nik,njk->nij", U, U)
         M = P @ maps[moving]
         chi2, wrenches, _ = pure_force_fits(M, P @ r)
         surface = self.surfaces[moving]
         grid = np.flatnonzero(~self._buried(moving, surface.points, surface.shape_of_point, R, p, near))
         out = []
-        for k in np.argsort(chi2)[:4]:
+        for k in np.argsort(chi2)[:6]:
             f, m = wrenches[k][:3], wrenches[k][3:]
             if f @ f == 0:
                 continue
@@ -680,26 +684,28 @@ class ContactLocator:
         G = np.einsum("nki,nkj->nij", A, A)
         G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(6)
         f = np.linalg.solve(G, np.einsum("nki,k->ni", A, r)[..., None])[..., 0]
-        return f, np.einsum("nij,nj->ni", A, f) - r
+        return f, np.einsum("nij,nj->ni", A, f) - r, A, G
 
     def _pair_descent(self, a, b, seeds_a, seeds_b, maps, r, R, p, near, iterations) -> list:
         """Levenberg-Marquardt from each seed pair on both surfaces at once: [(chi2, Candidate a, Candidate b)].
 
-        The Jacobian along each point's two surface tangents is taken by finite differences of
-        the variable-projection error. A fit whose point ends buried is dropped; one whose force
-        pulls is refitted with that force in its tangent plane (the pushing constraint active)."""
+        The Jacobian along each point's two surface tangents is the variable-projection one
+        (Kaufman's: the error's change at fixed forces, projected off what the forces explain).
+        A fit whose point ends buried is dropped; one whose force pulls is refitted with that
+        force in its tangent plane (the pushing constraint active)."""
         pa, na, _ = self._project(a, seeds_a)
         pb, nb, _ = self._project(b, seeds_b)
-        f, e = self._pair_forces(a, b, pa, pb, maps, r, R)
+        f, e, A, G = self._pair_forces(a, b, pa, pb, maps, r, R)
         chi2 = np.sum(e * e, axis=1)
         damping = np.full(len(pa), 1e-3)
         limit = min(self.surfaces[a].spacing, self.surfaces[b].spacing)
-        h = 1e-5
         for _ in range(iterations):
             ta, tb = _tangents(na), _tangents(nb)
-            columns = [(self._pair_forces(a, b, pa + h * t, pb, maps, r, R)[1] - e) / h for t in ta]
-            columns += [(self._pair_forces(a, b, pa, pb + h * t, maps, r, R)[1] - e) / h for t in tb]
+            # A step t of a point moves its force's moment by t x f: the moment columns of its body's map.
+            columns = [_cross_rows(t @ R[a].T, f[:, :3]) @ maps[a][:, 3:].T for t in ta]
+            columns += [_cross_rows(t @ R[b].T, f[:, 3:]) @ maps[b][:, 3:].T for t in tb]
             J = np.stack(columns, axis=2)
+            J -= np.einsum("nij,njk->nik", A, np.linalg.solve(G, np.einsum("nki,nkj->nij", A, J)))
             H = np.einsum("nki,nkj->nij", J, J)
             grad = np.einsum("nki,nk->ni", J, e)
             scale = np.einsum("nii->ni", H)
@@ -710,14 +716,19 @@ class ContactLocator:
                 half *= np.minimum(1.0, limit / np.maximum(norm, 1e-300))
             qa, ma, _ = self._project(a, pa + step[:, :1] * ta[0] + step[:, 1:2] * ta[1])
             qb, mb, _ = self._project(b, pb + step[:, 2:3] * tb[0] + step[:, 3:] * tb[1])
-            qf, qe = self._pair_forces(a, b, qa, qb, maps, r, R)
+            qf, qe, qA, qG = self._pair_forces(a, b, qa, qb, maps, r, R)
+            chi2_before = chi2
             trial = np.sum(qe * qe, axis=1)
             better = trial < chi2
             keep = better[:, None]
             pa, na, pb, nb = (np.where(keep, x, y) for x, y in ((qa, pa), (ma, na), (qb, pb), (mb, nb)))
             f, e, chi2 = np.where(keep, qf, f), np.where(keep, qe, e), np.where(better, trial, chi2)
+            A, G = np.where(keep[..., None], qA, A), np.where(keep[..., None], qG, G)
+            gain = np.where(better, chi2_before - chi2, 0.0)
             damping = np.where(better, damping / 3.0, damping * 4.0)
-            if np.all(~better | (chi2 - trial < CONVERGED_CHI2 * np.maximum(1.0, chi2))) and np.all(damping > 1e3):
+            # Converged once the seeds still in the running (within 25 of the best) gain nothing worth a step.
+            running = chi2 <= np.min(chi2) + 25.0
+            if np.all((gain < CONVERGED_CHI2 * np.maximum(1.0, chi2))[running] & (damping[running] > 1.0)):
                 break
         out = []
         ids_a, ids_b = self._project(a, pa)[2], self._project(b, pb)[2]
