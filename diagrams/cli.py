@@ -65,7 +65,7 @@ def _run(args) -> int:
         return 2
     from diagrams.build import simulate
     from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
-    from observers.contacts.isolation import EXACT_MARGIN
+    from diagrams.views.summary import isolation_lines
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -139,12 +139,10 @@ def _run(args) -> int:
                   + (f", released at {released:.3f} s" if released is not None else ""))
         isolation = metrics.get("isolation")
         if isolation is not None:
-            for index, contact in enumerate(isolation["contacts"]):
-                print(f"  contact {index} on {contact['true_body']}: {_isolation_answer(contact, EXACT_MARGIN)}")
-            reported, true = isolation["count_reported"], isolation["count_true"]
-            if not scenario.objects:  # the solver's contacts are not counted as true ones: see its impacts
-                print(f"  isolation: {reported} contact{'s' if reported != 1 else ''} reported, {true} true, "
-                      f"{isolation['extra_isolated']} extra isolated")
+            lines = isolation_lines(isolation)
+            # The solver's contacts are not true contacts of the count: their impacts say it below.
+            for line in lines[:-1] if scenario.objects else lines:
+                print(f"  {line}")
         for impact in metrics.get("impacts", []):  # Drake's contact solver's events
             ratios = ", ".join(f"{name} {o['angular_impulse_ratio']:.3f}" for name, o in impact["observers"].items()
                                if o["angular_impulse_ratio"] is not None)
@@ -170,33 +168,6 @@ def _run(args) -> int:
                 print(f"  {name:>24s}: force error RMS {m['force_rms_norm']:.4f} N during contact"
                       + (f", peak {m['peak_force_outside_contact']:.4f} N outside" if "peak_force_outside_contact" in m else ""))
     return 0
-
-
-def _isolation_answer(contact: dict, exact_margin: float) -> str:
-    """The isolator's answer for one true contact (an entry of ``isolation_metrics``'s
-    ``contacts``), in words: its status and body, the point error and sigma (cm), the force
-    error fitted at the listed points (N and % of the true force), and when it was taken up."""
-    status = contact["status"]
-    if status == "not_run":
-        return "not_run (no listed contact started within it)"
-    margin = contact.get("margin")
-    margin_text = ("margin " + (">= " if margin > exact_margin else "") + f"{margin:.1f} sigma"
-                   if margin is not None else "no margin")
-    detected = f"detected at {contact['detected_s']:.3f} s"
-    if status == "isolated":
-        sigma = contact.get("point_sigma_m")
-        sigma_text = f"sigma {100 * sigma:.1f} cm" if sigma is not None else "no sigma"
-        if contact["correct_body"]:
-            point = f"point error {100 * contact['point_error_m']:.1f} cm ({sigma_text})"
-        else:  # a point on another body: its distance to the true one means nothing
-            point = f"WRONG body (point {sigma_text})"
-        force = (f"force error {contact['force_error_N']:.2f} N ({100 * contact['force_error_relative']:.1f}%)"
-                 if contact.get("force_error_N") is not None else "no force")
-        return f"isolated on {contact['body']}, {margin_text}, {point}, {force}, {detected}"
-    if status == "ambiguous":
-        return f"ambiguous between {', '.join(contact['candidates'])}, {margin_text}, {detected}"
-    best = f" (best fit on {contact['body']})" if contact.get("body") else ""
-    return f"{status}{best}, {detected}"
 
 
 def _diagram(args) -> int:

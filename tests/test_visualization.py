@@ -11,6 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "diagrams" / "scenarios" / "smoke.yaml"
+TWO_CONTACTS = ROOT / "diagrams" / "scenarios" / "two_sustained_contacts.yaml"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # Flags that work on a closed network as root (see the machine notes); WebGL through SwiftShader.
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
@@ -37,6 +38,14 @@ def replay(tmp_path_factory):
     return out / "replay.html"
 
 
+@pytest.fixture(scope="module")
+def two_contact_replay(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "two"
+    proc = cli("run", str(TWO_CONTACTS), "--out", str(out), "--html", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    return out / "replay.html"
+
+
 def test_replay_is_self_contained(replay):
     page = replay.read_text()
     assert "orbital-contact-legend" in page and "m per N" in page
@@ -59,6 +68,20 @@ def test_replay_renders_in_headless_chromium(replay, tmp_path):
     dom = chromium(replay.as_uri(), tmp_path / "profile-b", "--virtual-time-budget=6000", "--dump-dom").stdout
     # One arrow for the true force and one per estimate of the smoke scenario (two).
     assert 'data-arrows-in-scene="3"' in dom
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian: apt-get install chromium); "
+                                               ".ci/run installs it, so CI always runs this test")
+def test_two_contact_replay_has_an_arrow_per_true_and_per_listed_contact(two_contact_replay, tmp_path):
+    """Two pushes in sequence, both isolated: a true arrow per contact and an arrow per contact of
+    the isolator's list (two of its three rows: the unused one is not in the scene), each named
+    in the legend."""
+    page = two_contact_replay.read_text()
+    for name in ("true force 0 (link4)", "true force 1 (link7)", "isolator&#x27;s contact 0", "isolator&#x27;s contact 1"):
+        assert name in page, name
+    assert "isolator&#x27;s contact 2" not in page
+    dom = chromium(two_contact_replay.as_uri(), tmp_path / "profile", "--virtual-time-budget=6000", "--dump-dom").stdout
+    assert 'data-arrows-in-scene="4"' in dom
 
 
 def test_live_view_binds_to_localhost_unless_a_host_is_given():
@@ -188,6 +211,93 @@ def test_an_ambiguous_answer_draws_its_candidates_and_an_isolated_one_its_point(
     shown = {path for path, value in meshcat.visible.items() if value}
     assert shown == {"/contact_forces/isolated_point"}, shown
     assert np.allclose(meshcat.where["/contact_forces/isolated_point"], [0.1, 0.2, 0.3])
+
+
+class MeshcatRecorder:
+    """The Meshcat calls ForceArrows makes: the objects made, the last visibility and position per path."""
+
+    def __init__(self):
+        self.objects, self.visible, self.where, self.scale = set(), {}, {}, {}
+
+    def SetObject(self, path, shape, rgba):
+        self.objects.add(path)
+
+    def SetProperty(self, path, name, value, time=None):
+        (self.visible if name == "visible" else self.scale)[path] = value
+
+    def SetTransform(self, path, X, time=None):
+        self.where[path] = X.translation()
+
+
+def test_listed_contacts_draw_an_arrow_and_a_point_while_their_row_has_both():
+    """ForceArrows with the isolator's list as input: a row with a finite point and force shows an
+    arrow of its force that ends at its point and a sphere there; a row without them (unused, or an
+    ambiguous newest contact with no force yet) makes no object; a row that loses them is hidden."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.views.visualization import ForceArrows
+    from observers.contacts.isolator import CONTACT, CONTACT_SIZE
+
+    bodies = 2
+    rows = np.full((3, CONTACT_SIZE + bodies), np.nan)
+    rows[0, slice(*CONTACT["point_in_world"])] = [1.0, 0.5, 1.2]
+    rows[0, slice(*CONTACT["force_in_world"])] = [0.0, 0.0, -10.0]
+    rows[2, slice(*CONTACT["point_in_world"])] = [0.3, 0.2, 0.1]  # a point, no force
+    meshcat = MeshcatRecorder()
+    builder = DiagramBuilder()
+    drawer = builder.AddSystem(ForceArrows(meshcat, [("true", (0, 0, 0))], 0.05, isolated_point=True,
+                                           candidates=bodies, listed_contacts=3))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    inner = drawer.GetMyMutableContextFromRoot(context)
+    for port, value in (("true_wrench", np.zeros(6)), ("true_point", np.zeros(3)), ("isolated_point", np.zeros(3)),
+                        ("isolation_status", [1.0]), ("candidate_points", np.full(3 * bodies, np.nan))):
+        drawer.GetInputPort(port).FixValue(inner, value)
+    drawer.GetInputPort("isolator_contacts").FixValue(inner, rows.ravel())
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    listed = {path for path in meshcat.objects if "listed" in path}
+    assert listed == {"/contact_forces/listed_0", "/contact_points/listed_0"} and drawer.listed_drawn == {0}
+    assert meshcat.visible["/contact_forces/listed_0"] and meshcat.visible["/contact_points/listed_0"]
+    np.testing.assert_allclose(meshcat.where["/contact_points/listed_0"], [1.0, 0.5, 1.2])
+    # 10 N down, 0.05 m/N: a 0.5 m cylinder centred 0.25 m above the point
+    np.testing.assert_allclose(meshcat.where["/contact_forces/listed_0"], [1.0, 0.5, 1.45])
+    assert meshcat.scale["/contact_forces/listed_0"] == [1.0, 1.0, 0.5]
+    rows[0, slice(*CONTACT["force_in_world"])] = np.nan
+    drawer.GetInputPort("isolator_contacts").FixValue(inner, rows.ravel())
+    simulator.AdvanceTo(0.05)  # the next frame
+    assert not meshcat.visible["/contact_forces/listed_0"] and not meshcat.visible["/contact_points/listed_0"]
+
+
+def test_several_contacts_draw_each_true_force_at_its_own_point():
+    """With two prescribed contacts, one true arrow per contact: its own force (zero while it does
+    not act) at its own point; the one-contact arrow ``true`` is not there."""
+    from pydrake.geometry import Meshcat
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.build import add_scenario
+    from diagrams.config.loading import load_scenario
+    from diagrams.views.analysis import true_point_in_world
+    from diagrams.views.visualization import add_visualization
+
+    s = load_scenario(TWO_CONTACTS)
+    builder = DiagramBuilder()
+    built = add_scenario(builder, s)
+    drawer = add_visualization(builder, built, Meshcat())
+    built.diagram = builder.Build()
+    assert not drawer.HasInputPort("true_wrench")
+    context = built.diagram.CreateDefaultContext()
+    built.set_initial_state(context)
+    inner = drawer.GetMyContextFromRoot(context)
+    state = built.plant.GetPositionsAndVelocities(built.plant.GetMyContextFromRoot(context), built.robot.instance)
+    for time, acting in ((3.0, [True, False]), (4.0, [True, True])):
+        context.SetTime(time)
+        for i, c in enumerate(s.contacts):
+            force = drawer.GetInputPort(f"true_{i}_wrench").Eval(inner)[:3]
+            np.testing.assert_allclose(force, c.force if acting[i] else np.zeros(3))
+            np.testing.assert_allclose(drawer.GetInputPort(f"true_{i}_point").Eval(inner),
+                                       true_point_in_world(s.model, state, c.body, c.point), atol=1e-12)
 
 
 def test_with_solver_contacts_the_true_arrow_is_the_solvers():

@@ -384,6 +384,23 @@ def noiseless_margin(locator, body: str, point_in_body, force_in_base, q, noise_
     return float(fit.margin)
 
 
+def noiseless_pair_margin(locator, contacts, q, noise_covariance) -> float:
+    """``noiseless_margin`` for two contacts at once: how far, in noise standard deviations, the
+    best other pair of bodies misses the noiseless residuals of both (``(body name, point in
+    body, force in B)`` each), fitted by ``ContactLocator.isolate_pair`` on all rows
+    (``noise_covariance``: theirs). 0 when another pair fits them as well as the true one."""
+    from observers.dynamics import contact_map
+
+    residuals = sum(contact_map(locator.dynamics, q, locator.bodies[locator.body_names.index(name)],
+                                np.asarray(point, float), locator.coordinates) @ np.r_[force, 0.0, 0.0, 0.0]
+                    for name, point, force in contacts)
+    fit = locator.isolate_pair(residuals, q, noise_covariance)
+    true = sorted(locator.body_names.index(name) for name, _, _ in contacts)
+    if not fit.contacts or sorted(c.body for c in fit.contacts) != true:
+        return 0.0
+    return float(fit.margin)
+
+
 def _episodes(t: np.ndarray, flag: np.ndarray) -> list[tuple[int, int]]:
     """(rise, final) log indices of each detection: the final answer is logged one sample after the fall."""
     rises = np.flatnonzero(np.diff(flag) > 0.5) + 1
@@ -505,6 +522,10 @@ def isolation_metrics(result: SimulationResult) -> dict:
         if len(s.contacts) == 1:
             force_W = np.mean(result["true_wrench"][settled, :3], axis=0)
         f_B = R_mean.T @ force_W
+        # Listed at once with another (the same start in the list): two contacts at once, judged as a pair.
+        rows_final = listed[final].reshape(-1, slot)
+        partner = [j for j in range(len(rows_final)) if j != k and rows_final[j, 0] > 0
+                   and rows_final[j, CONTACT["start"][0]] == rows_final[k, CONTACT["start"][0]]]
         # The true contacts that act with it and came before it: the isolator holds them as known.
         known = []
         for other in s.contacts:
@@ -519,6 +540,16 @@ def isolation_metrics(result: SimulationResult) -> dict:
         known = known[-locator.max_known_contacts("all"):] if rows == "all" else known
         entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance, known, rows) \
             if np.all(np.isfinite(covariance)) else 0.0
+        together = [o for o in s.contacts if o is not c and abs(o.start - c.start) < 1e-9]
+        if partner and len(together) == 1:
+            other = together[0]
+            o_index, o_R, o_p = locator.isolation_body(other.body)
+            pair_covariance = result["isolator_noise_covariance_all"][final].reshape(m + 3, m + 3)
+            entry["noiseless_margin"] = noiseless_pair_margin(
+                locator, [(true_body, true_point, f_B),
+                          (body_names[o_index], o_R @ np.asarray(other.point, float) + o_p,
+                           R_mean.T @ np.asarray(other.force, float))], q, pair_covariance) \
+                if np.all(np.isfinite(pair_covariance)) else 0.0
         entry["identifiable"] = entry["noiseless_margin"] >= IDENTIFIABLE_MARGIN
         if entry["status"] == "isolated":
             entry["point_error_m"] = float(np.linalg.norm(field(row, "point_in_body") - true_point))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-from observers.contacts.isolation import METHODS, STATUS, ContactLocator, KnownContact
+from observers.contacts.isolation import METHODS, STATUS, SURFACE_PARAMETERS, ContactLocator, KnownContact
 from observers.contacts.residual_noise import chi2_quantile
 from observers.quaternions import rotation_matrix
 from observers.contacts.residual_noise import long_run_covariance
@@ -129,7 +129,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
                  period: float = 0.05,
                  noise_bandwidth: float = 0.15, noise_shrinkage: float = 0.5, noise_floor: float = 1e-4,
                  relative_noise_floor: float = 1e-4, max_contacts: int | None = None,
-                 change_false_alarm: float = 1e-4, change_block: float | None = None):
+                 change_false_alarm: float = 1e-4, change_block: float | None = None,
+                 count_false_alarm: float = 1e-3, pair_trigger: float = 0.01, pair_period: float = 0.25):
         super().__init__()
         self.set_name("contact_isolator")
         if method not in METHODS:
@@ -155,6 +156,12 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if not 0 < change_false_alarm < 1:
             raise ValueError(f"change_false_alarm must be in (0, 1), got {change_false_alarm}")
         self.max_contacts, self.change_false_alarm = max_contacts, change_false_alarm
+        for name, value in (("count_false_alarm", count_false_alarm), ("pair_trigger", pair_trigger)):
+            if not 0 < value < 1:
+                raise ValueError(f"{name} must be in (0, 1), got {value}")
+        if not pair_period >= sample_period:
+            raise ValueError(f"pair_period must be at least the sample period {sample_period} s, got {pair_period}")
+        self.count_false_alarm, self.pair_trigger, self.pair_period = count_false_alarm, pair_trigger, pair_period
         self._block = max(2, int(round((settling_time if change_block is None else change_block) / sample_period)))
         n = locator.dynamics.n
         m, b = 3 + n, len(locator.bodies)
@@ -198,7 +205,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._slot = CONTACT_SIZE + b
         self._empty = np.r_[_EMPTY_CONTACT, np.full(b, -1.0)]
         self._contacts = group(np.tile(self._empty, max_contacts))
-        self._sequence = group(np.array([-1.0, -1.0, -1.0]))  # [episode's detection, newest index, newest start]
+        # [episode's detection, newest index, newest start, 1 if the first two came at once, last pair search]
+        self._sequence = group(np.array([-1.0, -1.0, -1.0, 0.0, -np.inf]))
         self._change_block = group(np.zeros(1 + (6 + n) + n))  # [count; residual sum; joint sum]
         self._quiet = group(np.zeros(max_contacts))  # per contact, the blocks running its force was within the noise
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
@@ -259,6 +267,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
             used = context.get_discrete_state(self._answer).get_value()[ANSWER["window"][0]]
             if count == 0 or round(used / self.sample_period) >= count:
                 return
+            self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise, final=True)
+            return
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise)
 
     # -- several contacts ------------------------------------------------------------------
@@ -278,7 +288,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         rows = np.tile(self._empty, (self.max_contacts, 1))
         rows[0, CONTACT["start"][0]] = detected
         state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
-        state.get_mutable_vector(self._sequence).SetFromVector([detected, 0.0, detected])
+        state.get_mutable_vector(self._sequence).SetFromVector([detected, 0.0, detected, 0.0, -np.inf])
         state.get_mutable_vector(self._change_block).SetFromVector(np.zeros(1 + 6 + 2 * self._n))
         state.get_mutable_vector(self._quiet).SetFromVector(np.zeros(self.max_contacts))
         return detected
@@ -367,7 +377,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
             newest += 1
             rows[newest] = self._empty
             rows[newest, CONTACT["start"][0]] = t
-            state.get_mutable_vector(self._sequence).SetFromVector([sequence[0], newest, t])
+            state.get_mutable_vector(self._sequence).SetFromVector([sequence[0], newest, t, 0.0, sequence[4]])
             state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
             return True
         state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
@@ -515,7 +525,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         S = state.get_vector(self._noise_all).get_value()
         return "all", None if np.isnan(S[0]) else S.reshape(self._M, self._M)
 
-    def _isolate(self, context, state, t, q_now, noise, window=None) -> None:
+    def _isolate(self, context, state, t, q_now, noise, window=None, final: bool = False) -> None:
         """Isolate on the window's mean (or on ``window``: an impact's ``_event_window``); report
         points where their bodies are at ``q_now``."""
         quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
@@ -524,8 +534,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
         sequence = state.get_vector(self._sequence).get_value()
         newest, start = int(sequence[1]), sequence[2]
         rows = self._rows(state)
+        # A detection's first contacts: one, or two that began at once (then isolated together).
+        first_contacts = newest == 0 or (sequence[3] == 1 and newest == 1)
         # The contacts that acted during the newest one's window hold their points; their forces are fitted with it.
-        known = self._known(rows, newest, during=start) if newest > 0 else []
+        known = [] if first_contacts else self._known(rows, newest, during=start)
         fit_rows, fit_noise = self._rows_for(state, len(known), noise)
         if fit_noise is None:
             return
@@ -567,9 +579,74 @@ class ContactIsolator(WitnessFreeLeafSystem):
         state.get_mutable_vector(self._answer_noise).SetFromVector(decoupled.ravel())
         state.get_mutable_vector(self._answer_noise_all).SetFromVector(
             covariance.ravel() if fit_rows == "all" else np.full(self._M ** 2, np.nan))
-        if newest >= 0:
-            self._report(state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R,
-                         fit_rows)
+        if newest < 0:
+            return
+        if first_contacts and window is None and self.max_contacts >= 2:
+            if self._at_once(state, t, final, rows, result, count, mean, q_mean, noise, workspace, in_world, R):
+                return
+            if newest == 1:  # two at once no longer: back to one
+                rows[1] = self._empty
+                state.get_mutable_vector(self._sequence).SetFromVector([sequence[0], 0.0, start, 0.0,
+                                                                        state.get_vector(self._sequence).get_value()[4]])
+            newest = 0
+        self._report(state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R, fit_rows)
+
+    def _at_once(self, state, t, final, rows, single, count, mean, q_mean, noise, workspace, in_world, R) -> bool:
+        """Two contacts at once? Writes them and returns True if so.
+
+        Asked when one contact fits poorly (the single fit's chi2 beyond the ``1 - pair_trigger``
+        quantile, or none fits), and again while two are held: the pair fit
+        (``ContactLocator.isolate_pair``, all 6+n rows: ten unknowns) against one contact on the
+        same rows, by their chi2 difference: two when it exceeds the ``1 - count_false_alarm``
+        quantile of a chi-square with 5 dof (the second contact's unknowns) and the pair fits.
+        The pair search is slow (a second or so): it runs at most every ``pair_period`` s, and
+        when the detector's flag falls; in between, the last decision holds."""
+        sequence = state.get_vector(self._sequence).get_value().copy()
+        held = sequence[3] == 1
+        suspicious = single.status == "no_fit" or not np.isfinite(single.chi2) or single.chi2 > chi2_quantile(
+            1.0 - self.pair_trigger, max(1, self._m - SURFACE_PARAMETERS))
+        if not (held or suspicious):
+            return False
+        if not final and t - sequence[4] < self.pair_period - 1e-9:
+            return held
+        S_all = state.get_vector(self._noise_all).get_value()
+        if np.isnan(S_all[0]):
+            return False
+        sequence[4] = t
+        covariance = self._window_covariance(state, count, mean, S_all.reshape(self._M, self._M), "all")
+        one = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, rows="all")
+        pair = self.locator.isolate_pair(mean, q_mean, covariance, workspace)
+        two = pair.status != "no_fit" and np.isfinite(one.chi2) and \
+            one.chi2 - pair.chi2 > chi2_quantile(1.0 - self.count_false_alarm, SURFACE_PARAMETERS)
+        two = two or (one.status == "no_fit" and pair.status != "no_fit" and not np.isfinite(one.chi2))
+        if not two:
+            sequence[3] = 0.0
+            state.get_mutable_vector(self._sequence).SetFromVector(sequence)
+            return False
+        bodies = sorted({c.body for pair_ in (pair.ambiguous or (pair.candidates[0],)) for c in pair_[1:]})
+        forces = self.locator.contact_forces(mean, q_mean, tuple(KnownContact(c.body, c.point_in_body)
+                                                                 for c in pair.contacts), covariance, workspace, "all")
+        for k, c in enumerate(pair.contacts):
+            row = rows[k]
+            row[:] = self._empty
+            row[CONTACT["status"][0]] = STATUS[pair.status]
+            row[CONTACT["body"][0]] = c.body
+            row[slice(*CONTACT["point_in_body"])] = c.point_in_body
+            row[CONTACT["point_sigma"][0]] = c.point_sigma_m if pair.status == "isolated" else np.nan
+            row[CONTACT["margin"][0]] = pair.margin
+            row[CONTACT["start"][0]] = sequence[2]
+            listed = [c.body] if pair.status == "isolated" else bodies
+            row[CONTACT_SIZE:CONTACT_SIZE + len(listed)] = listed
+            if pair.status == "isolated":
+                row[slice(*CONTACT["point_in_world"])] = in_world(c.body, c.point_in_body)[1]
+                row[slice(*CONTACT["force_in_world"])] = R @ forces.forces_in_base[k]
+                block = forces.covariance[3 * k:3 * k + 3, 3 * k:3 * k + 3]
+                row[CONTACT["force_sigma"][0]] = np.sqrt(max(np.linalg.eigvalsh(block)[-1], 0.0))
+        sequence[1], sequence[3] = 1.0, 1.0
+        state.get_mutable_vector(self._sequence).SetFromVector(sequence)
+        state.get_mutable_vector(self._answer_noise_all).SetFromVector(covariance.ravel())
+        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+        return True
 
     def _report(self, state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R,
                 fit_rows) -> None:
@@ -584,7 +661,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
                 sequence = state.get_vector(self._sequence).get_value()
                 previous = newest - 1
                 state.get_mutable_vector(self._sequence).SetFromVector(
-                    [sequence[0], previous, rows[previous, CONTACT["start"][0]]])
+                    [sequence[0], previous, rows[previous, CONTACT["start"][0]], 0.0, sequence[4]])
                 state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
                 return
         row = rows[newest]
