@@ -304,7 +304,8 @@ def test_shipped_campaigns_load(path):
     loaded = load_campaign(path)
     sizes = {"gain_tradeoff": 70, "detection_roc": 180, "isolation_accuracy": 200, "filter_quality": 200, "impacts": 60,
              "isolation_two_contacts_sequential": 200, "isolation_three_contacts_sequential": 200,
-             "isolation_two_contacts_simultaneous": 200, "isolation_three_contacts_simultaneous": 200}
+             "isolation_two_contacts_simultaneous": 200, "isolation_three_contacts_simultaneous": 200,
+             "multi_contact": 12}
     assert len(loaded.cases) == sizes[loaded.campaign.name]
     assert len({c.case_id for c in loaded.cases}) == len(loaded.cases)
     assert loaded.campaign.plots

@@ -40,12 +40,17 @@ def _observer_comparison(text):
 
 def _contact_isolation(text):
     """Fig. 5: detected, isolated on link 4 within 3 point sigmas; with more noise the answer
-    becomes ambiguous and keeps link 4 among the candidates, never a confident other body."""
+    becomes ambiguous and keeps link 4 among the candidates, never a confident other body. Two
+    contacts in sequence: each isolated on its own body within 3 point sigmas, none extra."""
     assert re.search(r"isolated on link4 \(true link4\)", text)
     error, sigma = _numbers(r"point error ([\d.]+) cm \(its sigma ([\d.]+) cm\)", text)[0]
     assert error < 3 * sigma
     for status, listed in re.findall(r"noise x\s*\d+: (\w+)\s+margin\s+[\d.]+\s+(.*)", text):
         assert status in ("isolated", "ambiguous") and (status == "isolated" or "link4" in listed)
+    rows = re.findall(r"^(\d+)\s+(\w+)\s+isolated\s+(\w+)\s+([\d.]+)\s+([\d.]+)\s+[\d.]+\s+[\d.]+\s+[\d.]+$", text, re.M)
+    assert [(index, true, body) for index, true, body, _, _ in rows] == [("0", "link4", "link4"), ("1", "link7", "link7")]
+    assert all(float(error) < 3 * float(sigma) for *_, error, sigma in rows)
+    assert "isolation: 2 contacts reported, 2 true, 0 extra isolated" in text
 
 
 def _sect7_experiments(text):

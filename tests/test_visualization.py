@@ -168,6 +168,39 @@ def test_every_plot_function_writes_a_png(tmp_path):
         assert path.stat().st_size > 10_000, name  # rendered, not an empty canvas
 
 
+def test_contact_list_plot_marks_each_listed_contact(tmp_path):
+    """Two pushes in sequence: the decoupled residual norm over the log times, and one labelled
+    vertical line per contact of the isolator's list, at the time the list took it up, naming its
+    body and status (its end: an unlabelled dashed line)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from diagrams.build import simulate
+    from diagrams.config.loading import load_scenario
+    from diagrams.views.plots import listed_contacts, plot_contact_list
+
+    r = simulate(load_scenario(TWO_CONTACTS))
+    listed = listed_contacts(r)
+    assert [(c["index"], c["body"], c["status"]) for c in listed] == [(0, "link4", "isolated"), (1, "link7", "isolated")]
+    assert 2.5 <= listed[0]["start"] < 2.6 and 3.5 <= listed[1]["start"] < 3.7  # taken up after each push began
+    fig = plot_contact_list(r)
+    lines = fig.axes[0].get_lines()
+    norm = next(line for line in lines if line.get_label() == "decoupled residual norm")
+    np.testing.assert_array_equal(norm.get_xdata(), r.t)
+    np.testing.assert_allclose(norm.get_ydata(), np.linalg.norm(r["centroid_joints_residuals"][:, 3:], axis=1))
+    marks = [line for line in lines if line.get_label().startswith("contact ")]
+    assert [line.get_label().split(",")[0] for line in marks] == ["contact 0: link4 (isolated)",
+                                                                   "contact 1: link7 (isolated)"]
+    assert [line.get_xdata()[0] for line in marks] == [c["start"] for c in listed]
+    ends = [line for line in lines if line.get_linestyle() == "--"]
+    assert len(ends) == 2 and all(line.get_label().startswith("_") for line in ends)  # not in the legend
+    path = tmp_path / "contact_list.png"
+    fig.savefig(path)
+    plt.close(fig)
+    assert path.stat().st_size > 10_000
+
 def test_an_ambiguous_answer_draws_its_candidates_and_an_isolated_one_its_point():
     """ForceArrows with fixed inputs, drawing into a recorder of Meshcat calls: status 2 shows one
     orange sphere per finite candidate at its point and hides the isolated point; status 1 shows

@@ -32,6 +32,8 @@ metrics:
   - isolation.contacts[0].force_error_relative
   - isolation.contacts[0].stability
   - detection.contacts[0].delay_s
+  - isolation.count_reported
+  - isolation.extra_isolated
 plots:
   - kind: isolation
     name: isolation
