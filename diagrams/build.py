@@ -76,7 +76,8 @@ from observers.momentum.wrench_estimator import ESTIMATE_ROWS
 
 ISOLATOR_LOGS = ("status", "body", "point_in_body", "point_in_base", "point_in_world", "force_in_world", "chi2",
                  "margin", "point_sigma", "window", "answer_time", "candidate_bodies", "candidate_points_in_world",
-                 "candidate_margins", "noise_covariance", "noise_covariance_all", "contacts", "contact_count")
+                 "candidate_margins", "noise_covariance", "noise_covariance_all", "contacts", "contact_count",
+                 "change_test_counts")
 
 
 def latch_sample_holds(diagram: Diagram, root_context) -> None:

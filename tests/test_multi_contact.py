@@ -165,3 +165,20 @@ def test_isolator_max_contacts_is_checked():
         load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: 2, method: decoupled}"))
     with pytest.raises(ScenarioError, match=r"isolator\.change_false_alarm: must be in \(0, 1\)"):
         load_scenario(data=base.replace("isolator: {}", "isolator: {change_false_alarm: 0}"))
+
+
+def test_change_test_false_alarms_on_a_held_contact():
+    """One push held for 20 s (paper noise): about 130 change-test blocks after its first answer,
+    each a false alarm with probability ``change_false_alarm`` (1e-4) by design, so none is
+    expected (0.013). A noise model too small by half would raise about five (the chi-square
+    with 7 dof past its 1 - 1e-4 quantile, 29.9, at twice its size: probability 0.036 a block);
+    at most one is allowed. The list holds the one contact."""
+    scenario = load_scenario("diagrams/scenarios/two_sustained_contacts.yaml")
+    scenario.contacts = scenario.contacts[:1]
+    scenario.contacts[0].end = 22.5
+    scenario.duration = 23.0
+    result = simulate(scenario)
+    blocks, alarms = result["isolator_change_test_counts"][-1]
+    assert blocks >= 120 and alarms <= 1, (blocks, alarms)
+    metrics = isolation_metrics(result)
+    assert metrics["count_reported"] == 1 and metrics["contacts"][0]["correct_body"]

@@ -120,7 +120,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
     -1 while it acts; ``force_sigma``, N, the largest standard deviation of that force, inf
     where the points leave it unobserved; unused rows have status 0 and start NaN), then the bodies of its answer
     (ambiguous: the candidates, isolated: its body; -1 pads); ``contact_count`` (1: rows
-    isolated or ambiguous).
+    isolated or ambiguous); ``change_test_counts`` (2: the change test's blocks tested and
+    alarms raised since the start, against which its design ``change_false_alarm`` can be
+    checked on runs whose contacts are known).
     """
 
     def __init__(self, locator: ContactLocator, sample_period: float, residual_gain: float,
@@ -210,6 +212,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._sequence = group(np.array([-1.0, -1.0, -1.0, 0.0, -np.inf]))
         self._change_block = group(np.zeros(1 + (6 + n) + n))  # [count; residual sum; joint sum]
         self._quiet = group(np.zeros(max_contacts))  # per contact, the blocks running its force was within the noise
+        self._change_counts = group(np.zeros(2))  # [blocks tested, alarms]: the change test's false-alarm record
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
         for name, (lo, hi) in ANSWER.items():
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._answer, lo, hi),
@@ -221,6 +224,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self.DeclareStateOutputPort("noise_covariance", self._answer_noise)
         self.DeclareStateOutputPort("noise_covariance_all", self._answer_noise_all)
         self.contacts_port = self.DeclareStateOutputPort("contacts", self._contacts)
+        self.change_test_counts_port = self.DeclareStateOutputPort("change_test_counts", self._change_counts)
         self.contact_count_port = self.DeclareVectorOutputPort(
             "contact_count", 1, self._count, prerequisites_of_calc={self.discrete_state_ticket(self._contacts)})
 
@@ -372,6 +376,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
                 rows[index, CONTACT["end"][0]] = t - 2 * count * self.sample_period
         state.get_mutable_vector(self._quiet).SetFromVector(quiet)
         changed = fit.chi2 > chi2_quantile(1.0 - self.change_false_alarm, max(1, fit.dof))
+        counts = state.get_vector(self._change_counts).get_value()
+        state.get_mutable_vector(self._change_counts).SetFromVector(counts + [1.0, float(changed)])
         acting = len(self._known(rows, newest))
         if changed and newest + 1 < self.max_contacts and acting < self.max_contacts \
                 and self._rows_for(state, acting, noise)[1] is not None:
