@@ -182,3 +182,58 @@ def test_change_test_false_alarms_on_a_held_contact():
     assert blocks >= 120 and alarms <= 1, (blocks, alarms)
     metrics = isolation_metrics(result)
     assert metrics["count_reported"] == 1 and metrics["contacts"][0]["correct_body"]
+
+
+def test_noiseless_third_contact_with_two_known_on_all_rows(locator):
+    """Triples of exposed points on distinct bodies at q0, the first two known: 3 + 3 + 5 = 11
+    unknowns, more than the 10 decoupled rows, so the fit takes all 13 (``rows="all"``). The
+    third is isolated on its body within 1 mm or within its point sigma, or ambiguous with its
+    body listed; never isolated on a wrong body, never no_fit. Measured over 40 triples: 25
+    isolated, 15 ambiguous."""
+    rng = np.random.default_rng(0)
+    q = np.radians(Q0_DEG)
+    covariance = TINY ** 2 * np.eye(locator.rows_count("all"))
+    assert locator.max_known_contacts("all") == 2
+    statuses = {"isolated": 0, "ambiguous": 0, "no_fit": 0}
+    for _ in range(16):
+        bodies = rng.choice(len(locator.bodies), 3, replace=False)
+        contacts = [pushing_contact(locator, q, int(b), rng) for b in bodies]
+        residuals = sum(c[2] for c in contacts)
+        known = tuple(KnownContact(int(b), c[0]) for b, c in zip(bodies[:2], contacts[:2]))
+        result = locator.isolate(residuals, q, covariance, known=known, rows="all")
+        statuses[result.status] += 1
+        if result.status == "isolated":
+            assert result.body == bodies[2]
+            error = np.linalg.norm(result.point_in_body - contacts[2][0])
+            assert error < 1e-3 or error <= result.point_sigma_m * (1 + 1e-9), (error, result.point_sigma_m)
+        elif result.status == "ambiguous":
+            assert bodies[2] in [c.body for c in result.ambiguous]
+    assert statuses["no_fit"] == 0 and statuses["isolated"] >= 8, statuses
+
+
+def test_noiseless_two_contacts_at_once(locator):
+    """Pairs of exposed points on distinct bodies at q0, both unknown (``isolate_pair``, all 13
+    rows for 10 unknowns): the pair is isolated on the true bodies, both points within 1 mm or
+    within their sigmas, or ambiguous with the true pair listed. The pair search is local: over
+    90 pairs (three seeds) it missed the true pair's minimum twice (one wrong isolated answer, one
+    no_fit); one miss is allowed here."""
+    rng = np.random.default_rng(5)
+    q = np.radians(Q0_DEG)
+    covariance = TINY ** 2 * np.eye(locator.rows_count("all"))
+    misses, isolated = 0, 0
+    for _ in range(10):
+        bodies = sorted(int(b) for b in rng.choice(len(locator.bodies), 2, replace=False))
+        contacts = [pushing_contact(locator, q, b, rng) for b in bodies]
+        result = locator.isolate_pair(contacts[0][2] + contacts[1][2], q, covariance)
+        found = sorted(c.body for c in result.contacts)
+        if result.status == "isolated" and found == bodies:
+            isolated += 1
+            by_body = {c.body: c for c in result.contacts}
+            for b, (point, force, _) in zip(bodies, contacts):
+                error = np.linalg.norm(by_body[b].point_in_body - point)
+                assert error < 1e-3 or error <= by_body[b].point_sigma_m * (1 + 1e-9), (error, by_body[b].point_sigma_m)
+        elif result.status == "ambiguous" and bodies in [sorted((p[1].body, p[2].body)) for p in result.ambiguous]:
+            pass
+        else:
+            misses += 1
+    assert misses <= 1 and isolated >= 3, (misses, isolated)

@@ -754,6 +754,11 @@ class ContactLocator:
         for c, k, forces in sorted(out, key=lambda x: x[0])[:1]:
             points = {a: pa[k], b: pb[k]}
             sigmas = self._pair_sigmas((a, b), points, maps, r, R, p)
+            # Other seeds that end within the ambiguity margin elsewhere on the same bodies: a flat or
+            # twin valley the local sigma does not see; the points are known to within them.
+            alike = [j for c_, j, _ in out if c_ <= c + self.ambiguity_margin ** 2]
+            spreads = [float(np.max(np.linalg.norm(x[alike] - x[k], axis=1))) for x in (pa, pb)]
+            sigmas = [min(max(sg, sp), 2.0 * self.surfaces[i].radius) for sg, sp, i in zip(sigmas, spreads, (a, b))]
             results.append((c,) + tuple(Candidate(i, self.body_names[i], points[i], R[i] @ points[i] + p[i],
                                                   forces[3 * j:3 * j + 3], c, sigmas[j])
                                         for j, i in enumerate((a, b))))
