@@ -213,6 +213,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._change_block = group(np.zeros(1 + (6 + n) + n))  # [count; residual sum; joint sum]
         self._quiet = group(np.zeros(max_contacts))  # per contact, the blocks running its force was within the noise
         self._change_counts = group(np.zeros(2))  # [blocks tested, alarms]: the change test's false-alarm record
+        # The newest contact's row as its answer stood when the block under test began: the answer a change
+        # in that block leaves (the updates during the block saw the new contact's onset).
+        self._before_block = group(self._empty.copy())
         self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
         for name, (lo, hi) in ANSWER.items():
             self.DeclareVectorOutputPort(name, hi - lo, self._slice(self._answer, lo, hi),
@@ -296,6 +299,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         state.get_mutable_vector(self._sequence).SetFromVector([detected, 0.0, detected, 0.0, -np.inf])
         state.get_mutable_vector(self._change_block).SetFromVector(np.zeros(1 + 6 + 2 * self._n))
         state.get_mutable_vector(self._quiet).SetFromVector(np.zeros(self.max_contacts))
+        state.get_mutable_vector(self._before_block).SetFromVector(self._empty)
         return detected
 
     def _known(self, rows, newest: int, during: float | None = None) -> list:
@@ -379,8 +383,13 @@ class ContactIsolator(WitnessFreeLeafSystem):
         counts = state.get_vector(self._change_counts).get_value()
         state.get_mutable_vector(self._change_counts).SetFromVector(counts + [1.0, float(changed)])
         acting = len(self._known(rows, newest))
+        before = state.get_vector(self._before_block).get_value().copy()
+        state.get_mutable_vector(self._before_block).SetFromVector(rows[newest])
         if changed and newest + 1 < self.max_contacts and acting < self.max_contacts \
                 and self._rows_for(state, acting, noise)[1] is not None:
+            if before[CONTACT["status"][0]] > 0:  # its answer from before the block, keeping what ended since
+                before[CONTACT["end"][0]] = rows[newest, CONTACT["end"][0]]
+                rows[newest] = before
             newest += 1
             rows[newest] = self._empty
             rows[newest, CONTACT["start"][0]] = t
