@@ -65,7 +65,7 @@ def _run(args) -> int:
         return 2
     from diagrams.build import simulate
     from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
-    from diagrams.views.summary import isolation_lines
+    from diagrams.views.summary import isolation_lines, listed_contact_line, listed_contacts
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -140,19 +140,23 @@ def _run(args) -> int:
         isolation = metrics.get("isolation")
         if isolation is not None:
             lines = isolation_lines(isolation)
-            # The solver's contacts are not true contacts of the count: their impacts say it below.
+            # The solver's contacts are not scenario contacts, so not in the count: its events below say them.
             for line in lines[:-1] if scenario.objects else lines:
                 print(f"  {line}")
         for impact in metrics.get("impacts", []):  # Drake's contact solver's events
             ratios = ", ".join(f"{name} {o['angular_impulse_ratio']:.3f}" for name, o in impact["observers"].items()
                                if o["angular_impulse_ratio"] is not None)
             iso = impact.get("isolation")
-            print(f"  solver impact at {impact['start']:.3f} s: {1e3 * impact['duration_s']:.0f} ms, peak "
+            print(f"  solver contact at {impact['start']:.3f} s: {1e3 * impact['duration_s']:.0f} ms, peak "
                   f"{impact['peak_force_n']:.1f} N, impulse {sum(v * v for v in impact['impulse_ns']) ** 0.5:.3f} N s"
                   + (f"; angular impulse passed: {ratios}" if ratios else "")
                   + (f"; isolation {iso['status']} on {iso['body']} (solver: {iso['true_body']})"
                      + (f", {100 * iso['point_error_m']:.1f} cm" if iso.get("point_error_m") is not None else "")
                      if iso else ""))
+        if scenario.objects and scenario.isolator is not None:
+            # The solver's contacts on several bodies make one event above: the isolator's list says what it found.
+            for contact in listed_contacts(result):
+                print(f"  {listed_contact_line(contact)}")
         kalman = metrics.get("filters", {}).get("kalman_filter")
         if kalman is not None:
             jumps = (f", jumps at camera updates {1e3 * kalman['jump_median_m_s']:.2f} median / "

@@ -298,3 +298,32 @@ def test_the_robot_has_collision_geometry_only_when_there_is_something_to_touch(
     objects = load_scenario(SCENARIOS / "impact_tumbling_target.yaml").objects
     with pytest.raises(ValueError, match="objects need the robot's collision geometry"):
         add_orbital_plant(DiagramBuilder(), "paper_robot", objects, collision_geometry=False)
+
+def test_the_capture_target_touches_the_end_effector_then_the_forearm_while_the_first_holds():
+    """``capture_two_contacts.yaml`` (paper noise): the solver's contacts are on link 7 first, from
+    about 2.6 s, then on link 4 0.3-1 s later while link 7's goes on, each a sustained push of
+    5-20 N for over a second, and on no other body. The isolator isolates the first on link 7 and
+    isolates no contact on a body the target does not touch."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.build import add_scenario, simulate
+    from diagrams.views.summary import listed_contacts
+
+    s = load_scenario(SCENARIOS / "capture_two_contacts.yaml")
+    builder = DiagramBuilder()
+    built = add_scenario(builder, s)
+    built.add_log(builder, "body_wrenches", built.solver_truth.body_wrenches_port)
+    built.diagram = builder.Build()
+    result = simulate(s, built=built)
+    forces = np.linalg.norm(result["body_wrenches"].reshape(len(result.t), -1, 9)[:, :, :3], axis=2)
+    names = [built.plant.get_body(BodyIndex(b)).name() for b in built.solver_truth.body_indices]
+    touched = {names[k]: np.flatnonzero(forces[:, k] > 0) for k in range(len(names)) if forces[:, k].any()}
+    assert set(touched) == {"link7", "link4"}
+    first, second = (result.t[touched[name]] for name in ("link7", "link4"))
+    for times, name in ((first, "link7"), (second, "link4")):
+        assert np.all(np.diff(times) < 0.011), name  # one contact each, no bounce
+        assert times[-1] - times[0] > 1.0 and 5.0 < forces[:, names.index(name)].max() < 20.0, name
+    assert 2.4 < first[0] < 2.8 and 0.3 < second[0] - first[0] < 1.0 and first[-1] > second[0] + 1.0
+    listed = listed_contacts(result)
+    assert listed[0]["status"] == "isolated" and listed[0]["body"] == "link7"
+    assert all(c["body"] in touched for c in listed if c["status"] == "isolated")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.multibody.tree import BodyIndex
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "diagrams" / "scenarios" / "smoke.yaml"
@@ -179,7 +180,8 @@ def test_contact_list_plot_marks_each_listed_contact(tmp_path):
 
     from diagrams.build import simulate
     from diagrams.config.loading import load_scenario
-    from diagrams.views.plots import listed_contacts, plot_contact_list
+    from diagrams.views.plots import plot_contact_list
+    from diagrams.views.summary import listed_contacts
 
     r = simulate(load_scenario(TWO_CONTACTS))
     listed = listed_contacts(r)
@@ -333,10 +335,11 @@ def test_several_contacts_draw_each_true_force_at_its_own_point():
                                        true_point_in_world(s.model, state, c.body, c.point), atol=1e-12)
 
 
-def test_with_solver_contacts_the_true_arrow_is_the_solvers():
-    """A scenario whose contacts come from Drake's solver draws the true arrow from the solver's
-    wrench on the robot, at its contact point; the objects are in the scene (SceneGraph), and
-    the scale suits impacts of tens of newtons."""
+def test_with_solver_contacts_the_true_arrows_are_the_solvers_per_body():
+    """A scenario whose contacts come from Drake's solver draws a true arrow per robot body, from
+    the solver's per-body wrenches at each body's contact point (two bodies touched at once are
+    two arrows); the objects are in the scene (SceneGraph), and the scale suits impacts of tens
+    of newtons."""
     from pydrake.geometry import Meshcat
     from pydrake.systems.framework import DiagramBuilder
 
@@ -349,8 +352,17 @@ def test_with_solver_contacts_the_true_arrow_is_the_solvers():
     built = add_scenario(builder, s)
     drawer = add_visualization(builder, built, Meshcat())
     sources = {(system, port): (source, out) for (system, port), (source, out) in builder.connection_map().items()}
-    wrench_source, _ = sources[(drawer, drawer.GetInputPort("true_wrench").get_index())]
-    assert wrench_source is built.solver_truth
+    names = [built.plant.get_body(BodyIndex(b)).name() for b in built.solver_truth.body_indices]
+    assert not drawer.HasInputPort("true_wrench") and "link4" in names
+    split = set()
+    for k, name in enumerate(names):
+        for port, output in ((f"true_{name}_wrench", 2 * k), (f"true_{name}_point", 2 * k + 1)):
+            source, out = sources[(drawer, drawer.GetInputPort(port).get_index())]
+            assert out == source.get_output_port(output).get_index(), port
+            split.add(source)
+    (split,) = split
+    assert sources[(split, split.get_input_port().get_index())] == (
+        built.solver_truth, built.solver_truth.body_wrenches_port.get_index())
     assert force_scale(s) == SOLVER_FORCE_SCALE
     built.diagram = builder.Build()
     simulator = make_simulator(built)

@@ -207,37 +207,14 @@ def plot_isolated_force(result, reference_estimate=None, title=None):
     return fig
 
 
-def listed_contacts(result) -> list[dict]:
-    """The contacts the isolator listed, per detection: its ``contacts`` rows as they stand when
-    the detector releases the contact (or at the end of the run), those with a start. Each:
-    ``index`` (its row), ``status`` (a name of ``STATUS``), ``body`` (the best body's name, None
-    before a fit), ``start`` (s, when the list took it up) and ``end`` (s, None while it acts)."""
-    from diagrams.views.outputs import _episodes
-    from observers.contacts.isolation import STATUS
-    from observers.contacts.isolator import CONTACT, CONTACT_SIZE
-
-    names = {v: k for k, v in STATUS.items()}
-    body_names = result.locator.body_names
-    rows_log = result["isolator_contacts"]
-    out = []
-    for _, final in _episodes(result.t, result["detector_contact"][:, 0]):
-        for k, row in enumerate(rows_log[final].reshape(-1, CONTACT_SIZE + len(body_names))):
-            start, end = row[CONTACT["start"][0]], row[CONTACT["end"][0]]
-            if not np.isfinite(start):
-                continue
-            body = int(row[CONTACT["body"][0]])
-            out.append({"index": k, "status": names[int(row[CONTACT["status"][0]])],
-                        "body": body_names[body] if body >= 0 else None, "start": float(start),
-                        "end": float(end) if end >= 0 else None})
-    return out
-
-
 def plot_contact_list(result, title=None):
     """The decoupled residual norm (moment and joint rows, N m) of the detector's observer over
     time, the true contact windows shaded, and a vertical line at each contact the isolator
-    listed (``listed_contacts``) where the list took it up (solid, labelled with its row, body
+    listed (``diagrams.views.summary.listed_contacts``) where the list took it up (solid, labelled with its row, body
     and status) and where it ended (dashed), in ``contact_color`` of its row."""
     import matplotlib.pyplot as plt
+
+    from diagrams.views.summary import listed_contacts
 
     s, t = result.scenario, result.t
     norm = np.linalg.norm(result[f"{s.detector.observer}_residuals"][:, 3:], axis=1)

@@ -1,10 +1,14 @@
-"""A run's isolation metrics in words: the command line's lines and the notebooks' table.
+"""A run's isolation in words: the command line's lines and the notebooks' table.
 
-Both read the ``isolation`` entry of ``diagrams.views.outputs.compute_metrics`` (its
-``contacts``, one per true contact, and the case's counts).
+Most read the ``isolation`` entry of ``diagrams.views.outputs.compute_metrics`` (its
+``contacts``, one per prescribed contact, and the case's counts); ``listed_contacts`` reads
+the isolator's own list from the logs, which is all there is to say with the contact
+solver's contacts (they are not scenario contacts).
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from observers.contacts.isolation import EXACT_MARGIN
 
@@ -76,3 +80,57 @@ def isolation_table(isolation: dict) -> str:
     widths = [max(len(row[k]) for row in [header, *rows]) for k in range(len(header))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in [header, *rows]]
     return "\n".join(lines + [isolation_count(isolation)])
+
+
+def _released(t: np.ndarray, flag: np.ndarray) -> list[int]:
+    """Per detection (a rise of the detector's flag), the log index of its final answer: one
+    sample after the flag falls (the isolator answers at the fall), or the run's last."""
+    falls = np.flatnonzero(np.diff(flag) < -0.5) + 1
+    out = []
+    for rise in np.flatnonzero(np.diff(flag) > 0.5) + 1:
+        later = falls[falls > rise]
+        out.append(int(min(later[0] + 1, len(t) - 1)) if len(later) else len(t) - 1)
+    return out
+
+
+def listed_contacts(result) -> list[dict]:
+    """The contacts the isolator listed, per detection: its ``contacts`` rows as they stand when
+    the detector releases the contact (or at the end of the run), those with a start. Each:
+    ``index`` (its row), ``status`` (a name of ``STATUS``), ``body`` (the best body's name, None
+    before a fit), ``candidates`` (an ambiguous answer's bodies, best first; the isolated body),
+    ``margin`` and ``point_sigma_m`` (None where not finite), ``start`` (s, when the list took
+    it up) and ``end`` (s, None while it acts)."""
+    from observers.contacts.isolation import STATUS
+    from observers.contacts.isolator import CONTACT, CONTACT_SIZE
+
+    names = {v: k for k, v in STATUS.items()}
+    body_names = result.locator.body_names
+    field = lambda row, key: float(row[CONTACT[key][0]])  # noqa: E731
+    out = []
+    for final in _released(result.t, result["detector_contact"][:, 0]):
+        for k, row in enumerate(result["isolator_contacts"][final].reshape(-1, CONTACT_SIZE + len(body_names))):
+            start, end, body = field(row, "start"), field(row, "end"), int(field(row, "body"))
+            if not np.isfinite(start):
+                continue
+            margin, sigma = field(row, "margin"), field(row, "point_sigma")
+            out.append({"index": k, "status": names[int(field(row, "status"))],
+                        "body": body_names[body] if body >= 0 else None,
+                        "candidates": [body_names[int(b)] for b in row[CONTACT_SIZE:] if b >= 0],
+                        "margin": margin if np.isfinite(margin) else None,
+                        "point_sigma_m": sigma if np.isfinite(sigma) else None,
+                        "start": start, "end": end if end >= 0 else None})
+    return out
+
+
+def listed_contact_line(contact: dict) -> str:
+    """One entry of ``listed_contacts`` in words: its row, when it acted, its answer."""
+    when = f"from {contact['start']:.3f} s" + (f" to {contact['end']:.3f} s" if contact["end"] is not None else "")
+    if contact["status"] == "isolated":
+        sigma = contact["point_sigma_m"]
+        answer = f"isolated on {contact['body']}, {_margin(contact)}" + (
+            f", point sigma {100 * sigma:.1f} cm" if sigma is not None else "")
+    elif contact["status"] == "ambiguous":
+        answer = f"ambiguous between {', '.join(contact['candidates'])}, {_margin(contact)}"
+    else:
+        answer = contact["status"] + (f" (best fit on {contact['body']})" if contact["body"] else "")
+    return f"isolator's contact {contact['index']} {when}: {answer}"

@@ -5,10 +5,11 @@
 every frame:
 
 - the true contact force at its point of application, while the contact is
-  on: one black arrow for a run with one contact (and for the contact
-  solver's, at its force-weighted point); with several contacts, one arrow per
-  contact, each with its own force at its own point, in a darker shade of its
-  contact colour (``diagrams.views.plots.true_contact_color``);
+  on: one black arrow for a run with one contact; with several contacts, one
+  arrow per contact, each with its own force at its own point, in a darker
+  shade of its contact colour (``diagrams.views.plots.true_contact_color``);
+  with the contact solver's contacts, one black arrow per robot body it
+  touches, that body's force at its force-weighted contact point;
 - one arrow per estimate (colours of ``diagrams.views.plots``) at the point it is
   estimated at (the estimate's body and point, placed with the true
   kinematics);
@@ -33,7 +34,8 @@ import numpy as np
 from pydrake.geometry import Cylinder, Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 
-from pydrake.systems.primitives import Demultiplexer, MatrixGain
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.primitives import Demultiplexer
 
 from diagrams.views.plots import contact_color, estimate_color, true_contact_color
 from observers.leaf_system import WitnessFreeLeafSystem
@@ -218,8 +220,12 @@ def force_scale(scenario) -> float:
 
 
 def true_arrows(scenario) -> list:
-    """``(name, rgb, legend label)`` of the true force arrows: one ``true`` (black) for one
-    contact or the solver's, else ``true_<i>`` per contact (``true_contact_color``)."""
+    """``(name, rgb, legend label)`` of the true force arrows of prescribed contacts: one
+    ``true`` (black) for one contact, else ``true_<i>`` per contact (``true_contact_color``).
+    With only the solver's contacts, the legend's one entry (``add_visualization`` draws an arrow
+    ``true_<body>`` per robot body)."""
+    if not scenario.contacts and scenario.objects:
+        return [("true", TRUE_COLOR, "true force (the solver's, per robot body)")]
     if len(scenario.contacts) <= 1:
         return [("true", TRUE_COLOR, "true force")]
     return [(f"true_{i}", true_contact_color(i), f"true force {i} ({c.body})") for i, c in enumerate(scenario.contacts)]
@@ -236,22 +242,28 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
     points += [(e.name, plant.GetBodyByName(e.body, built.robot.instance), e.point) for e in s.estimates]
     where = builder.AddSystem(PointsInWorld(plant, points))
     builder.Connect(plant.get_state_output_port(), where.GetInputPort("plant_state"))
-    truth = true_arrows(s)
+    solver = built.solver_truth is not None and not built.contacts
+    if solver:  # one arrow per robot body: two bodies touched at once are two contacts, not their mean
+        truth = [(f"true_{plant.get_body(BodyIndex(b)).name()}", TRUE_COLOR, None)
+                 for b in built.solver_truth.body_indices]
+    else:
+        truth = true_arrows(s)
     arrows = [(name, rgb) for name, rgb, _ in truth] + [(e.name, estimate_color(s, e.name)) for e in s.estimates]
     drawer = builder.AddSystem(ForceArrows(meshcat, arrows, force_scale(s), isolated_point=built.isolator is not None,
                                            candidates=len(built.locator.bodies) if built.locator is not None else 0,
                                            listed_contacts=built.isolator.max_contacts if built.isolator else 0))
-    if len(truth) > 1:  # each contact's own force (zero while it does not act) at its own point
+    if solver:  # each body's [f; m; point] (zeros while it is not touched)
+        split = builder.AddNamedSystem("solver_body_wrenches", Demultiplexer([6, 3] * len(truth)))
+        builder.Connect(built.solver_truth.body_wrenches_port, split.get_input_port())
+        for k, (name, _, _) in enumerate(truth):
+            builder.Connect(split.get_output_port(2 * k), drawer.GetInputPort(f"{name}_wrench"))
+            builder.Connect(split.get_output_port(2 * k + 1), drawer.GetInputPort(f"{name}_point"))
+    elif len(truth) > 1:  # each contact's own force (zero while it does not act) at its own point
         split = builder.AddNamedSystem("true_contact_wrenches", Demultiplexer([6] * len(built.contacts)))
         builder.Connect(built.contact_source.contact_wrenches_port, split.get_input_port())
         for i, (name, _, _) in enumerate(truth):
             builder.Connect(split.get_output_port(i), drawer.GetInputPort(f"{name}_wrench"))
             builder.Connect(where.GetOutputPort(f"contact{i}"), drawer.GetInputPort(f"{name}_point"))
-    elif built.solver_truth is not None and not built.contacts:  # the true arrow where the solver puts it
-        builder.Connect(built.solver_truth.wrench_on_robot_port, drawer.GetInputPort("true_wrench"))
-        point = builder.AddNamedSystem("solver_contact_point", MatrixGain(np.eye(3, 4)))  # drawn only in contact
-        builder.Connect(built.solver_truth.contact_point_port, point.get_input_port())
-        builder.Connect(point.get_output_port(), drawer.GetInputPort("true_point"))
     else:
         builder.Connect(built.contact_source.true_wrench_port, drawer.GetInputPort("true_wrench"))
         active = builder.AddSystem(ActiveContactPoint(built.contacts))

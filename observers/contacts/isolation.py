@@ -571,8 +571,8 @@ class ContactLocator:
         return result
 
     def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
-                     workspace=None, rows: str = "all", seeds_per_body: int = 16, seeds_per_pair: int = 4,
-                     iterations: int = 20) -> "PairResult":
+                     workspace=None, rows: str = "all", seeds_per_body: int = 16, seeds_per_pair: int = 3,
+                     iterations: int = 12, partners: int = 4) -> "PairResult":
         """Isolate two contacts that act at once, on two distinct bodies.
 
         The same noise-weighted pushing-force fit as ``isolate``, extended to two points: for
@@ -613,14 +613,17 @@ class ContactLocator:
             maps[i] = WA
             D = surface.points[exposed] @ R[i].T
             F = WA[None, :, :3] + np.einsum("ik,nkj->nij", WA[:, 3:], _skews(D))
-            # Every exposed grid point for the exact partners, a subsample for the combinations.
-            seeds[i] = (surface.points[exposed], F, np.searchsorted(exposed, pick))
+            # Every exposed grid point for the exact partners (with the projector off each one's force map), a
+            # subsample for the combinations.
+            U = np.linalg.svd(F, full_matrices=False)[0]
+            seeds[i] = (surface.points[exposed], F, np.searchsorted(exposed, pick),
+                        np.eye(len(r))[None] - np.einsum("nik,njk->nij", U, U))
         fits = []
         for a, b in combinations(sorted(seeds), 2):
             # Seeds: the best combinations of grid points (the six forces solved at each), and a grid point on
             # one body with the other's exact best point given it (its best line of action on what the held
             # contact leaves, where the line enters its exposed surface).
-            (Pa, Fa, ka), (Pb, Fb, kb) = seeds[a], seeds[b]
+            (Pa, Fa, ka, _), (Pb, Fb, kb, _) = seeds[a], seeds[b]
             Pa, Fa, Pb, Fb = Pa[ka], Fa[ka], Pb[kb], Fb[kb]
             A = np.concatenate([np.repeat(Fa, len(Fb), axis=0), np.tile(Fb, (len(Fa), 1, 1))], axis=2)
             G = np.einsum("nki,nkj->nij", A, A)
@@ -629,7 +632,8 @@ class ContactLocator:
             chi2 = r @ r - np.einsum("ni,ni->n", g, np.linalg.solve(G, g[..., None])[..., 0])
             starts = [(Pa[k // len(Fb)], Pb[k % len(Fb)]) for k in np.argsort(chi2)[:seeds_per_pair]]
             for held, moving in ((a, b), (b, a)):
-                for p_held, p_moving, _ in self._pair_line_seeds(held, moving, seeds[held], maps, r, R, p, near):
+                for p_held, p_moving, _ in self._pair_line_seeds(held, moving, seeds[held], maps, r, R, p, near,
+                                                                 partners):
                     starts.append((p_held, p_moving) if held == a else (p_moving, p_held))
             fits += self._pair_descent(a, b, np.array([x[0] for x in starts]), np.array([x[1] for x in starts]),
                                        maps, r, R, p, near, iterations)
@@ -651,19 +655,17 @@ class ContactLocator:
                                                          if d < self.ambiguity_margin), **common)
         return PairResult("isolated", **common)
 
-    def _pair_line_seeds(self, held, moving, held_seeds, maps, r, R, p, near) -> list:
+    def _pair_line_seeds(self, held, moving, held_seeds, maps, r, R, p, near, count: int = 6) -> list:
         """(point on ``held``, point on ``moving``, chi2) for each seed point of ``held``: the moving
         body's point is where its best line of action (``pure_force_fits`` on the rows projected off
         the held contact) enters its exposed surface; the grid point nearest the line where it does not."""
-        points, F = held_seeds[:2]
-        U = np.linalg.svd(F, full_matrices=False)[0]
-        P = np.eye(len(r))[None] - np.einsum("nik,njk->nij", U, U)
+        points, P = held_seeds[0], held_seeds[3]
         M = P @ maps[moving]
-        chi2, wrenches, _ = pure_force_fits(M, P @ r)
+        chi2, wrenches, _ = pure_force_fits(M, P @ r, check=False)
         surface = self.surfaces[moving]
         grid = np.flatnonzero(~self._buried(moving, surface.points, surface.shape_of_point, R, p, near))
         out = []
-        for k in np.argsort(chi2)[:6]:
+        for k in np.argsort(chi2)[:count]:
             f, m = wrenches[k][:3], wrenches[k][3:]
             if f @ f == 0:
                 continue
@@ -957,7 +959,7 @@ def known_projector(K: np.ndarray) -> np.ndarray:
 _Q = 0.5 * np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))]])  # w' Q w = f . m
 
 
-def pure_force_fits(A: np.ndarray, r: np.ndarray):
+def pure_force_fits(A: np.ndarray, r: np.ndarray, check: bool = True):
     """The best pure force ``[f; m]`` with ``f . m = 0`` for each map ``A[k]`` (m x 6): ``min |A w - r|``
     (``r``: one vector for all maps, or one per map, ``r[k]``).
 
@@ -967,7 +969,8 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray):
     decreasing rational function of ``lam`` (the trust-region "secular
     equation"), found by safeguarded Newton steps, for all ``k`` at once.
     Returns (chi2, wrenches, solved); ``solved`` is False where the map is
-    rank-deficient or the root lies on the boundary (the "hard case").
+    rank-deficient or the root lies on the boundary (the "hard case"), and everywhere without
+    ``check``.
     """
     M = np.einsum("kij,kil->kjl", A, A)
     b = np.einsum("kij,i->kj", A, r) if r.ndim == 1 else np.einsum("kij,ki->kj", A, r)  # one r, or one per map
@@ -993,7 +996,10 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray):
     z = c / (1.0 + lam[:, None] * mu)
     w = np.einsum("kji,kj->ki", Li, np.einsum("kij,kj->ki", V, z))
     e = np.einsum("kij,kj->ki", A, w) - r
-    # Rank-deficient maps have a family of solutions, and a root on the boundary leaves the constraint unmet.
+    # Rank-deficient maps have a family of solutions, and a root on the boundary leaves the constraint unmet
+    # (``check=False``: not asked, all False).
+    if not check:
+        return np.sum(e * e, axis=1), w, np.zeros(len(A), bool)
     solved = (np.linalg.cond(M) < 1e10) & (
         np.abs(np.einsum("ki,ki->k", w[:, :3], w[:, 3:])) <= 1e-6 * (1.0 + np.sum(w * w, axis=1)))
     return np.sum(e * e, axis=1), w, solved

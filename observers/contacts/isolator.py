@@ -671,8 +671,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
             1.0 - self.pair_trigger, max(1, self._m - SURFACE_PARAMETERS))
         if not (held or suspicious):
             return False
-        if not final and t - sequence[4] < self.pair_period - 1e-9:
-            return held
+        if not final and (t - sequence[4] < self.pair_period - 1e-9 or count < self._block):
+            return held  # a pair search on less than a block of data would decide on noise
         S_all = state.get_vector(self._noise_all).get_value()
         if np.isnan(S_all[0]):
             return False
