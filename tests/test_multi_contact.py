@@ -215,8 +215,9 @@ def test_noiseless_two_contacts_at_once(locator):
     """Pairs of exposed points on distinct bodies at q0, both unknown (``isolate_pair``, all 13
     rows for 10 unknowns): the pair is isolated on the true bodies, both points within 1 mm or
     within their sigmas, or ambiguous with the true pair listed. The pair search is local: over
-    90 pairs (three seeds) it missed the true pair's minimum twice (one wrong isolated answer, one
-    no_fit); one miss is allowed here."""
+    90 pairs (three other seeds) it missed the true pair's minimum 3 times (one wrong isolated
+    answer, one no_fit, one ambiguous without the true pair), 3.3 %; at that rate 3 misses or more
+    in 10 pairs has a probability of 0.3 %, so 2 are allowed here."""
     rng = np.random.default_rng(5)
     q = np.radians(Q0_DEG)
     covariance = TINY ** 2 * np.eye(locator.rows_count("all"))
@@ -236,4 +237,4 @@ def test_noiseless_two_contacts_at_once(locator):
             pass
         else:
             misses += 1
-    assert misses <= 1 and isolated >= 3, (misses, isolated)
+    assert misses <= 2 and isolated >= 3, (misses, isolated)
