@@ -23,6 +23,7 @@ the machine is shared):
 3. the same per-sample cost for generated chain arms of 3, 7, 14 and 28
    joints, with the fitted growth exponent (least squares on log-log);
 4. one isolation update on the 7-joint robot (one contact per body, settled-window noise), per method;
+   and with several contacts: a second with one known, a third with two known, two at once;
 5. the framework floor of the design: the same two measurements with
    every one of our blocks replaced by a block that computes nothing
    (``NullBlock``: a periodic update copying its input, a state output, and
@@ -507,6 +508,52 @@ def isolation_costs(repeats: int) -> dict:
                 locator.isolate(residuals, q, covariance, method)
             times.append((time.process_time() - start) / len(cases) * 1e6)
         out[method] = spread(times)
+    out.update(multi_contact_isolation_costs(repeats))
+    return out
+
+
+def multi_contact_isolation_costs(repeats: int) -> dict:
+    """Isolation updates with several contacts, microseconds per call (median, min, max over the
+    calls): a second contact with one
+    known (the decoupled rows), a third with two known (all 13 rows), and two at once
+    (``isolate_pair``, all rows). Eight draws each on distinct random bodies at the Fig. 5 ``q0``,
+    forces as in ``isolation_costs``, noise of a settled mean (0.011 N m per row; the force rows
+    0.05 N)."""
+    from diagrams.campaigns.surface_contacts import study_locator, surface_contact
+    from observers.contacts.isolation import KnownContact
+    from observers.dynamics import contact_map
+
+    locator = study_locator("paper_robot")
+    q = np.radians([0, 40, 0, 110, 0, 45, 0])
+    rng = np.random.default_rng(1)
+    sigmas = np.r_[np.full(3, 0.05), np.full(locator.m, 0.011)]
+
+    def draw(count):
+        bodies = rng.choice(len(locator.bodies), count, replace=False)
+        contacts, residuals = [], np.zeros(6 + locator.dynamics.n)
+        for i in bodies:
+            point, direction = surface_contact(rng, locator, locator.body_names[i], q)
+            R = locator.dynamics.body_pose_in_base(q, locator.bodies[i]).rotation().matrix()
+            residuals += contact_map(locator.dynamics, q, locator.bodies[i], point, "centroid_joints") @ np.r_[
+                12.0 * R @ direction, 0.0, 0.0, 0.0]
+            contacts.append(KnownContact(int(i), point))
+        return contacts, residuals + rng.normal(0, sigmas)
+
+    second, third, at_once = [draw(2) for _ in range(8)], [draw(3) for _ in range(8)], [draw(2) for _ in range(8)]
+    calls = {
+        "second_contact_one_known": lambda c, r: locator.isolate(r, q, np.diag(sigmas[3:] ** 2), known=c[:1]),
+        "third_contact_two_known": lambda c, r: locator.isolate(r, q, np.diag(sigmas ** 2), known=c[:2], rows="all"),
+        "two_at_once": lambda c, r: locator.isolate_pair(r, q, np.diag(sigmas ** 2)),
+    }
+    out = {}
+    for (name, call), cases in zip(calls.items(), (second, third, at_once)):
+        times = []  # per call: an ambiguous answer searches more bodies than an isolated one
+        for _ in range(repeats if name != "two_at_once" else 1):
+            for contacts, residuals in cases:
+                start = time.process_time()
+                call(contacts, residuals)
+                times.append((time.process_time() - start) * 1e6)
+        out[name] = spread(times)
     return out
 
 

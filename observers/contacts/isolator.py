@@ -79,7 +79,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
     of its rise, the answer comes from every sample since the detection instead, the
     residuals' sum over the event, along the generalized impulse (``J^T`` times the force's
     integral, whose line of action is the force's), at the joint angles of the impact
-    (``_event_window``), with the noise measured on the event itself over that many samples. A
+    (``_event_window``), with its noise (``_event_noise``) over that many samples. A
     new detection starts a new window. The instantaneous answers of the
     earlier updates stay available in a log, for the stability of the answer.
 
@@ -462,32 +462,37 @@ class ContactIsolator(WitnessFreeLeafSystem):
         count = event[1]
         mean = event[total] / count
         q = event[weighted] / event[weight] if event[weight] > 0 else event[joints] / count
-        return count, mean, q, self._event_noise(state, count)
+        return count, mean, q, self._event_noise(state, count, state.get_vector(self._noise).get_value().reshape(
+            self._m, self._m))
 
-    def _event_noise(self, state, count):
+    def _event_noise(self, state, count, noise):
         """Long-run covariance per sample of the noise in an event's residual sum, or None.
 
         The sampled observer's residuals obey ``r_{k+1} = (1 - K h) r_k + K h g_k``: the
-        innovations ``r_{k+1} - (1 - K h) r_k`` are ``K h`` times the generalized force, which is
-        zero but for the impact, plus noise. Dropping the impact's innovations (those over four
-        times the median size, and two samples either side) leaves the noise as it is during the
-        event (the arm and base moving after the impact: larger than at calibration), whose
-        long-run covariance over ``(K h)^2`` is the residuals' own. None with fewer than 20 left."""
+        innovations ``r_{k+1} - (1 - K h) r_k`` are ``K h`` times the generalized force, zero but
+        for the impact, plus noise. The impact's samples are those whose innovation is over four
+        times the median size, and two either side. The noise is the calibration's plus the
+        scatter of the event's other rows across the mean's direction: along it they are the
+        response to the impulse (signal), across it the noise as it is during the event (the arm
+        and base moving after the impact, the model's error), while during the impact the rows'
+        turn is the force's own profile (a tumbling object's friction turns it), not noise.
+        None with fewer than 20 rows outside the impact."""
         kept = int(min(count, self._event_capacity))
         rows = state.get_vector(self._event_rows).get_value()[:kept * self._m].reshape(kept, self._m)
-        innovations = rows[1:] - (1.0 - self._gain * self.sample_period) * rows[:-1]
-        size = np.linalg.norm(innovations, axis=1)
-        if len(size) < 2:
+        if kept < 3:
             return None
-        impact = size > 4.0 * np.median(size)
+        size = np.linalg.norm(rows[1:] - (1.0 - self._gain * self.sample_period) * rows[:-1], axis=1)
+        impact = np.r_[False, size > 4.0 * np.median(size)]
         for shift in (1, 2):
             impact[shift:] |= impact[:-shift]
             impact[:-shift] |= impact[shift:]
-        quiet = innovations[~impact]
+        quiet = rows[~impact]
         if len(quiet) < 20:
             return None
-        S = long_run_covariance(quiet, self._bandwidth, self._shrinkage)
-        return S / (self._gain * self.sample_period) ** 2
+        mean = rows.mean(axis=0)
+        u = mean / np.linalg.norm(mean) if np.any(mean) else np.zeros(self._m)
+        across = quiet - np.outer(quiet @ u, u)
+        return noise + long_run_covariance(across, self._bandwidth, self._shrinkage)
 
     def _calibrate(self, context, state, t, residuals):
         """Store the calibration window's rows; at its end, their long-run covariance. Returns it (or None)."""
