@@ -77,14 +77,20 @@ def summarize(rows: list[dict]) -> dict:
     return _summarize_contacts(rows) | {"count_correct_rate": _rate_known([[r] for r in rows], _count_correct)}
 
 
-def _summarize_contacts(rows: list[dict]) -> dict:
-    """The one-contact study's scores: every row an answer on its own."""
-    force = np.array([r["force_error_relative"] for r in rows if r["force_error_relative"] is not None])
-    delays = np.array([r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None])
-    stability = np.array([r["stability"] for r in rows if r["stability"] is not None])
+def _answer_statistics(rows: list[dict]):
+    """(relative force errors, detection delays, stabilities, status counts) of the rows' answers."""
+    def values(key):
+        return np.array([r[key] for r in rows if r[key] is not None])
+
     statuses = {}
     for r in rows:
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return values("force_error_relative"), values("detection_delay_s"), values("stability"), statuses
+
+
+def _summarize_contacts(rows: list[dict]) -> dict:
+    """The one-contact study's scores: every row an answer on its own."""
+    force, delays, stability, statuses = _answer_statistics(rows)
     labelled = [r for r in rows if r["identifiable"] is not None]
     return {
         "cases": len(rows),
@@ -202,12 +208,7 @@ def summarize_cases(rows: list[dict]) -> dict:
     """
     cases = _cases(rows)
     labels = [_identifiable(c) for c in cases]
-    force = np.array([r["force_error_relative"] for r in rows if r["force_error_relative"] is not None])
-    delays = np.array([r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None])
-    stability = np.array([r["stability"] for r in rows if r["stability"] is not None])
-    statuses = {}
-    for r in rows:
-        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    force, delays, stability, statuses = _answer_statistics(rows)
     counts = sorted({c[0].get("count") or len(c) for c in cases})
     out = {
         "cases": len(cases),

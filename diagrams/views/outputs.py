@@ -14,6 +14,7 @@ from diagrams.config.resolve import robot_description
 from diagrams.views.analysis import analysis_plant, true_point_in_world, true_wrench_about
 from diagrams.build import SimulationResult
 from diagrams.views.plots import plot_force_estimates
+from diagrams.views.summary import detection_episodes
 
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 SETTLING_TIME_CONSTANTS = 5.0
@@ -401,16 +402,6 @@ def noiseless_pair_margin(locator, contacts, q, noise_covariance) -> float:
     return float(fit.margin)
 
 
-def _episodes(t: np.ndarray, flag: np.ndarray) -> list[tuple[int, int]]:
-    """(rise, final) log indices of each detection: the final answer is logged one sample after the fall."""
-    rises = np.flatnonzero(np.diff(flag) > 0.5) + 1
-    out = []
-    for rise in rises:
-        falls = np.flatnonzero((np.diff(flag) < -0.5) & (np.arange(1, len(t)) > rise)) + 1
-        out.append((int(rise), int(min(falls[0] + 1, len(t) - 1)) if len(falls) else len(t) - 1))
-    return out
-
-
 def isolation_metrics(result: SimulationResult) -> dict:
     """Per true contact: the isolator's final answer for it and what it is worth; and the count.
 
@@ -458,7 +449,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
     listed = result["isolator_contacts"]
     slot = CONTACT_SIZE + len(body_names)
     m = locator.m
-    episodes = _episodes(t, flag)
+    episodes = detection_episodes(t, flag)
     model = robot_description(s)
     field = lambda row, key: row[slice(*CONTACT[key])]  # noqa: E731
     matched = {}  # (episode, row) -> contact index

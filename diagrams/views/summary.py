@@ -82,14 +82,14 @@ def isolation_table(isolation: dict) -> str:
     return "\n".join(lines + [isolation_count(isolation)])
 
 
-def _released(t: np.ndarray, flag: np.ndarray) -> list[int]:
-    """Per detection (a rise of the detector's flag), the log index of its final answer: one
-    sample after the flag falls (the isolator answers at the fall), or the run's last."""
+def detection_episodes(t: np.ndarray, flag: np.ndarray) -> list[tuple[int, int]]:
+    """Per detection (a rise of the detector's flag), ``(rise, final)`` log indices: ``final`` is
+    one sample after the flag falls (the isolator answers at the fall), or the run's last."""
     falls = np.flatnonzero(np.diff(flag) < -0.5) + 1
     out = []
     for rise in np.flatnonzero(np.diff(flag) > 0.5) + 1:
         later = falls[falls > rise]
-        out.append(int(min(later[0] + 1, len(t) - 1)) if len(later) else len(t) - 1)
+        out.append((int(rise), int(min(later[0] + 1, len(t) - 1)) if len(later) else len(t) - 1))
     return out
 
 
@@ -107,7 +107,7 @@ def listed_contacts(result) -> list[dict]:
     body_names = result.locator.body_names
     field = lambda row, key: float(row[CONTACT[key][0]])  # noqa: E731
     out = []
-    for final in _released(result.t, result["detector_contact"][:, 0]):
+    for _, final in detection_episodes(result.t, result["detector_contact"][:, 0]):
         for k, row in enumerate(result["isolator_contacts"][final].reshape(-1, CONTACT_SIZE + len(body_names))):
             start, end, body = field(row, "start"), field(row, "end"), int(field(row, "body"))
             if not np.isfinite(start):
