@@ -345,8 +345,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
         sequence = state.get_vector(self._sequence).get_value()
         newest, start = int(sequence[1]), sequence[2]
         rows = self._rows(state)
-        if rows[newest, CONTACT["body"][0]] < 0 or not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
-            return False  # the newest contact has no fit yet: nothing to test against
+        if rows[newest, CONTACT["body"][0]] < 0 or rows[newest, CONTACT["status"][0]] not in (
+                STATUS["isolated"], STATUS["ambiguous"]) or not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
+            return False  # the newest contact has no fit within the noise yet: nothing to test against
         block = state.get_vector(self._change_block).get_value().copy()
         block[0] += 1
         block[1:7 + self._n] += residuals
@@ -664,7 +665,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         """Two contacts at once? Writes them and returns True if so.
 
         Asked when one contact fits poorly (the single fit's chi2 beyond the ``1 - pair_trigger``
-        quantile, or none fits), and again while two are held: the pair fit
+        quantile, or none fits) in the detection's first data (a settling time, a block and a
+        ``pair_period``), and again while two are held: the pair fit
         (``ContactLocator.isolate_pair``, all 6+n rows: ten unknowns) against one contact on the
         same rows, by their chi2 difference: two when it exceeds the ``1 - count_false_alarm``
         quantile of a chi-square with 5 dof (the second contact's unknowns) and the pair fits.
@@ -674,7 +676,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
         held = sequence[3] == 1
         suspicious = single.status == "no_fit" or not np.isfinite(single.chi2) or single.chi2 > chi2_quantile(
             1.0 - self.pair_trigger, max(1, self._m - SURFACE_PARAMETERS))
-        if not (held or suspicious):
+        # Two at once began within a settling time of each other: judged on the detection's first data.
+        # Later, a poor single fit is a second contact in sequence (the change test's), or the model's error
+        # on a long, quiet mean, which a pair of contacts would also fit better than one.
+        early = t - sequence[2] <= self.settling_time + self._block * self.sample_period + self.pair_period + 1e-9
+        if not (held or (suspicious and early)):
             return False
         if not final and (t - sequence[4] < self.pair_period - 1e-9 or count < self._block):
             return held  # a pair search on less than a block of data would decide on noise
