@@ -77,9 +77,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
     block isolates once more when the flag falls, on the whole window). An impact is over long
     before the residuals settle: when the flag falls within ``IMPULSE_SPAN`` settling times
     of its rise, the answer comes from every sample since the detection instead, the
-    residuals' sum over the event, along the generalized impulse (``J^T`` times the force's
-    integral, whose line of action is the force's), at the joint angles of the impact
-    (``_event_window``), with its noise (``_event_noise``) over that many samples. A
+    residuals' integral over the event (a generalized impulse ``J^T`` times the force's
+    integral, whose line of action is the force's), with the noise of the sum as above: the
+    calibration's, plus the event's own scatter across the mean's direction (along it the rows
+    follow the impulse response, which is signal), over that many samples. A
     new detection starts a new window. The instantaneous answers of the
     earlier updates stay available in a log, for the stability of the answer.
 
@@ -193,11 +194,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._window_joint_sum = group(np.zeros(n))
         self._window_rows = group(np.zeros(self._window_capacity * self._M))  # ring of the last residuals
         # The event's every sample from the detection on, unfiltered: an impact's integrated residuals
-        # [detection; count; residual sum; joint sum; weight sum; weighted joint sum; last residuals]
-        self._event = group(np.zeros(2 + (6 + n) + n + 1 + n + (6 + n)))
+        self._event = group(np.zeros(2 + (6 + n) + n))  # [detection; count; residual sum; joint sum]
         self._event_capacity = int(np.ceil(IMPULSE_SPAN * settling_time / sample_period)) + 1
-        self._event_rows = group(np.zeros(self._event_capacity * m))  # its decoupled rows, for its noise
-        self._gain = residual_gain
+        self._event_rows = group(np.zeros(self._event_capacity * m))  # its decoupled rows, for the scatter
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
@@ -410,90 +409,37 @@ class ContactIsolator(WitnessFreeLeafSystem):
             rows[open_, CONTACT["end"][0]] = t
             state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
 
-    def _event_slices(self):
-        n, M = self._n, self._M
-        return (slice(2, 2 + M), slice(2 + M, 2 + M + n), 2 + M + n, slice(3 + M + n, 3 + M + 2 * n),
-                slice(3 + M + 2 * n, 3 + 2 * M + 2 * n))
-
     def _accumulate_event(self, context, state, residuals, q) -> None:
-        """Add this sample to the event's integral (every finite sample since the detection), and its
-        joint angles weighted by the generalized force the residuals follow (below)."""
+        """Add this sample to the event's integral (every finite sample since the detection)."""
         if not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
             return
         detected = self.detection_time_port.Eval(context)[0]
         event = context.get_discrete_state(self._event).get_value().copy()
-        total, joints, weight, weighted, last = self._event_slices()
         if event[0] != detected or event[1] == 0:
             event[:] = 0.0
             event[0] = detected
-            event[last] = residuals
         slot = int(event[1])
+        event[1] += 1
+        event[2:8 + self._n] += residuals
+        event[8 + self._n:] += q
+        state.get_mutable_vector(self._event).SetFromVector(event)
         if slot < self._event_capacity:
             rows = context.get_discrete_state(self._event_rows).get_value().copy()
             rows[slot * self._m:(slot + 1) * self._m] = residuals[3:]
             state.get_mutable_vector(self._event_rows).SetFromVector(rows)
-        event[1] += 1
-        event[total] += residuals
-        event[joints] += q
-        # The residuals are a first-order filter of the generalized force (eq. 21), which is therefore
-        # r + (dr/dt) / K: its size weights the joint angles at which the force acted.
-        g = residuals[3:] + (residuals[3:] - event[last][3:]) / (self._gain * self.sample_period)
-        w = float(np.linalg.norm(g))
-        event[weight] += w
-        event[weighted] += w * q
-        event[last] = residuals
-        state.get_mutable_vector(self._event).SetFromVector(event)
 
     def _event_window(self, state, event):
-        """``(count, mean, joint angles, noise)`` of an event: ``mean`` the residuals' mean since the
-        detection.
-
-        The residuals follow the generalized force ``g`` through ``dr/dt = K (g - r)`` (eq. 21),
-        so ``int g dt = int r dt + r_end / K`` from the impact on: their sum is the generalized
-        impulse (``J^T`` times the force's integral, whose line of action is the force's) less
-        the response still to come, ``r_end / K``, and the sum before the detection. Both lie
-        along the impulse (the decay of the response to it), so the sum's line of action is the
-        impulse's; ``r_end / K``, one sample amplified ``1 / (K h)`` times, would only add its
-        noise. The line is the force's where it acted: at the joint angles weighted by the size
-        of ``g`` (the configuration during the impact, not the arm's motion after it). Its
-        noise (``_event_noise``) is measured on the event's own innovations outside the impact:
-        the rows' change of direction during the event is the force's own profile (a tumbling
-        object's friction turns it), not noise."""
-        total, joints, weight, weighted, last = self._event_slices()
+        """``(count, mean residuals, mean joint angles, scatter)`` of an event: the scatter is the
+        long-run covariance of its rows across the mean's direction (along it they follow the
+        impulse response, which is signal, not noise; across it, the contact's own noise)."""
         count = event[1]
-        mean = event[total] / count
-        q = event[weighted] / event[weight] if event[weight] > 0 else event[joints] / count
-        return count, mean, q, self._event_noise(state, count, state.get_vector(self._noise).get_value().reshape(
-            self._m, self._m))
-
-    def _event_noise(self, state, count, noise):
-        """Long-run covariance per sample of the noise in an event's residual sum, or None.
-
-        The sampled observer's residuals obey ``r_{k+1} = (1 - K h) r_k + K h g_k``: the
-        innovations ``r_{k+1} - (1 - K h) r_k`` are ``K h`` times the generalized force, zero but
-        for the impact, plus noise. The impact's samples are those whose innovation is over four
-        times the median size, and two either side. The noise is the calibration's plus the
-        scatter of the event's other rows across the mean's direction: along it they are the
-        response to the impulse (signal), across it the noise as it is during the event (the arm
-        and base moving after the impact, the model's error), while during the impact the rows'
-        turn is the force's own profile (a tumbling object's friction turns it), not noise.
-        None with fewer than 20 rows outside the impact."""
+        mean = event[2:8 + self._n] / count
         kept = int(min(count, self._event_capacity))
         rows = state.get_vector(self._event_rows).get_value()[:kept * self._m].reshape(kept, self._m)
-        if kept < 3:
-            return None
-        size = np.linalg.norm(rows[1:] - (1.0 - self._gain * self.sample_period) * rows[:-1], axis=1)
-        impact = np.r_[False, size > 4.0 * np.median(size)]
-        for shift in (1, 2):
-            impact[shift:] |= impact[:-shift]
-            impact[:-shift] |= impact[shift:]
-        quiet = rows[~impact]
-        if len(quiet) < 20:
-            return None
-        mean = rows.mean(axis=0)
-        u = mean / np.linalg.norm(mean) if np.any(mean) else np.zeros(self._m)
-        across = quiet - np.outer(quiet @ u, u)
-        return noise + long_run_covariance(across, self._bandwidth, self._shrinkage)
+        u = mean[3:] / np.linalg.norm(mean[3:]) if np.any(mean[3:]) else np.zeros(self._m)
+        across = rows - np.outer(rows @ u, u)
+        scatter = long_run_covariance(across, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
+        return count, mean, event[8 + self._n:] / count, scatter
 
     def _calibrate(self, context, state, t, residuals):
         """Store the calibration window's rows; at its end, their long-run covariance. Returns it (or None)."""
@@ -616,10 +562,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
             mean = state.get_vector(self._window_residual_sum).get_value() / count
             q_mean = state.get_vector(self._window_joint_sum).get_value() / count
             covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
-        else:  # the event's own (the calibration's when too short) over its samples, and the floor
-            count, mean, q_mean, measured = window
+        else:  # (calibration + the event's scatter across its direction) over its samples, and the floor
+            count, mean, q_mean, scatter = window
             floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
-            covariance = (noise if measured is None else measured) / count + floor * np.eye(self._m)
+            covariance = (noise + scatter) / count + floor * np.eye(self._m)
         workspace = self._workspace.Eval(context)
         R = rotation_matrix(quat)
         known_contacts = self._known_contacts(rows, known, R)
