@@ -427,7 +427,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
       error of the measured base pose); ``force_error_N`` and ``force_error_relative`` of the
       force fitted at the listed points (jointly with the detection's other contacts);
     - ``noiseless_margin`` (``noiseless_margin`` of the true contact, with the true earlier
-      contacts that act with it held as known, and the noise covariance of the final answer)
+      contacts that act with it held as known, and the noise covariance of its own last answer)
       and ``identifiable`` (at least ``IDENTIFIABLE_MARGIN``): contacts below it are ambiguous
       by geometry;
     - ``stability``: the fraction of the isolation updates while it was the newest contact
@@ -496,7 +496,8 @@ def isolation_metrics(result: SimulationResult) -> dict:
         entry["wrong_isolated"] = entry["status"] == "isolated" and entry["body"] != true_body
         entry["true_body_in_candidates"] = true_body in entry["candidates"]
         # Its isolation updates: from its detection until the next contact of the list took over.
-        later = [x for x in listed[final].reshape(-1, slot)[k + 1:, CONTACT["start"][0]] if np.isfinite(x)]
+        later = [x for x in listed[final].reshape(-1, slot)[k + 1:, CONTACT["start"][0]]
+                 if np.isfinite(x) and x > entry["detected_s"]]  # a pair found at once shares its start
         until = min(later) if later else t[final] + 1e-9
         window = np.flatnonzero((t >= entry["detected_s"]) & (t <= until) & (status_log > 0))
         window = window[(window >= rise) & (window <= final)]
@@ -526,8 +527,10 @@ def isolation_metrics(result: SimulationResult) -> dict:
                               R_mean.T @ np.asarray(other.force, float)))
         # As the isolator: the decoupled rows while they leave the contact overdetermined, else all rows.
         rows = "decoupled" if len(known) <= locator.max_known_contacts("decoupled") else "all"
-        covariance = result["isolator_noise_covariance"][final].reshape(m, m) if rows == "decoupled" else \
-            result["isolator_noise_covariance_all"][final].reshape(m + 3, m + 3)
+        # The noise of its own last answer: logged just before the next listed contact took over.
+        own = final if not later else max(rise, int(np.searchsorted(t, min(later) - 1e-9)) - 1)
+        covariance = result["isolator_noise_covariance"][own].reshape(m, m) if rows == "decoupled" else \
+            result["isolator_noise_covariance_all"][own].reshape(m + 3, m + 3)
         known = known[-locator.max_known_contacts("all"):] if rows == "all" else known
         entry["noiseless_margin"] = noiseless_margin(locator, true_body, true_point, f_B, q, covariance, known, rows) \
             if np.all(np.isfinite(covariance)) else 0.0
