@@ -163,6 +163,8 @@ def test_isolator_max_contacts_is_checked():
         load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: -1}"))
     with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: several contacts need method surface_fit"):
         load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: 2, method: decoupled}"))
+    with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: at most 3 on the 13 residual rows"):
+        load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: 4}"))
     with pytest.raises(ScenarioError, match=r"isolator\.change_false_alarm: must be in \(0, 1\)"):
         load_scenario(data=base.replace("isolator: {}", "isolator: {change_false_alarm: 0}"))
 

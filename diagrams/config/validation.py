@@ -388,6 +388,10 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
         if isinstance(iso.max_contacts, bool) or not isinstance(iso.max_contacts, int) or iso.max_contacts < 0:
             raise ScenarioError(f"isolator.max_contacts: must be an integer >= 0 (0: as many as the residual rows "
                                 f"allow), got {iso.max_contacts!r}")
+        most = max(0, (6 + n - 6) // 3) + 1  # 3 rows per known contact's force, 5 for the newest, 1 to spare
+        if iso.max_contacts > most:
+            raise ScenarioError(f"isolator.max_contacts: at most {most} on the {6 + n} residual rows of a "
+                                f"{n}-joint robot (0: as many as they allow), got {iso.max_contacts}")
         if iso.max_contacts > 1 and iso.method != "surface_fit":
             raise ScenarioError(f"isolator.max_contacts: several contacts need method surface_fit, "
                                 f"got method {iso.method!r}")
