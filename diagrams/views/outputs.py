@@ -465,10 +465,12 @@ def isolation_metrics(result: SimulationResult) -> dict:
                 continue
             rows = listed[final].reshape(-1, slot)
             starts = rows[:, CONTACT["start"][0]]
-            for k in np.argsort(np.where(np.isfinite(starts), starts, np.inf)):
-                if (e, k) not in matched and c.start <= starts[k] < c.end and rows[k, 0] > 0:
-                    found = (e, int(k))
-                    break
+            free = [int(k) for k in np.argsort(np.where(np.isfinite(starts), starts, np.inf))
+                    if (e, k) not in matched and c.start <= starts[k] < c.end and rows[k, 0] > 0]
+            if free:
+                # The earliest; of contacts listed at once (a pair shares its start), the one on its body.
+                first = [k for k in free if starts[k] == starts[free[0]]]
+                found = (e, next((k for k in first if rows[k, CONTACT["body"][0]] == true_index), first[0]))
             if found:
                 break
         if found is None:
