@@ -240,3 +240,58 @@ def test_noiseless_two_contacts_at_once(locator):
         else:
             misses += 1
     assert misses <= 2 and isolated >= 3, (misses, isolated)
+
+
+def _contact_force_errors(scenario, result):
+    """Per true contact, the relative error of ``ContactForcesEstimator`` at the true points (the
+    decoupled centroid-joints rows) against the contact's force, at every log sample it acts, and
+    the sample times: the block fed the logged residuals, joint angles and base attitude."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+    from diagrams.views.outputs import true_configuration
+    from observers.momentum.contact_forces_estimator import ContactForcesEstimator
+
+    plant, _, robot = shared_orbital_plant(robot_description(scenario))
+    block = ContactForcesEstimator(plant, robot, [(c.body, c.point) for c in scenario.contacts])
+    context = block.CreateDefaultContext()
+    t, errors = result.t, []
+    for k in range(len(t)):
+        R, _, q = true_configuration(robot_description(scenario), result["robot_state"][k])
+        block.residuals_port.FixValue(context, result["centroid_joints_residuals"][k])
+        block.joint_positions_port.FixValue(context, q)
+        quaternion = result["robot_state"][k, :4]
+        block.base_attitude_port.FixValue(context, quaternion)
+        forces = block.GetOutputPort("forces_in_world").Eval(context).reshape(-1, 3)
+        errors.append([np.linalg.norm(f - np.asarray(c.force)) / np.linalg.norm(c.force) if c.start <= t[k] < c.end else np.nan
+                       for f, c in zip(forces, scenario.contacts)])
+        assert block.GetOutputPort("valid").Eval(context)[0] == 1.0
+    return t, np.array(errors)
+
+
+@pytest.mark.parametrize("sensors", ["ideal", "paper"])
+def test_contact_forces_at_known_points(sensors, two_contacts):
+    """``two_sustained_contacts.yaml``: the two forces at their known points, from the stacked maps
+    of the decoupled centroid-joints rows. Noiseless, each force within 1 % of the truth from 6/K
+    (0.3 s) after the last change of the contact set on (measured: at most 0.23 % and 0.43 %);
+    with paper noise, within 10 % RMS over the same settled samples (measured: 5.0 % and 5.5 %)."""
+    import dataclasses
+
+    from diagrams.systems.sensors import SENSOR_PRESETS
+
+    scenario = two_contacts[0]
+    if sensors == "ideal":
+        scenario = dataclasses.replace(scenario, sensors="ideal", base_velocity="truth", attitude="truth",
+                                       sensor_parameters=SENSOR_PRESETS["ideal"]())
+        result = simulate(scenario)
+    else:
+        result = two_contacts[1]
+    t, errors = _contact_force_errors(scenario, result)
+    changes = np.array(sorted({x for c in scenario.contacts for x in (c.start, c.end)}))
+    last_change = np.array([changes[changes <= x].max(initial=-np.inf) for x in t])
+    for j, c in enumerate(scenario.contacts):
+        e = errors[(t - last_change >= 0.3) & (t >= c.start) & (t < c.end), j]
+        assert len(e) > 100
+        if sensors == "ideal":
+            assert np.max(e) < 0.01, (j, np.max(e))
+        else:
+            assert np.sqrt(np.mean(e ** 2)) < 0.10, (j, np.sqrt(np.mean(e ** 2)))
