@@ -31,20 +31,22 @@ def chromium(url, profile, *args):
                           capture_output=True, text=True, timeout=120)
 
 
-@pytest.fixture(scope="module")
-def replay(tmp_path_factory):
-    out = tmp_path_factory.mktemp("replay") / "smoke"
-    proc = cli("run", str(SMOKE), "--out", str(out), "--html", "--quiet")
+def run_replay(tmp_path_factory, scenario, name):
+    """The replay page ``orbital-contact run --html`` writes for ``scenario``."""
+    out = tmp_path_factory.mktemp("replay") / name
+    proc = cli("run", str(scenario), "--out", str(out), "--html", "--quiet")
     assert proc.returncode == 0, proc.stderr
     return out / "replay.html"
+
+
+@pytest.fixture(scope="module")
+def replay(tmp_path_factory):
+    return run_replay(tmp_path_factory, SMOKE, "smoke")
 
 
 @pytest.fixture(scope="module")
 def two_contact_replay(tmp_path_factory):
-    out = tmp_path_factory.mktemp("replay") / "two"
-    proc = cli("run", str(TWO_CONTACTS), "--out", str(out), "--html", "--quiet")
-    assert proc.returncode == 0, proc.stderr
-    return out / "replay.html"
+    return run_replay(tmp_path_factory, TWO_CONTACTS, "two")
 
 
 def test_replay_is_self_contained(replay):

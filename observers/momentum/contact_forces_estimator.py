@@ -19,9 +19,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer
 
-from observers.dynamics import COORDINATES, FreeFloatingDynamics
+from observers.dynamics import FreeFloatingDynamics
 from observers.leaf_system import WitnessFreeLeafSystem
-from observers.momentum.wrench_estimator import RESIDUAL_SETS, estimate_map, pseudo_inverse_numpy
+from observers.momentum.wrench_estimator import check_estimate_arguments, estimate_map, pseudo_inverse_numpy
 from observers.quaternions import rotation_matrix
 
 ROUND_OFF = 1e-12  # relative singular value below which a direction gets no weight
@@ -41,10 +41,7 @@ class ContactForcesEstimator(WitnessFreeLeafSystem):
                  dynamics: FreeFloatingDynamics | None = None, max_condition: float = 1e3):
         super().__init__()
         self.set_name("contact_forces_estimator")
-        if coordinates not in COORDINATES:
-            raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
-        if residuals not in RESIDUAL_SETS:
-            raise ValueError(f"residuals must be one of {RESIDUAL_SETS}, got {residuals!r}")
+        check_estimate_arguments(coordinates, residuals)
         self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
         n = self.dynamics.n
         rows = 6 + n if residuals == "all" else 3 + n

@@ -47,6 +47,14 @@ def estimate_map(dynamics: FreeFloatingDynamics, q: np.ndarray, body: Body, poin
     return A[0 if residuals == "all" else 3:, :3 if force_only else 6]
 
 
+def check_estimate_arguments(coordinates: str, residuals: str) -> None:
+    """Raise ValueError naming the argument unless ``coordinates`` and ``residuals`` are known."""
+    if coordinates not in COORDINATES:
+        raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+    if residuals not in RESIDUAL_SETS:
+        raise ValueError(f"residuals must be one of {RESIDUAL_SETS}, got {residuals!r}")
+
+
 def rank_and_condition(A: np.ndarray, max_condition: float) -> tuple[int, float]:
     """Rank of ``A`` counting singular values above ``s_max / max_condition``, and its condition
     number ``s_max / s_min`` as a ``WrenchEstimator`` reports it (inf below round-off, 1e-12)."""
@@ -120,10 +128,7 @@ class WrenchEstimator(WitnessFreeLeafSystem):
                  dynamics: FreeFloatingDynamics | None = None, sample_period: float = 0.0,
                  frame=None, dynamics_period: float = 0.0, max_condition: float = 1e3):
         super().__init__()
-        if coordinates not in COORDINATES:
-            raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
-        if residuals not in RESIDUAL_SETS:
-            raise ValueError(f"residuals must be one of {RESIDUAL_SETS}, got {residuals!r}")
+        check_estimate_arguments(coordinates, residuals)
         self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
         n = self.dynamics.n
         self.body, self.point = body, np.asarray(point, dtype=float).reshape(3)
