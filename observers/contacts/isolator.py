@@ -37,8 +37,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
     averages. Every ``sample_period``:
 
     - during ``calibration_window`` (s; contact-free, the detector's), it
-      stores the decoupled rows ``residuals[3:]``; at its end it estimates
-      their long-run covariance per sample
+      stores the residuals; at its end it estimates the long-run covariance
+      per sample of the decoupled rows ``residuals[3:]`` (and of all rows, for
+      the fits that need the force rows)
       (``observers.contacts.residual_noise.long_run_covariance``, Bartlett lag window
       of ``noise_bandwidth`` s, shrinkage ``noise_shrinkage``);
     - it passes the joint angles through the residuals' own first-order
@@ -113,7 +114,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
     (``ContactLocator.isolate(known=...)``: their points ride on their bodies, their forces are
     fitted with the new one's). A contact whose refitted force falls within the noise has ended;
     all end when the detector's flag falls. A new contact that the others explain on its own
-    window (at least a block of it) was a false change and is taken back. The answer ports above
+    window (at least a block of it) was a false change and is taken back. Two contacts that begin at
+    once are judged on a detection's first data (``_at_once``: the pair fit against one contact).
+    The answer ports above
     follow the newest contact; ``contacts`` (``max_contacts`` x (16 + b), row-major) lists them
     all, one row each: ``CONTACT``'s fields (status; body and point of the best fit, also when
     ambiguous, -1 and NaN before one; point in W; force in W, fitted jointly with the others on
