@@ -766,32 +766,6 @@ class ContactLocator:
                                         for j, i in enumerate((a, b))))
         return results
 
-    def _pair_refine(self, a, b, point_a, point_b, maps, r, R, p, near, rounds):
-        """Alternating surface fits of a pair from seed points: (chi2, Candidate a, Candidate b), or None."""
-        points = {a: np.asarray(point_a, float), b: np.asarray(point_b, float)}
-        chi2 = np.inf
-        for _ in range(rounds):
-            for moving, held in ((a, b), (b, a)):
-                held_map = self._point_force_map(held, points[held], maps, R, p)
-                P = known_projector(held_map)
-                WA = P @ maps[moving]
-                c, pts, _, _ = self._refine(moving, WA[:, :3], WA[:, 3:], P @ r, points[moving][None],
-                                            np.ones(1, bool), R, p, near)
-                if not np.isfinite(c[0]):
-                    return None
-                points[moving], chi2 = pts[0], float(c[0])
-        # The forces at both points (pushing into each surface, as each was refined), and the points' sigmas
-        # from the joint Jacobian of both points with the forces re-solved.
-        columns = [self._point_force_map(i, points[i], maps, R, p) for i in (a, b)]
-        A = np.hstack(columns)
-        f = np.linalg.lstsq(A, r, rcond=None)[0]
-        sigmas = self._pair_sigmas((a, b), points, maps, r, R, p)
-        out = []
-        for k, i in enumerate((a, b)):
-            out.append(Candidate(i, self.body_names[i], points[i], R[i] @ points[i] + p[i], f[3 * k:3 * k + 3], chi2,
-                                 sigmas[k]))
-        return chi2, out[0], out[1]
-
     def _point_force_map(self, i, point_L, maps, R, p) -> np.ndarray:
         """The whitened map (m x 3) of a force at ``point_L`` (body i's frame)."""
         WA = maps[i]

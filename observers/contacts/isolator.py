@@ -283,8 +283,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
 
     # -- several contacts ------------------------------------------------------------------
     def _count(self, context, output) -> None:
-        rows = context.get_discrete_state(self._contacts).get_value().reshape(self.max_contacts, self._slot)
-        output.SetAtIndex(0, float(np.sum((rows[:, 0] == STATUS["isolated"]) | (rows[:, 0] == STATUS["ambiguous"]))))
+        status = self._rows(context.get_discrete_state())[:, CONTACT["status"][0]]
+        output.SetAtIndex(0, float(np.sum((status == STATUS["isolated"]) | (status == STATUS["ambiguous"]))))
 
     def _rows(self, state) -> np.ndarray:
         return state.get_vector(self._contacts).get_value().reshape(self.max_contacts, self._slot).copy()
@@ -404,11 +404,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
 
     def _end_contacts(self, context, state, t) -> None:
         """The detector's flag is down: every contact that still acts ends now."""
-        rows = state.get_vector(self._contacts).get_value()
-        open_ = (rows.reshape(self.max_contacts, self._slot)[:, CONTACT["end"][0]] < 0) & np.isfinite(
-            rows.reshape(self.max_contacts, self._slot)[:, CONTACT["start"][0]])
+        rows = self._rows(state)
+        open_ = (rows[:, CONTACT["end"][0]] < 0) & np.isfinite(rows[:, CONTACT["start"][0]])
         if open_.any():
-            rows = self._rows(state)
             rows[open_, CONTACT["end"][0]] = t
             state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
 
