@@ -18,7 +18,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 from diagrams.config.loading import load_scenario
@@ -65,47 +64,52 @@ def _run(args) -> int:
         return 2
     from diagrams.build import simulate
     from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
+    from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
     from diagrams.views.summary import isolation_lines, listed_contact_line, listed_contacts
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        print(f"error: --out {out} exists and is not a directory", file=sys.stderr)
-        return 2
     run_files = OUTPUT_FILES + ("replay.html",)  # what a run writes, with --html
-    if not args.quiet:
-        _print_model_notes(scenario)
-    if out.is_dir():
-        others = sorted(p.name for p in out.iterdir() if p.name not in run_files)
-        if others:
-            print(f"error: --out {out} is not empty and not a previous run's output (it holds "
-                  f"{', '.join(others[:5])}); choose a new or empty directory", file=sys.stderr)
-            return 2
-    progress = not args.quiet and not args.meshcat
-    meshcat = None
-    if args.html or args.meshcat:
-        from pydrake.systems.framework import DiagramBuilder
-
-        from diagrams.build import add_scenario
-        from diagrams.views.visualization import add_visualization, make_meshcat
-
-        meshcat = make_meshcat(args.host)
-        builder = DiagramBuilder()
-        built = add_scenario(builder, scenario)
-        drawer = add_visualization(builder, built, meshcat)
-        built.diagram = builder.Build()
-        if args.meshcat:
-            print(f"live view: {meshcat.web_url()}", flush=True)
-        if args.html:
-            meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=bool(args.meshcat))
-        result = simulate(scenario, built=built, target_realtime_rate=1.0 if args.meshcat else 0.0,
-                          progress=progress)
-    else:
-        result = simulate(scenario, progress=progress)
-    # Write everything next to the target, then move it in: an interrupted
-    # run leaves no half-written files in DIR.
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    # Checked and its staging directory made before simulating: a directory that cannot be
+    # written, or holds the user's own files, costs nothing.
+    directory = OutputDirectory(out, "run", run_files, command=["orbital-contact", *getattr(args, "argv", [])],
+                                scenario=str(Path(args.scenario).resolve()))
     try:
+        directory.open()
+    except OutputDirectoryError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        if not args.quiet:
+            _print_model_notes(scenario)
+        progress = not args.quiet and not args.meshcat
+        meshcat = None
+        if args.html or args.meshcat:
+            from pydrake.systems.framework import DiagramBuilder
+
+            from diagrams.build import add_scenario
+            from diagrams.views.visualization import add_visualization, live_view_line, make_meshcat
+
+            try:
+                meshcat = make_meshcat(args.host)
+            except RuntimeError as e:  # Drake: "Meshcat failed to open a websocket port."
+                if args.host is None:
+                    raise
+                print(f"error: --host {args.host}: the view's server cannot listen there ({e}); give localhost, "
+                      "an address of this machine, or '*' for every interface", file=sys.stderr)
+                return 2
+            builder = DiagramBuilder()
+            built = add_scenario(builder, scenario)
+            drawer = add_visualization(builder, built, meshcat)
+            built.diagram = builder.Build()
+            if args.meshcat:
+                print(live_view_line(args.host, meshcat.port()), flush=True)
+            if args.html:
+                meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=bool(args.meshcat))
+            result = simulate(scenario, built=built, target_realtime_rate=1.0 if args.meshcat else 0.0,
+                              progress=progress)
+        else:
+            result = simulate(scenario, progress=progress)
+        staging = directory.staging  # inside DIR: the moves below are renames on one file system
         files = write_outputs(result, staging)
         if args.html:
             from diagrams.views.visualization import force_scale, replay_html
@@ -116,13 +120,10 @@ def _run(args) -> int:
                 replay_html(meshcat, scenario, force_scale(scenario), isolated_point=scenario.isolator is not None,
                             listed_contacts=drawer.listed_drawn))
             files.append(staging / "replay.html")
-        out.mkdir(exist_ok=True)
-        for f in files:
-            os.replace(f, out / f.name)
-        for name in set(run_files) - {f.name for f in files}:  # a previous run's, not this one's
-            (out / name).unlink(missing_ok=True)
+        # A previous run's files that this one does not write (replay.html without --html) go.
+        directory.commit(files, obsolete=set(run_files) - {f.name for f in files})
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        directory.close()
     metrics = compute_metrics(result)
     for name, clamp in metrics["effort_limits"]["joints"].items():  # always said: it changes what the run means
         print(f"warning: the effort limit of {name} clamped its torque command from {clamp['first_s']:.3f} s "
@@ -210,6 +211,12 @@ def _inspect(args) -> int:
     return 0
 
 
+# What isolation-study writes into its --out: the campaign store (sqlite's WAL files beside it) and
+# run_study's tables and plots.
+STUDY_FILES = ("results.sqlite", "results.sqlite-wal", "results.sqlite-shm", "results.sqlite-journal",
+               "cases.csv", "summary.json", "histogram.png", "scatter.png")
+
+
 def _isolation_study(args) -> int:
     if args.cases < 1:
         print(f"error: --cases must be at least 1, got {args.cases}", file=sys.stderr)
@@ -235,13 +242,31 @@ def _isolation_study(args) -> int:
         print(f"error: --noise-scale must be a positive number (a factor on every sensor noise sigma), "
               f"got {args.noise_scale!r}", file=sys.stderr)
         return 2
+    from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
+
+    # Checked before any case runs; the marker goes in before the store, so a study killed
+    # midway leaves a directory the same command resumes.
+    directory = OutputDirectory(args.out, "isolation-study", STUDY_FILES,
+                                command=["orbital-contact", *getattr(args, "argv", [])])
     try:
+        directory.open()
+    except OutputDirectoryError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        directory.commit()
         summary = run_study(args.cases, args.seed, Path(args.out), workers=args.workers, progress=not args.quiet,
                             keep_old_cases=args.keep_old_cases, contacts=int(args.contacts), arrival=args.arrival,
                             noise_scale=noise_scale)
     except ValueError as e:  # cases of other code in the store
+        directory.discard_marker()
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except BaseException:
+        directory.discard_marker()
+        raise
+    finally:
+        directory.close()
     if not args.quiet:
         print(json.dumps(summary, indent=2))
     return 0
@@ -312,9 +337,17 @@ def _campaign(args) -> int:
 
 def _report(args) -> int:
     from diagrams.campaigns.report import write_report
+    from diagrams.views.run_directory import OutputDirectoryError, check_writable
 
+    directory = Path(args.directory)
+    if directory.is_dir():  # a missing one is write_report's FileNotFoundError below
+        try:  # before loading the results: a read-only directory is one line, not a failure after the work
+            check_writable(directory, "DIRECTORY")
+        except OutputDirectoryError as e:
+            print(f"error: report {e}", file=sys.stderr)
+            return 2
     try:
-        files = write_report(Path(args.directory))
+        files = write_report(directory)
     except FileNotFoundError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -394,10 +427,16 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--scenario-text", default=None, metavar="YAML",
                      help="a YAML mapping merged over the file before --set, as Drake's hardware_sim: "
                           "--scenario-text '{random_seed: 3, sensors: paper}' (mappings merge, lists replace)")
-    run.add_argument("--html", action="store_true", help="also write DIR/replay.html, a self-contained 3D replay")
-    run.add_argument("--meshcat", action="store_true", help="serve a live 3D view while the run goes (real time)")
+    run.add_argument("--html", action="store_true",
+                     help="also write DIR/replay.html, a self-contained 3D replay; to record it, a Meshcat server "
+                          "listens on a free local TCP port (localhost, or --host) while the run goes, and "
+                          "closes when it ends")
+    run.add_argument("--meshcat", action="store_true",
+                     help="serve a live 3D view while the run goes (real time); prints the URL")
     run.add_argument("--host", default=None,
-                     help="interface the live view binds to (default: localhost only; '*' for every interface)")
+                     help="interface the Meshcat server of --meshcat or --html binds to (default: localhost "
+                          "only; '*' for every interface: open to the network, the URLs of this machine's "
+                          "addresses are printed)")
     run.set_defaults(handler=_run)
     diagram = commands.add_parser("diagram", help="draw the scenario's block diagram (needs Graphviz)")
     diagram.add_argument("scenario", help="scenario YAML file")
@@ -451,6 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     warm.set_defaults(handler=_compile_kernels)
     parser.add_argument("--debug", action="store_true", help="a failure prints its Python traceback")
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command, recorded in an output's marker
     try:
         return args.handler(args)
     except KeyboardInterrupt:

@@ -58,6 +58,100 @@ def make_meshcat(host: str | None = None, port: int | None = None) -> Meshcat:
     return Meshcat(params)
 
 
+# The hosts that make Drake's server listen on every interface. Its ``web_url()`` then names
+# ``localhost`` (for '*'), or the wildcard itself ('0.0.0.0', ':::PORT'), neither of which another
+# machine can open.
+EVERY_INTERFACE = ("*", "0.0.0.0", "::")
+
+
+def machine_addresses() -> list[str]:
+    """This machine's addresses that other machines may reach it at (best effort, stdlib only):
+    its host name's, the source address of its default route per family, and on Linux each
+    interface's. Loopback, link-local (needs a zone) and unspecified addresses are left out."""
+    import ipaddress
+    import socket
+
+    found = []
+    try:
+        found += [info[4][0] for info in socket.getaddrinfo(socket.gethostname(), None)]
+    except OSError:
+        pass
+    # connect() on a UDP socket sends nothing: it only picks the route, whose source address
+    # getsockname() reads. The targets are documentation addresses (RFC 5737, RFC 3849).
+    for family, target in ((socket.AF_INET, "192.0.2.1"), (socket.AF_INET6, "2001:db8::1")):
+        try:
+            with socket.socket(family, socket.SOCK_DGRAM) as s:
+                s.connect((target, 9))
+                found.append(s.getsockname()[0])
+        except OSError:
+            pass
+    try:  # Linux: every interface's IPv4 address (SIOCGIFADDR), IPv6 from /proc
+        import fcntl
+        import struct
+
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _, name in socket.if_nameindex():
+                try:
+                    packed = fcntl.ioctl(s.fileno(), 0x8915, struct.pack("256s", name.encode()[:15]))
+                    found.append(socket.inet_ntoa(packed[20:24]))
+                except OSError:  # an interface without IPv4
+                    pass
+    except (ImportError, OSError, AttributeError):
+        pass
+    try:
+        with open("/proc/net/if_inet6") as f:
+            for line in f:
+                hex_address = line.split()[0]
+                found.append(str(ipaddress.IPv6Address(bytes.fromhex(hex_address))))
+    except (OSError, ValueError, IndexError):
+        pass
+    addresses = []
+    for a in found:
+        try:
+            ip = ipaddress.ip_address(a.split("%")[0])
+        except ValueError:
+            continue
+        if not (ip.is_loopback or ip.is_link_local or ip.is_unspecified) and str(ip) not in addresses:
+            addresses.append(str(ip))
+    return sorted(addresses, key=lambda a: (":" in a, a))  # IPv4 first
+
+
+def _url(host: str, port: int) -> str:
+    return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
+
+
+def live_view_urls(host: str | None, port: int, hostname: str | None = None,
+                   addresses: list[str] | None = None) -> list[str]:
+    """The URLs that reach a Meshcat server bound to ``host`` (``make_meshcat``) on ``port``, best
+    first. For every interface: the machine's name, each of its ``addresses`` (IPv4 only for
+    '0.0.0.0', which binds no IPv6), then localhost; ``hostname`` and ``addresses`` default to
+    this machine's."""
+    if host is None or host == "localhost":
+        return [_url("localhost", port)]
+    if host not in EVERY_INTERFACE:
+        return [_url(host, port)]
+    import socket
+
+    hostname = socket.gethostname() if hostname is None else hostname
+    addresses = machine_addresses() if addresses is None else addresses
+    if host == "0.0.0.0":
+        addresses = [a for a in addresses if ":" not in a]
+    urls = [_url(hostname, port)] if hostname and hostname != "localhost" else []
+    urls += [_url(a, port) for a in addresses]
+    return urls + [_url("localhost", port)]
+
+
+def live_view_line(host: str | None, port: int, hostname: str | None = None,
+                   addresses: list[str] | None = None) -> str:
+    """The line ``run --meshcat`` prints: the live view's URLs, and for every interface a note
+    that the server is open to the network."""
+    urls = live_view_urls(host, port, hostname, addresses)
+    if host in EVERY_INTERFACE:
+        return (f"live view: {', '.join(urls)} (--host {host!r}: listening on every interface, "
+                f"open to the network)")
+    return f"live view: {urls[0]}"
+
+
 def _arrow_pose(point: np.ndarray, force: np.ndarray, length: float) -> RigidTransform:
     """Pose of a unit-length z cylinder scaled to ``length`` that ends at ``point``."""
     direction = force / np.linalg.norm(force)
