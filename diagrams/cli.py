@@ -211,9 +211,9 @@ def _inspect(args) -> int:
     return 0
 
 
-# What isolation-study writes into its --out: the campaign store (sqlite's WAL files beside it) and
-# run_study's tables and plots.
-STUDY_FILES = ("results.sqlite", "results.sqlite-wal", "results.sqlite-shm", "results.sqlite-journal",
+# What isolation-study writes into its --out: the campaign store (sqlite's WAL files beside it, the
+# run's lock file) and run_study's tables and plots.
+STUDY_FILES = ("results.sqlite", "results.sqlite-wal", "results.sqlite-shm", "results.sqlite-journal", "results.lock",
                "cases.csv", "summary.json", "histogram.png", "scatter.png")
 
 

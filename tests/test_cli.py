@@ -32,7 +32,8 @@ def smoke_run(tmp_path_factory):
 
 def test_run_writes_timeseries_metrics_and_plot(smoke_run):
     out, proc = smoke_run
-    assert sorted(p.name for p in out.iterdir()) == ["forces.png", "metrics.json", "timeseries.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [".orbital-contact-run.json", "forces.png", "metrics.json",
+                                                     "timeseries.csv"]
     with open(out / "timeseries.csv") as f:
         rows = list(csv.reader(f))
     header = rows[0]
@@ -118,13 +119,15 @@ def test_run_refuses_a_foreign_directory_and_clears_its_own_stale_files(tmp_path
     foreign.mkdir()
     (foreign / "thesis.tex").write_text("mine")
     proc = run_cli("run", str(SMOKE), "--out", str(foreign))
-    assert proc.returncode == 2 and "is not empty and not a previous run's output (it holds thesis.tex)" in proc.stderr
+    assert proc.returncode == 2 and ("is not empty and holds files that are not from a run (thesis.tex); "
+                                     "choose an empty or new directory") in proc.stderr
     assert sorted(p.name for p in foreign.iterdir()) == ["thesis.tex"]
     previous = tmp_path / "previous"
     shutil.copytree(smoke_run[0], previous)
     (previous / "replay.html").write_text("an old replay")  # from an earlier run with --html
     assert cli.main(["run", str(SMOKE), "--out", str(previous), "--quiet"]) == 0
-    assert sorted(p.name for p in previous.iterdir()) == ["forces.png", "metrics.json", "timeseries.csv"]
+    assert sorted(p.name for p in previous.iterdir()) == [".orbital-contact-run.json", "forces.png", "metrics.json",
+                                                          "timeseries.csv"]
 
 
 def test_a_failure_while_running_is_one_line_and_exit_4(tmp_path, monkeypatch, capsys):
@@ -217,6 +220,9 @@ def test_isolation_study_writes_cases_summary_and_histogram(tmp_path):
     assert sum(v["cases"] for v in summary["per_link"].values()) == 2
     assert (out / "histogram.png").stat().st_size > 5_000
     assert "2/2 cases" in proc.stderr  # the progress line
+    assert json.loads((out / ".orbital-contact-run.json").read_text())["kind"] == "isolation-study"
+    again = run_cli("isolation-study", "--cases", "2", "--seed", "3", "--workers", "1", "--out", str(out), "--quiet")
+    assert again.returncode == 0, again.stderr  # its own marked directory: resumed, not refused
 
 
 def test_isolation_study_rejects_bad_arguments(tmp_path):
