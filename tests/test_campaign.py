@@ -145,13 +145,34 @@ def test_resuming_cases_of_other_code_refuses_unless_asked_to_keep_them(tiny, tm
     path, loaded, reference = tiny
     out = tmp_path / "resumed"
     shutil.copytree(path.parent / "reference", out)
-    monkeypatch.setattr(campaign_runner, "code_version", lambda: "9.9+gnewer")
+    # The source hash decides (tests/test_campaign_store.py: two real copies of the code).
+    monkeypatch.setattr(campaign_runner, "source_hash", lambda: "ffffffffffffffff")
+    monkeypatch.setattr(campaign_runner, "code_version", lambda: "9.9+gnewer sources ffffffffffffffff")
     assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "stored cases of this campaign were computed by other code" in err and "this is 9.9+gnewer" in err
+    assert "stored cases of this campaign were computed by other code" in err
+    assert "this is 9.9+gnewer sources ffffffffffffffff" in err
     assert "--keep-old-cases" in err
     assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet", "--keep-old-cases"]) == 0
     assert stored_metrics(out) == reference  # kept, nothing run again
+
+
+def test_cases_of_a_store_from_before_the_source_hash_count_as_other_code(tiny, tmp_path, capsys):
+    """A store written before cases had a source hash: their code is unknown, so a resume refuses
+    them (naming their version) unless asked to keep them; the column is added on the way."""
+    import shutil
+
+    path, loaded, reference = tiny
+    out = tmp_path / "old"
+    shutil.copytree(path.parent / "reference", out)
+    with sqlite3.connect(out / "results.sqlite") as db:  # the schema and version strings of before
+        db.execute("ALTER TABLE cases DROP COLUMN source_hash")
+        db.execute("UPDATE cases SET code_version = '0.1.0+g2e78ddd9a0b1+dirty'")
+    assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "computed by other code (0.1.0+g2e78ddd9a0b1+dirty; this is " in err
+    assert cli.main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet", "--keep-old-cases"]) == 0
+    assert stored_metrics(out) == reference
 
 
 def test_the_dask_executor_without_dask_says_which_extra_to_install(tiny, tmp_path, monkeypatch, capsys):

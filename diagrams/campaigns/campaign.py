@@ -11,7 +11,8 @@ a mistake is a ``CampaignError`` naming the field) gives
   parameter with ``values`` or ``range`` is a grid axis; one with
   ``distribution`` is drawn at random for every sample;
 - ``samples``: random samples per grid point (default 1);
-- ``seed``: the campaign seed; ``metrics``: paths into the metrics of
+- ``seed``: the campaign seed, 0 to ``SEED_MAX`` (2**32 - 1, the range of a
+  scenario's ``random_seed`` too); ``metrics``: paths into the metrics of
   ``diagrams.views.outputs.compute_metrics`` to keep; ``executor``; ``plots``.
 
 Cases are the grid (first parameter slowest) times the samples (fastest).
@@ -37,7 +38,7 @@ import numpy as np
 
 from diagrams.config.data import build_data, check_data
 from diagrams.config.loading import load_scenario, read_scenario_data, read_yaml, scenario_from_data
-from diagrams.config.scenario import ContactConfig, Scenario, ScenarioError
+from diagrams.config.scenario import SEED_MAX, ContactConfig, Scenario, ScenarioError
 from diagrams.config.paths import check_scenario_path, format_path, parse_path, set_path
 
 
@@ -163,6 +164,11 @@ class PlotConfig:
 
 @dataclasses.dataclass
 class Campaign:
+    """A campaign file. ``seed``: 0 to ``SEED_MAX`` (2**32 - 1), the one range of seeds, the
+    scenario's ``random_seed`` too (a parameter that sets it is held to it at load); sample
+    ``k`` draws from ``SeedSequence(seed, spawn_key=(k,))``, and its scenario's seed from that
+    below 2**31 - 1."""
+
     name: str = ""
     description: str = ""
     scenario: str = ""  # base scenario file, relative to the campaign file
@@ -422,6 +428,27 @@ def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
                 raise CampaignError(f"{where}.arrival_s: must be a positive time (s), got {d.arrival_s}")
 
 
+def _check_seed_distribution(p: ParameterConfig, where: str) -> None:
+    """A drawn ``random_seed`` must lie in the seed range whatever is drawn: a bad bound is
+    refused at load rather than in the one case that happens to draw past it. (Grid values
+    are in every case, so the check of each case's scenario names them; a distribution of
+    floats fails that check in its first case.)"""
+    if "random_seed" not in p.targets():
+        return
+    d = p.distribution
+    if d.kind == "integer":
+        bounds = {"low": d.low, "high": d.high}
+    elif d.kind == "choice":
+        bounds = {f"values[{j}]": v for j, v in enumerate(d.values) if isinstance(v, int) and not isinstance(v, bool)}
+    else:
+        return
+    for name, value in bounds.items():
+        if not 0 <= value <= SEED_MAX:
+            shown = int(value) if float(value).is_integer() else value  # integer bounds are read as floats
+            raise CampaignError(f"{where}.distribution.{name}: random_seed must be from 0 to {SEED_MAX} "
+                                f"(2**32 - 1), got {shown}")
+
+
 def _overlap(a, b) -> bool:
     """Whether token paths ``a`` and ``b`` name the same field, or one holds the other."""
     n = min(len(a), len(b))
@@ -573,8 +600,8 @@ def _load_base(campaign: Campaign, base_dir: Path):
 
 
 def _validate(c: Campaign, base: Scenario) -> None:
-    if c.seed < 0:
-        raise CampaignError(f"seed: must be >= 0, got {c.seed}")
+    if not 0 <= c.seed <= SEED_MAX:  # the scenarios' range: one documented range for every seed
+        raise CampaignError(f"seed: must be an integer from 0 to {SEED_MAX} (2**32 - 1), got {c.seed}")
     if c.samples < 1:
         raise CampaignError(f"samples: must be at least 1, got {c.samples}")
     if c.executor.kind not in EXECUTORS:
@@ -607,6 +634,7 @@ def _validate(c: Campaign, base: Scenario) -> None:
         if p.distribution is not None:
             check_distribution(p.distribution, f"{where}.distribution", base.model)
             check_distinct_from(c, i, base)
+            _check_seed_distribution(p, where)
         else:
             grid_values(p, where)
     if not c.metrics:

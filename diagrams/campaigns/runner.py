@@ -10,12 +10,22 @@ the same whichever worker ran it, and after whatever other cases.
 
 The parent process is the only writer of the results store; it stores
 each case as it completes, so an interrupted campaign loses no finished case
-and a rerun skips every stored case.
+and a rerun skips every stored case. It holds the store's run lock
+(``diagrams.campaigns.store.RunLock``) for the whole run, so a second run on
+the same store is refused before it reads or writes anything. Each result
+carries the code that computed it (``source_hash``), and a resume refuses
+stored cases of other code.
+
+Local pool workers die with their parent: killed by SIGKILL, the parent
+cannot shut its pool down, and without ``_die_with_parent`` each worker
+(a few hundred MB with Drake) would wait forever on a queue it holds both
+ends of.
 """
 
 from __future__ import annotations
 
 import collections
+import ctypes
 import dataclasses
 import json
 import os
@@ -28,8 +38,12 @@ import traceback
 from pathlib import Path
 
 from diagrams.campaigns.campaign import LoadedCampaign, get_metric
-from diagrams.campaigns.store import ResultsStore, code_version
+from diagrams.campaigns.store import ResultsStore, RunLock, code_version, source_hash
 from diagrams.config.paths import parse_path
+
+# Hash the sources now, when this process has just imported them, rather than at the first
+# case: an edit made while a long campaign runs is not the code this process runs.
+source_hash()
 
 _CACHE_SIZE = 4
 _local = threading.local()  # one diagram cache per worker thread (a Dask worker may run several)
@@ -70,7 +84,10 @@ def run_case(payload: dict) -> dict:
     from diagrams.config.loading import scenario_from_data
 
     start = time.perf_counter()
-    result = {"case_id": payload["case_id"], "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    # The code of this process, which computes the case (a Dask worker's installation may
+    # differ from the parent's); both are cached, so only the first case pays for them.
+    result = {"case_id": payload["case_id"], "worker": f"{socket.gethostname()}:{os.getpid()}",
+              "source_hash": source_hash(), "code_version": code_version()}
     try:
         raw = json.loads(payload["scenario_json"])
         scenario = scenario_from_data(raw)
@@ -84,9 +101,44 @@ def run_case(payload: dict) -> dict:
     return result
 
 
-def _ignore_sigint() -> None:
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+WATCHDOG_PERIOD_S = 1.0
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this worker process when ``parent`` (the campaign process) dies.
+
+    On Linux the kernel sends SIGKILL on the parent's death (``PR_SET_PDEATHSIG``; strictly,
+    on the exit of the parent thread that spawned this process: the pool spawns its workers
+    from ``submit`` in the thread that runs the campaign, which outlives the pool). It is
+    set only now, after the spawn, so the parent may already be gone: then ``getppid`` is
+    no longer ``parent`` (an orphan is adopted by init or a subreaper). Elsewhere, or if
+    ``prctl`` fails, a daemon thread checks ``getppid`` every ``WATCHDOG_PERIOD_S``; it runs
+    on Linux too, as it costs nothing.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(ctypes.c_int(PR_SET_PDEATHSIG), ctypes.c_ulong(signal.SIGKILL), ctypes.c_ulong(0),
+                       ctypes.c_ulong(0), ctypes.c_ulong(0))
+        except (OSError, AttributeError):  # no libc prctl: the watchdog alone
+            pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+    def watchdog():
+        while True:
+            time.sleep(WATCHDOG_PERIOD_S)
+            if os.getppid() != parent:
+                os._exit(1)  # from a thread: ends the process, whatever the main thread is doing
+
+    threading.Thread(target=watchdog, name="die-with-parent", daemon=True).start()
+
+
+def _init_worker(parent: int) -> None:
     # Ctrl-C reaches the whole foreground process group; only the parent handles it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
 
 
 def local_results(payloads: list[dict], workers: int):
@@ -99,7 +151,8 @@ def local_results(payloads: list[dict], workers: int):
     from multiprocessing import get_context
 
     # spawn: a fresh interpreter per worker; no Drake state is inherited by fork.
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_ignore_sigint)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_init_worker,
+                               initargs=(os.getpid(),))
     finished = False
     try:
         futures = [pool.submit(run_case, p) for p in payloads]
@@ -153,10 +206,13 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
     ``executor``, ``workers``, ``address`` override the campaign file's.
     Stored cases are skipped (and cases that raised too, unless
     ``retry_errors``). A case id hashes the scenario and the metrics, not
-    the code: if stored cases of this campaign were computed by another
-    code version (``diagrams.campaigns.store.code_version``), ``ValueError`` names it,
-    unless ``keep_old_cases``. ``KeyboardInterrupt`` stops the run after the
-    cases already stored; the returned ``CampaignRun`` says so.
+    the code: if stored cases of this campaign were computed by other code
+    (another ``diagrams.campaigns.store.source_hash``, or none: a store of
+    before the hash), ``ValueError`` names both versions, unless
+    ``keep_old_cases``. Another run holding the store is ``StoreInUse`` (a
+    ``ValueError``), raised before the store is read. ``KeyboardInterrupt``
+    stops the run after the cases already stored; the returned
+    ``CampaignRun`` says so.
     """
     from tqdm.auto import tqdm
 
@@ -172,21 +228,26 @@ def run_campaign(loaded: LoadedCampaign, out: str | Path, *, executor: str | Non
         if importlib.util.find_spec("distributed") is None:
             raise ValueError(DASK_MISSING)
     start = time.perf_counter()
-    with ResultsStore(out) as store:
+    # The run lock first: a second run must not even read the store of a run in progress
+    # (it would run that run's cases again and collide on their ids).
+    with RunLock(out), ResultsStore(out) as store:
         meta = store.meta()
         if meta.get("campaign_name", loaded.campaign.name) != loaded.campaign.name:
             raise ValueError(f"{out} holds the results of campaign {meta['campaign_name']!r}, "
                              f"not {loaded.campaign.name!r}; choose another --out")
-        store.set_meta(campaign_name=loaded.campaign.name, campaign_text=loaded.text,
-                       campaign_path=str(loaded.path.resolve()) if loaded.path else "",
-                       campaign_base_dir=str(loaded.base_dir))
-        if not keep_old_cases:
+        if not keep_old_cases:  # checked before anything is written: a refused run changes nothing
             ids = {c.case_id for c in loaded.cases}
-            old = sorted({r["code_version"] for r in store.cases() if r["case_id"] in ids} - {code_version()})
+            # The source hash decides, not the readable version: two different uncommitted
+            # edits share a git commit, and copies outside git have none.
+            old = sorted({r["code_version"] for r in store.cases()
+                          if r["case_id"] in ids and r["source_hash"] != source_hash()})
             if old:
                 raise ValueError(f"{out}: stored cases of this campaign were computed by other code "
                                  f"({', '.join(old)}; this is {code_version()}): choose another --out to run "
                                  f"them again, or pass --keep-old-cases to keep them")
+        store.set_meta(campaign_name=loaded.campaign.name, campaign_text=loaded.text,
+                       campaign_path=str(loaded.path.resolve()) if loaded.path else "",
+                       campaign_base_dir=str(loaded.base_dir))
         if retry_errors:
             store.delete_errors()
         done = store.finished_ids()

@@ -12,6 +12,16 @@ Tables:
   cases skipped, start and end).
 - ``meta``: the campaign file's text and name, so ``report`` needs only DIR.
 
+A case's code is identified by ``source_hash`` (a hash of the package's
+source and shipped model files, stored per case beside the readable
+``code_version``), not by git: two uncommitted edits, or two copies outside
+git, are different code and must not be mixed in one store.
+
+One run of a campaign at a time per store: ``RunLock`` holds
+``DIR/results.lock`` (``flock``) for the whole run; a second run is refused
+with ``StoreInUse`` before it touches the store. Reading (``report``)
+takes no lock.
+
 Only the parent process writes. Each case is one ``INSERT`` in its own
 transaction (WAL journal, synchronous FULL), so a campaign interrupted at any
 point (Ctrl-C, kill, power loss) keeps every case it had stored, and a case
@@ -21,8 +31,11 @@ id is stored at most once (the primary key refuses a second).
 from __future__ import annotations
 
 import datetime
+import fcntl  # POSIX only, as is pydrake
 import functools
+import hashlib
 import json
+import os
 import sqlite3
 import subprocess
 from pathlib import Path
@@ -31,7 +44,8 @@ SCHEMA = """
 CREATE TABLE IF NOT EXISTS cases (
     case_id TEXT PRIMARY KEY, case_index INTEGER NOT NULL, sample INTEGER NOT NULL,
     parameters TEXT NOT NULL, metrics TEXT, status TEXT NOT NULL, error TEXT,
-    seed INTEGER NOT NULL, wall_time_s REAL, code_version TEXT NOT NULL, worker TEXT, finished_at TEXT NOT NULL);
+    seed INTEGER NOT NULL, wall_time_s REAL, code_version TEXT NOT NULL, worker TEXT, finished_at TEXT NOT NULL,
+    source_hash TEXT);
 CREATE TABLE IF NOT EXISTS attempts (run INTEGER NOT NULL, case_id TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS runs (
     run INTEGER PRIMARY KEY AUTOINCREMENT, started_at TEXT NOT NULL, finished_at TEXT,
@@ -45,9 +59,59 @@ def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
 
 
+# What makes up the code that computes a case: the three packages' Python sources and the
+# model and configuration files they ship (robot descriptions, meshes, scenarios, campaigns).
+# Not images or JSON: those are what runs write, and an output directory inside a package
+# must not change the code's identity.
+SOURCE_PACKAGES = ("observers", "diagrams", "models")
+SOURCE_SUFFIXES = frozenset({".py", ".urdf", ".sdf", ".xacro", ".xml", ".yaml", ".yml",
+                             ".obj", ".stl", ".dae", ".mtl", ".ply", ".gltf", ".glb", ".vtk"})
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]  # the folder that holds the three packages
+
+
+def _source_files(root: Path):
+    """``(relative posix path, absolute path)`` of every source file under ``root``, sorted by path."""
+    files = []
+    for package in SOURCE_PACKAGES:
+        for folder, dirs, names in os.walk(root / package):
+            # caches and hidden folders (__pycache__: bytecode and numba's compiled kernels) are
+            # products of the sources, not sources, and change when nothing else did
+            dirs[:] = [d for d in dirs if d != "__pycache__" and not d.startswith(".")]
+            for name in names:
+                path = Path(folder) / name
+                if path.suffix.lower() in SOURCE_SUFFIXES and not name.startswith("."):
+                    files.append((path.relative_to(root).as_posix(), path))
+    # sorted: the listing order of a file system (creation order, hash order) must not matter
+    return sorted(files)
+
+
+@functools.lru_cache(maxsize=None)
+def source_hash(root: Path | None = None) -> str:
+    """A hash of the package sources under ``root`` (default: this installation): 16 hex digits.
+
+    SHA-256 over every file of ``SOURCE_PACKAGES`` with a suffix of ``SOURCE_SUFFIXES``, by
+    relative path and content, in path order. It identifies the code whatever git knows:
+    two different uncommitted edits, or copies outside a checkout, hash differently, and the
+    same files hash the same anywhere. Cached per process (about 100 files, read once, a few
+    ms): the files are read at the first call, so the campaign runner calls it when it is
+    imported, as close as it can to when the process imported the code it runs.
+    """
+    root = Path(root) if root is not None else PACKAGE_ROOT
+    digest = hashlib.sha256()
+    for relative, path in _source_files(root):
+        content = hashlib.sha256(path.read_bytes()).hexdigest()
+        digest.update(f"{relative}\0{content}\n".encode())
+    return digest.hexdigest()[:16]
+
+
 @functools.lru_cache(maxsize=None)
 def code_version() -> str:
-    """The package version, and the git commit (``+dirty`` with local changes) when in a checkout."""
+    """The readable version: package version, git commit (``+dirty`` with local changes) when in
+    a checkout, and ``source_hash``, e.g. ``0.1.0+g2e78ddd9a0b1+dirty sources 3f09c2d41b7e88a0``.
+
+    Only the source hash identifies the code (the resume check compares it); the rest says
+    where the code came from.
+    """
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -61,10 +125,64 @@ def code_version() -> str:
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
                                capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.TimeoutExpired):
-        return v
-    if commit.returncode != 0:
-        return v
-    return f"{v}+g{commit.stdout.strip()}" + ("+dirty" if dirty.stdout.strip() else "")
+        commit = None
+    if commit is not None and commit.returncode == 0:
+        v = f"{v}+g{commit.stdout.strip()}" + ("+dirty" if dirty.stdout.strip() else "")
+    return f"{v} sources {source_hash()}"
+
+
+class StoreInUse(ValueError):
+    """Another run of a campaign holds the store's run lock (``RunLock``)."""
+
+
+class RunLock:
+    """The lock of one run of a campaign on a store directory: ``DIR/results.lock``.
+
+    An exclusive ``flock`` on the file, held from before the store is opened until the run
+    ends. The kernel drops it when the holder's last descriptor closes, so a run killed by
+    SIGKILL or a power loss leaves no stale lock, and nothing has to guess whether a pid in
+    a file is still alive. The file itself stays (deleting it would race: a third run could
+    lock a new file while a second holds the old one); it holds the last holder's pid, for
+    the message. The descriptor is not inherited (PEP 446), so a worker process cannot keep
+    the lock after its parent died. Readers (``report``) do not take it.
+    """
+
+    NAME = "results.lock"
+
+    def __init__(self, directory: str | Path):
+        self.directory = Path(directory)
+        self.path = self.directory / self.NAME
+        self._fd = None
+
+    def acquire(self) -> None:
+        self.directory.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip()
+            os.close(fd)
+            by = f" (pid {holder})" if holder.isdigit() else ""
+            raise StoreInUse(f"{self.directory}/results.sqlite is in use by another campaign run{by}; wait for it "
+                             f"to finish or choose another --out (no stored case is lost)") from None
+        except BaseException:
+            os.close(fd)
+            raise
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # drops the flock
+            self._fd = None
+
+    def __enter__(self):
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
 
 
 class ResultsStore:
@@ -82,6 +200,21 @@ class ResultsStore:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
         self.db.executescript(SCHEMA)
+        if create:
+            self._add_source_hash_column()
+
+    def _add_source_hash_column(self) -> None:
+        """A store written before cases had ``source_hash`` gets the column, NULL in its old rows:
+        their code is unknown, so a resume treats them as another code's."""
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            columns = {row[1] for row in self.db.execute("PRAGMA table_info(cases)")}
+            if "source_hash" not in columns:
+                self.db.execute("ALTER TABLE cases ADD COLUMN source_hash TEXT")
+            self.db.execute("COMMIT")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
 
     def close(self) -> None:
         self.db.close()
@@ -142,14 +275,19 @@ class ResultsStore:
         return self._transaction("DELETE FROM cases WHERE status = 'error'").rowcount
 
     def add_case(self, case, result: dict) -> None:
-        """Store one finished case (``result`` from ``diagrams.campaigns.runner.run_case``), in one transaction."""
+        """Store one finished case (``result`` from ``diagrams.campaigns.runner.run_case``), in one transaction.
+
+        The code is the one the worker reports (``source_hash``, ``code_version`` of the process that
+        computed the case: a Dask worker may have another installation), else this process's.
+        """
         self._transaction(
             "INSERT INTO cases (case_id, case_index, sample, parameters, metrics, status, error, seed, wall_time_s,"
-            " code_version, worker, finished_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " code_version, worker, finished_at, source_hash) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (case.case_id, case.index, case.sample, json.dumps(case.parameters),
              json.dumps(result["metrics"]) if result.get("metrics") is not None else None,
-             result["status"], result.get("error"), case.seed, result.get("wall_time_s"), code_version(),
-             result.get("worker"), _now()))
+             result["status"], result.get("error"), case.seed, result.get("wall_time_s"),
+             result.get("code_version") or code_version(), result.get("worker"), _now(),
+             result.get("source_hash") or source_hash()))
 
     def cases(self) -> list[dict]:
         """Every stored case, in case order, with ``parameters`` and ``metrics`` decoded."""

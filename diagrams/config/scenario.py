@@ -27,6 +27,12 @@ ATTITUDE_SOURCES = ("truth", "mekf")
 
 PAPER_Q0_DEG = [-3.0, 30.0, 0.0, 130.0, 0.0, -60.0, 0.0]
 
+# The one range of seeds, a scenario's random_seed and a campaign's seed alike: 0 to 2**32 - 1.
+# Drake's RandomGenerator (diagram.SetRandomContext) takes a 32-bit seed and silently drops
+# the higher bits (2**32 + 5 runs as 5) or fails (from 2**64); a campaign's store keeps seeds
+# as SQLite integers (signed 64-bit). Checked at load: diagrams.config.validation, diagrams.campaigns.campaign.
+SEED_MAX = 2**32 - 1
+
 
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the field."""
@@ -344,7 +350,7 @@ class Scenario:
     model: str = "paper_robot"
     robot: typing.Optional[RobotConfig] = None
     duration: float = 6.0  # s
-    random_seed: int = 0
+    random_seed: int = 0  # 0 to SEED_MAX (2**32 - 1); seeds every random source of the run
     sample_rate: float = 200.0  # Hz of the measurement holds; 0 = continuous
     # s; the observers and estimators evaluate their configuration-dependent matrices from
     # joint angles latched every dynamics_period (a multiple of the sample period);
