@@ -119,8 +119,10 @@ def validate_scenario(s: Scenario) -> None:
     if s.sample_rate < 0 or not math.isfinite(s.sample_rate):
         raise ScenarioError(f"sample_rate: must be >= 0 Hz (0 = continuous), got {s.sample_rate!r}")
     _positive(s.log_period, "log_period", "s")
-    if s.random_seed < 0:
-        raise ScenarioError(f"random_seed: must be >= 0, got {s.random_seed}")
+    from diagrams.config.scenario import SEED_MAX
+
+    if not 0 <= s.random_seed <= SEED_MAX:  # beyond, Drake would drop the high bits (or fail)
+        raise ScenarioError(f"random_seed: must be an integer from 0 to {SEED_MAX} (2**32 - 1), got {s.random_seed}")
     if len(s.initial_joint_positions_deg) != n:
         raise ScenarioError(f"initial_joint_positions_deg: model {label!r} has {n} joints, "
                             f"got {len(s.initial_joint_positions_deg)} values")
