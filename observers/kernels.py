@@ -697,8 +697,9 @@ def pseudo_inverse(A, row0, cols, rcond):
                 vk = V[a, k] * scale
                 for r in range(m):
                     pinv[a, r] += vk * U[r, k]
-    # As LAPACK's thin SVD, min(m, p) singular values count (a wide A has p - m zero columns here).
-    return pinv, (s_max / s_min if kept == min(m, p) else math.inf)
+    # Finite only when every one of the p unknowns is observed: a wide block (m < p) leaves
+    # p - m of them to the minimum-norm choice, however well the rest is conditioned.
+    return pinv, (s_max / s_min if kept == p else math.inf)
 
 
 @jit

@@ -240,6 +240,10 @@ def validate_scenario(s: Scenario) -> None:
                                 f"{', '.join(sorted(names)) or '(none)'}")
         if e.residuals not in RESIDUAL_SETS:
             raise ScenarioError(f"{path}.residuals: must be one of {', '.join(RESIDUAL_SETS)}; got {e.residuals!r}")
+        rows, unknowns = (6 + n if e.residuals == "all" else 3 + n), (3 if e.force_only else 6)
+        if rows < unknowns:  # rank-deficient at every configuration: never a valid estimate
+            raise ScenarioError(f"{path}.residuals: the {rows} {e.residuals} rows of a {n}-joint robot cannot "
+                                f"determine {unknowns} unknowns; use residuals: all, or force_only: true")
         body_ok(e.body, f"{path}.body")
         _vector3(e.point, f"{path}.point")
         if e.frame not in ESTIMATE_FRAMES:
@@ -378,6 +382,10 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
 
         if iso.method not in METHODS:
             raise ScenarioError(f"isolator.method: must be one of {', '.join(METHODS)}; got {iso.method!r}")
+        if iso.method == "decoupled" and n < 3:
+            raise ScenarioError(f"isolator.method: 'decoupled' (Sect. 5.2) needs 3 joints or more (its 3 + n rows "
+                                f"must exceed a contact's 5 unknowns); this robot has {n}: use surface_fit or "
+                                f"all_residuals, which fit all {6 + n} rows")
         _non_negative(iso.settling_time_constants, "isolator.settling_time_constants")
         _positive(iso.period, "isolator.period", "s")
         if iso.period < 1.0 / s.sample_rate - 1e-12:

@@ -5,15 +5,19 @@ At the scenario's initial joint angles (the base at the identity pose):
 
 - the robot: its bodies and masses, the joints in the observers' order
   (``q``), the free base and the end-effector frame;
+- which isolation methods work on this robot, and on which rows: a contact's
+  5 unknowns (force and surface point) need at least 6 rows, so an arm of
+  fewer than 3 joints fits all 6+n rows, and the paper's ``decoupled``
+  method (Sect. 5.2) is not available;
 - per body and observer kind (the scenario's observers, or both kinds), the
-  rank and condition of the isolation map of eq. 32: the decoupled residual
+  rank and condition of the isolation map of eq. 32: the fit's residual
   rows (moment and joints) from a wrench at the body origin. Rank 6 places a
   line of action; the isolator counts it deficient above
   ``isolator.max_condition`` (default 1000). A rank below 5 means a contact
   there cannot be located, only reported (``ambiguous``; marked ``no point``);
 - per estimate, the rank and condition of the map it inverts (eqs. 3,
-  22-25), against its ``max_condition``: an estimate above it reports
-  ``valid`` 0 during the run.
+  22-25), against its ``max_condition``: an estimate above it, or whose map
+  has a rank below its unknowns, reports ``valid`` 0 during the run.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from diagrams.config.resolve import robot_description
 from diagrams.config.scenario import IsolatorConfig, Scenario
 from diagrams.systems.robot import shared_orbital_plant
 from observers import FreeFloatingDynamics
+from observers.contacts.isolation import METHODS, SURFACE_PARAMETERS
 from observers.dynamics import COORDINATES, contact_map
 from observers.momentum.wrench_estimator import estimate_map, rank_and_condition
 
@@ -49,10 +54,15 @@ def inspect_scenario(scenario: Scenario) -> dict:
         "isolation": [],
         "estimates": [],
     }
+    # As ContactLocator.fit_rows: the decoupled rows while they overdetermine one contact.
+    n = dynamics.n
+    report["isolation_rows"] = "decoupled" if 3 + n - SURFACE_PARAMETERS >= 1 else "all"
+    report["isolation_methods"] = [m for m in METHODS if m != "decoupled" or report["isolation_rows"] == "decoupled"]
+    first = 3 if report["isolation_rows"] == "decoupled" else 0
     for body in bodies:
         row = {"body": body.name()}
         for kind in kinds:
-            A = contact_map(dynamics, q, body, np.zeros(3), kind)[3:]
+            A = contact_map(dynamics, q, body, np.zeros(3), kind)[first:]
             rank, condition = rank_and_condition(A, max_condition)
             row[kind] = {"rank": rank, "condition": condition}
         report["isolation"].append(row)
@@ -64,7 +74,7 @@ def inspect_scenario(scenario: Scenario) -> dict:
         report["estimates"].append({
             "name": e.name, "observer": e.observer, "residuals": e.residuals, "body": e.body,
             "unknowns": A.shape[1], "rank": rank, "condition": condition, "max_condition": e.max_condition,
-            "valid": bool(condition <= e.max_condition)})
+            "valid": bool(rank == A.shape[1] and condition <= e.max_condition)})
     return report
 
 
@@ -82,9 +92,15 @@ def format_report(report: dict) -> str:
              + ", ".join(f"{j['index']} {j['name']} ({j['child']})" for j in report["joints"])]
     lines += [f"note: {note}" for note in report.get("notes", [])]
     width = max(12, *(len(row["body"]) + 1 for row in report["isolation"]))
-    lines += ["",
-             f"isolation map (eq. 32: moment and joint rows, a wrench at the body origin), rank of 6 and "
-             f"condition; deficient above {report['isolation_max_condition']:g}:"]
+    n = len(report["joints"])
+    rows = report.get("isolation_rows", "decoupled")
+    described = "moment and joint rows" if rows == "decoupled" else f"all {6 + n} rows (force, moment, joints)"
+    methods = report.get("isolation_methods", list(METHODS))
+    lines += ["", f"isolation: {', '.join(methods)} on the {3 + n if rows == 'decoupled' else 6 + n} {rows} rows"
+              + ("" if "decoupled" in methods else f"; decoupled (Sect. 5.2) needs 3 joints or more: its {3 + n} "
+                 f"rows do not exceed a contact's 5 unknowns"),
+              f"isolation map (eq. 32: {described}, a wrench at the body origin), rank of 6 and "
+              f"condition; deficient above {report['isolation_max_condition']:g}:"]
     kinds = [k for k in COORDINATES if k in report["isolation"][0]]
     lines.append(f"  {'body':<{width}}" + "".join(f"{k:>24}" for k in kinds))
     for row in report["isolation"]:
@@ -98,7 +114,9 @@ def format_report(report: dict) -> str:
         lines += ["", "estimates (the map each inverts), rank of its unknowns and condition:"]
         name_width = max(len(e["name"]) for e in report["estimates"])
         for e in report["estimates"]:
-            verdict = "ok" if e["valid"] else f"NOT VALID: above max_condition {e['max_condition']:g}"
+            verdict = "ok" if e["valid"] else (
+                f"NOT VALID: rank {e['rank']} below its {e['unknowns']} unknowns" if e["rank"] < e["unknowns"]
+                else f"NOT VALID: above max_condition {e['max_condition']:g}")
             lines.append(f"  {e['name']:<{name_width}} {e['observer']}/{e['residuals']} at {e['body']}: rank {e['rank']} of "
                          f"{e['unknowns']}, condition {_condition(e['condition'])}  {verdict}")
     return "\n".join(lines)

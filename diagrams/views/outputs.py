@@ -527,8 +527,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
                 o_index, o_R, o_p = locator.isolation_body(other.body)
                 known.append((body_names[o_index], o_R @ np.asarray(other.point, float) + o_p,
                               R_mean.T @ np.asarray(other.force, float)))
-        # As the isolator: the decoupled rows while they leave the contact overdetermined, else all rows.
-        rows = "decoupled" if len(known) <= locator.max_known_contacts("decoupled") else "all"
+        rows = locator.fit_rows(len(known))  # as the isolator
         # The noise of its own last answer: logged just before the next listed contact took over.
         own = final if not later else max(rise, int(np.searchsorted(t, min(later) - 1e-9)) - 1)
         covariance = result["isolator_noise_covariance"][own].reshape(m, m) if rows == "decoupled" else \

@@ -420,6 +420,18 @@ class ContactLocator:
         known contact takes 3 rows (its force), the new one 5, and at least one must be left over."""
         return max(0, (self.rows_count(rows) - SURFACE_PARAMETERS - 1) // 3)
 
+    def fit_rows(self, known: int = 0) -> str:
+        """The rows a fit of a new contact with ``known`` contacts held uses: the decoupled ones
+        while they leave it overdetermined (the force rows read the base linear velocity: used
+        only where needed), else all 6+n. An arm of fewer than 3 joints has only 3+n <= 5
+        decoupled rows, as many as one contact's unknowns: its every fit uses all rows."""
+        if self.rows_count("decoupled") - SURFACE_PARAMETERS - 3 * known >= 1:
+            return "decoupled"
+        if self.rows_count("all") - SURFACE_PARAMETERS - 3 * known >= 1:
+            return "all"
+        raise ValueError(f"{known} known contacts leave no residual row to spare for a new one on "
+                         f"{self.rows_count('all')} rows")
+
     def force_maps(self, contacts, q: np.ndarray, workspace=None, rows: str = "decoupled") -> np.ndarray:
         """m x 3k: the ``rows``' maps of pure forces (in B) at ``contacts``
         (``KnownContact``s), side by side (eq. 22 or 3 at each point, force columns)."""
@@ -508,8 +520,12 @@ class ContactLocator:
         if known and method != "surface_fit":
             raise ValueError(f"isolation with known contacts needs method 'surface_fit', got {method!r}")
         m = self.rows_count(rows)
-        if rows != "decoupled" and method != "surface_fit":
-            raise ValueError(f"isolation on {rows!r} rows needs method 'surface_fit', got {method!r}")
+        if method == "decoupled" and self.rows_count("decoupled") - SURFACE_PARAMETERS < 1:
+            raise ValueError(f"method 'decoupled' (Sect. 5.2) needs more than {SURFACE_PARAMETERS} decoupled rows "
+                             f"(3 joints or more), this robot has {self.rows_count('decoupled')}")
+        if m - SURFACE_PARAMETERS < 1:
+            raise ValueError(f"the {m} {rows} residual rows do not overdetermine a contact's {SURFACE_PARAMETERS} "
+                             f"unknowns: use rows='all' (fit_rows)")
         if len(known) > self.max_known_contacts(rows):
             raise ValueError(f"at most {self.max_known_contacts(rows)} known contacts leave a new contact "
                              f"overdetermined on {m} residual rows, got {len(known)}")
@@ -559,7 +575,7 @@ class ContactLocator:
         while pending and bounds[pending[0]] < limit():
             j = pending.pop(0)
             fit = self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace,
-                                 paper_lines=not known and rows == "decoupled")
+                                 paper_lines=not known and rows == self.fit_rows())
             if fit is not None:
                 fits.append(fit)
                 fits.sort(key=lambda c: c.chi2)
@@ -889,8 +905,9 @@ class ContactLocator:
             ref = self.dynamics.centroidal(q, workspace=workspace).p_bc if self.coordinates == "centroid_joints" else np.zeros(3)
             lines = [(ref + cross(f, m) / (f @ f), f / np.linalg.norm(f))]
         else:
-            lines = [(p[i] + cross(f, m) / (f @ f), f / np.linalg.norm(f))
-                     for f, m in _pure_force_wrenches(A, residuals[3:], self.max_condition) if f @ f > 0]
+            lines = [(p[i] + cross(f, m) / (f @ f), f / np.linalg.norm(f))  # A: the fit's rows, the last of all
+                     for f, m in _pure_force_wrenches(A, residuals[len(residuals) - len(A):], self.max_condition)
+                     if f @ f > 0]
         seeds = []
         surface = self.surfaces[i]
         for point_B, u_B in lines:
@@ -1019,11 +1036,12 @@ def _pure_force_wrenches(A: np.ndarray, r: np.ndarray, max_condition: float = 1e
 
     Rank 6: least squares. Rank 5: the solutions on the null line with
     ``f . m = 0``. Lower rank: none (the paper's method cannot place a line).
+    Full ``Vt``: a map of 5 rows (3 + 2 joints) has its null line in the sixth row.
     """
-    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    U, s, Vt = np.linalg.svd(A, full_matrices=True)
     rank = int(np.sum(s > s[0] / max_condition))
     if rank == 6:
-        F = Vt.T @ ((U.T @ r) / s)
+        F = Vt.T @ ((U[:, :6].T @ r) / s)
         return [(F[:3], F[3:])]
     if rank < 5:
         return []

@@ -140,6 +140,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self.set_name("contact_isolator")
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if method == "decoupled" and locator.fit_rows() != "decoupled":
+            raise ValueError(f"method 'decoupled' (Sect. 5.2) needs 3 joints or more (3 + n decoupled rows for a "
+                             f"contact's {SURFACE_PARAMETERS} unknowns), this robot has {locator.dynamics.n}: "
+                             f"use surface_fit or all_residuals")
         if not residual_gain > 0:
             raise ValueError(f"residual_gain must be positive (1/s), got {residual_gain}")
         if not sample_period > 0 or not period >= sample_period:
@@ -199,7 +203,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         # The event's every sample from the detection on, unfiltered: an impact's integrated residuals
         self._event = group(np.zeros(2 + (6 + n) + n))  # [detection; count; residual sum; joint sum]
         self._event_capacity = int(np.ceil(IMPULSE_SPAN * settling_time / sample_period)) + 1
-        self._event_rows = group(np.zeros(self._event_capacity * m))  # its decoupled rows, for the scatter
+        self._event_rows = group(np.zeros(self._event_capacity * self._M))  # its rows, for the scatter
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
@@ -269,7 +273,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
                 # integral, whose line of action is the force's: isolate on them.
                 if noise is not None:
                     self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise,
-                                  window=self._event_window(state, event))
+                                  event=event)
                 state.get_mutable_vector(self._event).SetFromVector(np.zeros_like(event))
                 return
             # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
@@ -426,18 +430,19 @@ class ContactIsolator(WitnessFreeLeafSystem):
         state.get_mutable_vector(self._event).SetFromVector(event)
         if slot < self._event_capacity:
             rows = context.get_discrete_state(self._event_rows).get_value().copy()
-            rows[slot * self._m:(slot + 1) * self._m] = residuals[3:]
+            rows[slot * self._M:(slot + 1) * self._M] = residuals
             state.get_mutable_vector(self._event_rows).SetFromVector(rows)
 
-    def _event_window(self, state, event):
+    def _event_window(self, state, event, fit_rows: str = "decoupled"):
         """``(count, mean residuals, mean joint angles, scatter)`` of an event: the scatter is the
-        long-run covariance of its rows across the mean's direction (along it they follow the
+        long-run covariance of its ``fit_rows`` across the mean's direction (along it they follow the
         impulse response, which is signal, not noise; across it, the contact's own noise)."""
         count = event[1]
         mean = event[2:8 + self._n] / count
         kept = int(min(count, self._event_capacity))
-        rows = state.get_vector(self._event_rows).get_value()[:kept * self._m].reshape(kept, self._m)
-        u = mean[3:] / np.linalg.norm(mean[3:]) if np.any(mean[3:]) else np.zeros(self._m)
+        first = 3 if fit_rows == "decoupled" else 0
+        rows = state.get_vector(self._event_rows).get_value()[:kept * self._M].reshape(kept, self._M)[:, first:]
+        u = mean[first:] / np.linalg.norm(mean[first:]) if np.any(mean[first:]) else np.zeros(self._M - first)
         across = rows - np.outer(rows @ u, u)
         scatter = long_run_covariance(across, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
         return count, mean, event[8 + self._n:] / count, scatter
@@ -534,16 +539,15 @@ class ContactIsolator(WitnessFreeLeafSystem):
         return (noise + scatter) / count + floor * np.eye(m)
 
     def _rows_for(self, state, known: int, noise) -> tuple[str, np.ndarray | None]:
-        """The rows a fit with ``known`` contacts held uses, and their calibrated noise: the
-        decoupled ones while they leave the newest contact overdetermined, else all of them (the
-        force rows read the base linear velocity: used only where needed). None: not available."""
-        if known <= self.locator.max_known_contacts("decoupled"):
+        """The rows a fit with ``known`` contacts held uses (``ContactLocator.fit_rows``), and their
+        calibrated noise (None: not available yet)."""
+        if self.locator.fit_rows(known) == "decoupled":
             return "decoupled", noise
         S = state.get_vector(self._noise_all).get_value()
         return "all", None if np.isnan(S[0]) else S.reshape(self._M, self._M)
 
-    def _isolate(self, context, state, t, q_now, noise, window=None, final: bool = False) -> None:
-        """Isolate on the window's mean (or on ``window``: an impact's ``_event_window``); report
+    def _isolate(self, context, state, t, q_now, noise, event=None, final: bool = False) -> None:
+        """Isolate on the window's mean (or on an impact's ``event``: its ``_event_window``); report
         points where their bodies are at ``q_now``."""
         quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
         if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(position))):
@@ -558,15 +562,16 @@ class ContactIsolator(WitnessFreeLeafSystem):
         fit_rows, fit_noise = self._rows_for(state, len(known), noise)
         if fit_noise is None:
             return
-        if window is None:
+        if event is None:
             count = state.get_vector(self._window_count).get_value()[0]
             mean = state.get_vector(self._window_residual_sum).get_value() / count
             q_mean = state.get_vector(self._window_joint_sum).get_value() / count
             covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
         else:  # (calibration + the event's scatter across its direction) over its samples, and the floor
-            count, mean, q_mean, scatter = window
-            floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[3:])) ** 2 / self._m
-            covariance = (noise + scatter) / count + floor * np.eye(self._m)
+            count, mean, q_mean, scatter = self._event_window(state, event, fit_rows)
+            size = len(fit_noise)
+            floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[-size:])) ** 2 / size
+            covariance = (fit_noise + scatter) / count + floor * np.eye(size)
         workspace = self._workspace.Eval(context)
         R = rotation_matrix(quat)
         known_contacts = self._known_contacts(rows, known, R)
@@ -592,13 +597,14 @@ class ContactIsolator(WitnessFreeLeafSystem):
             candidates[b + 3 * k:b + 3 * k + 3] = in_world(c.body, c.point_in_body)[1]
             candidates[4 * b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
         state.get_mutable_vector(self._candidates).SetFromVector(candidates)
-        decoupled = covariance if fit_rows == "decoupled" else self._window_covariance(state, count, mean, noise)
+        decoupled = covariance if fit_rows == "decoupled" else covariance[3:, 3:] if event is not None else \
+            self._window_covariance(state, count, mean, noise)
         state.get_mutable_vector(self._answer_noise).SetFromVector(decoupled.ravel())
         state.get_mutable_vector(self._answer_noise_all).SetFromVector(
             covariance.ravel() if fit_rows == "all" else np.full(self._M ** 2, np.nan))
         if newest < 0:
             return
-        if first_contacts and window is None and self.max_contacts >= 2:
+        if first_contacts and event is None and self.max_contacts >= 2:
             if self._at_once(state, t, final, rows, result, count, mean, q_mean, noise, workspace, in_world, R):
                 return
             if newest == 1:  # two at once no longer: back to one

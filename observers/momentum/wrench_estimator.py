@@ -57,11 +57,14 @@ def check_estimate_arguments(coordinates: str, residuals: str) -> None:
 
 def rank_and_condition(A: np.ndarray, max_condition: float) -> tuple[int, float]:
     """Rank of ``A`` counting singular values above ``s_max / max_condition``, and its condition
-    number ``s_max / s_min`` as a ``WrenchEstimator`` reports it (inf below round-off, 1e-12)."""
+    number ``s_max / s_min`` as a ``WrenchEstimator`` reports it: inf below round-off (1e-12),
+    and inf for fewer rows than unknowns (the missing singular values are zero)."""
     s = np.linalg.svd(A, compute_uv=False)
     if not s[0] > 0:
         return 0, np.inf
     rank = int(np.sum(s > s[0] / max_condition))
+    if len(s) < A.shape[1]:
+        return rank, np.inf
     return rank, float(s[0] / s[-1]) if s[-1] > s[0] * ROUND_OFF else np.inf
 
 
@@ -74,7 +77,7 @@ def pseudo_inverse_numpy(A: np.ndarray, rcond: float) -> tuple[np.ndarray, float
     """
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
     keep = s > s[0] * rcond
-    if keep.all():
+    if keep.all() and len(s) == A.shape[1]:  # a wide A (fewer rows than unknowns) leaves some unobserved
         return (Vt.T / s) @ U.T, s[0] / s[-1]
     return (Vt.T[:, keep] / s[keep]) @ U.T[keep], np.inf
 
