@@ -221,8 +221,11 @@ def test_isolation_study_writes_cases_summary_and_histogram(tmp_path):
     assert (out / "histogram.png").stat().st_size > 5_000
     assert "2/2 cases" in proc.stderr  # the progress line
     assert json.loads((out / ".orbital-contact-run.json").read_text())["kind"] == "isolation-study"
-    again = run_cli("isolation-study", "--cases", "2", "--seed", "3", "--workers", "1", "--out", str(out), "--quiet")
-    assert again.returncode == 0, again.stderr  # its own marked directory: resumed, not refused
+    # Its own marked directory: resumed, not refused (--keep-old-cases: sources edited meanwhile
+    # change the code version, which is not what this checks).
+    again = run_cli("isolation-study", "--cases", "2", "--seed", "3", "--workers", "1", "--out", str(out), "--quiet",
+                    "--keep-old-cases")
+    assert again.returncode == 0, again.stderr
 
 
 def test_isolation_study_rejects_bad_arguments(tmp_path):

@@ -76,7 +76,7 @@ def test_an_out_that_cannot_be_created_is_refused_before_simulating(tmp_path, ca
     out = tmp_path / "file" / "out"
     assert cli.main(["run", str(SMOKE), "--out", str(out), "--quiet"]) == 2
     err = one_error_line(capsys)
-    assert err.startswith(f"error: --out {out} cannot be created (Not a directory"), err
+    assert err == f"error: --out {out} cannot be created ({tmp_path / 'file'} is a file, not a directory)\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
@@ -95,6 +95,10 @@ def test_a_read_only_out_is_refused_before_simulating(tmp_path, capsys, no_simul
         assert cli.main(["run", str(SMOKE), "--out", str(nested), "--quiet"]) == 2
         assert one_error_line(capsys).startswith(f"error: --out {nested} cannot be created (Permission denied")
         assert list(out.iterdir()) == []
+        from diagrams.views.run_directory import OutputDirectoryError, check_writable
+
+        with pytest.raises(OutputDirectoryError, match=r"DIRECTORY .* is not writable \(Permission denied\)"):
+            check_writable(out, "DIRECTORY")  # report's check of a campaign directory
     finally:
         out.chmod(0o755)
 

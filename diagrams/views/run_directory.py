@@ -15,7 +15,8 @@ directory that cannot be used costs nothing:
   works. Creating it is the writability check.
 - it removes the staging directories of processes that are gone (killed while writing), and
   leaves those of live processes or other hosts (a shared file system) alone; neither kind makes
-  it refuse.
+  it refuse. (A dead process's pid taken by a new process keeps its directory until that one
+  ends: left, never refused.)
 
 ``commit(written)`` moves the marker (``.orbital-contact-run.json``: the tool, the kind, the
 command, the scenario, the code version, the files) and then the files in. ``close()`` (or
@@ -85,6 +86,10 @@ def _listing(names) -> str:
     return ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
 
 
+def _a(kind: str) -> str:
+    return ("an " if kind[0] in "aeiou" else "a ") + kind
+
+
 def read_marker(directory: Path) -> dict | None:
     """The marker of ``directory`` (a dict), or None when there is none or it is not ours."""
     try:
@@ -111,14 +116,14 @@ def check_contents(path: Path, kind: str, files, option: str = "--out") -> None:
             raise OutputDirectoryError(f"{option} {path} holds the output of `orbital-contact {marker.get('kind')}`, "
                                        f"not of `{kind}`; choose an empty or new directory")
         if others:
-            raise OutputDirectoryError(f"{option} {path} holds files that are not from a {kind} ({_listing(others)}); "
+            raise OutputDirectoryError(f"{option} {path} holds files that are not from {_a(kind)} ({_listing(others)}); "
                                        "move them away or choose an empty or new directory")
         return
     if ours and not others:
         raise OutputDirectoryError(f"{option} {path} holds {_listing(ours)} but no {MARKER}: written by an earlier "
                                    f"version of orbital-contact, or not by it; move them away or choose an empty "
                                    "or new directory")
-    raise OutputDirectoryError(f"{option} {path} is not empty and holds files that are not from a {kind} "
+    raise OutputDirectoryError(f"{option} {path} is not empty and holds files that are not from {_a(kind)} "
                                f"({_listing(names - {MARKER})}); choose an empty or new directory")
 
 
@@ -163,8 +168,9 @@ class OutputDirectory:
             path.mkdir(parents=True, exist_ok=True)
         except OSError as e:  # a read-only parent, a file on the way
             self._remove_created(reversed(missing))
-            where = f": {e.filename}" if e.filename and str(e.filename) != str(path) else ""
-            raise OutputDirectoryError(f"{option} {path} cannot be created ({e.strerror}{where})") from None
+            blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+            why = f"{blocking} is a file, not a directory" if blocking is not None else e.strerror
+            raise OutputDirectoryError(f"{option} {path} cannot be created ({why})") from None
         self.created = list(reversed(missing))
         try:
             # The pid and host in the name let a later run tell a dead process's leftovers from a live one's.

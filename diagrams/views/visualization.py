@@ -55,7 +55,19 @@ def make_meshcat(host: str | None = None, port: int | None = None) -> Meshcat:
     params = MeshcatParams()
     params.host = "localhost" if host is None else host
     params.port = 0 if port is None else port
-    return Meshcat(params)
+    if params.host not in EVERY_INTERFACE:
+        return Meshcat(params)
+    # Drake logs "listening ... at http://localhost:PORT" even when every interface listens; the
+    # command line prints the URLs that do reach it (live_view_line), so that line is held back.
+    import logging
+
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(params)
+    finally:
+        drake_log.setLevel(level)
 
 
 # The hosts that make Drake's server listen on every interface. Its ``web_url()`` then names
