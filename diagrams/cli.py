@@ -65,7 +65,7 @@ def _run(args) -> int:
     from diagrams.build import simulate
     from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
     from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
-    from diagrams.views.summary import isolation_lines, listed_contact_line, listed_contacts
+    from diagrams.views.summary import estimate_line, isolation_lines, listed_contact_line, listed_contacts
 
     out = Path(args.out)
     run_files = OUTPUT_FILES + ("replay.html",)  # what a run writes, with --html
@@ -169,9 +169,9 @@ def _run(args) -> int:
         print(f"simulated {scenario.duration:g} s in {result.wall_time:.2f} s wall "
               f"({scenario.duration / result.wall_time:.1f}x real time); wrote {out}/")
         for name, m in metrics["estimates"].items():
-            if "force_rms_norm" in m:
-                print(f"  {name:>24s}: force error RMS {m['force_rms_norm']:.4f} N during contact"
-                      + (f", peak {m['peak_force_outside_contact']:.4f} N outside" if "peak_force_outside_contact" in m else ""))
+            line = estimate_line(name, m)
+            if line is not None:
+                print(f"  {line}")
     return 0
 
 

@@ -45,6 +45,28 @@ def contact_windows(result: SimulationResult, tau: float):
     return settled, ~busy
 
 
+def per_contact_errors(result: SimulationResult, body: str, error: np.ndarray, true: np.ndarray,
+                       tau: float) -> list:
+    """One entry per scenario contact: its body, start and end (s), ``own`` (on ``body``), and
+    over its settled part while it acts alone (``samples``), the force error's RMS norm (N) and
+    its ratio to the true force's RMS (``error``, ``true``: wrench error and truth per sample)."""
+    t = result.t
+    contacts = result.scenario.contacts
+    out = []
+    for k, c in enumerate(contacts):
+        alone = (t >= c.start + SETTLING_TIME_CONSTANTS * tau) & (t < c.end)
+        for j, other in enumerate(contacts):
+            if j != k:
+                alone &= ~((t >= other.start) & (t < other.end + SETTLING_TIME_CONSTANTS * tau))
+        entry = {"body": c.body, "start": c.start, "end": c.end, "own": c.body == body, "samples": int(alone.sum())}
+        if alone.any():
+            rms = float(np.sqrt(np.mean(np.sum(error[alone, :3] ** 2, axis=1))))
+            true_rms = float(np.sqrt(np.mean(np.sum(true[alone, :3] ** 2, axis=1))))
+            entry.update(force_rms_norm=rms, force_rms_relative=rms / true_rms if true_rms > 0 else None)
+        out.append(entry)
+    return out
+
+
 def compute_metrics(result: SimulationResult) -> dict:
     """Per estimate: error statistics during settled contact, peak outside contact.
 
@@ -55,6 +77,9 @@ def compute_metrics(result: SimulationResult) -> dict:
     the true wrench is zero, so the peaks there are peak error norms.
     ``comparison``: the ratio of the base-joints to the centroid-joints
     force RMS for each residual set.
+    ``per_contact``: the same force errors per scenario contact, over its settled part while no
+    other contact acts (so each number belongs to one contact), with ``own`` marking the
+    contacts on the estimate's body: an estimate at one known point is only meant for them.
     """
     metrics = {"duration": result.scenario.duration, "wall_time_s": result.wall_time, "estimates": {}}
     for e in result.scenario.estimates:
@@ -73,6 +98,7 @@ def compute_metrics(result: SimulationResult) -> dict:
             true_rms = float(np.sqrt(np.mean(np.sum(true[settled, :3] ** 2, axis=1))))
             entry["force_rms_relative"] = entry["force_rms_norm"] / true_rms if true_rms > 0 else None
             entry["force_mean_error"] = np.mean(error[settled, :3], axis=0).tolist()
+        entry["per_contact"] = per_contact_errors(result, e.body, error, true, tau)
         if outside.any():
             entry["peak_force_outside_contact"] = float(np.linalg.norm(result[e.name][outside, :3], axis=1).max())
             entry["peak_moment_outside_contact"] = float(np.linalg.norm(result[e.name][outside, 3:], axis=1).max())

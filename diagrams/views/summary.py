@@ -1,4 +1,4 @@
-"""A run's isolation in words: the command line's lines and the notebooks' table.
+"""A run's estimates and isolation in words: the command line's lines and the notebooks' table.
 
 Most read the ``isolation`` entry of ``diagrams.views.outputs.compute_metrics`` (its
 ``contacts``, one per prescribed contact, and the case's counts); ``listed_contacts`` reads
@@ -134,3 +134,30 @@ def listed_contact_line(contact: dict) -> str:
     else:
         answer = contact["status"] + (f" (best fit on {contact['body']})" if contact["body"] else "")
     return f"isolator's contact {contact['index']} {when}: {answer}"
+
+
+def estimate_line(name: str, metrics: dict) -> str | None:
+    """One estimate's force error in words (``compute_metrics``' entry): per contact when the run
+    has several, its own ones (on its body) first, each with its RMS (N) and share of the true
+    force; then the peak outside contact. None without a settled contact."""
+    if "force_rms_norm" not in metrics:
+        return None
+
+    def error(entry):
+        relative = entry.get("force_rms_relative")
+        return f"{entry['force_rms_norm']:.4f} N" + (f" ({100 * relative:.2f} %)" if relative is not None else "")
+
+    contacts = metrics.get("per_contact", [])
+    if len(contacts) <= 1:
+        text = f"force error RMS {error(metrics)} during contact"
+    else:
+        parts = []
+        for entry in sorted(contacts, key=lambda e: not e["own"]):
+            where = f"{'its contact on ' if entry['own'] else ''}{entry['body']} [{entry['start']:g}, {entry['end']:g}) s"
+            parts.append(f"{where}: {error(entry)}" if "force_rms_norm" in entry else f"{where}: never alone")
+        text = "force error RMS " + "; ".join(parts)
+    if "peak_force_outside_contact" in metrics:
+        text += f"; peak {metrics['peak_force_outside_contact']:.4f} N outside"
+    if metrics.get("samples_not_valid"):
+        text += f"; NOT VALID in {metrics['samples_not_valid']} samples (valid 0: see inspect)"
+    return f"{name:>24s}: {text}"
