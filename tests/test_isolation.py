@@ -413,3 +413,36 @@ def test_settled_window_next_to_link4_isolates_on_link3(paper):
     result = locator.isolate(data["residuals"], data["joint_positions"], data["noise_covariance"])
     assert result.status == "isolated" and result.body_name == "link3", (result.status, result.body_name)
     assert np.linalg.norm(result.point_in_body - data["point"]) < 0.02
+
+
+def test_a_contact_on_a_body_without_geometry_is_never_isolated_on_another(paper):
+    """A link with no collision geometry (here link 5's surface taken away) cannot have a point
+    placed on it, but its pushes still make residuals. Each push there is answered ambiguous with
+    link 5 listed, never a confident answer on another body (which would need the wrong force at a
+    point where the data put none); pushes on other links still isolate where they did."""
+    import copy
+
+    from observers.contacts.isolation import _Surface
+
+    plant, scene_graph, robot, _, dynamics, locators = paper
+    full = locators["centroid_joints"]
+    locator = copy.copy(full)
+    j = full.body_names.index("link5")
+    empty = _Surface([], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(3), 0.0, 0.03)
+    locator.surfaces = [empty if i == j else s for i, s in enumerate(full.surfaces)]
+    q = np.radians(Q0_DEG)
+    covariance = TINY ** 2 * np.eye(locator.m)
+    rng = np.random.default_rng(31)
+    surface = full.surfaces[j]
+    for k in rng.choice(np.flatnonzero(full.exposed(j, surface.points, q)), 12, replace=False):
+        residuals, _ = pushing_residuals(full, q, j, surface.points[k], surface.normals[k], rng)
+        answer = locator.isolate(residuals, q, covariance)
+        assert answer.status == "ambiguous", (answer.status, answer.body_name)
+        assert answer.ambiguous[0].body == j and not np.isfinite(answer.ambiguous[0].point_in_body).any()
+    # The rest of the arm is unaffected where link 5 cannot explain the push.
+    i = full.body_names.index("link3")
+    for k in rng.choice(np.flatnonzero(full.exposed(i, full.surfaces[i].points, q)), 6, replace=False):
+        residuals, _ = pushing_residuals(full, q, i, full.surfaces[i].points[k], full.surfaces[i].normals[k], rng)
+        with_geometry, without = full.isolate(residuals, q, covariance), locator.isolate(residuals, q, covariance)
+        assert without.status == with_geometry.status or j in [c.body for c in without.ambiguous]
+        assert without.status != "isolated" or without.body == i

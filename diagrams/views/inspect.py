@@ -15,6 +15,8 @@ At the scenario's initial joint angles (the base at the identity pose):
   line of action; the isolator counts it deficient above
   ``isolator.max_condition`` (default 1000). A rank below 5 means a contact
   there cannot be located, only reported (``ambiguous``; marked ``no point``);
+  so does a body without collision geometry (marked ``no surface``: its
+  contacts come out ``ambiguous`` with it listed, never on another body);
 - per estimate, the rank and condition of the map it inverts (eqs. 3,
   22-25), against its ``max_condition``: an estimate above it, or whose map
   has a rank below its unknowns, reports ``valid`` 0 during the run.
@@ -36,7 +38,7 @@ from observers.momentum.wrench_estimator import estimate_map, rank_and_condition
 
 def inspect_scenario(scenario: Scenario) -> dict:
     """The robot and its observability at ``scenario``'s initial configuration (see module doc)."""
-    plant, _, robot = shared_orbital_plant(robot_description(scenario))
+    plant, scene_graph, robot = shared_orbital_plant(robot_description(scenario))
     dynamics = FreeFloatingDynamics(plant, robot)
     q = np.radians(scenario.initial_joint_positions_deg)
     kinds = sorted({o.kind for o in scenario.observers}) or list(COORDINATES)
@@ -59,8 +61,16 @@ def inspect_scenario(scenario: Scenario) -> dict:
     report["isolation_rows"] = "decoupled" if 3 + n - SURFACE_PARAMETERS >= 1 else "all"
     report["isolation_methods"] = [m for m in METHODS if m != "decoupled" or report["isolation_rows"] == "decoupled"]
     first = 3 if report["isolation_rows"] == "decoupled" else 0
+    surfaced = {}
+    if scene_graph is not None:
+        from observers.contacts.geometry import isolation_body, link_shapes
+
+        links = [robot.base] + list(robot.links)
+        for body in bodies:
+            link = links[isolation_body(plant, body, links)[0]] if body not in links else body
+            surfaced[body.name()] = bool(link_shapes(plant, scene_graph, link))
     for body in bodies:
-        row = {"body": body.name()}
+        row = {"body": body.name(), "surface": surfaced.get(body.name(), True)}
         for kind in kinds:
             A = contact_map(dynamics, q, body, np.zeros(3), kind)[first:]
             rank, condition = rank_and_condition(A, max_condition)
@@ -108,6 +118,7 @@ def format_report(report: dict) -> str:
         for k in kinds:
             rank, condition = row[k]["rank"], row[k]["condition"]
             note = "" if rank >= 5 else "  no point"
+            note = note if row.get("surface", True) else "  no surface"
             cells.append(f"{rank:>4} {_condition(condition):>10}{note:<10}")
         lines.append(f"  {row['body']:<{width}}" + "".join(f"{c:>24}" for c in cells))
     if report["estimates"]:

@@ -537,7 +537,7 @@ class ContactLocator:
         r = W @ residuals[first:]
         R, p = self._poses(q, workspace)
         near = self._neighbours(R, p)
-        bodies = [i for i in range(len(self.bodies)) if self.surfaces[i].shapes]
+        bodies = list(range(len(self.bodies)))
         P = known_projector(W @ self.force_maps(known, q, workspace, rows)) if known else None
         if P is not None:
             r = P @ r
@@ -554,6 +554,14 @@ class ContactLocator:
         reach = max(EXACT_MARGIN, self.ambiguity_margin) ** 2
         for k in np.argsort(chi2_line):  # best line first: the rest stop mattering once one is exact
             i = bodies[k]
+            if not self.surfaces[i].shapes:
+                # A body without collision geometry has no surface to place a point on: it stays a candidate at
+                # its best line's chi2 (a lower bound of whatever surface it has), so a contact on it cannot be
+                # explained away by another body's confident answer; it is never isolated itself (no point).
+                fits.append(Candidate(i, self.body_names[i], np.full(3, np.nan), np.full(3, np.nan), wrenches[k][:3],
+                                      float(chi2_line[k]), np.nan))
+                fits.sort(key=lambda c: c.chi2)
+                continue
             if fits and chi2_line[k] > fits[0].chi2 + reach:
                 pending.append(i)
                 continue
@@ -932,7 +940,8 @@ class ContactLocator:
         dof = self.m - SURFACE_PARAMETERS if dof is None else dof
         if best.chi2 > chi2_quantile(self.fit_quantile, max(1, dof)):
             return IsolationResult("no_fit", **common)
-        if margin < self.ambiguity_margin:
+        if margin < self.ambiguity_margin or not np.all(np.isfinite(best.point_in_body)):
+            # Within the margin of another body, or the best body has no surface (no point to give).
             close = tuple(c for c, d in zip(fits, margins) if d < self.ambiguity_margin)
             return IsolationResult("ambiguous", ambiguous=close, **common)
         return IsolationResult("isolated", body=best.body, body_name=best.body_name, point_in_body=best.point_in_body,
