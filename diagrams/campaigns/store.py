@@ -206,10 +206,15 @@ class ResultsStore:
     def _add_source_hash_column(self) -> None:
         """A store written before cases had ``source_hash`` gets the column, NULL in its old rows:
         their code is unknown, so a resume treats them as another code's."""
+
+        def has_column():
+            return "source_hash" in {row[1] for row in self.db.execute("PRAGMA table_info(cases)")}
+
+        if has_column():  # every store of now: no write lock taken to find that out
+            return
         self.db.execute("BEGIN IMMEDIATE")
         try:
-            columns = {row[1] for row in self.db.execute("PRAGMA table_info(cases)")}
-            if "source_hash" not in columns:
+            if not has_column():  # asked again under the lock: another process may have added it
                 self.db.execute("ALTER TABLE cases ADD COLUMN source_hash TEXT")
             self.db.execute("COMMIT")
         except BaseException:
