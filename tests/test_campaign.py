@@ -124,7 +124,9 @@ def test_killed_campaign_resumes_without_losing_or_repeating_cases(tiny, tmp_pat
     proc.stderr.close()
     stored = stored_metrics(out)
     assert 1 <= len(stored) < 4
-    rerun = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    # --keep-old-cases: in a working tree edited meanwhile the sources' hash changes between the
+    # two runs, and a resume across code is not what this checks (test_campaign_store.py does).
+    rerun = subprocess.run(command + ["--keep-old-cases"], capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     with ResultsStore(out) as store:
         rows, runs, attempts = store.cases(), store.runs(), store.attempts()
