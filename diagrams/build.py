@@ -444,24 +444,43 @@ def make_simulator(built: OrbitalRobotDiagram, target_realtime_rate: float = 0.0
     return simulator
 
 
-def _progress_monitor(duration: float):
+PROGRESS_DELAY_S = 3.0  # wall s before the bar shows: short runs print nothing
+PROGRESS_REFRESH_S = 2.0  # wall s between redraws at the latest, however little the run moved
+
+
+def _progress_monitor(duration: float, clock=None, bar=None):
     """A simulator monitor that shows a progress bar on stderr once a run has taken 3 s:
-    simulated time, the real-time factor (simulated s per wall s) and the time left."""
+    simulated time, the real-time factor (simulated s per wall s) and the time left.
+
+    It redraws at every 1 % of the run and, at the latest, every ``PROGRESS_REFRESH_S`` of
+    wall time: a run that crawls (a long duration, a stiff contact with tiny steps) shows its
+    time and rate moving instead of a bar that looks hung. ``clock`` (wall s, default
+    ``time.perf_counter``) and ``bar`` (a tqdm-like object: ``n``, ``update``,
+    ``set_postfix_str``, ``refresh``) are for tests."""
     import sys
     import time
 
     from pydrake.systems.framework import EventStatus
-    from tqdm.auto import tqdm
 
-    bar = tqdm(total=duration, delay=3.0, file=sys.stderr, dynamic_ncols=True,
-               bar_format="{n:.1f}/{total:.1f} s simulated |{bar}| [{elapsed} elapsed, {remaining} left{postfix}]")
-    start = time.perf_counter()
+    clock = time.perf_counter if clock is None else clock
+    if bar is None:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=duration, delay=PROGRESS_DELAY_S, file=sys.stderr, dynamic_ncols=True,
+                   bar_format="{n:.1f}/{total:.1f} s simulated |{bar}| [{elapsed} elapsed, {remaining} left{postfix}]")
+    start = clock()
+    last = [start]  # wall time of the last redraw
 
     def monitor(context):
-        t = context.get_time()
-        if t - bar.n >= 0.01 * duration or t >= duration:
-            bar.set_postfix_str(f"{t / max(time.perf_counter() - start, 1e-9):.1f}x real time", refresh=False)
+        t, now = context.get_time(), clock()
+        stepped = t - bar.n >= 0.01 * duration or t >= duration
+        stale = now - start >= PROGRESS_DELAY_S and now - last[0] >= PROGRESS_REFRESH_S
+        if stepped or stale:
+            last[0] = now
+            bar.set_postfix_str(f"{t / max(now - start, 1e-9):.3g}x real time", refresh=False)
             bar.update(t - bar.n)
+            if not stepped:  # tqdm redraws on update only past its own minimum progress
+                bar.refresh()
         return EventStatus.DidNothing()
 
     return monitor, bar

@@ -62,6 +62,10 @@ def _run(args) -> int:
     scenario = _load(args.scenario, args.set, args.scenario_text)
     if scenario is None:
         return 2
+    from diagrams.config.validation import run_warnings
+
+    for line in run_warnings(scenario):  # said before the run: a huge or long one must not look hung
+        print(f"warning: {line}", file=sys.stderr)
     from diagrams.build import simulate
     from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
     from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError

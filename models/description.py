@@ -134,7 +134,7 @@ def populate_package_map(package_map, description: RobotDescription) -> Path:
         if not package_map.Contains(name):
             package_map.Add(name, folder)
     if description.model.startswith("package://"):
-        path = resolve_uri(description.model, package_map, Path.cwd(), "model", key="model")
+        path = resolve_uri(description.model, package_map, Path.cwd(), "the scenario", key="model")
     else:
         path = Path(description.model)
         if not path.is_file():
@@ -161,7 +161,17 @@ def resolve_uri(uri: str, package_map, directory: Path, where: str, key: str = "
             raise ModelError(f"{key}: {where} refers to unknown package {package!r} "
                              f"({uri}); known packages: {known}; give its folder as "
                              f"robot.package_paths: {{{package}: FOLDER}}")
-        path = Path(package_map.GetPath(package)) / rest
+        root = Path(package_map.GetPath(package))
+        path = root / rest
+        # A package URI names a file inside its package: `..` (or an absolute rest, which
+        # Path's `/` would take as is) must not reach files elsewhere. Checked on the
+        # normalized text, not through symlinks, so a package that links its meshes from
+        # another folder still loads.
+        top = os.path.normpath(str(root))
+        if os.path.isabs(rest) or os.path.commonpath([os.path.normpath(os.path.join(top, rest)), top]) != top:
+            raise ModelError(f"model: {where} names {uri}, which "
+                             f"leaves package {package!r} (folder {root}); a package:// URI must name a file "
+                             f"inside its package")
     elif uri.startswith("file://"):
         path = Path(uri[len("file://"):])
     else:
@@ -171,21 +181,58 @@ def resolve_uri(uri: str, package_map, directory: Path, where: str, key: str = "
     return path.resolve()
 
 
-def convex_hull_ready_mesh(path: Path) -> Path:
+def stl_problem(data: bytes) -> str | None:
+    """Why ``data`` is not an STL file, or None if it looks like one.
+
+    A binary STL is an 80-byte header, a triangle count and 50 bytes per triangle, so its
+    size is exact; an ASCII one is text starting with ``solid``. Checked before trimesh
+    reads it: trimesh takes anything that is not a binary STL for ASCII and, when the bytes
+    are not UTF-8, guesses their encoding with an optional package (``charset_normalizer``),
+    so a corrupt file failed as a missing module rather than as a bad file.
+    """
+    if len(data) >= 84:
+        count = int.from_bytes(data[80:84], "little")
+        if len(data) == 84 + 50 * count:
+            return None if count else "a binary STL with no triangles"
+    try:  # UTF-8, as trimesh reads it first (ASCII is a part of it)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        expected = f", its header's triangle count needs {84 + 50 * int.from_bytes(data[80:84], 'little')}" \
+            if len(data) >= 84 else ""
+        return (f"{len(data)} bytes that are neither a binary STL (80-byte header, triangle count, 50 bytes per "
+                f"triangle{expected}) nor ASCII (UTF-8) text")
+    if not text.lstrip().startswith("solid"):
+        return "text that does not start with 'solid' (an ASCII STL does)"
+    return None
+
+
+def convex_hull_ready_mesh(path: Path, where: str = "a link") -> Path:
     """``path`` if SceneGraph can use it for proximity, else an OBJ copy of its triangles
-    (made once per process, in the temporary folder, under the hash of the file)."""
+    (made once per process, in the temporary folder, under the hash of the file).
+    ``where`` (``link 'l2'``) says in messages who names the file."""
     if path.suffix.lower() in CONVEX_HULL_FORMATS:
         return path
     import trimesh
 
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+    data = path.read_bytes()
+    is_stl = path.suffix.lower() == ".stl"
+    kind = "STL" if is_stl else f"{path.suffix.lstrip('.').upper() or 'mesh'} file"
+    if is_stl and (problem := stl_problem(data)) is not None:
+        raise ModelError(f"model: collision mesh {path} ({where}) is not a valid STL: {problem}")
+    digest = hashlib.sha256(data).hexdigest()[:20]
     folder = Path(tempfile.gettempdir()) / "orbital-contact-meshes"
     target = folder / f"{path.stem}-{digest}.obj"
     if not target.is_file():
         try:
             mesh = trimesh.load(path, force="mesh")
-        except Exception as e:  # trimesh raises many kinds for a bad file or a missing reader
-            raise ModelError(f"model: cannot read the collision mesh {path}: {e}") from None
+        except ImportError as e:  # a reader trimesh needs for this format (pycollada for DAE)
+            raise ModelError(f"model: collision mesh {path} ({where}) cannot be read: trimesh needs the "
+                             f"Python module {e.name or e}, which is not installed") from None
+        except Exception as e:  # trimesh raises many kinds for a bad file
+            raise ModelError(f"model: collision mesh {path} ({where}) is not a valid {kind}: "
+                             f"{type(e).__name__}: {e}") from None
+        if len(getattr(mesh, "faces", ())) == 0:
+            raise ModelError(f"model: collision mesh {path} ({where}) is not a valid {kind}: it has no triangles")
         folder.mkdir(parents=True, exist_ok=True)
         partial = target.with_suffix(f".{os.getpid()}.tmp")
         partial.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False))
@@ -205,6 +252,8 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
     except (OSError, ET.ParseError) as e:
         raise ModelError(f"model: {path} is not a readable URDF/SDF file: {e}") from None
     kind = "sdf" if path.suffix.lower() == ".sdf" else "urdf"
+    check_inertias(root, kind)
+    check_tree(root, kind)
     directory = path.parent
     welded = set(description.weld_joints)
     if not collision_geometry:
@@ -218,7 +267,8 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
                         continue
                     uri = node.get("filename", "") if kind == "urdf" else (node.text or "").strip()
                     file = resolve_uri(uri, package_map, directory, f"link {link.get('name')!r}")
-                    absolute = _file_uri(convex_hull_ready_mesh(file) if role == "collision" else file)
+                    absolute = _file_uri(convex_hull_ready_mesh(file, f"link {link.get('name')!r}")
+                                         if role == "collision" else file)
                     if kind == "urdf":
                         node.set("filename", absolute)
                     else:
@@ -246,6 +296,77 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
                 for mimic in joint.findall("{drake}mimic") + joint.findall("drake:mimic"):
                     joint.remove(mimic)
     return ET.tostring(root, encoding="unicode"), kind
+
+
+def _number(text, what: str, link: str) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise ModelError(f"model: link {link!r} has {what} {text!r}, which is not a number") from None
+
+
+def check_inertias(root, kind: str) -> None:
+    """Refuse a link whose ``<inertial>`` no rigid body can have: a negative or non-finite mass,
+    or a rotational inertia that is not positive semi-definite or breaks the triangle inequality
+    of principal moments. Drake's parser only warns about them and goes on with other values (a
+    negative mass became 1 kg), so the run would not be the model the file states."""
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass_node = inertial.find("mass")
+        if mass_node is not None:
+            mass = _number(mass_node.get("value") if kind == "urdf" else mass_node.text, "mass", name)
+            if not (math.isfinite(mass) and mass >= 0):
+                raise ModelError(f"model: link {name!r} has mass {mass:g} kg; a mass must be a finite "
+                                 f"number >= 0 (kg)")
+        node = inertial.find("inertia")
+        if node is None:
+            continue
+        keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        raw = {k: node.get(k, "0") if kind == "urdf" else node.findtext(k, "0") for k in keys}
+        ixx, iyy, izz, ixy, ixz, iyz = (_number(raw[k], f"inertia {k}", name) for k in keys)
+        I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        if not np.all(np.isfinite(I)):
+            raise ModelError(f"model: link {name!r} has an inertia that is not finite: {raw}")
+        moments = np.linalg.eigvalsh(I)
+        tol = 1e-9 * max(1.0, float(np.abs(moments).max()))  # rounding in the file's digits
+        a, b, c = moments
+        if a < -tol or a + b < c - tol:
+            raise ModelError(f"model: link {name!r} has an inertia no rigid body can have: principal moments "
+                             f"{a:g}, {b:g}, {c:g} kg m^2 must be >= 0 and each at most the sum of the other two")
+
+
+def check_tree(root, kind: str) -> None:
+    """Refuse joints that close a kinematic loop: a link that is the child of two joints, or a
+    chain of parents that comes back to itself. Drake's plant fails on them when it is
+    finalized, with a message that names neither the joint nor the file."""
+    links = {link.get("name") for link in root.iter("link")}
+    parent_joint, parent_link = {}, {}
+    for joint in root.iter("joint"):
+        if kind == "urdf":
+            parent = (joint.find("parent").get("link") if joint.find("parent") is not None else None)
+            child = (joint.find("child").get("link") if joint.find("child") is not None else None)
+        else:
+            parent, child = joint.findtext("parent", "").strip(), joint.findtext("child", "").strip()
+        if child not in links:  # a frame, or a mistake Drake's parser names itself
+            continue
+        name = joint.get("name", "?")
+        if child in parent_joint:
+            raise ModelError(f"model: joint {name!r} closes a kinematic loop: link {child!r} is already the child "
+                             f"of joint {parent_joint[child]!r}; the observers and Drake's plant need a tree of "
+                             f"joints (remove one of the two joints from the file)")
+        parent_joint[child], parent_link[child] = name, parent
+    for start in parent_link:
+        seen, link = [start], parent_link[start]
+        while link in parent_link:
+            if link in seen:
+                raise ModelError(f"model: joints {', '.join(repr(parent_joint[l]) for l in seen)} close a kinematic "
+                                 f"loop (each link is the parent of the next); the observers and Drake's plant need "
+                                 f"a tree of joints")
+            seen.append(link)
+            link = parent_link[link]
 
 
 def without_collision_geometry(text: str) -> str:

@@ -126,6 +126,7 @@ def validate_scenario(s: Scenario) -> None:
     if len(s.initial_joint_positions_deg) != n:
         raise ScenarioError(f"initial_joint_positions_deg: model {label!r} has {n} joints, "
                             f"got {len(s.initial_joint_positions_deg)} values")
+    _validate_inertia(s)
     for name in ("initial_joint_velocities_deg", "joint_targets_deg"):
         value = getattr(s, name)
         if value and len(value) != n:
@@ -174,6 +175,7 @@ def validate_scenario(s: Scenario) -> None:
             raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, nan or spike")
     _validate_sect7(s, n, bodies, label)
     _validate_objects(s, bodies)
+    _validate_log_size(s, n)
     _positive(s.joint_control.frequency_hz, "joint_control.frequency_hz", "Hz")
     _positive(s.joint_control.damping_ratio, "joint_control.damping_ratio", "-")
     if s.base_control.mode not in ("attitude_pd", "none"):
@@ -191,6 +193,7 @@ def validate_scenario(s: Scenario) -> None:
         raise ScenarioError(f"simulator.start_time: must be 0 (a scenario's times count from its start); "
                             f"got {sim.start_time!r}")
     _non_negative(sim.target_realtime_rate, "simulator.target_realtime_rate")
+    _validate_initial_scene(s)  # needs the objects' fields and the simulator's step checked
 
     def body_ok(name, path):
         if name not in bodies:
@@ -340,6 +343,153 @@ def _validate_objects(s: Scenario, robot_bodies) -> None:
             raise ScenarioError(f"{path}.velocity: a fixed object does not move; remove the velocity or fixed")
         if o.contact is not None:
             _validate_material(o.contact, f"{path}.contact")
+
+
+def _validate_inertia(s: Scenario) -> None:
+    """The mass matrix at the initial angles (``check_joints_can_move``): a joint with nothing
+    to move fails Drake's forward dynamics at the first step."""
+    import numpy as np
+
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import check_joints_can_move, shared_orbital_plant
+    from models.description import ModelError
+
+    plant, _, robot = shared_orbital_plant(robot_description(s))
+    try:
+        check_joints_can_move(plant, robot, np.radians(s.initial_joint_positions_deg))
+    except ModelError as e:
+        raise ScenarioError(str(e)) from None
+
+
+def logged_channels(s: Scenario, n: int) -> int:
+    """At least how many numbers a run logs per sample (``diagrams.build.add_scenario``): the
+    true wrench, the robot's state, the joint torques and base moment, every observer's
+    residuals and every estimate's rows, the solver's truth with objects (sensors, filters,
+    detector; the filters and the isolator add more: 128 logged for smoke.yaml's 100, 593 for
+    paper_fig5.yaml's 106)."""
+    per_object_run = 16 if s.objects else 0  # solver wrench, point and impulse
+    observer = (6 + n) * (2 if s.objects else 1) + 1  # residuals (and their integral), valid
+    estimate = 6 + 2 + (6 if s.objects else 0)  # wrench, valid, condition number (and the integral)
+    detector = 2 + 2 * (6 + n) if s.detector is not None else 0  # flag, time, fired channels, thresholds
+    return (6 + (7 + n) + (6 + n) + 2 * n + 3 + 6 * len(s.contacts) + per_object_run
+            + observer * len(s.observers) + estimate * len(s.estimates) + detector)
+
+
+LOG_WARNING_VALUES = 1e7  # numbers logged (8 bytes each in memory, more in timeseries.csv)
+LONG_RUN_S = 3600.0  # simulated s: 6 min to an hour of wall time at the shipped scenarios' 1x-10x
+REAL_TIME_FACTORS = (10.0, 1.0)  # simulated s per wall s, the fast and slow ends (README "Performance")
+
+
+def _log_size(s: Scenario, n: int) -> tuple[float, int, float]:
+    samples = math.floor(s.duration / s.log_period) + 1
+    channels = logged_channels(s, n)
+    return samples, channels, 8.0 * samples * channels
+
+
+def _physical_memory() -> float:
+    import os
+
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: no limit known
+        return math.inf
+
+
+def _validate_log_size(s: Scenario, n: int) -> None:
+    """Refuse a log that cannot fit in this machine's memory: the logger keeps every sample
+    until the run ends (``duration`` / ``log_period`` samples of every logged channel)."""
+    samples, channels, size = _log_size(s, n)
+    memory = _physical_memory()
+    if size > memory:
+        raise ScenarioError(f"log_period: {s.log_period:g} s over duration {s.duration:g} s logs {samples:.3g} samples "
+                            f"of at least {channels} channels, {size / 1e9:.3g} GB, more than this machine's memory "
+                            f"({memory / 1e9:.3g} GB); allowed: log_period >= "
+                            f"{8.0 * channels * s.duration / memory:.3g} s, or a shorter duration")
+
+
+def _wall(seconds: float) -> str:
+    for unit, length in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= length:
+            return f"{seconds / length:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def run_warnings(s: Scenario) -> list[str]:
+    """What a run of a valid scenario should be told before it starts, one line each: a log
+    of more than ``LOG_WARNING_VALUES`` numbers, and a duration longer than ``LONG_RUN_S``
+    with the wall time it takes at the shipped scenarios' real-time factors."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import robot_summary
+
+    out = []
+    samples, channels, size = _log_size(s, robot_summary(robot_description(s)).num_joints)
+    if samples * channels > LOG_WARNING_VALUES:
+        out.append(f"log_period: {s.log_period:g} s over {s.duration:g} s logs {samples:.3g} samples of at least "
+                   f"{channels} channels ({samples * channels:.3g} values, {size / 1e9:.3g} GB in memory and more in "
+                   f"timeseries.csv); a larger log_period makes it smaller")
+    if s.duration > LONG_RUN_S:
+        fast, slow = (_wall(s.duration / f) for f in REAL_TIME_FACTORS)
+        out.append(f"duration: {s.duration:g} s takes about {fast} to {slow} of wall time (the shipped scenarios run "
+                   f"at {REAL_TIME_FACTORS[1]:g}x to {REAL_TIME_FACTORS[0]:g}x real time); the progress bar says "
+                   f"the rate of this one")
+    return out
+
+
+def largest_step(s: Scenario) -> float:
+    """The longest integrator step of a run (s): ``simulator.max_step_size``, cut by the events
+    the simulator stops at, every sample period and every ``log_period``."""
+    periods = [s.simulator.max_step_size, s.log_period] + ([1.0 / s.sample_rate] if s.sample_rate > 0 else [])
+    return min(periods)
+
+
+# An object may move at most this fraction of the thinnest geometry it can hit in one step. Drake's
+# point contact sees an overlap only at the integrator's stages; an object that crosses a link
+# between two of them is never pushed back (at 1e6 m/s one passed through the arm with no contact).
+# At half the thickness every step sees it at least once halfway in, and error control shrinks
+# the step from there.
+MAX_STEP_FRACTION_OF_THICKNESS = 0.5
+
+
+def _validate_initial_scene(s: Scenario) -> None:
+    """Objects at t = 0: none inside the robot or another object (``initial_overlaps``), and
+    none so fast that it can cross a link within one integrator step."""
+    if not s.objects:
+        return
+    import numpy as np
+
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.objects import (TOUCHING_TOLERANCE, initial_overlaps, robot_thinnest_geometry,
+                                          shape_of, surface_speed, thickness)
+    from diagrams.systems.robot import shared_orbital_plant
+
+    plant, scene_graph, robot = shared_orbital_plant(robot_description(s))
+    try:
+        overlaps = initial_overlaps(plant, scene_graph, robot, np.radians(s.initial_joint_positions_deg), s.objects)
+    except RuntimeError as e:  # a pair of shapes Drake's penetration query does not take
+        raise ScenarioError(f"objects: Drake cannot check the initial scene for overlaps: {e}") from None
+    for i, other, depth in overlaps:
+        # A penalty contact at this depth starts with a large force out of nothing (1 cm made a
+        # 612 N "impact" at t = 0), and a deep one makes the integrator crawl for minutes.
+        raise ScenarioError(f"objects[{i}].xyz: {s.objects[i].name!r} overlaps {other} by {1e3 * depth:.3g} mm at "
+                            f"t = 0; move it out (touching within {TOUCHING_TOLERANCE:g} m is allowed)")
+    step = largest_step(s)
+    robot_thickness, robot_body = robot_thinnest_geometry(plant, scene_graph, robot)
+    extents = [thickness(shape_of(o)) for o in s.objects]
+    for i, o in enumerate(s.objects):
+        if o.fixed:
+            continue
+        speed = surface_speed(o)
+        candidates = [(extents[i], f"its own smallest extent"), (robot_thickness, f"robot body {robot_body!r}")]
+        candidates += [(extents[j], f"object {p.name!r}") for j, p in enumerate(s.objects) if j != i]
+        thinnest, what = min(candidates)
+        if speed * step > MAX_STEP_FRACTION_OF_THICKNESS * thinnest:
+            raise ScenarioError(
+                f"objects[{i}].velocity: {o.name!r} moves at {speed:.4g} m/s, {speed * step:.3g} m per integrator "
+                f"step of {step:g} s (the least of simulator.max_step_size, the sample period and log_period), more "
+                f"than {MAX_STEP_FRACTION_OF_THICKNESS:g} of the thinnest geometry it can hit ({thinnest:.3g} m, "
+                f"{what}), so the contact solver could miss the contact; allowed: up to "
+                f"{MAX_STEP_FRACTION_OF_THICKNESS * thinnest / step:.3g} m/s at this step, or a smaller "
+                f"simulator.max_step_size")
 
 
 def _check_calibration_window(s: Scenario, d: DetectorConfig, why: str) -> None:

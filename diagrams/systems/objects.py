@@ -99,6 +99,108 @@ def object_pose(config) -> RigidTransform:
     return RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), np.asarray(config.xyz, float))
 
 
+# Objects that touch the robot or each other within this depth at t = 0 are accepted (rounding of
+# a pose given to touch exactly); a deeper overlap is refused. At the default 1e5 N/m it is 0.1 N.
+TOUCHING_TOLERANCE = 1e-6  # m
+
+
+def thickness(shape) -> float:
+    """The shape's smallest extent (m): twice the smallest half width of its oriented bounding
+    box (Drake's ``CalcObb``): a box's shortest edge, a sphere's or capsule's diameter, a
+    cylinder's diameter or length; for a mesh, its box's thinnest side. An object moving
+    further than about half of it in one integrator step can pass through unseen."""
+    from pydrake.geometry import CalcObb
+
+    obb = CalcObb(shape)
+    return 2.0 * float(min(obb.half_width())) if obb is not None else float("inf")
+
+
+def surface_speed(config) -> float:
+    """The fastest speed of a point of the object at t = 0 (m/s): ``|v|`` of its centre plus
+    ``|w|`` times its bounding box's half diagonal."""
+    from pydrake.geometry import CalcObb
+
+    w, v = np.asarray(config.velocity[:3], float), np.asarray(config.velocity[3:], float)
+    return float(np.linalg.norm(v) + np.linalg.norm(w) * np.linalg.norm(CalcObb(shape_of(config)).half_width()))
+
+
+def robot_thinnest_geometry(plant, scene_graph, robot) -> tuple[float, str]:
+    """``(thickness, body name)`` of the robot's thinnest collision geometry (``thickness``)."""
+    inspector = scene_graph.model_inspector()
+    best = (float("inf"), "")
+    for index in plant.GetBodyIndices(robot.instance):
+        body = plant.get_body(index)
+        for geometry in plant.GetCollisionGeometriesForBody(body):
+            best = min(best, (thickness(inspector.GetShape(geometry)), body.name()))
+    return best
+
+
+def initial_overlaps(plant, scene_graph, robot, joint_angles, objects, tolerance: float = TOUCHING_TOLERANCE):
+    """The overlaps at t = 0 that Drake's contact solver would meet first: ``[(object index,
+    what it overlaps, depth in m)]``, deepest first per object, for the pairs the simulated
+    plant keeps (object-robot and object-object; robot-robot pairs and two fixed objects,
+    both welded to the world, are filtered there).
+
+    ``plant``, ``scene_graph``: the robot's finalized plant with its collision geometry
+    (``shared_orbital_plant``, no objects in it); ``joint_angles`` (rad) as the run starts,
+    the base at the identity (``OrbitalRobotDiagram.set_initial_state``). The shapes are
+    copied into a SceneGraph of their own with one frame per body at its initial pose, so
+    the check costs milliseconds and builds no second plant.
+    """
+    from pydrake.common.value import AbstractValue
+    from pydrake.geometry import (CollisionFilterDeclaration, FramePoseVector, GeometryFrame, GeometryInstance,
+                                  GeometrySet, SceneGraph)
+
+    context = plant.CreateDefaultContext()
+    for joint, angle in zip(robot.joints, joint_angles):
+        joint.set_angle(context, angle)
+    inspector = scene_graph.model_inspector()
+    check = SceneGraph()
+    source = check.RegisterSource("initial_scene")
+    poses = FramePoseVector()
+    owner, robot_ids, fixed_ids = {}, [], []  # geometry -> (object index or None, name)
+
+    def add(name, X_WF, shapes, who):
+        frame = check.RegisterFrame(source, GeometryFrame(name))
+        poses.set_value(frame, X_WF)
+        ids = []
+        for X_FG, shape in shapes:
+            geometry = check.RegisterGeometry(source, frame, GeometryInstance(X_FG, shape.Clone(), name))
+            check.AssignRole(source, geometry, ProximityProperties())
+            owner[geometry] = who
+            ids.append(geometry)
+        return ids
+
+    for index in plant.GetBodyIndices(robot.instance):
+        body = plant.get_body(index)
+        shapes = [(inspector.GetPoseInFrame(g), inspector.GetShape(g))
+                  for g in plant.GetCollisionGeometriesForBody(body)]
+        if shapes:
+            robot_ids += add(body.name(), plant.EvalBodyPoseInWorld(context, body), shapes,
+                             (None, f"robot body {body.name()!r}"))
+    for i, config in enumerate(objects):
+        ids = add(config.name, object_pose(config), [(RigidTransform(), shape_of(config))],
+                  (i, f"object {config.name!r} (objects[{i}])"))
+        if config.fixed:
+            fixed_ids += ids
+    filters = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(robot_ids))
+    if fixed_ids:
+        filters.ExcludeWithin(GeometrySet(fixed_ids))
+    check.collision_filter_manager().Apply(filters)
+    check_context = check.CreateDefaultContext()
+    check.get_source_pose_port(source).FixValue(check_context, AbstractValue.Make(poses))
+    query = check.get_query_output_port().Eval(check_context)
+    found = {}
+    for pair in query.ComputePointPairPenetration():
+        if pair.depth <= tolerance:
+            continue
+        a, b = owner[pair.id_A], owner[pair.id_B]
+        for (i, _), (_, other) in ((a, b), (b, a)):
+            if i is not None and pair.depth > found.get(i, (0.0, ""))[0]:
+                found[i] = (pair.depth, other)
+    return [(i, other, depth) for i, (depth, other) in sorted(found.items())]
+
+
 def set_robot_contact_material(plant, scene_graph, robot, contact_solver) -> None:
     """Give the robot's collision geometry the scenario's robot contact material."""
     props = contact_properties(contact_solver.robot, contact_solver.model)

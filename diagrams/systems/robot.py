@@ -12,7 +12,7 @@ from pydrake.systems.framework import DiagramBuilder
 import numpy as np
 
 from models import RobotHandles, add_robot
-from models.description import as_description
+from models.description import ModelError, as_description
 
 
 def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), contact_solver=None,
@@ -48,7 +48,12 @@ def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), 
 
         add_objects(plant, objects, contact_solver)
         set_robot_contact_material(plant, scene_graph, robot, contact_solver)
-    plant.Finalize()
+    try:
+        plant.Finalize()
+    except RuntimeError as e:  # a model file Drake cannot make a plant of: say which key brought it
+        if not robot.description.is_file:
+            raise
+        raise ModelError(f"model: Drake cannot build a plant of {robot.description.label}: {e}") from None
     bodies = [plant.get_body(b) for b in plant.GetBodyIndices(robot.instance)]
     scene_graph.collision_filter_manager().Apply(
         CollisionFilterDeclaration().ExcludeWithin(plant.CollectRegisteredGeometries(bodies)))
@@ -112,6 +117,45 @@ def model_error_inertias(plant, robot: RobotHandles, error) -> dict:
         out[index] = SpatialInertia.MakeFromCentralInertia(
             mass * ms, p_com + offset, RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
     return out
+
+
+def check_joints_can_move(plant, robot: RobotHandles, joint_angles) -> None:
+    """Raise ``ModelError`` naming the joint if the mass matrix at ``joint_angles`` (rad, the
+    observers' order; the base at the identity) is singular.
+
+    Drake's forward dynamics fails on it while simulating ("an internal mass matrix ... is
+    not positive-definite"): a joint whose outboard bodies (its child and all that is welded
+    or jointed beyond it) have no mass or inertia about its axis. A massless link welded to a
+    massive one is fine, and so is a massless link between two joints while the bodies beyond
+    give the inner joint inertia; a massless terminal link on a revolute joint is not. The
+    test is the mass matrix scaled to unit diagonal: a zero diagonal entry names its joint, and
+    an eigenvalue below 1e-10 (a rank lost to coupled joints, e.g. two coaxial joints with only
+    a massless link between them) names the joints of its eigenvector."""
+    context = plant.CreateDefaultContext()
+    for joint, angle in zip(robot.joints, joint_angles):
+        joint.set_angle(context, angle)
+    M = plant.CalcMassMatrix(context)
+    by_velocity = {j.velocity_start(): j for j in robot.joints}
+    d = np.diag(M).copy()
+    scale = max(float(d.max()), 1e-300)
+
+    def refuse(joints):
+        names = ", ".join(f"{j.name()!r} (moving {j.child_body().name()!r})" for j in joints)
+        raise ModelError(f"model: joint {names} has no mass or inertia to move about its axis at the initial "
+                         f"angles (the bodies outboard of it are massless), and Drake's forward dynamics fails "
+                         f"on it; give the outboard link an <inertial> with mass and inertia, or list the joint "
+                         f"under robot.weld_joints")
+
+    flat = [by_velocity[k] for k in range(len(d)) if k in by_velocity and d[k] <= 1e-14 * scale]
+    if flat:
+        refuse(flat)
+    if np.any(d <= 0):  # a base block without mass: nothing below can scale it
+        raise ModelError(f"model: {robot.description.label} has no mass or inertia in some base direction")
+    scaled = M / np.sqrt(np.outer(d, d))
+    values, vectors = np.linalg.eigh(scaled)
+    if values[0] < 1e-10:
+        v = np.abs(vectors[:, 0])
+        refuse([by_velocity[k] for k in np.argsort(-v) if k in by_velocity and v[k] > 0.1])
 
 
 @dataclasses.dataclass(frozen=True)
