@@ -479,7 +479,7 @@ def _validate_initial_scene(s: Scenario) -> None:
         if o.fixed:
             continue
         speed = surface_speed(o)
-        candidates = [(extents[i], f"its own smallest extent"), (robot_thickness, f"robot body {robot_body!r}")]
+        candidates = [(extents[i], "its own smallest extent"), (robot_thickness, f"robot body {robot_body!r}")]
         candidates += [(extents[j], f"object {p.name!r}") for j, p in enumerate(s.objects) if j != i]
         thinnest, what = min(candidates)
         if speed * step > MAX_STEP_FRACTION_OF_THICKNESS * thinnest:
