@@ -24,6 +24,7 @@ the machine is shared):
    joints, with the fitted growth exponent (least squares on log-log);
 4. one isolation update on the 7-joint robot (one contact per body, settled-window noise), per method;
    and with several contacts: a second with one known, a third with two known, two at once;
+   and on an arm of 50k-triangle mesh links, full and simplified (``benchmarks/mesh_isolation.py``);
 5. the framework floor of the design: the same two measurements with
    every one of our blocks replaced by a block that computes nothing
    (``NullBlock``: a periodic update copying its input, a state output, and
@@ -65,6 +66,8 @@ except ImportError:  # a checkout before it (measured as "before"): its blocks w
     BlockBase = LeafSystem
 
 ROOT = Path(__file__).resolve().parents[1]
+
+import mesh_isolation  # noqa: E402  (beside this file: python benchmarks/run.py puts its folder on the path)
 
 
 def spread(values) -> dict:
@@ -639,6 +642,7 @@ def main() -> None:
         "per_sample_paper_robot_us": paper_robot_per_sample(args.repeats),
         "scaling": per_sample_costs(args.repeats),
         "isolation_us": isolation_costs(args.repeats),
+        "mesh_isolation": mesh_isolation.measure(min(args.repeats, 3)),
         "callbacks_per_sample": callbacks_per_sample(),
         "start_up_s": start_up_s(min(args.repeats, 3)),
     }
@@ -663,6 +667,12 @@ def main() -> None:
     print(f"  growth exponent (3-28 joints): {results['scaling']['growth_exponent']:.2f}")
     for method, v in results["isolation_us"].items():
         print(f"  isolation, {method:13s}: {v['median']:8.1f} us [{v['min']:.1f}, {v['max']:.1f}]")
+    mesh = results["mesh_isolation"]
+    for name in ("full", "simplified"):
+        v = mesh[name]["update_ms"]
+        print(f"  isolation on {mesh['faces_per_link']}-face links, {name:10s} surface: {v['median']:7.1f} ms "
+              f"[{v['min']:.1f}, {v['max']:.1f}]")
+    print(f"  {mesh['simplification_note']}")
     calls = results["callbacks_per_sample"]
     print(f"  Drake's calls into our Python per sample: {calls['total']:.1f}, " + ", ".join(
         f"{block} {count:.1f}" for block, count in sorted(calls["by_block"].items(), key=lambda kv: -kv[1])))

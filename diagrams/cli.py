@@ -228,15 +228,20 @@ def _isolation_study(args) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"error: --workers must be at least 1, got {args.workers}", file=sys.stderr)
         return 2
-    from diagrams.campaigns.isolation_study import ARRIVALS, CONTACT_COUNTS, run_study
+    from diagrams.campaigns.isolation_study import ARRIVALS, CONTACT_COUNTS, run_study, study_campaign
 
     # read here rather than by argparse: a bad value is one line naming the allowed ones
     if args.contacts not in [str(n) for n in CONTACT_COUNTS]:
         print(f"error: --contacts must be one of {', '.join(map(str, CONTACT_COUNTS))}, got {args.contacts!r}",
               file=sys.stderr)
         return 2
-    if args.arrival not in ARRIVALS:
-        print(f"error: --arrival must be one of {', '.join(ARRIVALS)}, got {args.arrival!r}", file=sys.stderr)
+    if args.scenario is not None and args.arrival is not None:
+        print("error: --arrival: with SCENARIO the contacts arrive at the times of its own contacts; "
+              "leave --arrival out", file=sys.stderr)
+        return 2
+    arrival = args.arrival or "sequential"
+    if arrival not in ARRIVALS:
+        print(f"error: --arrival must be one of {', '.join(ARRIVALS)}, got {arrival!r}", file=sys.stderr)
         return 2
     try:
         noise_scale = float(args.noise_scale)
@@ -246,6 +251,14 @@ def _isolation_study(args) -> int:
         print(f"error: --noise-scale must be a positive number (a factor on every sensor noise sigma), "
               f"got {args.noise_scale!r}", file=sys.stderr)
         return 2
+    if args.scenario is not None:  # its set-up and robot checked before anything is written
+        from diagrams.config.scenario import ScenarioError
+
+        try:
+            study_campaign(1, args.seed, int(args.contacts), arrival, noise_scale, Path(args.scenario))
+        except ScenarioError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
 
     # Checked before any case runs; the marker goes in before the store, so a study killed
@@ -260,8 +273,8 @@ def _isolation_study(args) -> int:
     try:
         directory.commit()
         summary = run_study(args.cases, args.seed, Path(args.out), workers=args.workers, progress=not args.quiet,
-                            keep_old_cases=args.keep_old_cases, contacts=int(args.contacts), arrival=args.arrival,
-                            noise_scale=noise_scale)
+                            keep_old_cases=args.keep_old_cases, contacts=int(args.contacts), arrival=arrival,
+                            noise_scale=noise_scale, scenario=Path(args.scenario) if args.scenario else None)
     except ValueError as e:  # cases of other code in the store
         directory.discard_marker()
         print(f"error: {e}", file=sys.stderr)
@@ -397,6 +410,19 @@ def _warm_up_one_by_one(scenario) -> None:
     dynamics.mass_matrix_and_derivatives(q, workspace)
 
 
+def _warm_up_mesh_queries() -> None:
+    """A closest-point query on a triangle mesh (``kernels.closest_faces``): what isolation on a
+    model file's collision meshes compiles."""
+    import numpy as np
+
+    from observers.contacts.geometry import Shape, TriangleMesh, closest_surface_point
+
+    vertices = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    closest_surface_point(np.full((1, 3), 2.0), Shape("mesh", mesh=TriangleMesh(vertices, faces, "warm-up cube")))
+
+
 def _compile_kernels(args) -> int:
     import time
 
@@ -410,6 +436,7 @@ def _compile_kernels(args) -> int:
     scenario = kernel_warm_up_scenario()
     simulate(scenario)
     _warm_up_one_by_one(scenario)
+    _warm_up_mesh_queries()
     if not args.quiet:
         print(f"kernels compiled and cached (numba, {time.perf_counter() - start:.1f} s; "
               f"once per installation and change of observers/kernels.py)")
@@ -457,10 +484,13 @@ def main(argv: list[str] | None = None) -> int:
     inspect.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")
     inspect.set_defaults(handler=_inspect)
     study = commands.add_parser("isolation-study", help="isolation accuracy over random contacts (Sect. 5.2)")
+    study.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
+                       help="a scenario whose robot and set-up (sensors, filters, observer, detector, isolator, "
+                            "its contacts' timing and force magnitude) the study uses (default: the paper robot's)")
     study.add_argument("--cases", type=int, required=True, help="number of cases (random contacts, or sets of them)")
     study.add_argument("--contacts", default="1", metavar="1|2|3",
                        help="contacts per case, each on a body of its own (default 1)")
-    study.add_argument("--arrival", default="sequential", metavar="sequential|simultaneous",
+    study.add_argument("--arrival", default=None, metavar="sequential|simultaneous",
                        help="several contacts: one every 0.8 s while the earlier ones go on, or all at once "
                             "(default sequential)")
     study.add_argument("--noise-scale", default="1", metavar="X",

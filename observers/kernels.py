@@ -1112,3 +1112,59 @@ def sampled_residual(p, beta, K, x_k, r, rate):
         r[i] = K[i] * (p[i] - x_k[i])
         rate[i] = beta[i] + r[i]
     return True
+
+
+@jit
+def closest_faces(p, a, e1, e2, normals, d00, d01, d11, d33, inv_den, centroids, face_radius,
+                  leaf_faces, leaf_centres, leaf_radius, slack):
+    """Per point of ``p`` (N x 3), the face of a triangle mesh closest to it (the face arrays of
+    ``observers.contacts.geometry.TriangleMesh``; its leaves of faces with their bounding spheres).
+
+    Branch and bound: leaves in the order of their spheres' lower bounds, each face skipped when
+    its own sphere is farther than the best face so far (plus ``slack``, the rounding of the
+    squared distances). Each face's value is the reference's (``geometry._closest_faces_numpy``):
+    the squared distance to its plane where the point projects inside it, else to its nearest
+    edge; ties go to the lowest face index."""
+    n = p.shape[0]
+    leaves = leaf_centres.shape[0]
+    out = np.empty(n, np.int64)
+    lower = np.empty(leaves)
+    for i in range(n):
+        x0, x1, x2 = p[i, 0], p[i, 1], p[i, 2]
+        for k in range(leaves):
+            g0, g1, g2 = x0 - leaf_centres[k, 0], x1 - leaf_centres[k, 1], x2 - leaf_centres[k, 2]
+            lower[k] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - leaf_radius[k]
+        order = np.argsort(lower)
+        best, best_face = math.inf, -1
+        for j in range(leaves):
+            k = order[j]
+            if best_face >= 0 and lower[k] > math.sqrt(best) + slack:
+                break
+            for c in range(leaf_faces.shape[1]):
+                f = leaf_faces[k, c]
+                if f < 0:
+                    break
+                h0, h1, h2 = x0 - centroids[f, 0], x1 - centroids[f, 1], x2 - centroids[f, 2]
+                if best_face >= 0 and math.sqrt(h0 * h0 + h1 * h1 + h2 * h2) - face_radius[f] > math.sqrt(best) + slack:
+                    continue
+                w0, w1, w2 = x0 - a[f, 0], x1 - a[f, 1], x2 - a[f, 2]
+                pe1 = w0 * e1[f, 0] + w1 * e1[f, 1] + w2 * e1[f, 2]
+                pe2 = w0 * e2[f, 0] + w1 * e2[f, 1] + w2 * e2[f, 2]
+                ww = w0 * w0 + w1 * w1 + w2 * w2
+                s = (d11[f] * pe1 - d01[f] * pe2) * inv_den[f]
+                t = (d00[f] * pe2 - d01[f] * pe1) * inv_den[f]
+                if s >= 0 and t >= 0 and s + t <= 1:
+                    wn = w0 * normals[f, 0] + w1 * normals[f, 1] + w2 * normals[f, 2]
+                    value = wn * wn
+                else:
+                    s1 = min(max(pe1 / d00[f], 0.0), 1.0)
+                    value = ww - 2 * s1 * pe1 + s1 * s1 * d00[f]
+                    t2 = min(max(pe2 / d11[f], 0.0), 1.0)
+                    value = min(value, ww - 2 * t2 * pe2 + t2 * t2 * d11[f])
+                    b3 = pe2 - pe1 - d01[f] + d00[f]
+                    s3 = min(max(b3 / d33[f], 0.0), 1.0)
+                    value = min(value, ww - 2 * pe1 + d00[f] - 2 * s3 * b3 + s3 * s3 * d33[f])
+                if value < best or (value == best and f < best_face):
+                    best, best_face = value, f
+        out[i] = best_face
+    return out

@@ -494,3 +494,33 @@ def test_a_sampled_observer_refuses_a_non_finite_momentum_from_finite_inputs(bac
                         lambda *args: (np.zeros(6 + n), np.r_[np.zeros(5 + n), np.nan]))
     with pytest.raises(RuntimeError, match="non-finite momentum or rate from finite inputs"):
         observer.residuals_port.Eval(context)
+
+
+@pytest.mark.parametrize("shape", ["torus", "capsule", "box"])
+def test_closest_faces_match_their_numpy_twin(shape, rng, tmp_path):
+    """``kernels.closest_faces`` (branch and bound over the leaves) picks the faces of the
+    vectorized reference: the same distances to 1e-12, and the same face wherever the best two
+    candidates are not within round-off of each other; on a mesh of many leaves, for points near
+    the surface, inside and far away."""
+    import trimesh
+
+    from observers.contacts import geometry
+
+    mesh = {"torus": lambda: trimesh.creation.torus(0.1, 0.03, major_sections=64, minor_sections=24),
+            "capsule": lambda: trimesh.creation.capsule(height=0.3, radius=0.05, count=[40, 40]),
+            "box": lambda: trimesh.creation.box((0.3, 0.2, 0.5))}[shape]()
+    m = geometry.TriangleMesh(mesh.vertices, mesh.faces, shape)
+    assert shape == "box" or len(m.leaf_centres) > 16
+    near = m.a[rng.integers(len(m.a), size=300)] + rng.normal(0, 0.01, (300, 3))
+    p = np.vstack([near, rng.uniform(-0.5, 0.5, (300, 3)), rng.normal(0, 3.0, (50, 3))])
+    slack = 1e-7 + 1e-9 * m.extent
+    compiled = kernels.closest_faces(p, m.a, m.e1, m.e2, m.normals, m.d00, m.d01, m.d11, m.d33, m.inv_den,
+                                     m.centroids, m.face_radius, m.leaf_faces, m.leaf_centres, m.leaf_radius, slack)
+    reference = geometry._closest_faces_numpy(p, m, slack)
+    d_compiled, d_reference = geometry._on_face(p, m, compiled)[1], geometry._on_face(p, m, reference)[1]
+    close(d_compiled, d_reference)
+    # Against every face by brute force: the distance is the least of all.
+    every = np.array([geometry._on_face(p, m, np.full(len(p), f))[1] for f in range(len(m.faces))])
+    close(d_compiled, every.min(axis=0))
+    separated = np.sort(every, axis=0)[1] - every.min(axis=0) > 1e-12
+    np.testing.assert_array_equal(compiled[separated], reference[separated])

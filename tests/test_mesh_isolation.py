@@ -134,10 +134,11 @@ def test_icosphere_agrees_with_the_sphere_within_its_chord_error(tmp_path):
 
 
 def test_torus_inside_is_its_own_not_its_hull(tmp_path):
-    """A closed non-convex mesh: the hole is outside (the convex hull would bury it)."""
+    """A closed non-convex mesh (6400 faces: below the simplification bound, the file's own): the hole
+    is outside (the convex hull would bury it)."""
     R, r = 0.1, 0.03
     path = tmp_path / "torus.obj"
-    trimesh.creation.torus(R, r, major_sections=96, minor_sections=48).export(path)
+    trimesh.creation.torus(R, r, major_sections=80, minor_sections=40).export(path)
     mesh = _mesh_shape(path)
     assert mesh.mesh.closed
     # Vertices lie on the torus; faces reach inside the tube by at most this (the tube's chord over a face).
@@ -175,20 +176,24 @@ def test_convex_shape_is_the_hull_of_its_file(tmp_path):
     assert len(hits) == 2  # in and out of the hull, not the four crossings of the torus
 
 
-def test_open_mesh_is_inside_where_its_convex_hull_is(tmp_path):
+def test_open_mesh_is_its_convex_hull(tmp_path):
+    """An open mesh (a box without its top) has no consistent outside: its surface is its convex
+    hull, as Drake's contact queries take it, so it is the box, faces and normals alike, and the
+    note says so."""
     box = trimesh.creation.box(SIZE)
     top = np.flatnonzero(box.face_normals[:, 2] > 0.5)
     open_box = trimesh.Trimesh(box.vertices, np.delete(box.faces, top, axis=0), process=False)
     path = tmp_path / "open.obj"
     open_box.export(path)
     mesh = _mesh_shape(path)
-    assert not mesh.mesh.closed
+    assert mesh.mesh.closed and "an open mesh (10 faces" in mesh.mesh.note and "convex hull" in mesh.mesh.note
     points = np.random.default_rng(6).uniform(-0.4, 0.4, (2000, 3))
     sd = geometry.signed_distance(points, mesh)
     primitive = geometry.signed_distance(points, Shape("box", size=SIZE))
-    np.testing.assert_array_equal(sd < 0, primitive < 0)
-    # The distance is to the faces there are: below the missing top it is farther than the box's.
-    assert np.all(np.abs(sd) >= np.abs(primitive) - 1e-12)
+    np.testing.assert_allclose(sd, primitive, atol=1e-12)
+    # Its top is there: a point drawn on it has the box's outward normal.
+    closest, normals = geometry.closest_surface_point(np.array([[0.0, 0.0, 1.0]]), mesh)
+    np.testing.assert_allclose(normals[0], [0.0, 0.0, 1.0], atol=1e-12)
 
 
 def test_bad_mesh_files_and_shapes_are_value_errors_that_name_them(tmp_path):
@@ -403,3 +408,29 @@ def test_panda_collision_stls_load_and_intersect_as_trimesh_rays_do():
             ours = geometry.intersect(p, u, shape)
             assert len(ours) == len(theirs), (stl.name, ours, theirs)
             np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
+
+
+def test_a_detailed_closed_mesh_is_simplified_and_says_how_far_it_moved(tmp_path, monkeypatch):
+    """A closed capsule mesh above the face bound is decimated to about the bound, stays closed,
+    and its note gives the distance between the surfaces, which the analytic capsule bounds: the
+    file's vertices lie on it, and the simplified surface stays within the stated distance plus
+    the file's own chord sag of it."""
+    monkeypatch.setattr(geometry, "MAX_SURFACE_FACES", 800)
+    load_mesh.cache_clear()
+    path = tmp_path / "capsule.obj"
+    trimesh.creation.capsule(height=0.3, radius=0.05, count=[48, 48]).export(path)
+    try:
+        shape = _mesh_shape(path)
+    finally:
+        load_mesh.cache_clear()
+    m = shape.mesh
+    assert m.closed and 700 <= len(m.faces) <= 800, len(m.faces)
+    assert f"simplified from {len(trimesh.load(path).faces)} to {len(m.faces)} faces" in m.note
+    error = m.simplification_error
+    assert f"within {1e3 * error:.2g} mm" in m.note
+    capsule = Shape("capsule", radius=0.05, length=0.3)
+    sag = 0.05 * (1 - np.cos(np.pi / 48))  # the file's faces' chord depth below the capsule
+    vertices = m.vertices[np.unique(m.faces)]
+    deviation = np.abs(geometry.signed_distance(vertices, capsule))
+    assert 0 < error and deviation.max() <= error + sag + 1e-9, (deviation.max(), error, sag)
+    assert error < 0.1 * 0.05  # a tenth of the radius: still the capsule

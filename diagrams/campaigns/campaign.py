@@ -40,6 +40,7 @@ from diagrams.config.data import build_data, check_data
 from diagrams.config.loading import load_scenario, read_scenario_data, read_yaml, scenario_from_data
 from diagrams.config.scenario import SEED_MAX, ContactConfig, Scenario, ScenarioError
 from diagrams.config.paths import check_scenario_path, format_path, parse_path, set_path
+from diagrams.config.resolve import robot_description
 
 
 class CampaignError(ScenarioError):
@@ -359,7 +360,7 @@ def grid_values(p: ParameterConfig, where: str) -> list:
     raise CampaignError(f"{where}.range.scale: must be one of linear, log; got {r.scale!r}")
 
 
-def _sampleable(model: str, body: str) -> bool:
+def _sampleable(model, body: str) -> bool:
     """Whether ``surface_contact`` can sample ``body`` (it has collision shapes)."""
     from diagrams.campaigns.surface_contacts import study_locator
 
@@ -367,8 +368,9 @@ def _sampleable(model: str, body: str) -> bool:
     return bool(locator.surfaces[locator.body_names.index(body)].shapes)
 
 
-def check_distribution(d: DistributionConfig, where: str, model: str) -> None:
-    """Reject a distribution whose kind or parameters are wrong, naming the field."""
+def check_distribution(d: DistributionConfig, where: str, model) -> None:
+    """Reject a distribution whose kind or parameters are wrong, naming the field. ``model``: the
+    base scenario's robot (``robot_description``: a shipped name, or a file with its mount)."""
     from diagrams.systems.robot import robot_summary
 
     model_bodies = robot_summary(model).body_names
@@ -493,8 +495,10 @@ def _contact_bodies(paths, raw: dict, locator) -> set:
     return bodies
 
 
-def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
-    """One value of ``d`` (``raw``: the sample's scenario so far, for surface_contact)."""
+def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict, robot="paper_robot"):
+    """One value of ``d`` (``raw``: the sample's scenario so far, for surface_contact; ``robot``:
+    the base scenario's ``robot_description``, whose geometry surface_contact and object_impact
+    draw on: a model file's robot is the arm with its mount, not the file alone)."""
     if d.kind == "uniform":
         return float(rng.uniform(d.low, d.high))
     if d.kind == "log_uniform":
@@ -508,24 +512,22 @@ def draw(d: DistributionConfig, rng: np.random.Generator, raw: dict):
     if d.kind == "choice":
         return d.values[int(rng.integers(len(d.values)))]
     if d.kind == "object_impact":
-        return _object_impact(d, rng, raw)
-    return _surface_contact(d, rng, raw)
+        return _object_impact(d, rng, raw, robot)
+    return _surface_contact(d, rng, raw, robot)
 
 
-def _object_impact(d: DistributionConfig, rng, raw: dict) -> dict:
+def _object_impact(d: DistributionConfig, rng, raw: dict, model) -> dict:
     from diagrams.campaigns.surface_contacts import object_impact, study_locator
 
-    model = raw.get("model", "paper_robot")
     q_deg = raw.get("initial_joint_positions_deg") or Scenario().initial_joint_positions_deg
     base = (raw.get("objects") or [{}])[0]
     body = d.links[int(rng.integers(len(d.links)))]
     return object_impact(rng, study_locator(model), body, np.radians(q_deg), base, d)
 
 
-def _surface_contact(d: DistributionConfig, rng, raw: dict) -> dict:
+def _surface_contact(d: DistributionConfig, rng, raw: dict, model) -> dict:
     from diagrams.campaigns.surface_contacts import body_rotation_in_world, study_locator, surface_contact
 
-    model = raw.get("model", "paper_robot")
     locator = study_locator(model)
     # Without distinct_from this is the draw of before (the same bodies for the same seeds).
     taken = _contact_bodies(d.distinct_from, raw, locator)
@@ -632,7 +634,7 @@ def _validate(c: Campaign, base: Scenario) -> None:
             raise CampaignError(f"{where}: give exactly one of values, range, distribution; got "
                                 f"{', '.join(given) or 'none'}")
         if p.distribution is not None:
-            check_distribution(p.distribution, f"{where}.distribution", base.model)
+            check_distribution(p.distribution, f"{where}.distribution", robot_description(base))
             check_distinct_from(c, i, base)
             _check_seed_distribution(p, where)
         else:
@@ -673,6 +675,7 @@ def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
     grid = [p for p in c.parameters if p.is_grid]
     axes = [grid_values(p, f"parameters[{c.parameters.index(p)}]") for p in grid]
     seeded = any(t == "random_seed" for p in c.parameters for t in p.targets())
+    robot = robot_description(base)
     hints = {}
     for p in c.parameters:
         for path in p.targets():
@@ -692,7 +695,7 @@ def expand(c: Campaign, base: Scenario, base_raw: dict) -> list[Case]:
                 if p.is_grid:
                     value = values[p.column]
                 else:
-                    value = draw(p.distribution, rng, raw)
+                    value = draw(p.distribution, rng, raw, robot)
                     values[p.column] = value
                 for path in p.targets():
                     tokens = parse_path(path, path, CampaignError)

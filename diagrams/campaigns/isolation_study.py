@@ -18,6 +18,13 @@ ones go on) or ``simultaneous`` (all from 2.0 to 2.8 s); the campaigns are
 ``CAMPAIGNS``. ``--noise-scale`` multiplies every sensor noise standard
 deviation (the scenario field ``sensor_noise_scale``).
 
+With a ``SCENARIO`` (``orbital-contact isolation-study SCENARIO ...``) the study runs on that
+scenario's robot and set-up instead (``own_robot_parameters``): its model (a shipped one or a
+user's file with its mount), sensors, filters, observer, detector and isolator, and the timing
+of its first ``--contacts`` contacts; the draws are the same kind on its bodies' exposed
+surfaces, about its initial joint angles, with forces from half to twice each of those
+contacts' magnitude (the shipped study's 5-20 N about 10 N).
+
 Every contact is labelled by its noiseless margin (``diagrams.views.outputs.
 noiseless_margin``): ``identifiable`` when every other body misses the
 noiseless residuals by at least 3 noise standard deviations, else
@@ -60,10 +67,50 @@ def campaign_file(contacts: int = 1, arrival: str = "sequential") -> Path:
     return CAMPAIGNS[contacts, arrival]
 
 
+def own_robot_parameters(scenario_path: Path, parameters: list, contacts: int) -> list:
+    """The study's ``parameters`` (a shipped study campaign's) for the robot and set-up of the
+    scenario at ``scenario_path``: joint angles about its initial ones, contacts on every one of
+    its bodies that has an exposed surface, forces from half to twice the magnitude of its own
+    contacts. Raises ``CampaignError`` naming what the scenario lacks."""
+    import numpy as np
+
+    from diagrams.campaigns.surface_contacts import study_locator
+    from diagrams.config.loading import load_scenario
+    from diagrams.config.resolve import robot_description
+
+    s = load_scenario(scenario_path)
+    missing = [name for name, block in (("detector", s.detector), ("isolator", s.isolator)) if block is None]
+    if missing:
+        raise CampaignError(f"SCENARIO: {scenario_path} has no {' and no '.join(missing)}: the study isolates "
+                            f"its contacts (add e.g. 'detector: {{observer: NAME}}' and 'isolator: {{}}')")
+    if len(s.contacts) < contacts:
+        raise CampaignError(f"SCENARIO: {scenario_path} has {len(s.contacts)} contacts; --contacts {contacts} takes "
+                            f"the timing and force magnitude of its first {contacts}")
+    locator = study_locator(robot_description(s))
+    bodies = [name for name, surface in zip(locator.body_names, locator.surfaces) if surface.shapes]
+    out = []
+    for p in parameters:
+        p = json.loads(json.dumps(p))
+        d = p.get("distribution", {})
+        if p.get("path") == "initial_joint_positions_deg":
+            d["mean"] = list(s.initial_joint_positions_deg)
+        elif d.get("kind") == "surface_contact":
+            index = int(p["path"].split("[")[1].rstrip("]"))
+            magnitude = float(np.linalg.norm(s.contacts[index].force))
+            if not magnitude > 0:
+                raise CampaignError(f"SCENARIO: contacts[{index}].force is zero: the study draws forces from half "
+                                    f"to twice its magnitude")
+            d.update(links=bodies, force_low=0.5 * magnitude, force_high=2.0 * magnitude)
+        out.append(p)
+    return out
+
+
 def study_campaign(cases: int, seed: int, contacts: int = 1, arrival: str = "sequential",
-                   noise_scale: float = 1.0):
+                   noise_scale: float = 1.0, scenario: Path | None = None):
     """The isolation campaign of ``contacts`` contacts arriving ``arrival`` with ``cases``
-    samples, campaign seed ``seed`` and every sensor noise sigma times ``noise_scale``.
+    samples, campaign seed ``seed`` and every sensor noise sigma times ``noise_scale``;
+    with ``scenario``, on its robot and set-up (``own_robot_parameters``; its own contacts'
+    timing is the arrival).
 
     Case ``k`` depends only on ``seed`` and ``k``, so a study with more cases
     extends a smaller one (and its results store). The noise scale is a grid
@@ -73,10 +120,15 @@ def study_campaign(cases: int, seed: int, contacts: int = 1, arrival: str = "seq
     """
     path = campaign_file(contacts, arrival)
     overrides = {"samples": cases, "seed": seed}
+    _, raw = read_yaml(path, None, "campaign", CampaignError)
+    parameters = list(raw["parameters"])
+    if scenario is not None:
+        overrides["scenario"] = str(Path(scenario).resolve())
+        parameters = own_robot_parameters(Path(scenario), parameters, contacts)
     if noise_scale != 1.0:
-        _, raw = read_yaml(path, None, "campaign", CampaignError)
-        overrides["parameters"] = list(raw["parameters"]) + [
-            {"name": "noise_scale", "path": "sensor_noise_scale", "values": [float(noise_scale)]}]
+        parameters.append({"name": "noise_scale", "path": "sensor_noise_scale", "values": [float(noise_scale)]})
+    if parameters != raw["parameters"]:
+        overrides["parameters"] = parameters
     return load_campaign(path, overrides=overrides)
 
 
@@ -113,12 +165,12 @@ def plot_histograms(rows: list[dict], path: Path) -> None:
 
 def run_study(cases: int, seed: int, out: Path, workers: int | None = None, progress: bool = True,
               keep_old_cases: bool = False, contacts: int = 1, arrival: str = "sequential",
-              noise_scale: float = 1.0) -> dict:
+              noise_scale: float = 1.0, scenario: Path | None = None) -> dict:
     """Run the isolation campaign (``study_campaign``) with ``cases`` samples into
     ``out/results.sqlite`` (a rerun resumes it), then write ``cases.csv`` (a row per
     contact), ``summary.json`` (``summarize``, and the study's arguments), ``histogram.png``
     and ``scatter.png``."""
-    loaded = study_campaign(cases, seed, contacts, arrival, noise_scale)
+    loaded = study_campaign(cases, seed, contacts, arrival, noise_scale, scenario)
     run = run_campaign(loaded, out, workers=workers, progress=progress, keep_old_cases=keep_old_cases)
     ids = {c.case_id for c in loaded.cases}
     with ResultsStore(out) as store:
@@ -126,6 +178,7 @@ def run_study(cases: int, seed: int, out: Path, workers: int | None = None, prog
     rows = isolation_rows(stored)
     summary = (summarize(rows) if rows else {"cases": 0}) | {
         "seed": seed, "contacts": contacts, "arrival": arrival, "noise_scale": noise_scale,
+        "scenario": str(scenario) if scenario is not None else None,
         "workers": workers or os.cpu_count() or 1, "wall_time_s": run.wall_time_s,
         "cases_that_raised": sum(r["status"] != "ok" for r in stored), "interrupted": run.interrupted}
     with open(out / "cases.csv", "w", newline="") as f:

@@ -55,6 +55,7 @@ def inspect_scenario(scenario: Scenario) -> dict:
         "isolation_max_condition": max_condition,
         "isolation": [],
         "estimates": [],
+        "surface_notes": [],  # what loading did to collision meshes for isolation (hulls, simplification)
     }
     # As ContactLocator.fit_rows: the decoupled rows while they overdetermine one contact.
     n = dynamics.n
@@ -68,7 +69,10 @@ def inspect_scenario(scenario: Scenario) -> dict:
         links = [robot.base] + list(robot.links)
         for body in bodies:
             link = links[isolation_body(plant, body, links)[0]] if body not in links else body
-            surfaced[body.name()] = bool(link_shapes(plant, scene_graph, link))
+            shapes = link_shapes(plant, scene_graph, link)
+            surfaced[body.name()] = bool(shapes)
+            report["surface_notes"] += [f"{s.body}: {s.mesh.note}" for s in shapes
+                                        if s.mesh is not None and s.mesh.note and s.body == body.name()]
     for body in bodies:
         row = {"body": body.name(), "surface": surfaced.get(body.name(), True)}
         for kind in kinds:
@@ -101,6 +105,7 @@ def format_report(report: dict) -> str:
              "joints in the observers' order (q): "
              + ", ".join(f"{j['index']} {j['name']} ({j['child']})" for j in report["joints"])]
     lines += [f"note: {note}" for note in report.get("notes", [])]
+    lines += [f"note: {note}" for note in report.get("surface_notes", [])]
     width = max(12, *(len(row["body"]) + 1 for row in report["isolation"]))
     n = len(report["joints"])
     rows = report.get("isolation_rows", "decoupled")

@@ -29,7 +29,13 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Box, Capsule, Convex, Cylinder, Mesh, Sphere
 
+import observers.kernels as kernels
+
 MESH_SUFFIXES = (".obj", ".stl", ".dae")  # what ``load_mesh`` reads (.dae needs pycollada)
+# A closed mesh with more faces is simplified for isolation: every closest-point and ray query of the fit
+# costs one pass over the faces (measured: ``benchmarks/run.py``'s mesh isolation costs).
+MAX_SURFACE_FACES = 8000
+ERROR_SAMPLE_POINTS = 500  # original vertices the simplification's surface error is measured on
 GRID_SEED = 20210301  # the fixed seed of a mesh's sampling grid: the same grid in every process
 
 
@@ -42,7 +48,10 @@ class TriangleMesh:
     is taken to be its convex hull's (which is also what Drake's proximity
     queries use for a ``Mesh``), so points in the hull count as covered.
     ``has_interior``: False for a flat mesh (a hull of zero volume).
+    ``note``: what loading did to the file's surface (``load_mesh``), or empty.
     """
+
+    note = ""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, source: str, hull=None):
         vertices = np.asarray(vertices, float)
@@ -79,11 +88,43 @@ class TriangleMesh:
         self.inv_den = 1.0 / (self.d00 * self.d11 - self.d01 ** 2)
         self.ae1, self.ae2 = np.sum(self.a * self.e1, axis=1), np.sum(self.a * self.e2, axis=1)
         self.an, self.aa = np.sum(self.a * self.normals, axis=1), np.sum(self.a * self.a, axis=1)
+        # Each face's bounding sphere: the closest-point search skips the faces it proves too far.
+        self.centroids = self.a + (self.e1 + self.e2) / 3.0
+        self.face_radius = np.sqrt(np.max([np.sum((self.a - self.centroids) ** 2, axis=1),
+                                           np.sum((self.a + self.e1 - self.centroids) ** 2, axis=1),
+                                           np.sum((self.a + self.e2 - self.centroids) ** 2, axis=1)], axis=0))
+        self.cc = np.sum(self.centroids * self.centroids, axis=1)
+        self.leaf_faces, self.leaf_centres, self.leaf_radius = _leaves(self.centroids, self.face_radius)
         if self.closed:
             self.vertex_normals, self.edge_normals = _pseudonormals(vertices, faces, self.normals)
         # The convex hull as half-spaces n . x <= offset (for the inside of an open mesh).
         self.hull_normals, self.hull_offsets = hull if hull is not None else (np.zeros((0, 3)), np.zeros(0))
         self.has_interior = self.closed or len(self.hull_offsets) >= 4
+
+
+LEAF_FACES = 32  # faces per leaf of a mesh's bounding-sphere tree (one level: sqrt-like cost per query)
+
+
+def _leaves(centroids: np.ndarray, radius: np.ndarray):
+    """Faces split into leaves of at most ``LEAF_FACES`` by recursive median cuts of their centroids
+    along the widest axis; each leaf with a sphere holding its faces' spheres. Returns (leaf x
+    LEAF_FACES face indices, -1 padded; leaf centres; leaf radii)."""
+    groups, leaves = [np.arange(len(centroids))], []
+    while groups:
+        g = groups.pop()
+        if len(g) <= LEAF_FACES:
+            leaves.append(g)
+            continue
+        c = centroids[g]
+        order = g[np.argsort(c[:, np.argmax(c.max(axis=0) - c.min(axis=0))], kind="stable")]
+        groups += [order[:len(order) // 2], order[len(order) // 2:]]
+    faces = np.full((len(leaves), LEAF_FACES), -1, np.int64)
+    centres, radii = np.zeros((len(leaves), 3)), np.zeros(len(leaves))
+    for k, g in enumerate(leaves):
+        faces[k, :len(g)] = g
+        centres[k] = 0.5 * (centroids[g].min(axis=0) + centroids[g].max(axis=0))
+        radii[k] = np.max(np.linalg.norm(centroids[g] - centres[k], axis=1) + radius[g])
+    return faces, centres, radii
 
 
 def _closed(faces: np.ndarray) -> bool:
@@ -155,8 +196,13 @@ def load_mesh(path: str, scale: tuple, convex: bool = False) -> TriangleMesh:
     """The triangle mesh of file ``path`` scaled by ``scale`` (3 factors), in its geometry frame (m).
 
     ``convex``: the convex hull of the file instead (a Drake ``Convex``).
-    Loaded once per process per (path, scale, convex). Raises ValueError when
-    the file cannot be read or holds no triangles.
+    An open mesh (not a closed, consistently wound surface: its face normals do not say which
+    side is out) is its convex hull too, which is what Drake's contact queries use for it. A
+    closed mesh of more than ``MAX_SURFACE_FACES`` faces is simplified to about that many
+    (quadric decimation, ``fast_simplification``), which bounds the fit's cost; its ``note`` says
+    how far the simplified surface is from the file's vertices (the largest distance over
+    ``ERROR_SAMPLE_POINTS`` of them). Loaded once per process per (path, scale, convex). Raises
+    ValueError when the file cannot be read or holds no triangles.
     """
     import trimesh
 
@@ -181,7 +227,46 @@ def load_mesh(path: str, scale: tuple, convex: bool = False) -> TriangleMesh:
             raise ValueError(f"mesh file {path!r}: its convex hull has no volume")
         hull_vertices, hull_faces, planes = hull
         return TriangleMesh(hull_vertices, hull_faces, f"convex hull of {source}", planes)
-    return TriangleMesh(vertices, faces, source, None if hull is None else hull[2])
+    mesh = TriangleMesh(vertices, faces, source, None if hull is None else hull[2])
+    if not mesh.closed and hull is not None:
+        hull_vertices, hull_faces, planes = hull
+        out = TriangleMesh(hull_vertices, hull_faces, f"convex hull of {source}", planes)
+        out.note = (f"{Path(path).name}: an open mesh ({len(mesh.faces)} faces, no consistent outside): its convex "
+                    f"hull ({len(out.faces)} faces) is the isolation surface, as in Drake's contact queries")
+        return out
+    if mesh.closed and len(mesh.faces) > MAX_SURFACE_FACES:
+        return _simplified(mesh, path, source, hull)
+    return mesh
+
+
+def _simplified(mesh: TriangleMesh, path: str, source: str, hull) -> TriangleMesh:
+    """``mesh`` decimated to about ``MAX_SURFACE_FACES`` faces, with its surface error in ``note``;
+    ``mesh`` itself when the decimation does not give a closed surface."""
+    import fast_simplification
+
+    used = np.unique(mesh.faces)
+    vertices, faces = fast_simplification.simplify(mesh.vertices[used].astype(np.float64),
+                                                   np.searchsorted(used, mesh.faces).astype(np.int64),
+                                                   target_reduction=1.0 - MAX_SURFACE_FACES / len(mesh.faces))
+    try:
+        out = TriangleMesh(vertices, faces, f"{source}, simplified", None if hull is None else hull[2])
+    except ValueError:
+        out = None
+    if out is None or not out.closed:
+        mesh.note = (f"{Path(path).name}: {len(mesh.faces)} faces kept (their simplification is not a closed "
+                     f"surface): isolation on it is slow")
+        return mesh
+    # Both ways: the file's vertices to the simplified surface, and (fewer: each costs a pass over the
+    # file's faces) the simplified vertices to the file's surface.
+    step = max(1, len(used) // ERROR_SAMPLE_POINTS)
+    kept = np.unique(out.faces)
+    error = max(float(np.max(_mesh_closest(mesh.vertices[used[::step]], out)[2])),
+                float(np.max(_mesh_closest(out.vertices[kept[::max(1, 5 * len(kept) // ERROR_SAMPLE_POINTS)]],
+                                           mesh)[2])))
+    out.note = (f"{Path(path).name}: simplified from {len(mesh.faces)} to {len(out.faces)} faces for isolation, "
+                f"the surfaces within {1e3 * error:.2g} mm of each other (largest over sampled vertices)")
+    out.simplification_error = error
+    return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -405,30 +490,70 @@ def _mesh_closest(p: np.ndarray, m: TriangleMesh):
     """Per point of ``p`` (N x 3, in G): the closest point of the mesh, its face, the distance, and
     (closed meshes; else None) the pseudonormal of the closest feature. Exact (no sampling).
 
-    Squared distances to every face come from matrix products (``w . e = p . e
-    - a . e``), which round at about 1e-16 of ``|p|^2``; they only pick the
-    face, and the point and distance are then computed directly on it.
+    The faces a point can be closest to are those whose bounding sphere comes within the
+    smallest upper bound (distance to a sphere's centre plus its radius) of it, found leaf by
+    leaf (``_leaves``): the leaves' spheres first, then the faces of the leaves that can hold
+    the closest one, and the exact distances only for those faces. Their squared distances round
+    at about 1e-16 of ``|p|^2``; they only pick the face, and the point and distance are then
+    computed directly on it.
     """
-    n = len(p)
-    face = np.empty(n, np.int64)
-    for lo in range(0, n, max(1, _CHUNK // len(m.a))):
-        x = p[lo:lo + max(1, _CHUNK // len(m.a))]
-        pe1, pe2 = x @ m.e1.T - m.ae1, x @ m.e2.T - m.ae2  # w . e1, w . e2
-        ww = np.sum(x * x, axis=1)[:, None] - 2.0 * (x @ m.a.T) + m.aa
-        s = (m.d11 * pe1 - m.d01 * pe2) * m.inv_den
-        t = (m.d00 * pe2 - m.d01 * pe1) * m.inv_den
-        inside = (s >= 0) & (t >= 0) & (s + t <= 1)
-        wn = x @ m.normals.T - m.an
-        s1 = np.clip(pe1 / m.d00, 0.0, 1.0)
-        best = ww - 2 * s1 * pe1 + s1 * s1 * m.d00
-        t2 = np.clip(pe2 / m.d11, 0.0, 1.0)
-        best = np.minimum(best, ww - 2 * t2 * pe2 + t2 * t2 * m.d11)
-        b3 = pe2 - pe1 - m.d01 + m.d00  # (w - e1) . (e2 - e1)
-        s3 = np.clip(b3 / m.d33, 0.0, 1.0)
-        best = np.minimum(best, ww - 2 * pe1 + m.d00 - 2 * s3 * b3 + s3 * s3 * m.d33)
-        face[lo:lo + len(x)] = np.argmin(np.where(inside, wn * wn, best), axis=1)
+    p = np.ascontiguousarray(p, dtype=float)
+    slack = 1e-7 + 1e-9 * m.extent  # the centre distances' rounding, far below any face's size
+    if kernels.compiled():
+        face = kernels.closest_faces(p, m.a, m.e1, m.e2, m.normals, m.d00, m.d01, m.d11, m.d33, m.inv_den,
+                                     m.centroids, m.face_radius, m.leaf_faces, m.leaf_centres, m.leaf_radius, slack)
+    else:
+        face = _closest_faces_numpy(p, m, slack)
     points, distance, pseudonormals = _on_face(p, m, face)
     return points, face, distance, pseudonormals
+
+
+def _closest_faces_numpy(p: np.ndarray, m: TriangleMesh, slack: float) -> np.ndarray:
+    """The reference of ``kernels.closest_faces``: the same faces, by the same values, vectorized."""
+    n = len(p)
+    face = np.empty(n, np.int64)
+
+    def distances(x, centres):
+        return np.sqrt(np.maximum(np.sum(x * x, axis=1)[:, None] - 2.0 * (x @ centres.T)
+                                  + np.sum(centres * centres, axis=1), 0.0))
+
+    step = max(1, _CHUNK // (len(m.leaf_centres) * LEAF_FACES))
+    for lo in range(0, n, step):
+        x = p[lo:lo + step]
+        dl = distances(x, m.leaf_centres)
+        # An upper bound from the faces of the nearest leaf (tighter than any leaf sphere's), then every
+        # leaf whose sphere comes within it.
+        near = m.leaf_faces[np.argmin(dl, axis=1)]
+        gap = np.linalg.norm(x[:, None] - m.centroids[near], axis=2) + m.face_radius[near]
+        bound = np.min(np.where(near >= 0, gap, np.inf), axis=1)
+        k, leaf = np.nonzero(dl - m.leaf_radius <= bound[:, None] + slack)
+        k, f = np.repeat(k, LEAF_FACES), m.leaf_faces[leaf].ravel()
+        k, f = k[f >= 0], f[f >= 0]
+        dc = np.linalg.norm(x[k] - m.centroids[f], axis=1)
+        upper = np.full(len(x), np.inf)
+        np.minimum.at(upper, k, dc + m.face_radius[f])
+        keep = dc - m.face_radius[f] <= upper[k] + slack
+        k, f = k[keep], f[keep]
+        w = x[k] - m.a[f]
+        pe1, pe2 = np.sum(w * m.e1[f], axis=1), np.sum(w * m.e2[f], axis=1)
+        ww, wn = np.sum(w * w, axis=1), np.sum(w * m.normals[f], axis=1)
+        d00, d01, d11, d33 = m.d00[f], m.d01[f], m.d11[f], m.d33[f]
+        s = (d11 * pe1 - d01 * pe2) * m.inv_den[f]
+        t = (d00 * pe2 - d01 * pe1) * m.inv_den[f]
+        inside = (s >= 0) & (t >= 0) & (s + t <= 1)
+        s1 = np.clip(pe1 / d00, 0.0, 1.0)
+        best = ww - 2 * s1 * pe1 + s1 * s1 * d00
+        t2 = np.clip(pe2 / d11, 0.0, 1.0)
+        best = np.minimum(best, ww - 2 * t2 * pe2 + t2 * t2 * d11)
+        b3 = pe2 - pe1 - d01 + d00  # (w - e1) . (e2 - e1)
+        s3 = np.clip(b3 / d33, 0.0, 1.0)
+        best = np.minimum(best, ww - 2 * pe1 + d00 - 2 * s3 * b3 + s3 * s3 * d33)
+        value = np.where(inside, wn * wn, best)
+        # Per point its best candidate (ties: the lowest face index, as an argmin over every face).
+        order = np.lexsort((f, value, k))
+        first = order[np.r_[True, k[order][1:] != k[order][:-1]]]
+        face[lo + k[first]] = f[first]
+    return face
 
 
 def _on_face(p: np.ndarray, m: TriangleMesh, face: np.ndarray):
