@@ -28,6 +28,7 @@ message starts with the scenario key at fault.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import hashlib
@@ -243,9 +244,12 @@ def convex_hull_ready_mesh(path: Path, where: str = "a link") -> Path:
 # -- the model text -------------------------------------------------------------------------
 
 def model_text(path: Path, description: RobotDescription, package_map, collision_geometry: bool = True
-               ) -> tuple[str, str]:
-    """``(text, "urdf" | "sdf")`` of the model file ``path`` with every mesh path absolute and
-    collision meshes convex-hull ready, and the mimic tags of welded joints dropped.
+               ) -> tuple[str, str, list]:
+    """``(text, "urdf" | "sdf", notes)`` of the model file ``path`` with every mesh path absolute and
+    collision meshes convex-hull ready, and the mimic tags of welded joints dropped. Common vendor
+    defects are mended, each with a note: a link with visual geometry but no collision geometry
+    gets its visual shapes as collision shapes (``_collision_from_visual``), and a URDF material
+    defined again with another colour is renamed (``_rename_redefined_materials``).
     ``collision_geometry=False`` drops the links' ``<collision>`` elements (``without_collision_geometry``)."""
     try:
         root = ET.fromstring(path.read_text())
@@ -256,8 +260,13 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
     check_tree(root, kind)
     directory = path.parent
     welded = set(description.weld_joints)
+    notes = []
     if not collision_geometry:
         _drop_collision_elements(root)
+    else:
+        _collision_from_visual(root, kind, notes)
+    if kind == "urdf":
+        _rename_redefined_materials(root, notes)
     for link in root.iter("link"):  # a URDF mesh names its file in an attribute, an SDF one in <uri>
         for role in ("collision", "visual"):
             for element in link.findall(role):
@@ -295,7 +304,58 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
                         axis.remove(mimic)
                 for mimic in joint.findall("{drake}mimic") + joint.findall("drake:mimic"):
                     joint.remove(mimic)
-    return ET.tostring(root, encoding="unicode"), kind
+    return ET.tostring(root, encoding="unicode"), kind, notes
+
+
+def _collision_from_visual(root, kind: str, notes: list) -> None:
+    """Give a link that has visual geometry but no collision geometry its visual shapes (pose and
+    geometry) as collision shapes: without them, contacts on it could not be isolated (its surface
+    is unknown) and Drake's contact solver would let objects pass through it. A mesh collides as
+    its convex hull in Drake's point contact, and the isolation's surface follows it."""
+    mended = []
+    for link in root.iter("link"):
+        visuals = link.findall("visual")
+        if not visuals or link.findall("collision"):
+            continue
+        for k, visual in enumerate(visuals):
+            geometry = visual.find("geometry")
+            if geometry is None:
+                continue
+            collision = ET.SubElement(link, "collision")
+            if kind == "sdf":
+                collision.set("name", f"{visual.get('name') or 'visual'}_as_collision_{k}")
+            pose = visual.find("origin" if kind == "urdf" else "pose")
+            if pose is not None:
+                collision.append(copy.deepcopy(pose))
+            collision.append(copy.deepcopy(geometry))
+        mended.append(link.get("name"))
+    if mended:
+        notes.append("no collision geometry on " + ", ".join(repr(n) for n in mended) + ": their visual shapes "
+                     "stand in (meshes as their convex hulls), so contacts there can be isolated and objects "
+                     "collide with them")
+
+
+def _rename_redefined_materials(root, notes: list) -> None:
+    """A URDF material defined a second time with another colour or texture (Drake refuses the
+    file: "Material ... was previously defined") gets a name of its own, ``NAME__2`` and on; a
+    reference by name keeps the first definition."""
+    first, count = {}, {}
+    renamed = []
+    for material in root.iter("material"):
+        name = material.get("name", "")
+        color, texture = material.find("color"), material.find("texture")
+        if not name or (color is None and texture is None):  # unnamed, or a reference
+            continue
+        key = (color.get("rgba") if color is not None else None, texture.get("filename") if texture is not None else None)
+        if name not in first:
+            first[name] = key
+        elif key != first[name]:
+            count[name] = count.get(name, 1) + 1
+            material.set("name", f"{name}__{count[name]}")
+            renamed.append(name)
+    if renamed:
+        notes.append("materials defined again with another colour, renamed: "
+                     + ", ".join(f"{n!r} ({renamed.count(n)}x)" for n in dict.fromkeys(renamed)))
 
 
 def _number(text, what: str, link: str) -> float:
@@ -429,7 +489,7 @@ def add_robot_from_file(plant, description: RobotDescription, collision_geometry
 
     parser = Parser(plant)
     path = populate_package_map(parser.package_map(), description)
-    text, kind = model_text(path, description, parser.package_map(), collision_geometry)
+    text, kind, loader_notes = model_text(path, description, parser.package_map(), collision_geometry)
     try:
         instances = parser.AddModelsFromString(text, kind)
     except Exception as e:  # Drake's parser raises RuntimeError with its own message
@@ -437,7 +497,7 @@ def add_robot_from_file(plant, description: RobotDescription, collision_geometry
     if len(instances) != 1:
         raise ModelError(f"model: {description.model} holds {len(instances)} models; give a file with one")
     (instance,) = instances
-    notes = []
+    notes = list(loader_notes)
     _remove_world_welds(plant, instance, notes)
     for name in description.weld_joints:
         if not plant.HasJointNamed(name, instance):

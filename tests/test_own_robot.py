@@ -427,3 +427,58 @@ def test_panda_with_paper_sensors_detects_and_isolates_on_its_mesh():
     (isolated,) = metrics["isolation"]["contacts"]
     assert isolated["status"] == "isolated" and isolated["body"] == isolated["true_body"] == "panda_link4"
     assert isolated["point_error_m"] < 3 * isolated["point_sigma_m"]
+
+
+def _erd_arm(tmp_path, urdf: str, arm_root: str, angles, extra: str = "") -> Path:
+    path = tmp_path / "arm.yaml"
+    path.write_text(f"model: package://example-robot-data/robots/{urdf}\n"
+                    f"robot: {{mount: {{arm_root: {arm_root}}}{extra}}}\n"
+                    f"initial_joint_positions_deg: {list(angles)}\nduration: 0.5\nsample_rate: 0.0\n")
+    return path
+
+
+def test_a_link_with_only_visual_geometry_gets_its_visual_shapes_as_collision(tmp_path):
+    """The SO-100 arm's gripper and jaw have visual meshes and no <collision>: they get their visual
+    meshes (as convex hulls) with a note, so the isolation has a surface on them and a push on the
+    jaw isolates there, not on another body."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+    from observers.contacts.geometry import entry_point
+    from observers.contacts.isolation import ContactLocator
+    from test_isolation import TINY, pushing_residuals
+
+    erd_share()
+    s = load_scenario(_erd_arm(tmp_path, "so_arm_description/urdf/so100.urdf", "base", [0, 100, -90, -30, 0, 20]))
+    plant, scene_graph, robot = shared_orbital_plant(robot_description(s))
+    assert any("no collision geometry on 'gripper', 'jaw'" in n for n in robot.notes), robot.notes
+    locator = ContactLocator(plant, scene_graph, robot, "centroid_joints")
+    jaw = locator.body_names.index("jaw")
+    assert locator.surfaces[jaw].shapes and locator.surfaces[locator.body_names.index("gripper")].shapes
+    q = np.radians(s.initial_joint_positions_deg)
+    rng = np.random.default_rng(30)
+    surface = locator.surfaces[jaw]
+    R = locator.dynamics.body_pose_in_base(q, locator.bodies[jaw]).rotation().matrix()
+    tested = 0
+    for k in rng.permutation(np.flatnonzero(locator.exposed(jaw, surface.points, q))):
+        residuals, force = pushing_residuals(locator, q, jaw, surface.points[k], surface.normals[k], rng)
+        if np.linalg.norm(entry_point(surface.points[k], R.T @ force / np.linalg.norm(force), surface.shapes)
+                          - surface.points[k]) > 1e-9:
+            continue
+        answer = locator.isolate(residuals, q, TINY ** 2 * np.eye(locator.m))
+        assert answer.status != "isolated" or answer.body == jaw, answer.body_name
+        assert answer.status != "ambiguous" or jaw in [c.body for c in answer.ambiguous]
+        tested += 1
+    assert tested >= 2  # the jaw is small and its hulls cover each other: few pushes enter where they push
+
+
+def test_a_material_defined_twice_with_two_colours_is_renamed_with_a_note(tmp_path):
+    """Kinova's URDF defines 'carbon_fiber' twice with different colours, which Drake's parser
+    refuses; the loader renames the second and says so."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    erd_share()
+    s = load_scenario(_erd_arm(tmp_path, "kinova_description/robots/kinova.urdf", "base", [0, 180, 90, 0, 60, 0]))
+    _, _, robot = shared_orbital_plant(robot_description(s))
+    assert any("materials defined again with another colour, renamed: 'carbon_fiber'" in n for n in robot.notes)
+    assert len(robot.joints) == 6
