@@ -254,6 +254,9 @@ def validate_scenario(s: Scenario) -> None:
         if not (math.isfinite(e.max_condition) and e.max_condition >= 1):
             raise ScenarioError(f"{path}.max_condition: must be a finite number >= 1, got {e.max_condition!r}")
     _validate_detection(s, names, n)
+    from diagrams.config.motion_checks import check_joint_limits  # after every joint count and index is checked
+
+    check_joint_limits(s)
 
 
 def _validate_sect7(s: Scenario, n: int, bodies, label: str) -> None:
@@ -427,6 +430,9 @@ def run_warnings(s: Scenario) -> list[str]:
         out.append(f"log_period: {s.log_period:g} s over {s.duration:g} s logs {samples:.3g} samples of at least "
                    f"{channels} channels ({samples * channels:.3g} values, {size / 1e9:.3g} GB in memory and more in "
                    f"timeseries.csv); a larger log_period makes it smaller")
+    from diagrams.config.motion_checks import motion_warnings
+
+    out += motion_warnings(s)
     if s.duration > LONG_RUN_S:
         fast, slow = (_wall(s.duration / f) for f in REAL_TIME_FACTORS)
         out.append(f"duration: {s.duration:g} s takes about {fast} to {slow} of wall time (the shipped scenarios run "
