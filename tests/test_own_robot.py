@@ -253,8 +253,9 @@ def test_model_error_by_body_name_changes_that_body_only(tmp_path):
 def test_ideal_isolation_on_the_arms_own_meshes(name):
     """Ideal residuals of a push at a grid of exposed points of every link's own collision
     meshes (STL converted to OBJ; welded hands and flanges counted as their link): each isolates
-    on the right link within 2 mm, or is honestly ambiguous with the right link among the
-    candidates; never a confident wrong link."""
+    on the right link within 2 mm (or within its reported sigma where another point of the link
+    fits as well), or is honestly ambiguous with the right link among the candidates; never a
+    confident wrong link."""
     from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import shared_orbital_plant
     from observers.contacts.geometry import entry_point
@@ -288,7 +289,11 @@ def test_ideal_isolation_on_the_arms_own_meshes(name):
             tested += 1
             if answer.status == "isolated":
                 assert answer.body_name == locator.body_names[i], (answer.body_name, locator.body_names[i])
-                assert np.linalg.norm(answer.point_in_body - point) < 2e-3, (locator.body_names[i], point)
+                # Within 2 mm, or, where another point of the link fits as well (the UR5's shoulder, which
+                # only joint 1 and the base see), within the reported sigma, which then spans both.
+                error = np.linalg.norm(answer.point_in_body - point)
+                assert error < max(2e-3, answer.point_sigma_m * (1 + 1e-9)), (locator.body_names[i], point, error,
+                                                                             answer.point_sigma_m)
                 isolated += 1
             else:
                 assert answer.status == "ambiguous", answer.status

@@ -463,6 +463,18 @@ def intersect(p, u, shape: Shape) -> list[float]:
     return sorted(hits)
 
 
+def entry_points(p_L, u_L, shapes: list[Shape]) -> list:
+    """Every point where a line travelling along ``u_L`` enters the link (``entry_point``'s, and
+    the later entries where a non-convex shape takes the line in again after it left), in the
+    order along ``u_L``: a pushing force along the line gives the same residuals at each."""
+    found = []
+    for shape in shapes:
+        p_G = shape.R_LG.T @ (p_L - shape.p_LG)
+        hits = intersect(p_G, shape.R_LG.T @ u_L, shape)
+        found += hits[0::2] if len(hits) % 2 == 0 else hits[:1]  # in, out, in, out...; odd: grazing
+    return [p_L + d * u_L for d in sorted(found)]
+
+
 def entry_point(p_L, u_L, shapes: list[Shape]):
     """Where a line, travelling along ``u_L`` (its force direction), enters the link.
 

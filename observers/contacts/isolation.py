@@ -62,8 +62,8 @@ import dataclasses
 import numpy as np
 
 from observers.dynamics import FreeFloatingDynamics, contact_map, cross
-from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, isolation_body, \
-    link_shapes, surface_area, surface_grid, within
+from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, entry_points, \
+    isolation_body, link_shapes, surface_area, surface_grid, within
 from observers.contacts.residual_noise import chi2_quantile
 
 METHODS = ("surface_fit", "decoupled", "all_residuals")
@@ -71,6 +71,7 @@ ROWS = ("decoupled", "all")  # the residual rows a fit uses: without or with the
 STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
 SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
 EXACT_MARGIN = 3.0  # noise standard deviations: margins up to this are exact (every decision is), larger ones lower bounds
+GRID_SEEDS = 8  # the best grid points a body's surface search starts from
 CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
 
 
@@ -85,6 +86,7 @@ class Candidate:
     force_in_base: np.ndarray  # N, in B
     chi2: float  # eq. 35 mismatch squared, in noise units
     point_sigma_m: float  # largest standard deviation of the point along the surface
+    point_spread_m: float = 0.0  # how far other points of the body fit alike (a line entering it twice)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,6 +184,7 @@ class ContactLocator:
     def __init__(self, plant, scene_graph, robot=None, coordinates: str = "centroid_joints",
                  dynamics: FreeFloatingDynamics | None = None, *, ambiguity_margin: float = 2.0,
                  fit_quantile: float = 0.9999, grid_spacing: float = 0.03, max_grid_points: int = 300,
+                 min_grid_points: int = 150,
                  exposure_tolerance: float = 1e-6, gauss_newton_iterations: int = 8, max_condition: float = 1e3):
         self.dynamics = dynamics if dynamics is not None else FreeFloatingDynamics(plant, robot)
         self.robot = self.dynamics.robot
@@ -197,7 +200,8 @@ class ContactLocator:
         # Geometry is looked up by name: the observer's model plant (model errors) has none.
         # A link's surface holds the geometry of the bodies welded to it (``link_shapes``).
         geometry_bodies = [plant.GetBodyByName(body.name()) for body in self.bodies]
-        self.surfaces = [self._surface(link_shapes(plant, scene_graph, body), grid_spacing, max_grid_points)
+        self.surfaces = [self._surface(link_shapes(plant, scene_graph, body), grid_spacing, max_grid_points,
+                                       min_grid_points)
                          for body in geometry_bodies]
         self._plant, self._geometry_bodies = plant, geometry_bodies
 
@@ -214,11 +218,13 @@ class ContactLocator:
         return isolation_body(self._plant, self._plant.GetBodyByName(name), self._geometry_bodies)
 
     @staticmethod
-    def _surface(shapes, spacing, max_points) -> _Surface:
+    def _surface(shapes, spacing, max_points, min_points) -> _Surface:
         if not shapes:
             return _Surface([], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(3), 0.0, spacing)
         area = sum(surface_area(s) for s in shapes)
-        spacing = max(spacing, float(np.sqrt(area / max_points)))
+        # Coarser on large bodies, finer on small ones: a small link of a real arm (a few cm) would
+        # otherwise get a few dozen seeds, too far apart for the search to find a narrow valley.
+        spacing = max(min(spacing, float(np.sqrt(area / min_points))), float(np.sqrt(area / max_points)))
         points, normals, ids = [], [], []
         for k, shape in enumerate(shapes):
             p, n = surface_grid(shape, spacing)
@@ -590,8 +596,9 @@ class ContactLocator:
         result = self._decide(fits, min((bounds[i] for i in pending), default=np.inf),
                               dof=m - SURFACE_PARAMETERS - 3 * len(known))
         if result.status == "isolated" and not np.isfinite(result.point_sigma_m):
-            result = dataclasses.replace(result, point_sigma_m=self._point_sigma(
-                result.body, maps[result.body][1], r, result.point_in_body, R, p))
+            best = result.candidates[0]
+            result = dataclasses.replace(result, point_sigma_m=max(best.point_spread_m, self._point_sigma(
+                result.body, maps[result.body][1], r, result.point_in_body, R, p)))
         return result
 
     def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
@@ -821,13 +828,19 @@ class ContactLocator:
         f, m = wrench[:3], wrench[3:]
         if f @ f == 0:
             return None
-        point = entry_point(*_line_in_body(R[i], f, m), self.surfaces[i].shapes)
-        if point is None:
+        points = entry_points(*_line_in_body(R[i], f, m), self.surfaces[i].shapes)
+        if not points:
             return None
-        _, _, shape_ids = self._project(i, point[None])
-        if self._buried(i, point[None], shape_ids, R, p, near)[0]:
+        points = np.array(points)
+        _, _, shape_ids = self._project(i, points)
+        if self._buried(i, points[:1], shape_ids[:1], R, p, near)[0]:
             return None
-        return Candidate(i, self.body_names[i], point, R[i] @ point + p[i], f, float(chi2), np.nan)
+        # A line that enters a non-convex body again later fits as well there, where that entry is exposed:
+        # the data cannot tell the points apart, and the answer's sigma says so.
+        exposed = points[~self._buried(i, points, shape_ids, R, p, near)]
+        spread = float(np.max(np.linalg.norm(exposed - points[0], axis=1)))
+        return Candidate(i, self.body_names[i], points[0], R[i] @ points[0] + p[i], f, float(chi2), np.nan,
+                         min(spread, 2.0 * self.surfaces[i].radius))
 
     def _point_sigma(self, i, WA, r, point_L, R, p) -> float:
         """Largest standard deviation of the point along body i's surface (Gauss-Newton covariance)."""
@@ -857,7 +870,9 @@ class ContactLocator:
             if len(grid):
                 c = self._fit(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)[0]
                 order = np.argsort(c)
-                seeds += [surface.points[grid[k]] for k in order[:2]]
+                # Several of the best: where the map is ill-conditioned (a link whose contacts only a few
+                # joints see) its valley is a thin curve, and the nearest grid points can sit in side valleys.
+                seeds += [surface.points[grid[k]] for k in order[:GRID_SEEDS]]
                 exposed_seeds = [surface.points[grid[order[0]]]]
                 grid_fit = (surface.points[grid], c)
                 if not paper_lines:
@@ -873,8 +888,13 @@ class ContactLocator:
                     gap = (np.sum((surface.points[grid] - hit) ** 2, axis=1) if hit is not None
                            else _distance2_to_line(surface.points[grid], p_L, u_L))
                     nearest = [surface.points[grid[k]] for k in np.argsort(gap)[:2]]
-                    seeds += nearest[:1] + ([hit] if hit is not None else [])
+                    # every place the line enters (a non-convex link can take it in twice)
+                    seeds += nearest[:1] + entry_points(p_L, u_L, surface.shapes)
                     exposed_seeds += nearest
+                    if hit is None:
+                        # A noisy line grazing past a thin part of the link: the surface points nearest to
+                        # it, along its chord of the body's bounding sphere (finer than the grid).
+                        seeds += list(self._project(i, _chord_points(p_L, u_L, surface.centre, surface.radius))[0])
             if not seeds:
                 return None
             flags = np.r_[np.zeros(len(seeds), bool), np.ones(len(exposed_seeds), bool)]
@@ -890,12 +910,13 @@ class ContactLocator:
         if not np.isfinite(chi2[k]):
             return None
         point_sigma = float(sigma[k])
-        if not paper_lines and method == "surface_fit":
-            # With known contacts the projected map can lose rank, and one body can then hold several
-            # separate points that fit alike (a force on the known contact makes up the difference):
-            # the local sigma does not see them. The point is only known to within the farthest
-            # point that fits within the ambiguity margin (refined seeds, and grid points, whose chi2
-            # is an upper bound of their neighbourhood's), and never to worse than the body.
+        if method == "surface_fit":
+            # One body can hold several separate points that fit alike: a line of action entering a
+            # non-convex link twice, an ill-conditioned map (a link only a few joints see), or, with
+            # known contacts, a force on a known contact making up the difference. The local sigma does
+            # not see them. The point is only known to within the farthest point that fits within the
+            # ambiguity margin (refined seeds, and grid points, whose chi2 is an upper bound of their
+            # neighbourhood's), and never to worse than the body.
             level = chi2[k] + self.ambiguity_margin ** 2
             alike = [pts[np.isfinite(chi2) & (chi2 <= level)]]
             if grid_fit is not None:
@@ -920,9 +941,10 @@ class ContactLocator:
         surface = self.surfaces[i]
         for point_B, u_B in lines:
             p_L, u_L = R[i].T @ (point_B - p[i]), R[i].T @ u_B
-            hit = entry_point(p_L, u_L, surface.shapes)
-            if hit is not None:
-                seeds.append(hit)
+            hits = entry_points(p_L, u_L, surface.shapes) if method == "surface_fit" else \
+                [x for x in [entry_point(p_L, u_L, surface.shapes)] if x is not None]
+            if hits:
+                seeds += hits
             elif method == "surface_fit" and len(surface.points):
                 # A noisy line can pass beside a thin link: start from the grid point nearest to it.
                 seeds.append(surface.points[np.argmin(_distance2_to_line(surface.points, p_L, u_L))])
@@ -1009,6 +1031,13 @@ def _line_in_body(R_Bb: np.ndarray, f: np.ndarray, m: np.ndarray):
     """Line of action of a pure force ``f`` with moment ``m`` about a body's origin (both in B): its
     point nearest the origin and its direction, in the body frame."""
     return R_Bb.T @ (cross(f, m) / (f @ f)), R_Bb.T @ (f / np.linalg.norm(f))
+
+
+def _chord_points(p, u, centre, radius, count: int = 9) -> np.ndarray:
+    """``count`` points of the line ``p + d u`` (u unit) spread over its chord of the sphere at
+    ``centre`` of ``radius`` (over a sphere's diameter about its nearest point when it misses)."""
+    d0 = float((centre - p) @ u)
+    return p + np.outer(d0 + np.linspace(-radius, radius, count), u)
 
 
 def _distance2_to_line(points: np.ndarray, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
