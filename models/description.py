@@ -248,8 +248,13 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
     """``(text, "urdf" | "sdf", notes)`` of the model file ``path`` with every mesh path absolute and
     collision meshes convex-hull ready, and the mimic tags of welded joints dropped. Common vendor
     defects are mended, each with a note: a link with visual geometry but no collision geometry
-    gets its visual shapes as collision shapes (``_collision_from_visual``), and a URDF material
-    defined again with another colour is renamed (``_rename_redefined_materials``).
+    gets its visual shapes as collision shapes (``_collision_from_visual``), a URDF material
+    defined again with another colour is renamed (``_rename_redefined_materials``), a reference to
+    a material not yet defined is given its later definition or dropped
+    (``_drop_undefined_material_references``), a transmission of a joint the file does not have is
+    dropped (``_drop_dangling_transmissions``), a mesh URI
+    ``package:///NAME/...`` is read as ``package://NAME/...`` (``_mend_empty_package_uris``), and
+    a ``<mimic>`` on a fixed URDF joint is dropped.
     ``collision_geometry=False`` drops the links' ``<collision>`` elements (``without_collision_geometry``)."""
     try:
         root = ET.fromstring(path.read_text())
@@ -267,6 +272,9 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
         _collision_from_visual(root, kind, notes)
     if kind == "urdf":
         _rename_redefined_materials(root, notes)
+        _drop_undefined_material_references(root, notes)
+        _drop_dangling_transmissions(root, notes)
+    _mend_empty_package_uris(root, kind, notes)
     for link in root.iter("link"):  # a URDF mesh names its file in an attribute, an SDF one in <uri>
         for role in ("collision", "visual"):
             for element in link.findall(role):
@@ -283,6 +291,7 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
                     else:
                         node.text = absolute
     if kind == "urdf":
+        fixed_mimics = []
         for joint in root.iter("joint"):
             if joint.get("type") == "floating":  # Drake drops it, leaving a second free body
                 if joint.get("name") not in welded:
@@ -293,9 +302,15 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
             mimic = joint.find("mimic")
             if mimic is not None and joint.get("name") in welded:
                 joint.remove(mimic)
+            elif mimic is not None and joint.get("type") == "fixed":
+                joint.remove(mimic)  # Drake refuses a mimic on a joint with no degree of freedom
+                fixed_mimics.append(joint.get("name"))
             for tag in ROS_ONLY_JOINT_TAGS:  # Drake would warn once per joint that it ignores them
                 for element in joint.findall(tag):
                     joint.remove(element)
+        if fixed_mimics:
+            notes.append("fixed joints with a <mimic> tag (Drake refuses a mimic on a joint that cannot move): "
+                         "the tag dropped on " + ", ".join(repr(n) for n in fixed_mimics))
     else:
         for joint in root.iter("joint"):
             if joint.get("name") in welded:
@@ -338,10 +353,12 @@ def _collision_from_visual(root, kind: str, notes: list) -> None:
 def _rename_redefined_materials(root, notes: list) -> None:
     """A URDF material defined a second time with another colour or texture (Drake refuses the
     file: "Material ... was previously defined") gets a name of its own, ``NAME__2`` and on; a
-    reference by name keeps the first definition."""
+    reference by name keeps the first definition. First as Drake reads them: the ``<robot>``'s own
+    materials before the links' (talos_full_v2.urdf defines 'DarkGrey' in a link and again, in
+    another grey, at its end, and refers to it before both)."""
     first, count = {}, {}
     renamed = []
-    for material in root.iter("material"):
+    for material in _materials_in_drake_order(root):
         name = material.get("name", "")
         color, texture = material.find("color"), material.find("texture")
         if not name or (color is None and texture is None):  # unnamed, or a reference
@@ -356,6 +373,93 @@ def _rename_redefined_materials(root, notes: list) -> None:
     if renamed:
         notes.append("materials defined again with another colour, renamed: "
                      + ", ".join(f"{n!r} ({renamed.count(n)}x)" for n in dict.fromkeys(renamed)))
+
+
+def _materials_in_drake_order(root):
+    """A URDF's ``<material>`` elements in the order Drake's parser reads them: the ``<robot>``'s own
+    first, then those of the links' visuals in document order."""
+    top = root.findall("material")
+    return top + [m for link in root.iter("link") for visual in link.findall("visual") for m in visual.findall("material")]
+
+
+def _drop_undefined_material_references(root, notes: list) -> None:
+    """A URDF visual's reference to a material not yet defined with a colour or texture where Drake
+    reads it (Drake refuses the file: "Material ... not previously defined, but has no color or
+    texture information"): defined later in a link, the reference gets that definition's colour;
+    defined nowhere (talos_reduced_corrected.urdf's 'FlatBlack'), it is dropped and the visual gets
+    Drake's default colour. Visual only; no dynamics change."""
+    materials = _materials_in_drake_order(root)
+
+    def defines(m):
+        return m.get("name") and (m.find("color") is not None or m.find("texture") is not None)
+
+    definition = {}
+    for material in materials:
+        if defines(material):
+            definition.setdefault(material.get("name"), material)
+    seen, copied, dropped = set(), [], []
+    for material in materials:
+        name = material.get("name", "")
+        if defines(material):
+            seen.add(name)
+        elif name and name not in seen:
+            if name in definition:
+                for child in definition[name]:
+                    material.append(copy.deepcopy(child))
+                seen.add(name)
+                copied.append(name)
+            else:
+                dropped.append(name)
+    for link in root.iter("link"):
+        for visual in link.findall("visual"):
+            for material in visual.findall("material"):
+                if material.get("name", "") in dropped and not defines(material):
+                    visual.remove(material)
+    if copied:
+        notes.append("materials referred to before their definition, given its colour: "
+                     + ", ".join(f"{n!r} ({copied.count(n)}x)" for n in dict.fromkeys(copied)))
+    if dropped:
+        notes.append("materials referred to but never defined with a colour, dropped (Drake's default colour): "
+                     + ", ".join(f"{n!r} ({dropped.count(n)}x)" for n in dict.fromkeys(dropped)))
+
+
+def _drop_dangling_transmissions(root, notes: list) -> None:
+    """A URDF ``<transmission>`` naming a joint that the file does not have (talos_left_arm.urdf keeps
+    the transmission of the torso-side joint it cut off) is dropped: Drake refuses the file
+    ("Transmission specifies joint ... which does not exist")."""
+    joints = {j.get("name") for j in root.findall("joint")}
+    dropped = []
+    for transmission in root.findall("transmission"):
+        named = [j.get("name") for j in transmission.findall("joint")]
+        if named and any(n not in joints for n in named):
+            root.remove(transmission)
+            dropped.append(f"{transmission.get('name', '?')} (joint {', '.join(n for n in named if n not in joints)})")
+    if dropped:
+        notes.append("transmissions of joints the file does not have, dropped: " + ", ".join(dropped))
+
+
+def _mend_empty_package_uris(root, kind: str, notes: list) -> None:
+    """A mesh URI ``package:///NAME/rest`` (three slashes: an empty package name, then the package
+    as the first folder) is read as ``package://NAME/rest``, what it evidently means; it then
+    resolves (and is checked) like any package URI."""
+    mended = []
+    for link in root.iter("link"):
+        for mesh in link.iter("mesh"):
+            node = mesh if kind == "urdf" else mesh.find("uri")
+            if node is None:
+                continue
+            uri = node.get("filename", "") if kind == "urdf" else (node.text or "").strip()
+            if uri.startswith("package:///") and len(uri) > len("package:///"):
+                fixed = "package://" + uri[len("package:///"):]
+                if kind == "urdf":
+                    node.set("filename", fixed)
+                else:
+                    node.text = fixed
+                mended.append(uri)
+    if mended:
+        packages = sorted({u[len("package:///"):].partition("/")[0] for u in mended})
+        notes.append(f"{len(mended)} mesh URIs with an empty package name (package:///{packages[0]}/...) read as "
+                     + ", ".join(f"package://{p}/..." for p in packages))
 
 
 def _number(text, what: str, link: str) -> float:

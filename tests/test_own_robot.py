@@ -487,3 +487,140 @@ def test_a_material_defined_twice_with_two_colours_is_renamed_with_a_note(tmp_pa
     _, _, robot = shared_orbital_plant(robot_description(s))
     assert any("materials defined again with another colour, renamed: 'carbon_fiber'" in n for n in robot.notes)
     assert len(robot.joints) == 6
+
+
+def _three_link_arm(tmp_path, extra_links: str = "", extra_joints: str = "", link2_visual: str = "",
+                    link2_collision: str = "<box size='0.05 0.05 0.3'/>") -> Path:
+    """A URDF of three links in a row (two revolute joints) on a bus, with a vendor defect added."""
+    inertial = ("<inertial><mass value='1'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/>"
+                "</inertial>")
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(f"""<robot name="arm">
+  <link name="l0">{inertial}<collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <link name="l1">{inertial}<collision><origin xyz="0 0 0.15"/><geometry><box size="0.05 0.05 0.3"/></geometry></collision></link>
+  <link name="l2">{inertial}{link2_visual}<collision><origin xyz="0 0 0.15"/><geometry>{link2_collision}</geometry></collision></link>
+  {extra_links}
+  <joint name="j1" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.05"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+  {extra_joints}
+</robot>""")
+    path = tmp_path / "arm.yaml"
+    path.write_text(f"model: {urdf}\nrobot: {{mount: {{arm_root: l0}}}}\ninitial_joint_positions_deg: [20, 30]\n"
+                    "duration: 0.5\nsample_rate: 0.0\n")
+    return path
+
+
+def _drake_refuses(urdf: Path, match: str) -> None:
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()  # with a SceneGraph: Drake reads visuals (and their materials) only then
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)  # held here, for the parser's lifetime
+    parser = Parser(plant)
+    with pytest.raises(Exception, match=match):
+        parser.AddModels(str(urdf))
+
+
+def test_a_mimic_tag_on_a_fixed_joint_is_dropped_with_a_note(tmp_path):
+    """Talos's grippers (talos_left_arm.urdf, talos_reduced.urdf) have fixed joints with a <mimic>
+    tag, which Drake's parser refuses ("has 0 DOF cannot mimic"); the loader drops the tag and says so."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    s = load_scenario(_three_link_arm(
+        tmp_path, extra_links="<link name='pad'/>",
+        extra_joints="<joint name='pad_joint' type='fixed'><parent link='l2'/><child link='pad'/>"
+                     "<mimic joint='j2' multiplier='1' offset='0'/></joint>"))
+    _drake_refuses(tmp_path / "arm.urdf", "0 DOF cannot mimic")
+    plant, _, robot = shared_orbital_plant(robot_description(s))
+    assert any("the tag dropped on 'pad_joint'" in n for n in robot.notes), robot.notes
+    assert [j.name() for j in robot.joints] == ["j1", "j2"] and plant.num_constraints() == 0
+
+    erd_share()  # the vendor file itself now loads (with its dangling transmission dropped too)
+    s = load_scenario(_erd_arm(tmp_path, "talos_data/robots/talos_left_arm.urdf", "arm_left_1_link",
+                               [115.5, -28.0, -40.5, -29.0, 32.0, -8.0], ", weld_joints: [gripper_left_joint]"))
+    _, _, robot = shared_orbital_plant(robot_description(s))
+    assert len(robot.joints) == 6 and any("the tag dropped on 'gripper_left_inner_double_joint'" in n
+                                          for n in robot.notes), robot.notes
+    assert any("transmissions of joints the file does not have, dropped: arm_left_1_trans" in n for n in robot.notes)
+
+
+def test_a_transmission_of_a_joint_the_file_does_not_have_is_dropped_with_a_note(tmp_path):
+    """talos_left_arm.urdf keeps the transmission of arm_left_1_joint, a joint it does not have; Drake's
+    parser refuses the file ("Transmission specifies joint ... which does not exist"). The loader drops
+    it and says so; the other transmissions stay (their joints keep the actuators Drake makes)."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    def transmission(name, joint):
+        return (f"<transmission name='{name}'><type>transmission_interface/SimpleTransmission</type>"
+                f"<joint name='{joint}'><hardwareInterface>EffortJointInterface</hardwareInterface></joint>"
+                f"<actuator name='{name}_motor'><mechanicalReduction>1</mechanicalReduction></actuator></transmission>")
+
+    s = load_scenario(_three_link_arm(tmp_path, extra_joints=transmission("t0", "j0") + transmission("t1", "j1")))
+    _drake_refuses(tmp_path / "arm.urdf", "Transmission specifies joint 'j0' which does not exist")
+    plant, _, robot = shared_orbital_plant(robot_description(s))
+    assert any(n == "transmissions of joints the file does not have, dropped: t0 (joint j0)" for n in robot.notes)
+    assert [j.name() for j in robot.joints] == ["j1", "j2"]
+
+
+def test_a_material_is_first_where_drake_reads_it_first_the_robots_own_before_the_links(tmp_path):
+    """talos_full_v2.urdf refers to 'DarkGrey', then defines it in a link (0.5 grey) and again at its end
+    (0.2 grey, a <robot> material, which Drake reads before any link). The renamed definition is the
+    link's, so the early reference names the <robot> one that Drake has already read."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    s = load_scenario(_three_link_arm(
+        tmp_path,
+        link2_visual="<visual><geometry><sphere radius='0.02'/></geometry><material name='DarkGrey'/></visual>"
+                     "<visual><geometry><sphere radius='0.03'/></geometry>"
+                     "<material name='DarkGrey'><color rgba='0.5 0.5 0.5 1'/></material></visual>",
+        extra_joints="<material name='DarkGrey'><color rgba='0.2 0.2 0.2 1'/></material>"))
+    _, _, robot = shared_orbital_plant(robot_description(s))
+    assert any("materials defined again with another colour, renamed: 'DarkGrey' (1x)" in n for n in robot.notes)
+    assert not any("never defined" in n or "before their definition" in n for n in robot.notes), robot.notes
+
+
+def test_a_reference_to_a_material_never_defined_is_dropped_with_a_note(tmp_path):
+    """talos_reduced_corrected.urdf's visuals refer to material 'FlatBlack', defined nowhere in the
+    file, which Drake's parser refuses ("not previously defined"); the loader drops the reference
+    (Drake's default colour) and says so. A reference to a material defined later stays."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    s = load_scenario(_three_link_arm(
+        tmp_path, link2_visual="<visual><geometry><box size='0.05 0.05 0.3'/></geometry>"
+                               "<material name='FlatBlack'/></visual>"
+                               "<visual><geometry><sphere radius='0.02'/></geometry><material name='Grey'/></visual>",
+        extra_links="<material name='Grey'><color rgba='0.5 0.5 0.5 1'/></material>"))
+    _drake_refuses(tmp_path / "arm.urdf", "FlatBlack.*not previously defined")
+    _, _, robot = shared_orbital_plant(robot_description(s))
+    notes = [n for n in robot.notes if "never defined" in n]
+    assert len(notes) == 1 and "'FlatBlack' (1x)" in notes[0] and "Grey" not in notes[0], robot.notes
+
+
+def test_a_mesh_uri_with_an_empty_package_name_is_read_as_the_package_it_names(tmp_path):
+    """talos_full_v2.urdf names 93 meshes as package:///example-robot-data/..., an empty package name
+    followed by the package; the loader reads package://example-robot-data/... with a note, and the
+    mesh is the link's collision surface."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+    from observers.contacts.geometry import link_shapes
+
+    erd_share()
+    mesh = "package:///example-robot-data/robots/panda_description/meshes/collision/link4.stl"
+    s = load_scenario(_three_link_arm(tmp_path, link2_collision=f"<mesh filename='{mesh}'/>"))
+    plant, scene_graph, robot = shared_orbital_plant(robot_description(s))
+    assert any("1 mesh URIs with an empty package name" in n and "package://example-robot-data/..." in n
+               for n in robot.notes), robot.notes
+    (shape,) = link_shapes(plant, scene_graph, plant.GetBodyByName("l2"))
+    assert shape.mesh is not None
+    # a URI that leaves its package is still refused after the reading
+    bad = "package:///example-robot-data/../../../../etc/passwd"
+    (tmp_path / "bad").mkdir()  # another file: the plants are kept per model file
+    with pytest.raises(ScenarioError, match="leaves package 'example-robot-data'"):
+        load_scenario(_three_link_arm(tmp_path / "bad", link2_collision=f"<mesh filename='{bad}'/>"))
