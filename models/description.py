@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-MODEL_FILE_SUFFIXES = (".urdf", ".sdf")
+MODEL_FILE_SUFFIXES = (".urdf", ".sdf", ".dmd.yaml")  # the last: Drake model directives (models.directives)
 # Mesh formats SceneGraph can make convex for point contact; others are converted.
 CONVEX_HULL_FORMATS = (".obj", ".vtk", ".gltf")
 ROS_ONLY_JOINT_TAGS = ("safety_controller", "calibration")
@@ -593,7 +593,14 @@ def add_robot_from_file(plant, description: RobotDescription, collision_geometry
 
     parser = Parser(plant)
     path = populate_package_map(parser.package_map(), description)
-    text, kind, loader_notes = model_text(path, description, parser.package_map(), collision_geometry)
+    from models.directives import directives_text, is_directives
+
+    if is_directives(path):
+        text, kind, loader_notes = directives_text(
+            path, description, parser.package_map(),
+            lambda file, d, packages: model_text(file, d, packages, collision_geometry))
+    else:
+        text, kind, loader_notes = model_text(path, description, parser.package_map(), collision_geometry)
     try:
         instances = parser.AddModelsFromString(text, kind)
     except Exception as e:  # Drake's parser raises RuntimeError with its own message
@@ -672,6 +679,11 @@ def _base_body(plant, instance, description, notes):
     roots = [b for b in bodies if b.index() not in has_parent]
     names = ", ".join(b.name() for b in bodies)
     mount = description.mount
+    if mount is not None and not mount.arm_root:
+        from models.directives import ROOT_LINK, is_directives
+
+        if is_directives(description.model):  # the composed robot's root
+            mount = dataclasses.replace(mount, arm_root=ROOT_LINK)
     if mount is not None:
         if description.base_body:
             raise ModelError("robot.base_body: give either mount (the arm goes on a bus) or base_body "
