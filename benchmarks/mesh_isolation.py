@@ -2,8 +2,8 @@
 
     python benchmarks/mesh_isolation.py [--repeats 3] [--faces 50000]
 
-An arm of the user's own (an SDF: a 150 kg box bus and three links, each a closed capsule mesh of
-about ``--faces`` triangles, 0.05 m radius, 0.3 m long) is loaded twice: with the isolation
+An arm of the user's own (``models.chain.mesh_arm_sdf``: a 150 kg box bus and three links, each a
+closed capsule mesh of about ``--faces`` triangles, 0.05 m radius, 0.3 m long) is loaded twice: with the isolation
 surface as it ships (a closed mesh above ``observers.contacts.geometry.MAX_SURFACE_FACES`` faces
 is simplified) and with every face kept. On each, 8 pushes (5-20 N, within 60 deg of the inward
 normal) at exposed points of the full meshes, drawn with a fixed seed, with the residual noise of
@@ -24,28 +24,6 @@ from pathlib import Path
 
 import numpy as np
 
-SDF = """<?xml version="1.0"?>
-<sdf version="1.9">
-  <model name="detailed_arm">
-    <link name="bus">
-      <inertial><mass>150.0</mass><inertia><ixx>20</ixx><iyy>25</iyy><izz>22</izz></inertia></inertial>
-      <collision name="c"><geometry><box><size>0.8 0.8 0.8</size></box></geometry></collision>
-    </link>
-    {links}
-  </model>
-</sdf>
-"""
-LINK = """
-    <link name="l{i}">
-      <pose relative_to="j{i}">0 0 0.2 0 0 0</pose>
-      <inertial><mass>{mass}</mass><inertia><ixx>0.05</ixx><iyy>0.05</iyy><izz>0.01</izz></inertia></inertial>
-      <collision name="c"><geometry><mesh><uri>link.stl</uri></mesh></geometry></collision>
-    </link>
-    <joint name="j{i}" type="revolute">
-      <pose relative_to="{parent}">{xyz} 0 0 0</pose>
-      <parent>{parent}</parent><child>l{i}</child>
-      <axis><xyz>{axis}</xyz><limit><effort>80</effort></limit></axis>
-    </joint>"""
 Q_DEG = [20.0, -40.0, 30.0]
 
 
@@ -55,10 +33,11 @@ def detailed_arm(folder: Path, faces: int) -> Path:
 
     count = max(8, int(round(np.sqrt(faces / 2))))  # a capsule of count x count sections has 2 count^2 faces
     trimesh.creation.capsule(height=0.3, radius=0.05, count=[count, count]).export(folder / "link.stl")
-    links = "".join(LINK.format(i=i, mass=m, parent=p, xyz=xyz, axis=a) for i, m, p, xyz, a in [
-        (1, 4.0, "bus", "0 0 0.6", "0 0 1"), (2, 3.0, "l1", "0 0 0.4", "0 1 0"), (3, 2.0, "l2", "0 0 0.4", "1 0 0")])
+    from models.chain import mesh_arm_sdf
+
     path = folder / "arm.sdf"
-    path.write_text(SDF.format(links=links))
+    path.write_text(mesh_arm_sdf("link.stl", [(4.0, "bus", "0 0 0.6", "0 0 1"), (3.0, "l1", "0 0 0.4", "0 1 0"),
+                                              (2.0, "l2", "0 0 0.4", "1 0 0")]))
     return path
 
 

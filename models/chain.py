@@ -374,3 +374,32 @@ def write_shipped_models(directory: Path = Path(__file__).parent) -> None:
 
 if __name__ == "__main__":
     write_shipped_models()
+
+
+def mesh_arm_sdf(mesh_uri: str, links, damping: float = 0.0) -> str:
+    """An SDF arm of the user's own kind: a 150 kg box bus (its base, link ``bus``) and revolute
+    links ``l1``, ``l2``, ... whose collision geometry is one mesh file each (``mesh_uri``,
+    relative to the SDF). ``links``: ``(mass kg, parent link, "x y z" of the joint in the parent,
+    "x y z" axis)`` per link; each link's frame is 0.2 m along +z from its joint; effort limit
+    80 N m, viscous ``damping`` (N m s/rad)."""
+    body = "".join(f"""
+    <link name="l{i}">
+      <pose relative_to="j{i}">0 0 0.2 0 0 0</pose>
+      <inertial><mass>{mass}</mass><inertia><ixx>0.05</ixx><iyy>0.05</iyy><izz>0.01</izz></inertia></inertial>
+      <collision name="c"><pose>0 0 0 0 0 0</pose><geometry><mesh><uri>{mesh_uri}</uri></mesh></geometry></collision>
+    </link>
+    <joint name="j{i}" type="revolute">
+      <pose relative_to="{parent}">{xyz} 0 0 0</pose>
+      <parent>{parent}</parent><child>l{i}</child>
+      <axis><xyz>{axis}</xyz><limit><effort>80</effort></limit><dynamics><damping>{damping:g}</damping></dynamics></axis>
+    </joint>""" for i, (mass, parent, xyz, axis) in enumerate(links, start=1))
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="sdf_arm">
+    <link name="bus">
+      <inertial><mass>150.0</mass><inertia><ixx>20</ixx><iyy>25</iyy><izz>22</izz></inertia></inertial>
+      <collision name="c"><geometry><box><size>0.8 0.8 0.8</size></box></geometry></collision>
+    </link>{body}
+  </model>
+</sdf>
+"""

@@ -47,8 +47,7 @@ CONVEX_HULL_FORMATS = (".obj", ".vtk", ".gltf")
 ROS_ONLY_JOINT_TAGS = ("safety_controller", "calibration")
 
 
-class ModelError(ValueError):
-    """A robot that cannot be loaded; the message starts with the scenario key at fault."""
+from models.errors import ModelError  # noqa: E402  (here for its many importers)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -597,8 +596,10 @@ def add_robot_from_file(plant, description: RobotDescription, collision_geometry
 
     if is_directives(path):
         text, kind, loader_notes = directives_text(
-            path, description, parser.package_map(),
-            lambda file, d, packages: model_text(file, d, packages, collision_geometry))
+            path, description.weld_joints,
+            lambda file, welds: model_text(file, RobotDescription(model=str(file), weld_joints=welds),
+                                           parser.package_map(), collision_geometry),
+            lambda uri, where: resolve_uri(uri, parser.package_map(), path.parent, where, key="model"))
     else:
         text, kind, loader_notes = model_text(path, description, parser.package_map(), collision_geometry)
     try:

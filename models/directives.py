@@ -17,7 +17,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import numpy as np
+from models.errors import ModelError
 
 ROOT_LINK = "directives_root"  # the composed tree's root: the bus welds here
 SEPARATOR = "/"  # NAME/link: Drake's scoped names use "::", which its lookups would read as a model instance
@@ -73,12 +73,12 @@ def _origin(X) -> ET.Element:
     return origin
 
 
-def directives_text(path: Path, description, package_map, model_text) -> tuple[str, str, list]:
+def directives_text(path: Path, weld_joints, load_model, resolve) -> tuple[str, str, list]:
     """``(urdf text, "urdf", notes)``: the directives file ``path`` composed into one robot (module
-    doc); ``model_text`` is the loader's processing of one model file."""
+    doc). ``weld_joints``: the scenario's, by their composed names; ``load_model(file, welds)``:
+    the loader's ``(text, kind, notes)`` of one model file with its own joints ``welds`` welded;
+    ``resolve(uri, where)``: the file a model URI names."""
     from pydrake.multibody.parsing import LoadModelDirectives
-
-    from models.description import ModelError, RobotDescription, resolve_uri
 
     try:
         directives = LoadModelDirectives(str(path)).directives
@@ -93,13 +93,13 @@ def directives_text(path: Path, description, package_map, model_text) -> tuple[s
             name, uri = d.add_model.name, d.add_model.file
             if not name or SEPARATOR in name or name in models:
                 raise ModelError(f"{where}: add_model needs a name of its own without '{SEPARATOR}', got {name!r}")
-            file = resolve_uri(uri, package_map, path.parent, f"add_model {name!r}", key="model")
+            file = resolve(uri, f"add_model {name!r}")
             if file.suffix.lower() != ".urdf":
                 raise ModelError(f"{where}: add_model {name!r}: {file.name} is not a URDF file (the models of a "
                                  "directives file are composed as URDF)")
             # The scenario's weld_joints of this model, by their names in its file (its mimic tags go)
-            welds = tuple(j[len(name) + 1:] for j in description.weld_joints if j.startswith(name + SEPARATOR))
-            text, _, model_notes = model_text(file, RobotDescription(model=str(file), weld_joints=welds), package_map)
+            welds = tuple(j[len(name) + 1:] for j in weld_joints if j.startswith(name + SEPARATOR))
+            text, _, model_notes = load_model(file, welds)
             notes += [f"model {name!r}: {n}" for n in model_notes]
             root = ET.fromstring(text)
             _drop_world_link(root, notes, name)

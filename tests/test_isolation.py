@@ -62,6 +62,27 @@ def pushing_residuals(locator, q, body, point, normal, rng, max_tilt_deg=60.0):
     return contact_map(dyn, q, locator.bodies[body], point, locator.coordinates) @ np.r_[force, 0, 0, 0], force
 
 
+def first_entry_pushes(locator, q, body, rng, count):
+    """Up to ``count`` pushes (``pushing_residuals``) at exposed grid points of ``body``, in a random
+    order, that are physically possible: the push's line enters the body's surface first at the
+    pushed point (only the line of action is observable; the isolator answers its entry point).
+    Yields (point, residuals, force)."""
+    from observers.contacts.geometry import entry_point
+
+    surface = locator.surfaces[body]
+    R = locator.dynamics.body_pose_in_base(q, locator.bodies[body]).rotation().matrix()
+    found = 0
+    for k in rng.permutation(np.flatnonzero(locator.exposed(body, surface.points, q))):
+        if found == count:
+            return
+        point = surface.points[k]
+        residuals, force = pushing_residuals(locator, q, body, point, surface.normals[k], rng)
+        if np.linalg.norm(entry_point(point, R.T @ force / np.linalg.norm(force), surface.shapes) - point) > 1e-9:
+            continue
+        found += 1
+        yield point, residuals, force
+
+
 def explains(locator, candidate, residuals, q, covariance, sigmas):
     """Whether a candidate's force at its point reproduces ``residuals`` within ``sigmas`` noise units."""
     A = contact_map(locator.dynamics, q, locator.bodies[candidate.body], candidate.point_in_body,

@@ -258,9 +258,8 @@ def test_ideal_isolation_on_the_arms_own_meshes(name):
     confident wrong link."""
     from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import shared_orbital_plant
-    from observers.contacts.geometry import entry_point
     from observers.contacts.isolation import ContactLocator
-    from test_isolation import TINY, pushing_residuals
+    from test_isolation import TINY, first_entry_pushes
 
     erd_share()
     s = load_scenario(ARMS / f"{name}.yaml")
@@ -273,18 +272,8 @@ def test_ideal_isolation_on_the_arms_own_meshes(name):
     covariance = TINY ** 2 * np.eye(locator.m)
     isolated = cases = 0
     for i in range(1, len(locator.bodies)):  # the links (the base is the bus box)
-        surface = locator.surfaces[i]
-        R = locator.dynamics.body_pose_in_base(q, locator.bodies[i]).rotation().matrix()
         tested = 0
-        for k in rng.permutation(np.flatnonzero(locator.exposed(i, surface.points, q))):
-            if tested == 6:
-                break
-            point = surface.points[k]
-            residuals, force = pushing_residuals(locator, q, i, point, surface.normals[k], rng)
-            # A physically possible push: its line enters the link's surface first at the pushed
-            # point (only the line of action is observable; the isolator answers its entry point).
-            if np.linalg.norm(entry_point(point, R.T @ force / np.linalg.norm(force), surface.shapes) - point) > 1e-9:
-                continue
+        for point, residuals, _ in first_entry_pushes(locator, q, i, rng, 6):
             answer = locator.isolate(residuals, q, covariance)
             tested += 1
             if answer.status == "isolated":
@@ -303,30 +292,6 @@ def test_ideal_isolation_on_the_arms_own_meshes(name):
     assert isolated >= 0.8 * cases, (isolated, cases)
 
 
-SDF_ARM = """<?xml version="1.0"?>
-<sdf version="1.9">
-  <model name="sdf_arm">
-    <link name="bus">
-      <inertial><mass>150.0</mass><inertia><ixx>20</ixx><iyy>25</iyy><izz>22</izz></inertia></inertial>
-      <collision name="c"><geometry><box><size>0.8 0.8 0.8</size></box></geometry></collision>
-    </link>
-    {links}
-  </model>
-</sdf>
-"""
-SDF_LINK = """
-    <link name="l{i}">
-      <pose relative_to="j{i}">0 0 0.2 0 0 0</pose>
-      <inertial><mass>{mass}</mass><inertia><ixx>0.05</ixx><iyy>0.05</iyy><izz>0.01</izz></inertia></inertial>
-      <collision name="c"><pose>0 0 0 0 0 0</pose><geometry><mesh><uri>meshes/link.stl</uri></mesh></geometry></collision>
-    </link>
-    <joint name="j{i}" type="revolute">
-      <pose relative_to="{parent}">{xyz} 0 0 0</pose>
-      <parent>{parent}</parent><child>l{i}</child>
-      <axis><xyz>{axis}</xyz><limit><effort>80</effort></limit><dynamics><damping>0.2</damping></dynamics></axis>
-    </joint>"""
-
-
 def test_an_sdf_arm_with_relative_stl_meshes_loads_and_estimates(tmp_path):
     """An SDF model of the user's own (its base in the file, relative STL mesh URIs, joint
     damping, effort limits, no actuators): loaded with notes, and a noiseless constant force
@@ -340,10 +305,11 @@ def test_an_sdf_arm_with_relative_stl_meshes_loads_and_estimates(tmp_path):
 
     (tmp_path / "meshes").mkdir()
     trimesh.creation.cylinder(radius=0.05, height=0.4, sections=24).export(tmp_path / "meshes" / "link.stl")
-    links = "".join(SDF_LINK.format(i=i, mass=m, parent=p, xyz=xyz, axis=a) for i, m, p, xyz, a in [
-        (1, 4.0, "bus", "0 0 0.4", "0 0 1"), (2, 3.0, "l1", "0 0 0.2", "0 1 0"),
-        (3, 2.0, "l2", "0 0 0.2", "1 0 0")])
-    (tmp_path / "arm.sdf").write_text(SDF_ARM.format(links=links))
+    from models.chain import mesh_arm_sdf
+
+    (tmp_path / "arm.sdf").write_text(mesh_arm_sdf("meshes/link.stl", [
+        (4.0, "bus", "0 0 0.4", "0 0 1"), (3.0, "l1", "0 0 0.2", "0 1 0"), (2.0, "l2", "0 0 0.2", "1 0 0")],
+        damping=0.2))
     (tmp_path / "s.yaml").write_text(
         "model: arm.sdf\nrobot: {base_body: bus}\nduration: 0.9\nsample_rate: 0.0\n"
         "initial_joint_positions_deg: [20, -40, 30]\n"
@@ -448,9 +414,8 @@ def test_a_link_with_only_visual_geometry_gets_its_visual_shapes_as_collision(tm
     jaw isolates there, not on another body."""
     from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import shared_orbital_plant
-    from observers.contacts.geometry import entry_point
     from observers.contacts.isolation import ContactLocator
-    from test_isolation import TINY, pushing_residuals
+    from test_isolation import TINY, first_entry_pushes
 
     erd_share()
     s = load_scenario(_erd_arm(tmp_path, "so_arm_description/urdf/so100.urdf", "base", [0, 100, -90, -30, 0, 20]))
@@ -460,15 +425,8 @@ def test_a_link_with_only_visual_geometry_gets_its_visual_shapes_as_collision(tm
     jaw = locator.body_names.index("jaw")
     assert locator.surfaces[jaw].shapes and locator.surfaces[locator.body_names.index("gripper")].shapes
     q = np.radians(s.initial_joint_positions_deg)
-    rng = np.random.default_rng(30)
-    surface = locator.surfaces[jaw]
-    R = locator.dynamics.body_pose_in_base(q, locator.bodies[jaw]).rotation().matrix()
     tested = 0
-    for k in rng.permutation(np.flatnonzero(locator.exposed(jaw, surface.points, q))):
-        residuals, force = pushing_residuals(locator, q, jaw, surface.points[k], surface.normals[k], rng)
-        if np.linalg.norm(entry_point(surface.points[k], R.T @ force / np.linalg.norm(force), surface.shapes)
-                          - surface.points[k]) > 1e-9:
-            continue
+    for _, residuals, _ in first_entry_pushes(locator, q, jaw, np.random.default_rng(30), 1000):
         answer = locator.isolate(residuals, q, TINY ** 2 * np.eye(locator.m))
         assert answer.status != "isolated" or answer.body == jaw, answer.body_name
         assert answer.status != "ambiguous" or jaw in [c.body for c in answer.ambiguous]

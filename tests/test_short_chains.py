@@ -48,8 +48,7 @@ def test_a_two_joint_arm_fits_all_rows_and_isolates_noiseless_pushes(borinot, lo
     """Pushes at exposed points of every body whose line of action enters the surface there
     first: each is isolated on its body at the pushed point, or ambiguous with its body
     listed; never a confident wrong body. The decoupled rows are refused for the fit."""
-    from observers.contacts.geometry import entry_point
-    from test_isolation import pushing_residuals
+    from test_isolation import first_entry_pushes
 
     assert locator.dynamics.n == 2 and locator.rows_count("decoupled") == 5
     assert locator.fit_rows() == "all" and locator.max_known_contacts("all") == 0
@@ -60,16 +59,8 @@ def test_a_two_joint_arm_fits_all_rows_and_isolates_noiseless_pushes(borinot, lo
     rng = np.random.default_rng(30)
     isolated = cases = 0
     for i in range(len(locator.bodies)):
-        surface = locator.surfaces[i]
-        R = locator.dynamics.body_pose_in_base(q, locator.bodies[i]).rotation().matrix()
         tested = 0
-        for k in rng.permutation(np.flatnonzero(locator.exposed(i, surface.points, q))):
-            if tested == 8:
-                break
-            point = surface.points[k]
-            residuals, force = pushing_residuals(locator, q, i, point, surface.normals[k], rng)
-            if np.linalg.norm(entry_point(point, R.T @ force / np.linalg.norm(force), surface.shapes) - point) > 1e-9:
-                continue
+        for point, residuals, _ in first_entry_pushes(locator, q, i, rng, 8):
             answer = locator.isolate(residuals, q, covariance, rows="all")
             tested += 1
             if answer.status == "isolated":
