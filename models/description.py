@@ -260,11 +260,10 @@ def model_text(path: Path, description: RobotDescription, package_map, collision
     except (OSError, ET.ParseError) as e:
         raise ModelError(f"model: {path} is not a readable URDF/SDF file: {e}") from None
     kind = "sdf" if path.suffix.lower() == ".sdf" else "urdf"
-    check_inertias(root, kind)
+    notes = check_inertias(root, kind)
     check_tree(root, kind)
     directory = path.parent
     welded = set(description.weld_joints)
-    notes = []
     if not collision_geometry:
         _drop_collision_elements(root)
     else:
@@ -468,11 +467,20 @@ def _number(text, what: str, link: str) -> float:
         raise ModelError(f"model: link {link!r} has {what} {text!r}, which is not a number") from None
 
 
-def check_inertias(root, kind: str) -> None:
+MEND_INERTIA_RELATIVE = 0.1  # of the largest principal moment: a mend that moves no moment more is the file's rounding
+MEND_INERTIA_ABSOLUTE = 1e-5  # kg m^2: or less than this, negligible on any link
+
+
+def check_inertias(root, kind: str) -> list:
     """Refuse a link whose ``<inertial>`` no rigid body can have: a negative or non-finite mass,
     or a rotational inertia that is not positive semi-definite or breaks the triangle inequality
-    of principal moments. Drake's parser only warns about them and goes on with other values (a
-    negative mass became 1 kg), so the run would not be the model the file states."""
+    of principal moments by more than vendor files' rounding. Drake's parser only warns about them
+    and goes on with other values (a negative mass became 1 kg), so the run would not be the model
+    the file states. A small violation (each principal moment moved by at most
+    ``MEND_INERTIA_RELATIVE`` of the largest, or ``MEND_INERTIA_ABSOLUTE``: zeros printed as
+    -2e-22, a moment 0.2 % over the sum of the others) is mended to the nearest valid moments, in
+    the file's own axes, with a note; the notes are returned."""
+    notes = []
     for link in root.iter("link"):
         name = link.get("name", "?")
         inertial = link.find("inertial")
@@ -493,12 +501,38 @@ def check_inertias(root, kind: str) -> None:
         I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         if not np.all(np.isfinite(I)):
             raise ModelError(f"model: link {name!r} has an inertia that is not finite: {raw}")
-        moments = np.linalg.eigvalsh(I)
+        moments, axes = np.linalg.eigh(I)
         tol = 1e-9 * max(1.0, float(np.abs(moments).max()))  # rounding in the file's digits
         a, b, c = moments
-        if a < -tol or a + b < c - tol:
+        if a >= -tol and a + b >= c - tol:
+            continue
+        valid = _nearest_valid_moments(moments)
+        change = float(np.max(np.abs(valid - moments)))
+        if change > max(MEND_INERTIA_RELATIVE * abs(c), MEND_INERTIA_ABSOLUTE):
             raise ModelError(f"model: link {name!r} has an inertia no rigid body can have: principal moments "
-                             f"{a:g}, {b:g}, {c:g} kg m^2 must be >= 0 and each at most the sum of the other two")
+                             f"{a:g}, {b:g}, {c:g} kg m^2 must be >= 0 and each at most the sum of the other two "
+                             f"(the nearest valid, {valid[0]:g}, {valid[1]:g}, {valid[2]:g}, is too far to be rounding)")
+        J = axes @ np.diag(valid) @ axes.T
+        for key, value in zip(keys, (J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])):
+            if kind == "urdf":
+                node.set(key, f"{value:.17g}")
+            else:
+                element = node.find(key) if node.find(key) is not None else ET.SubElement(node, key)
+                element.text = f"{value:.17g}"
+        notes.append(f"link {name!r}: inertia mended to the nearest a rigid body can have (principal moments "
+                     f"{a:.3g}, {b:.3g}, {c:.3g} -> {valid[0]:.3g}, {valid[1]:.3g}, {valid[2]:.3g} kg m^2)")
+    return notes
+
+
+def _nearest_valid_moments(moments: np.ndarray) -> np.ndarray:
+    """Sorted principal moments made >= 0, then, where the largest exceeds the sum of the other two
+    by ``d``, the two raised and the largest lowered by ``d / 3`` each: the closest set (in the
+    largest change) with each at most the sum of the others."""
+    m = np.maximum(np.sort(moments), 0.0)
+    deficit = m[2] - m[0] - m[1]
+    if deficit > 0:
+        m += np.array([1.0, 1.0, -1.0]) * deficit / 3
+    return m
 
 
 def check_tree(root, kind: str) -> None:

@@ -326,3 +326,33 @@ def test_the_progress_bar_moves_by_wall_time_when_the_run_crawls():
     # every 1 % step still updates at once (tqdm draws those itself)
     monitor(FakeContext(2e7))
     assert bar.n == 2e7 and bar.refreshes == 2 and len(bar.postfixes) == 3
+
+
+def test_an_inertia_off_by_rounding_is_mended_to_the_nearest_valid_with_a_note(tmp_path):
+    """Vendor files print zeros as -2e-22 and moments 0.2 % over the sum of the other two (Romeo's
+    shoulder, Tiago's antenna): the loader moves them to the nearest moments a rigid body can
+    have, in the file's axes, says so, and the plant uses those; far from valid is still refused."""
+    from diagrams.config.resolve import robot_description
+    from diagrams.systems.robot import shared_orbital_plant
+
+    path = write_robot(tmp_path, [BASE, ("l1", 2.0, 0.1), ("l2", 1.0, 0.1)],
+                       [("j1", "revolute", "base", "l1"), ("j2", "revolute", "l1", "l2")], [10, 10])
+    text = (tmp_path / "robot.urdf").read_text()
+    # l1: principal moments 0.1, 0.1, 0.201 (0.5 % over) about axes turned 30 deg about z
+    c, s_ = np.cos(np.radians(30)), np.sin(np.radians(30))
+    R = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]])
+    I = R @ np.diag([0.201, 0.1, 0.1]) @ R.T
+    inertia = (f'<inertia ixx="{I[0, 0]:.17g}" iyy="{I[1, 1]:.17g}" izz="{I[2, 2]:.17g}" ixy="{I[0, 1]:.17g}" '
+               'ixz="0" iyz="0"/>')
+    start = text.index('<mass value="2.0"/>') + len('<mass value="2.0"/>')
+    end = text.index("/>", start) + 2
+    (tmp_path / "robot.urdf").write_text(text[:start] + inertia + text[end:])
+    s = load_scenario(path)
+    plant, _, robot = shared_orbital_plant(robot_description(s))
+    (note,) = [n for n in robot.notes if "inertia mended" in n]
+    assert "link 'l1'" in note and "0.1, 0.1, 0.201 -> 0.1, 0.1, 0.2" in note
+    body = plant.GetBodyByName("l1", robot.instance)
+    moments = np.linalg.eigvalsh(body.default_rotational_inertia().CopyToFullMatrix3())
+    np.testing.assert_allclose(moments, [0.1 + 0.001 / 3, 0.1 + 0.001 / 3, 0.201 - 0.001 / 3], rtol=1e-9)
+    axis = np.linalg.eigh(body.default_rotational_inertia().CopyToFullMatrix3())[1][:, 2]
+    assert abs(abs(axis @ R[:, 0]) - 1) < 1e-9  # the largest moment still about the file's axis
