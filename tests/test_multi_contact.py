@@ -295,3 +295,42 @@ def test_contact_forces_at_known_points(sensors, two_contacts):
             assert np.max(e) < 0.01, (j, np.max(e))
         else:
             assert np.sqrt(np.mean(e ** 2)) < 0.10, (j, np.sqrt(np.mean(e ** 2)))
+
+
+def test_an_isolated_force_that_the_force_rows_contradict_is_demoted_to_ambiguous(locator):
+    """The first three residual rows are the external force itself: an isolated answer whose force
+    differs from their window mean beyond the fit quantile of a chi-square with 3 dof (in their
+    calibrated noise over the window) becomes ambiguous, with its body listed; within it, it stands."""
+    from observers.contacts.isolation import Candidate, IsolationResult
+    from observers.contacts.isolator import ContactIsolator
+    from observers.contacts.residual_noise import chi2_quantile
+
+    isolator = ContactIsolator(locator, sample_period=0.005, residual_gain=20.0)
+    context = isolator.CreateDefaultContext()
+    state = context.get_mutable_discrete_state()
+    M = 6 + locator.dynamics.n
+    S = np.diag(np.r_[np.full(3, 0.04), np.full(M - 3, 1e-4)])  # per-sample noise; the force rows' sigma 0.2 N
+    state.get_mutable_vector(isolator._noise_all).SetFromVector(S.ravel())
+    count = 100
+    mean = np.zeros(M)
+    mean[:3] = [3.0, -1.0, 2.0]
+    C = isolator._window_covariance(state, count, mean, S, "all")[:3, :3]
+    limit = chi2_quantile(locator.fit_quantile, 3)
+    u = np.array([1.0, 0.0, 0.0])
+    step = np.sqrt(limit / (u @ np.linalg.solve(C, u)))  # the force difference along x at the limit
+
+    def answer(force):
+        best = Candidate(4, "link4", np.zeros(3), np.zeros(3), np.asarray(force), 2.0, 0.01)
+        other = Candidate(2, "link2", np.zeros(3), np.zeros(3), np.zeros(3), 40.0, 0.01)
+        return IsolationResult("isolated", body=4, body_name="link4", point_in_body=np.zeros(3),
+                               point_in_base=np.zeros(3), force_in_base=np.asarray(force), chi2=2.0, margin=6.2,
+                               point_sigma_m=0.01, candidates=(best, other))
+
+    kept = isolator._force_plausible(state, answer(mean[:3] + 0.99 * step * u), count, mean)
+    assert kept.status == "isolated" and kept.body == 4
+    demoted = isolator._force_plausible(state, answer(mean[:3] + 1.01 * step * u), count, mean)
+    assert demoted.status == "ambiguous" and [c.body for c in demoted.ambiguous] == [4]
+    assert not np.isfinite(demoted.point_in_body).any()
+    # Not calibrated yet (the force rows' noise unknown): the answer stands.
+    state.get_mutable_vector(isolator._noise_all).SetFromVector(np.full(M * M, np.nan))
+    assert isolator._force_plausible(state, answer(mean[:3] + 100 * u), count, mean).status == "isolated"

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-
-from observers.contacts.isolation import METHODS, STATUS, SURFACE_PARAMETERS, ContactLocator, KnownContact
+from observers.contacts.isolation import METHODS, STATUS, SURFACE_PARAMETERS, ContactLocator, IsolationResult, \
+    KnownContact
 from observers.contacts.residual_noise import chi2_quantile
 from observers.quaternions import rotation_matrix
 from observers.contacts.residual_noise import long_run_covariance
@@ -577,6 +577,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         known_contacts = self._known_contacts(rows, known, R)
         result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts,
                                       rows=fit_rows)
+        if event is None and not known_contacts and fit_rows == "decoupled":
+            result = self._force_plausible(state, result, count, mean)
 
         def in_world(body, point_in_body):
             X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body], workspace)
@@ -613,6 +615,29 @@ class ContactIsolator(WitnessFreeLeafSystem):
                                                                         state.get_vector(self._sequence).get_value()[4]])
             newest = 0
         self._report(state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R, fit_rows)
+
+    def _force_plausible(self, state, result, count, mean):
+        """``result``, or ``ambiguous`` where its isolated force contradicts the force rows.
+
+        The first three residual rows of either observer are the external force itself (every
+        point's Jacobian maps it there whole), which the decoupled fit leaves out because they
+        read the base linear velocity. A wrong body that explains the moment and joint rows with
+        an implausible force (thousands of N for a push of a few) shows there: its force differs
+        from the rows' window mean beyond the ``fit_quantile`` quantile of a chi-square with 3
+        dof, in their calibrated noise. The check only takes confidence away."""
+        if result.status != "isolated":
+            return result
+        S_all = state.get_vector(self._noise_all).get_value()
+        if np.isnan(S_all[0]):
+            return result
+        C = self._window_covariance(state, count, mean, S_all.reshape(self._M, self._M), "all")[:3, :3]
+        d = result.force_in_base - mean[:3]
+        if d @ np.linalg.solve(C, d) <= chi2_quantile(self.locator.fit_quantile, 3):
+            return result
+        close = result.candidates[:1] + tuple(c for c in result.candidates[1:]
+                                              if c.chi2 - result.chi2 < self.locator.ambiguity_margin ** 2)
+        return IsolationResult("ambiguous", chi2=result.chi2, margin=result.margin, candidates=result.candidates,
+                               ambiguous=close)
 
     def _at_once(self, state, t, final, rows, single, count, mean, q_mean, noise, workspace, in_world, R) -> bool:
         """Two contacts at once? Writes them and returns True if so.
