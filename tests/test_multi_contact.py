@@ -300,9 +300,11 @@ def test_contact_forces_at_known_points(sensors, two_contacts):
 def test_an_isolated_force_that_the_force_rows_contradict_is_demoted_to_ambiguous(locator):
     """The first three residual rows are the external force itself: an isolated answer whose force
     differs from their window mean beyond the fit quantile of a chi-square with 3 dof (in their
-    calibrated noise over the window) becomes ambiguous, with its body listed; within it, it stands."""
+    calibrated noise over the window, plus the rows' own magnitude per axis) becomes ambiguous,
+    with its body listed; within it, it stands. A force ten times the measured one is demoted, one
+    and a half times it is not."""
     from observers.contacts.isolation import Candidate, IsolationResult
-    from observers.contacts.isolator import ContactIsolator
+    from observers.contacts.isolator import FORCE_ROWS_RELATIVE, ContactIsolator
     from observers.contacts.residual_noise import chi2_quantile
 
     isolator = ContactIsolator(locator, sample_period=0.005, residual_gain=20.0)
@@ -314,7 +316,8 @@ def test_an_isolated_force_that_the_force_rows_contradict_is_demoted_to_ambiguou
     count = 100
     mean = np.zeros(M)
     mean[:3] = [3.0, -1.0, 2.0]
-    C = isolator._window_covariance(state, count, mean, S, "all")[:3, :3]
+    C = isolator._window_covariance(state, count, mean, S, "all")[:3, :3] + \
+        (FORCE_ROWS_RELATIVE * np.linalg.norm(mean[:3])) ** 2 * np.eye(3)
     limit = chi2_quantile(locator.fit_quantile, 3)
     u = np.array([1.0, 0.0, 0.0])
     step = np.sqrt(limit / (u @ np.linalg.solve(C, u)))  # the force difference along x at the limit
@@ -331,6 +334,8 @@ def test_an_isolated_force_that_the_force_rows_contradict_is_demoted_to_ambiguou
     demoted = isolator._force_plausible(state, answer(mean[:3] + 1.01 * step * u), count, mean)
     assert demoted.status == "ambiguous" and [c.body for c in demoted.ambiguous] == [4]
     assert not np.isfinite(demoted.point_in_body).any()
+    assert isolator._force_plausible(state, answer(10 * mean[:3]), count, mean).status == "ambiguous"
+    assert isolator._force_plausible(state, answer(1.5 * mean[:3]), count, mean).status == "isolated"
     # Not calibrated yet (the force rows' noise unknown): the answer stands.
     state.get_mutable_vector(isolator._noise_all).SetFromVector(np.full(M * M, np.nan))
     assert isolator._force_plausible(state, answer(mean[:3] + 100 * u), count, mean).status == "isolated"

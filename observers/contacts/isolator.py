@@ -16,6 +16,7 @@ KEEP_FRACTION = 0.75  # of the running mean, below which a sample is past the co
 ANSWER = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_base": (5, 8), "point_in_world": (8, 11),
           "force_in_world": (11, 14), "chi2": (14, 15), "margin": (15, 16), "point_sigma": (16, 17),
           "window": (17, 18), "answer_time": (18, 19)}
+FORCE_ROWS_RELATIVE = 1.0  # of the force rows' magnitude: the allowance of the force-plausibility check
 WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured over its last 4 s
 
 
@@ -624,13 +625,18 @@ class ContactIsolator(WitnessFreeLeafSystem):
         read the base linear velocity. A wrong body that explains the moment and joint rows with
         an implausible force (thousands of N for a push of a few) shows there: its force differs
         from the rows' window mean beyond the ``fit_quantile`` quantile of a chi-square with 3
-        dof, in their calibrated noise. The check only takes confidence away."""
+        dof, in their calibrated noise plus ``FORCE_ROWS_RELATIVE`` of the rows' own magnitude
+        per axis. That allowance is needed: on the arms on a bus, the rows' calibrated noise alone
+        (measured without a contact) made 13-17 % of the right answers fail, as the velocity
+        filter's error grows with the push. So the check catches a force several times the
+        measured one, not a modest mismatch, and only takes confidence away."""
         if result.status != "isolated":
             return result
         S_all = state.get_vector(self._noise_all).get_value()
         if np.isnan(S_all[0]):
             return result
         C = self._window_covariance(state, count, mean, S_all.reshape(self._M, self._M), "all")[:3, :3]
+        C = C + (FORCE_ROWS_RELATIVE * np.linalg.norm(mean[:3])) ** 2 * np.eye(3)
         d = result.force_in_base - mean[:3]
         if d @ np.linalg.solve(C, d) <= chi2_quantile(self.locator.fit_quantile, 3):
             return result
