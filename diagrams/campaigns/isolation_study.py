@@ -47,6 +47,7 @@ from diagrams.campaigns.runner import run_case as run_campaign_case
 from diagrams.campaigns.store import ResultsStore
 from diagrams.campaigns.isolation_scores import FIELDS, isolation_histograms, summarize
 from diagrams.config.loading import read_yaml
+from diagrams.config.paths import parse_path
 
 HERE = Path(__file__).resolve().parent
 CAMPAIGN = HERE / "isolation_accuracy.yaml"
@@ -95,7 +96,7 @@ def own_robot_parameters(scenario_path: Path, parameters: list, contacts: int) -
         if p.get("path") == "initial_joint_positions_deg":
             d["mean"] = list(s.initial_joint_positions_deg)
         elif d.get("kind") == "surface_contact":
-            index = int(p["path"].split("[")[1].rstrip("]"))
+            index = parse_path(p["path"], p["path"], CampaignError)[1]  # contacts[i]
             magnitude = float(np.linalg.norm(s.contacts[index].force))
             if not magnitude > 0:
                 raise CampaignError(f"SCENARIO: contacts[{index}].force is zero: the study draws forces from half "

@@ -105,10 +105,11 @@ def motion_warnings(s: Scenario) -> list[str]:
     q0 = np.radians(s.initial_joint_positions_deg)
     lower, upper = joint_limits(plant, robot)
     names = [j.name() for j in robot.joints]
+    torques = contact_joint_torques(s, dynamics, q0)
     out = []
     if s.cartesian_impedance is None:  # the joint PD holds the arm (an impedance holds the end effector)
         kp, _ = joint_pd_gains(dynamics, q0, s.joint_control.frequency_hz, s.joint_control.damping_ratio)
-        for i, tau in enumerate(contact_joint_torques(s, dynamics, q0)):
+        for i, tau in enumerate(torques):
             bend = np.linalg.solve(kp, tau)
             k = int(np.argmax(np.abs(bend)))
             past = [j for j in range(len(q0)) if not lower[j] <= q0[j] + bend[j] <= upper[j]]
@@ -121,7 +122,7 @@ def motion_warnings(s: Scenario) -> list[str]:
                            f"moves under the contact: raise joint_control.frequency_hz or lower the force")
     limits = np.array([plant.get_joint_actuator(a).effort_limit() for a in plant.GetJointActuatorIndices(robot.instance)])
     if len(limits) == len(q0):
-        for i, tau in enumerate(contact_joint_torques(s, dynamics, q0)):
+        for i, tau in enumerate(torques):
             over = [k for k in range(len(q0)) if abs(tau[k]) > limits[k]]
             if over:
                 k = over[0]

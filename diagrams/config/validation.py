@@ -538,7 +538,9 @@ def _validate_detection(s: Scenario, observer_names, n: int) -> None:
 
         if iso.method not in METHODS:
             raise ScenarioError(f"isolator.method: must be one of {', '.join(METHODS)}; got {iso.method!r}")
-        if iso.method == "decoupled" and n < 3:
+        from observers.contacts.isolation import fit_rows
+
+        if iso.method == "decoupled" and fit_rows(n) != "decoupled":
             raise ScenarioError(f"isolator.method: 'decoupled' (Sect. 5.2) needs 3 joints or more (its 3 + n rows "
                                 f"must exceed a contact's 5 unknowns); this robot has {n}: use surface_fit or "
                                 f"all_residuals, which fit all {6 + n} rows")

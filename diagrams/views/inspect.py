@@ -31,7 +31,7 @@ from diagrams.config.resolve import robot_description
 from diagrams.config.scenario import IsolatorConfig, Scenario
 from diagrams.systems.robot import shared_orbital_plant
 from observers import FreeFloatingDynamics
-from observers.contacts.isolation import METHODS, SURFACE_PARAMETERS
+from observers.contacts.isolation import METHODS, fit_rows
 from observers.dynamics import COORDINATES, contact_map
 from observers.momentum.wrench_estimator import estimate_map, rank_and_condition
 
@@ -57,9 +57,7 @@ def inspect_scenario(scenario: Scenario) -> dict:
         "estimates": [],
         "surface_notes": [],  # what loading did to collision meshes for isolation (hulls, simplification)
     }
-    # As ContactLocator.fit_rows: the decoupled rows while they overdetermine one contact.
-    n = dynamics.n
-    report["isolation_rows"] = "decoupled" if 3 + n - SURFACE_PARAMETERS >= 1 else "all"
+    report["isolation_rows"] = fit_rows(dynamics.n)  # as the isolator's
     report["isolation_methods"] = [m for m in METHODS if m != "decoupled" or report["isolation_rows"] == "decoupled"]
     first = 3 if report["isolation_rows"] == "decoupled" else 0
     surfaced = {}

@@ -32,8 +32,8 @@ from pydrake.geometry import Box, Capsule, Convex, Cylinder, Mesh, Sphere
 import observers.kernels as kernels
 
 MESH_SUFFIXES = (".obj", ".stl", ".dae")  # what ``load_mesh`` reads (.dae needs pycollada)
-# A closed mesh with more faces is simplified for isolation: every closest-point and ray query of the fit
-# costs one pass over the faces (measured: ``benchmarks/run.py``'s mesh isolation costs).
+# A closed mesh with more faces is simplified for isolation: the fit's closest-point and ray queries grow
+# with the faces (measured: ``benchmarks/mesh_isolation.py``).
 MAX_SURFACE_FACES = 8000
 ERROR_SAMPLE_POINTS = 500  # original vertices the simplification's surface error is measured on
 GRID_SEED = 20210301  # the fixed seed of a mesh's sampling grid: the same grid in every process
@@ -86,14 +86,11 @@ class TriangleMesh:
         e3 = self.e2 - self.e1
         self.d33 = np.sum(e3 * e3, axis=1)
         self.inv_den = 1.0 / (self.d00 * self.d11 - self.d01 ** 2)
-        self.ae1, self.ae2 = np.sum(self.a * self.e1, axis=1), np.sum(self.a * self.e2, axis=1)
-        self.an, self.aa = np.sum(self.a * self.normals, axis=1), np.sum(self.a * self.a, axis=1)
         # Each face's bounding sphere: the closest-point search skips the faces it proves too far.
         self.centroids = self.a + (self.e1 + self.e2) / 3.0
         self.face_radius = np.sqrt(np.max([np.sum((self.a - self.centroids) ** 2, axis=1),
                                            np.sum((self.a + self.e1 - self.centroids) ** 2, axis=1),
                                            np.sum((self.a + self.e2 - self.centroids) ** 2, axis=1)], axis=0))
-        self.cc = np.sum(self.centroids * self.centroids, axis=1)
         self.leaf_faces, self.leaf_centres, self.leaf_radius = _leaves(self.centroids, self.face_radius)
         if self.closed:
             self.vertex_normals, self.edge_normals = _pseudonormals(vertices, faces, self.normals)
@@ -483,14 +480,8 @@ def entry_point(p_L, u_L, shapes: list[Shape]):
     into the surface; the exit point (where it would pull) is not used.
     Returns the point in L, or None.
     """
-    best = None
-    for shape in shapes:
-        p_G = shape.R_LG.T @ (p_L - shape.p_LG)
-        u_G = shape.R_LG.T @ u_L
-        hits = intersect(p_G, u_G, shape)
-        if hits and (best is None or hits[0] < best):
-            best = hits[0]
-    return None if best is None else p_L + best * u_L
+    points = entry_points(p_L, u_L, shapes)
+    return points[0] if points else None
 
 
 # -- triangle meshes: closest points and inside ------------------------------------------------

@@ -427,16 +427,8 @@ class ContactLocator:
         return max(0, (self.rows_count(rows) - SURFACE_PARAMETERS - 1) // 3)
 
     def fit_rows(self, known: int = 0) -> str:
-        """The rows a fit of a new contact with ``known`` contacts held uses: the decoupled ones
-        while they leave it overdetermined (the force rows read the base linear velocity: used
-        only where needed), else all 6+n. An arm of fewer than 3 joints has only 3+n <= 5
-        decoupled rows, as many as one contact's unknowns: its every fit uses all rows."""
-        if self.rows_count("decoupled") - SURFACE_PARAMETERS - 3 * known >= 1:
-            return "decoupled"
-        if self.rows_count("all") - SURFACE_PARAMETERS - 3 * known >= 1:
-            return "all"
-        raise ValueError(f"{known} known contacts leave no residual row to spare for a new one on "
-                         f"{self.rows_count('all')} rows")
+        """The rows a fit of a new contact with ``known`` contacts held uses (module ``fit_rows``)."""
+        return fit_rows(self.dynamics.n, known)
 
     def force_maps(self, contacts, q: np.ndarray, workspace=None, rows: str = "decoupled") -> np.ndarray:
         """m x 3k: the ``rows``' maps of pure forces (in B) at ``contacts``
@@ -883,13 +875,14 @@ class ContactLocator:
                         seeds.append(surface.points[grid[np.flatnonzero(far)[np.argmin(c[far])]]])
                 if line is not None and line[:3] @ line[:3] > 0:
                     p_L, u_L = _line_in_body(R[i], line[:3], line[3:])
-                    hit = entry_point(p_L, u_L, surface.shapes)
+                    entries = entry_points(p_L, u_L, surface.shapes)
+                    hit = entries[0] if entries else None
                     # Nearest to where the line enters (buried there), else to the line itself.
                     gap = (np.sum((surface.points[grid] - hit) ** 2, axis=1) if hit is not None
                            else _distance2_to_line(surface.points[grid], p_L, u_L))
                     nearest = [surface.points[grid[k]] for k in np.argsort(gap)[:2]]
                     # every place the line enters (a non-convex link can take it in twice)
-                    seeds += nearest[:1] + entry_points(p_L, u_L, surface.shapes)
+                    seeds += nearest[:1] + entries
                     exposed_seeds += nearest
                     if hit is None:
                         # A noisy line grazing past a thin part of the link: the surface points nearest to
@@ -941,8 +934,8 @@ class ContactLocator:
         surface = self.surfaces[i]
         for point_B, u_B in lines:
             p_L, u_L = R[i].T @ (point_B - p[i]), R[i].T @ u_B
-            hits = entry_points(p_L, u_L, surface.shapes) if method == "surface_fit" else \
-                [x for x in [entry_point(p_L, u_L, surface.shapes)] if x is not None]
+            hits = entry_points(p_L, u_L, surface.shapes)
+            hits = hits if method == "surface_fit" else hits[:1]  # the paper's methods: the first entry
             if hits:
                 seeds += hits
             elif method == "surface_fit" and len(surface.points):
@@ -969,6 +962,18 @@ class ContactLocator:
         return IsolationResult("isolated", body=best.body, body_name=best.body_name, point_in_body=best.point_in_body,
                                point_in_base=best.point_in_base, force_in_base=best.force_in_base,
                                point_sigma_m=best.point_sigma_m, **common)
+
+
+def fit_rows(joints: int, known: int = 0) -> str:
+    """The rows a fit of a new contact uses on a robot of ``joints`` joints with ``known`` contacts
+    held: the decoupled ones (3 + n) while they leave it overdetermined (the force rows read the
+    base linear velocity: used only where needed), else all 6 + n. An arm of fewer than 3 joints
+    has only 3 + n <= 5 decoupled rows, as many as one contact's unknowns: its every fit uses all
+    rows, and the paper's ``decoupled`` method (Sect. 5.2) has none to spare."""
+    for rows, count in (("decoupled", 3 + joints), ("all", 6 + joints)):
+        if count - SURFACE_PARAMETERS - 3 * known >= 1:
+            return rows
+    raise ValueError(f"{known} known contacts leave no residual row to spare for a new one on {6 + joints} rows")
 
 
 def known_projector(K: np.ndarray) -> np.ndarray:
