@@ -130,6 +130,10 @@ def directives_text(path: Path, weld_joints, load_model, resolve) -> tuple[str, 
             parent_link, child_link = link(parent, "parent"), link(child, "child")
             if child_link == ROOT_LINK or child_link in welded:
                 raise ModelError(f"{where}: add_weld child {child!r} is welded twice (or is the world)")
+            model = child.partition("::")[0]
+            if child_link not in roots[model]:  # a link with a parent joint: the weld would close a loop
+                raise ModelError(f"{where}: add_weld child {child!r} has a parent joint in model {model!r}; weld "
+                                 f"its root: {', '.join(r.replace(SEPARATOR, '::', 1) for r in roots[model])}")
             welded[child_link] = parent_link
             joint = ET.SubElement(composed, "joint", name=f"weld_{k + 1}", type="fixed")
             if X is not None:

@@ -111,6 +111,9 @@ def test_both_arms_estimates_converge_where_inspect_says_they_can(dual):
      r"directive 2: add_weld child 'a::no_such_link': model 'a' has no link 'no_such_link'"),
     ("- add_model: {name: a/b, file: package://example-robot-data/robots/panda_description/urdf/panda.urdf}\n",
      r"directive 1: add_model needs a name of its own without '/'"),
+    ("- add_model: {name: a, file: package://example-robot-data/robots/panda_description/urdf/panda.urdf}\n"
+     "- add_weld: {parent: world, child: a::panda_link0}\n- add_weld: {parent: a::panda_link7, child: a::panda_link3}\n",
+     r"directive 3: add_weld child 'a::panda_link3' has a parent joint in model 'a'; weld its root: a::panda_link0"),
 ])
 def test_directives_the_composition_cannot_take_are_refused_naming_them(tmp_path, dual, directives, message):
     (tmp_path / "bad.dmd.yaml").write_text("directives:\n" + directives)
