@@ -354,6 +354,25 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     if s.objects:
         built.solver_truth = log_solver_contacts(builder, plant, scene_graph, robot, log)
 
+    add_observer_stack(builder, built, model, sampling, log, ground_truth_source=source if ground_truth else None)
+    built.add_logs(builder, logged)
+    return built
+
+
+def add_observer_stack(builder: DiagramBuilder, built: OrbitalRobotDiagram, model: ObserverModel,
+                       sampling: Sampling, log, *, ground_truth_source: ContactForceSource | None = None) -> None:
+    """Add the observer stack of ``built.scenario`` on ``built.measurements``: its observers,
+    wrench estimates, contact detector and isolator, one shared workspace, and their logs.
+
+    Both a simulated run (``add_scenario``) and a recorded one (``diagrams.systems.playback``)
+    wire the stack through this function, so it reads the same ports the same way. ``model``:
+    the robot the observers believe in (``observer_model``); ``sampling``: the sample and
+    dynamics periods of the measurements; ``log(name, port, rows=None)`` collects a signal to
+    log. Fills ``built.observers``, ``built.estimators``, ``built.detector``, ``built.isolator``
+    and ``built.locator``. ``ground_truth_source`` (simulation only): the contact force source
+    whose true generalized force each observer's residuals are compared with (``add_scenario``).
+    """
+    s, robot, measurements = built.scenario, built.robot, built.measurements
     observers, estimators = built.observers, built.estimators
     for o in s.observers:
         observer = observers[o.name] = apply_observer_config(o, builder, model, sampling, measurements)
@@ -362,8 +381,8 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         if s.objects:  # an impact is judged by its impulse: the residuals' integral
             log(f"{o.name}_integrated_residuals", add_integral(builder, f"{o.name}_residual_integral",
                                                                observer.residuals_port))
-        if ground_truth:
-            _add_ground_truth(builder, built, o, source, log)
+        if ground_truth_source is not None:
+            _add_ground_truth(builder, built, o, ground_truth_source, log)
     kinds = {o.name: o.kind for o in s.observers}
     for e in s.estimates:
         estimator = estimators[e.name] = apply_estimate_config(
@@ -395,8 +414,6 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     stack = [*observers.values(), *estimators.values()] + ([built.isolator] if built.isolator else [])
     if stack:
         connect_workspaces(builder, stack)
-    built.add_logs(builder, logged)
-    return built
 
 
 def _add_ground_truth(builder: DiagramBuilder, built: OrbitalRobotDiagram, o, source, log) -> None:
