@@ -211,16 +211,10 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
         tracker = builder.AddSystem(StarTracker(sp.star_tracker, c.faults_of("star_tracker")))
         builder.Connect(truth.GetOutputPort("base_attitude"), tracker.GetInputPort("base_attitude"))
         builder.Connect(add_random_source(builder, 3, tracker.period).get_output_port(), tracker.random_port)
-        mekf = _add_filter(builder, AttitudeMEKF(
-            h, c.attitude_filter, tracker.period, c.attitude_filter_initialization,
-            true_attitude=[1.0, 0.0, 0.0, 0.0], true_gyro_bias=sp.gyro.initial_bias))  # B = W at t = 0
-        builder.Connect(gyro.measurement_port, mekf.gyro_port)
-        builder.Connect(tracker.attitude_port, mekf.star_tracker_attitude_port)
-        builder.Connect(tracker.sample_time_port, mekf.star_tracker_sample_time_port)
+        mekf = apply_attitude_filter(c, builder, gyro.measurement_port, tracker.attitude_port,
+                                     tracker.sample_time_port, tracker.period)
         attitude, angular_velocity = mekf.attitude_port, mekf.angular_velocity_port
-        extra.update(star_tracker=tracker.attitude_port, mekf_attitude=attitude, mekf_gyro_bias=mekf.GetOutputPort("gyro_bias"),
-                     mekf_valid=mekf.GetOutputPort("valid"),
-                     mekf_attitude_covariance=mekf.GetOutputPort("attitude_covariance"))
+        extra.update(star_tracker=tracker.attitude_port, **attitude_filter_logs(mekf))
     else:
         attitude, angular_velocity = held.GetOutputPort("base_attitude"), gyro.measurement_port
 
@@ -230,23 +224,11 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
         builder.Connect(truth.GetOutputPort("base_attitude"), camera.base_attitude_port)
         builder.Connect(truth.GetOutputPort("base_position"), camera.base_position_port)
         builder.Connect(add_random_source(builder, 3, camera.period).get_output_port(), camera.random_port)
-        start = c.kalman_filter_start
-        kalman = _add_filter(builder, BaseVelocityKalmanFilter(
-            h, c.kalman_filter, camera.period, start.initialization, start.initial_velocity,
-            start.true_initial_state))
-        builder.Connect(gyro.measurement_port, kalman.angular_velocity_port)
-        builder.Connect(accel.measurement_port, kalman.acceleration_port)
-        builder.Connect(camera.position_port, kalman.camera_position_port)
-        builder.Connect(camera.sample_time_port, kalman.camera_sample_time_port)
+        kalman = apply_velocity_filter(c, builder, gyro.measurement_port, accel.measurement_port,
+                                       camera.position_port, camera.sample_time_port, camera.period)
         linear_velocity = kalman.base_linear_velocity_port
         extra.update(camera=camera.position_port, camera_sample_time=camera.sample_time_port,
-                     kalman_velocity=linear_velocity,
-                     kalman_velocity_covariance=kalman.velocity_covariance_port,
-                     kalman_velocity_correction=kalman.velocity_correction_port,
-                     kalman_correction_time=kalman.correction_time_port,
-                     kalman_valid=kalman.valid_port)
-        if kalman.params.model == "bias_estimating":
-            extra["kalman_accelerometer_bias"] = kalman.accelerometer_bias_port
+                     **velocity_filter_logs(kalman))
     elif c.base_velocity == "white_noise":
         noisy = _noisy(builder, WhiteNoiseSampler(3, h, c.base_velocity_white_noise, "base_velocity_noise"),
                        truth.GetOutputPort("base_linear_velocity"), 3, h)
@@ -257,6 +239,58 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
     return Measurements(joint_positions=encoders.measurement_port, joint_velocities=rates.measurement_port,
                         base_angular_velocity=angular_velocity, base_linear_velocity=linear_velocity,
                         base_attitude=attitude, base_position=held.GetOutputPort("base_position"), extra=extra)
+
+
+def apply_attitude_filter(config: MeasurementChainConfig, builder: DiagramBuilder, gyro: OutputPort,
+                          star_tracker_attitude: OutputPort, star_tracker_sample_time: OutputPort,
+                          star_tracker_period: float) -> AttitudeMEKF:
+    """The ``AttitudeMEKF`` at the sample rate on the gyro (rad/s, B) and the star tracker's
+    attitude (quaternion of ``R_WB``) with the time it was taken (s); a new star tracker
+    sample is one whose time changed. Wired the same from sensors or a log's playback."""
+    c = config
+    mekf = _add_filter(builder, AttitudeMEKF(
+        c.sample_period, c.attitude_filter, star_tracker_period, c.attitude_filter_initialization,
+        true_attitude=[1.0, 0.0, 0.0, 0.0], true_gyro_bias=c.sensors.gyro.initial_bias))  # B = W at t = 0
+    builder.Connect(gyro, mekf.gyro_port)
+    builder.Connect(star_tracker_attitude, mekf.star_tracker_attitude_port)
+    builder.Connect(star_tracker_sample_time, mekf.star_tracker_sample_time_port)
+    return mekf
+
+
+def attitude_filter_logs(mekf: AttitudeMEKF) -> dict:
+    """The ``AttitudeMEKF`` signals a run logs."""
+    return dict(mekf_attitude=mekf.attitude_port, mekf_gyro_bias=mekf.GetOutputPort("gyro_bias"),
+                mekf_valid=mekf.GetOutputPort("valid"),
+                mekf_attitude_covariance=mekf.GetOutputPort("attitude_covariance"))
+
+
+def apply_velocity_filter(config: MeasurementChainConfig, builder: DiagramBuilder, gyro: OutputPort,
+                          accelerometer: OutputPort, camera_position: OutputPort, camera_sample_time: OutputPort,
+                          camera_period: float) -> BaseVelocityKalmanFilter:
+    """The ``BaseVelocityKalmanFilter`` at the sample rate on the gyro (rad/s, B), the
+    accelerometer (m/s^2, B) and the camera's target position (m, B) with the time it was
+    taken (s). Wired the same from sensors or a log's playback."""
+    c, start = config, config.kalman_filter_start
+    kalman = _add_filter(builder, BaseVelocityKalmanFilter(
+        c.sample_period, c.kalman_filter, camera_period, start.initialization, start.initial_velocity,
+        start.true_initial_state))
+    builder.Connect(gyro, kalman.angular_velocity_port)
+    builder.Connect(accelerometer, kalman.acceleration_port)
+    builder.Connect(camera_position, kalman.camera_position_port)
+    builder.Connect(camera_sample_time, kalman.camera_sample_time_port)
+    return kalman
+
+
+def velocity_filter_logs(kalman: BaseVelocityKalmanFilter) -> dict:
+    """The ``BaseVelocityKalmanFilter`` signals a run logs."""
+    logs = dict(kalman_velocity=kalman.base_linear_velocity_port,
+                kalman_velocity_covariance=kalman.velocity_covariance_port,
+                kalman_velocity_correction=kalman.velocity_correction_port,
+                kalman_correction_time=kalman.correction_time_port,
+                kalman_valid=kalman.valid_port)
+    if kalman.params.model == "bias_estimating":
+        logs["kalman_accelerometer_bias"] = kalman.accelerometer_bias_port
+    return logs
 
 
 def apply_torque_sensor_config(config: TorqueSensorConfig, builder: DiagramBuilder, command: OutputPort) -> OutputPort:
