@@ -374,7 +374,8 @@ def _report(args) -> int:
 
 
 def kernel_warm_up_scenario():
-    """A 50 ms run through every compiled kernel (``observers.kernels``) with the argument types of a real run.
+    """A 50 ms run through every compiled kernel (``observers.kernels``; the sensors' and controllers' in
+    ``diagrams.systems``) with the argument types of a real run.
 
     Both observers and estimates from all and decoupled residuals in both
     coordinates and a force-only one, with the paper's sensors and both
@@ -439,7 +440,7 @@ def _compile_kernels(args) -> int:
     _warm_up_mesh_queries()
     if not args.quiet:
         print(f"kernels compiled and cached (numba, {time.perf_counter() - start:.1f} s; "
-              f"once per installation and change of observers/kernels.py)")
+              f"once per installation and change of a kernel)")
     return 0
 
 
@@ -518,7 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     report.add_argument("directory", help="the campaign's --out directory")
     report.add_argument("--quiet", action="store_true")
     report.set_defaults(handler=_report)
-    warm = commands.add_parser("compile-kernels", help="compile the observers' numba kernels into their cache "
+    warm = commands.add_parser("compile-kernels", help="compile the numba kernels into their cache "
                                                       "(make does it; else the first run does, once)")
     warm.add_argument("--quiet", action="store_true")
     warm.set_defaults(handler=_compile_kernels)

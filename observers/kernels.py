@@ -7,8 +7,11 @@ joint axes and subtree inertias, ``M`` and the closed-form ``dM/dq``
 10-18, 54), both observers' momentum and rate (eqs. 5, 19-20), the contact
 maps (eqs. 3, 22) and a least-squares solve with its rotation to W (eqs. 3,
 24-25); the attitude MEKF and the base-velocity Kalman filter need their
-prediction step (Sect. 6.2); the sensors their noise (eq. 36, the joint
-sensors' white and uniform noise), the controllers their PD laws. The arrays
+prediction step (Sect. 6.2); the observers' sample updates their health
+checks. The sensors' and controllers' kernels of the simulated robot live
+with their blocks (``diagrams.systems.sensors``, ``measurements``,
+``controllers``), compiled with this module's ``jit`` and picked by its
+``compiled()``. The arrays
 are 3 x 3 to (6+n) x (6+n): numpy and pydrake spend more time per call (1-4 us;
 several times that inside a whole diagram) than on the arithmetic, so these kernels do it in
 compiled loops (numba, ``cache=True``: compiled once per installation, then
@@ -20,8 +23,8 @@ Each kernel has a twin, the reference, next to its caller: numpy
 ``base_joints_momentum_numpy``, ``centroid_joints_momentum_numpy``,
 ``centroid_contact_map_numpy``, ``pseudo_inverse_numpy``,
 ``WrenchEstimator._wrenches_numpy``, ``mekf_propagate_numpy``,
-``kalman_propagate_numpy``; for the sensors and controllers their blocks'
-numpy lines, e.g. ``JointPdController._command_numpy``) or Drake's own queries (the body
+``kalman_propagate_numpy``; for the observers' sample updates their numpy
+lines) or Drake's own queries (the body
 poses, axes, inertias, ``M`` and point Jacobians of ``FreeFloatingDynamics``
 and its ``_TreeStructure``); ``tests/test_kernels.py`` holds them equal to
 1e-12. ``BACKEND`` picks the implementation the callers use: ``"numba"``
@@ -926,150 +929,6 @@ def kalman_propagate(x, P, imu, imu_measured, table, finish, velocity, velocity_
             for j in range(3):
                 velocity_covariance[3 * i + j] = P[n * (3 + i) + 3 + j]
     return ok
-
-
-# -- sensors and controllers ----------------------------------------------------------
-# Once per sample in the blocks around the observers. Inside a whole diagram each numpy
-# call of theirs costs 2-4 us, several times its cost alone (measured: the diagram's code
-# and data do not stay in the caches between two calls), so each block's sample is one
-# call here. Same operations in the same order as the twins, except the matrix-vector
-# products, which BLAS sums in an order of its own.
-
-
-@jit
-def _unit_quaternion(x, start):
-    """``(w, x, y, z, n)``: ``x[start:start + 4]`` divided by its norm ``n``, as ``quaternions.normalized``
-    does (all zero with ``n = 0`` for a zero quaternion)."""
-    w, a, b, c = x[start], x[start + 1], x[start + 2], x[start + 3]
-    n = math.sqrt(w * w + a * a + b * b + c * c)
-    if n == 0.0:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
-    return w / n, a / n, b / n, c / n, n
-
-
-@jit
-def vector_in_base(x, quat_start, vector_start, out):
-    """``out = R_WB^T u``: the W vector ``u = x[vector_start:vector_start + 3]`` in B.
-
-    ``R_WB`` is ``quaternions.rotation_matrix`` of ``x[quat_start:quat_start + 4]``
-    (normalized; ``out`` all NaN for a zero quaternion). Twin of
-    ``FreeFloatingStateSensor._in_base_numpy``.
-    """
-    w, a, b, c, n = _unit_quaternion(x, quat_start)
-    if n == 0.0:
-        for i in range(3):
-            out[i] = np.nan
-        return
-    u0, u1, u2 = x[vector_start], x[vector_start + 1], x[vector_start + 2]
-    out[0] = (1 - 2 * (b * b + c * c)) * u0 + 2 * (a * b + w * c) * u1 + 2 * (a * c - w * b) * u2
-    out[1] = 2 * (a * b - w * c) * u0 + (1 - 2 * (a * a + c * c)) * u1 + 2 * (b * c + w * a) * u2
-    out[2] = 2 * (a * c + w * b) * u0 + 2 * (b * c - w * a) * u1 + (1 - 2 * (a * a + b * b)) * u2
-
-
-@jit
-def joint_pd_torques(reference, q, qdot, kp, kd, out):
-    """``out = Kp (q_ref - q) + Kd (qdot_ref - qdot)`` with ``reference = [q_ref; qdot_ref]``;
-    False, with ``out`` untouched, if an error is not finite. Twin of
-    ``JointPdController._command_numpy``."""
-    n = q.shape[0]
-    for i in range(n):
-        if not (math.isfinite(reference[i] - q[i]) and math.isfinite(reference[n + i] - qdot[i])):
-            return False
-    for i in range(n):
-        position, rate = 0.0, 0.0
-        for j in range(n):
-            position += kp[i, j] * (reference[j] - q[j])
-            rate += kd[i, j] * (reference[n + j] - qdot[j])
-        out[i] = position + rate
-    return True
-
-
-@jit
-def attitude_pd_moment(target, quat, w, minus_kp, kd, out):
-    """``out = -kp theta - kd w`` per axis, ``theta`` the rotation vector of ``R_target^T R_WB``
-    (``quaternions.attitude_error_components``); False, with ``out`` untouched, if ``quat`` or ``w``
-    is not finite or ``quat`` is zero. Twin of ``BaseAttitudeController._moment_numpy``, on the
-    same floats in the same order."""
-    for i in range(4):
-        if not math.isfinite(quat[i]):
-            return False
-    for i in range(3):
-        if not math.isfinite(w[i]):
-            return False
-    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
-    if qw * qw + qx * qx + qy * qy + qz * qz == 0.0:
-        return False
-    w1, x1, y1, z1 = target[0], -target[1], -target[2], -target[3]
-    ew = w1 * qw - (x1 * qx + y1 * qy + z1 * qz)
-    ex = w1 * qx + qw * x1 + (y1 * qz - z1 * qy)
-    ey = w1 * qy + qw * y1 + (z1 * qx - x1 * qz)
-    ez = w1 * qz + qw * z1 + (x1 * qy - y1 * qx)
-    if ew < 0:
-        ew, ex, ey, ez = -ew, -ex, -ey, -ez
-    s = math.sqrt(ex * ex + ey * ey + ez * ez)
-    if s < 1e-15:
-        t0, t1, t2 = 0.0, 0.0, 0.0
-    else:
-        k = 2 * math.atan2(s, ew)
-        t0, t1, t2 = k * ex / s, k * ey / s, k * ez / s
-    out[0] = minus_kp[0] * t0 - kd[0] * w[0]
-    out[1] = minus_kp[1] * t1 - kd[1] * w[1]
-    out[2] = minus_kp[2] * t2 - kd[2] * w[2]
-    return True
-
-
-@jit
-def imu_noise_update(ideal, bias, random, bias_gain, white_gain, measurement):
-    """One sample of eq. 36 in place: ``bias`` becomes ``b[k+1]``, ``measurement`` ``y[k+1]``
-    (``random``: 3 standard normals for the walk, then 3 for the white noise). Twin of
-    ``sensors.imu_noise_step``, element by element the same operations."""
-    for i in range(3):
-        b_next = bias[i] + bias_gain * random[i]
-        measurement[i] = ideal[i] + 0.5 * (b_next + bias[i]) + white_gain * random[3 + i]
-        bias[i] = b_next
-
-
-@jit
-def no_repeats_step(y, history):
-    """The sensor-freeze monitor's usual sample: when no entry of ``y`` equals the last sample
-    (``history[:n]``) and no repeat count (``history[n:]``) is nonzero, ``history[:n] = y`` and
-    True; else False, with ``history`` untouched. Part of ``FrozenSensorMonitor._update``, whose
-    numpy lines are its twin."""
-    n = y.shape[0]
-    for i in range(n):
-        if y[i] == history[i] or history[n + i] != 0.0:
-            return False
-    for i in range(n):
-        history[i] = y[i]
-    return True
-
-
-@jit
-def white_noise_sample(ideal, rows, random, sigma, out):
-    """``out = ideal[rows] + sigma random``, element by element: ``WhiteNoiseSampler``'s sample
-    of its rows of the ideal input (its numpy line is the twin)."""
-    for i in range(out.shape[0]):
-        out[i] = ideal[rows[i]] + sigma * random[i]
-
-
-@jit
-def normalized_quaternion(x, start, out):
-    """``out = x[start:start + 4] / |x[start:start + 4]|`` (all NaN for a zero quaternion), the
-    operations of ``quaternions.normalized`` (its twin)."""
-    w, a, b, c, n = _unit_quaternion(x, start)
-    if n == 0.0:
-        for i in range(4):
-            out[i] = np.nan
-        return
-    out[0], out[1], out[2], out[3] = w, a, b, c
-
-
-@jit
-def uniform_noise_into(u, sigma, out):
-    """``out = sensors.uniform_noise(u, sigma)`` (its twin): ``sigma sqrt(3) (2 u - 1)``."""
-    gain = sigma * math.sqrt(3.0)
-    for i in range(u.shape[0]):
-        out[i] = gain * (2.0 * u[i] - 1.0)
 
 
 @jit

@@ -232,9 +232,12 @@ import observers.kernels as kernels
 from diagrams.build import build_diagram, make_simulator
 from diagrams.cli import main
 from diagrams.config.loading import load_scenario
+from diagrams.systems import controllers, measurements, sensors
 assert main(["compile-kernels", "--quiet"]) == 0
-dispatchers = {name: getattr(kernels, name) for name in dir(kernels)
-               if not name.startswith("_") and hasattr(getattr(kernels, name), "signatures")}
+dispatchers = {f"{module.__name__}.{name}": getattr(module, name)
+               for module in (kernels, sensors, measurements, controllers) for name in dir(module)
+               if not name.startswith("_") and hasattr(getattr(module, name), "signatures")}
+assert any(name.startswith("diagrams.systems.sensors.") for name in dispatchers), dispatchers
 before = {name: len(d.signatures) for name, d in dispatchers.items()}
 assert all(before.values()), before
 simulator = make_simulator(build_diagram(load_scenario("diagrams/scenarios/paper_fig3_fig4.yaml")))
@@ -319,10 +322,11 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
     """The blocks around the observers (state sensor, joint PD, attitude PD, IMU noise, white
     and uniform noise, freeze monitor): their kernels against their numpy lines, on random inputs and on bad ones (a zero
     or non-finite quaternion, a NaN measurement), where both must refuse alike."""
-    from diagrams.systems.controllers import BaseAttitudeController, JointPdController
-    from diagrams.systems.measurements import FreeFloatingStateSensor
+    from diagrams.systems.controllers import BaseAttitudeController, JointPdController, attitude_pd_moment, joint_pd_torques
+    from diagrams.systems.measurements import FreeFloatingStateSensor, normalized_quaternion, vector_in_base
     from diagrams.systems.robot import make_orbital_plant
-    from diagrams.systems.sensors import ImuNoiseParameters, imu_noise_gains, imu_noise_step, uniform_noise
+    from diagrams.systems.sensors import (ImuNoiseParameters, imu_noise_gains, imu_noise_step, imu_noise_update,
+                                          no_repeats_step, uniform_noise, uniform_noise_into, white_noise_sample)
     from observers.quaternions import normalized
 
     plant, robot = make_orbital_plant("paper_robot")
@@ -332,7 +336,7 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
         x[sensor._quat] = quat
         for rows in (sensor._w, sensor._v):
             out = np.full(3, 7.0)
-            kernels.vector_in_base(x, sensor._quat.start, rows.start, out)
+            vector_in_base(x, sensor._quat.start, rows.start, out)
             sensor._x = lambda context: x
             expected = sensor._in_base_numpy(None, rows)
             if not quat.any():
@@ -348,7 +352,7 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
         if bad is not None:
             (q if bad < n else reference)[bad % n] = np.nan
         out = np.full(n, 7.0)
-        ok = kernels.joint_pd_torques(reference, q, qdot, pd._kp, pd._kd, out)
+        ok = joint_pd_torques(reference, q, qdot, pd._kp, pd._kd, out)
         expected = pd._command_numpy(reference, q, qdot)
         assert ok == (expected is not None) == (bad is None)
         if ok:
@@ -363,7 +367,7 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
                     (near, rng.normal(size=3)), (np.zeros(4), np.ones(3)),
                     (np.array([1.0, np.inf, 0, 0]), np.ones(3)), (np.array([1.0, 0, 0, 0]), np.array([0, np.nan, 0]))):
         out = np.full(3, 7.0)
-        ok = kernels.attitude_pd_moment(attitude._q_target, quat, w, attitude._minus_kp, attitude._kd, out)
+        ok = attitude_pd_moment(attitude._q_target, quat, w, attitude._minus_kp, attitude._kd, out)
         expected = attitude._moment_numpy(quat, w)
         assert ok == (expected is not None)
         if ok:
@@ -376,20 +380,20 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
     ideal, bias, random = rng.normal(size=3), rng.normal(0, 1e-3, 3), rng.normal(size=6)
     y, b_next = imu_noise_step(ideal, bias, random[:3], random[3:], p, 0.005, gains)
     measurement, b = np.empty(3), bias.copy()
-    kernels.imu_noise_update(ideal, b, random, *gains, measurement)
+    imu_noise_update(ideal, b, random, *gains, measurement)
     np.testing.assert_array_equal(measurement, y)
     np.testing.assert_array_equal(b, b_next)
 
     ideal, random, out = rng.normal(size=27), rng.normal(size=7), np.empty(7)
     for rows in (np.arange(7), np.arange(7, 14), np.array([20, 3, 9, 4, 26, 0, 1])):  # rows of a longer input
-        kernels.white_noise_sample(ideal, rows, random, 1e-4, out)
+        white_noise_sample(ideal, rows, random, 1e-4, out)
         np.testing.assert_array_equal(out, ideal[rows] + 1e-4 * random)
     u, latched = rng.uniform(size=7), np.full(8, 7.0)
-    kernels.uniform_noise_into(u, 0.2, latched)
+    uniform_noise_into(u, 0.2, latched)
     np.testing.assert_array_equal(latched, np.r_[uniform_noise(u, 0.2), 7.0])  # the time's entry untouched
     for quat in (rng.normal(size=4), np.zeros(4)):
         x, out = np.r_[rng.normal(size=3), quat], np.empty(4)
-        kernels.normalized_quaternion(x, 3, out)
+        normalized_quaternion(x, 3, out)
         np.testing.assert_array_equal(out, normalized(quat))  # (NaN == NaN here)
 
     last = rng.normal(size=5)
@@ -399,7 +403,7 @@ def test_sensor_and_controller_kernels_match_their_numpy_twins(rng):
                              (np.full(5, np.nan), np.zeros(5), True)):
         history = np.r_[last, counts]
         before = history.copy()
-        assert kernels.no_repeats_step(y, history) == usual
+        assert no_repeats_step(y, history) == usual
         assert usual == (not np.count_nonzero(y == before[:5]) and not np.count_nonzero(before[5:]))
         np.testing.assert_array_equal(history, np.r_[y, counts] if usual else before)
 

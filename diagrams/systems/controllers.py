@@ -25,6 +25,7 @@ carries an integral state that would change at every integrator stage.)
 
 from __future__ import annotations
 
+import math
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
@@ -37,7 +38,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Multiplexer
 
 from models import RobotHandles
-from observers import kernels
+from observers.kernels import compiled, jit
 from observers.dynamics import FreeFloatingDynamics, centroidal_terms, cross
 from observers.health import LastGoodValue, finite
 from observers.leaf_system import WitnessFreeLeafSystem
@@ -74,6 +75,66 @@ def _declare_valid_output(system: LeafSystem, compute) -> None:
                                    prerequisites_of_calc={system.all_input_ports_ticket()})
 
 
+# -- compiled kernels ---------------------------------------------------------------
+# The PD laws of the controllers: one call per sample (``observers.kernels.jit``; ``compiled()``
+# picks them or the numpy twins named in each docstring). Inside a whole diagram each numpy call
+# costs 2-4 us, several times its cost alone (the diagram's code and data do not stay in the caches
+# between two calls). Same operations in the same order as the twins, except the matrix-vector
+# products, which BLAS sums in an order of its own.
+
+
+@jit
+def joint_pd_torques(reference, q, qdot, kp, kd, out):
+    """``out = Kp (q_ref - q) + Kd (qdot_ref - qdot)`` with ``reference = [q_ref; qdot_ref]``;
+    False, with ``out`` untouched, if an error is not finite. Twin of
+    ``JointPdController._command_numpy``."""
+    n = q.shape[0]
+    for i in range(n):
+        if not (math.isfinite(reference[i] - q[i]) and math.isfinite(reference[n + i] - qdot[i])):
+            return False
+    for i in range(n):
+        position, rate = 0.0, 0.0
+        for j in range(n):
+            position += kp[i, j] * (reference[j] - q[j])
+            rate += kd[i, j] * (reference[n + j] - qdot[j])
+        out[i] = position + rate
+    return True
+
+
+@jit
+def attitude_pd_moment(target, quat, w, minus_kp, kd, out):
+    """``out = -kp theta - kd w`` per axis, ``theta`` the rotation vector of ``R_target^T R_WB``
+    (``quaternions.attitude_error_components``); False, with ``out`` untouched, if ``quat`` or ``w``
+    is not finite or ``quat`` is zero. Twin of ``BaseAttitudeController._moment_numpy``, on the
+    same floats in the same order."""
+    for i in range(4):
+        if not math.isfinite(quat[i]):
+            return False
+    for i in range(3):
+        if not math.isfinite(w[i]):
+            return False
+    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
+    if qw * qw + qx * qx + qy * qy + qz * qz == 0.0:
+        return False
+    w1, x1, y1, z1 = target[0], -target[1], -target[2], -target[3]
+    ew = w1 * qw - (x1 * qx + y1 * qy + z1 * qz)
+    ex = w1 * qx + qw * x1 + (y1 * qz - z1 * qy)
+    ey = w1 * qy + qw * y1 + (z1 * qx - x1 * qz)
+    ez = w1 * qz + qw * z1 + (x1 * qy - y1 * qx)
+    if ew < 0:
+        ew, ex, ey, ez = -ew, -ex, -ey, -ez
+    s = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if s < 1e-15:
+        t0, t1, t2 = 0.0, 0.0, 0.0
+    else:
+        k = 2 * math.atan2(s, ew)
+        t0, t1, t2 = k * ex / s, k * ey / s, k * ez / s
+    out[0] = minus_kp[0] * t0 - kd[0] * w[0]
+    out[1] = minus_kp[1] * t1 - kd[1] * w[1]
+    out[2] = minus_kp[2] * t2 - kd[2] * w[2]
+    return True
+
+
 class JointPdController(WitnessFreeLeafSystem):
     """``tau = Kp (q_ref - q) + Kd (qdot_ref - qdot)``.
 
@@ -106,13 +167,13 @@ class JointPdController(WitnessFreeLeafSystem):
     def _command(self, context):
         reference = self._reference if self._reference is not None else self.joint_reference_port.Eval(context)
         q, qdot = self.joint_positions_port.Eval(context), self.joint_velocities_port.Eval(context)
-        if not kernels.compiled():
+        if not compiled():
             return self._command_numpy(reference, q, qdot)
         torques = np.empty(self._n)
-        return torques if kernels.joint_pd_torques(reference, q, qdot, self._kp, self._kd, torques) else None
+        return torques if joint_pd_torques(reference, q, qdot, self._kp, self._kd, torques) else None
 
     def _command_numpy(self, reference, q, qdot):
-        """The reference of ``kernels.joint_pd_torques``: the torques, or None if an error is not finite."""
+        """The reference of ``joint_pd_torques``: the torques, or None if an error is not finite."""
         n = self._n
         # The stacked error is finite exactly when the measurements and the reference are.
         error = reference - np.concatenate((q, qdot))
@@ -154,14 +215,14 @@ class BaseAttitudeController(WitnessFreeLeafSystem):
     def _moment(self, context):
         quat = self.base_attitude_port.Eval(context)
         w = self.base_angular_velocity_port.Eval(context)
-        if not kernels.compiled():
+        if not compiled():
             return self._moment_numpy(quat, w)
         moment = np.empty(3)
-        return moment if kernels.attitude_pd_moment(self._q_target, quat, w, self._minus_kp, self._kd,
+        return moment if attitude_pd_moment(self._q_target, quat, w, self._minus_kp, self._kd,
                                                     moment) else None
 
     def _moment_numpy(self, quat, w):
-        """The reference of ``kernels.attitude_pd_moment``: the moment, or None if an input is bad."""
+        """The reference of ``attitude_pd_moment``: the moment, or None if an input is bad."""
         if not finite(quat, w):
             return None
         qw, qx, qy, qz = quat.tolist()

@@ -2,14 +2,65 @@
 
 from __future__ import annotations
 
+import math
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
 
 from models import RobotHandles
-from observers import kernels
+from observers.kernels import compiled, jit
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import normalized, rotation_matrix
+
+
+# -- compiled kernels ---------------------------------------------------------------
+# The state sensor's base attitude and velocities in B: one call per sample
+# (``observers.kernels.jit``; ``compiled()`` picks them or the numpy twins named in each docstring).
+# Inside a whole diagram each numpy call costs 2-4 us, several times its cost alone (the diagram's
+# code and data do not stay in the caches between two calls). Same operations in the same order as
+# the twins.
+
+
+@jit
+def _unit_quaternion(x, start):
+    """``(w, x, y, z, n)``: ``x[start:start + 4]`` divided by its norm ``n``, as ``quaternions.normalized``
+    does (all zero with ``n = 0`` for a zero quaternion)."""
+    w, a, b, c = x[start], x[start + 1], x[start + 2], x[start + 3]
+    n = math.sqrt(w * w + a * a + b * b + c * c)
+    if n == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    return w / n, a / n, b / n, c / n, n
+
+
+@jit
+def vector_in_base(x, quat_start, vector_start, out):
+    """``out = R_WB^T u``: the W vector ``u = x[vector_start:vector_start + 3]`` in B.
+
+    ``R_WB`` is ``quaternions.rotation_matrix`` of ``x[quat_start:quat_start + 4]``
+    (normalized; ``out`` all NaN for a zero quaternion). Twin of
+    ``FreeFloatingStateSensor._in_base_numpy``.
+    """
+    w, a, b, c, n = _unit_quaternion(x, quat_start)
+    if n == 0.0:
+        for i in range(3):
+            out[i] = np.nan
+        return
+    u0, u1, u2 = x[vector_start], x[vector_start + 1], x[vector_start + 2]
+    out[0] = (1 - 2 * (b * b + c * c)) * u0 + 2 * (a * b + w * c) * u1 + 2 * (a * c - w * b) * u2
+    out[1] = 2 * (a * b - w * c) * u0 + (1 - 2 * (a * a + c * c)) * u1 + 2 * (b * c + w * a) * u2
+    out[2] = 2 * (a * c + w * b) * u0 + 2 * (b * c - w * a) * u1 + (1 - 2 * (a * a + b * b)) * u2
+
+
+@jit
+def normalized_quaternion(x, start, out):
+    """``out = x[start:start + 4] / |x[start:start + 4]|`` (all NaN for a zero quaternion), the
+    operations of ``quaternions.normalized`` (its twin)."""
+    w, a, b, c, n = _unit_quaternion(x, start)
+    if n == 0.0:
+        for i in range(4):
+            out[i] = np.nan
+        return
+    out[0], out[1], out[2], out[3] = w, a, b, c
 
 
 class FreeFloatingStateSensor(WitnessFreeLeafSystem):
@@ -74,20 +125,20 @@ class FreeFloatingStateSensor(WitnessFreeLeafSystem):
         return self.robot_state_port.Eval(context)
 
     def _calc_quaternion(self, context, output) -> None:
-        if kernels.compiled():  # into the output's own storage
-            kernels.normalized_quaternion(self._x(context), self._quat.start, output.get_mutable_value())
+        if compiled():  # into the output's own storage
+            normalized_quaternion(self._x(context), self._quat.start, output.get_mutable_value())
         else:
             output.SetFromVector(normalized(self._x(context)[self._quat]))
 
     def _calc_in_base(self, context, index, output) -> None:
         """``R_WB^T u`` of the W vector ``u`` at ``index`` of the state (``_w`` or ``_v``)."""
-        if kernels.compiled():  # into the output's own storage
-            kernels.vector_in_base(self._x(context), self._quat.start, index.start, output.get_mutable_value())
+        if compiled():  # into the output's own storage
+            vector_in_base(self._x(context), self._quat.start, index.start, output.get_mutable_value())
         else:
             output.SetFromVector(self._in_base_numpy(context, index))
 
     def _in_base_numpy(self, context, index) -> np.ndarray:
-        """The reference of ``kernels.vector_in_base``."""
+        """The reference of ``vector_in_base``."""
         x = self._x(context)
         return rotation_matrix(x[self._quat]).T @ x[index]
 

@@ -47,7 +47,7 @@ from pydrake.common import RandomDistribution
 
 from pydrake.systems.primitives import RandomSource
 
-from observers import kernels
+from observers.kernels import compiled, jit
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
 
@@ -204,6 +204,56 @@ def apply_faults(faults, t: float, value: np.ndarray, last: np.ndarray):
     return value, frozen
 
 
+# -- compiled kernels ---------------------------------------------------------------
+# The sensors' noise and the freeze monitor's usual sample: one call per sample
+# (``observers.kernels.jit``; ``compiled()`` picks them or the numpy twins named in each docstring).
+# Inside a whole diagram each numpy call costs 2-4 us, several times its cost alone (the diagram's
+# code and data do not stay in the caches between two calls). Same operations in the same order as
+# the twins.
+
+
+@jit
+def imu_noise_update(ideal, bias, random, bias_gain, white_gain, measurement):
+    """One sample of eq. 36 in place: ``bias`` becomes ``b[k+1]``, ``measurement`` ``y[k+1]``
+    (``random``: 3 standard normals for the walk, then 3 for the white noise). Twin of
+    ``sensors.imu_noise_step``, element by element the same operations."""
+    for i in range(3):
+        b_next = bias[i] + bias_gain * random[i]
+        measurement[i] = ideal[i] + 0.5 * (b_next + bias[i]) + white_gain * random[3 + i]
+        bias[i] = b_next
+
+
+@jit
+def white_noise_sample(ideal, rows, random, sigma, out):
+    """``out = ideal[rows] + sigma random``, element by element: ``WhiteNoiseSampler``'s sample
+    of its rows of the ideal input (its numpy line is the twin)."""
+    for i in range(out.shape[0]):
+        out[i] = ideal[rows[i]] + sigma * random[i]
+
+
+@jit
+def uniform_noise_into(u, sigma, out):
+    """``out = sensors.uniform_noise(u, sigma)`` (its twin): ``sigma sqrt(3) (2 u - 1)``."""
+    gain = sigma * math.sqrt(3.0)
+    for i in range(u.shape[0]):
+        out[i] = gain * (2.0 * u[i] - 1.0)
+
+
+@jit
+def no_repeats_step(y, history):
+    """The sensor-freeze monitor's usual sample: when no entry of ``y`` equals the last sample
+    (``history[:n]``) and no repeat count (``history[n:]``) is nonzero, ``history[:n] = y`` and
+    True; else False, with ``history`` untouched. Part of ``FrozenSensorMonitor._update``, whose
+    numpy lines are its twin."""
+    n = y.shape[0]
+    for i in range(n):
+        if y[i] == history[i] or history[n + i] != 0.0:
+            return False
+    for i in range(n):
+        history[i] = y[i]
+    return True
+
+
 # -- systems -------------------------------------------------------------------------
 
 def add_random_source(builder, size: int, period: float, distribution=RandomDistribution.kGaussian):
@@ -249,8 +299,8 @@ class ImuNoise(WitnessFreeLeafSystem):
         y = discrete_state.get_mutable_value(self._measurement)
         last = y.copy() if self.faults else None
         x, w = self.ideal_port.Eval(context), self.random_port.Eval(context)
-        if kernels.compiled():
-            kernels.imu_noise_update(x, b, w, *self._gains, y)
+        if compiled():
+            imu_noise_update(x, b, w, *self._gains, y)
         else:
             y[:], b[:] = imu_noise_step(x, b, w[:3], w[3:], self.params, self.period, self._gains)
         if self.faults:
@@ -304,8 +354,8 @@ class WhiteNoiseSampler(WitnessFreeLeafSystem):
         y = discrete_state.get_mutable_value(self._state)  # the last sample on entry: written in place
         last = y.copy() if self.faults else None
         ideal, random = self.ideal_port.Eval(context), self.random_port.Eval(context)
-        if kernels.compiled():
-            kernels.white_noise_sample(ideal, self._rows, random, self.sigma, y)
+        if compiled():
+            white_noise_sample(ideal, self._rows, random, self.sigma, y)
         else:
             y[:] = ideal[self._rows] + self.sigma * random
         if self.faults:
@@ -351,8 +401,8 @@ class UniformNoiseAdder(WitnessFreeLeafSystem):
 
     def _latch_noise(self, context, discrete_state) -> None:
         latched = discrete_state.get_mutable_value(self._noise_index)  # written in place: no new array
-        if kernels.compiled():
-            kernels.uniform_noise_into(self.random_port.Eval(context), self.sigma, latched)  # all but the last
+        if compiled():
+            uniform_noise_into(self.random_port.Eval(context), self.sigma, latched)  # all but the last
         else:
             latched[:-1] = uniform_noise(self.random_port.Eval(context), self.sigma)
         latched[-1] = context.get_time()
@@ -516,8 +566,8 @@ class FrozenSensorMonitor(WitnessFreeLeafSystem):
         y = np.concatenate([port.Eval(context) for port in self._ports])
         x = discrete_state.get_mutable_value(self._history)  # holds the current value on entry
         # The usual sample: nothing repeats now or before; counts and flags stay as they are.
-        if kernels.compiled():
-            if kernels.no_repeats_step(y, x):
+        if compiled():
+            if no_repeats_step(y, x):
                 return
         elif not np.count_nonzero(y == x[:n]) and not np.count_nonzero(x[n:]):
             x[:n] = y
