@@ -4,4 +4,5 @@ import sys
 
 from diagrams.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # importing it (the API docs walk every module) runs nothing
+    sys.exit(main())

@@ -11,7 +11,7 @@ where the line enters the body's surface along the force.
 ``ContactLocator.isolate`` fits, for every candidate body (the base and
 every link), a pushing force at a point of the body's *exposed* collision
 surface (not inside any other collision shape: no contact can happen
-there), minimising the eq. 35 mismatch in units of the residual noise,
+there), minimising the eq. 35 mismatch in units of the residual noise::
 
     chi2_i = min over exposed p, f with f . n(p) <= 0 of |W (A_i(p) f - r)|^2,
 
@@ -987,7 +987,7 @@ _Q = 0.5 * np.block([[np.zeros((3, 3)), np.eye(3)], [np.eye(3), np.zeros((3, 3))
 
 
 def pure_force_fits(A: np.ndarray, r: np.ndarray, check: bool = True):
-    """The best pure force ``[f; m]`` with ``f . m = 0`` for each map ``A[k]`` (m x 6): ``min |A w - r|``
+    """The best pure force ``[f; m]`` with ``f^T m = 0`` for each map ``A[k]`` (m x 6): ``min |A w - r|``
     (``r``: one vector for all maps, or one per map, ``r[k]``).
 
     A quadratic program with one quadratic equality: its global minimiser
