@@ -52,15 +52,20 @@ nitpick_ignore_regex = [
 ]
 
 
-def escape_literal_suffixes(app, what, name, obj, options, lines):
-    """Docstrings write plurals of literals as ``Fault``s; reStructuredText needs a literal to
-    end before a letter, so the suffix is joined with an escaped space."""
+def docstrings_as_rst(app, what, name, obj, options, lines):
+    """Docstrings are written to be read as text; two of their habits need help as
+    reStructuredText. Plurals of literals (``Fault``s): a literal must end before a letter, so
+    the suffix is joined with an escaped space."""
     parts = "\n".join(lines).split("``")
     for i in range(2, len(parts), 2):  # parts[i] follows the literal parts[i - 1]
         if parts[i][:1].isalpha():
             parts[i] = "\\ " + parts[i]
+    # autosummary's one-line summary ends at the first period and a space, even inside a literal
+    # (``f . n <= 0``): a zero-width space after such a period keeps the literal whole.
+    for i in range(1, len(parts), 2):
+        parts[i] = re.sub(r"\.(?=\s)", ".\u200b", parts[i])
     lines[:] = "``".join(parts).split("\n")
 
 
 def setup(app):
-    app.connect("autodoc-process-docstring", escape_literal_suffixes)
+    app.connect("autodoc-process-docstring", docstrings_as_rst)
