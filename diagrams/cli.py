@@ -1,4 +1,4 @@
-"""Command line: ``orbital-contact run | diagram | inspect | isolation-study | campaign | report | compile-kernels``.
+"""Command line: ``orbital-contact run | estimate | diagram | inspect | isolation-study | campaign | report | compile-kernels``.
 
 Exit codes: 0 done, 1 a campaign finished but some of its cases raised
 (they are stored with their errors), 2 bad scenario, campaign or arguments
@@ -71,6 +71,17 @@ def _run(args) -> int:
     from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
     from diagrams.views.summary import estimate_line, isolation_lines, listed_contact_line, listed_contacts
 
+    if args.record is not None:
+        from diagrams.logs.recording import check_record_path
+
+        if args.html or args.meshcat:
+            print("error: --record: not with --html or --meshcat (record the run, then view it)", file=sys.stderr)
+            return 2
+        try:
+            check_record_path(args.record)
+        except ScenarioError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     out = Path(args.out)
     run_files = OUTPUT_FILES + ("replay.html",)  # what a run writes, with --html
     # Checked and its staging directory made before simulating: a directory that cannot be
@@ -111,6 +122,10 @@ def _run(args) -> int:
                 meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=bool(args.meshcat))
             result = simulate(scenario, built=built, target_realtime_rate=1.0 if args.meshcat else 0.0,
                               progress=progress)
+        elif args.record is not None:
+            from diagrams.logs.recording import record_run
+
+            result, recorded, channels, robot = record_run(scenario, progress=progress)
         else:
             result = simulate(scenario, progress=progress)
         staging = directory.staging  # inside DIR: the moves below are renames on one file system
@@ -124,6 +139,12 @@ def _run(args) -> int:
                 replay_html(meshcat, scenario, force_scale(scenario), isolated_point=scenario.isolator is not None,
                             listed_contacts=drawer.listed_drawn))
             files.append(staging / "replay.html")
+        if args.record is not None:  # each file whole or not at all, before the run's directory is
+            from diagrams.logs.recording import write_log
+            from diagrams.logs.truth import truth_path, truth_signals, write_truth
+
+            write_log(args.record, recorded, channels, scenario, robot)
+            write_truth(truth_path(args.record), result.t, truth_signals(result))
         # A previous run's files that this one does not write (replay.html without --html) go.
         directory.commit(files, obsolete=set(run_files) - {f.name for f in files})
     finally:
@@ -172,10 +193,77 @@ def _run(args) -> int:
                   f"{1e3 * kalman['velocity_sigma_m_s']:.2f}), NEES {kalman['nees_mean']:.1f}{jumps}")
         print(f"simulated {scenario.duration:g} s in {result.wall_time:.2f} s wall "
               f"({scenario.duration / result.wall_time:.1f}x real time); wrote {out}/")
+        if args.record is not None:
+            from diagrams.logs.truth import truth_path
+
+            print(f"recorded the measurements to {args.record}, the truth to {truth_path(args.record)}")
         for name, m in metrics["estimates"].items():
             line = estimate_line(name, m)
             if line is not None:
                 print(f"  {line}")
+    return 0
+
+
+def _estimate(args) -> int:
+    """``estimate``: the scenario's observer stack on a recorded log (``diagrams.logs``)."""
+    scenario = _load(args.scenario, args.set, args.scenario_text)
+    if scenario is None:
+        return 2
+    from diagrams.logs.estimate import estimate_from_log
+    from diagrams.logs.outputs import write_log_outputs
+    from diagrams.logs.truth import truth_path
+    from diagrams.views.outputs import OUTPUT_FILES
+    from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
+    from diagrams.views.summary import estimate_line, listed_contact_line
+
+    truth = args.truth
+    if truth is None and not args.no_truth and Path(truth_path(args.log)).is_file():
+        truth = truth_path(args.log)
+    directory = OutputDirectory(Path(args.out), "estimate", OUTPUT_FILES,
+                                command=["orbital-contact", *getattr(args, "argv", [])],
+                                scenario=str(Path(args.scenario).resolve()))
+    try:
+        directory.open()
+    except OutputDirectoryError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        try:
+            result, health = estimate_from_log(scenario, args.log, truth)
+        except ScenarioError as e:  # LogError: one line naming the channel and the time
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        files, metrics = write_log_outputs(result, health, directory.staging, args.log, truth)
+        directory.commit(files)
+    finally:
+        directory.close()
+    if not args.quiet:
+        for name, h in health.items():
+            flags = [f"{h[k]} {k.replace('_', ' ')}" for k in ("held", "nan_samples", "duplicates", "reordered",
+                                                                "decimated") if h.get(k)]
+            if h["jitter_rms_s"] > 1e-6:  # above the rounding of stamps in ns
+                flags.append(f"stamp jitter {1e3 * h['jitter_rms_s']:.3g} ms RMS")
+            if flags:
+                print(f"  log {name}: " + ", ".join(flags))
+        for d in metrics.get("detection", {}).get("detections", []):
+            print(f"  detected at {d['detected_at']:.3f} s" + (f", released at {d['released_at']:.3f} s"
+                                                                if d["released_at"] is not None else ""))
+        for contact in metrics.get("detection", {}).get("contacts", []):
+            print(f"  contact at {contact['start']:g} s: " + (f"detected after {1e3 * contact['delay_s']:.0f} ms"
+                                                           if contact["delay_s"] is not None else "not detected"))
+        if scenario.isolator is not None:
+            from diagrams.views.summary import listed_contacts
+
+            for contact in listed_contacts(result):
+                print(f"  {listed_contact_line(contact)}")
+        if truth is not None:
+            for name, m in metrics["estimates"].items():
+                line = estimate_line(name, m)
+                if line is not None:
+                    print(f"  {line}")
+        print(f"estimated {scenario.duration:g} s of log in {result.wall_time:.2f} s wall "
+              f"({scenario.duration / result.wall_time:.1f}x real time)"
+              + (f", truth from {truth}" if truth else ", no truth") + f"; wrote {args.out}/")
     return 0
 
 
@@ -469,7 +557,33 @@ def main(argv: list[str] | None = None) -> int:
                      help="interface the Meshcat server of --meshcat or --html binds to (default: localhost "
                           "only; '*' for every interface: open to the network, the URLs of this machine's "
                           "addresses are printed)")
+    run.add_argument("--record", default=None, metavar="FILE",
+                     help="also write the sampled measurements the observer stack read to FILE (.csv, or .mcap "
+                          "with the [logs] extra) and the run's truth to FILE's stem + .truth.csv, for "
+                          "`orbital-contact estimate`")
     run.set_defaults(handler=_run)
+    estimate = commands.add_parser(
+        "estimate", help="run a scenario's filters, observers, estimates, detector and isolator on a recorded log",
+        description="Run the scenario's filters, observers, wrench estimates, contact detector and isolator on the "
+                    "measurements of a recorded log instead of a simulated plant, and write the same timeseries.csv, "
+                    "metrics.json and forces.png as `run`. The log is CSV (a time column `t [s]` and columns "
+                    "`<channel>.<component> [<unit>]`) or MCAP of ROS 2 messages (sensor_msgs/JointState, "
+                    "sensor_msgs/Imu, geometry_msgs/PoseStamped, geometry_msgs/WrenchStamped; topics from the "
+                    "scenario's recorded_log.topics; needs the [logs] extra). The channels the scenario reads, their "
+                    "units and the policies for messy logs (jitter, drops, duplicates, rates, gaps, NaN) are in the "
+                    "docstrings of diagrams.logs.channels and diagrams.logs.policies. A log that cannot be used "
+                    "exits 2 with one line naming the channel and the time, and writes nothing.")
+    estimate.add_argument("scenario", help="scenario YAML file (the robot, sensors, filters and observer stack)")
+    estimate.add_argument("--log", required=True, metavar="FILE", help="the recorded log (.csv or .mcap)")
+    estimate.add_argument("--out", required=True, help="output directory")
+    estimate.add_argument("--truth", default=None, metavar="FILE",
+                          help="a recorded run's truth (default: the log's stem + .truth.csv if it exists): "
+                               "the truth-based errors of `run` in metrics.json")
+    estimate.add_argument("--no-truth", action="store_true", help="ignore a truth file beside the log")
+    estimate.add_argument("--quiet", action="store_true", help="print nothing on success")
+    estimate.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="as for run")
+    estimate.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")
+    estimate.set_defaults(handler=_estimate)
     diagram = commands.add_parser("diagram", help="draw the scenario's block diagram (needs Graphviz)")
     diagram.add_argument("scenario", help="scenario YAML file")
     diagram.add_argument("--out", required=True, help="picture file, format from its suffix (.svg, .png, .pdf)")

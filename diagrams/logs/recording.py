@@ -102,7 +102,7 @@ def filter_start_draws(built, context) -> dict:
 
 
 def record_run(scenario, *, progress: bool = False):
-    """Simulate ``scenario`` with a ``Recorder``: ``(SimulationResult, MeasurementLog, channels)``."""
+    """Simulate ``scenario`` with a ``Recorder``: ``(SimulationResult, MeasurementLog, channels, robot)``."""
     builder = DiagramBuilder()
     built = add_scenario(builder, scenario)
     recorder = Recorder(builder, built)
@@ -123,4 +123,37 @@ def record_run(scenario, *, progress: bool = False):
             bar.close()
     wall = time.perf_counter() - start
     result = logged_result(built, simulator.get_context(), scenario, wall)
-    return result, recorder.log(simulator.get_context(), metadata), recorder.channels
+    return result, recorder.log(simulator.get_context(), metadata), recorder.channels, built.robot
+
+
+def check_record_path(path) -> None:
+    """A ``--record`` file: ``.csv`` or ``.mcap`` (with the ``logs`` extra) in a directory that
+    exists; refused (``LogError``) before anything runs."""
+    from pathlib import Path
+
+    from diagrams.logs.channels import LogError
+
+    p = Path(path)
+    if p.suffix.lower() not in (".csv", ".mcap"):
+        raise LogError(f"--record {path}: a log is .csv or .mcap, not {p.suffix or 'a file without suffix'!r}")
+    if not p.parent.resolve().is_dir():
+        raise LogError(f"--record {path}: the directory {p.parent} does not exist")
+    if p.suffix.lower() == ".mcap":
+        from diagrams.logs.mcap_format import _require
+
+        _require()
+
+
+def write_log(path, log: MeasurementLog, channels: list, scenario, robot) -> None:
+    """``log`` to ``path``, CSV or MCAP by its suffix (topics: the scenario's ``recorded_log``)."""
+    from pathlib import Path
+
+    if Path(path).suffix.lower() == ".mcap":
+        from diagrams.logs.estimate import log_config
+        from diagrams.logs.mcap_format import write_mcap_log
+
+        write_mcap_log(path, log, channels, log_config(scenario).topics, [j.name() for j in robot.joints])
+    else:
+        from diagrams.logs.csv_format import write_csv_log
+
+        write_csv_log(path, log, channels)
