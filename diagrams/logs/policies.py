@@ -5,8 +5,8 @@ nominal period: the sample period, or the star tracker's and camera's own). Each
 samples are put on its grid, defect by defect; the counts go into its health entry and every
 refusal (``LogError``) is one line naming the channel and the time:
 
-- time zero: the earliest stamp of the log, moved to the median grid phase of the stamps
-  (so one late first stamp does not shift the grid);
+- time zero: the earliest stamp of the log, moved to the mean grid phase of the stamps of the
+  fastest channels (so one early or late first stamp does not shift the grid);
 - out-of-order stamps: **reordered** (sorted by stamp, counted as ``reordered``);
 - duplicate stamps: the same values twice are **dropped** (``duplicates``); two different
   samples with one stamp are **refused**;
@@ -58,13 +58,13 @@ def time_origin(channels: dict, specs: dict) -> float:
     if not stamps:
         raise LogError("the log holds no samples")
     t0 = min(float(s.min()) for s in stamps)
-    phases = []
-    for name, s in channels.items():
-        T = specs[name].period
-        d = s.stamps[np.isfinite(s.stamps)] - t0
-        phases.append(d - np.rint(d / T) * T)
-    phase = float(np.median(np.concatenate(phases)))
-    return t0 + phase if phase != 0.0 else t0
+    # The mean grid phase, on the circle of each channel's period (a phase near half a period
+    # must not average to zero), in units of the fastest period.
+    T = min(specs[name].period for name in channels)
+    d = np.concatenate([s.stamps[np.isfinite(s.stamps)] - t0 for name, s in channels.items()
+                        if specs[name].period == T])
+    phase = float(np.angle(np.mean(np.exp(2j * np.pi * d / T)))) * T / (2 * np.pi)
+    return t0 + phase if abs(phase) > 1e-9 * T else t0
 
 
 def grid_channel(channel: Channel, samples: ChannelSamples, t0: float, duration: float, max_held: int,

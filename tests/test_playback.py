@@ -1,0 +1,204 @@
+"""The observer stack on recorded logs (issue 33): a recorded run estimated from its CSV and its
+MCAP log reproduces the run bit for bit; a jittered log with drops keeps the answers; bad logs
+are refused with exit 2, one line naming the channel and the time, nothing written."""
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diagrams.build import simulate
+from diagrams.cli import main
+from diagrams.config.loading import load_scenario
+from diagrams.logs.channels import ChannelSamples, LogError, MeasurementLog
+from diagrams.logs.csv_format import write_csv_log
+from diagrams.logs.estimate import estimate_from_log
+from diagrams.logs.recording import record_run, write_log
+from diagrams.logs.truth import truth_path, truth_signals, write_truth
+from diagrams.views.outputs import compute_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG5 = ROOT / "diagrams" / "scenarios" / "paper_fig5.yaml"
+SMOKE = ROOT / "diagrams" / "scenarios" / "smoke.yaml"
+
+
+@pytest.fixture(scope="module")
+def fig5(tmp_path_factory):
+    """paper_fig5 recorded to CSV and MCAP with its truth."""
+    d = tmp_path_factory.mktemp("fig5")
+    s = load_scenario(FIG5)
+    result, log, channels, robot = record_run(s)
+    for name in ("run.csv", "run.mcap"):
+        write_log(d / name, log, channels, s, robot)
+        write_truth(truth_path(d / name), result.t, truth_signals(result))
+    return s, result, log, channels, robot, d
+
+
+def test_recording_does_not_change_the_run(fig5):
+    s, recorded, *_ = fig5
+    plain = simulate(s)
+    for name, value in plain.signals.items():
+        np.testing.assert_array_equal(recorded[name], value, err_msg=name)
+
+
+@pytest.mark.parametrize("name", ["run.csv", "run.mcap"])
+def test_round_trip_reproduces_the_run_bit_for_bit(fig5, name):
+    s, run, _, _, _, d = fig5
+    estimated, health = estimate_from_log(s, d / name, truth_path(d / name))
+    stack = [n for n in estimated.signals if not n.startswith("log_held_")]
+    assert {"centroid_joints_residuals", "cj_decoupled_true_point", "detector_contact", "isolator_contacts",
+            "mekf_attitude", "kalman_velocity"} <= set(stack)
+    for n in stack:  # residuals, estimates, detector, isolator, filters: bit for bit
+        np.testing.assert_array_equal(estimated[n], run[n], err_msg=n)
+    assert all(h["held"] == 0 and h["nan_samples"] == 0 for h in health.values())
+    a, b = compute_metrics(run), compute_metrics(estimated)
+    assert a["detection"] == b["detection"] and a["isolation"] == b["isolation"]
+    assert a["estimates"] == b["estimates"]
+
+
+def _messy(log: MeasurementLog, rng, jitter: float, drop: float) -> MeasurementLog:
+    """``log`` with Gaussian stamp jitter (s RMS) and a fraction of samples dropped (never the first)."""
+    out, dropped = {}, {}
+    for name, c in log.channels.items():
+        keep = rng.random(len(c.stamps)) >= drop
+        keep[0] = True
+        out[name] = ChannelSamples(c.stamps[keep] + jitter * rng.standard_normal(keep.sum()), c.values[keep])
+        dropped[name] = int((~keep).sum())
+    return MeasurementLog(log.path, out, log.metadata, log.initial), dropped
+
+
+def test_jitter_and_dropped_samples_keep_the_answers(fig5, tmp_path):
+    """1 ms RMS stamp jitter and 2 % dropped samples (seeded by the scenario's seed): detection and
+    isolation answers unchanged, the estimate's force error within 10 % of the clean log's."""
+    s, run, log, channels, robot, d = fig5
+    rng = np.random.default_rng(s.random_seed)
+    messy_log, dropped = _messy(log, rng, 1e-3, 0.02)
+    write_csv_log(tmp_path / "messy.csv", messy_log, channels)
+    clean, _ = estimate_from_log(s, d / "run.csv", truth_path(d / "run.csv"))
+    messy, health = estimate_from_log(s, tmp_path / "messy.csv", truth_path(d / "run.csv"))
+    # the drops are held and flagged, and the few samples jittered past half a period onto a taken instant
+    assert dropped["joint_positions"] <= health["joint_positions"]["held"] <= dropped["joint_positions"] + 0.01 * 900
+    assert 0.9e-3 < health["joint_positions"]["jitter_rms_s"] < 1.1e-3
+    assert messy["log_held_joint_positions"].sum() > 0
+    a, b = compute_metrics(clean), compute_metrics(messy)
+    for contact_a, contact_b in zip(a["detection"]["contacts"], b["detection"]["contacts"]):
+        assert contact_b["detected_at"] is not None
+        assert abs(contact_b["detected_at"] - contact_a["detected_at"]) <= 0.01
+    for contact_a, contact_b in zip(a["isolation"]["contacts"], b["isolation"]["contacts"]):
+        assert (contact_b["status"], contact_b["body"]) == (contact_a["status"], contact_a["body"]) == \
+            ("isolated", "link4")
+    for name, entry in a["estimates"].items():
+        assert b["estimates"][name]["force_rms_norm"] <= 1.1 * entry["force_rms_norm"], name
+
+
+@pytest.fixture(scope="module")
+def smoke_csv(tmp_path_factory):
+    d = tmp_path_factory.mktemp("smoke")
+    rc = main(["run", str(SMOKE), "--out", str(d / "run"), "--quiet", "--record", str(d / "smoke.csv")])
+    assert rc == 0
+    return d / "smoke.csv"
+
+
+def _estimate(tmp_path, log, capsys, scenario=SMOKE):
+    out = tmp_path / "out"
+    rc = main(["estimate", str(scenario), "--log", str(log), "--out", str(out), "--quiet", "--no-truth"])
+    err = capsys.readouterr().err.strip()
+    return rc, err, out
+
+
+def _rewrite(src: Path, dst: Path, edit) -> Path:
+    lines = src.read_text().split("\n")
+    dst.write_text("\n".join(edit(lines)))
+    return dst
+
+
+def _header(lines):
+    return next(i for i, line in enumerate(lines) if line.startswith("t [s]"))
+
+
+def _swap_columns(lines, a, b):
+    out = []
+    for line in lines:
+        if line.startswith("#") or not line:
+            out.append(line)
+            continue
+        cells = line.split(",")
+        cells[a], cells[b] = cells[b], cells[a]
+        out.append(",".join(cells))
+    return out
+
+
+def _drop_column(lines, k):
+    return [line if line.startswith("#") or not line else ",".join(c for j, c in enumerate(line.split(",")) if j != k)
+            for line in lines]
+
+
+def _set_rows(lines, rows, column, value):
+    h = _header(lines)
+    for r in rows:
+        cells = lines[h + 1 + r].split(",")
+        cells[column] = value
+        lines[h + 1 + r] = ",".join(cells)
+    return lines
+
+
+BAD_LOGS = {
+    # name: (edit of the CSV lines, words the one line must hold)
+    "wrong joint count": (lambda L: _drop_column(L, 7), ["joint_positions", "6 components", "7"]),
+    "joint order": (lambda L: _swap_columns(L, 1, 2), ["joint_positions", "order", "joint2", "joint1"]),
+    "unit": (lambda L: [l.replace("joint_positions.joint1 [rad]", "joint_positions.joint1 [deg]")
+                        for l in L], ["joint_positions.joint1", "[deg]", "[rad]"]),
+    "missing channel": (lambda L: _drop_column(_drop_column(_drop_column(L, 22), 22), 22), ["gyro", "missing"]),
+    "truncated": (lambda L: L[:-40] + [L[-40][:25]], ["truncated", "t = 0.8"]),
+    "conflicting duplicate": (lambda L: L[:_header(L) + 11] + [",".join([L[_header(L) + 11].split(",")[0]] + ["1.0"] * (len(L[_header(L) + 11].split(",")) - 1))] + L[_header(L) + 11:],
+                              ["two different samples", "t = 0.05 s"]),
+    "long NaN gap": (lambda L: _set_rows(L, range(100, 120), 3, "nan"), ["joint_positions", "0.5", "0.595", "20 samples"]),
+    "gap": (lambda L: L[:_header(L) + 101] + L[_header(L) + 131:], ["no usable sample", "t = 0.5"]),
+    "slow channel": (lambda L: L[:_header(L) + 1] + L[_header(L) + 1::2], ["logged every 0.01", "100 Hz", "200 Hz"]),
+    "degrees": (lambda L: _set_rows(L, [50], 2, "30.0"), ["joint_positions.joint2", "t = 0.25 s", "limits"]),
+}
+
+
+@pytest.mark.parametrize("defect", list(BAD_LOGS))
+def test_a_bad_log_exits_2_naming_the_channel_and_time(smoke_csv, tmp_path, capsys, defect):
+    edit, words = BAD_LOGS[defect]
+    bad = _rewrite(smoke_csv, tmp_path / "bad.csv", edit)
+    rc, err, out = _estimate(tmp_path, bad, capsys)
+    assert rc == 2, err
+    assert len(err.splitlines()) == 1 and err.startswith("error: "), err
+    for word in words:
+        assert word in err, (word, err)
+    assert not out.exists()  # nothing half-written
+
+
+def test_messy_but_usable_logs_are_flagged(smoke_csv, tmp_path, capsys):
+    """Out of order, a repeated row, single NaN and a dropped row: estimated, each counted."""
+    def edit(L):
+        h = _header(L)
+        L = _set_rows(L, [30], 1, "nan")
+        rows = L[h + 1:]
+        rows[10], rows[11] = rows[11], rows[10]  # out of order
+        rows.insert(20, rows[20])  # the same sample twice
+        del rows[60]  # dropped
+        return L[:h + 1] + rows
+    log = _rewrite(smoke_csv, tmp_path / "messy.csv", edit)
+    rc, err, out = _estimate(tmp_path, log, capsys)
+    assert rc == 0, err
+    h = json.loads((out / "metrics.json").read_text())["log"]["channels"]["joint_positions"]
+    assert (h["reordered"], h["duplicates"], h["nan_samples"], h["held"]) == (1, 1, 1, 2)
+    assert "true_fx" not in (out / "timeseries.csv").read_text().split("\n")[0]  # no truth: no truth columns
+
+
+def test_a_truncated_mcap_log_exits_2(tmp_path, capsys):
+    pytest.importorskip("mcap_ros2")
+    s = dataclasses.replace(load_scenario(SMOKE), duration=0.3, contacts=[])
+    result, log, channels, robot = record_run(s)
+    write_log(tmp_path / "run.mcap", log, channels, s, robot)
+    data = (tmp_path / "run.mcap").read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
+    estimated, _ = estimate_from_log(s, tmp_path / "run.mcap")
+    np.testing.assert_array_equal(estimated["centroid_joints_residuals"], result["centroid_joints_residuals"])
+    with pytest.raises(LogError, match="truncated or corrupt MCAP"):
+        estimate_from_log(s, tmp_path / "cut.mcap")
