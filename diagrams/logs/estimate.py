@@ -76,9 +76,11 @@ def estimate_from_log(scenario, log_path, truth_path=None) -> tuple[SimulationRe
     built.diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
     ApplySimulatorConfig(scenario.simulator, simulator)
     latch_sample_holds(built.diagram, context)
+    run_start = time.perf_counter()
     simulator.Initialize()
     simulator.AdvanceTo(scenario.duration)
     result = logged_result(built, simulator.get_context(), scenario, time.perf_counter() - start)
+    result.run_wall_time = time.perf_counter() - run_start  # s: the playback run alone (benchmarks)
     if truth_path is not None:
         from diagrams.logs.truth import read_truth
 
