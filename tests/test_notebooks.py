@@ -63,6 +63,16 @@ def _sect7_experiments(text):
         assert start <= detected <= end + 0.03
 
 
+def _recorded_logs(text):
+    """A recorded Fig. 5 run estimated from its log: bit for bit; with jitter, drops and a
+    dropout the same detection and isolation, the force error within 10 %."""
+    assert _numbers(r"round trip: \d+ signals, max difference ([\d.e-]+)", text)[0] == 0
+    clean, messy = (re.search(rf"{kind} log: detected at ([\d.]+) s, (\w+) on (\w+)", text).groups()
+                    for kind in ("clean", "messy"))
+    assert clean[1:] == messy[1:] == ("isolated", "link4") and abs(float(clean[0]) - float(messy[0])) <= 0.01
+    assert _numbers(r"force error messy / clean: ([\d.]+)", text)[0] <= 1.1
+
+
 def _campaigns(text):
     """The second run of the same campaign into the same store runs nothing."""
     runs = re.findall(r"CampaignRun\(total=(\d+), skipped=(\d+), ran=(\d+)", text)
@@ -89,7 +99,7 @@ def _real_contacts(text):
     assert abs(ratio[0] - 1) < 0.02
 
 
-CHECKS = {"quickstart": _quickstart, "own_robot": _own_robot, "real_contacts": _real_contacts, "observer_comparison": _observer_comparison,
+CHECKS = {"recorded_logs": _recorded_logs, "quickstart": _quickstart, "own_robot": _own_robot, "real_contacts": _real_contacts, "observer_comparison": _observer_comparison,
           "contact_isolation": _contact_isolation, "sect7_experiments": _sect7_experiments,
           "campaigns": _campaigns}
 

@@ -12,9 +12,10 @@ import pytest
 from diagrams.build import simulate
 from diagrams.cli import main
 from diagrams.config.loading import load_scenario
-from diagrams.logs.channels import ChannelSamples, LogError, MeasurementLog
+from diagrams.logs.channels import LogError
 from diagrams.logs.csv_format import write_csv_log
 from diagrams.logs.estimate import estimate_from_log
+from diagrams.logs.perturb import perturb_log
 from diagrams.logs.recording import record_run, write_log
 from diagrams.logs.truth import truth_path, truth_signals, write_truth
 from diagrams.views.outputs import compute_metrics
@@ -58,23 +59,12 @@ def test_round_trip_reproduces_the_run_bit_for_bit(fig5, name):
     assert a["estimates"] == b["estimates"]
 
 
-def _messy(log: MeasurementLog, rng, jitter: float, drop: float) -> MeasurementLog:
-    """``log`` with Gaussian stamp jitter (s RMS) and a fraction of samples dropped (never the first)."""
-    out, dropped = {}, {}
-    for name, c in log.channels.items():
-        keep = rng.random(len(c.stamps)) >= drop
-        keep[0] = True
-        out[name] = ChannelSamples(c.stamps[keep] + jitter * rng.standard_normal(keep.sum()), c.values[keep])
-        dropped[name] = int((~keep).sum())
-    return MeasurementLog(log.path, out, log.metadata, log.initial), dropped
-
-
 def test_jitter_and_dropped_samples_keep_the_answers(fig5, tmp_path):
     """1 ms RMS stamp jitter and 2 % dropped samples (seeded by the scenario's seed): detection and
     isolation answers unchanged, the estimate's force error within 10 % of the clean log's."""
     s, run, log, channels, robot, d = fig5
     rng = np.random.default_rng(s.random_seed)
-    messy_log, dropped = _messy(log, rng, 1e-3, 0.02)
+    messy_log, dropped = perturb_log(log, rng, jitter_s=1e-3, drop_fraction=0.02)
     write_csv_log(tmp_path / "messy.csv", messy_log, channels)
     clean, _ = estimate_from_log(s, d / "run.csv", truth_path(d / "run.csv"))
     messy, health = estimate_from_log(s, tmp_path / "messy.csv", truth_path(d / "run.csv"))
