@@ -136,13 +136,15 @@ class TorqueSensorConfig:
     faults: list = dataclasses.field(default_factory=list)
 
 
-def _add_filter(builder, system):
+def _add_filter(builder, system, random_start=None):
     """Add a filter; a converged one draws its start from a ``RandomSource`` (the diagram's
     random context) that never draws again."""
     system = builder.AddSystem(system)
     if system.initialization == "converged":
         size = system.random_start_port.size()
-        builder.Connect(add_random_source(builder, size, NEVER).get_output_port(), system.random_start_port)
+        if random_start is None:
+            random_start = add_random_source(builder, size, NEVER).get_output_port()
+        builder.Connect(random_start, system.random_start_port)
     return system
 
 
@@ -243,14 +245,15 @@ def apply_measurement_chain_config(config: MeasurementChainConfig, builder: Diag
 
 def apply_attitude_filter(config: MeasurementChainConfig, builder: DiagramBuilder, gyro: OutputPort,
                           star_tracker_attitude: OutputPort, star_tracker_sample_time: OutputPort,
-                          star_tracker_period: float) -> AttitudeMEKF:
+                          star_tracker_period: float, random_start: OutputPort | None = None) -> AttitudeMEKF:
     """The ``AttitudeMEKF`` at the sample rate on the gyro (rad/s, B) and the star tracker's
     attitude (quaternion of ``R_WB``) with the time it was taken (s); a new star tracker
     sample is one whose time changed. Wired the same from sensors or a log's playback."""
     c = config
     mekf = _add_filter(builder, AttitudeMEKF(
         c.sample_period, c.attitude_filter, star_tracker_period, c.attitude_filter_initialization,
-        true_attitude=[1.0, 0.0, 0.0, 0.0], true_gyro_bias=c.sensors.gyro.initial_bias))  # B = W at t = 0
+        true_attitude=[1.0, 0.0, 0.0, 0.0], true_gyro_bias=c.sensors.gyro.initial_bias),  # B = W at t = 0
+        random_start)
     builder.Connect(gyro, mekf.gyro_port)
     builder.Connect(star_tracker_attitude, mekf.star_tracker_attitude_port)
     builder.Connect(star_tracker_sample_time, mekf.star_tracker_sample_time_port)
@@ -266,14 +269,14 @@ def attitude_filter_logs(mekf: AttitudeMEKF) -> dict:
 
 def apply_velocity_filter(config: MeasurementChainConfig, builder: DiagramBuilder, gyro: OutputPort,
                           accelerometer: OutputPort, camera_position: OutputPort, camera_sample_time: OutputPort,
-                          camera_period: float) -> BaseVelocityKalmanFilter:
+                          camera_period: float, random_start: OutputPort | None = None) -> BaseVelocityKalmanFilter:
     """The ``BaseVelocityKalmanFilter`` at the sample rate on the gyro (rad/s, B), the
     accelerometer (m/s^2, B) and the camera's target position (m, B) with the time it was
     taken (s). Wired the same from sensors or a log's playback."""
     c, start = config, config.kalman_filter_start
     kalman = _add_filter(builder, BaseVelocityKalmanFilter(
         c.sample_period, c.kalman_filter, camera_period, start.initialization, start.initial_velocity,
-        start.true_initial_state))
+        start.true_initial_state), random_start)
     builder.Connect(gyro, kalman.angular_velocity_port)
     builder.Connect(accelerometer, kalman.acceleration_port)
     builder.Connect(camera_position, kalman.camera_position_port)
