@@ -4,6 +4,7 @@
 import ast
 import copy
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -64,28 +65,32 @@ def _is_shown_key(key: str) -> bool:
         return False
 
 
-def names_a_field(message: str) -> bool:
-    """The message starts with a path of the scenario schema (``contacts[0].end: ...``), or
-    ``scenario`` (the document); its last name may be a key the file made up if the message
+def names_a_field(message: str, root=Scenario, document: str = "scenario") -> bool:
+    """The message starts with a path of the schema ``root`` (``contacts[0].end: ...``), or
+    ``document`` (the file itself); its last name may be a key the file made up if the message
     says it is an unknown field."""
     marker = ": unknown field; allowed fields: "
     if marker in message:  # the last name is the key the file made up: a name, or its repr
         where = message.split(marker)[0]
         for head, _, key in [("", "", where)] + [
                 (where[:i], ".", where[i + 1:]) for i, c in enumerate(where) if c == "."]:
-            if _is_shown_key(key) and (not head or names_a_field(f"{head}: x")):
+            if _is_shown_key(key) and (not head or names_a_field(f"{head}: x", root, document)):
                 return True
         return False
     path = message.split(":")[0].strip()
-    if path == "scenario":  # the document itself
+    if path == document:  # the document itself
         return True
     try:
         tokens = parse_path(path, "message")
     except Exception:
         return False
-    t = Scenario
+    t = root
     for token in tokens:
         t = unwrap_optional(t)
+        if t is typing.Any:  # a field of any shape (a distribution's mean: a number or a list)
+            return True
+        if typing.get_origin(t) is typing.Union:  # a number or a list of numbers: the list, by index
+            t = next((a for a in typing.get_args(t) if is_list(a) == isinstance(token, int)), t)
         if isinstance(token, int):
             if not is_list(t):
                 return False
@@ -96,6 +101,20 @@ def names_a_field(message: str) -> bool:
             return False
         t = fields[token]
     return True
+
+
+def names_the_allowed_values(message: str) -> bool:
+    """Where the message refuses a value for not being one of a set, or outside a range, it says
+    which values are allowed: ``must be one of a, b, c``, ``unknown field; allowed fields: ...``,
+    ``unknown body 'x'; bodies: ...``, ``must be >= 0``, ``from 0 to 4294967295``."""
+    text = message.split(":", 1)[1] if ":" in message else message
+    for marker in ("must be one of ", "allowed fields: ", "; bodies: ", "; observers: ", "; choose from "):
+        if marker in text:
+            allowed = text.split(marker, 1)[1]
+            return bool(re.match(r"\s*\[?'?[\w.<>*-]+'?(, '?[\w.<>*-]+'?)+", allowed)) or "..." in allowed
+    if re.search(r"\b(unknown|not one of|invalid choice)\b", text):
+        return bool(re.search(r"(one of|allowed|known|choose|:)\s*\S+,", text))
+    return True  # not a refusal of a value from a set
 
 
 def test_names_a_field_knows_the_schema():
@@ -113,6 +132,19 @@ def test_names_a_field_knows_the_schema():
     assert names_a_field("estimates[0].'a:b': unknown field; allowed fields: name, observer")
     assert not names_a_field("estimates[0].a b: unknown field; allowed fields: name")  # not how a key is shown
     assert not names_a_field("estimatez[0].x: unknown field; allowed fields: name")
+    import diagrams.campaigns.campaign as campaign
+    assert names_a_field("parameters[0].distribution.mean[0]: expected a finite number", campaign.Campaign,
+                         "campaign")  # a field of any shape, indexed
+    assert names_a_field("campaign: expected a mapping", campaign.Campaign, "campaign")
+    assert not names_a_field("parameters[0].mean: x", campaign.Campaign, "campaign")
+
+
+def test_names_the_allowed_values_knows_a_set_from_its_absence():
+    assert names_the_allowed_values("kalman_filter.model: must be one of paper, bias_estimating; got 'x'")
+    assert not names_the_allowed_values("kalman_filter.model: must be one of the models; got 'x'")
+    assert names_the_allowed_values("contacts[0].body: unknown body 'x'; bodies: base, link1, link2")
+    assert not names_the_allowed_values("contacts[0].body: unknown body 'x'")
+    assert names_the_allowed_values("duration: must be > 0 s, got -1")  # a bound is its own range
 
 
 @st.composite
@@ -138,6 +170,7 @@ def test_mutated_scenarios_load_or_fail_with_a_named_field(data):
         scenario = load_scenario(data=text)
     except ScenarioError as e:
         assert names_a_field(str(e)), str(e)
+        assert names_the_allowed_values(str(e)), str(e)
         return
     assert isinstance(scenario, Scenario)
     assert math.isfinite(scenario.duration) and scenario.duration > 0
@@ -189,8 +222,9 @@ def test_mutated_campaigns_load_or_fail_with_a_named_field(data):
         loaded = campaign.load_campaign(data=text, base_dir=CAMPAIGN_DIR)
     except ScenarioError as e:
         message = str(e)
-        field = message.split(":")[0].strip()
-        assert ":" in message and field, message
+        # a field of the campaign file, or of the scenario of a case that the scenario's checks refuse
+        assert names_a_field(message, campaign.Campaign, "campaign") or names_a_field(message), message
+        assert names_the_allowed_values(message), message
         return
     finally:
         campaign.MAX_CASES = limit
