@@ -1,4 +1,4 @@
-"""Integrator choices against what they cost in accuracy (issue 17's question, measured).
+"""Integrator choices against what they cost in accuracy: is a cheaper integrator accurate enough?
 
     python benchmarks/integrators.py [--repeats 3] [--out benchmarks/results/integrators.json]
 

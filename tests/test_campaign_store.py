@@ -1,4 +1,4 @@
-"""Campaign reliability (issue 31): one run at a time per store, the code of a case identified
+"""Campaign reliability: one run at a time per store, the code of a case identified
 by its sources, pool workers that die with their campaign, one range of seeds.
 
 The runs are the campaign tests' tiny one (0.8 s of the smoke scenario with the paper's

@@ -1,4 +1,4 @@
-"""Output directories (issue 31, Outputs): checked before simulating, staged inside themselves,
+"""Output directories: checked before simulating, staged inside themselves,
 marked as ours, stale staging cleaned; the live view's URLs and the help of --html and --host."""
 
 import errno

@@ -3,20 +3,15 @@
 ``data/paper_fig3_fig4_reference.npz`` holds the residuals and the four
 estimates of ``paper_fig3_fig4.yaml`` (every 4th sample). Speed-ups must not
 change the numbers beyond round-off: every signal agrees to 1e-12 of its own
-largest magnitude. It is run with today's ``cold`` start of the
+largest magnitude. It is run with the ``cold`` start of the
 bias-estimating velocity filter and of the MEKF (the scenario itself starts
 them converged, with the paper's velocity filter).
 
-History. The first reference was computed before the performance work
-(AutoDiff mass-matrix derivatives, commit ede6d40), and every change since
-matched it to 1e-12 until the contact forces became event-switched (issue
-17, third round): the integrator no longer steps across a window's edge, so
-the numbers moved by up to 1.6e-6 of a signal's peak (the decoupled
-centroid estimate; 5e-8 to 2.4e-7 for the others). That was the old
-scheme's error: against the same run at integrator accuracy 1e-10 (where
-both schemes agree to 2.5e-10), the old default run was off by up to 2.5e-6
-and the new one is off by at most 8.3e-9 (``benchmarks/RESULTS.md``). This
-reference is the new scheme's.
+The reference is computed with the contact forces switched by events at their
+windows' edges, so no integrator step straddles an edge; it is the accurate
+one (against the same run at integrator accuracy 1e-10 it is off by at most
+8.3e-9 of a signal's peak). A change of the numbers beyond 1e-12 is a change
+of behaviour, to be explained, never a tolerance to widen.
 """
 
 import dataclasses

@@ -1,4 +1,4 @@
-"""Checks made when a scenario is loaded, before anything is simulated (issue 31, third round):
+"""Checks made when a scenario is loaded, before anything is simulated:
 the initial scene of objects and robot, objects too fast for the integrator's step, the
 model file's inertias and joint tree, package URIs, collision mesh files, the size and length
 of a run, and the progress bar's refresh by wall time.

@@ -1,4 +1,4 @@
-# Contacts that Drake's contact solver makes (issue 18): a 15 kg box (0.2 m), drifting at
+# Contacts that Drake's contact solver makes: a 15 kg box (0.2 m), drifting at
 # 0.1 m/s and tumbling slowly, hits link 4 of the paper robot near mid-length at about 2.5 s
 # and bounces off (point contact, 1e5 N/m, Hunt-Crossley 2 s/m: a 40-50 ms impact of some
 # 80 N). The paper's sensors and filters, the centroid-joints detector as in Fig. 5; the

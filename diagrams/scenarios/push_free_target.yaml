@@ -1,4 +1,4 @@
-# Contacts that Drake's contact solver makes (issue 18): the Sect. 7 end-effector impedance
+# Contacts that Drake's contact solver makes: the Sect. 7 end-effector impedance
 # pushes a free-floating 100 kg target (a 0.4 m box, 0.5 mm in front of the end-effector's
 # 0.05 m sphere) with its set-point 0.1 m inside it: a sustained contact with friction for
 # about a second while the target is pushed away (and the bus's CM control keeps the robot
