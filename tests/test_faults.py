@@ -9,7 +9,8 @@ from diagrams.build import simulate
 from diagrams.views.outputs import compute_metrics
 from diagrams.config.loading import load_scenario
 from diagrams.config.resolve import sensor_parameters
-from diagrams.config.scenario import FaultConfig, ScenarioError
+from diagrams.config.scenario import FAULT_KINDS, FaultConfig, ScenarioError
+from messages import assert_names_field
 
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 OUTAGE = (1.5, 4.5)  # 3 s, spanning the contact at 2.5-3.5 s
@@ -56,8 +57,9 @@ def test_kalman_covariance_grows_during_the_outage_and_recovers(runs):
 
 
 def test_unknown_fault_kind_is_rejected():
-    with pytest.raises(ScenarioError, match=r"faults\[0\]\.kind: must be one of camera_outage, star_tracker_outage"):
+    with pytest.raises(ScenarioError) as refused:
         load_scenario(data="faults: [{kind: gremlins, start: 0.1, end: 0.2}]")
+    assert_names_field(refused.value, "faults[0].kind", FAULT_KINDS)
     with pytest.raises(ScenarioError, match=r"faults\[0\]\.end: the window"):
         load_scenario(data="duration: 1.0\nfaults: [{kind: camera_outage, start: 0.5, end: 2.0}]")
 

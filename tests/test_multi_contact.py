@@ -7,6 +7,7 @@ from pydrake.systems.framework import DiagramBuilder
 from diagrams.build import simulate
 from diagrams.config.loading import load_scenario
 from diagrams.config.scenario import ScenarioError
+from messages import assert_names_field
 from diagrams.systems.robot import add_orbital_plant
 from diagrams.views.outputs import isolation_metrics
 from observers import FreeFloatingDynamics
@@ -159,14 +160,14 @@ def test_one_contact_held_isolator_lists_one(two_contacts):
 
 def test_isolator_max_contacts_is_checked():
     base = open("diagrams/scenarios/two_sustained_contacts.yaml").read()
-    with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: must be an integer >= 0"):
-        load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: -1}"))
-    with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: several contacts need method surface_fit"):
-        load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: 2, method: decoupled}"))
-    with pytest.raises(ScenarioError, match=r"isolator\.max_contacts: at most 3 on the 13 residual rows"):
-        load_scenario(data=base.replace("isolator: {}", "isolator: {max_contacts: 4}"))
-    with pytest.raises(ScenarioError, match=r"isolator\.change_false_alarm: must be in \(0, 1\)"):
-        load_scenario(data=base.replace("isolator: {}", "isolator: {change_false_alarm: 0}"))
+    for change, field, allowed in [
+            ("{max_contacts: -1}", "isolator.max_contacts", [">= 0"]),
+            ("{max_contacts: 2, method: decoupled}", "isolator.max_contacts", ["surface_fit"]),
+            ("{max_contacts: 4}", "isolator.max_contacts", ["at most 3"]),  # the 13 rows of a 7-joint arm
+            ("{change_false_alarm: 0}", "isolator.change_false_alarm", ["(0, 1)"])]:
+        with pytest.raises(ScenarioError) as refused:
+            load_scenario(data=base.replace("isolator: {}", f"isolator: {change}"))
+        assert_names_field(refused.value, field, allowed)
 
 
 def test_change_test_false_alarms_on_a_held_contact():

@@ -20,6 +20,8 @@ import pytest
 
 from diagrams.config.loading import load_scenario
 from diagrams.config.scenario import ScenarioError
+from messages import assert_names_field
+from models import SHIPPED_MODELS
 
 pytest.importorskip("trimesh")
 logging.getLogger("drake").setLevel(logging.ERROR)  # the arms' URDFs use tags Drake ignores
@@ -174,8 +176,9 @@ def test_unknown_package_and_missing_file_name_the_key(tmp_path):
     (tmp_path / "s3.yaml").write_text("model: missing.urdf\n")
     with pytest.raises(ScenarioError, match=r"model: no such file .*missing\.urdf"):
         load_scenario(tmp_path / "s3.yaml")
-    with pytest.raises(ScenarioError, match=r"model: unknown model 'panda'; shipped models: .*or a model file"):
+    with pytest.raises(ScenarioError) as refused:
         load_scenario(data="model: panda\n")
+    assert_names_field(refused.value, "model", sorted(SHIPPED_MODELS) + ["model file"])
     with pytest.raises(ScenarioError, match=r"robot: applies only to a model file"):
         load_scenario(data="robot: {base_body: base}\n")
 
