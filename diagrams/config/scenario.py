@@ -19,6 +19,7 @@ import typing
 from pydrake.systems.analysis import SimulatorConfig
 
 from diagrams.config.data import to_data
+from diagrams.logs.config import RecordedLogConfig
 from diagrams.systems.sensors import SensorParameters
 from observers import ObserverGains
 
@@ -397,6 +398,7 @@ class Scenario:
     detector: typing.Optional[DetectorConfig] = None
     isolator: typing.Optional[IsolatorConfig] = None
     faults: typing.List[FaultConfig] = dataclasses.field(default_factory=list)
+    recorded_log: typing.Optional[RecordedLogConfig] = None  # a log's MCAP topics and messy-log limits (diagrams.logs.config)
 
     def __eq__(self, other) -> bool:  # by value: Drake's SimulatorConfig alone compares by identity
         return isinstance(other, Scenario) and to_data(self) == to_data(other)
