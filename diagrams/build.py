@@ -1,9 +1,11 @@
 """Build and simulate the diagram a scenario describes.
 
-``build_diagram(scenario)`` validates the scenario, resolves it once into
-per-subsystem configs (``diagrams.config.resolve``) and wires, in one
-``DiagramBuilder``, each subsystem from its own config with its ``apply_*``
-function:
+``build_diagram(scenario)`` resolves the scenario once
+(``diagrams.config.resolve.resolve_scenario``: checked at its load, or here
+if it was made or changed in Python) and wires, in one ``DiagramBuilder``,
+each subsystem from its own config node with its ``apply_*`` function, the
+resolved values it needs from elsewhere (sample period, initial angles,
+robot) as arguments:
 
 - the continuous plant of the robot with gravity off (``diagrams.systems.robot``);
 - the measurements (``diagrams.systems.measurement_chain``): with
@@ -41,17 +43,9 @@ from pydrake.systems.primitives import (FirstOrderLowPassFilter, Integrator, Log
                                        ZeroOrderHold)
 
 from diagrams.config.data import to_data
-from diagrams.config.resolve import (
-    robot_description,
-    base_control_config,
-    joint_control_config,
-    measurement_chain_config,
-    sample_period,
-    torque_sensor_config,
-)
+from diagrams.config.resolve import ResolvedScenario, resolve_scenario
 from diagrams.config.scenario import Scenario, ScenarioError
-from diagrams.config.validation import validate_scenario
-from diagrams.systems.contact_forces import Contact, ContactForceSource, ExternalGeneralizedForce
+from diagrams.systems.contact_forces import ContactForceSource, ExternalGeneralizedForce, apply_contacts_config
 from diagrams.systems.control import apply_base_actuation, apply_base_control_config, apply_joint_control_config
 from diagrams.systems.controllers import connect_spatial_forces
 from diagrams.systems.measurement_chain import (
@@ -159,10 +153,17 @@ class OrbitalRobotDiagram:
     observer_dynamics: FreeFloatingDynamics | None = None  # the observers' model (model_error), else dynamics
     solver_truth: SolverContactTruth | None = None  # with objects: the contact solver's forces on the robot
 
+    @property
+    def config(self) -> ResolvedScenario:
+        """The scenario resolved (``resolve_scenario``, kept on the scenario): what the builders
+        and the simulator read. It follows ``scenario``: a case of a campaign that reuses the
+        diagram with another seed sets ``scenario`` alone."""
+        return resolve_scenario(self.scenario)
+
     def add_log(self, builder: DiagramBuilder, name: str, port) -> None:
         """Log ``port`` at the scenario's log period as signal ``name`` (a ``VectorLogSink`` of its own)."""
         self._check_new_log(name)
-        logger = LogVectorOutput(port, builder, self.scenario.log_period)
+        logger = LogVectorOutput(port, builder, self.config.log_period)
         logger.set_name(f"log_{name}")
         self.loggers[name] = logger
 
@@ -197,7 +198,7 @@ class OrbitalRobotDiagram:
         stack.set_name(f"logged_signals_{len(self.loggers)}")
         for k, port in enumerate(ports):
             builder.Connect(port, stack.get_input_port(k))
-        sink = LogVectorOutput(stack.get_output_port(), builder, self.scenario.log_period)
+        sink = LogVectorOutput(stack.get_output_port(), builder, self.config.log_period)
         sink.set_name(f"log_signals_{len(self.loggers)}")
         for name, port, *rows in signals:
             within = rows[0] if rows else slice(0, port.size())
@@ -211,19 +212,17 @@ class OrbitalRobotDiagram:
 
     def set_initial_state(self, context) -> None:
         """Initial plant state from the scenario, then latch the sample holds."""
-        s, plant, robot = self.scenario, self.plant, self.robot
+        c, plant, robot = self.config, self.plant, self.robot
         plant_context = plant.GetMyMutableContextFromRoot(context)
-        q = np.radians(s.initial_joint_positions_deg)
-        qd = np.radians(s.initial_joint_velocities_deg) if s.initial_joint_velocities_deg else np.zeros(len(q))
-        for joint, angle, rate in zip(robot.joints, q, qd):
+        for joint, angle, rate in zip(robot.joints, c.initial_joint_positions, c.initial_joint_velocities):
             joint.set_angle(plant_context, angle)
             joint.set_angular_rate(plant_context, rate)
-        set_object_states(plant, plant_context, s.objects)
+        set_object_states(plant, plant_context, c.objects)
         # Base at the world origin with identity attitude, so B and W agree at t = 0.
         v = plant.GetVelocities(plant_context)
         vs = robot.base.floating_velocities_start_in_v()
-        v[vs:vs + 3] = s.initial_base_angular_velocity
-        v[vs + 3:vs + 6] = s.initial_base_linear_velocity
+        v[vs:vs + 3] = c.initial_base_angular_velocity
+        v[vs + 3:vs + 6] = c.initial_base_linear_velocity
         plant.SetVelocities(plant_context, v)
         latch_sample_holds(self.diagram, context)
 
@@ -256,19 +255,6 @@ def log_solver_contacts(builder: DiagramBuilder, plant, scene_graph, robot, log)
     return truth
 
 
-def apply_contacts_config(contacts, builder: DiagramBuilder, plant, robot) -> ContactForceSource:
-    """The prescribed contact forces (the scenario's ``contacts``); the caller connects its
-    ``spatial_forces`` to the plant (``connect_spatial_forces``)."""
-    source = builder.AddSystem(ContactForceSource([
-        Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
-                force=np.array(c.force, float), torque=np.array(c.torque, float), start=c.start, end=c.end,
-                profile=c.profile, expressed_in=robot.ee_frame if c.frame == "end_effector" else None)
-        for c in contacts]))
-    if source.body_poses_port is not None:
-        builder.Connect(plant.get_body_poses_output_port(), source.body_poses_port)
-    return source
-
-
 def observer_model(error, plant, robot, dynamics: FreeFloatingDynamics) -> ObserverModel:
     """The robot the observers believe in: the plant's tree with the inertias of ``error`` (a
     ``ModelErrorConfig`` that changes mass, inertia or CM; ``model_error_inertias``), else
@@ -282,58 +268,59 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
                  ground_truth: bool = False) -> OrbitalRobotDiagram:
     """Add the systems of ``scenario`` to ``builder``; the caller builds.
 
-    The scenario is validated and resolved once (``diagrams.config.resolve``);
-    each subsystem is then added from its own config by its ``apply_*``
-    function. ``ground_truth=True`` adds, per observer, the true external
+    The scenario is checked and resolved once (``diagrams.config.resolve.resolve_scenario``;
+    a loaded scenario already is); each subsystem is then added from its own config node by
+    its ``apply_*`` function, with the resolved values it needs from elsewhere as arguments.
+    ``ground_truth=True`` adds, per observer, the true external
     generalized force in that observer's coordinates and its first-order
     filtering by the observer gains (eqs. 6, 21): what ideal residuals must
     equal. It is logged as ``<observer>_filtered_truth``.
     """
-    validate_scenario(scenario)
-    s = scenario
+    c = resolve_scenario(scenario)  # the builders below read c alone; scenario is kept for the views
     # The robot's collision geometry only where Drake's contact solver has something to touch: without
     # it the continuous plant makes no contact query at its integrator stages (add_orbital_plant).
-    plant, scene_graph, robot = add_orbital_plant(builder, robot_description(s), s.objects, s.contact_solver,
-                                                  collision_geometry=bool(s.objects))
+    plant, scene_graph, robot = add_orbital_plant(builder, c.robot, c.objects, c.contact_solver,
+                                                  collision_geometry=bool(c.objects))
     dynamics = FreeFloatingDynamics(plant, robot)
-    sampling = Sampling(sample_period(s), s.dynamics_period)
+    sampling = c.sampling
+    q0, h = c.initial_joint_positions, sampling.sample_period
 
     truth = builder.AddSystem(FreeFloatingStateSensor(plant, robot))
     truth.set_name("true_state")
     state_port = plant.get_state_output_port(robot.instance)
     builder.Connect(state_port, truth.robot_state_port)
-    if sampling.sample_period > 0:
-        measurements = apply_measurement_chain_config(measurement_chain_config(s), builder, plant, robot, truth)
+    if h > 0:
+        measurements = apply_measurement_chain_config(c.measurement_chain, builder, plant, robot, truth)
     else:
         measurements = Measurements.from_state_sensor(truth)
-    joint_command = apply_joint_control_config(joint_control_config(s), builder, plant, robot, dynamics,
-                                               measurements)
+    joint_command = apply_joint_control_config(c.joint_control, builder, plant, robot, dynamics, measurements,
+                                               initial_positions=q0, sample_period=h, targets=c.joint_targets,
+                                               motions=c.joint_motions, impedance=c.cartesian_impedance)
     # The torque sensors measure what the plant applies: the command clamped to the actuators'
     # effort limits, so a limit cannot masquerade as a contact. Sampled, the clamp is Drake's
     # Saturation on the held command (the plant's own clamp, and a signal that changes only at
     # samples: the plant's net actuation output is recomputed at every integrator stage).
     applied_torques = plant.get_net_actuation_output_port(robot.instance)
-    if sampling.sample_period > 0:
+    if h > 0:
         limits = np.array([plant.get_joint_actuator(a).effort_limit()
                            for a in plant.GetJointActuatorIndices(robot.instance)])
         clamp = builder.AddSystem(Saturation(-limits, limits))
         clamp.set_name("effort_limits")
         builder.Connect(joint_command, clamp.get_input_port())
-        measurements.joint_torques = apply_torque_sensor_config(torque_sensor_config(s), builder,
-                                                                clamp.get_output_port())
+        measurements.joint_torques = apply_torque_sensor_config(c.torque_sensors, builder, clamp.get_output_port())
     else:
         measurements.joint_torques = applied_torques
     measurements.base_force, measurements.base_moment = apply_base_control_config(
-        base_control_config(s), builder, dynamics, measurements)
-    error = s.model_error
+        c.base_control, builder, dynamics, measurements, initial_positions=q0, sample_period=h)
+    error = c.model_error
     base_forces = apply_base_actuation(builder, plant, robot, measurements.base_force, measurements.base_moment,
                                        error.joint_torque_error if error is not None else None)
-    source = apply_contacts_config(s.contacts, builder, plant, robot)
+    source = apply_contacts_config(c.contacts, builder, plant, robot)
     connect_spatial_forces(builder, plant, [source.spatial_forces_port, base_forces])
     model = observer_model(error, plant, robot, dynamics)
 
     built = OrbitalRobotDiagram(
-        scenario=s, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements,
+        scenario=scenario, plant=plant, robot=robot, dynamics=dynamics, measurements=measurements,
         contacts=source.contacts, observers={}, estimators={}, loggers={}, joint_command_port=joint_command,
         scene_graph=scene_graph, contact_source=source, observer_dynamics=model.dynamics)
 
@@ -343,7 +330,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
         logged.append((name, port) if rows is None else (name, port, rows))
 
     log("true_wrench", source.true_wrench_port)
-    if s.contacts:
+    if c.contacts:
         log("contact_wrenches", source.contact_wrenches_port)
     log("robot_state", state_port)
     log("joint_torques", joint_command)
@@ -351,7 +338,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
     log("base_moment", measurements.base_moment)
     for name, port in measurements.extra.items():
         log(name, port)
-    if s.objects:
+    if c.objects:
         built.solver_truth = log_solver_contacts(builder, plant, scene_graph, robot, log)
 
     add_observer_stack(builder, built, model, sampling, log, ground_truth_source=source if ground_truth else None)
@@ -361,7 +348,7 @@ def add_scenario(builder: DiagramBuilder, scenario: Scenario, *,
 
 def add_observer_stack(builder: DiagramBuilder, built: OrbitalRobotDiagram, model: ObserverModel,
                        sampling: Sampling, log, *, ground_truth_source: ContactForceSource | None = None) -> None:
-    """Add the observer stack of ``built.scenario`` on ``built.measurements``: its observers,
+    """Add the observer stack of ``built.config`` on ``built.measurements``: its observers,
     wrench estimates, contact detector and isolator, one shared workspace, and their logs.
 
     Both a simulated run (``add_scenario``) and a recorded one (``diagrams.systems.playback``)
@@ -372,7 +359,7 @@ def add_observer_stack(builder: DiagramBuilder, built: OrbitalRobotDiagram, mode
     and ``built.locator``. ``ground_truth_source`` (simulation only): the contact force source
     whose true generalized force each observer's residuals are compared with (``add_scenario``).
     """
-    s, robot, measurements = built.scenario, built.robot, built.measurements
+    s, robot, measurements = built.config, built.robot, built.measurements
     observers, estimators = built.observers, built.estimators
     for o in s.observers:
         observer = observers[o.name] = apply_observer_config(o, builder, model, sampling, measurements)
@@ -403,7 +390,7 @@ def add_observer_stack(builder: DiagramBuilder, built: OrbitalRobotDiagram, mode
             log(f"detector_{name}", built.detector.GetOutputPort(name))
     if s.isolator is not None:
         d = s.detector
-        geometry_plant, geometry, _ = shared_orbital_plant(robot_description(s))  # the robot's shapes
+        geometry_plant, geometry, _ = shared_orbital_plant(s.robot)  # the robot's shapes
         built.isolator = apply_isolator_config(
             s.isolator, builder, geometry_plant, geometry, model, sampling, measurements, observers[d.observer],
             kinds[d.observer], (d.calibration_start, d.calibration_end), built.detector)
@@ -449,11 +436,11 @@ def make_simulator(built: OrbitalRobotDiagram, target_realtime_rate: float = 0.0
     """A simulator of ``built`` with the scenario's ``simulator`` config (Drake's
     ``SimulatorConfig``), its seed and initial state. ``target_realtime_rate`` > 0 replaces the
     config's."""
-    s = built.scenario
+    c = built.config
     simulator = Simulator(built.diagram)
     # Every random number (sensor noise) comes from the scenario's seed.
-    built.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(s.random_seed))
-    config = s.simulator
+    built.diagram.SetRandomContext(simulator.get_mutable_context(), RandomGenerator(c.random_seed))
+    config = c.simulator
     if target_realtime_rate:  # a live view paces the run; the scenario's own rate otherwise
         config = SimulatorConfig(**to_data(config) | {"target_realtime_rate": target_realtime_rate})
     ApplySimulatorConfig(config, simulator)
@@ -515,12 +502,12 @@ def simulate(scenario: Scenario, *, ground_truth: bool = False, built: OrbitalRo
     simulator = make_simulator(built, target_realtime_rate)
     bar = None
     if progress:
-        monitor, bar = _progress_monitor(scenario.duration)
+        monitor, bar = _progress_monitor(built.config.duration)
         simulator.set_monitor(monitor)
     start = time.perf_counter()
     try:
         simulator.Initialize()
-        simulator.AdvanceTo(scenario.duration)
+        simulator.AdvanceTo(built.config.duration)
     finally:
         if bar is not None:
             bar.close()

@@ -1,5 +1,6 @@
 """Scenario loading: shipped files load, mistakes name their field."""
 
+import math
 from pathlib import Path
 
 import pytest
@@ -191,3 +192,95 @@ def test_sensor_noise_scale_multiplies_every_noise_sigma_and_only_those():
 def test_sensor_noise_scale_must_be_positive(value, message):
     with pytest.raises(ScenarioError, match=rf"^sensor_noise_scale: {message}"):
         load_scenario(data=f"sensors: paper\nsensor_noise_scale: {value}\n")
+
+
+# -- one config tree: resolved once, checked once ------------------------------------------
+
+
+def _count_checks(monkeypatch) -> list:
+    """Count the calls of the scenario check that ``resolve_scenario`` makes."""
+    import diagrams.config.resolve as resolve
+
+    calls = []
+    check = resolve.check_scenario
+
+    def counted(s, **resolved):
+        calls.append(s)
+        return check(s, **resolved)
+
+    monkeypatch.setattr(resolve, "check_scenario", counted)
+    return calls
+
+
+def test_a_loaded_scenario_is_checked_once_and_build_diagram_reuses_its_resolution(monkeypatch):
+    from diagrams.build import build_diagram
+    from diagrams.config.resolve import resolve_scenario
+
+    calls = _count_checks(monkeypatch)
+    s = load_scenario(data=VALID)
+    assert len(calls) == 1
+    built = build_diagram(s)
+    build_diagram(s)
+    assert len(calls) == 1  # the load's check and resolution serve every build
+    assert built.config is resolve_scenario(s)
+    assert built.config.sample_period == 1.0 / s.sample_rate
+    assert list(built.config.initial_joint_positions) == pytest.approx(
+        [math.radians(a) for a in s.initial_joint_positions_deg], rel=1e-15)
+
+
+def test_a_scenario_made_or_changed_in_python_is_checked_at_its_build(monkeypatch):
+    """Not loaded: checked once at the first build. Changed after its load: checked again,
+    and a bad value is refused naming its field."""
+    import dataclasses
+
+    from diagrams.build import build_diagram
+
+    calls = _count_checks(monkeypatch)
+    s = Scenario(duration=1.0)
+    build_diagram(s)
+    build_diagram(s)
+    assert len(calls) == 1
+    loaded = load_scenario(data=VALID)
+    loaded.contacts[0].end = 5.0  # after the run's 2 s
+    with pytest.raises(ScenarioError, match=r"^contacts\[0\]\.end: 5.0 s is after the end of the run"):
+        build_diagram(loaded)
+    with pytest.raises(ScenarioError, match=r"^joint_control\.frequency_hz: must be a positive number \(Hz\)"):
+        build_diagram(dataclasses.replace(s, joint_control=dataclasses.replace(s.joint_control, frequency_hz=0.0)))
+
+
+def test_every_class_of_the_project_has_a_name_of_its_own():
+    """No two classes share a name (e.g. a schema node and a resolved twin of it)."""
+    import collections
+    import importlib
+    import inspect
+    import pkgutil
+
+    import diagrams
+    import models
+    import observers
+
+    where = collections.defaultdict(set)
+    for package in (diagrams, models, observers):
+        for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            if info.name.endswith("__main__"):
+                continue
+            module = importlib.import_module(info.name)
+            for value in vars(module).values():
+                if inspect.isclass(value) and value.__module__ == module.__name__:
+                    where[value.__name__].add(module.__name__)
+    assert not {name: modules for name, modules in where.items() if len(modules) > 1}
+
+
+def test_the_config_classes_live_with_the_functions_that_apply_them():
+    """``diagrams.config.scenario`` embeds them; each is defined in its subsystem's module."""
+    from diagrams.config import scenario
+
+    homes = {"ContactConfig": "contact_forces", "JointControlConfig": "control", "BaseControlConfig": "control",
+             "JointMotionConfig": "control", "CartesianImpedanceConfig": "control",
+             "KalmanFilterConfig": "measurement_chain", "AttitudeFilterConfig": "measurement_chain",
+             "FaultConfig": "measurement_chain", "ObserverConfig": "observer_stack",
+             "EstimateConfig": "observer_stack", "DetectorConfig": "observer_stack",
+             "IsolatorConfig": "observer_stack", "ObjectConfig": "objects", "ContactSolverConfig": "objects",
+             "ModelErrorConfig": "robot", "RobotConfig": "robot", "SensorParameters": "sensors"}
+    for name, module in homes.items():
+        assert getattr(scenario, name).__module__ == f"diagrams.systems.{module}", name

@@ -1,6 +1,6 @@
 """Loading a scenario: YAML text or a file, checked field by field (``diagrams.config.data``),
 built by Drake's public ``yaml_load_typed`` (strict: no key without a schema field) over the
-sensor preset's defaults, then validated (``diagrams.config.validation``)."""
+sensor preset's defaults, then checked and resolved once (``diagrams.config.resolve``)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pydrake.common.yaml import yaml_load_data
 from diagrams.config.data import check_data
 from diagrams.config.scenario import Scenario, ScenarioError
 from diagrams.systems.sensors import SENSOR_PRESETS
-from diagrams.config.validation import validate_scenario
+from diagrams.config.resolve import resolve_scenario
 
 
 def read_yaml(filename, data, what: str = "scenario", error=ScenarioError):
@@ -94,5 +94,5 @@ def scenario_from_data(raw) -> Scenario:
     scenario = yaml_load_typed(schema=Scenario, data=text, defaults=defaults,
                                allow_yaml_with_no_schema=False, allow_schema_with_no_yaml=True,
                                retain_map_defaults=True)
-    validate_scenario(scenario)
+    resolve_scenario(scenario)  # checked once; build_diagram reuses the result
     return scenario

@@ -32,11 +32,11 @@ BASE_TURN_WARNING_DEG = 10.0
 LIMIT_TOLERANCE = 1e-9  # rad: an angle given at its limit, up to round-off of the degree conversion
 
 
-def _robot(s: Scenario):
-    from diagrams.config.resolve import robot_description
-    from diagrams.systems.robot import shared_orbital_plant
+def _robot(s: Scenario, model=None):
+    """The shared plant of ``s``'s robot (``model``: its ``RobotDescription``, if resolved)."""
+    from diagrams.systems.robot import robot_description, shared_orbital_plant
 
-    plant, _, robot = shared_orbital_plant(robot_description(s))
+    plant, _, robot = shared_orbital_plant(robot_description(s.model, s.robot) if model is None else model)
     return plant, robot
 
 
@@ -47,11 +47,11 @@ def joint_limits(plant, robot) -> tuple[np.ndarray, np.ndarray]:
     return lower, upper
 
 
-def check_joint_limits(s: Scenario) -> None:
+def check_joint_limits(s: Scenario, model=None) -> None:
     """Refuse angles outside the joints' limits: ``initial_joint_positions_deg``,
     ``joint_targets_deg`` and the reach of each of ``joint_motions`` (its start angle plus its
-    displacement, both ways when it repeats)."""
-    plant, robot = _robot(s)
+    displacement, both ways when it repeats). ``model``: the robot's ``RobotDescription``."""
+    plant, robot = _robot(s, model)
     lower, upper = joint_limits(plant, robot)
     q0 = np.radians(s.initial_joint_positions_deg)
 

@@ -10,6 +10,16 @@ dataclasses, so a mistake is reported with the path of the field
 Units: seconds, metres, newtons, degrees where the field name says
 ``_deg``, radians otherwise. ``point`` is in the body frame; ``force`` and
 ``torque`` are in the world frame.
+
+``Scenario`` embeds the config dataclasses of the subsystems, each defined
+next to the function that applies it and checking itself there
+(``check(path, ...)``): ``diagrams.systems.sensors`` (``SensorParameters``),
+``measurement_chain`` (filters, faults), ``control`` (joint and base control,
+joint motions, Cartesian impedance), ``contact_forces`` (prescribed
+contacts), ``objects`` (solver contacts), ``robot`` (model file, model
+error), ``observer_stack`` (observers, estimates, detector, isolator).
+``diagrams.config.resolve.resolve_scenario`` checks a scenario once and
+resolves it into what the builders read.
 """
 
 
@@ -20,11 +30,39 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from diagrams.config.data import to_data
 from diagrams.logs.config import RecordedLogConfig
+from diagrams.systems.checks import ScenarioError
+from diagrams.systems.contact_forces import CONTACT_FRAMES, CONTACT_PROFILES, ContactConfig
+from diagrams.systems.control import (
+    BaseControlConfig,
+    CartesianImpedanceConfig,
+    JointControlConfig,
+    JointMotionConfig,
+)
+from diagrams.systems.measurement_chain import (
+    ATTITUDE_SOURCES,
+    BASE_VELOCITY_SOURCES,
+    FAULT_KINDS,
+    SENSOR_NAMES,
+    AttitudeFilterConfig,
+    FaultConfig,
+    KalmanFilterConfig,
+)
+from diagrams.systems.objects import ContactMaterialConfig, ContactSolverConfig, ObjectConfig
+from diagrams.systems.observer_stack import (
+    ESTIMATE_FRAMES,
+    DetectorConfig,
+    EstimateConfig,
+    IsolatorConfig,
+    ObserverConfig,
+)
+from diagrams.systems.robot import (
+    BodyModelErrorConfig,
+    JointTorqueErrorConfig,
+    ModelErrorConfig,
+    MountConfig,
+    RobotConfig,
+)
 from diagrams.systems.sensors import SensorParameters
-from observers import ObserverGains
-
-BASE_VELOCITY_SOURCES = ("truth", "kalman", "white_noise")
-ATTITUDE_SOURCES = ("truth", "mekf")
 
 PAPER_Q0_DEG = [-3.0, 30.0, 0.0, 130.0, 0.0, -60.0, 0.0]
 
@@ -34,307 +72,17 @@ PAPER_Q0_DEG = [-3.0, 30.0, 0.0, 130.0, 0.0, -60.0, 0.0]
 # as SQLite integers (signed 64-bit). Checked at load: diagrams.config.validation, diagrams.campaigns.campaign.
 SEED_MAX = 2**32 - 1
 
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names the field."""
-
-
-CONTACT_FRAMES = ("world", "end_effector")
-CONTACT_PROFILES = ("constant", "half_sine")
-ESTIMATE_FRAMES = ("world", "base", "end_effector")
-
-
-@dataclasses.dataclass
-class ContactConfig:
-    body: str = "link7"
-    point: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    force: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    torque: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    start: float = 0.0  # s
-    end: float = 0.0  # s
-    # world: force/torque fixed in W; end_effector: fixed in the model's ee frame (turning with it)
-    frame: str = "world"
-    # constant: a step on [start, end); half_sine: sin(pi (t - start) / (end - start)) times the
-    # force, a short impact's shape
-    profile: str = "constant"
-
-
-@dataclasses.dataclass
-class ObserverConfig:
-    name: str = ""
-    kind: str = "centroid_joints"  # base_joints | centroid_joints
-    gains: ObserverGains = dataclasses.field(default_factory=ObserverGains)
-
-
-@dataclasses.dataclass
-class EstimateConfig:
-    name: str = ""
-    observer: str = ""  # name of an observer of this scenario
-    residuals: str = "decoupled"  # all | decoupled
-    force_only: bool = False  # estimate a pure force at the point (eq. 27)
-    body: str = "link7"
-    point: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    # Also log the estimate expressed in this frame, as <name>_in_<frame> (the world-frame
-    # estimate <name> is always logged): world | base | end_effector (the model's ee frame,
-    # rotated with the measured joint angles)
-    frame: str = "world"
-    # Above this condition number of its least-squares map the estimate is flagged not valid
-    # (logged as <name>_valid, with <name>_condition_number); the shipped ones are 2-15.
-    max_condition: float = 1000.0
-
-
-@dataclasses.dataclass
-class CartesianImpedanceConfig:
-    """End-effector position impedance (``diagrams.systems.controllers.CartesianImpedanceController``).
-
-    Stiffness and damping shaped by the end-effector's apparent mass at the
-    initial configuration: ``K = w^2 Lambda``, ``D = 2 zeta w Lambda``. The
-    joint PD of ``joint_control`` about the initial angles is added to it, so
-    the arm's four redundant directions keep their posture.
-    """
-
-    frequency_hz: float = 2.0
-    damping_ratio: float = 1.0
-    # m, in B: the set-point is the initial end-effector position plus this (a push into an
-    # object in front of the end effector); zero holds the initial position
-    target_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-
-@dataclasses.dataclass
-class JointTorqueErrorConfig:
-    """Unmodelled joint torques ``tau_err(q) = gravity_fraction * tau_g(q)``.
-
-    ``tau_g(q)`` is the arm's joint gravity torque in a uniform field
-    ``gravity`` (m/s^2, fixed in the base frame B): the residual of an
-    imperfect gravity compensation (the OOS-Sim facility's, paper Sect. 7.1).
-    It acts on the plant; neither the torque sensors nor the observers know it.
-    """
-
-    gravity_fraction: float = 0.0
-    gravity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, -9.81])
-
-
-@dataclasses.dataclass
-class BodyModelErrorConfig:
-    """One body's inertial error in the observers' model (``ModelErrorConfig.bodies``)."""
-
-    mass_scale: float = 1.0
-    inertia_scale: float = 1.0  # rotational inertia about the CM
-    com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, body frame
-
-
-@dataclasses.dataclass
-class ModelErrorConfig:
-    """The observers' model differs from the plant (the plant stays exact).
-
-    ``mass_scale`` and ``inertia_scale``: one factor per arm link, in the
-    observers' joint order (the child body of each joint; empty: 1);
-    ``com_offset`` (m): added to every arm link's CM, in the link frame;
-    ``bodies``: errors of bodies by name (any body of the robot, the base and
-    welded bodies included), on top of the per-link ones;
-    ``joint_torque_error``: unmodelled configuration-dependent joint torques.
-    """
-
-    mass_scale: typing.List[float] = dataclasses.field(default_factory=list)
-    inertia_scale: typing.List[float] = dataclasses.field(default_factory=list)
-    com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    bodies: typing.Dict[str, BodyModelErrorConfig] = dataclasses.field(default_factory=dict)
-    joint_torque_error: JointTorqueErrorConfig = dataclasses.field(default_factory=JointTorqueErrorConfig)
-
-    def changes_inertia(self) -> bool:
-        return bool(self.mass_scale or self.inertia_scale or any(self.com_offset) or self.bodies)
-
-
-@dataclasses.dataclass
-class MountConfig:
-    """An arm alone on a box-shaped bus (``models.description.Mount``): the bus is the free
-    base, ``arm_root`` is welded to it at ``xyz`` (m) and ``rpy_deg`` in the bus frame."""
-
-    arm_root: str = ""
-    mass: float = 200.0  # kg
-    inertia_diagonal: typing.List[float] = dataclasses.field(default_factory=lambda: [30.0, 30.0, 30.0])  # kg m^2
-    size: typing.List[float] = dataclasses.field(default_factory=lambda: [1.0, 1.0, 1.0])  # m
-    xyz: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.5])  # m
-    rpy_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-
-@dataclasses.dataclass
-class RobotConfig:
-    """How a model file becomes the free-floating robot (``models.description``); only with
-    ``model:`` a URDF/SDF file. Paths are relative to the scenario file."""
-
-    package_paths: typing.Dict[str, str] = dataclasses.field(default_factory=dict)  # package name -> folder
-    mount: typing.Optional[MountConfig] = None  # an arm alone goes on a bus
-    base_body: str = ""  # or: the model's own free-floating base
-    end_effector_frame: str = ""  # what body: ee and the Sect. 7 controllers use (empty: ee, else the last link)
-    weld_joints: typing.List[str] = dataclasses.field(default_factory=list)  # locked at their default position
-
-
-@dataclasses.dataclass
-class JointControlConfig:
-    """Joint PD: every joint at ``frequency_hz`` with ``damping_ratio``."""
-
-    frequency_hz: float = 1.5
-    damping_ratio: float = 1.0
-
-
-@dataclasses.dataclass
-class BaseControlConfig:
-    """``mode: attitude_pd`` holds the initial attitude; ``none`` leaves the base free.
-
-    ``cm_frequency_hz > 0`` also holds the system CM at its initial position with the
-    base force (``diagrams.systems.controllers.SystemCmController``, the paper's ref. 27); 0
-    leaves it free (``f_b = 0``).
-    """
-
-    mode: str = "attitude_pd"
-    frequency_hz: float = 0.5
-    damping_ratio: float = 1.0
-    cm_frequency_hz: float = 0.0
-
-
-@dataclasses.dataclass
-class JointMotionConfig:
-    """A trapezoidal-velocity move of one joint about its initial angle."""
-
-    joint: int = 1  # 1-based joint number
-    start: float = 0.0  # s
-    displacement_deg: float = 0.0
-    max_velocity_deg: float = 10.0  # deg/s
-    acceleration_deg: float = 20.0  # deg/s^2
-    repeat_every: float = 0.0  # s; > 0: the move goes back and forth, one every repeat_every seconds
-
-
-@dataclasses.dataclass
-class KalmanFilterConfig:
-    """Base-velocity filter (``observers.filters.base_velocity_kalman``). Noise levels left out
-    (null) are the sensors'.
-
-    ``model``: ``paper`` (eqs. 37-38, no bias state; its velocity process noise
-    covers ``unmodelled_accelerometer_bias``, null: the RMS of the
-    accelerometer's initial bias) or ``bias_estimating`` (the bias in the
-    state). ``initialization``: ``converged`` (the filter's steady-state
-    covariance and an estimate error drawn from it with the scenario's seed)
-    or ``cold`` (from the first camera sample with the ``initial_*`` sigmas).
-    """
-
-    model: str = "bias_estimating"  # paper | bias_estimating
-    initialization: str = "converged"  # converged | cold
-    camera_sigma: typing.Optional[float] = None  # m
-    accelerometer_white_noise: typing.Optional[float] = None  # m/s^(3/2)
-    accelerometer_bias_random_walk: typing.Optional[float] = None  # m/s^(5/2)
-    unmodelled_accelerometer_bias: typing.Optional[float] = None  # m/s^2 per axis (model: paper)
-    process_noise_scale: float = 1.0  # multiplies the velocity process noise sigma
-    initial_velocity_sigma: float = 0.05  # m/s
-    initial_accelerometer_bias_sigma: float = 0.005  # m/s^2
-
-
-@dataclasses.dataclass
-class AttitudeFilterConfig:
-    """Attitude MEKF. Noise levels left out (null) are the sensors'. ``initialization``
-    as for ``KalmanFilterConfig``."""
-
-    initialization: str = "converged"  # converged | cold
-    star_tracker_sigma: typing.Optional[float] = None  # rad
-    gyro_white_noise: typing.Optional[float] = None  # rad/s^(1/2)
-    gyro_bias_random_walk: typing.Optional[float] = None  # rad/s^(3/2)
-    initial_gyro_bias_sigma: float = 1e-5  # rad/s
-
-
-@dataclasses.dataclass
-class DetectorConfig:
-    """Contact detection on one observer's residuals (``observers.contacts.detector``)."""
-
-    observer: str = ""  # name of an observer of this scenario
-    channels: str = "decoupled"  # decoupled (moment and joints) | all
-    threshold_multiple: float = 10.0  # times the calibration RMS
-    thresholds: typing.List[float] = dataclasses.field(default_factory=list)  # 6+n values instead of calibrating
-    calibration_start: float = 0.5  # s, contact-free window for the noise level
-    calibration_end: float = 2.0  # s
-    min_duration: float = 0.01  # s above threshold before the flag rises (and below before it falls)
-    release_fraction: float = 0.5  # hysteresis: release below this fraction of the threshold
-
-
-@dataclasses.dataclass
-class IsolatorConfig:
-    """Contact isolation on the detector's observer (``observers.contacts.isolator``)."""
-
-    method: str = "surface_fit"  # surface_fit | decoupled (Sect. 5.2) | all_residuals (Sect. 5.1)
-    # isolation starts this many time constants of the slowest gain after the detection
-    settling_time_constants: float = 3.0
-    period: float = 0.05  # s between isolations while the contact lasts
-    ambiguity_margin: float = 2.0  # noise standard deviations to the runner-up for an isolated answer
-    fit_quantile: float = 0.9999  # chi-square quantile above which the best body does not fit (no_fit)
-    max_condition: float = 1000.0  # eq. 32 rank threshold of the paper's lines of action
-    # contacts held at once: 1 answers one contact per detection; 0 the most the rows allow
-    # (3 per known contact's force, 5 for the newest, one left over: 3 on the 13 rows of a 7-joint arm, the
-    # force rows used only for the third)
-    max_contacts: int = 0
-    change_false_alarm: float = 1e-4  # per block of a settling time: the change test's false-alarm probability
-
-
-@dataclasses.dataclass
-class FaultConfig:
-    """A sensor fault during ``[start, end)`` (``diagrams.systems.sensors.Fault``).
-
-    ``camera_outage`` / ``star_tracker_outage``: no measurements (the filters
-    only predict). On any ``sensor``: ``freeze`` (repeats its last sample),
-    ``spike`` (adds ``magnitude``), ``nan`` (NaN samples), ``failure`` (reads
-    zero); ``channel`` picks one component (-1: all).
-    """
-
-    kind: str = ""
-    start: float = 0.0  # s
-    end: float = 0.0  # s
-    sensor: str = ""  # gyro | accelerometer | joint_encoders | joint_rates | joint_torques | camera | star_tracker
-    channel: int = -1
-    magnitude: float = 0.0  # for spike, in the sensor's unit
-
-
-FAULT_KINDS = ("camera_outage", "star_tracker_outage", "freeze", "spike", "nan", "failure")
-SENSOR_NAMES = ("gyro", "accelerometer", "joint_encoders", "joint_rates", "joint_torques", "camera", "star_tracker")
-
-
-@dataclasses.dataclass
-class ContactMaterialConfig:
-    """How a body's surface takes contact from Drake's solver (``diagrams.systems.objects``)."""
-
-    stiffness: float = 1.0e5  # N/m, point contact (penalty)
-    dissipation: float = 2.0  # s/m, Hunt-Crossley
-    friction: float = 0.3  # Coulomb, static = dynamic
-    hydroelastic_modulus: float = 1.0e7  # Pa (contact_solver.model: hydroelastic_with_fallback)
-    resolution_hint: float = 0.05  # m, the hydroelastic mesh's edge length
-
-
-@dataclasses.dataclass
-class ContactSolverConfig:
-    """Contacts that Drake's solver makes between ``objects`` and the robot (and between
-    objects); robot-robot pairs are filtered. ``model``: point | hydroelastic_with_fallback."""
-
-    model: str = "point"
-    robot: ContactMaterialConfig = dataclasses.field(default_factory=ContactMaterialConfig)
-    objects: ContactMaterialConfig = dataclasses.field(default_factory=ContactMaterialConfig)  # unless an object has its own
-
-
-@dataclasses.dataclass
-class ObjectConfig:
-    """A rigid object in the scene (``diagrams.systems.objects``): a free-floating target, or
-    ``fixed`` in the inertial frame (a fixture). ``size``: box edges (3); sphere radius (1);
-    cylinder or capsule radius and length along the object's z (2), m. Mass (kg) or
-    ``density`` (kg/m^3, then the mass is the solid shape's); inertia about the CM (kg m^2,
-    empty: the solid shape's). Pose and ``velocity`` (``[w; v]``, rad/s and m/s) in W."""
-
-    name: str = ""
-    shape: str = "box"
-    size: typing.List[float] = dataclasses.field(default_factory=lambda: [0.2, 0.2, 0.2])
-    mass: float = 10.0
-    density: typing.Optional[float] = None
-    inertia_diagonal: typing.List[float] = dataclasses.field(default_factory=list)
-    xyz: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    rpy_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    velocity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0] * 6)
-    fixed: bool = False
-    contact: typing.Optional[ContactMaterialConfig] = None  # default: contact_solver.objects
+# The config dataclasses of the subsystems, imported from the modules that apply them (each
+# one class, also reachable from here as before).
+__all__ = [
+    "ATTITUDE_SOURCES", "BASE_VELOCITY_SOURCES", "CONTACT_FRAMES", "CONTACT_PROFILES", "ESTIMATE_FRAMES",
+    "FAULT_KINDS", "PAPER_Q0_DEG", "SEED_MAX", "SENSOR_NAMES", "AttitudeFilterConfig", "BaseControlConfig",
+    "BodyModelErrorConfig", "CartesianImpedanceConfig", "ContactConfig", "ContactMaterialConfig",
+    "ContactSolverConfig", "DetectorConfig", "EstimateConfig", "FaultConfig", "IsolatorConfig",
+    "JointControlConfig", "JointMotionConfig", "JointTorqueErrorConfig", "KalmanFilterConfig",
+    "ModelErrorConfig", "MountConfig", "ObjectConfig", "ObserverConfig", "RobotConfig", "Scenario",
+    "ScenarioError", "SensorParameters", "default_simulator_config", "with_contacts_moved",
+]
 
 
 def default_simulator_config() -> SimulatorConfig:

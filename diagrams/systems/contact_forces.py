@@ -1,9 +1,8 @@
 """Contact force sources and the ground truth they imply."""
 
-from __future__ import annotations
-
 import dataclasses
 import math
+import typing
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -13,10 +12,59 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlan
 from pydrake.multibody.tree import Body, MultibodyForces
 
 
+from diagrams.systems.checks import ScenarioError, known_body, one_of, vector3
 from models import RobotHandles
 from observers.dynamics import FreeFloatingDynamics
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.scratch import PlantScratch, declare_scratch
+
+CONTACT_FRAMES = ("world", "end_effector")
+CONTACT_PROFILES = ("constant", "half_sine")
+
+
+@dataclasses.dataclass
+class ContactConfig:
+    """A prescribed contact (``contacts[i]``), applied by ``apply_contacts_config``. ``point`` is
+    in the body frame; ``force`` (N) and ``torque`` (N m) in the world frame, or in the model's
+    end-effector frame with ``frame: end_effector``."""
+
+    body: str = "link7"
+    point: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    force: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    torque: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    start: float = 0.0  # s
+    end: float = 0.0  # s
+    # world: force/torque fixed in W; end_effector: fixed in the model's ee frame (turning with it)
+    frame: str = "world"
+    # constant: a step on [start, end); half_sine: sin(pi (t - start) / (end - start)) times the
+    # force, a short impact's shape
+    profile: str = "constant"
+
+    def check(self, path: str, bodies, label: str, duration: float) -> None:
+        known_body(self.body, bodies, label, f"{path}.body")
+        one_of(self.frame, CONTACT_FRAMES, f"{path}.frame")
+        one_of(self.profile, CONTACT_PROFILES, f"{path}.profile")
+        for field in ("point", "force", "torque"):
+            vector3(getattr(self, field), f"{path}.{field}")
+        if self.start < 0:
+            raise ScenarioError(f"{path}.start: {self.start} s is before the start of the run (0 s)")
+        if self.end <= self.start:
+            raise ScenarioError(f"{path}.end: {self.end} s must be after start ({self.start} s)")
+        if self.end > duration:
+            raise ScenarioError(f"{path}.end: {self.end} s is after the end of the run (duration {duration} s)")
+
+
+def apply_contacts_config(contacts, builder, plant, robot) -> "ContactForceSource":
+    """The prescribed contact forces (``ContactConfig``s); the caller connects its
+    ``spatial_forces`` to the plant (``diagrams.systems.controllers.connect_spatial_forces``)."""
+    source = builder.AddSystem(ContactForceSource([
+        Contact(body=plant.GetBodyByName(c.body, robot.instance), point=np.array(c.point, float),
+                force=np.array(c.force, float), torque=np.array(c.torque, float), start=c.start, end=c.end,
+                profile=c.profile, expressed_in=robot.ee_frame if c.frame == "end_effector" else None)
+        for c in contacts]))
+    if source.body_poses_port is not None:
+        builder.Connect(plant.get_body_poses_output_port(), source.body_poses_port)
+    return source
 
 
 @dataclasses.dataclass(frozen=True)

@@ -28,9 +28,9 @@ in ``[t_k, t_{k+1})`` are estimates for ``t_k``: every observer input in
 one sample interval refers to the same instant.
 """
 
-from __future__ import annotations
-
 import dataclasses
+import math
+import typing
 
 import numpy as np
 from pydrake.common import RandomDistribution
@@ -39,8 +39,10 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
+from diagrams.systems.checks import ScenarioError, one_of
 from diagrams.systems.measurements import FreeFloatingStateSensor
 from diagrams.systems.sensors import (
+    Fault,
     FrozenSensorMonitor,
     SensorParameters,
     ImuNoise,
@@ -50,11 +52,153 @@ from diagrams.systems.sensors import (
     WhiteNoiseSampler,
     add_random_source,
 )
+from observers.filters import attitude_mekf, base_velocity_kalman
 from observers.filters.attitude_mekf import AttitudeFilterParameters, AttitudeMEKF
 from observers.filters.base_velocity_kalman import BaseVelocityKalmanFilter, KalmanFilterParameters
+from observers.filters.kalman import FILTER_INITIALIZATIONS
 
 OBSERVER_INPUTS = ("joint_positions", "joint_velocities", "base_angular_velocity", "base_linear_velocity",
                    "joint_torques", "base_force", "base_moment")
+
+BASE_VELOCITY_SOURCES = ("truth", "kalman", "white_noise")
+ATTITUDE_SOURCES = ("truth", "mekf")
+FAULT_KINDS = ("camera_outage", "star_tracker_outage", "freeze", "spike", "nan", "failure")
+SENSOR_NAMES = ("gyro", "accelerometer", "joint_encoders", "joint_rates", "joint_torques", "camera", "star_tracker")
+
+
+def _filter_parameters(config, cls, sensor_values: dict):
+    """``cls`` from a filter config whose ``None`` noise levels take the sensors' values."""
+    values = {f.name: getattr(config, f.name) for f in dataclasses.fields(config) if f.name != "initialization"}
+    for name, value in sensor_values.items():
+        if values[name] is None:
+            values[name] = value
+    return cls(**values)
+
+
+def _check_filter(path: str, config, params, from_sensors: dict, converged_covariance) -> None:
+    """A filter's ``initialization``, its noise levels (a null one is the sensor's, named by
+    ``from_sensors``) and its steady state, when it starts converged."""
+    one_of(config.initialization, FILTER_INITIALIZATIONS, f"{path}.initialization")
+    for field, source in from_sensors.items():
+        if not getattr(params, field) > 0:
+            raise ScenarioError(f"{path}.{field}: the filter needs a positive noise level and "
+                                f"sensor_parameters.{source} is {getattr(params, field)}; set {path}.{field}")
+    try:
+        params.validate()
+        if config.initialization == "converged":  # fails here if there is no steady state (and is cached)
+            converged_covariance()
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
+
+
+@dataclasses.dataclass
+class KalmanFilterConfig:
+    """Base-velocity filter (``observers.filters.base_velocity_kalman``). Noise levels left out
+    (null) are the sensors'.
+
+    ``model``: ``paper`` (eqs. 37-38, no bias state; its velocity process noise
+    covers ``unmodelled_accelerometer_bias``, null: the RMS of the
+    accelerometer's initial bias) or ``bias_estimating`` (the bias in the
+    state). ``initialization``: ``converged`` (the filter's steady-state
+    covariance and an estimate error drawn from it with the scenario's seed)
+    or ``cold`` (from the first camera sample with the ``initial_*`` sigmas).
+    """
+
+    model: str = "bias_estimating"  # paper | bias_estimating
+    initialization: str = "converged"  # converged | cold
+    camera_sigma: typing.Optional[float] = None  # m
+    accelerometer_white_noise: typing.Optional[float] = None  # m/s^(3/2)
+    accelerometer_bias_random_walk: typing.Optional[float] = None  # m/s^(5/2)
+    unmodelled_accelerometer_bias: typing.Optional[float] = None  # m/s^2 per axis (model: paper)
+    process_noise_scale: float = 1.0  # multiplies the velocity process noise sigma
+    initial_velocity_sigma: float = 0.05  # m/s
+    initial_accelerometer_bias_sigma: float = 0.005  # m/s^2
+
+    def parameters(self, sensors: SensorParameters) -> KalmanFilterParameters:
+        """The filter's parameters, its null noise levels the ``sensors``'."""
+        return _filter_parameters(self, KalmanFilterParameters, {
+            "camera_sigma": sensors.camera.sigma, "accelerometer_white_noise": sensors.accelerometer.white_noise,
+            "accelerometer_bias_random_walk": sensors.accelerometer.bias_random_walk,
+            "unmodelled_accelerometer_bias": math.sqrt(sum(b * b for b in sensors.accelerometer.initial_bias) / 3.0)})
+
+    def check(self, path: str, params: KalmanFilterParameters, sample_period: float, camera_period: float) -> None:
+        _check_filter(path, self, params, {"camera_sigma": "camera.sigma",
+                                           "accelerometer_white_noise": "accelerometer.white_noise"},
+                      lambda: base_velocity_kalman.converged_covariance(params, sample_period, camera_period))
+
+
+@dataclasses.dataclass
+class AttitudeFilterConfig:
+    """Attitude MEKF. Noise levels left out (null) are the sensors'. ``initialization``
+    as for ``KalmanFilterConfig``."""
+
+    initialization: str = "converged"  # converged | cold
+    star_tracker_sigma: typing.Optional[float] = None  # rad
+    gyro_white_noise: typing.Optional[float] = None  # rad/s^(1/2)
+    gyro_bias_random_walk: typing.Optional[float] = None  # rad/s^(3/2)
+    initial_gyro_bias_sigma: float = 1e-5  # rad/s
+
+    def parameters(self, sensors: SensorParameters) -> AttitudeFilterParameters:
+        """The filter's parameters, its null noise levels the ``sensors``'."""
+        return _filter_parameters(self, AttitudeFilterParameters, {
+            "star_tracker_sigma": sensors.star_tracker.sigma, "gyro_white_noise": sensors.gyro.white_noise,
+            "gyro_bias_random_walk": sensors.gyro.bias_random_walk})
+
+    def check(self, path: str, params: AttitudeFilterParameters, sample_period: float,
+              star_tracker_period: float) -> None:
+        _check_filter(path, self, params, {"star_tracker_sigma": "star_tracker.sigma",
+                                           "gyro_white_noise": "gyro.white_noise"},
+                      lambda: attitude_mekf.converged_covariance(params, sample_period, star_tracker_period))
+
+
+@dataclasses.dataclass
+class FaultConfig:
+    """A sensor fault during ``[start, end)`` (``diagrams.systems.sensors.Fault``).
+
+    ``camera_outage`` / ``star_tracker_outage``: no measurements (the filters
+    only predict). On any ``sensor``: ``freeze`` (repeats its last sample),
+    ``spike`` (adds ``magnitude``), ``nan`` (NaN samples), ``failure`` (reads
+    zero); ``channel`` picks one component (-1: all).
+    """
+
+    kind: str = ""
+    start: float = 0.0  # s
+    end: float = 0.0  # s
+    sensor: str = ""  # gyro | accelerometer | joint_encoders | joint_rates | joint_torques | camera | star_tracker
+    channel: int = -1
+    magnitude: float = 0.0  # for spike, in the sensor's unit
+
+    def check(self, path: str, duration: float, sample_rate: float, num_joints: int) -> None:
+        n = num_joints
+        sizes = {"gyro": 3, "accelerometer": 3, "joint_encoders": n, "joint_rates": n, "joint_torques": n,
+                 "camera": 3, "star_tracker": 4}
+        one_of(self.kind, FAULT_KINDS, f"{path}.kind")
+        if not 0 <= self.start < self.end <= duration:
+            raise ScenarioError(f"{path}.end: the window [{self.start}, {self.end}) s must lie in the run "
+                                f"(0 to {duration} s)")
+        if sample_rate <= 0:
+            raise ScenarioError(f"{path}: sensor faults need sampled sensors (sample_rate > 0)")
+        if self.kind.endswith("_outage"):
+            return
+        one_of(self.sensor, SENSOR_NAMES, f"{path}.sensor")
+        if not -1 <= self.channel < sizes[self.sensor]:
+            raise ScenarioError(f"{path}.channel: {self.sensor} has channels 0 to {sizes[self.sensor] - 1} "
+                                f"(-1: all); got {self.channel}")
+        if self.sensor == "joint_torques" and self.kind == "freeze":
+            raise ScenarioError(f"{path}.kind: joint torque sensors measure the sampled command; use failure, "
+                                f"nan or spike")
+
+
+def sensor_faults(faults) -> dict[str, list[Fault]]:
+    """``FaultConfig``s as ``diagrams.systems.sensors.Fault``s, by sensor name."""
+    out = {name: [] for name in SENSOR_NAMES}
+    for f in faults:
+        if f.kind.endswith("_outage"):  # camera_outage, star_tracker_outage
+            out[f.kind.removesuffix("_outage")].append(Fault("outage", f.start, f.end))
+        else:
+            out[f.sensor].append(Fault(f.kind, f.start, f.end, f.channel, f.magnitude))
+    return out
+
 
 
 @dataclasses.dataclass
@@ -138,7 +282,8 @@ class TorqueSensorConfig:
 
 def _add_filter(builder, system, random_start=None):
     """Add a filter; a converged one draws its start from a ``RandomSource`` (the diagram's
-    random context) that never draws again."""
+    random context) that never draws again, or reads ``random_start`` (a port of the
+    standard normals a recorded run drew)."""
     system = builder.AddSystem(system)
     if system.initialization == "converged":
         size = system.random_start_port.size()
@@ -248,7 +393,8 @@ def apply_attitude_filter(config: MeasurementChainConfig, builder: DiagramBuilde
                           star_tracker_period: float, random_start: OutputPort | None = None) -> AttitudeMEKF:
     """The ``AttitudeMEKF`` at the sample rate on the gyro (rad/s, B) and the star tracker's
     attitude (quaternion of ``R_WB``) with the time it was taken (s); a new star tracker
-    sample is one whose time changed. Wired the same from sensors or a log's playback."""
+    sample is one whose time changed. Wired the same from sensors or a log's playback;
+    ``random_start``: the converged start's standard normals (default: drawn, ``_add_filter``)."""
     c = config
     mekf = _add_filter(builder, AttitudeMEKF(
         c.sample_period, c.attitude_filter, star_tracker_period, c.attitude_filter_initialization,
@@ -272,7 +418,8 @@ def apply_velocity_filter(config: MeasurementChainConfig, builder: DiagramBuilde
                           camera_period: float, random_start: OutputPort | None = None) -> BaseVelocityKalmanFilter:
     """The ``BaseVelocityKalmanFilter`` at the sample rate on the gyro (rad/s, B), the
     accelerometer (m/s^2, B) and the camera's target position (m, B) with the time it was
-    taken (s). Wired the same from sensors or a log's playback."""
+    taken (s). Wired the same from sensors or a log's playback; ``random_start`` as for
+    ``apply_attitude_filter``."""
     c, start = config, config.kalman_filter_start
     kalman = _add_filter(builder, BaseVelocityKalmanFilter(
         c.sample_period, c.kalman_filter, camera_period, start.initialization, start.initial_velocity,

@@ -16,7 +16,9 @@ dissipation) on the continuous plant, or hydroelastic with point-contact fallbac
 (``contact_solver.model``).
 """
 
-from __future__ import annotations
+import dataclasses
+import math
+import typing
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -38,11 +40,108 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.tree import CalcSpatialInertia, RotationalInertia, SpatialInertia
 from pydrake.systems.framework import ValueProducer
 
+from diagrams.systems.checks import ScenarioError, non_negative, one_of, positive, vector3
 from observers.leaf_system import WitnessFreeLeafSystem
 
 OBJECT_SHAPES = ("box", "sphere", "cylinder", "capsule")
 SHAPE_SIZES = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # box edges; radius; radius and length
 CONTACT_MODELS = {"point": ContactModel.kPoint, "hydroelastic_with_fallback": ContactModel.kHydroelasticWithFallback}
+
+
+@dataclasses.dataclass
+class ContactMaterialConfig:
+    """How a body's surface takes contact from Drake's solver (``contact_properties``)."""
+
+    stiffness: float = 1.0e5  # N/m, point contact (penalty)
+    dissipation: float = 2.0  # s/m, Hunt-Crossley
+    friction: float = 0.3  # Coulomb, static = dynamic
+    hydroelastic_modulus: float = 1.0e7  # Pa (contact_solver.model: hydroelastic_with_fallback)
+    resolution_hint: float = 0.05  # m, the hydroelastic mesh's edge length
+
+    def check(self, path: str) -> None:
+        positive(self.stiffness, f"{path}.stiffness", "N/m")
+        non_negative(self.dissipation, f"{path}.dissipation")
+        non_negative(self.friction, f"{path}.friction")
+        positive(self.hydroelastic_modulus, f"{path}.hydroelastic_modulus", "Pa")
+        positive(self.resolution_hint, f"{path}.resolution_hint", "m")
+
+
+@dataclasses.dataclass
+class ContactSolverConfig:
+    """Contacts that Drake's solver makes between ``objects`` and the robot (and between
+    objects); robot-robot pairs are filtered. ``model``: point | hydroelastic_with_fallback."""
+
+    model: str = "point"
+    robot: ContactMaterialConfig = dataclasses.field(default_factory=ContactMaterialConfig)
+    objects: ContactMaterialConfig = dataclasses.field(default_factory=ContactMaterialConfig)  # unless an object has its own
+
+    def check(self, path: str) -> None:
+        one_of(self.model, tuple(CONTACT_MODELS), f"{path}.model")
+        self.robot.check(f"{path}.robot")
+        self.objects.check(f"{path}.objects")
+
+
+@dataclasses.dataclass
+class ObjectConfig:
+    """A rigid object in the scene (``add_objects``): a free-floating target, or
+    ``fixed`` in the inertial frame (a fixture). ``size``: box edges (3); sphere radius (1);
+    cylinder or capsule radius and length along the object's z (2), m. Mass (kg) or
+    ``density`` (kg/m^3, then the mass is the solid shape's); inertia about the CM (kg m^2,
+    empty: the solid shape's). Pose and ``velocity`` (``[w; v]``, rad/s and m/s) in W."""
+
+    name: str = ""
+    shape: str = "box"
+    size: typing.List[float] = dataclasses.field(default_factory=lambda: [0.2, 0.2, 0.2])
+    mass: float = 10.0
+    density: typing.Optional[float] = None
+    inertia_diagonal: typing.List[float] = dataclasses.field(default_factory=list)
+    xyz: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    velocity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0] * 6)
+    fixed: bool = False
+    contact: typing.Optional[ContactMaterialConfig] = None  # default: contact_solver.objects
+
+    def check(self, path: str) -> None:
+        """The object's own fields (its name against the others': ``check_objects``)."""
+        if not self.name.isidentifier():
+            raise ScenarioError(f"{path}.name: must be a name (letters, digits, _), got {self.name!r}")
+        one_of(self.shape, OBJECT_SHAPES, f"{path}.shape")
+        if len(self.size) != SHAPE_SIZES[self.shape] or not all(v > 0 and math.isfinite(v) for v in self.size):
+            raise ScenarioError(f"{path}.size: a {self.shape} takes {SHAPE_SIZES[self.shape]} positive numbers "
+                                f"(m), got {self.size!r}")
+        if self.density is not None:
+            positive(self.density, f"{path}.density", "kg/m^3")
+        else:
+            positive(self.mass, f"{path}.mass", "kg")
+        if self.inertia_diagonal:
+            vector3(self.inertia_diagonal, f"{path}.inertia_diagonal")
+            a, b, d = self.inertia_diagonal
+            if not (min(a, b, d) > 0 and a + b >= d and b + d >= a and d + a >= b):
+                raise ScenarioError(f"{path}.inertia_diagonal: must be positive and satisfy the triangle "
+                                    f"inequality, got {self.inertia_diagonal!r}")
+        vector3(self.xyz, f"{path}.xyz")
+        vector3(self.rpy_deg, f"{path}.rpy_deg")
+        if len(self.velocity) != 6:
+            raise ScenarioError(f"{path}.velocity: expected 6 numbers [w (rad/s); v (m/s)] in W, "
+                                f"got {len(self.velocity)}")
+        if self.fixed and any(self.velocity):
+            raise ScenarioError(f"{path}.velocity: a fixed object does not move; remove the velocity or fixed")
+        if self.contact is not None:
+            self.contact.check(f"{path}.contact")
+
+
+def check_objects(objects, contact_solver: ContactSolverConfig, robot_bodies) -> None:
+    """The scenario's ``contact_solver`` and ``objects``: each node's own check, and names
+    unique among the objects and the robot's bodies."""
+    contact_solver.check("contact_solver")
+    names = set()
+    for i, o in enumerate(objects):
+        path = f"objects[{i}]"
+        if o.name.isidentifier() and (o.name in names or o.name in robot_bodies):
+            raise ScenarioError(f"{path}.name: {o.name!r} is already the name of "
+                                + ("another object" if o.name in names else "a robot body"))
+        o.check(path)
+        names.add(o.name)
 
 
 def shape_of(config):

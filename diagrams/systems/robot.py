@@ -1,9 +1,8 @@
 """The orbital plant: a continuous ``MultibodyPlant`` of one robot, gravity off."""
 
-from __future__ import annotations
-
 import dataclasses
 import threading
+import typing
 
 from pydrake.geometry import CollisionFilterDeclaration
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
@@ -11,9 +10,136 @@ from pydrake.systems.framework import DiagramBuilder
 
 import numpy as np
 
+from diagrams.systems.checks import ScenarioError, non_negative, vector3
 from models import RobotHandles, add_robot
 from models.description import ModelError, as_description
 
+
+
+@dataclasses.dataclass
+class MountConfig:
+    """An arm alone on a box-shaped bus (``models.description.Mount``): the bus is the free
+    base, ``arm_root`` is welded to it at ``xyz`` (m) and ``rpy_deg`` in the bus frame."""
+
+    arm_root: str = ""
+    mass: float = 200.0  # kg
+    inertia_diagonal: typing.List[float] = dataclasses.field(default_factory=lambda: [30.0, 30.0, 30.0])  # kg m^2
+    size: typing.List[float] = dataclasses.field(default_factory=lambda: [1.0, 1.0, 1.0])  # m
+    xyz: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.5])  # m
+    rpy_deg: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclasses.dataclass
+class RobotConfig:
+    """How a model file becomes the free-floating robot (``models.description``); only with
+    ``model:`` a URDF/SDF file. Paths are relative to the scenario file."""
+
+    package_paths: typing.Dict[str, str] = dataclasses.field(default_factory=dict)  # package name -> folder
+    mount: typing.Optional[MountConfig] = None  # an arm alone goes on a bus
+    base_body: str = ""  # or: the model's own free-floating base
+    end_effector_frame: str = ""  # what body: ee and the Sect. 7 controllers use (empty: ee, else the last link)
+    weld_joints: typing.List[str] = dataclasses.field(default_factory=list)  # locked at their default position
+
+
+def robot_description(model: str, config: typing.Optional[RobotConfig] = None):
+    """The robot of a scenario's ``model`` and ``robot`` as a ``models.description.RobotDescription``
+    (hashable: it keys the per-process plants; a file path relative to the working directory is
+    made absolute)."""
+    from pathlib import Path
+
+    from models.description import MODEL_FILE_SUFFIXES, Mount, RobotDescription
+
+    is_file = model.lower().endswith(MODEL_FILE_SUFFIXES)
+    name = str(Path(model).resolve()) if is_file and not model.startswith("package://") else model
+    r = config
+    if r is None:
+        return RobotDescription(model=name)
+    if not is_file:
+        raise ScenarioError(f"robot: applies only to a model file (.urdf or .sdf); {model!r} is a shipped model")
+    mount = None
+    if r.mount is not None:
+        m = r.mount
+        mount = Mount(arm_root=m.arm_root, mass=m.mass, inertia_diagonal=tuple(m.inertia_diagonal),
+                      size=tuple(m.size), xyz=tuple(m.xyz), rpy_deg=tuple(m.rpy_deg))
+    return RobotDescription(
+        model=name,
+        package_paths=tuple((key, str(Path(folder).resolve())) for key, folder in r.package_paths.items()),
+        mount=mount, base_body=r.base_body, end_effector_frame=r.end_effector_frame,
+        weld_joints=tuple(r.weld_joints))
+
+
+@dataclasses.dataclass
+class JointTorqueErrorConfig:
+    """Unmodelled joint torques ``tau_err(q) = gravity_fraction * tau_g(q)``.
+
+    ``tau_g(q)`` is the arm's joint gravity torque in a uniform field
+    ``gravity`` (m/s^2, fixed in the base frame B): the residual of an
+    imperfect gravity compensation (the OOS-Sim facility's, paper Sect. 7.1).
+    It acts on the plant (``diagrams.systems.control.apply_base_actuation``); neither the
+    torque sensors nor the observers know it.
+    """
+
+    gravity_fraction: float = 0.0
+    gravity: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, -9.81])
+
+    def check(self, path: str) -> None:
+        non_negative(self.gravity_fraction, f"{path}.gravity_fraction")
+        vector3(self.gravity, f"{path}.gravity")
+
+
+@dataclasses.dataclass
+class BodyModelErrorConfig:
+    """One body's inertial error in the observers' model (``ModelErrorConfig.bodies``)."""
+
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0  # rotational inertia about the CM
+    com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, body frame
+
+    def check(self, path: str) -> None:
+        for key in ("mass_scale", "inertia_scale"):
+            if not getattr(self, key) > 0:
+                raise ScenarioError(f"{path}.{key}: must be a positive factor, got {getattr(self, key)!r}")
+        vector3(self.com_offset, f"{path}.com_offset")
+
+
+@dataclasses.dataclass
+class ModelErrorConfig:
+    """The observers' model differs from the plant (the plant stays exact; ``model_error_inertias``).
+
+    ``mass_scale`` and ``inertia_scale``: one factor per arm link, in the
+    observers' joint order (the child body of each joint; empty: 1);
+    ``com_offset`` (m): added to every arm link's CM, in the link frame;
+    ``bodies``: errors of bodies by name (any body of the robot, the base and
+    welded bodies included), on top of the per-link ones;
+    ``joint_torque_error``: unmodelled configuration-dependent joint torques.
+    """
+
+    mass_scale: typing.List[float] = dataclasses.field(default_factory=list)
+    inertia_scale: typing.List[float] = dataclasses.field(default_factory=list)
+    com_offset: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    bodies: typing.Dict[str, BodyModelErrorConfig] = dataclasses.field(default_factory=dict)
+    joint_torque_error: JointTorqueErrorConfig = dataclasses.field(default_factory=JointTorqueErrorConfig)
+
+    def changes_inertia(self) -> bool:
+        return bool(self.mass_scale or self.inertia_scale or any(self.com_offset) or self.bodies)
+
+    def check(self, path: str, num_joints: int, bodies, label: str) -> None:
+        n = num_joints
+        for name in ("mass_scale", "inertia_scale"):
+            values = getattr(self, name)
+            if values and len(values) != n:
+                raise ScenarioError(f"{path}.{name}: model {label!r} has {n} links, got {len(values)} "
+                                    "values (or leave it empty)")
+            for i, v in enumerate(values):
+                if not v > 0:
+                    raise ScenarioError(f"{path}.{name}[{i}]: must be a positive factor, got {v!r}")
+        vector3(self.com_offset, f"{path}.com_offset")
+        for name, b in self.bodies.items():
+            where = f"{path}.bodies.{name}"
+            if name not in bodies:
+                raise ScenarioError(f"{where}: unknown body {name!r}; bodies of {label}: {', '.join(bodies)}")
+            b.check(where)
+        self.joint_torque_error.check(f"{path}.joint_torque_error")
 
 def add_orbital_plant(builder: DiagramBuilder, model="paper_robot", objects=(), contact_solver=None,
                       collision_geometry: bool = True):

@@ -47,6 +47,7 @@ from pydrake.common import RandomDistribution
 
 from pydrake.systems.primitives import RandomSource
 
+from diagrams.systems.checks import ScenarioError, non_negative, positive, vector3
 from observers.kernels import compiled, jit
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import quaternion_multiply, rotation_matrix, rotation_quaternion
@@ -63,10 +64,18 @@ class ImuNoiseParameters:
     bias_random_walk: float = 0.0
     initial_bias: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
+    def check(self, path: str) -> None:
+        non_negative(self.white_noise, f"{path}.white_noise")
+        non_negative(self.bias_random_walk, f"{path}.bias_random_walk")
+        vector3(self.initial_bias, f"{path}.initial_bias")
+
 
 @dataclasses.dataclass
 class WhiteNoiseParameters:
     sigma: float = 0.0  # standard deviation per sample
+
+    def check(self, path: str) -> None:
+        non_negative(self.sigma, f"{path}.sigma")
 
 
 @dataclasses.dataclass
@@ -74,6 +83,15 @@ class CorrelatedNoiseParameters:
     rate: float = 3.0  # Hz
     sigma: float = 0.0  # stationary standard deviation
     correlation_time: float = 0.1  # s, T of eq. 39
+
+    def check(self, path: str, sample_rate: float) -> None:
+        """``sample_rate`` (Hz, 0: continuous): the filters that read the sensor."""
+        positive(self.rate, f"{path}.rate", "Hz")
+        if sample_rate > 0 and self.rate > sample_rate:
+            raise ScenarioError(f"{path}.rate: {self.rate} Hz is above the sample rate "
+                                f"({sample_rate} Hz) of the filters that read it")
+        non_negative(self.sigma, f"{path}.sigma")
+        positive(self.correlation_time, f"{path}.correlation_time", "s")
 
 
 @dataclasses.dataclass
@@ -91,6 +109,15 @@ class SensorParameters:
     joint_torques: WhiteNoiseParameters = dataclasses.field(default_factory=WhiteNoiseParameters)  # N m, uniform
     camera: CameraParameters = dataclasses.field(default_factory=CameraParameters)  # m
     star_tracker: CorrelatedNoiseParameters = dataclasses.field(default_factory=CorrelatedNoiseParameters)  # rad
+
+    def check(self, path: str, sample_rate: float) -> None:
+        """Every field, named ``<path>.<sensor>.<field>``; ``sample_rate`` (Hz, 0: continuous)
+        bounds the camera's and star tracker's rates."""
+        for name in ("gyro", "accelerometer", "joint_encoders", "joint_rates", "joint_torques"):
+            getattr(self, name).check(f"{path}.{name}")
+        for name in ("camera", "star_tracker"):
+            getattr(self, name).check(f"{path}.{name}", sample_rate)
+        vector3(self.camera.target_position, f"{path}.camera.target_position")
 
 
 def ideal_sensors() -> SensorParameters:
@@ -112,6 +139,14 @@ def paper_sensors() -> SensorParameters:
 
 
 SENSOR_PRESETS = {"ideal": ideal_sensors, "paper": paper_sensors}
+
+
+def scenario_sensors(preset: str, parameters: "SensorParameters | None", noise_scale: float) -> SensorParameters:
+    """A scenario's sensors: ``parameters`` (the preset's with the file's overrides; ``None``: the
+    preset's), every noise standard deviation times ``noise_scale`` (``scaled_noise``)."""
+    if preset not in SENSOR_PRESETS:
+        raise ScenarioError(f"sensors: must be one of {', '.join(SENSOR_PRESETS)}; got {preset!r}")
+    return scaled_noise(parameters if parameters is not None else SENSOR_PRESETS[preset](), noise_scale)
 
 
 def scaled_noise(p: SensorParameters, factor: float) -> SensorParameters:
