@@ -22,6 +22,8 @@ from diagrams.campaigns.campaign import CampaignError, load_campaign
 from diagrams.config.loading import load_scenario
 from diagrams.config.scenario import ScenarioError
 
+pytestmark = pytest.mark.slow  # campaigns run, killed and resumed: deselect with -m 'not slow'
+
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "diagrams" / "campaigns" / "scenarios" / "smoke_paper_sensors.yaml"
 SMOKE = ROOT / "diagrams" / "scenarios" / "smoke.yaml"

@@ -9,6 +9,8 @@ from diagrams.build import simulate
 from diagrams.views.outputs import compute_metrics, contact_windows, estimate_time_constant
 from diagrams.config.loading import load_scenario
 
+pytestmark = pytest.mark.slow  # the comparison scenario over several seeds: deselect with -m 'not slow'
+
 COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 
 

@@ -16,6 +16,8 @@ import pytest
 from diagrams import cli
 from diagrams.config.loading import load_scenario
 
+pytestmark = pytest.mark.slow  # isolation studies on the real arms: deselect with -m 'not slow'
+
 pytest.importorskip("trimesh")
 logging.getLogger("drake").setLevel(logging.ERROR)
 

@@ -1,12 +1,15 @@
 """Ten minutes without contact: no false alarm, no drift, flat memory, and filters that stay
 what they claim."""
 
+import pytest
 from pathlib import Path
 
 import numpy as np
 
 from diagrams.build import build_diagram, make_simulator
 from diagrams.config.loading import load_scenario
+
+pytestmark = pytest.mark.slow  # a ten-minute simulated run: deselect with -m 'not slow'
 
 SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "long_run_10min.yaml"
 

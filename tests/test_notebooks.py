@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from nbclient import NotebookClient
 
+pytestmark = pytest.mark.slow  # each notebook executed top to bottom: deselect with -m 'not slow'
+
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 FORCE = np.linalg.norm([-10, 5, 8])  # N, the end-effector contact of the quickstart and the comparison
 

@@ -21,6 +21,8 @@ from observers.dynamics import contact_map
 
 from oracle import PinocchioRobot
 
+pytestmark = pytest.mark.slow  # the Sect. 7 scenarios at 1 kHz, 8-10 s each: deselect with -m 'not slow'
+
 
 def _dh(d, a, alpha, q):
     """Standard DH transform Rz(q) Tz(d) Tx(a) Rx(alpha), written out independently."""
