@@ -5,9 +5,12 @@ MEKF, the velocity filter, the four observers' and estimates' samples.
     .venv/bin/python benchmarks/playback_speed.py [--repeats 3]
 
 Prints the wall time of the whole ``estimate_from_log`` (reading, policies, building, running)
-and of the run alone, each as a real-time factor (best of the repeats)."""
+and of the run alone, each as a real-time factor (best of the repeats); then the run alone with
+the stack cut down (no estimates; the playback and the filters only), which says where the time
+goes."""
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -40,6 +43,11 @@ def main() -> None:
         total, run = min(totals), min(runs)
         print(f"estimate_from_log: {total:.3f} s wall ({s.duration / total:.1f}x real time); "
               f"the playback run alone {run:.3f} s ({s.duration / run:.1f}x real time); best of {args.repeats}")
+        for name, cut in (("without the estimates", dataclasses.replace(s, estimates=[])),
+                          ("the playback and the filters only",
+                           dataclasses.replace(s, estimates=[], observers=[], detector=None, isolator=None))):
+            run = min(estimate_from_log(cut, path)[0].run_wall_time for _ in range(args.repeats))
+            print(f"  {name}: the run {run:.3f} s ({s.duration / run:.1f}x real time)")
 
 
 if __name__ == "__main__":
