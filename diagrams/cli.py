@@ -219,7 +219,8 @@ def _estimate(args) -> int:
     truth = args.truth
     if truth is None and not args.no_truth and Path(truth_path(args.log)).is_file():
         truth = truth_path(args.log)
-    directory = OutputDirectory(Path(args.out), "estimate", OUTPUT_FILES,
+    estimate_files = OUTPUT_FILES + ("replay.html",)  # with --html
+    directory = OutputDirectory(Path(args.out), "estimate", estimate_files,
                                 command=["orbital-contact", *getattr(args, "argv", [])],
                                 scenario=str(Path(args.scenario).resolve()))
     try:
@@ -228,13 +229,31 @@ def _estimate(args) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
+        visualize, drawn = None, {}
+        if args.html:
+            from diagrams.logs.replay import add_log_visualization
+            from diagrams.views.visualization import make_meshcat
+
+            meshcat = make_meshcat()
+
+            def visualize(builder, built):
+                drawn["drawer"] = add_log_visualization(builder, built, meshcat)
+                meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
         try:
-            result, health = estimate_from_log(scenario, args.log, truth)
+            result, health = estimate_from_log(scenario, args.log, truth, visualize)
         except ScenarioError as e:  # LogError: one line naming the channel and the time
             print(f"error: {e}", file=sys.stderr)
             return 2
         files, metrics = write_log_outputs(result, health, directory.staging, args.log, truth)
-        directory.commit(files)
+        if args.html:
+            from diagrams.logs.replay import log_replay_html
+
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            (directory.staging / "replay.html").write_text(
+                log_replay_html(meshcat, scenario, drawn["drawer"].listed_drawn))
+            files.append(directory.staging / "replay.html")
+        directory.commit(files, obsolete=set(estimate_files) - {f.name for f in files})
     finally:
         directory.close()
     if not args.quiet:
@@ -580,6 +599,9 @@ def main(argv: list[str] | None = None) -> int:
                           help="a recorded run's truth (default: the log's stem + .truth.csv if it exists): "
                                "the truth-based errors of `run` in metrics.json")
     estimate.add_argument("--no-truth", action="store_true", help="ignore a truth file beside the log")
+    estimate.add_argument("--html", action="store_true",
+                          help="also write DIR/replay.html: the robot as measured, the estimates and the isolation in "
+                               "3D (a Meshcat server listens on a free local TCP port while it runs)")
     estimate.add_argument("--quiet", action="store_true", help="print nothing on success")
     estimate.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="as for run")
     estimate.add_argument("--scenario-text", default=None, metavar="YAML", help="as for run")

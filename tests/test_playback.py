@@ -192,3 +192,12 @@ def test_a_truncated_mcap_log_exits_2(tmp_path, capsys):
     np.testing.assert_array_equal(estimated["centroid_joints_residuals"], result["centroid_joints_residuals"])
     with pytest.raises(LogError, match="truncated or corrupt MCAP"):
         estimate_from_log(s, tmp_path / "cut.mcap")
+
+
+def test_estimate_writes_a_replay_of_the_measured_robot(smoke_csv, tmp_path):
+    """--html: the replay draws the robot as measured and the estimates, and no true force."""
+    out = tmp_path / "out"
+    assert main(["estimate", str(SMOKE), "--log", str(smoke_csv), "--out", str(out), "--quiet", "--html"]) == 0
+    page = (out / "replay.html").read_text()
+    assert "bj_all" in page and "cj_decoupled" in page and "true force" not in page
+    assert json.loads((out / "metrics.json").read_text())["log"]["truth"].endswith("smoke.truth.csv")

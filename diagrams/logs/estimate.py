@@ -29,7 +29,7 @@ FORMATS = (".csv", ".mcap")
 
 
 def log_config(scenario) -> RecordedLogConfig:
-    return getattr(scenario, "recorded_log", None) or RecordedLogConfig()
+    return scenario.recorded_log or RecordedLogConfig()
 
 
 def read_log(path, scenario, channels):
@@ -56,9 +56,10 @@ def grid_log(scenario, log, channels) -> dict:
     return grids
 
 
-def estimate_from_log(scenario, log_path, truth_path=None) -> tuple[SimulationResult, dict]:
+def estimate_from_log(scenario, log_path, truth_path=None, visualize=None) -> tuple[SimulationResult, dict]:
     """``(result, health)`` of ``scenario``'s observer stack on the log at ``log_path`` (module doc).
-    Refusals are ``LogError`` (a ``ScenarioError``): one line naming the channel and the time."""
+    Refusals are ``LogError`` (a ``ScenarioError``): one line naming the channel and the time.
+    ``visualize``: as for ``build_playback_diagram`` (the replay)."""
     from diagrams.systems.playback import build_playback_diagram
 
     validate_scenario(scenario)
@@ -70,7 +71,7 @@ def estimate_from_log(scenario, log_path, truth_path=None) -> tuple[SimulationRe
                     for side in ("lower", "upper"))
     check_joint_limits(channels[0], log.channels["joint_positions"], lower, upper)
     grids = grid_log(scenario, log, channels)
-    built = build_playback_diagram(scenario, grids, log.metadata)
+    built = build_playback_diagram(scenario, grids, log.metadata, visualize)
     simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()
     built.diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))

@@ -72,11 +72,12 @@ class MeasurementPlayback(WitnessFreeLeafSystem):
                 state.set_value(e["time"], [t])
 
 
-def build_playback_diagram(scenario, grids: dict, metadata: dict | None = None) -> OrbitalRobotDiagram:
+def build_playback_diagram(scenario, grids: dict, metadata: dict | None = None, visualize=None) -> OrbitalRobotDiagram:
     """The diagram of ``scenario``'s filters and observer stack on the playback of ``grids``
     (channel name -> ``ChannelGrid``). ``metadata``: a recorded run's filter start draws
     (``attitude_filter_random_start``, ``velocity_filter_random_start``); without them a
-    converged filter draws its start from the scenario's seed."""
+    converged filter draws its start from the scenario's seed. ``visualize(builder, built)``,
+    if given, adds its systems before the diagram is built (``diagrams.logs.replay``)."""
     s, metadata = scenario, metadata or {}
     plant, _, robot = shared_orbital_plant(robot_description(s))
     dynamics = FreeFloatingDynamics(plant, robot)
@@ -134,6 +135,8 @@ def build_playback_diagram(scenario, grids: dict, metadata: dict | None = None) 
         log(f"log_held_{name}", port(f"{name}_held"))
     add_observer_stack(builder, built, model, sampling, log)
     built.add_logs(builder, logged)
+    if visualize is not None:
+        visualize(builder, built)
     built.diagram = builder.Build()
     built.diagram.set_name("orbital_robot_playback")
     return built
