@@ -98,8 +98,8 @@ def resolve_scenario(s: Scenario) -> ResolvedScenario:
     kept = s.__dict__.get("_resolved")
     if kept is not None and kept[0] == data:
         return kept[1]
-    robot = robot_description(s)
-    sensors = sensor_parameters(s)
+    robot = robot_config.robot_description(s.model, s.robot)
+    sensors = scenario_sensors(s.sensors, s.sensor_parameters, s.sensor_noise_scale)
     kalman = s.kalman_filter.parameters(sensors) if s.base_velocity == "kalman" else None
     attitude = s.attitude_filter.parameters(sensors) if s.attitude == "mekf" else None
     check_scenario(s, robot=robot, sensors=sensors, kalman_filter=kalman, attitude_filter=attitude)
