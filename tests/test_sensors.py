@@ -217,3 +217,72 @@ def test_state_sensor_outputs_against_the_plants_own_queries():
     np.testing.assert_allclose(out["base_attitude"], X_WB.rotation().ToQuaternion().wxyz(), rtol=0, atol=1e-15)
     np.testing.assert_allclose(out["base_angular_velocity"], R.T @ V_WB.rotational(), rtol=0, atol=1e-14)
     np.testing.assert_allclose(out["base_linear_velocity"], R.T @ V_WB.translational(), rtol=0, atol=1e-14)
+
+
+# -- the star tracker's misalignment -------------------------------------------------------
+
+
+def _star_tracker_attitude(params, attitude, random):
+    """The star tracker's first sample (``latch``) of ``attitude`` with standard normals ``random``."""
+    from diagrams.systems.sensors import StarTracker
+
+    tracker = StarTracker(params)
+    context = tracker.CreateDefaultContext()
+    tracker.base_attitude_port.FixValue(context, attitude)
+    tracker.random_port.FixValue(context, random)
+    tracker.latch(context)
+    return tracker.attitude_port.Eval(context)
+
+
+def test_a_star_tracker_misalignment_shows_up_exactly_in_its_attitude():
+    """A noiseless tracker turned by ``misalignment_rad`` m measures ``q (x) exp(m / 2)``: the
+    rotation from the true attitude to the measured one is m, in the base frame."""
+    from diagrams.systems.sensors import StarTrackerParameters
+    from observers.quaternions import attitude_error, normalized
+
+    rng = np.random.default_rng(3)
+    m = np.array([2e-3, -1e-3, 5e-4])
+    for _ in range(5):
+        q = normalized(rng.normal(size=4))
+        measured = _star_tracker_attitude(StarTrackerParameters(sigma=0.0, misalignment_rad=list(m)), q,
+                                          rng.normal(size=3))
+        np.testing.assert_allclose(attitude_error(q, measured), m, rtol=0, atol=1e-15)
+        assert np.linalg.norm(attitude_error(q, measured) - m) < 1e-3 * np.linalg.norm(m)
+
+
+def test_a_zero_misalignment_gives_the_attitude_of_a_tracker_without_one_bit_for_bit():
+    from diagrams.systems.sensors import CorrelatedNoiseParameters, StarTrackerParameters
+    from observers.quaternions import quaternion_multiply, rotation_quaternion
+
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, w = rng.normal(size=4), rng.normal(size=3)
+        zero = _star_tracker_attitude(StarTrackerParameters(sigma=1e-4, misalignment_rad=[0.0, 0.0, 0.0]), q, w)
+        default = _star_tracker_attitude(StarTrackerParameters(sigma=1e-4), q, w)
+        # The measurement without the field: q (x) exp(e / 2), e = sigma w at the first sample.
+        unturned = quaternion_multiply(q / np.linalg.norm(q), rotation_quaternion(1e-4 * w))
+        np.testing.assert_array_equal(zero, default)
+        np.testing.assert_array_equal(zero, unturned / np.linalg.norm(unturned))
+    assert issubclass(StarTrackerParameters, CorrelatedNoiseParameters)
+
+
+def test_a_scenario_s_star_tracker_misalignment_reaches_the_logged_measurement():
+    """``sensor_parameters.star_tracker.misalignment_rad`` from YAML: at t = 0 (B = W) the noiseless
+    tracker reads the misalignment's rotation itself; a wrong size is refused naming the field."""
+    from diagrams.build import simulate
+    from diagrams.config.loading import load_scenario
+    from diagrams.config.scenario import ScenarioError
+    from observers.quaternions import rotation_quaternion
+
+    text = """
+duration: 0.05
+attitude: mekf
+attitude_filter: {star_tracker_sigma: 1.0e-4, gyro_white_noise: 1.0e-6, gyro_bias_random_walk: 1.0e-9}
+sensor_parameters: {star_tracker: {misalignment_rad: [0.002, -0.001, 0.0005]}}
+"""
+    result = simulate(load_scenario(data=text))
+    np.testing.assert_allclose(result["star_tracker"][0], rotation_quaternion([0.002, -0.001, 0.0005]),
+                               rtol=0, atol=1e-15)
+    with pytest.raises(ScenarioError, match=r"^sensor_parameters\.star_tracker\.misalignment_rad: expected 3 "
+                                            r"numbers, got 2"):
+        load_scenario(data="sensor_parameters: {star_tracker: {misalignment_rad: [0.1, 0.2]}}")

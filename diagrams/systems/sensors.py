@@ -17,8 +17,9 @@ seed fixes every number). Models:
 - camera (position of the target frame T from the base, in B) and star
   tracker (base attitude): exponentially correlated error, eq. 39,
   ``e[k+1] = K e[k] + sqrt(1 - K^2) N(0, sigma)``, ``K = exp(-1/(f T))``.
-  The star tracker's error is a small rotation in B:
-  ``q_meas = q (x) exp(e / 2)``.
+  The star tracker's error is a small rotation in its own frame S, which is
+  B turned by the tracker's fixed ``misalignment_rad`` ``m`` (a rotation
+  vector, default zero): ``q_meas = q (x) exp(m / 2) (x) exp(e / 2)``.
 
 Presets: ``ideal`` (no noise) and ``paper`` (Table 2). The paper gives no
 correlation times; we use 0.1 s for both the camera and the star tracker
@@ -101,6 +102,17 @@ class CameraParameters(CorrelatedNoiseParameters):
 
 
 @dataclasses.dataclass
+class StarTrackerParameters(CorrelatedNoiseParameters):
+    # rad, in B: the tracker's fixed small rotation from the base (a rotation vector; its
+    # mounting error), in every measured attitude and unknown to the MEKF
+    misalignment_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def check(self, path: str, sample_rate: float) -> None:
+        super().check(path, sample_rate)
+        vector3(self.misalignment_rad, f"{path}.misalignment_rad")
+
+
+@dataclasses.dataclass
 class SensorParameters:
     gyro: ImuNoiseParameters = dataclasses.field(default_factory=ImuNoiseParameters)  # rad/s
     accelerometer: ImuNoiseParameters = dataclasses.field(default_factory=ImuNoiseParameters)  # m/s^2
@@ -108,7 +120,7 @@ class SensorParameters:
     joint_rates: WhiteNoiseParameters = dataclasses.field(default_factory=WhiteNoiseParameters)  # rad/s
     joint_torques: WhiteNoiseParameters = dataclasses.field(default_factory=WhiteNoiseParameters)  # N m, uniform
     camera: CameraParameters = dataclasses.field(default_factory=CameraParameters)  # m
-    star_tracker: CorrelatedNoiseParameters = dataclasses.field(default_factory=CorrelatedNoiseParameters)  # rad
+    star_tracker: StarTrackerParameters = dataclasses.field(default_factory=StarTrackerParameters)  # rad
 
     def check(self, path: str, sample_rate: float) -> None:
         """Every field, named ``<path>.<sensor>.<field>``; ``sample_rate`` (Hz, 0: continuous)
@@ -134,7 +146,7 @@ def paper_sensors() -> SensorParameters:
         joint_rates=WhiteNoiseParameters(sigma=1e-4),
         joint_torques=WhiteNoiseParameters(sigma=0.2),
         camera=CameraParameters(rate=3.0, sigma=0.01, correlation_time=0.1),
-        star_tracker=CorrelatedNoiseParameters(rate=3.0, sigma=1.04e-4, correlation_time=0.1),
+        star_tracker=StarTrackerParameters(rate=3.0, sigma=1.04e-4, correlation_time=0.1),
     )
 
 
@@ -535,15 +547,18 @@ class TargetCamera(_CorrelatedSampler):
 
 
 class StarTracker(_CorrelatedSampler):
-    """Star tracker: base attitude with a small correlated rotation error in B.
+    """Star tracker: base attitude turned by the tracker's misalignment, with a small
+    correlated rotation error (``q (x) exp(m / 2) (x) exp(e / 2)``, module doc).
 
     Input ports: ``base_attitude`` (4, true ``R_WB`` quaternion),
     ``random`` (3). Output ports: ``attitude`` (4, measured quaternion
     ``[w, x, y, z]``), ``sample_time`` (1, s).
     """
 
-    def __init__(self, params: CorrelatedNoiseParameters, faults=()):
+    def __init__(self, params: StarTrackerParameters, faults=()):
         super().__init__(params, 4, "star_tracker", faults)
+        m = params.misalignment_rad
+        self._misalignment = rotation_quaternion(np.asarray(m, float)) if any(m) else None
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
         self.attitude_port = self.DeclareVectorOutputPort(
             "attitude", 4, lambda c, o: o.SetFromVector(self._measurement(c)),
@@ -551,7 +566,10 @@ class StarTracker(_CorrelatedSampler):
 
     def _measure(self, context, e):
         quat = self.base_attitude_port.Eval(context)
-        measured = quaternion_multiply(quat / np.linalg.norm(quat), rotation_quaternion(e))
+        quat = quat / np.linalg.norm(quat)
+        if self._misalignment is not None:  # none: the same floats as a tracker without the field
+            quat = quaternion_multiply(quat, self._misalignment)
+        measured = quaternion_multiply(quat, rotation_quaternion(e))
         return measured / np.linalg.norm(measured)
 
 
