@@ -78,7 +78,7 @@ def _run(args) -> int:
             print("error: --record: not with --html or --meshcat (record the run, then view it)", file=sys.stderr)
             return 2
         try:
-            check_record_path(args.record)
+            check_record_path(args.record, scenario)
         except ScenarioError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2

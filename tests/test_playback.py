@@ -201,3 +201,59 @@ def test_estimate_writes_a_replay_of_the_measured_robot(smoke_csv, tmp_path):
     page = (out / "replay.html").read_text()
     assert "bj_all" in page and "cj_decoupled" in page and "true force" not in page
     assert json.loads((out / "metrics.json").read_text())["log"]["truth"].endswith("smoke.truth.csv")
+
+
+def test_record_and_estimate_refuse_a_continuous_scenario(smoke_csv, tmp_path, capsys):
+    rc = main(["run", str(SMOKE), "--out", str(tmp_path / "run"), "--quiet", "--set", "sample_rate=0",
+               "--record", str(tmp_path / "x.csv")])
+    assert rc == 2 and "sample_rate" in capsys.readouterr().err and not (tmp_path / "run").exists()
+    rc = main(["estimate", str(SMOKE), "--log", str(smoke_csv), "--out", str(tmp_path / "out"), "--set",
+               "sample_rate=0"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "sample_rate" in err and not (tmp_path / "out").exists()
+
+
+def test_policies_on_one_channel():
+    """A channel at twice the rate is resampled to the nearest sample per instant; a jittered
+    stamp that lands on a taken instant moves to the free one beside it; a stamp refuses with
+    its time; a missing star tracker sample keeps its sample time (the filter only predicts)."""
+    from diagrams.logs.channels import Channel, ChannelSamples
+    from diagrams.logs.policies import grid_channel
+
+    T, duration = 0.01, 0.1
+    gyro = Channel("gyro", ("x", "y", "z"), "rad/s", T)
+    t = np.arange(0, duration, T / 2)
+    fast = grid_channel(gyro, ChannelSamples(t, np.column_stack([t] * 3)), 0.0, duration, 3, 0.25)
+    np.testing.assert_array_equal(fast.values[:, 0], t[::2])
+    # the half-way samples not used, but the last, which rounds past the run's end
+    assert fast.health["decimated"] == len(t) // 2 - 1 and fast.health["held"] == 0
+    t = np.arange(0, duration, T)
+    jittered = t.copy()
+    jittered[4] += 0.6 * T  # onto instant 5, taken by sample 5
+    moved = grid_channel(gyro, ChannelSamples(jittered, np.column_stack([t] * 3)), 0.0, duration, 3, 0.25)
+    np.testing.assert_array_equal(moved.values[:, 0], t)
+    assert moved.fresh.all()
+    with pytest.raises(LogError, match=r"gyro: sample 3 has no finite time stamp \(after t = 0.01 s\)"):
+        grid_channel(gyro, ChannelSamples(np.where(t == t[2], np.nan, t), np.zeros((len(t), 3))), 0.0, duration, 3, 0.25)
+
+
+def test_a_dropped_star_tracker_sample_is_an_outage(tmp_path):
+    from diagrams.logs.channels import Channel, ChannelSamples
+    from diagrams.logs.policies import grid_channel
+    from diagrams.systems.playback import MeasurementPlayback
+    from pydrake.systems.analysis import Simulator
+
+    T = 0.25
+    tracker = Channel("star_tracker", ("w", "x", "y", "z"), "1", T)
+    t = np.array([0.0, 0.25, 0.75])  # 0.5 dropped
+    values = np.array([[1.0, 0, 0, 0], [0.0, 1, 0, 0], [0.0, 0, 1, 0]])
+    grid = grid_channel(tracker, ChannelSamples(t, values), 0.0, 1.0, 2, 0.25)
+    playback = MeasurementPlayback([grid])
+    simulator = Simulator(playback)
+    seen = []
+    for stop in (0.3, 0.6, 0.9):
+        simulator.AdvanceTo(stop)
+        c = simulator.get_context()
+        seen.append((playback.GetOutputPort("star_tracker_sample_time").Eval(c)[0],
+                     playback.GetOutputPort("star_tracker_held").Eval(c)[0]))
+    assert seen == [(0.25, 0.0), (0.25, 1.0), (0.75, 0.0)]

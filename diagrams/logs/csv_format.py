@@ -114,24 +114,33 @@ def read_csv_raw(path) -> tuple[dict, dict]:
             raise LogError(f"{path}: line {start + i + 2} (t = {t} s) has {len(row)} of {len(header)} fields"
                            + (f"; {_parse_header(cut, path)[0]} and the channels after it have no value" if cut
                               else "") + " (a truncated or corrupt file)")
-    times = np.array([_number(row[0], "t", "?", path) for row in data])
+    cells = np.char.strip(np.array(data, dtype=str).reshape(len(data), len(header)))
+    filled = cells != ""
+    try:
+        numbers = np.where(filled, cells, "nan").astype(float)
+    except ValueError:  # name the first cell that is not a number
+        for i, row in enumerate(data):
+            t = _number(row[0], "t", "?", path)
+            for k, cell in enumerate(row[1:], start=1):
+                if cell.strip():
+                    _number(cell, header[k], t, path)
+        raise
+    if not filled[:, 0].all():
+        i = int(np.flatnonzero(~filled[:, 0])[0])
+        raise LogError(f"{path}: line {start + i + 2} has no time stamp")
+    times = numbers[:, 0]
     out = {}
     for channel, cols in columns.items():
         idx = [k for _, _, k in cols]
-        stamps, values = [], []
-        for i, row in enumerate(data):
-            cells = [row[k].strip() for k in idx]
-            filled = [c != "" for c in cells]
-            if not any(filled):
-                continue
-            if not all(filled):
-                empty = cols[filled.index(False)][0]
-                raise LogError(f"{channel}.{empty}: no value at t = {times[i]:.9g} s while the channel's other "
-                               f"components have one (a partial sample)")
-            stamps.append(times[i])
-            values.append([_number(c, f"{channel}.{cols[j][0]}", times[i], path) for j, c in enumerate(cells)])
+        sampled, complete = filled[:, idx].any(axis=1), filled[:, idx].all(axis=1)
+        partial = np.flatnonzero(sampled & ~complete)
+        if len(partial):
+            i = int(partial[0])
+            empty = cols[int(np.flatnonzero(~filled[i, idx])[0])][0]
+            raise LogError(f"{channel}.{empty}: no value at t = {times[i]:.9g} s while the channel's other "
+                           f"components have one (a partial sample)")
         out[channel] = ([c for c, _, _ in cols], [u for _, u, _ in cols],
-                        ChannelSamples(np.array(stamps, float), np.array(values, float).reshape(len(stamps), len(idx))))
+                        ChannelSamples(times[complete].copy(), numbers[np.ix_(complete, idx)]))
     return out, metadata
 
 

@@ -126,14 +126,17 @@ def record_run(scenario, *, progress: bool = False):
     return result, recorder.log(simulator.get_context(), metadata), recorder.channels, built.robot
 
 
-def check_record_path(path) -> None:
+def check_record_path(path, scenario) -> None:
     """A ``--record`` file: ``.csv`` or ``.mcap`` (with the ``logs`` extra) in a directory that
-    exists; refused (``LogError``) before anything runs."""
+    exists, of a sampled scenario; refused (``LogError``) before anything runs."""
     from pathlib import Path
 
     from diagrams.logs.channels import LogError
 
     p = Path(path)
+    if scenario.sample_rate <= 0:
+        raise LogError(f"--record {path}: sample_rate is {scenario.sample_rate:g}: a continuous run has no samples "
+                       f"to record; give the scenario a sample_rate > 0")
     if p.suffix.lower() not in (".csv", ".mcap"):
         raise LogError(f"--record {path}: a log is .csv or .mcap, not {p.suffix or 'a file without suffix'!r}")
     if not p.parent.resolve().is_dir():
