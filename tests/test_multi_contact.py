@@ -340,3 +340,37 @@ def test_an_isolated_force_that_the_force_rows_contradict_is_demoted_to_ambiguou
     # Not calibrated yet (the force rows' noise unknown): the answer stands.
     state.get_mutable_vector(isolator._noise_all).SetFromVector(np.full(M * M, np.nan))
     assert isolator._force_plausible(state, answer(mean[:3] + 100 * u), count, mean).status == "isolated"
+
+
+def impacts_scenario(sensors: str, gap: float):
+    """Two 40 ms half-sine impacts (30 N peaks), on link 4 and then on the wrist ``gap`` s after
+    the first ends: the points and directions of ``two_sustained_contacts.yaml``."""
+    import dataclasses
+
+    from diagrams.config.scenario import ContactConfig
+
+    s = load_scenario("diagrams/scenarios/two_sustained_contacts.yaml")
+    first, second = s.contacts
+    impacts = [dataclasses.replace(first, force=[3 * f for f in first.force], profile="half_sine", start=2.5,
+                                   end=2.54),
+               dataclasses.replace(second, force=[3 * f for f in second.force], profile="half_sine",
+                                   start=2.54 + gap, end=2.58 + gap)]
+    assert all(isinstance(c, ContactConfig) for c in impacts)
+    changes = dict(contacts=impacts, duration=3.4)
+    if sensors == "ideal":
+        changes |= dict(sensors="ideal", sensor_parameters=None, base_velocity="truth", attitude="truth")
+    return dataclasses.replace(s, **changes)
+
+
+@pytest.mark.parametrize("gap", [0.1, 0.3])
+def test_noiseless_impacts_in_sequence_are_two_events_each_isolated_on_its_own_impulse(gap):
+    """A bounce: an impact on link 4, then one on the wrist 0.1 s (two blocks of the running
+    impulse) or 0.3 s later, while the residuals of the first still decay. Each is its own event
+    of the isolator's list, isolated on its body within 2 mm from its own impulse; nothing else
+    is listed."""
+    result = simulate(impacts_scenario("ideal", gap))
+    metrics = isolation_metrics(result)
+    assert metrics["count_reported"] == 2 and metrics["extra_isolated"] == 0, metrics
+    for entry in metrics["contacts"]:
+        assert entry["status"] == "isolated" and entry["correct_body"], entry
+        assert entry["point_error_m"] < 2e-3, entry

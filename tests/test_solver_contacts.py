@@ -156,23 +156,23 @@ def test_with_paper_noise_the_impact_is_detected_within_30_ms_and_nothing_else()
     assert event["isolation"]["status"] == "isolated" and event["isolation"]["body"] == "link4"
 
 
-def test_noiseless_impact_is_isolated_from_its_integrated_residuals_within_2_cm():
-    """The flag falls 0.2 s after an impact of 45 ms, before the residuals settle: the isolator
-    answers from the event's integrated residuals, on link 4 within 2 cm of the solver's point
-    (the point of the peak force, in the link's frame)."""
+def test_noiseless_impact_is_isolated_from_its_impulse_within_2_mm():
+    """An impact of 45 ms is over long before the residuals settle: the isolator answers from
+    the impulse (the running impulse's increment over the burst, which spans the whole impact),
+    on link 4 within 2 mm of the solver's point (the point of the peak force, in the link's
+    frame), once, before the detector's flag falls."""
     from diagrams.build import simulate
-    from diagrams.config.scenario import DetectorConfig, IsolatorConfig
     from diagrams.views.outputs import compute_metrics
 
     shipped = load_scenario(SCENARIOS / "impact_tumbling_target.yaml")
-    s = impact(objects=shipped.objects, duration=3.2,
-               detector=DetectorConfig(observer="centroid_joints", thresholds=[1.0] * 3 + [0.2] * 10),
-               isolator=IsolatorConfig())
-    (event,) = compute_metrics(simulate(s))["impacts"]
+    s = impact(objects=shipped.objects, duration=3.2, detector=shipped.detector, isolator=shipped.isolator)
+    metrics = compute_metrics(simulate(s))
+    (event,) = metrics["impacts"]
     isolation = event["isolation"]
     assert isolation["status"] == "isolated" and isolation["body"] == isolation["true_body"] == "link4"
-    assert isolation["answer_time"] > event["end"]  # after the impact: from its whole event
-    assert isolation["point_error_m"] < 0.02
+    assert isolation["answers"] == 1
+    assert isolation["detected_s"] < event["end"] + 0.05 and isolation["end_s"] >= event["end"]
+    assert isolation["point_error_m"] < 0.002
 
 
 @pytest.mark.parametrize("yaml, message", [

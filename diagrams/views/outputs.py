@@ -239,17 +239,19 @@ def detection_metrics(result: SimulationResult) -> dict:
 
 def solver_contact_events(result: SimulationResult, gap: float = 0.02) -> list[dict]:
     """The contact solver's contacts on the robot as events: runs of logged samples with a
-    force, merged across gaps shorter than ``gap`` (s, a bounce's chatter). Per event: start
-    and end (s, the first and last logged sample with a force), duration, peak force (N), the
-    true impulse (N s, in W: the integral of the solver's force, from ``solver_impulse``) and
-    the body of the peak. Empty without ``objects``."""
+    force on one body, merged across gaps shorter than ``gap`` (s, a bounce's chatter); a force
+    on another body (a bounce onto a neighbour) starts a new event. Per event: start and end
+    (s, the first and last logged sample with a force), duration, peak force (N), the true
+    impulse (N s, in W: the integral of the solver's force, from ``solver_impulse``) and the
+    body. Empty without ``objects``."""
     if "solver_wrench" not in result.signals:
         return []
     t, force = result.t, np.linalg.norm(result["solver_wrench"][:, :3], axis=1)
+    body = result["solver_contact_point"][:, 3]
     on = np.flatnonzero(force > 0)
     events = []
     for k in on:
-        if events and t[k] - t[events[-1][1]] <= gap:
+        if events and t[k] - t[events[-1][1]] <= gap and body[k] == body[events[-1][1]]:
             events[-1][1] = k
         else:
             events.append([k, k])
@@ -266,35 +268,49 @@ def solver_contact_events(result: SimulationResult, gap: float = 0.02) -> list[d
     return out
 
 
-def _impact_isolation(result: SimulationResult, event: dict) -> dict:
-    """The isolator's answer for a solver contact event (held after the detector's flag falls),
-    against the solver's point at the peak force: body, and the distance between the two
-    points in the hit body's frame (m)."""
+IMPACT_DETECTION_S = 0.1  # s after an impact's last force within which its detection must come
+
+
+def _impact_isolation(result: SimulationResult, event: dict, next_start: float = np.inf) -> dict:
+    """The isolator's answer for a solver contact event: the contact of the isolator's list
+    (as it stands when the detector's flag falls) that was taken up between the event's start
+    and ``IMPACT_DETECTION_S`` after its end (before the next event's start), the first such;
+    against the solver's point at the peak force: body (the best fit's, also when ambiguous),
+    candidates, when it was taken up (``detected_s``) and ended (``end_s``: the end of the impulse
+    it was isolated on), and the distance between the two points in the hit body's frame (m). ``answers`` counts the listed contacts of that
+    stretch: more than one for one event is one impact answered as several."""
     from observers.contacts.isolation import STATUS
+    from observers.contacts.isolator import CONTACT, CONTACT_SIZE
 
     t, locator = result.t, result.locator
-    flag = result["detector_contact"][:, 0]
-    rises = np.flatnonzero((np.diff(flag) > 0.5) & (t[1:] >= event["start"])) + 1
-    if len(rises) == 0:
-        return {"status": "not_run"}
-    falls = np.flatnonzero((np.diff(flag) < -0.5) & (np.arange(1, len(t)) > rises[0])) + 1
-    final = min(falls[0] + 1, len(t) - 1) if len(falls) else len(t) - 1
     names = {v: k for k, v in STATUS.items()}
-    status = names[int(result["isolator_status"][final, 0])]
+    slot = CONTACT_SIZE + len(locator.body_names)
     plant, robot = analysis_plant(robot_description(result.scenario))
     true_name = plant.get_body(BodyIndex(event["body"])).name()
     true_index, _, _ = locator.isolation_body(true_name)
-    out = {"status": status, "true_body": locator.body_names[true_index],
-           "answer_time": float(result["isolator_answer_time"][final, 0])}
-    found = int(result["isolator_candidate_bodies"][final, 0])
-    out["body"] = locator.body_names[found] if found >= 0 else None
+    out = {"status": "not_run", "true_body": locator.body_names[true_index]}
+    until = min(event["end"] + IMPACT_DETECTION_S, next_start)
+    rows = []
+    for _, final in detection_episodes(t, result["detector_contact"][:, 0]):
+        for row in result["isolator_contacts"][final].reshape(-1, slot):
+            start = row[CONTACT["start"][0]]
+            if row[0] > 0 and event["start"] <= start < until:
+                rows.append((start, final, row))
+    if not rows:
+        return out
+    start, final, row = min(rows, key=lambda x: x[0])
+    status, found = names[int(row[0])], int(row[CONTACT["body"][0]])
+    end = float(row[CONTACT["end"][0]])
+    out.update(status=status, body=locator.body_names[found] if found >= 0 else None,
+               candidates=[locator.body_names[int(b)] for b in row[CONTACT_SIZE:] if b >= 0], answers=len(rows),
+               detected_s=float(start), end_s=end if end >= 0 else None)
     if status == "isolated" and found == true_index:
         peak = int(np.searchsorted(t, event["peak_time"]))
         context = plant.CreateDefaultContext()
         plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][peak])
         X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(locator.body_names[true_index]))
         solver_point = X_WB.inverse() @ result["solver_contact_point"][peak, :3]
-        out["point_error_m"] = float(np.linalg.norm(result["isolator_point_in_body"][final] - solver_point))
+        out["point_error_m"] = float(np.linalg.norm(row[slice(*CONTACT["point_in_body"])] - solver_point))
     return out
 
 
@@ -356,7 +372,7 @@ def impact_metrics(result: SimulationResult) -> list[dict]:
                 if angular_true @ angular_true > 0 else None,
                 "complete": complete}
         if s.isolator is not None:
-            entry["isolation"] = _impact_isolation(result, event)
+            entry["isolation"] = _impact_isolation(result, event, next_start)
         entry["estimates"] = {}
         for e in s.estimates:  # in W already; the observer's window
             o = next(o for o in s.observers if o.name == e.observer)
@@ -486,13 +502,15 @@ def isolation_metrics(result: SimulationResult) -> dict:
         true_body, true_point = body_names[true_index], R_LB @ np.asarray(c.point, float) + p_LB
         entry = {"start": c.start, "end": c.end, "true_body": true_body}
         found = None
+        # A row taken up up to IMPACT_DETECTION_S after the contact's end is its answer: an impact is
+        # over before its detection, which the isolator answers from its impulse.
         for e, (rise, final) in enumerate(episodes):
-            if t[rise] >= c.end or t[final] < c.start:
+            if t[rise] >= c.end + IMPACT_DETECTION_S or t[final] < c.start:
                 continue
             rows = listed[final].reshape(-1, slot)
             starts = rows[:, CONTACT["start"][0]]
             free = [int(k) for k in np.argsort(np.where(np.isfinite(starts), starts, np.inf))
-                    if (e, k) not in matched and c.start <= starts[k] < c.end and rows[k, 0] > 0]
+                    if (e, k) not in matched and c.start <= starts[k] < c.end + IMPACT_DETECTION_S and rows[k, 0] > 0]
             if free:
                 # The earliest; of contacts listed at once (a pair shares its start), the one on its body.
                 first = [k for k in free if starts[k] == starts[free[0]]]
@@ -636,10 +654,13 @@ def compare_residual_sets(scenario, estimates: dict) -> dict:
 
 
 def write_timeseries(result: SimulationResult, path: Path) -> None:
-    """CSV: ``t``, ``true_*``, ``<estimate>_*`` (world frame), ``<observer>_r<i>``."""
+    """CSV: ``t``, ``true_*``, ``<estimate>_*`` (world frame), ``<observer>_r<i>``; without the
+    ``true_*`` columns for a result with no truth (``estimate`` from a test bed's log)."""
     s = result.scenario
-    header = ["t"] + [f"true_{c}" for c in COMPONENTS]
-    columns = [result.t[:, None], result["true_wrench"]]
+    header, columns = ["t"], [result.t[:, None]]
+    if "true_wrench" in result.signals:
+        header += [f"true_{c}" for c in COMPONENTS]
+        columns.append(result["true_wrench"])
     for e in s.estimates:
         header += [f"{e.name}_{c}" for c in COMPONENTS]
         columns.append(result[e.name])

@@ -6,9 +6,9 @@ import numpy as np
 
 from observers.contacts.isolation import METHODS, STATUS, SURFACE_PARAMETERS, ContactLocator, IsolationResult, \
     KnownContact
-from observers.contacts.residual_noise import chi2_quantile
+from observers.contacts.impulse import increment_covariances, sample_increment, span_covariance
+from observers.contacts.residual_noise import chi2_quantile, long_run_covariance
 from observers.quaternions import rotation_matrix
-from observers.contacts.residual_noise import long_run_covariance
 from observers.leaf_system import WitnessFreeLeafSystem
 
 KEEP_FRACTION = 0.75  # of the running mean, below which a sample is past the contact's plateau
@@ -20,7 +20,12 @@ FORCE_ROWS_RELATIVE = 1.0  # of the force rows' magnitude: the allowance of the 
 WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured over its last 4 s
 
 
-IMPULSE_SPAN = 3.0  # settling times: a flag that falls sooner marks an impact (isolated on its integral)
+IMPULSE_SPAN = 3.0  # settling times: a burst of force that ends sooner is an impact (isolated on its impulse)
+IMPULSE_BLOCKS_PER_SETTLING = 3  # blocks of the running impulse per settling time (one time constant each)
+IMPULSE_QUIET_BLOCKS = 1  # quiet blocks in a row that end a burst
+IMPULSE_EDGE_BLOCKS = 1  # blocks added at each end of a burst: its weak onset and tail
+IMPULSE_HISTORY_BLOCKS = 16  # blocks kept beyond the longest impact: the look-back before a detection
+RUN = {"none": 0, "acting": 1, "sustained": 2, "impact": 3}  # the running impulse's burst, by kind
 # One reported contact's slots in the ``contacts`` output (one row per contact, ``max_contacts`` rows).
 CONTACT = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_world": (5, 8),
            "force_in_world": (8, 11), "point_sigma": (11, 12), "margin": (12, 13), "start": (13, 14),
@@ -76,15 +81,22 @@ class ContactIsolator(WitnessFreeLeafSystem):
     calibration alone.
 
     The answer held after the flag falls is the contact's answer, from all its settled data (the
-    block isolates once more when the flag falls, on the whole window). An impact is over long
-    before the residuals settle: when the flag falls within ``IMPULSE_SPAN`` settling times
-    of its rise, the answer comes from every sample since the detection instead, the
-    residuals' integral over the event (a generalized impulse ``J^T`` times the force's
-    integral, whose line of action is the force's), with the noise of the sum as above: the
-    calibration's, plus the event's own scatter across the mean's direction (along it the rows
-    follow the impulse response, which is signal), over that many samples. A
-    new detection starts a new window. The instantaneous answers of the
-    earlier updates stay available in a log, for the stability of the answer.
+    block isolates once more when the flag falls, on the whole window). A new detection starts a
+    new window. The instantaneous answers of the earlier updates stay available in a log, for the
+    stability of the answer.
+
+    Impacts are over long before the residuals settle, so the block also follows the **running
+    impulse** (``observers.contacts.impulse``): the exact integral of the external generalized
+    force, from the residuals and the observer's gains (``residual_gains``, per row), in blocks
+    of a third of the settling time. While the flag is up, a burst of force is a run of blocks
+    whose increment is beyond the ``1 - impulse_false_alarm`` quantile of its noise (looked back
+    before the detection, which comes after the onset). A burst that ends (a quiet block) within
+    ``IMPULSE_SPAN`` settling times of its start is an impact: it is isolated on its own impulse,
+    from a block before its first active block to one after its last, as a mean force over that
+    span, with the impulse's noise from the calibration (``increment_covariances``) and the
+    floor. A second burst of the same detection (a bounce onto a neighbour, a second impact) is a
+    new contact of the list, isolated on its own impulse. A longer burst is a sustained contact,
+    isolated on its settled window as above.
 
     Input ports: ``residuals`` (6+n, the observer's), ``joint_positions``
     (n, rad), ``base_attitude`` (4, quaternion of ``R_WB``),
@@ -95,7 +107,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
     the base, i link i; -1 none); ``point_in_body`` (3, m, body frame),
     ``point_in_base`` (3, m, in B, at the measured joint angles of the
     update), ``point_in_world`` (3, m, in W at the measured base pose),
-    ``force_in_world`` (3, N, the mean force over the window): NaN unless
+    ``force_in_world`` (3, N, the mean force over the window; an impact's: its impulse over the
+    span it was isolated on, ``window``): NaN unless
     isolated; ``chi2`` (1, the best body's mismatch
     squared in noise units), ``margin`` (1, the runner-up's, in noise
     standard deviations), ``point_sigma`` (1, m, largest standard deviation
@@ -136,7 +149,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
                  noise_bandwidth: float = 0.15, noise_shrinkage: float = 0.5, noise_floor: float = 1e-4,
                  relative_noise_floor: float = 1e-4, max_contacts: int | None = None,
                  change_false_alarm: float = 1e-4, change_block: float | None = None,
-                 count_false_alarm: float = 1e-3, pair_trigger: float = 0.01, pair_period: float = 0.25):
+                 count_false_alarm: float = 1e-3, pair_trigger: float = 0.01, pair_period: float = 0.25,
+                 residual_gains=None, impulse_false_alarm: float = 1e-4):
         super().__init__()
         self.set_name("contact_isolator")
         if method not in METHODS:
@@ -183,6 +197,19 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._capacity = int(np.ceil((end - start) / sample_period)) + 1
         self._window_capacity = int(np.ceil(WINDOW_SCATTER_SPAN / sample_period))
         self._lag = 1.0 - np.exp(-residual_gain * sample_period)  # the residuals' first-order filter per sample
+        gains = np.full(6 + n, float(residual_gain)) if residual_gains is None else np.asarray(residual_gains, float)
+        if gains.shape != (6 + n,) or not np.all(gains > 0):
+            raise ValueError(f"residual_gains must be {6 + n} positive gains (1/s), got {residual_gains}")
+        if not 0 < impulse_false_alarm < 1:
+            raise ValueError(f"impulse_false_alarm must be in (0, 1), got {impulse_false_alarm}")
+        self._gains, self.impulse_false_alarm = gains, impulse_false_alarm
+        # The running impulse, in blocks of one time constant: an impact is a burst of a few of them.
+        self._impulse_block = max(1, int(round(settling_time / IMPULSE_BLOCKS_PER_SETTLING / sample_period)))
+        block_time = self._impulse_block * sample_period
+        self._impact_blocks = max(1, int(np.ceil(IMPULSE_SPAN * settling_time / block_time - 1e-9)))
+        self._span_blocks = self._impact_blocks + 2 * IMPULSE_EDGE_BLOCKS + IMPULSE_QUIET_BLOCKS
+        self._history = self._span_blocks + IMPULSE_HISTORY_BLOCKS
+        self._entry = 1 + (6 + n) + n  # a block boundary: [t; running impulse; joint angles]
         self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
@@ -201,10 +228,14 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._window_residual_sum = group(np.zeros(6 + n))
         self._window_joint_sum = group(np.zeros(n))
         self._window_rows = group(np.zeros(self._window_capacity * self._M))  # ring of the last residuals
-        # The event's every sample from the detection on, unfiltered: an impact's integrated residuals
-        self._event = group(np.zeros(2 + (6 + n) + n))  # [detection; count; residual sum; joint sum]
-        self._event_capacity = int(np.ceil(IMPULSE_SPAN * settling_time / sample_period)) + 1
-        self._event_rows = group(np.zeros(self._event_capacity * self._M))  # its rows, for the scatter
+        # The running impulse (observers.contacts.impulse): [integral of the residuals; the previous
+        # residuals; samples in the current block; blocks written], its block boundaries (a ring of
+        # ``_entry`` each), the covariances of its increments over 1.. blocks (all rows, from the
+        # calibration; NaN until then), and its burst: [first active block, last active block, RUN kind].
+        self._impulse = group(np.r_[np.zeros(2 * self._M), 0.0, 0.0])
+        self._impulse_ring = group(np.full(self._history * self._entry, np.nan))
+        self._impulse_noise = group(np.full(self._span_blocks * self._M ** 2, np.nan))
+        self._burst = group(np.array([-1.0, -1.0, RUN["none"]]))
         self._answer = group(np.r_[0.0, -1.0, np.full(15, np.nan), 0.0, -1.0])
         self._candidates = group(np.r_[np.full(b, -1.0), np.full(4 * b, np.nan)])
         self._answer_noise = group(np.full(m * m, np.nan))
@@ -254,9 +285,13 @@ class ContactIsolator(WitnessFreeLeafSystem):
         residuals = self.residuals_port.Eval(context)
         noise = self._calibrate(context, state, t, residuals)
         q_now, q = self._filter_joint_angles(context, state)
+        boundary = self._track_impulse(state, t, residuals, q_now)
         if self.contact_port.Eval(context)[0] >= 0.5:
-            start = self._newest_start(context, state)
-            self._accumulate_event(context, state, residuals, q)
+            self._newest_start(context, state)
+            if boundary and self._follow_burst(context, state, t, q_now, noise):
+                return  # an impact ended and was isolated on its impulse
+            if state.get_vector(self._burst).get_value()[2] == RUN["impact"]:
+                return  # the newest contact was an impact, and is over: its answer stands
             if self._test_change(context, state, t, residuals, q, noise):
                 return  # a new contact: its window starts a settling time from now
             start = state.get_vector(self._sequence).get_value()[2]
@@ -264,19 +299,14 @@ class ContactIsolator(WitnessFreeLeafSystem):
                 return
         else:
             self._end_contacts(context, state, t)
-            event = context.get_discrete_state(self._event).get_value()
-            detected = self.detection_time_port.Eval(context)[0]
-            newest = context.get_discrete_state(self._sequence).get_value()[1]
-            if event[1] > 0 and event[0] == detected and t - detected < IMPULSE_SPAN * self.settling_time \
-                    and newest <= 0:
-                # The flag fell soon after it rose: an impact, over before the residuals settled. The
-                # event's integrated residuals are a generalized impulse, J^T times the force's
-                # integral, whose line of action is the force's: isolate on them.
-                if noise is not None:
-                    self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise,
-                                  event=event)
-                state.get_mutable_vector(self._event).SetFromVector(np.zeros_like(event))
-                return
+            kind = state.get_vector(self._burst).get_value()[2]
+            if kind != RUN["none"]:
+                # The flag fell: a burst still open is over now (an impact whose tail the flag cut short).
+                impact = kind == RUN["impact"] or (kind == RUN["acting"] and self._close_burst(
+                    context, state, t, q_now, noise, self._blocks_written(state) - 1))
+                state.get_mutable_vector(self._burst).SetFromVector([-1.0, -1.0, RUN["none"]])
+                if impact:
+                    return
             # The flag fell: one last isolation on the whole window, if the last answer did not use it all.
             count = context.get_discrete_state(self._window_count).get_value()[0]
             used = context.get_discrete_state(self._answer).get_value()[ANSWER["window"][0]]
@@ -285,6 +315,154 @@ class ContactIsolator(WitnessFreeLeafSystem):
             self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise, final=True)
             return
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else q, noise)
+
+    # -- impacts: the running impulse -------------------------------------------------------
+    def _track_impulse(self, state, t, residuals, q_now) -> bool:
+        """Advance the running impulse ``I`` (``observers.contacts.impulse``) by this sample; at the end of a block, store ``[t, I, q]``. Returns whether a block ended.
+
+        A sample with NaN rows holds the previous value there (the integral must not break)."""
+        M = self._M
+        x = state.get_vector(self._impulse).get_value().copy()
+        previous = x[M:2 * M]
+        r = np.where(np.isfinite(residuals), residuals, previous)
+        x[:M] += sample_increment(r, previous, self.sample_period, self._gains)
+        x[M:2 * M] = r
+        x[2 * M] += 1
+        ended = x[2 * M] >= self._impulse_block
+        if ended:
+            x[2 * M] = 0
+            k = int(x[2 * M + 1])
+            x[2 * M + 1] += 1
+            ring = state.get_vector(self._impulse_ring).get_value().copy()
+            slot = (k % self._history) * self._entry
+            ring[slot:slot + self._entry] = np.r_[t, x[:M], q_now]
+            state.get_mutable_vector(self._impulse_ring).SetFromVector(ring)
+        state.get_mutable_vector(self._impulse).SetFromVector(x)
+        return bool(ended)
+
+    def _blocks_written(self, state) -> int:
+        return int(state.get_vector(self._impulse).get_value()[2 * self._M + 1])
+
+    def _boundary(self, state, k: int):
+        """Block boundary ``k``: ``(t, I, q)``, or None when it is gone from the ring (or not written)."""
+        if not 0 <= k < self._blocks_written(state) or k < self._blocks_written(state) - self._history:
+            return None
+        slot = (k % self._history) * self._entry
+        e = state.get_vector(self._impulse_ring).get_value()[slot:slot + self._entry]
+        if not np.all(np.isfinite(e[1:1 + self._M])):
+            return None
+        return e[0], e[1:1 + self._M], e[1 + self._M:]
+
+    def _impulse_fit_rows(self, state, noise):
+        """The rows an impact's fit uses (as a first contact's) and the first of them; None before calibration."""
+        table = state.get_vector(self._impulse_noise).get_value()
+        rows, fit_noise = self._rows_for(state, 0, noise)
+        if noise is None or fit_noise is None or np.isnan(table[0]):
+            return None
+        return rows, 3 if rows == "decoupled" else 0, table.reshape(self._span_blocks, self._M, self._M)
+
+    def _increment_floor(self, value: np.ndarray, duration: float) -> np.ndarray:
+        """The floor on the diagonal of an increment's covariance (the window's, over ``duration`` s)."""
+        m = len(value)
+        return ((self._floor * duration) ** 2 + (self._relative_floor * np.linalg.norm(value)) ** 2 / m) * np.eye(m)
+
+    def _active(self, state, table, first: int, k: int) -> bool | None:
+        """Is block ``k`` (boundaries ``k - 1`` to ``k``) a burst of force? Its increment of ``I`` beyond
+        the ``1 - impulse_false_alarm`` quantile of its noise. None when its boundaries are gone."""
+        a, b = self._boundary(state, k - 1), self._boundary(state, k)
+        if a is None or b is None:
+            return None
+        d = (b[1] - a[1])[first:]
+        C = table[0][first:, first:] + self._increment_floor(d, b[0] - a[0])
+        return bool(d @ np.linalg.solve(C, d) > chi2_quantile(1.0 - self.impulse_false_alarm, len(d)))
+
+    def _follow_burst(self, context, state, t, q_now, noise) -> bool:
+        """At a block's end, with the flag up: follow the burst of force the running impulse shows.
+
+        A burst starts at an active block (and, looked back, the active blocks before it: the
+        detection comes after the onset); it lasts while blocks are active. One that ends (two
+        quiet blocks) within ``IMPULSE_SPAN`` settling times of its start is an impact: isolated on
+        its own impulse (``_close_burst``). Longer, it is a sustained contact, which the settled
+        window isolates. A burst after an impact of the same detection is a new contact of the
+        list. Returns whether an impact was isolated now."""
+        fit = self._impulse_fit_rows(state, noise)
+        if fit is None:
+            return False
+        _, first, table = fit
+        k = self._blocks_written(state) - 1
+        burst = state.get_vector(self._burst).get_value().copy()
+        active = self._active(state, table, first, k)
+        if burst[2] in (RUN["none"], RUN["impact"]):
+            if not active:
+                return False
+            start = k
+            while start - 1 > k - self._history + 1 and self._active(state, table, first, start - 1):
+                start -= 1
+            if burst[2] == RUN["impact"]:
+                self._new_contact(state, t)
+            state.get_mutable_vector(self._burst).SetFromVector([start, k, RUN["acting"]])
+            return False
+        if active:
+            burst[1] = k
+        if burst[2] == RUN["acting"] and burst[1] - burst[0] + 1 > self._impact_blocks:
+            burst[2] = RUN["sustained"]
+        state.get_mutable_vector(self._burst).SetFromVector(burst)
+        if k - burst[1] < IMPULSE_QUIET_BLOCKS:
+            return False
+        if burst[2] == RUN["sustained"]:
+            state.get_mutable_vector(self._burst).SetFromVector([-1.0, -1.0, RUN["none"]])
+            return False
+        return self._close_burst(context, state, t, q_now, noise, k)
+
+    def _new_contact(self, state, t) -> None:
+        """A new contact of the list, detected at ``t`` (after an impact of the same detection)."""
+        sequence = state.get_vector(self._sequence).get_value().copy()
+        rows = self._rows(state)
+        newest = min(int(sequence[1]) + 1, self.max_contacts - 1)
+        rows[newest] = self._empty
+        rows[newest, CONTACT["start"][0]] = t
+        sequence[1:4] = [newest, t, 0.0]
+        state.get_mutable_vector(self._sequence).SetFromVector(sequence)
+        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+        state.get_mutable_vector(self._before_block).SetFromVector(self._empty)
+
+    def _close_burst(self, context, state, t, q_now, noise, last: int) -> bool:
+        """The burst is over (at block ``last``): isolate it as an impact, on the increment of the
+        running impulse from a block before its first active block to a block after its last (at
+        most ``last``), with that increment's noise (``increment_covariances``) and the floor.
+        Joint angles: the blocks' mean, weighted by their increments. Returns whether it did."""
+        fit = self._impulse_fit_rows(state, noise)
+        burst = state.get_vector(self._burst).get_value()
+        if fit is None or burst[2] != RUN["acting"]:
+            return False
+        _, first, table = fit
+        lo = int(burst[0]) - 1 - IMPULSE_EDGE_BLOCKS
+        hi = min(int(burst[1]) + IMPULSE_EDGE_BLOCKS, last)
+        while self._boundary(state, lo) is None and lo < int(burst[0]) - 1:
+            lo += 1
+        a, b = self._boundary(state, lo), self._boundary(state, hi)
+        state.get_mutable_vector(self._burst).SetFromVector([-1.0, -1.0, RUN["impact"]])
+        if a is None or b is None or hi <= lo:
+            return False
+        duration = b[0] - a[0]
+        # The joint angles the impulse's map is taken at: the blocks' own, weighted by their increments.
+        weights, angles = [], []
+        for k in range(lo + 1, hi + 1):
+            e0, e1 = self._boundary(state, k - 1), self._boundary(state, k)
+            weights.append(np.linalg.norm((e1[1] - e0[1])[first:]))
+            angles.append(0.5 * (e0[2] + e1[2]))
+        weights = np.asarray(weights)
+        q_mean = weights @ np.array(angles) / weights.sum() if weights.sum() > 0 else 0.5 * (a[2] + b[2])
+        mean = (b[1] - a[1]) / duration  # the mean generalized force over the burst
+        C = span_covariance(table, hi - lo)[first:, first:] / duration ** 2
+        impact = dict(count=duration / self.sample_period, mean=mean, q=q_mean,
+                      covariance=C + self._increment_floor(mean[first:], 1.0))
+        self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else b[2], noise, impact=impact)
+        rows_ = self._rows(state)
+        newest = int(state.get_vector(self._sequence).get_value()[1])
+        rows_[newest, CONTACT["end"][0]] = b[0]
+        state.get_mutable_vector(self._contacts).SetFromVector(rows_.ravel())
+        return True
 
     # -- several contacts ------------------------------------------------------------------
     def _count(self, context, output) -> None:
@@ -307,6 +485,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
         state.get_mutable_vector(self._change_block).SetFromVector(np.zeros(1 + 6 + 2 * self._n))
         state.get_mutable_vector(self._quiet).SetFromVector(np.zeros(self.max_contacts))
         state.get_mutable_vector(self._before_block).SetFromVector(self._empty)
+        kind = state.get_vector(self._burst).get_value()[2]
+        if kind == RUN["impact"]:  # an earlier detection's impact: this detection starts afresh
+            state.get_mutable_vector(self._burst).SetFromVector([-1.0, -1.0, RUN["none"]])
         return detected
 
     def _known(self, rows, newest: int, during: float | None = None) -> list:
@@ -415,39 +596,6 @@ class ContactIsolator(WitnessFreeLeafSystem):
             rows[open_, CONTACT["end"][0]] = t
             state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
 
-    def _accumulate_event(self, context, state, residuals, q) -> None:
-        """Add this sample to the event's integral (every finite sample since the detection)."""
-        if not (np.all(np.isfinite(residuals)) and np.all(np.isfinite(q))):
-            return
-        detected = self.detection_time_port.Eval(context)[0]
-        event = context.get_discrete_state(self._event).get_value().copy()
-        if event[0] != detected or event[1] == 0:
-            event[:] = 0.0
-            event[0] = detected
-        slot = int(event[1])
-        event[1] += 1
-        event[2:8 + self._n] += residuals
-        event[8 + self._n:] += q
-        state.get_mutable_vector(self._event).SetFromVector(event)
-        if slot < self._event_capacity:
-            rows = context.get_discrete_state(self._event_rows).get_value().copy()
-            rows[slot * self._M:(slot + 1) * self._M] = residuals
-            state.get_mutable_vector(self._event_rows).SetFromVector(rows)
-
-    def _event_window(self, state, event, fit_rows: str = "decoupled"):
-        """``(count, mean residuals, mean joint angles, scatter)`` of an event: the scatter is the
-        long-run covariance of its ``fit_rows`` across the mean's direction (along it they follow the
-        impulse response, which is signal, not noise; across it, the contact's own noise)."""
-        count = event[1]
-        mean = event[2:8 + self._n] / count
-        kept = int(min(count, self._event_capacity))
-        first = 3 if fit_rows == "decoupled" else 0
-        rows = state.get_vector(self._event_rows).get_value()[:kept * self._M].reshape(kept, self._M)[:, first:]
-        u = mean[first:] / np.linalg.norm(mean[first:]) if np.any(mean[first:]) else np.zeros(self._M - first)
-        across = rows - np.outer(rows @ u, u)
-        scatter = long_run_covariance(across, self._bandwidth, self._shrinkage) if kept >= 2 else 0.0
-        return count, mean, event[8 + self._n:] / count, scatter
-
     def _calibrate(self, context, state, t, residuals):
         """Store the calibration window's rows; at its end, their long-run covariance. Returns it (or None)."""
         noise = context.get_discrete_state(self._noise).get_value()
@@ -475,6 +623,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if len(finite) >= 2:  # else the force rows stay unavailable (NaN)
             S_all = long_run_covariance(finite, self._bandwidth, self._shrinkage)
             state.get_mutable_vector(self._noise_all).SetFromVector(S_all.ravel())
+            table = increment_covariances(finite, self._bandwidth, self._shrinkage, self._impulse_block,
+                                          self.sample_period, self._gains, self._span_blocks)
+            state.get_mutable_vector(self._impulse_noise).SetFromVector(table.ravel())
         return S
 
     def _filter_joint_angles(self, context, state):
@@ -547,8 +698,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         S = state.get_vector(self._noise_all).get_value()
         return "all", None if np.isnan(S[0]) else S.reshape(self._M, self._M)
 
-    def _isolate(self, context, state, t, q_now, noise, event=None, final: bool = False) -> None:
-        """Isolate on the window's mean (or on an impact's ``event``: its ``_event_window``); report
+    def _isolate(self, context, state, t, q_now, noise, impact=None, final: bool = False) -> None:
+        """Isolate on the window's mean (or on an ``impact``'s mean force, ``_close_burst``); report
         points where their bodies are at ``q_now``."""
         quat, position = self.base_attitude_port.Eval(context), self.base_position_port.Eval(context)
         if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(position))):
@@ -563,22 +714,19 @@ class ContactIsolator(WitnessFreeLeafSystem):
         fit_rows, fit_noise = self._rows_for(state, len(known), noise)
         if fit_noise is None:
             return
-        if event is None:
+        if impact is None:
             count = state.get_vector(self._window_count).get_value()[0]
             mean = state.get_vector(self._window_residual_sum).get_value() / count
             q_mean = state.get_vector(self._window_joint_sum).get_value() / count
             covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
-        else:  # (calibration + the event's scatter across its direction) over its samples, and the floor
-            count, mean, q_mean, scatter = self._event_window(state, event, fit_rows)
-            size = len(fit_noise)
-            floor = self._floor ** 2 + (self._relative_floor * np.linalg.norm(mean[-size:])) ** 2 / size
-            covariance = (fit_noise + scatter) / count + floor * np.eye(size)
+        else:  # the impulse's noise from the calibration, over the burst's span squared, and the floor
+            count, mean, q_mean, covariance = impact["count"], impact["mean"], impact["q"], impact["covariance"]
         workspace = self._workspace.Eval(context)
         R = rotation_matrix(quat)
         known_contacts = self._known_contacts(rows, known, R)
         result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts,
                                       rows=fit_rows)
-        if event is None and not known_contacts and fit_rows == "decoupled":
+        if impact is None and not known_contacts and fit_rows == "decoupled":
             result = self._force_plausible(state, result, count, mean)
 
         def in_world(body, point_in_body):
@@ -600,14 +748,14 @@ class ContactIsolator(WitnessFreeLeafSystem):
             candidates[b + 3 * k:b + 3 * k + 3] = in_world(c.body, c.point_in_body)[1]
             candidates[4 * b + k] = np.sqrt(max(c.chi2 - result.chi2, 0.0))
         state.get_mutable_vector(self._candidates).SetFromVector(candidates)
-        decoupled = covariance if fit_rows == "decoupled" else covariance[3:, 3:] if event is not None else \
+        decoupled = covariance if fit_rows == "decoupled" else covariance[3:, 3:] if impact is not None else \
             self._window_covariance(state, count, mean, noise)
         state.get_mutable_vector(self._answer_noise).SetFromVector(decoupled.ravel())
         state.get_mutable_vector(self._answer_noise_all).SetFromVector(
             covariance.ravel() if fit_rows == "all" else np.full(self._M ** 2, np.nan))
         if newest < 0:
             return
-        if first_contacts and event is None and self.max_contacts >= 2:
+        if first_contacts and impact is None and self.max_contacts >= 2:
             if self._at_once(state, t, final, rows, result, count, mean, q_mean, noise, workspace, in_world, R):
                 return
             if newest == 1:  # two at once no longer: back to one
