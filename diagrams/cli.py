@@ -58,6 +58,22 @@ def _print_model_notes(scenario) -> None:
         print(f"  note: {note}")
 
 
+def _open_output_directory(args, kind: str, files):
+    """``args.out`` as the ``OutputDirectory`` of a ``kind`` command of ``args.scenario``, opened;
+    None after printing what is wrong. Checked and its staging directory made before the work:
+    a directory that cannot be written, or holds the user's own files, costs nothing."""
+    from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
+
+    directory = OutputDirectory(Path(args.out), kind, files, command=["orbital-contact", *getattr(args, "argv", [])],
+                                scenario=str(Path(args.scenario).resolve()))
+    try:
+        directory.open()
+    except OutputDirectoryError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return None
+    return directory
+
+
 def _run(args) -> int:
     scenario = _load(args.scenario, args.set, args.scenario_text)
     if scenario is None:
@@ -68,7 +84,6 @@ def _run(args) -> int:
         print(f"warning: {line}", file=sys.stderr)
     from diagrams.build import simulate
     from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs
-    from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
     from diagrams.views.summary import estimate_line, isolation_lines, listed_contact_line, listed_contacts
 
     if args.record is not None:
@@ -84,14 +99,8 @@ def _run(args) -> int:
             return 2
     out = Path(args.out)
     run_files = OUTPUT_FILES + ("replay.html",)  # what a run writes, with --html
-    # Checked and its staging directory made before simulating: a directory that cannot be
-    # written, or holds the user's own files, costs nothing.
-    directory = OutputDirectory(out, "run", run_files, command=["orbital-contact", *getattr(args, "argv", [])],
-                                scenario=str(Path(args.scenario).resolve()))
-    try:
-        directory.open()
-    except OutputDirectoryError as e:
-        print(f"error: {e}", file=sys.stderr)
+    directory = _open_output_directory(args, "run", run_files)
+    if directory is None:
         return 2
     try:
         if not args.quiet:
@@ -213,20 +222,14 @@ def _estimate(args) -> int:
     from diagrams.logs.outputs import write_log_outputs
     from diagrams.logs.truth import truth_path
     from diagrams.views.outputs import OUTPUT_FILES
-    from diagrams.views.run_directory import OutputDirectory, OutputDirectoryError
     from diagrams.views.summary import estimate_line, listed_contact_line
 
     truth = args.truth
     if truth is None and not args.no_truth and Path(truth_path(args.log)).is_file():
         truth = truth_path(args.log)
     estimate_files = OUTPUT_FILES + ("replay.html",)  # with --html
-    directory = OutputDirectory(Path(args.out), "estimate", estimate_files,
-                                command=["orbital-contact", *getattr(args, "argv", [])],
-                                scenario=str(Path(args.scenario).resolve()))
-    try:
-        directory.open()
-    except OutputDirectoryError as e:
-        print(f"error: {e}", file=sys.stderr)
+    directory = _open_output_directory(args, "estimate", estimate_files)
+    if directory is None:
         return 2
     try:
         visualize, drawn = None, {}

@@ -8,13 +8,12 @@ are what the outputs alone say (``metrics_without_truth``), the plot shows the e
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
-from diagrams.views.outputs import COMPONENTS, OUTPUT_FILES, compute_metrics, write_outputs
+from diagrams.views.outputs import OUTPUT_FILES, compute_metrics, write_outputs, write_timeseries
 
 
 def metrics_without_truth(result) -> dict:
@@ -47,23 +46,6 @@ def metrics_without_truth(result) -> dict:
             out.setdefault("filters", {})[name.split("_")[0]] = {
                 "samples_not_valid": int((result[name][:, 0] == 0).sum())}
     return out
-
-
-def write_timeseries_without_truth(result, path: Path) -> None:
-    """``diagrams.views.outputs.write_timeseries`` without the ``true_*`` columns."""
-    s = result.scenario
-    header, columns = ["t"], [result.t[:, None]]
-    for e in s.estimates:
-        header += [f"{e.name}_{c}" for c in COMPONENTS]
-        columns.append(result[e.name])
-    for o in s.observers:
-        r = result[f"{o.name}_residuals"]
-        header += [f"{o.name}_r{i}" for i in range(r.shape[1])]
-        columns.append(r)
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(header)
-        writer.writerows([[repr(float(v)) for v in row] for row in np.hstack(columns)])
 
 
 def plot_estimates(result, path: Path) -> None:
@@ -107,7 +89,7 @@ def write_log_outputs(result, health: dict, directory: Path, log_path, truth_pat
     if truth_path is not None:
         files = write_outputs(result, directory)
     else:
-        write_timeseries_without_truth(result, directory / "timeseries.csv")
+        write_timeseries(result, directory / "timeseries.csv")  # no true_* columns without truth
         plot_estimates(result, directory / "forces.png")
         files = [directory / name for name in OUTPUT_FILES]
     (directory / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")

@@ -19,7 +19,8 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from diagrams.config.resolve import robot_description
 from diagrams.views.plots import estimate_color
-from diagrams.views.visualization import FRAMES_PER_SECOND, ForceArrows, PointsInWorld, force_scale
+from diagrams.views.visualization import (FRAMES_PER_SECOND, ForceArrows, PointsInWorld,
+                                          connect_estimates_and_isolation, force_scale)
 from models import add_robot
 from observers.leaf_system import WitnessFreeLeafSystem
 
@@ -83,14 +84,7 @@ def add_log_visualization(builder, built, meshcat) -> ForceArrows:
         isolated_point=built.isolator is not None,
         candidates=len(built.locator.bodies) if built.locator is not None else 0,
         listed_contacts=built.isolator.max_contacts if built.isolator else 0))
-    for e in s.estimates:
-        builder.Connect(built.estimators[e.name].wrench_in_world_port, drawer.GetInputPort(f"{e.name}_wrench"))
-        builder.Connect(where.GetOutputPort(e.name), drawer.GetInputPort(f"{e.name}_point"))
-    if built.isolator is not None:
-        builder.Connect(built.isolator.GetOutputPort("point_in_world"), drawer.GetInputPort("isolated_point"))
-        builder.Connect(built.isolator.GetOutputPort("status"), drawer.GetInputPort("isolation_status"))
-        builder.Connect(built.isolator.GetOutputPort("candidate_points_in_world"), drawer.GetInputPort("candidate_points"))
-        builder.Connect(built.isolator.contacts_port, drawer.GetInputPort("isolator_contacts"))
+    connect_estimates_and_isolation(builder, built, drawer, where)
     return drawer
 
 

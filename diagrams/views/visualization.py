@@ -376,7 +376,14 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
         for i in range(len(built.contacts)):
             builder.Connect(where.GetOutputPort(f"contact{i}"), active.GetInputPort(f"contact{i}"))
         builder.Connect(active.get_output_port(), drawer.GetInputPort("true_point"))
-    for e in s.estimates:
+    connect_estimates_and_isolation(builder, built, drawer, where)
+    return drawer
+
+
+def connect_estimates_and_isolation(builder, built, drawer: ForceArrows, where: PointsInWorld) -> None:
+    """Each estimate's wrench at its point (``where``'s port of its name), and the isolator's
+    point, status, candidates and listed contacts, into ``drawer``."""
+    for e in built.scenario.estimates:
         builder.Connect(built.estimators[e.name].wrench_in_world_port, drawer.GetInputPort(f"{e.name}_wrench"))
         builder.Connect(where.GetOutputPort(e.name), drawer.GetInputPort(f"{e.name}_point"))
     if built.isolator is not None:
@@ -384,7 +391,6 @@ def add_visualization(builder, built, meshcat: Meshcat) -> ForceArrows:
         builder.Connect(built.isolator.GetOutputPort("status"), drawer.GetInputPort("isolation_status"))
         builder.Connect(built.isolator.GetOutputPort("candidate_points_in_world"), drawer.GetInputPort("candidate_points"))
         builder.Connect(built.isolator.contacts_port, drawer.GetInputPort("isolator_contacts"))
-    return drawer
 
 
 class ActiveContactPoint(WitnessFreeLeafSystem):
