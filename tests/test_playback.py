@@ -257,3 +257,27 @@ def test_a_dropped_star_tracker_sample_is_an_outage(tmp_path):
         seen.append((playback.GetOutputPort("star_tracker_sample_time").Eval(c)[0],
                      playback.GetOutputPort("star_tracker_held").Eval(c)[0]))
     assert seen == [(0.25, 0.0), (0.25, 1.0), (0.75, 0.0)]
+
+
+def test_mcap_joint_names_must_be_the_robots(tmp_path):
+    pytest.importorskip("mcap_ros2")
+    s = dataclasses.replace(load_scenario(SMOKE), duration=0.2, contacts=[])
+    result, log, channels, robot = record_run(s)
+    from diagrams.logs.estimate import log_config
+    from diagrams.logs.mcap_format import write_mcap_log
+
+    names = [j.name() for j in robot.joints]
+    write_mcap_log(tmp_path / "swapped.mcap", log, channels, log_config(s).topics, [names[1], names[0]] + names[2:])
+    with pytest.raises(LogError, match="joint_positions: .* another order .* 'joint2', the robot's is 'joint1'"):
+        estimate_from_log(s, tmp_path / "swapped.mcap")
+
+
+def test_without_the_logs_extra_csv_works_and_mcap_names_the_extra(smoke_csv, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mcap", None)  # import mcap fails, as without the extra
+    monkeypatch.setitem(sys.modules, "mcap_ros2", None)
+    s = load_scenario(SMOKE)
+    estimate_from_log(s, smoke_csv)
+    with pytest.raises(LogError, match=r"pip install 'orbital-contact-observers\[logs\]'"):
+        estimate_from_log(s, tmp_path / "any.mcap")
