@@ -7,7 +7,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.systems.robot import make_orbital_plant
-from models import add_robot
+from messages import assert_names_field
+from models import SHIPPED_MODELS, add_robot
 
 # Paper Table 1: (length m, mass kg, Ix, Iy, Iz kg m^2)
 TABLE_1 = {
@@ -95,8 +96,9 @@ def test_two_copies_and_unknown_model():
     plant.Finalize()
     assert len(a.joints) == len(b.joints) == 3
     assert a.instance != b.instance
-    with pytest.raises(ValueError, match="shipped models"):
+    with pytest.raises(ValueError) as refused:
         add_robot(MultibodyPlant(0.0), "no_such_robot")
+    assert_names_field(refused.value, "model", SHIPPED_MODELS)
 
 
 def test_shipped_urdf_matches_generator(tmp_path):

@@ -14,7 +14,9 @@ from diagrams.views.analysis import true_wrench_in_frame
 from diagrams.views.outputs import compute_metrics
 from diagrams.systems.robot import make_orbital_plant
 from diagrams.config.loading import load_scenario
-from diagrams.config.scenario import ScenarioError, with_contacts_moved
+from diagrams.config.scenario import (CONTACT_FRAMES, CONTACT_PROFILES, ESTIMATE_FRAMES, ScenarioError,
+                                      with_contacts_moved)
+from messages import assert_names_field
 from models import chain
 from observers import FreeFloatingDynamics
 from observers.dynamics import contact_map
@@ -258,12 +260,13 @@ def test_bad_sect7_fields_name_the_field(yaml, message):
 
 def test_contact_and_estimate_frames_are_checked():
     text = (SCENARIOS / "paper_sect7_impacts.yaml").read_text()
-    with pytest.raises(ScenarioError, match=r"contacts\[0\].frame: must be one of world, end_effector"):
-        load_scenario(data=text.replace("frame: end_effector, profile", "frame: tool, profile", 1))
-    with pytest.raises(ScenarioError, match=r"contacts\[0\].profile: must be one of constant, half_sine"):
-        load_scenario(data=text.replace("profile: half_sine", "profile: ramp", 1))
-    with pytest.raises(ScenarioError, match=r"estimates\[0\].frame: must be one of world, base, end_effector"):
-        load_scenario(data=text.replace("body: ee, frame: end_effector}", "body: ee, frame: ee}", 1))
+    for old, new, field, allowed in [
+            ("frame: end_effector, profile", "frame: tool, profile", "contacts[0].frame", CONTACT_FRAMES),
+            ("profile: half_sine", "profile: ramp", "contacts[0].profile", CONTACT_PROFILES),
+            ("body: ee, frame: end_effector}", "body: ee, frame: ee}", "estimates[0].frame", ESTIMATE_FRAMES)]:
+        with pytest.raises(ScenarioError) as refused:
+            load_scenario(data=text.replace(old, new, 1))
+        assert_names_field(refused.value, field, allowed)
 
 
 # -- Sect. 7.2: consecutive contacts -------------------------------------------------------
