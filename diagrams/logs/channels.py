@@ -99,10 +99,9 @@ def expected_channels(scenario, robot) -> list[Channel]:
     return out
 
 
-def check_components(channel: Channel, found: list, units: list | None, where: str) -> np.ndarray:
-    """The order of ``found`` component names (and their ``units``, None: not stated) against
-    ``channel``'s; the index of each of ``channel``'s components in ``found``. Refused
-    (``LogError``): a count, an order or a unit that does not match, each named."""
+def check_components(channel: Channel, found: list, units: list | None, where: str) -> None:
+    """``found`` component names (and their ``units``, None: not stated) against ``channel``'s.
+    Refused (``LogError``): a count, an order or a unit that does not match, each named."""
     found = list(found)
     if len(found) != channel.size:
         missing = [c for c in channel.components if c not in found]
@@ -123,7 +122,6 @@ def check_components(channel: Channel, found: list, units: list | None, where: s
             if unit != channel.unit:
                 raise LogError(f"{channel.name}.{component}: {where} gives the unit [{unit}], the channel's is "
                                f"[{channel.unit}]")
-    return np.arange(channel.size)
 
 
 def check_joint_limits(channel: Channel, samples: ChannelSamples, lower: np.ndarray, upper: np.ndarray) -> None:

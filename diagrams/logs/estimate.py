@@ -63,7 +63,7 @@ def estimate_from_log(scenario, log_path, truth_path=None, visualize=None) -> tu
     from diagrams.systems.playback import build_playback_diagram
 
     validate_scenario(scenario)
-    plant, _, robot = shared_orbital_plant(robot_description(scenario))
+    _, _, robot = shared_orbital_plant(robot_description(scenario))
     channels = expected_channels(scenario, robot)
     start = time.perf_counter()
     log = read_log(log_path, scenario, channels)

@@ -254,11 +254,10 @@ def read_mcap_raw(path, topics) -> tuple[dict, dict]:
     except Exception as e:  # the mcap reader's errors on a cut or corrupt file
         at = f"after t = {last_ns * 1e-9:.9g} s" if last_ns is not None else "before its first message"
         raise LogError(f"{path}: a truncated or corrupt MCAP file ({type(e).__name__}: {e}) {at}") from None
-    t0 = 0
     out = {}
     for channel, (ns, values, components) in rows.items():
-        ns = np.array(ns, dtype=np.int64) - t0
-        out[channel] = (list(components), None, ChannelSamples(ns * 1e-9, np.array(values, float)))
+        out[channel] = (list(components), None,
+                        ChannelSamples(np.array(ns, dtype=np.int64) * 1e-9, np.array(values, float)))
     return out, metadata
 
 
@@ -270,6 +269,4 @@ def read_mcap_log(path, channels: list, topics) -> MeasurementLog:
     from diagrams.logs.reading import select_channels
 
     raw, metadata = read_mcap_raw(path, topics)
-    for name, (components, _, samples) in list(raw.items()):
-        pass
     return select_channels(str(path), raw, metadata, channels)
