@@ -4,7 +4,7 @@ The ``scenario-schema`` directive walks :class:`diagrams.config.scenario.Scenari
 recursively (``dataclasses.fields`` and ``typing.get_type_hints``; Drake's bound config structs,
 such as ``SimulatorConfig``, through their ``__fields__``) and emits one section per config
 class: the YAML paths where it appears, its docstring, and a table of every field with its type,
-default and description. Descriptions are the field's ``metadata["doc"]`` when given, else the
+default and description, one line per field. Descriptions are the field's ``metadata["doc"]`` when given, else the
 comments written beside and above the field in the class's source. Nothing about the layout is
 hard-coded: a class moved to another module, or a field added, shows up on the next build.
 """
@@ -221,15 +221,14 @@ def schema_rst(root) -> list[str]:
         lines += [f"Module ``{c.cls.__module__}``; in a scenario at {where}.", ""]
         if c.doc:
             lines += [rst_text(line) for line in c.doc.splitlines()] + [""]
-        lines += [".. list-table::", "   :header-rows: 1", "   :widths: 18 22 20 40", "",
-                  "   * - field", "     - type", "     - default", "     - description"]
         for f in c.fields:
-            type_cell = rst_literal(f.type)
+            type_text = rst_literal(f.type)
             for child in classes:
                 if child.cls.__name__ in f.type.split():
-                    type_cell = f"{type_cell} (:ref:`{child.cls.__name__} <{anchors[child.cls]}>`)"
-            lines += [f"   * - ``{f.name}``", f"     - {type_cell}", f"     - {rst_literal(f.default)}",
-                      f"     - {rst_text(f.description)}"]
+                    type_text = f":ref:`{f.type} <{anchors[child.cls]}>`"
+            default = f", default {rst_literal(f.default)}" if f.default else ""
+            description = f": {rst_text(f.description)}" if f.description else ""
+            lines.append(f"- ``{f.name}`` ({type_text}{default}){description}")
         lines.append("")
     return lines
 
