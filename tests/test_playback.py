@@ -281,3 +281,17 @@ def test_without_the_logs_extra_csv_works_and_mcap_names_the_extra(smoke_csv, tm
     estimate_from_log(s, smoke_csv)
     with pytest.raises(LogError, match=r"pip install 'orbital-contact-observers\[logs\]'"):
         estimate_from_log(s, tmp_path / "any.mcap")
+
+
+def test_a_users_robot_file_round_trips(tmp_path):
+    """The robot of a model file (the Panda URDF on a bus, paper sensors, both filters, detector
+    and isolator): its log, joints named as in the file, reproduces the run bit for bit."""
+    s = load_scenario(ROOT / "diagrams" / "scenarios" / "arms" / "panda_on_bus_paper_sensors.yaml")
+    s = dataclasses.replace(s, duration=2.05, contacts=[])  # past the detector's calibration window
+    run, log, channels, robot = record_run(s)
+    assert channels[0].components[0] == "panda_joint1"
+    write_log(tmp_path / "panda.csv", log, channels, s, robot)
+    estimated, _ = estimate_from_log(s, tmp_path / "panda.csv")
+    for n in ("centroid_joints_residuals", "detector_thresholds", "isolator_status", "mekf_attitude",
+              "kalman_velocity"):
+        np.testing.assert_array_equal(estimated[n], run[n], err_msg=n)
