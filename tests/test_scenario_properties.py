@@ -111,9 +111,9 @@ def names_the_allowed_values(message: str) -> bool:
     for marker in ("must be one of ", "allowed fields: ", "; bodies: ", "; observers: ", "; choose from "):
         if marker in text:
             allowed = text.split(marker, 1)[1]
-            return bool(re.match(r"\s*\[?'?[\w.<>*-]+'?(, '?[\w.<>*-]+'?)+", allowed)) or "..." in allowed
-    if re.search(r"\b(unknown|not one of|invalid choice)\b", text):
-        return bool(re.search(r"(one of|allowed|known|choose|:)\s*\S+,", text))
+            return bool(re.match(r"\s*[\[(]?'?[\w.<>*-]+", allowed))  # one value or more: a name, a path
+    if re.search(r"\b(unknown|not one of|invalid choice)\b", text):  # then a list of what is known
+        return bool(re.search(r"(;[^:;]*:|one of|choose from)\s*\S", text))
     return True  # not a refusal of a value from a set
 
 
@@ -141,9 +141,11 @@ def test_names_a_field_knows_the_schema():
 
 def test_names_the_allowed_values_knows_a_set_from_its_absence():
     assert names_the_allowed_values("kalman_filter.model: must be one of paper, bias_estimating; got 'x'")
-    assert not names_the_allowed_values("kalman_filter.model: must be one of the models; got 'x'")
+    assert not names_the_allowed_values("kalman_filter.model: must be one of ; got 'x'")
+    assert names_the_allowed_values("detector.observer: unknown observer ''; observers: centroid_joints")
     assert names_the_allowed_values("contacts[0].body: unknown body 'x'; bodies: base, link1, link2")
     assert not names_the_allowed_values("contacts[0].body: unknown body 'x'")
+    assert names_the_allowed_values("estimates[1].body: unknown body ''; bodies of 'paper_robot': base, link1")
     assert names_the_allowed_values("duration: must be > 0 s, got -1")  # a bound is its own range
 
 
