@@ -58,6 +58,7 @@ from diagrams.systems.objects import SolverContactTruth, set_object_states
 from diagrams.systems.observer_stack import (
     ObserverModel,
     Sampling,
+    apply_contact_forces_config,
     apply_detector_config,
     apply_estimate_config,
     apply_isolator_config,
@@ -151,6 +152,7 @@ class OrbitalRobotDiagram:
     scene_graph: object = None  # the robot's visual geometry; its collision geometry only with objects
     contact_source: object = None
     observer_dynamics: FreeFloatingDynamics | None = None  # the observers' model (model_error), else dynamics
+    contact_force_estimators: dict = dataclasses.field(default_factory=dict)  # contact_forces[i].name -> block
     solver_truth: SolverContactTruth | None = None  # with objects: the contact solver's forces on the robot
 
     @property
@@ -383,6 +385,12 @@ def add_observer_stack(builder: DiagramBuilder, built: OrbitalRobotDiagram, mode
         if e.frame != "world":
             log(f"{e.name}_in_{e.frame}", estimator.estimate_port,
                 ESTIMATE_ROWS["wrench_in_frame" if e.frame == "end_effector" else "wrench_in_base"])
+    for e in s.contact_forces:
+        block = built.contact_force_estimators[e.name] = apply_contact_forces_config(
+            e, builder, model, measurements, observers[e.observer], kinds[e.observer])
+        log(e.name, block.GetOutputPort("forces_in_world"))
+        log(f"{e.name}_valid", block.GetOutputPort("valid"))
+        log(f"{e.name}_condition_number", block.GetOutputPort("condition_number"))
     if s.detector is not None:
         d = s.detector
         built.detector = apply_detector_config(d, builder, len(robot.joints), sampling, observers[d.observer])

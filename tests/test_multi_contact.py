@@ -170,6 +170,25 @@ def test_isolator_max_contacts_is_checked():
         assert_names_field(refused.value, field, allowed)
 
 
+def test_contact_forces_node_is_checked():
+    """A ``contact_forces`` estimate names its observer, its residual rows, at most a third of
+    them in points, and bodies the robot has: each refused naming the field and what is allowed."""
+    base = open("diagrams/scenarios/two_sustained_contacts.yaml").read()
+    node = "  - name: known_points\n    observer: centroid_joints\n"
+    point = "{body: link4, point: [0, 0, 0.6]}"
+    for change, field, allowed in [
+            ("  - name: known_points\n    observer: nobody\n", "contact_forces[0].observer", ["centroid_joints"]),
+            (node + "    residuals: some\n", "contact_forces[0].residuals", ["all", "decoupled"]),
+            (node + f"    contacts: [{', '.join([point] * 4)}]\n", "contact_forces[0].contacts", ["between 1 and 3"]),
+            (node + "    contacts: [{body: arm9, point: [0, 0, 0]}]\n", "contact_forces[0].contacts[0].body", ["link4"]),
+            (node + "    contacts: [{body: link4, point: [0, 0]}]\n", "contact_forces[0].contacts[0].point", [])]:
+        data = base.split("contact_forces:\n")[0] + "contact_forces:\n" + change + "detector:" + \
+            base.split("\ndetector:")[1]
+        with pytest.raises(ScenarioError) as refused:
+            load_scenario(data=data)
+        assert_names_field(refused.value, field, allowed)
+
+
 def test_change_test_false_alarms_on_a_held_contact():
     """One push held for 20 s (paper noise): about 130 change-test blocks after its first answer,
     each a false alarm with probability ``change_false_alarm`` (1e-4) by design, so none is
@@ -244,29 +263,17 @@ def test_noiseless_two_contacts_at_once(locator):
 
 
 def _contact_force_errors(scenario, result):
-    """Per true contact, the relative error of ``ContactForcesEstimator`` at the true points (the
-    decoupled centroid-joints rows) against the contact's force, at every log sample it acts, and
-    the sample times: the block fed the logged residuals, joint angles and base attitude."""
-    from diagrams.config.resolve import robot_description
-    from diagrams.systems.robot import shared_orbital_plant
-    from diagrams.views.outputs import true_configuration
-    from observers.momentum.contact_forces_estimator import ContactForcesEstimator
-
-    plant, _, robot = shared_orbital_plant(robot_description(scenario))
-    block = ContactForcesEstimator(plant, robot, [(c.body, c.point) for c in scenario.contacts])
-    context = block.CreateDefaultContext()
-    t, errors = result.t, []
-    for k in range(len(t)):
-        R, _, q = true_configuration(robot_description(scenario), result["robot_state"][k])
-        block.residuals_port.FixValue(context, result["centroid_joints_residuals"][k])
-        block.joint_positions_port.FixValue(context, q)
-        quaternion = result["robot_state"][k, :4]
-        block.base_attitude_port.FixValue(context, quaternion)
-        forces = block.GetOutputPort("forces_in_world").Eval(context).reshape(-1, 3)
-        errors.append([np.linalg.norm(f - np.asarray(c.force)) / np.linalg.norm(c.force) if c.start <= t[k] < c.end else np.nan
-                       for f, c in zip(forces, scenario.contacts)])
-        assert block.GetOutputPort("valid").Eval(context)[0] == 1.0
-    return t, np.array(errors)
+    """Per true contact, the relative error of the scenario's ``known_points`` estimate
+    (``contact_forces``: ``ContactForcesEstimator`` at the true points, the decoupled
+    centroid-joints rows, wired from the YAML) against the contact's force, at every log sample
+    it acts, and the sample times."""
+    (node,) = scenario.contact_forces
+    assert [(c.body, c.point) for c in node.contacts] == [(c.body, c.point) for c in scenario.contacts]
+    assert np.all(result[f"{node.name}_valid"] == 1.0)
+    t, forces = result.t, result[node.name].reshape(len(result.t), -1, 3)
+    errors = np.array([[np.linalg.norm(f - np.asarray(c.force)) / np.linalg.norm(c.force) if c.start <= t[k] < c.end
+                        else np.nan for f, c in zip(forces[k], scenario.contacts)] for k in range(len(t))])
+    return t, errors
 
 
 @pytest.mark.parametrize("sensors", ["ideal", "paper"])

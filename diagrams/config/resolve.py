@@ -66,6 +66,7 @@ class ResolvedScenario:
     contact_solver: ContactSolverConfig
     observers: tuple
     estimates: tuple
+    contact_forces: tuple
     detector: typing.Optional[DetectorConfig]
     isolator: typing.Optional[IsolatorConfig]
 
@@ -140,7 +141,8 @@ def _resolve(s: Scenario, robot, sensors: SensorParameters, kalman, attitude) ->
         joint_control=s.joint_control, joint_motions=tuple(s.joint_motions),
         cartesian_impedance=s.cartesian_impedance, base_control=s.base_control, model_error=s.model_error,
         contacts=tuple(s.contacts), objects=tuple(s.objects), contact_solver=s.contact_solver,
-        observers=tuple(s.observers), estimates=tuple(s.estimates), detector=s.detector, isolator=s.isolator)
+        observers=tuple(s.observers), estimates=tuple(s.estimates), contact_forces=tuple(s.contact_forces),
+        detector=s.detector, isolator=s.isolator)
 
 
 def measurement_chain_config(s: Scenario) -> MeasurementChainConfig:

@@ -50,9 +50,11 @@ from diagrams.systems.measurement_chain import (
 from diagrams.systems.objects import ContactMaterialConfig, ContactSolverConfig, ObjectConfig
 from diagrams.systems.observer_stack import (
     ESTIMATE_FRAMES,
+    ContactForcesConfig,
     DetectorConfig,
     EstimateConfig,
     IsolatorConfig,
+    KnownPointConfig,
     ObserverConfig,
 )
 from diagrams.systems.robot import (
@@ -77,9 +79,9 @@ SEED_MAX = 2**32 - 1
 __all__ = [
     "ATTITUDE_SOURCES", "BASE_VELOCITY_SOURCES", "CONTACT_FRAMES", "CONTACT_PROFILES", "ESTIMATE_FRAMES",
     "FAULT_KINDS", "PAPER_Q0_DEG", "SEED_MAX", "SENSOR_NAMES", "AttitudeFilterConfig", "BaseControlConfig",
-    "BodyModelErrorConfig", "CartesianImpedanceConfig", "ContactConfig", "ContactMaterialConfig",
+    "BodyModelErrorConfig", "CartesianImpedanceConfig", "ContactConfig", "ContactForcesConfig", "ContactMaterialConfig",
     "ContactSolverConfig", "DetectorConfig", "EstimateConfig", "FaultConfig", "IsolatorConfig",
-    "JointControlConfig", "JointMotionConfig", "JointTorqueErrorConfig", "KalmanFilterConfig",
+    "JointControlConfig", "JointMotionConfig", "JointTorqueErrorConfig", "KalmanFilterConfig", "KnownPointConfig",
     "ModelErrorConfig", "MountConfig", "ObjectConfig", "ObserverConfig", "RobotConfig", "Scenario",
     "ScenarioError", "SensorParameters", "default_simulator_config", "with_contacts_moved",
 ]
@@ -143,6 +145,8 @@ class Scenario:
     contact_solver: ContactSolverConfig = dataclasses.field(default_factory=ContactSolverConfig)
     observers: typing.List[ObserverConfig] = dataclasses.field(default_factory=list)
     estimates: typing.List[EstimateConfig] = dataclasses.field(default_factory=list)
+    # Forces at several points known in advance, from one observer (ContactForcesEstimator)
+    contact_forces: typing.List[ContactForcesConfig] = dataclasses.field(default_factory=list)
     detector: typing.Optional[DetectorConfig] = None
     isolator: typing.Optional[IsolatorConfig] = None
     faults: typing.List[FaultConfig] = dataclasses.field(default_factory=list)

@@ -107,7 +107,8 @@ def check_scenario(s: Scenario, *, robot, sensors: SensorParameters, kalman_filt
     for i, c in enumerate(s.contacts):
         c.check(f"contacts[{i}]", bodies, label, s.duration)
     check_observer_stack(s.observers, s.estimates, s.detector, s.isolator, num_joints=n, bodies=bodies,
-                         label=label, sample_rate=s.sample_rate, duration=s.duration, contacts=s.contacts)
+                         label=label, sample_rate=s.sample_rate, duration=s.duration, contacts=s.contacts,
+                         contact_forces=s.contact_forces)
     from diagrams.config.motion_checks import check_joint_limits  # after every joint count and index is checked
 
     check_joint_limits(s, robot)

@@ -5,7 +5,9 @@
 # contact no longer explains the residuals once the second begins, and
 # isolates the second with the first one's point held on its body (only its
 # force is refitted). Paper noise, Kalman-filter velocity, MEKF attitude,
-# centroid-joints observer at 20 1/s, decoupled rows.
+# centroid-joints observer at 20 1/s, decoupled rows. ``known_points`` estimates
+# the two forces at their points as if they were known in advance (a grasp's
+# fingers), from the same residuals (ContactForcesEstimator).
 duration: 5.5
 random_seed: 0
 sample_rate: 200.0
@@ -20,5 +22,9 @@ contacts:
   - {body: link7, point: [0.0455, 0.0144, 0.0148], force: [11.27, 1.29, -3.92], torque: [0, 0, 0], start: 3.5, end: 5.0}
 observers:
   - {name: centroid_joints, kind: centroid_joints, gains: {force: 20, moment: 20, joints: 20}}
+contact_forces:
+  - name: known_points
+    observer: centroid_joints
+    contacts: [{body: link4, point: [-0.0409, -0.0439, 0.65]}, {body: link7, point: [0.0455, 0.0144, 0.0148]}]
 detector: {observer: centroid_joints, channels: decoupled, calibration_start: 0.5, calibration_end: 2.0}
 isolator: {}

@@ -1,5 +1,6 @@
 """The observers, wrench estimators, contact detector and isolator, each wired from its own
-config (the scenario's ``observers[i]``, ``estimates[i]``, ``detector``, ``isolator``).
+config (the scenario's ``observers[i]``, ``estimates[i]``, ``contact_forces[i]``, ``detector``,
+``isolator``).
 
 They all see the robot through one ``ObserverModel``: the plant, handles and
 dynamics the observers believe in, which is a perturbed copy of the true
@@ -20,6 +21,7 @@ from observers import OBSERVER_KINDS, FreeFloatingDynamics, ObserverGains
 from observers.contacts.detector import ContactDetector
 from observers.contacts.isolation import METHODS, ContactLocator, fit_rows
 from observers.contacts.isolator import ContactIsolator
+from observers.momentum.contact_forces_estimator import ContactForcesEstimator
 from observers.momentum.wrench_estimator import RESIDUAL_SETS, WrenchEstimator
 
 ESTIMATE_FRAMES = ("world", "base", "end_effector")
@@ -75,6 +77,44 @@ class EstimateConfig:
         known_body(self.body, bodies, label, f"{path}.body")
         vector3(self.point, f"{path}.point")
         one_of(self.frame, ESTIMATE_FRAMES, f"{path}.frame")
+        if not (math.isfinite(self.max_condition) and self.max_condition >= 1):
+            raise ScenarioError(f"{path}.max_condition: must be a finite number >= 1, got {self.max_condition!r}")
+
+
+@dataclasses.dataclass
+class KnownPointConfig:
+    """A contact point known in advance (a finger of a grasp, a docking probe, a bumper)."""
+
+    body: str = "link7"
+    point: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, body frame
+
+
+@dataclasses.dataclass
+class ContactForcesConfig:
+    """The forces at several known points from one observer's residuals (``contact_forces[i]``:
+    ``observers.momentum.ContactForcesEstimator``, eq. 3 / 22 with the points' maps stacked).
+
+    Logged as ``<name>`` (3 per point, N, in W, point by point), ``<name>_valid`` and
+    ``<name>_condition_number``."""
+
+    name: str = ""
+    observer: str = ""  # name of an observer of this scenario
+    residuals: str = "decoupled"  # all | decoupled
+    contacts: typing.List[KnownPointConfig] = dataclasses.field(default_factory=list)
+    max_condition: float = 1000.0  # above it the estimate is flagged not valid
+
+    def check(self, path: str, observer_names, num_joints: int, bodies, label: str) -> None:
+        if self.observer not in observer_names:
+            raise ScenarioError(f"{path}.observer: unknown observer {self.observer!r}; observers: "
+                                f"{', '.join(sorted(observer_names)) or '(none)'}")
+        one_of(self.residuals, RESIDUAL_SETS, f"{path}.residuals")
+        rows = 6 + num_joints if self.residuals == "all" else 3 + num_joints
+        if not 1 <= len(self.contacts) <= rows // 3:
+            raise ScenarioError(f"{path}.contacts: between 1 and {rows // 3} points (3 force unknowns each on "
+                                f"the {rows} {self.residuals} rows), got {len(self.contacts)}")
+        for j, c in enumerate(self.contacts):
+            known_body(c.body, bodies, label, f"{path}.contacts[{j}].body")
+            vector3(c.point, f"{path}.contacts[{j}].point")
         if not (math.isfinite(self.max_condition) and self.max_condition >= 1):
             raise ScenarioError(f"{path}.max_condition: must be a finite number >= 1, got {self.max_condition!r}")
 
@@ -174,9 +214,10 @@ class IsolatorConfig:
 
 def check_observer_stack(observers, estimates, detector: DetectorConfig | None, isolator: IsolatorConfig | None,
                          *, num_joints: int, bodies, label: str, sample_rate: float, duration: float,
-                         contacts) -> None:
-    """The scenario's ``observers``, ``estimates``, ``detector`` and ``isolator``: each node's
-    own check, and the names that tie them (unique, and every reference to an observer known)."""
+                         contacts, contact_forces=()) -> None:
+    """The scenario's ``observers``, ``estimates``, ``contact_forces``, ``detector`` and
+    ``isolator``: each node's own check, and the names that tie them (unique, and every
+    reference to an observer known)."""
     names = set()
     for i, o in enumerate(observers):
         o.check(f"observers[{i}]")
@@ -186,6 +227,14 @@ def check_observer_stack(observers, estimates, detector: DetectorConfig | None, 
     estimate_names = set()
     for i, e in enumerate(estimates):
         path = f"estimates[{i}]"
+        if not e.name:
+            raise ScenarioError(f"{path}.name: every estimate needs a name")
+        if e.name in estimate_names or e.name in names:
+            raise ScenarioError(f"{path}.name: {e.name!r} is used twice")
+        estimate_names.add(e.name)
+        e.check(path, names, num_joints, bodies, label)
+    for i, e in enumerate(contact_forces):
+        path = f"contact_forces[{i}]"
         if not e.name:
             raise ScenarioError(f"{path}.name: every estimate needs a name")
         if e.name in estimate_names or e.name in names:
@@ -242,6 +291,19 @@ def apply_estimate_config(config, builder: DiagramBuilder, model: ObserverModel,
         dynamics=model.dynamics, sample_period=sampling.sample_period,
         frame=model.robot.ee_frame if config.frame == "end_effector" else None,
         dynamics_period=sampling.dynamics_period, max_condition=config.max_condition))
+    estimator.set_name(config.name)
+    measurements.connect_estimator(builder, estimator, observer)
+    return estimator
+
+
+def apply_contact_forces_config(config: ContactForcesConfig, builder: DiagramBuilder, model: ObserverModel,
+                                measurements, observer, coordinates: str) -> ContactForcesEstimator:
+    """The forces at ``config.contacts`` from ``observer``'s residuals (``coordinates``: that
+    observer's kind), with the points' maps stacked. It computes once per change of its inputs,
+    which sampled measurements change once per sample."""
+    estimator = builder.AddSystem(ContactForcesEstimator(
+        model.plant, model.robot, [(c.body, c.point) for c in config.contacts], coordinates=coordinates,
+        residuals=config.residuals, dynamics=model.dynamics, max_condition=config.max_condition))
     estimator.set_name(config.name)
     measurements.connect_estimator(builder, estimator, observer)
     return estimator
