@@ -82,6 +82,7 @@ def test_tiny_campaign_cases_are_paired_and_vary(tiny):
     assert all(v > 0 for v in values) and len(set(values)) == 4  # the gain, the noise and the force all matter
 
 
+@pytest.mark.slow
 def test_local_pool_and_dask_give_the_same_results_as_one_worker(tiny, tmp_path):
     from distributed import LocalCluster
 
@@ -108,6 +109,7 @@ def _count(out) -> int:
         return 0
 
 
+@pytest.mark.slow
 def test_killed_campaign_resumes_without_losing_or_repeating_cases(tiny, tmp_path):
     path, loaded, reference = tiny
     out = tmp_path / "killed"

@@ -63,6 +63,7 @@ def test_run_writes_timeseries_metrics_and_plot(smoke_run):
 
 
 
+@pytest.mark.slow
 def test_run_prints_one_isolation_line_per_true_contact_and_the_count(tmp_path):
     """Two pushes in sequence (paper noise, seed 0): one line per true contact with its index and
     true body, the body isolated, the point error and sigma, that contact's own force error (its
@@ -258,6 +259,7 @@ def test_isolation_study_rejects_bad_contacts_arrival_and_noise_scale(tmp_path, 
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_same_scenario_and_seed_give_identical_files_in_two_processes(tmp_path):
     text = (ROOT / "diagrams" / "scenarios" / "paper_fig3_fig4.yaml").read_text()
     text = text.replace("duration: 6.0", "duration: 1.0").replace("start: 2.5, end: 3.5", "start: 0.4, end: 0.8")

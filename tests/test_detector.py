@@ -94,6 +94,7 @@ def test_bad_detector_settings_are_rejected():
         ContactDetector(1, H, calibration_window=(2.0, 1.0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_no_false_alarm_in_30_s_of_motion_with_paper_noise(seed):
     """Decoupled centroid-joints residuals do not read the base linear velocity,

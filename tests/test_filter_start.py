@@ -103,6 +103,7 @@ def test_converged_start_is_the_truth_plus_a_draw_from_the_steady_state_covarian
     assert chi2_quantile(0.005, dof) / len(errors) < nees.mean() < chi2_quantile(0.995, dof) / len(errors)
 
 
+@pytest.mark.slow
 def test_a_filter_with_no_steady_state_is_refused_by_name():
     from diagrams.config.scenario import ScenarioError
 
@@ -114,6 +115,7 @@ attitude_filter: {gyro_bias_random_walk: 0.0}
 """)
 
 
+@pytest.mark.slow
 def test_paper_filter_jumps_by_a_few_mm_s_and_the_bias_estimating_one_by_less_than_one():
     """The paper (Sect. 6.3): once converged, the velocity estimate "may vary suddenly of
     few mm/s" at the 3 Hz updates. Its filter (no bias state, process noise sized to the
@@ -129,6 +131,7 @@ def test_paper_filter_jumps_by_a_few_mm_s_and_the_bias_estimating_one_by_less_th
         assert better["velocity_error_rms_m_s"] < paper["velocity_error_rms_m_s"] / 2
 
 
+@pytest.mark.slow
 def test_converged_bias_estimating_filter_is_consistent():
     """Mean NEES of the velocity over seeds 0-9, after 1 s, within the 95% bounds of
     chi2(30) / 10. The samples of one run are correlated: the filter's error decays by

@@ -33,6 +33,7 @@ log_period: 0.05
     assert error[r.t > 29.0].max() < 1e-6
 
 
+@pytest.mark.slow
 def test_kalman_filter_is_consistent_with_paper_noise():
     """A cold bias-estimating filter: NEES of the velocity at every camera update after 2 s,
     five seeds.
@@ -55,6 +56,7 @@ def test_kalman_filter_is_consistent_with_paper_noise():
     assert np.mean(nees > CHI2_3_975) <= 0.05
 
 
+@pytest.mark.slow
 def test_mekf_attitude_within_three_sigma_and_bias_converges():
     s = load_scenario(data="""
 duration: 20.0

@@ -312,6 +312,7 @@ def test_paper_fig5_detects_isolates_and_estimates(fig5):
     assert iso["stability"] == 1.0
 
 
+@pytest.mark.slow
 def test_pure_force_fit_is_the_global_minimum_over_lines():
     """The secular-equation solution against 300 local searches per case (alternating least squares
     on the force and a point of its line): never beaten, and a pure force (f . m = 0)."""
@@ -384,6 +385,7 @@ def test_ambiguous_lists_every_body_that_fits_within_the_margin(paper, fig5):
         assert chi2 <= grid_best[name] + 0.05, (name, chi2, grid_best[name])
 
 
+@pytest.mark.slow
 def test_search_finds_the_best_fit_next_to_covered_regions(paper):
     """Contacts within 2 cm of where another body covers the true one (link 4's base over link 3,
     link 6 over link 7's sphere, ...), with noise: the unconstrained best line often enters the

@@ -58,6 +58,7 @@ def test_the_backend_is_compiled_by_default():
     assert kernels.BACKEND == "numba" and kernels.compiled()
 
 
+@pytest.mark.slow
 def test_kernels_match_their_numpy_twins(dynamics, compiled, rng):
     n = dynamics.n
     tip = dynamics.robot.links[-1]
@@ -218,6 +219,7 @@ def test_filter_predictions_match_their_numpy_twins(finish, rng):
         assert np.isclose(np.linalg.norm(copies[0][0]), 1.0, rtol=0, atol=1e-15 if finish else 1e-6)
 
 
+@pytest.mark.slow
 def test_the_warm_up_compiles_what_a_run_uses():
     """``orbital-contact compile-kernels`` (run by make) leaves nothing for a run to compile.
 
@@ -500,6 +502,7 @@ def test_a_sampled_observer_refuses_a_non_finite_momentum_from_finite_inputs(bac
         observer.residuals_port.Eval(context)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", ["torus", "capsule", "box"])
 def test_closest_faces_match_their_numpy_twin(shape, rng, tmp_path):
     """``kernels.closest_faces`` (branch and bound over the leaves) picks the faces of the

@@ -113,6 +113,7 @@ def test_a_light_base_under_a_moving_arm_is_warned_with_its_turn_rate(erd):
     assert np.median(w[cruise]) == pytest.approx(rate, rel=0.1)
 
 
+@pytest.mark.slow
 def test_a_contact_beyond_the_effort_limits_is_warned_and_the_run_clamps(erd):
     """The UR5's joints take 150 N m (shoulder, elbow) and 28 N m (wrist): a 600 N push at the
     wrist needs more to hold, which is warned about before the run; the run reports the clamp on

@@ -59,6 +59,7 @@ def run_case(contact_runs, name):
     return contact_runs[name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_residuals_are_the_filtered_true_generalized_force(contact_runs, case):
     result = run_case(contact_runs, case)
@@ -88,6 +89,7 @@ def test_every_estimate_converges_to_the_true_wrench(contact_runs, case):
         assert np.linalg.norm(est[:, 3:], axis=1).max() <= 0.01 * f_norm * 1.0, e.name
 
 
+@pytest.mark.slow
 def test_free_floating_motion_conserves_momentum_and_keeps_residuals_quiet(contact_runs):
     """No base control, large joint motion, no contact.
 

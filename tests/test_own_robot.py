@@ -53,6 +53,7 @@ def arm_run(arm_runs, name):
     return arm_runs[name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["panda_on_bus", "ur5_on_bus", "xarm7_on_bus"])
 def test_noiseless_estimates_of_real_arms_converge_where_inspect_says_they_can(arm_runs, name):
     """Every estimate whose map inspect finds full rank is within 1 % of the true force 6/K
@@ -183,6 +184,7 @@ def test_unknown_package_and_missing_file_name_the_key(tmp_path):
         load_scenario(data="robot: {base_body: base}\n")
 
 
+@pytest.mark.slow
 def test_cli_exits_2_on_bad_robot_and_writes_nothing(tmp_path):
     erd_share()
     bad = _panda(tmp_path, end_effector_frame="gripper")
@@ -358,6 +360,7 @@ def test_unsupported_joints_exit_2_naming_the_joint(tmp_path, joint_type, messag
     assert done.returncode == 2 and re.search(message, done.stderr), done.stderr
 
 
+@pytest.mark.slow
 def test_a_campaign_on_a_model_file_runs_on_worker_processes(tmp_path):
     """The model file travels in the scenario (an absolute path or a package URI), not in a
     process-global registry: spawned workers load it themselves."""

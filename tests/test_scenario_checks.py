@@ -66,6 +66,7 @@ def test_objects_overlapping_each_other_are_refused_but_two_fixed_ones_are_not()
     assert load_scenario(IMPACT).objects
 
 
+@pytest.mark.slow
 def test_cli_refuses_an_overlapping_object_with_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "out"
     done = cli("run", IMPACT, "--out", out, "--set", "objects[0].xyz=[0.3, 0.0, 0.69]")
@@ -276,6 +277,7 @@ def test_a_log_that_cannot_fit_in_memory_is_refused():
         load_scenario(data="log_period: 1.0e-12\n")
 
 
+@pytest.mark.slow
 def test_the_cli_says_the_warnings_before_anything_else(tmp_path):
     not_a_directory = tmp_path / "file"
     not_a_directory.write_text("")

@@ -8,6 +8,7 @@ import re
 import typing
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.common.yaml import yaml_dump, yaml_load_data
@@ -161,6 +162,7 @@ def mutated_scenarios(draw):
     return data
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(mutated_scenarios())
 def test_mutated_scenarios_load_or_fail_with_a_named_field(data):
@@ -208,6 +210,7 @@ def test_there_are_campaign_files():
     assert {p.stem for p in CAMPAIGN_FILES} >= {"gain_tradeoff", "detection_roc", "isolation_accuracy"}
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(mutated_campaigns())
 def test_mutated_campaigns_load_or_fail_with_a_named_field(data):

@@ -58,6 +58,7 @@ def test_replay_is_self_contained(replay):
     assert not re.search(r"<script[^>]*\bsrc=", page) and not re.search(r"<link[^>]*\bhref=", page)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian: apt-get install chromium); "
                                                ".ci/run installs it, so CI always runs this test")
 def test_replay_renders_in_headless_chromium(replay, tmp_path):
@@ -94,6 +95,7 @@ def test_live_view_binds_to_localhost_unless_a_host_is_given():
     assert make_meshcat(host="127.0.0.1").web_url().startswith("http://127.0.0.1:")
 
 
+@pytest.mark.slow
 def test_live_view_from_the_command_line(tmp_path):
     proc = cli("run", str(SMOKE), "--out", str(tmp_path / "live"), "--meshcat", "--quiet")
     assert proc.returncode == 0, proc.stderr
