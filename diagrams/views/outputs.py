@@ -278,7 +278,10 @@ def _impact_isolation(result: SimulationResult, event: dict, next_start: float =
     against the solver's point at the peak force: body (the best fit's, also when ambiguous),
     candidates, when it was taken up (``detected_s``) and ended (``end_s``: the end of the impulse
     it was isolated on), and the distance between the two points in the hit body's frame (m). ``answers`` counts the listed contacts of that
-    stretch: more than one for one event is one impact answered as several."""
+    stretch: more than one for one event is one impact answered as several. An event taken up by
+    no contact of the list but inside the impulse of an earlier one (its start before the event's,
+    its end after the event's start: a second hit within the first one's burst) has that
+    contact's answer, with ``within_earlier_answer`` true."""
     from observers.contacts.isolation import STATUS
     from observers.contacts.isolator import CONTACT, CONTACT_SIZE
 
@@ -290,20 +293,26 @@ def _impact_isolation(result: SimulationResult, event: dict, next_start: float =
     true_index, _, _ = locator.isolation_body(true_name)
     out = {"status": "not_run", "true_body": locator.body_names[true_index]}
     until = min(event["end"] + IMPACT_DETECTION_S, next_start)
-    rows = []
+    rows, covering = [], []
     for _, final in detection_episodes(t, result["detector_contact"][:, 0]):
         for row in result["isolator_contacts"][final].reshape(-1, slot):
-            start = row[CONTACT["start"][0]]
+            start, end = row[CONTACT["start"][0]], row[CONTACT["end"][0]]
             if row[0] > 0 and event["start"] <= start < until:
                 rows.append((start, final, row))
-    if not rows:
+            elif row[0] > 0 and start < event["start"] and (end < 0 or end >= event["start"]):
+                covering.append((start, final, row))
+    if not rows and not covering:
         return out
-    start, final, row = min(rows, key=lambda x: x[0])
+    # An event inside an earlier answer's impulse (a second hit before the first one's burst ended)
+    # is answered by it: right when that answer's body is this event's too.
+    start, final, row = min(rows, key=lambda x: x[0]) if rows else max(covering, key=lambda x: x[0])
+    out["within_earlier_answer"] = not rows
     status, found = names[int(row[0])], int(row[CONTACT["body"][0]])
     end = float(row[CONTACT["end"][0]])
     out.update(status=status, body=locator.body_names[found] if found >= 0 else None,
                candidates=[locator.body_names[int(b)] for b in row[CONTACT_SIZE:] if b >= 0], answers=len(rows),
-               detected_s=float(start), end_s=end if end >= 0 else None)
+               detected_s=float(start), end_s=end if end >= 0 else None,
+               point_sigma_m=float(row[CONTACT["point_sigma"][0]]) if status == "isolated" else None)
     if status == "isolated" and found == true_index:
         peak = int(np.searchsorted(t, event["peak_time"]))
         context = plant.CreateDefaultContext()
