@@ -224,23 +224,16 @@ def check_observer_stack(observers, estimates, detector: DetectorConfig | None, 
         if o.name in names:
             raise ScenarioError(f"observers[{i}].name: {o.name!r} is used twice")
         names.add(o.name)
-    estimate_names = set()
-    for i, e in enumerate(estimates):
-        path = f"estimates[{i}]"
-        if not e.name:
-            raise ScenarioError(f"{path}.name: every estimate needs a name")
-        if e.name in estimate_names or e.name in names:
-            raise ScenarioError(f"{path}.name: {e.name!r} is used twice")
-        estimate_names.add(e.name)
-        e.check(path, names, num_joints, bodies, label)
-    for i, e in enumerate(contact_forces):
-        path = f"contact_forces[{i}]"
-        if not e.name:
-            raise ScenarioError(f"{path}.name: every estimate needs a name")
-        if e.name in estimate_names or e.name in names:
-            raise ScenarioError(f"{path}.name: {e.name!r} is used twice")
-        estimate_names.add(e.name)
-        e.check(path, names, num_joints, bodies, label)
+    estimate_names = set()  # the estimates' and the known-point forces' (one log name each)
+    for key, nodes in (("estimates", estimates), ("contact_forces", contact_forces)):
+        for i, e in enumerate(nodes):
+            path = f"{key}[{i}]"
+            if not e.name:
+                raise ScenarioError(f"{path}.name: every estimate needs a name")
+            if e.name in estimate_names or e.name in names:
+                raise ScenarioError(f"{path}.name: {e.name!r} is used twice")
+            estimate_names.add(e.name)
+            e.check(path, names, num_joints, bodies, label)
     if isolator is not None and detector is None:
         raise ScenarioError("isolator: needs a detector (it runs once a contact is detected)")
     if detector is None:
