@@ -350,20 +350,14 @@ def test_an_isolated_force_that_the_force_rows_contradict_is_demoted_to_ambiguou
 
 
 def impacts_scenario(sensors: str, gap: float):
-    """Two 40 ms half-sine impacts (30 N peaks), on link 4 and then on the wrist ``gap`` s after
-    the first ends: the points and directions of ``two_sustained_contacts.yaml``."""
+    """``bounce_two_impacts.yaml`` (two 40 ms half-sine impacts, on link 4 and then on the wrist),
+    the second ``gap`` s after the first ends; ``ideal`` sensors or the file's paper ones."""
     import dataclasses
 
-    from diagrams.config.scenario import ContactConfig
-
-    s = load_scenario("diagrams/scenarios/two_sustained_contacts.yaml")
+    s = load_scenario("diagrams/scenarios/bounce_two_impacts.yaml")
     first, second = s.contacts
-    impacts = [dataclasses.replace(first, force=[3 * f for f in first.force], profile="half_sine", start=2.5,
-                                   end=2.54),
-               dataclasses.replace(second, force=[3 * f for f in second.force], profile="half_sine",
-                                   start=2.54 + gap, end=2.58 + gap)]
-    assert all(isinstance(c, ContactConfig) for c in impacts)
-    changes = dict(contacts=impacts, duration=3.4)
+    assert (first.start, first.end, second.start - first.end) == (2.5, 2.54, pytest.approx(0.1))
+    changes = dict(contacts=[first, dataclasses.replace(second, start=first.end + gap, end=first.end + gap + 0.04)])
     if sensors == "ideal":
         changes |= dict(sensors="ideal", sensor_parameters=None, base_velocity="truth", attitude="truth")
     return dataclasses.replace(s, **changes)
@@ -381,3 +375,17 @@ def test_noiseless_impacts_in_sequence_are_two_events_each_isolated_on_its_own_i
     for entry in metrics["contacts"]:
         assert entry["status"] == "isolated" and entry["correct_body"], entry
         assert entry["point_error_m"] < 2e-3, entry
+
+
+def test_shipped_bounce_with_paper_noise_is_two_events_never_one_answer_fitted_to_both():
+    """``bounce_two_impacts.yaml`` as shipped (paper noise): two contacts listed, each isolated on
+    its own body with its point within three reported sigmas, or ambiguous with its body among
+    the candidates; no answer on a body neither impact touched."""
+    result = simulate(load_scenario("diagrams/scenarios/bounce_two_impacts.yaml"))
+    metrics = isolation_metrics(result)
+    assert metrics["count_reported"] == 2 and metrics["extra_isolated"] == 0, metrics
+    for entry in metrics["contacts"]:
+        assert not entry["wrong_isolated"], entry
+        assert entry["correct_body"] or entry["true_body_in_candidates"], entry
+        if entry["correct_body"]:
+            assert entry["point_error_m"] <= 3 * entry["point_sigma_m"], entry

@@ -92,13 +92,17 @@ def _own_robot(text):
 
 def _real_contacts(text):
     """The solver's impact: detected within 30 ms, no false alarm, isolated on link 4 within
-    2 cm; the centroid-joints moment rows pass the angular impulse within 2 %."""
+    2 cm; the centroid-joints moment rows pass the angular impulse within 2 %. The bounce: two
+    contacts listed, on link 4 and on the wrist."""
     assert int(_numbers(r"detected after (\d+) ms", text)[0]) <= 30
     assert "false alarms: 0" in text
     assert re.search(r"isolation: isolated on link4 \(solver: link4\)", text)
     assert _numbers(r"point error ([\d.]+) cm", text)[0] < 2.0
     ratio = _numbers(r"centroid_joints: force-row impulse ratio [\d.]+, moment-row angular impulse ratio ([\d.]+)", text)
     assert abs(ratio[0] - 1) < 0.02
+    # The bounce: two impacts 0.1 s apart, two contacts of the list, each on its own body.
+    assert re.search(r"isolator's contact 0 from 2\.5\d* s to [\d.]+ s: isolated on link4", text)
+    assert re.search(r"isolator's contact 1 from 2\.6\d* s to [\d.]+ s: isolated on link7", text)
 
 
 CHECKS = {"recorded_logs": _recorded_logs, "quickstart": _quickstart, "own_robot": _own_robot, "real_contacts": _real_contacts, "observer_comparison": _observer_comparison,
