@@ -99,6 +99,7 @@ def test_no_private_drake_api():
     assert uses == []
 
 
+@pytest.mark.slow
 def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams():
     """Drake's contract: outputs are functions of the Context. Two simulators of one built
     diagram (Fig. 5: sensors, both filters, the observer, the detector and the isolator, whose
@@ -140,6 +141,7 @@ def test_one_diagram_two_interleaved_contexts_give_the_outputs_of_two_diagrams()
         assert status[0, -1] == 1  # isolated by the end of the window: the answer was compared
 
 
+@pytest.mark.slow
 def test_one_diagram_two_threads_log_what_sequential_runs_log():
     """Two threads, each simulating its own Context of ONE built diagram (Fig. 5: sensors, both
     filters, the observer, its estimate, the detector and the isolator; seeds 0 and 1), log

@@ -209,6 +209,7 @@ def test_a_store_held_by_another_run_is_one_line(tiny, tmp_path, monkeypatch, ca
                                        f"to finish or choose another --out (no stored case is lost)\n")
 
 
+@pytest.mark.slow
 def test_a_case_that_raises_is_stored_with_its_error_and_the_others_complete(tiny, tmp_path, monkeypatch):
     import diagrams.build
 
@@ -324,6 +325,7 @@ def test_bad_campaign_on_the_command_line_exits_2_and_writes_nothing(tiny, tmp_p
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", CAMPAIGNS, ids=lambda p: p.name)
 def test_shipped_campaigns_load(path):
     loaded = load_campaign(path)

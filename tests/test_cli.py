@@ -98,6 +98,7 @@ BAD_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(BAD_CASES))
 def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, case):
     text, message = BAD_CASES[case]
@@ -111,6 +112,7 @@ def test_bad_scenario_exits_2_and_writes_nothing(tmp_path, case):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
 
 
+@pytest.mark.slow
 def test_run_refuses_a_foreign_directory_and_clears_its_own_stale_files(tmp_path, smoke_run):
     import shutil
 
@@ -202,6 +204,7 @@ def test_usage_error_exits_2(tmp_path):
     assert proc.returncode == 2 and "--out" in proc.stderr
 
 
+@pytest.mark.slow
 def test_isolation_study_writes_cases_summary_and_histogram(tmp_path):
     out = tmp_path / "study"
     proc = run_cli("isolation-study", "--cases", "2", "--seed", "3", "--workers", "1", "--out", str(out))
@@ -229,6 +232,7 @@ def test_isolation_study_writes_cases_summary_and_histogram(tmp_path):
     assert again.returncode == 0, again.stderr
 
 
+@pytest.mark.slow
 def test_isolation_study_rejects_bad_arguments(tmp_path):
     proc = run_cli("isolation-study", "--cases", "0", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--cases" in proc.stderr

@@ -78,6 +78,7 @@ def test_the_composed_robot_is_drakes_own_processing_of_the_directives(dual):
         assert compared == 2 * 11
 
 
+@pytest.mark.slow
 def test_both_arms_estimates_converge_where_inspect_says_they_can(dual):
     """The dual-arm scenario noiseless: every estimate inspect calls valid is within 1 % of the
     true force 6/K after its arm's constant force starts, with both observers."""

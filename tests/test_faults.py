@@ -27,6 +27,7 @@ def rms_change(a, b, name, mask):
     return np.sqrt(np.mean(np.sum((a[name][mask, :3] - b[name][mask, :3]) ** 2, axis=1)))
 
 
+@pytest.mark.slow
 def test_camera_outage_leaves_the_centroid_decoupled_estimate_alone(runs):
     """The velocity estimate degrades without the camera; the centroid-joints decoupled
     estimate does not read it. The base-joints estimates do: they change with it. (Over
@@ -44,6 +45,7 @@ def test_camera_outage_leaves_the_centroid_decoupled_estimate_alone(runs):
     assert error["outage"][end] > 1.5 * error["normal"][end]
 
 
+@pytest.mark.slow
 def test_kalman_covariance_grows_during_the_outage_and_recovers(runs):
     normal, outage = runs
     variance = outage["kalman_velocity_covariance"][:, [0, 4, 8]].sum(axis=1)
@@ -75,6 +77,7 @@ def reference():
     return s, simulate(s)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sensor, observer_input", [
     ("joint_encoders", True), ("joint_rates", True), ("gyro", True), ("joint_torques", True),
     ("accelerometer", False), ("camera", False), ("star_tracker", False)])

@@ -13,6 +13,7 @@ COMPARISON = "diagrams/scenarios/paper_fig3_fig4.yaml"
 CHI2_3_975 = 9.348  # 97.5% point of chi-square with 3 degrees of freedom
 
 
+@pytest.mark.slow
 def test_kalman_filter_converges_to_the_true_velocity_on_a_noiseless_plant():
     """Noiseless sensors but for an accelerometer bias, the base drifting at constant
     velocity, a cold filter starting with zero bias: the unknown bias drives the velocity

@@ -91,6 +91,7 @@ def explains(locator, candidate, residuals, q, covariance, sigmas):
     return np.linalg.norm(W @ (A @ candidate.force_in_base - residuals[3:])) < sigmas
 
 
+@pytest.mark.slow
 def test_noiseless_every_exposed_point_of_every_body_isolates_or_is_honestly_ambiguous(paper):
     """A grid of exposed points on the base and every link, at q0 and two other configurations.
 
@@ -248,6 +249,7 @@ def sequential_scenario(bodies_points):
                     isolator=IsolatorConfig())
 
 
+@pytest.mark.slow
 def test_diagram_isolates_noiseless_contacts_on_the_base_link1_and_the_wrist(paper):
     """The whole diagram (detector, averaging, final answer at release), ideal sensors: the right
     body within 1 mm for contacts on the base, link 1, link 4 and link 7, each its own answer."""
@@ -297,6 +299,7 @@ def fig5():
     return result, compute_metrics(result)
 
 
+@pytest.mark.slow
 def test_paper_fig5_detects_isolates_and_estimates(fig5):
     """Sect. 6.4 with paper noise: the right link from all settled data, point within 0.8 cm (the
     paper reports 4 cm at worst), the margin and point sigma reported, detection within 50 ms."""

@@ -269,6 +269,7 @@ def locator_of(root: ET.Element, path: Path) -> ContactLocator:
     return ContactLocator(plant, scene_graph, robot_handles(plant, instance, path.stem), "centroid_joints")
 
 
+@pytest.mark.slow
 def test_robot_with_mesh_links_isolates_as_with_primitives(tmp_path):
     """A grid of exposed points on every body, at q0 and a second configuration, with ideal residuals:
     the OBJ-box robot gives the Box robot's status, body and point (2 mm), and both the true ones."""

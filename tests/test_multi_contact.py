@@ -121,6 +121,7 @@ def two_contacts():
     return scenario, result, isolation_metrics(result)
 
 
+@pytest.mark.slow
 def test_two_contacts_in_sequence_both_isolated_with_paper_noise(two_contacts):
     """``two_sustained_contacts.yaml`` (paper noise): a push on link 4, then one on the wrist while
     the first holds. The change test takes up the second within 0.15 s of its start (and not
@@ -142,6 +143,7 @@ def test_two_contacts_in_sequence_both_isolated_with_paper_noise(two_contacts):
     assert result["isolator_contact_count"][-1, 0] == 2
 
 
+@pytest.mark.slow
 def test_one_contact_held_isolator_lists_one(two_contacts):
     """The same robot and noise with only the first push, held for 2.5 s (about 16 change-test
     blocks after its answer): the change test raises no new contact (its design false-alarm
@@ -189,6 +191,7 @@ def test_contact_forces_node_is_checked():
         assert_names_field(refused.value, field, allowed)
 
 
+@pytest.mark.slow
 def test_change_test_false_alarms_on_a_held_contact():
     """One push held for 20 s (paper noise): about 130 change-test blocks after its first answer,
     each a false alarm with probability ``change_false_alarm`` (1e-4) by design, so none is
@@ -233,6 +236,7 @@ def test_noiseless_third_contact_with_two_known_on_all_rows(locator):
     assert statuses["no_fit"] == 0 and statuses["isolated"] >= 8, statuses
 
 
+@pytest.mark.slow
 def test_noiseless_two_contacts_at_once(locator):
     """Pairs of exposed points on distinct bodies at q0, both unknown (``isolate_pair``, all 13
     rows for 10 unknowns): the pair is isolated on the true bodies, both points within 1 mm or

@@ -75,6 +75,7 @@ def test_residuals_are_the_filtered_true_generalized_force(contact_runs, case):
         assert peak[:3].max() > 0.5 * applied  # the contact did excite the residuals
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_every_estimate_converges_to_the_true_wrench(contact_runs, case):
     result = run_case(contact_runs, case)

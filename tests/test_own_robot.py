@@ -390,6 +390,7 @@ def test_a_campaign_on_a_model_file_runs_on_worker_processes(tmp_path):
     assert worker["estimates.cj_wrist_all.force_rms_norm"] == here["estimates"]["cj_wrist_all"]["force_rms_norm"]
 
 
+@pytest.mark.slow
 def test_panda_with_paper_sensors_detects_and_isolates_on_its_mesh():
     """Fig. 5's pipeline on the Panda: Table-2 noise, the contact on link 4's own STL mesh is
     detected within 30 ms, isolated on panda_link4 with its point within 3 sigma, no false alarm."""

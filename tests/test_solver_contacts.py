@@ -142,6 +142,7 @@ def test_solver_forces_are_what_the_plant_applies():
     assert checked == 3
 
 
+@pytest.mark.slow
 def test_with_paper_noise_the_impact_is_detected_within_30_ms_and_nothing_else():
     from diagrams.build import simulate
     from diagrams.views.outputs import compute_metrics
@@ -156,6 +157,7 @@ def test_with_paper_noise_the_impact_is_detected_within_30_ms_and_nothing_else()
     assert event["isolation"]["status"] == "isolated" and event["isolation"]["body"] == "link4"
 
 
+@pytest.mark.slow
 def test_noiseless_impact_is_isolated_from_its_impulse_within_2_mm():
     """An impact of 45 ms is over long before the residuals settle: the isolator answers from
     the impulse (the running impulse's increment over the burst, which spans the whole impact),
@@ -190,6 +192,7 @@ def test_bad_objects_name_the_field(yaml, message):
         load_scenario(data=yaml)
 
 
+@pytest.mark.slow
 def test_a_sustained_push_is_tracked_by_the_decoupled_estimate():
     """push_free_target.yaml: the impedance keeps the end effector on the free 100 kg target for
     about a second; past the onset (0.3 s) and before the release (the last 0.1 s), the
@@ -211,6 +214,7 @@ def test_a_sustained_push_is_tracked_by_the_decoupled_estimate():
     assert np.sqrt(np.mean(error ** 2)) < 0.05 * np.sqrt(np.mean(np.sum(true ** 2, axis=1)))
 
 
+@pytest.mark.slow
 def test_the_impacts_campaign_draws_physically_possible_impacts(tmp_path):
     """Three cases of impacts.yaml on two worker processes: each object starts clear of the
     robot, hits it after the detector's calibration and is detected within 30 ms, without a
@@ -299,6 +303,7 @@ def test_the_robot_has_collision_geometry_only_when_there_is_something_to_touch(
     with pytest.raises(ValueError, match="objects need the robot's collision geometry"):
         add_orbital_plant(DiagramBuilder(), "paper_robot", objects, collision_geometry=False)
 
+@pytest.mark.slow
 def test_the_capture_target_touches_the_end_effector_then_the_forearm_while_the_first_holds():
     """``capture_two_contacts.yaml`` (paper noise): the solver's contacts are on link 7 first, from
     about 2.6 s, then on link 4 0.3-1 s later while link 7's goes on, each a sustained push of

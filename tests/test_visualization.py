@@ -74,6 +74,7 @@ def test_replay_renders_in_headless_chromium(replay, tmp_path):
     assert 'data-arrows-in-scene="3"' in dom
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian: apt-get install chromium); "
                                                ".ci/run installs it, so CI always runs this test")
 def test_two_contact_replay_has_an_arrow_per_true_and_per_listed_contact(two_contact_replay, tmp_path):
@@ -102,6 +103,7 @@ def test_live_view_from_the_command_line(tmp_path):
     assert "live view: http://localhost:" in proc.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed (Debian: apt-get install graphviz); "
                                                          ".ci/run installs it")
 def test_diagram_picture_names_every_observer_and_estimator(tmp_path):
@@ -128,6 +130,7 @@ def test_diagram_without_graphviz_fails_clearly(tmp_path):
     assert not (tmp_path / "d.svg").exists()
 
 
+@pytest.mark.slow
 def test_every_plot_function_writes_a_png(tmp_path):
     import matplotlib
 
@@ -173,6 +176,7 @@ def test_every_plot_function_writes_a_png(tmp_path):
         assert path.stat().st_size > 10_000, name  # rendered, not an empty canvas
 
 
+@pytest.mark.slow
 def test_contact_list_plot_marks_each_listed_contact(tmp_path):
     """Two pushes in sequence: the decoupled residual norm over the log times, and one labelled
     vertical line per contact of the isolator's list, at the time the list took it up, naming its
