@@ -45,31 +45,36 @@ class MeasurementPlayback(WitnessFreeLeafSystem):
     def __init__(self, grids: list):
         super().__init__()
         self.set_name("measurement_playback")
-        self._by_period = {}
+        by_period = {}
         for g in grids:
             c = g.channel
-            entry = {"grid": g, "value": self.DeclareDiscreteState(g.initial),
-                     "held": self.DeclareDiscreteState([0.0 if g.fresh[0] else 1.0])}
-            self.DeclareStateOutputPort(c.name, entry["value"])
-            self.DeclareStateOutputPort(f"{c.name}_held", entry["held"])
+            last = len(g.fresh) - 1
+            held = np.where(g.fresh, 0.0, 1.0)[:, None]
+            value, held_index = self.DeclareDiscreteState(g.initial), self.DeclareDiscreteState(held[0])
+            self.DeclareStateOutputPort(c.name, value)
+            self.DeclareStateOutputPort(f"{c.name}_held", held_index)
+            # Each state's row at every instant, made once: an update only copies rows.
+            tables = by_period.setdefault(c.period, ([], []))
+            tables[0].extend([(value, g.values, last), (held_index, held, last)])
             if c.name in STAMPED:
-                entry["time"] = self.DeclareDiscreteState([0.0])
-                self.DeclareStateOutputPort(f"{c.name}_sample_time", entry["time"])
-            self._by_period.setdefault(c.period, []).append(entry)
-        for period, entries in self._by_period.items():
+                time = self.DeclareDiscreteState([0.0])
+                self.DeclareStateOutputPort(f"{c.name}_sample_time", time)
+                tables[1].append((time, g.fresh, last))
+        for period, (rows, stamps) in by_period.items():
             self.DeclarePeriodicDiscreteUpdateEvent(
-                period, 0.0, lambda context, state, T=period, entries=entries: self._update(context, state, T, entries))
+                period, 0.0, lambda context, state, T=period, rows=tuple(rows), stamps=tuple(stamps):
+                self._update(context, state, T, rows, stamps))
 
     @staticmethod
-    def _update(context, state, T, entries) -> None:
+    def _update(context, state, T, rows, stamps) -> None:
         t = context.get_time()
-        for e in entries:
-            g = e["grid"]
-            k = min(int(round(t / T)), len(g.fresh) - 1)
-            state.set_value(e["value"], g.values[k])
-            state.set_value(e["held"], [0.0 if g.fresh[k] else 1.0])
-            if "time" in e and g.fresh[k]:  # a held sample keeps its time: the filters see nothing new
-                state.set_value(e["time"], [t])
+        k = int(round(t / T))
+        set_value = state.set_value
+        for index, table, last in rows:
+            set_value(index, table[k if k < last else last])
+        for index, fresh, last in stamps:
+            if fresh[k if k < last else last]:  # a held sample keeps its time: the filters see nothing new
+                set_value(index, [t])
 
 
 def build_playback_diagram(scenario, grids: dict, metadata: dict | None = None, visualize=None) -> OrbitalRobotDiagram:
