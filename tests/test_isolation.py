@@ -345,6 +345,7 @@ def test_pure_force_fit_is_the_global_minimum_over_lines():
         assert chi2[k] == pytest.approx(best, rel=1e-4, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_ambiguous_lists_every_body_that_fits_within_the_margin(paper, fig5):
     """Fig. 5's contact judged with 100 times the noise its run measured: several bodies fit, some
     only where their best line misses them. A dense grid on every exposed surface (the oracle)

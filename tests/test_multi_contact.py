@@ -280,6 +280,7 @@ def _contact_force_errors(scenario, result):
     return t, errors
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sensors", ["ideal", "paper"])
 def test_contact_forces_at_known_points(sensors, two_contacts):
     """``two_sustained_contacts.yaml``: the two forces at their known points, from the stacked maps

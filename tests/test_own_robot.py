@@ -254,6 +254,7 @@ def test_model_error_by_body_name_changes_that_body_only(tmp_path):
     assert s.model_error is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["panda_on_bus", "ur5_on_bus", "xarm7_on_bus"])
 def test_ideal_isolation_on_the_arms_own_meshes(name):
     """Ideal residuals of a push at a grid of exposed points of every link's own collision

@@ -37,6 +37,7 @@ def fig5(tmp_path_factory):
     return s, result, log, channels, robot, d
 
 
+@pytest.mark.slow
 def test_recording_does_not_change_the_run(fig5):
     s, recorded, *_ = fig5
     plain = simulate(s)
@@ -44,6 +45,7 @@ def test_recording_does_not_change_the_run(fig5):
         np.testing.assert_array_equal(recorded[name], value, err_msg=name)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["run.csv", "run.mcap"])
 def test_round_trip_reproduces_the_run_bit_for_bit(fig5, name):
     s, run, _, _, _, d = fig5
@@ -59,6 +61,7 @@ def test_round_trip_reproduces_the_run_bit_for_bit(fig5, name):
     assert a["estimates"] == b["estimates"]
 
 
+@pytest.mark.slow
 def test_jitter_and_dropped_samples_keep_the_answers(fig5, tmp_path):
     """1 ms RMS stamp jitter and 2 % dropped samples (seeded by the scenario's seed): detection and
     isolation answers unchanged, the estimate's force error within 10 % of the clean log's."""
@@ -283,6 +286,7 @@ def test_without_the_logs_extra_csv_works_and_mcap_names_the_extra(smoke_csv, tm
         estimate_from_log(s, tmp_path / "any.mcap")
 
 
+@pytest.mark.slow
 def test_a_users_robot_file_round_trips(tmp_path):
     """The robot of a model file (the Panda URDF on a bus, paper sensors, both filters, detector
     and isolator): its log, joints named as in the file, reproduces the run bit for bit."""

@@ -155,6 +155,7 @@ faults:
     assert truth.kalman_filter is None and truth.attitude_filter is None
 
 
+@pytest.mark.slow
 def test_sensor_noise_scale_multiplies_every_noise_sigma_and_only_those():
     """``sensor_noise_scale: 0.1``: every noise standard deviation the measurement chain, the
     torque sensors and the filters (their levels left null) get is a tenth of the preset's;

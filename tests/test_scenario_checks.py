@@ -176,6 +176,7 @@ def test_a_massless_tip_on_a_joint_is_refused_and_massless_links_drake_can_move_
                               [("j1", "revolute", "base", "l1"), ("j2", "revolute", "l1", "l2")], [10, 10], "middle"))
 
 
+@pytest.mark.slow
 def test_a_joint_loop_is_refused_naming_the_joint(tmp_path):
     """Drake's plant fails at Finalize on a loop (exit 4, naming neither the file nor the joint)."""
     path = write_robot(tmp_path, [BASE, ("l1", 2.0, 0.1), ("l2", 1.0, 0.1)],

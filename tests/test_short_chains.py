@@ -44,6 +44,7 @@ def locator(borinot):
     return ContactLocator(plant, scene_graph, robot, "centroid_joints")
 
 
+@pytest.mark.slow
 def test_a_two_joint_arm_fits_all_rows_and_isolates_noiseless_pushes(borinot, locator):
     """Pushes at exposed points of every body whose line of action enters the surface there
     first: each is isolated on its body at the pushed point, or ambiguous with its body
@@ -75,6 +76,7 @@ def test_a_two_joint_arm_fits_all_rows_and_isolates_noiseless_pushes(borinot, lo
     assert isolated >= 0.8 * cases, (isolated, cases)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["surface_fit", "all_residuals"])
 def test_a_two_joint_arm_run_isolates_its_push(borinot, method):
     """The whole run on the shipped 2-joint scenario, with either method that works there:

@@ -122,6 +122,7 @@ def test_diagram_picture_names_every_observer_and_estimator(tmp_path):
     assert expected <= systems, expected - systems
 
 
+@pytest.mark.slow
 def test_diagram_without_graphviz_fails_clearly(tmp_path):
     env = dict(os.environ, PATH=str(Path(sys.executable).parent), PYTHONPATH=str(ROOT))
     proc = subprocess.run([sys.executable, "-m", "diagrams", "diagram", str(SMOKE), "--out", str(tmp_path / "d.svg")],
