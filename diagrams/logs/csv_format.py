@@ -114,10 +114,11 @@ def read_csv_raw(path) -> tuple[dict, dict]:
             raise LogError(f"{path}: line {start + i + 2} (t = {t} s) has {len(row)} of {len(header)} fields"
                            + (f"; {_parse_header(cut, path)[0]} and the channels after it have no value" if cut
                               else "") + " (a truncated or corrupt file)")
-    cells = np.char.strip(np.array(data, dtype=str).reshape(len(data), len(header)))
-    filled = cells != ""
-    try:
-        numbers = np.where(filled, cells, "nan").astype(float)
+    filled = np.array([[cell != "" and not cell.isspace() for cell in row] for row in data], dtype=bool)
+    filled = filled.reshape(len(data), len(header))
+    try:  # Python's float, as numpy's string arrays parse, at half their cost; no value is NaN
+        numbers = np.array([[float(cell) if cell and not cell.isspace() else math.nan for cell in row]
+                            for row in data], dtype=float).reshape(filled.shape)
     except ValueError:  # name the first cell that is not a number
         for i, row in enumerate(data):
             t = _number(row[0], "t", "?", path)
