@@ -473,3 +473,30 @@ def test_a_contact_on_a_body_without_geometry_is_never_isolated_on_another(paper
         with_geometry, without = full.isolate(residuals, q, covariance), locator.isolate(residuals, q, covariance)
         assert without.status == with_geometry.status or j in [c.body for c in without.ambiguous]
         assert without.status != "isolated" or without.body == i
+
+
+def test_surface_spread_is_the_profile_of_the_fit_over_the_surface(paper):
+    """``ContactLocator.surface_spread``: the exposed grid points of the isolated body that fit
+    within the ambiguity margin, as a distance from the answer's point. Nearly noiseless it is at
+    most a grid spacing or two; the same residuals judged at a noise level where the link's
+    forces fit alike along much of it give a spread that covers the true point's error and grows
+    with the noise (never past the body's diameter); a non-isolated result is refused."""
+    locator = paper[5]["centroid_joints"]
+    q = np.radians(Q0_DEG)
+    rng = np.random.default_rng(4)
+    body = 4
+    surface = locator.surfaces[body]
+    k = rng.choice(np.flatnonzero(locator.exposed(body, surface.points, q)))
+    residuals, _ = pushing_residuals(locator, q, body, surface.points[k], surface.normals[k], rng)
+    spreads = []
+    for sigma in (TINY, 0.1, 0.3):
+        covariance = sigma ** 2 * np.eye(locator.m)
+        result = locator.isolate(residuals, q, covariance)
+        assert result.status == "isolated" and result.body == body, (sigma, result.status)
+        spread = locator.surface_spread(result, residuals, q, covariance)
+        assert spread <= 2 * surface.radius
+        assert np.linalg.norm(result.point_in_body - surface.points[k]) <= max(spread, 1e-6)
+        spreads.append(spread)
+    assert spreads[0] <= 2.5 * surface.spacing and spreads[0] < spreads[1] < spreads[2], spreads
+    with pytest.raises(ValueError, match="isolated result"):
+        locator.surface_spread(locator.isolate(np.zeros(6 + 7), q, covariance), np.zeros(6 + 7), q, covariance)

@@ -593,6 +593,32 @@ class ContactLocator:
                 result.body, maps[result.body][1], r, result.point_in_body, R, p)))
         return result
 
+    def surface_spread(self, result: IsolationResult, residuals: np.ndarray, q: np.ndarray,
+                       noise_covariance: np.ndarray | None = None, workspace=None, rows: str = "decoupled") -> float:
+        """How far from an isolated ``result``'s point the exposed grid points of its body that fit
+        within the ambiguity margin of it lie (m; at most the body's bounding diameter).
+
+        The profile of the fit over the body's surface, where the answer's local (Gauss-Newton)
+        sigma is a linearization: on data whose signal is a few noise units (an impact's impulse),
+        the valley of points that fit alike is wider than the local curvature says."""
+        if result.status != "isolated":
+            raise ValueError(f"surface_spread needs an isolated result, got {result.status!r}")
+        i, m = result.body, self.rows_count(rows)
+        first = 6 + self.dynamics.n - m
+        W = self._whitening(noise_covariance, rows)
+        r = W @ np.asarray(residuals, float)[first:]
+        R, p = self._poses(np.asarray(q, float), workspace)
+        surface = self.surfaces[i]
+        grid = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, self._neighbours(R, p)))
+        if not len(grid):
+            return 0.0
+        WA = W @ contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[first:]
+        chi2 = self._fit(WA[:, :3], WA[:, 3:], r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)[0]
+        alike = surface.points[grid][chi2 <= result.chi2 + self.ambiguity_margin ** 2]
+        if not len(alike):
+            return 0.0
+        return float(min(np.max(np.linalg.norm(alike - result.point_in_body, axis=1)), 2.0 * surface.radius))
+
     def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
                      workspace=None, rows: str = "all", seeds_per_body: int = 16, seeds_per_pair: int = 3,
                      iterations: int = 12, partners: int = 4) -> "PairResult":

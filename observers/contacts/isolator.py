@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from observers.contacts.isolation import METHODS, STATUS, SURFACE_PARAMETERS, ContactLocator, IsolationResult, \
@@ -94,7 +96,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
     ``IMPULSE_SPAN`` settling times of its start is an impact: it is isolated on its own impulse,
     from a block before its first active block to one after its last, as a mean force over that
     span, with the impulse's noise from the calibration (``increment_covariances``) and the
-    floor. A second burst of the same detection (a bounce onto a neighbour, a second impact) is a
+    floor; its point sigma is at least the profile of that fit over the body's surface
+    (``ContactLocator.surface_spread``: an impulse is a few noise units of signal, where the local
+    sigma is too optimistic). A second burst of the same detection (a bounce onto a neighbour, a second impact) is a
     new contact of the list, isolated on its own impulse. A longer burst is a sustained contact,
     isolated on its settled window as above.
 
@@ -728,6 +732,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
                                       rows=fit_rows)
         if impact is None and not known_contacts and fit_rows == "decoupled":
             result = self._force_plausible(state, result, count, mean)
+        if impact is not None and result.status == "isolated":
+            # An impulse is a few noise units of signal: its point is known to the profile of the fit
+            # over the body's surface, wider there than the local sigma (ContactLocator.surface_spread).
+            spread = self.locator.surface_spread(result, mean, q_mean, covariance, workspace, fit_rows)
+            result = dataclasses.replace(result, point_sigma_m=max(result.point_sigma_m, spread))
 
         def in_world(body, point_in_body):
             X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body], workspace)
