@@ -728,8 +728,17 @@ class ContactIsolator(WitnessFreeLeafSystem):
         workspace = self._workspace.Eval(context)
         R = rotation_matrix(quat)
         known_contacts = self._known_contacts(rows, known, R)
-        result = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, known=known_contacts,
-                                      rows=fit_rows)
+        search_rows, search_covariance = fit_rows, covariance
+        S_all = state.get_vector(self._noise_all).get_value()
+        if known_contacts and fit_rows == "decoupled" and impact is None and not np.isnan(S_all[0]):
+            # Each known force takes 3 rows: on the 10 decoupled rows of a 7-joint arm a new contact has 2
+            # to spare, and its body a valley of points that fit alike. The force rows, with their own
+            # calibrated noise, add 3 to the new point's search (the forces are still fitted on the rows
+            # above, where the force rows' velocity-filter error would cost them accuracy).
+            search_rows = "all"
+            search_covariance = self._window_covariance(state, count, mean, S_all.reshape(self._M, self._M), "all")
+        result = self.locator.isolate(mean, q_mean, search_covariance, self.method, workspace, known=known_contacts,
+                                      rows=search_rows)
         if impact is None and not known_contacts and fit_rows == "decoupled":
             result = self._force_plausible(state, result, count, mean)
         if impact is not None and result.status == "isolated":
