@@ -394,3 +394,40 @@ def test_shipped_bounce_with_paper_noise_is_two_events_never_one_answer_fitted_t
         assert entry["correct_body"] or entry["true_body_in_candidates"], entry
         if entry["correct_body"]:
             assert entry["point_error_m"] <= 3 * entry["point_sigma_m"], entry
+
+
+def two_hits_scenario(sensors: str, gap: float, body: str = "link4"):
+    """``impacts_scenario`` with the second impact on ``body``: on link 4 it is at [0.06, 0, 0.55]
+    of the link (15 cm from the first), pushing into the cylinder (a force in the link's frame
+    rotated to the world at the scenario's joint angles)."""
+    import dataclasses
+
+    from diagrams.campaigns.surface_contacts import body_rotation_in_world
+
+    s = impacts_scenario(sensors, gap)
+    first, second = s.contacts
+    if body == "link4":
+        f_B = np.array([-0.9, 0.25, 0.35])
+        f_W = body_rotation_in_world("link4", s.initial_joint_positions_deg) @ (37.0 * f_B / np.linalg.norm(f_B))
+        second = dataclasses.replace(second, body="link4", point=[0.06, 0.0, 0.55], force=list(f_W))
+    return dataclasses.replace(s, contacts=[first, second])
+
+
+@pytest.mark.slow
+def test_two_hits_on_one_body_within_one_burst_widen_the_point_sigma_to_both():
+    """Two 40 ms impacts on link 4, 15 cm apart, 40 ms between them (one burst of the running
+    impulse), paper noise: the burst's impulse is their sum, whose one-point fit lands between
+    the hits (10 and 6.5 cm from them). The answer stays on link 4 and its point sigma covers
+    both true points, from the burst's own blocks each fitted alone: each within 2 sigmas. The
+    impulse alone gave 2.9 cm, so the first hit was 3.5 sigmas off."""
+    from observers.contacts.isolation import STATUS
+
+    scenario = two_hits_scenario("paper", 0.04)
+    result = simulate(scenario)
+    rows = result["isolator_contacts"][-1].reshape(-1, CONTACT_SIZE + len(result.locator.body_names))
+    listed = rows[rows[:, 0] > 0]
+    assert len(listed) == 1 and listed[0, 0] == STATUS["isolated"], listed
+    assert result.locator.body_names[int(listed[0, CONTACT["body"][0]])] == "link4"
+    point, sigma = listed[0, slice(*CONTACT["point_in_body"])], listed[0, CONTACT["point_sigma"][0]]
+    for contact in scenario.contacts:
+        assert np.linalg.norm(point - contact.point) <= 2 * sigma, (point, contact.point, sigma)

@@ -450,17 +450,21 @@ class ContactIsolator(WitnessFreeLeafSystem):
             return False
         duration = b[0] - a[0]
         # The joint angles the impulse's map is taken at: the blocks' own, weighted by their increments.
-        weights, angles = [], []
+        weights, angles, blocks = [], [], []
         for k in range(lo + 1, hi + 1):
             e0, e1 = self._boundary(state, k - 1), self._boundary(state, k)
             weights.append(np.linalg.norm((e1[1] - e0[1])[first:]))
             angles.append(0.5 * (e0[2] + e1[2]))
+            if self._active(state, table, first, k):  # a block of the burst's own: its mean force, for _hits_within
+                block = (e1[1] - e0[1]) / (e1[0] - e0[0])
+                blocks.append((block, angles[-1], table[0][first:, first:] / (e1[0] - e0[0]) ** 2
+                               + self._increment_floor(block[first:], 1.0)))
         weights = np.asarray(weights)
         q_mean = weights @ np.array(angles) / weights.sum() if weights.sum() > 0 else 0.5 * (a[2] + b[2])
         mean = (b[1] - a[1]) / duration  # the mean generalized force over the burst
         C = span_covariance(table, hi - lo)[first:, first:] / duration ** 2
         impact = dict(count=duration / self.sample_period, mean=mean, q=q_mean,
-                      covariance=C + self._increment_floor(mean[first:], 1.0))
+                      covariance=C + self._increment_floor(mean[first:], 1.0), blocks=blocks)
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else b[2], noise, impact=impact)
         rows_ = self._rows(state)
         newest = int(state.get_vector(self._sequence).get_value()[1])
@@ -746,6 +750,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
             # over the body's surface, wider there than the local sigma (ContactLocator.surface_spread).
             spread = self.locator.surface_spread(result, mean, q_mean, covariance, workspace, fit_rows)
             result = dataclasses.replace(result, point_sigma_m=max(result.point_sigma_m, spread))
+            result = self._hits_within(result, impact["blocks"], fit_rows, workspace)
 
         def in_world(body, point_in_body):
             X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body], workspace)
@@ -782,6 +787,33 @@ class ContactIsolator(WitnessFreeLeafSystem):
                                                                         state.get_vector(self._sequence).get_value()[4]])
             newest = 0
         self._report(state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R, fit_rows)
+
+    def _hits_within(self, result: IsolationResult, blocks, rows: str, workspace) -> IsolationResult:
+        """An impact's ``result``, checked against its burst's own blocks (``(mean force, q,
+        covariance)`` each): two hits within one burst sum into one impulse, whose one-point fit
+        lands between them (two on one body) or on one of two bodies.
+
+        Each block is isolated on its own increment. One isolated on another body makes the
+        answer ``ambiguous`` between the two (the burst carries both); ones isolated on the same
+        body widen ``point_sigma`` to the farthest of their points, less that block's own sigma
+        (a single hit's blocks agree within their sigmas, and leave it as it is)."""
+        if len(blocks) < 2:
+            return result
+        sigma, others = result.point_sigma_m, []
+        for mean, q, covariance in blocks:
+            block = self.locator.isolate(mean, q, covariance, self.method, workspace, rows=rows)
+            if block.status != "isolated":
+                continue
+            if block.body != result.body:
+                others.append(block.body)
+                continue
+            distance = np.linalg.norm(block.point_in_body - result.point_in_body)
+            sigma = max(sigma, distance - block.point_sigma_m)
+        if others:
+            listed = [c for c in result.candidates if c.body == result.body or c.body in others]
+            return IsolationResult("ambiguous", result.body, result.body_name, chi2=result.chi2, margin=0.0,
+                                   candidates=result.candidates, ambiguous=tuple(listed))
+        return dataclasses.replace(result, point_sigma_m=sigma)
 
     def _force_plausible(self, state, result, count, mean):
         """``result``, or ``ambiguous`` where its isolated force contradicts the force rows.
