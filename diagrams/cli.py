@@ -507,18 +507,27 @@ def kernel_warm_up_scenario():
 
 
 def _warm_up_one_by_one(scenario) -> None:
-    """``M`` asked for before ``dM/dq`` at a configuration: the kernels that a sample's single
-    ``configuration_terms`` call fuses, called one by one (the run compiles only the fused one)."""
+    """The kernels that a sample's single ``stack_terms`` call fuses, called one by one as blocks
+    without a shared workspace (and the isolator) call them: ``M`` asked for before ``dM/dq``, then
+    ``configuration_terms``, the centroidal terms, contact maps and their pseudo-inverses (the run
+    compiles only the fused one)."""
     import numpy as np
 
+    import observers.kernels as kernels
     from diagrams.config.resolve import robot_description
     from diagrams.systems.robot import make_orbital_plant
     from observers import FreeFloatingDynamics
+    from observers.dynamics import contact_map
+    from observers.momentum.wrench_estimator import ROUND_OFF
 
     dynamics = FreeFloatingDynamics(*make_orbital_plant(robot_description(scenario)))
     workspace, q = dynamics.new_workspace(), np.zeros(dynamics.n)
     dynamics.mass_matrix(q, workspace)
     dynamics.mass_matrix_and_derivatives(q, workspace)
+    workspace, body = dynamics.new_workspace(), dynamics.robot.joints[-1].child_body()
+    dynamics.centroidal(q, True, workspace)
+    for coordinates in ("base_joints", "centroid_joints"):
+        kernels.pseudo_inverse(contact_map(dynamics, q, body, np.zeros(3), coordinates, workspace), 3, 6, ROUND_OFF)
 
 
 def _warm_up_mesh_queries() -> None:

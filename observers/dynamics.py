@@ -93,8 +93,9 @@ class DynamicsWorkspace:
 
     KEPT_CONFIGURATIONS = 2
 
-    def __init__(self, dynamics: "FreeFloatingDynamics"):
+    def __init__(self, dynamics: "FreeFloatingDynamics", plan: "StackPlan | None" = None):
         self.dynamics = dynamics
+        self.plan = plan  # the least-squares solvers its blocks read (a shared workspace's; StackPlan)
         self.context = dynamics.new_plant_context()
         self._memos = {}  # configuration bytes -> results, oldest first
         self._last = (None, None)  # (key, results) of the latest memo call
@@ -102,9 +103,9 @@ class DynamicsWorkspace:
         self.context_ad = None  # of dynamics.plant_ad, made on first use
 
     def __deepcopy__(self, memo):
-        return DynamicsWorkspace(self.dynamics)
+        return DynamicsWorkspace(self.dynamics, self.plan)
 
-    __copy__ = lambda self: DynamicsWorkspace(self.dynamics)  # noqa: E731
+    __copy__ = lambda self: DynamicsWorkspace(self.dynamics, self.plan)  # noqa: E731
 
     def memo(self, q: np.ndarray) -> dict:
         """The results kept for configuration ``q`` (the oldest configuration is dropped)."""
@@ -179,11 +180,13 @@ class DynamicsWorkspaceSource(WitnessFreeLeafSystem):
     that uses ``dynamics``.
     """
 
-    def __init__(self, dynamics: "FreeFloatingDynamics"):
+    def __init__(self, dynamics: "FreeFloatingDynamics", solvers=()):
         super().__init__()
         self.dynamics = dynamics
+        # The least-squares solvers of the blocks it serves, made with the configuration's other terms.
+        plan = StackPlan(dynamics, solvers) if solvers else None
         self.workspace_port = self.DeclareAbstractOutputPort(
-            WorkspaceAccess.PORT, lambda: AbstractValue.Make(dynamics.new_workspace()), _keep_workspace,
+            WorkspaceAccess.PORT, lambda: AbstractValue.Make(DynamicsWorkspace(dynamics, plan)), _keep_workspace,
             prerequisites_of_calc={self.nothing_ticket()})
 
 
@@ -199,13 +202,71 @@ def connect_workspaces(builder, systems) -> None:
     reads the continuous plant state at every integrator stage would push
     their results out of the workspace.
     """
-    sources = {}
+    by_model = {}
     for system in systems:
-        dynamics = system.workspace_dynamics
-        if id(dynamics) not in sources:
-            source = sources[id(dynamics)] = builder.AddSystem(DynamicsWorkspaceSource(dynamics))
-            source.set_name(f"dynamics_workspace_{len(sources)}")
-        builder.Connect(sources[id(dynamics)].workspace_port, system.dynamics_workspace_port)
+        by_model.setdefault(id(system.workspace_dynamics), []).append(system)
+    for k, blocks in enumerate(by_model.values()):
+        # The solvers the blocks declare (a WrenchEstimator's ``workspace_solvers``) are made with the
+        # rest of a configuration's terms, in one compiled call per sample (StackPlan).
+        solvers = [spec for system in blocks for spec in getattr(system, "workspace_solvers", ())]
+        source = builder.AddSystem(DynamicsWorkspaceSource(blocks[0].workspace_dynamics, solvers))
+        source.set_name(f"dynamics_workspace_{k + 1}")
+        for system in blocks:
+            builder.Connect(source.workspace_port, system.dynamics_workspace_port)
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverSpec:
+    """A least-squares solver a block reads from its workspace: the pseudo-inverse of rows ``rows:``
+    and columns ``:cols`` of the contact map ``keys`` (``ContactMapKeys``), kept under ``key``
+    among the configuration's results as ``(pseudo-inverse, condition number)``."""
+
+    keys: "ContactMapKeys"
+    rows: int
+    cols: int
+    key: tuple
+    rcond: float
+
+
+class StackPlan:
+    """The terms an observer stack reads at each configuration, made in one call (``kernels.stack_terms``).
+
+    ``M``, ``dM/dq``, the centroidal terms with their derivatives, the contact maps of the
+    ``solvers`` (``SolverSpec``; each point's base-joints map once, and ``W`` times it) and the
+    solvers, stored in the configuration's results under the keys the one-by-one queries use
+    (``FreeFloatingDynamics._mass_matrix_and_derivatives``, ``_centroidal``, ``kept_contact_map``),
+    so every reader finds them there. Immutable; a workspace of a ``DynamicsWorkspaceSource``
+    carries it.
+    """
+
+    def __init__(self, dynamics: "FreeFloatingDynamics", solvers):
+        tree = dynamics._tree
+        points = {}  # (body index, point bytes) -> map row
+        self.map_keys = []
+        for spec in solvers:
+            point = (spec.keys.body_index, spec.keys.point.tobytes())
+            if point not in points:
+                points[point] = len(self.map_keys)
+                self.map_keys.append(ContactMapKeys(spec.keys.body, spec.keys.point, "centroid_joints"))
+        rcond = {spec.rcond for spec in solvers}
+        if len(rcond) != 1:
+            raise ValueError(f"the solvers of one workspace share one round-off threshold, got {sorted(rcond)}")
+        self.solvers = tuple(solvers)
+        self.supported = dynamics._configuration_args is not None and all(
+            keys.body_index in tree.body_row for keys in self.map_keys)
+        size = 6 + dynamics.n
+        self.shapes = [(spec.cols, size - spec.rows) for spec in solvers]
+        self.args = (
+            np.array([tree.body_row.get(keys.body_index, -1) for keys in self.map_keys], np.int64),
+            np.array([keys.point for keys in self.map_keys], float).reshape(-1, 3),
+            np.array([tree.moving_joints.get(keys.body_index, np.zeros(dynamics.n)) for keys in self.map_keys],
+                     float).reshape(-1, dynamics.n),
+            _IDENTITY_POSE,
+            np.array([points[(s.keys.body_index, s.keys.point.tobytes())] for s in solvers], np.int64),
+            np.array([s.keys.coordinates != "base_joints" for s in solvers], np.bool_),
+            np.array([s.rows for s in solvers], np.int64),
+            np.array([s.cols for s in solvers], np.int64),
+            rcond.pop())
 
 
 class FreeFloatingDynamics:
@@ -361,7 +422,10 @@ class FreeFloatingDynamics:
         if terms is not None:
             return terms
         if derivatives:
-            terms = memo["terms_d"] = centroidal_terms(*self._mass_matrix_and_derivatives(q, ws, memo))
+            M, dM = self._mass_matrix_and_derivatives(q, ws, memo)
+            terms = memo.get("terms_d")  # made with M by a plan's single call (_stack_terms)
+            if terms is None:
+                terms = memo["terms_d"] = centroidal_terms(M, dM)
             return terms
         terms = memo.get("terms")
         if terms is None:
@@ -397,7 +461,11 @@ class FreeFloatingDynamics:
                                      ) -> tuple[np.ndarray, np.ndarray]:
         dM = memo.get("dM")
         if dM is None and "M" not in memo and self._configuration_args is not None and kernels.compiled():
-            # Nothing of this configuration yet (the usual first query of a sample): all of it in one call.
+            # Nothing of this configuration yet (the usual first query of a sample): all of it in one call,
+            # with the stack's solvers when the workspace has a plan.
+            if ws.plan is not None and ws.plan.supported:
+                self._stack_terms(q, ws.plan, memo)
+                return memo["M"], memo["dM"]
             poses, S, Ic, total, M, dM = kernels.configuration_terms(np.asarray(q, float), *self._configuration_args)
             memo["axes_inertias_and_poses"] = (S, Ic, poses, total)
             M.flags.writeable = dM.flags.writeable = False
@@ -413,6 +481,33 @@ class FreeFloatingDynamics:
             dM.flags.writeable = False
             return M, dM
         return memo["M"], dM
+
+    def stack_solver(self, q: np.ndarray, ws: DynamicsWorkspace, memo: dict, key):
+        """``(pseudo-inverse, condition number)`` kept under ``key`` at the finite joint angles ``q``
+        (``memo``: theirs) when ``ws``'s plan makes it (``StackPlan``), made with the rest of the
+        configuration's terms if they are not there yet; None when the plan does not make it."""
+        solver = memo.get(key)
+        plan = ws.plan
+        if solver is None and plan is not None and plan.supported and kernels.compiled() and "M" not in memo:
+            self._stack_terms(q, plan, memo)
+            solver = memo.get(key)
+        return solver
+
+    def _stack_terms(self, q: np.ndarray, plan: "StackPlan", memo: dict) -> None:
+        """``kernels.stack_terms`` at ``q`` into ``memo``, under the keys of the one-by-one queries."""
+        (M, dM, m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star, maps, centroid_maps,
+         inverses, conditions) = kernels.stack_terms(np.asarray(q, float), *self._configuration_args, *plan.args)
+        for array in (M, dM, maps, centroid_maps, inverses):
+            array.flags.writeable = False  # and so their views below
+        memo["M"], memo["dM"] = M, dM
+        memo["terms_d"] = CentroidalTerms(m=m, p_bc=p_bc, I_c=I_c, I_c_inv=I_c_inv, J_v=J_v, J_w=J_w,
+                                          M_star=M_star, dI_c_inv=dI_c_inv, dJ_w=dJ_w, dM_star=dM_star)
+        for i, keys in enumerate(plan.map_keys):
+            memo[keys.base_key], memo[keys.key] = maps[i], centroid_maps[i]
+        start = 0
+        for spec, (cols, rows), condition in zip(plan.solvers, plan.shapes, conditions.tolist()):
+            memo[spec.key] = (inverses[start:start + cols * rows].reshape(cols, rows), condition)
+            start += cols * rows
 
     def _axes_inertias_and_poses(self, q: np.ndarray, ws: DynamicsWorkspace, memo: dict):
         """Joint axes, subtree inertias, the attached bodies' poses and the robot's whole spatial inertia

@@ -382,6 +382,61 @@ def configuration_terms(q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint
 
 
 @jit
+def stack_terms(q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint_child, X_CM, axes_M,
+                masses, coms, central, body_subtree, base_inertia, phi_base, below,
+                ancestors, ancestor_count, subtree, subtree_count,
+                map_rows, map_points, map_moving, base_pose, solver_maps, solver_centroid, solver_rows,
+                solver_cols, rcond):
+    """Everything an observer stack reads at joint angles ``q``, in one call: ``configuration_terms``,
+    ``centroidal_terms_arrays``, the base-joints contact maps of the points ``map_points`` (on the
+    bodies of rows ``map_rows`` of the poses, -1 the base at ``base_pose``; ``point_jacobian``
+    transposed), and one ``pseudo_inverse`` per solver: of map ``solver_maps[i]`` (times ``W``,
+    ``centroid_contact_map``, where ``solver_centroid[i]``), rows from ``solver_rows[i]``, columns
+    ``:solver_cols[i]``.
+
+    Returns ``(M, dM, m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star, maps,
+    centroid_maps, inverses, conditions)``: ``maps`` and ``centroid_maps`` (maps, 6+n, 6), the
+    pseudo-inverses one after another in ``inverses`` (solver ``i``'s, cols x rows, row-major),
+    their condition numbers in ``conditions``. The same operations as those kernels called in
+    turn (their twins are its twins; ``tests/test_kernels.py`` holds them equal bit for bit): one
+    dispatch and no Python between them, where the kernels called one by one from a diagram cost
+    more in their calls, arguments and returned arrays than in their arithmetic.
+    """
+    poses, S, Ic, total, M, dM = configuration_terms(
+        q, order, parent, q_index, X_PF, X_FM, X_MB, axis, joint_child, X_CM, axes_M, masses, coms, central,
+        body_subtree, base_inertia, phi_base, below, ancestors, ancestor_count, subtree, subtree_count)
+    m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star = centroidal_terms_arrays(M, dM)
+    size = M.shape[0]
+    count = map_rows.shape[0]
+    maps = np.empty((count, size, 6))
+    centroid_maps = np.empty((count, size, 6))
+    for i in range(count):
+        row = map_rows[i]
+        J = point_jacobian(S, poses[row] if row >= 0 else base_pose, map_points[i], map_moving[i])
+        for a in range(size):
+            for c in range(6):
+                maps[i, a, c] = J[c, a]
+        centroid_maps[i] = centroid_contact_map(maps[i], p_bc, J_v, J_w)
+    solvers = solver_maps.shape[0]
+    total_size = 0
+    for i in range(solvers):
+        total_size += solver_cols[i] * (size - solver_rows[i])
+    inverses = np.empty(total_size)
+    conditions = np.empty(solvers)
+    start = 0
+    for i in range(solvers):
+        A = centroid_maps[solver_maps[i]] if solver_centroid[i] else maps[solver_maps[i]]
+        pinv, conditions[i] = pseudo_inverse(A, solver_rows[i], solver_cols[i], rcond)
+        cols, rows = pinv.shape
+        for a in range(cols):
+            for r in range(rows):
+                inverses[start + a * rows + r] = pinv[a, r]
+        start += cols * rows
+    return (M, dM, m, p_bc, I_c, I_c_inv, J_v, J_w, M_star, dI_c_inv, dJ_w, dM_star, maps, centroid_maps,
+            inverses, conditions)
+
+
+@jit
 def centroidal_terms_arrays(M, dM):
     """The fields of ``CentroidalTerms`` with derivatives, from ``M`` and ``dM/dq``.
 

@@ -435,6 +435,53 @@ def test_configuration_terms_are_the_four_kernels_in_turn(dynamics, compiled, rn
                 np.testing.assert_array_equal(a, b)
 
 
+def test_stack_terms_are_the_kernels_in_turn(dynamics, compiled, rng):
+    """``kernels.stack_terms`` (a shared workspace's one call per sample, ``StackPlan``) gives the
+    numbers of the kernels it fuses called one by one as the blocks call them: ``M``, ``dM/dq``, the
+    centroidal terms, the contact maps and the pseudo-inverses bit for bit (the condition numbers
+    to an ulp: the fused loops may round ``s_max / s_min`` once differently); and the workspace's
+    results are those of the one-by-one queries, under the same keys."""
+    from observers.dynamics import ContactMapKeys, DynamicsWorkspace, SolverSpec, StackPlan, contact_map
+
+    tree = dynamics._tree
+    bodies = [dynamics.robot.base, dynamics.robot.joints[-1].child_body(),
+              dynamics.robot.joints[dynamics.n // 2].child_body()]
+    specs = []
+    for b, body in enumerate(bodies):
+        point = rng.uniform(-0.2, 0.2, 3)
+        for coordinates in ("base_joints", "centroid_joints"):
+            for rows, cols in ((0, 6), (3, 6), (3, 3)):
+                specs.append(SolverSpec(ContactMapKeys(body, point, coordinates), rows, cols,
+                                        (b, coordinates, rows, cols), ROUND_OFF))
+    plan = StackPlan(dynamics, specs)
+    assert plan.supported and len(plan.map_keys) == len(bodies)
+    for _ in range(3):
+        q = rng.uniform(-np.pi, np.pi, dynamics.n)
+        fused = kernels.stack_terms(q, *dynamics._configuration_args, *plan.args)
+        M, dM = kernels.configuration_terms(q, *dynamics._configuration_args)[4:]
+        terms = kernels.centroidal_terms_arrays(M, dM)
+        for a, b in zip(fused[:12], (M, dM, *terms)):
+            np.testing.assert_array_equal(a, b)
+        one_by_one = dynamics.new_workspace()
+        with_plan = DynamicsWorkspace(dynamics, plan)
+        dynamics.mass_matrix_and_derivatives(q, one_by_one)
+        dynamics.centroidal(q, True, one_by_one)
+        solvers = [dynamics.stack_solver(q, with_plan, with_plan.memo(q), spec.key) for spec in specs]
+        for spec, (pinv, condition) in zip(specs, solvers):
+            A = contact_map(dynamics, q, spec.keys.body, spec.keys.point, spec.keys.coordinates, one_by_one)
+            np.testing.assert_array_equal(A, with_plan.memo(q)[spec.keys.key])
+            want, want_condition = kernels.pseudo_inverse(A, spec.rows, spec.cols, ROUND_OFF)
+            np.testing.assert_array_equal(pinv, want)
+            assert condition == pytest.approx(want_condition, rel=4e-16, abs=0)
+        for key in ("M", "dM"):
+            np.testing.assert_array_equal(with_plan.memo(q)[key], one_by_one.memo(q)[key])
+        for field in dataclasses.fields(one_by_one.memo(q)["terms_d"]):
+            np.testing.assert_array_equal(getattr(with_plan.memo(q)["terms_d"], field.name),
+                                          getattr(one_by_one.memo(q)["terms_d"], field.name))
+        assert not with_plan.memo(q)["M"].flags.writeable and not pinv.flags.writeable
+    assert tree is dynamics._tree
+
+
 def test_sampled_residual_matches_the_observers_numpy_lines(rng):
     """``kernels.sampled_residual`` against ``r = K (p - x_k)``, ``dx/dt = beta + r``; a non-finite
     momentum or rate leaves its outputs untouched, and the observer then refuses (either backend)."""

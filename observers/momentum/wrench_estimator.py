@@ -25,7 +25,8 @@ from pydrake.multibody.tree import Body
 
 
 import observers.kernels as kernels
-from observers.dynamics import COORDINATES, ContactMapKeys, FreeFloatingDynamics, contact_map, kept_contact_map
+from observers.dynamics import (COORDINATES, ContactMapKeys, FreeFloatingDynamics, SolverSpec, contact_map,
+                                kept_contact_map)
 from observers.health import LastGoodValue, finite
 from observers.leaf_system import WitnessFreeLeafSystem
 from observers.quaternions import rotation_matrix
@@ -141,6 +142,9 @@ class WrenchEstimator(WitnessFreeLeafSystem):
         self._rcond = ROUND_OFF
         self._map_keys = ContactMapKeys(body, self.point, coordinates)
         self._solver_key = (id(self), "least_squares_solver")  # results of this block, with the configuration
+        # Made by a shared workspace with the configuration's other terms (connect_workspaces).
+        self.workspace_solvers = (SolverSpec(self._map_keys, self._rows.start, self._columns.stop, self._solver_key,
+                                             self._rcond),)
         if not max_condition >= 1:
             raise ValueError(f"max_condition must be >= 1, got {max_condition!r}")
         self.max_condition = float(max_condition)
@@ -205,7 +209,12 @@ class WrenchEstimator(WitnessFreeLeafSystem):
             q_finite = memo.get("finite")  # (checked once per configuration for all its readers)
             if q_finite is None:
                 q_finite = memo["finite"] = kernels.finite_vector(q) if kernels.compiled() else finite(q)
-            kept = memo[self._solver_key] = self._solve(q, workspace, memo) if q_finite else (None, np.inf)
+            if q_finite:  # the shared workspace's plan makes it with the configuration's terms, else here
+                kept = self.dynamics.stack_solver(q, workspace, memo, self._solver_key)
+                if kept is None:
+                    kept = memo[self._solver_key] = self._solve(q, workspace, memo)
+            else:
+                kept = memo[self._solver_key] = (None, np.inf)
         solver, condition = kept
         if solver is None:
             return False, condition
