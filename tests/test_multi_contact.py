@@ -431,3 +431,17 @@ def test_two_hits_on_one_body_within_one_burst_widen_the_point_sigma_to_both():
     point, sigma = listed[0, slice(*CONTACT["point_in_body"])], listed[0, CONTACT["point_sigma"][0]]
     for contact in scenario.contacts:
         assert np.linalg.norm(point - contact.point) <= 2 * sigma, (point, contact.point, sigma)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensors", ["ideal", "paper"])
+def test_a_bounce_within_one_burst_is_two_contacts_never_one_answer(sensors):
+    """``bounce_two_impacts.yaml``'s impacts on link 4 and the wrist 40 ms apart: one burst of the
+    running impulse, whose sum no one point fits (it was one ``no_fit`` answer). The pair fit on
+    the burst's impulse lists two contacts, each isolated on its own body or ambiguous with it
+    among the candidates; nothing is isolated on a body neither impact touched."""
+    metrics = isolation_metrics(simulate(two_hits_scenario(sensors, 0.04, body="link7")))
+    assert metrics["count_reported"] == 2 and metrics["extra_isolated"] == 0, metrics
+    for entry in metrics["contacts"]:
+        assert not entry["wrong_isolated"], entry
+        assert entry["correct_body"] or entry["true_body_in_candidates"], entry

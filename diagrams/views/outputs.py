@@ -281,7 +281,8 @@ def _impact_isolation(result: SimulationResult, event: dict, next_start: float =
     stretch: more than one for one event is one impact answered as several. An event taken up by
     no contact of the list but inside the impulse of an earlier one (its start before the event's,
     its end after the event's start: a second hit within the first one's burst) has that
-    contact's answer, with ``within_earlier_answer`` true."""
+    contact's answer, with ``within_earlier_answer`` true. Of contacts taken up at once (a pair
+    fitted on one burst), the one on the event's body answers it."""
     from observers.contacts.isolation import STATUS
     from observers.contacts.isolator import CONTACT, CONTACT_SIZE
 
@@ -305,7 +306,10 @@ def _impact_isolation(result: SimulationResult, event: dict, next_start: float =
         return out
     # An event inside an earlier answer's impulse (a second hit before the first one's burst ended)
     # is answered by it: right when that answer's body is this event's too.
-    start, final, row = min(rows, key=lambda x: x[0]) if rows else max(covering, key=lambda x: x[0])
+    start = min(x[0] for x in rows) if rows else max(x[0] for x in covering)
+    # Of the contacts taken up at once (a pair fitted on one burst's impulse), the one on its body.
+    tied = [x for x in (rows or covering) if x[0] == start]
+    start, final, row = next((x for x in tied if int(x[2][CONTACT["body"][0]]) == true_index), tied[0])
     out["within_earlier_answer"] = not rows
     status, found = names[int(row[0])], int(row[CONTACT["body"][0]])
     end = float(row[CONTACT["end"][0]])
@@ -520,6 +524,13 @@ def isolation_metrics(result: SimulationResult) -> dict:
             starts = rows[:, CONTACT["start"][0]]
             free = [int(k) for k in np.argsort(np.where(np.isfinite(starts), starts, np.inf))
                     if (e, k) not in matched and c.start <= starts[k] < c.end + IMPACT_DETECTION_S and rows[k, 0] > 0]
+            if not free:
+                # Two hits within one burst, answered by the pair fit on its impulse: the partner (the
+                # same start) of a row an earlier true contact took, if its impulse reaches this one.
+                taken = {starts[k] for (e_, k) in matched if e_ == e}
+                ends = rows[:, CONTACT["end"][0]]
+                free = [k for k in range(len(rows)) if (e, k) not in matched and rows[k, 0] > 0
+                        and starts[k] in taken and starts[k] <= c.start and (ends[k] < 0 or ends[k] >= c.start)]
             if free:
                 # The earliest; of contacts listed at once (a pair shares its start), the one on its body.
                 first = [k for k in free if starts[k] == starts[free[0]]]

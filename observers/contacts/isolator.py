@@ -464,7 +464,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         mean = (b[1] - a[1]) / duration  # the mean generalized force over the burst
         C = span_covariance(table, hi - lo)[first:, first:] / duration ** 2
         impact = dict(count=duration / self.sample_period, mean=mean, q=q_mean,
-                      covariance=C + self._increment_floor(mean[first:], 1.0), blocks=blocks)
+                      covariance=C + self._increment_floor(mean[first:], 1.0), blocks=blocks, end=b[0],
+                      covariance_all=span_covariance(table, hi - lo) / duration ** 2 + self._increment_floor(mean, 1.0))
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else b[2], noise, impact=impact)
         rows_ = self._rows(state)
         newest = int(state.get_vector(self._sequence).get_value()[1])
@@ -745,12 +746,13 @@ class ContactIsolator(WitnessFreeLeafSystem):
                                       rows=search_rows)
         if impact is None and not known_contacts and fit_rows == "decoupled":
             result = self._force_plausible(state, result, count, mean)
+        split = False
         if impact is not None and result.status == "isolated":
             # An impulse is a few noise units of signal: its point is known to the profile of the fit
             # over the body's surface, wider there than the local sigma (ContactLocator.surface_spread).
             spread = self.locator.surface_spread(result, mean, q_mean, covariance, workspace, fit_rows)
             result = dataclasses.replace(result, point_sigma_m=max(result.point_sigma_m, spread))
-            result = self._hits_within(result, impact["blocks"], fit_rows, workspace)
+            result, split = self._hits_within(result, impact["blocks"], fit_rows, workspace)
 
         def in_world(body, point_in_body):
             X = self.locator.dynamics.body_pose_in_base(q_now, self.locator.bodies[body], workspace)
@@ -778,6 +780,20 @@ class ContactIsolator(WitnessFreeLeafSystem):
             covariance.ravel() if fit_rows == "all" else np.full(self._M ** 2, np.nan))
         if newest < 0:
             return
+        if impact is not None and not known and (split or result.status == "no_fit") \
+                and newest + 2 <= self.max_contacts:
+            # Two hits in one burst (a bounce onto a neighbour within a block or two): their summed
+            # impulse fits no one point, or its blocks fit two bodies. The pair fit on all rows.
+            pair = self._two_contacts(mean, q_mean, impact["covariance_all"], workspace)
+            if pair is not None:
+                self._write_pair(rows, newest, *pair, start, in_world, R)
+                rows[newest:newest + 2, CONTACT["end"][0]] = impact["end"]
+                sequence = state.get_vector(self._sequence).get_value().copy()
+                sequence[1] = newest + 1
+                state.get_mutable_vector(self._sequence).SetFromVector(sequence)
+                state.get_mutable_vector(self._answer_noise_all).SetFromVector(impact["covariance_all"].ravel())
+                state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+                return
         if first_contacts and impact is None and self.max_contacts >= 2:
             if self._at_once(state, t, final, rows, result, count, mean, q_mean, noise, workspace, in_world, R):
                 return
@@ -798,7 +814,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         body widen ``point_sigma`` to the farthest of their points, less that block's own sigma
         (a single hit's blocks agree within their sigmas, and leave it as it is)."""
         if len(blocks) < 2:
-            return result
+            return result, False
         sigma, others = result.point_sigma_m, []
         for mean, q, covariance in blocks:
             block = self.locator.isolate(mean, q, covariance, self.method, workspace, rows=rows)
@@ -812,8 +828,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if others:
             listed = [c for c in result.candidates if c.body == result.body or c.body in others]
             return IsolationResult("ambiguous", result.body, result.body_name, chi2=result.chi2, margin=0.0,
-                                   candidates=result.candidates, ambiguous=tuple(listed))
-        return dataclasses.replace(result, point_sigma_m=sigma)
+                                   candidates=result.candidates, ambiguous=tuple(listed)), True
+        return dataclasses.replace(result, point_sigma_m=sigma), False
 
     def _force_plausible(self, state, result, count, mean):
         """``result``, or ``ambiguous`` where its isolated force contradicts the force rows.
@@ -871,27 +887,46 @@ class ContactIsolator(WitnessFreeLeafSystem):
             return False
         sequence[4] = t
         covariance = self._window_covariance(state, count, mean, S_all.reshape(self._M, self._M), "all")
+        pair = self._two_contacts(mean, q_mean, covariance, workspace)
+        if pair is None:
+            sequence[3] = 0.0
+            state.get_mutable_vector(self._sequence).SetFromVector(sequence)
+            return False
+        self._write_pair(rows, 0, *pair, sequence[2], in_world, R)
+        sequence[1], sequence[3] = 1.0, 1.0
+        state.get_mutable_vector(self._sequence).SetFromVector(sequence)
+        state.get_mutable_vector(self._answer_noise_all).SetFromVector(covariance.ravel())
+        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
+        return True
+
+    def _two_contacts(self, mean, q_mean, covariance, workspace):
+        """``(pair, forces)`` when two contacts explain ``mean`` (all 6+n rows, ``covariance``)
+        better than one: the pair fit's chi2 below the single fit's by more than the ``1 -
+        count_false_alarm`` quantile of a chi-square with 5 dof (the second contact's unknowns),
+        or no single contact fits and the pair does. Else None."""
         one = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, rows="all")
         pair = self.locator.isolate_pair(mean, q_mean, covariance, workspace)
         two = pair.status != "no_fit" and np.isfinite(one.chi2) and \
             one.chi2 - pair.chi2 > chi2_quantile(1.0 - self.count_false_alarm, SURFACE_PARAMETERS)
         two = two or (one.status == "no_fit" and pair.status != "no_fit" and not np.isfinite(one.chi2))
         if not two:
-            sequence[3] = 0.0
-            state.get_mutable_vector(self._sequence).SetFromVector(sequence)
-            return False
-        bodies = sorted({c.body for pair_ in (pair.ambiguous or (pair.candidates[0],)) for c in pair_[1:]})
+            return None
         forces = self.locator.contact_forces(mean, q_mean, tuple(KnownContact(c.body, c.point_in_body)
                                                                  for c in pair.contacts), covariance, workspace, "all")
+        return pair, forces
+
+    def _write_pair(self, rows, first: int, pair, forces, start: float, in_world, R) -> None:
+        """Write a pair answer (``_two_contacts``) into list rows ``first`` and ``first + 1``."""
+        bodies = sorted({c.body for pair_ in (pair.ambiguous or (pair.candidates[0],)) for c in pair_[1:]})
         for k, c in enumerate(pair.contacts):
-            row = rows[k]
+            row = rows[first + k]
             row[:] = self._empty
             row[CONTACT["status"][0]] = STATUS[pair.status]
             row[CONTACT["body"][0]] = c.body
             row[slice(*CONTACT["point_in_body"])] = c.point_in_body
             row[CONTACT["point_sigma"][0]] = c.point_sigma_m if pair.status == "isolated" else np.nan
             row[CONTACT["margin"][0]] = pair.margin
-            row[CONTACT["start"][0]] = sequence[2]
+            row[CONTACT["start"][0]] = start
             listed = [c.body] if pair.status == "isolated" else bodies
             row[CONTACT_SIZE:CONTACT_SIZE + len(listed)] = listed
             if pair.status == "isolated":
@@ -899,11 +934,6 @@ class ContactIsolator(WitnessFreeLeafSystem):
                 row[slice(*CONTACT["force_in_world"])] = R @ forces.forces_in_base[k]
                 block = forces.covariance[3 * k:3 * k + 3, 3 * k:3 * k + 3]
                 row[CONTACT["force_sigma"][0]] = np.sqrt(max(np.linalg.eigvalsh(block)[-1], 0.0))
-        sequence[1], sequence[3] = 1.0, 1.0
-        state.get_mutable_vector(self._sequence).SetFromVector(sequence)
-        state.get_mutable_vector(self._answer_noise_all).SetFromVector(covariance.ravel())
-        state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
-        return True
 
     def _report(self, state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R,
                 fit_rows) -> None:
