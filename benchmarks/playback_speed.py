@@ -10,9 +10,13 @@ shared); then the run alone with the stack cut down (no estimates; the playback 
 only), which says where the time goes; then the floor of the observers and estimates: their
 per-sample numerics (``M``, ``dM/dq``, the centroidal terms, both momenta, the contact maps,
 the four pseudo-inverses) called directly on the log's joint angles, with no Drake and no
-filters. No run of the stack can be faster than that floor plus the filters' numerics."""
+filters. No run of the stack can be faster than that floor plus the filters' numerics. Last, the
+other floor: the same run with the observers' and estimates' callbacks reading their inputs and
+writing zeros (no numerics at all), i.e. what the blocks' Drake callbacks, events and the
+integrator of the observers' state cost by themselves."""
 
 import argparse
+import contextlib
 import dataclasses
 import statistics
 import tempfile
@@ -32,7 +36,8 @@ from observers import FreeFloatingDynamics
 from observers.dynamics import contact_map
 from observers.momentum.base_joints_observer import base_joints_momentum
 from observers.momentum.centroid_joints_observer import centroid_joints_momentum
-from observers.momentum.wrench_estimator import ROUND_OFF, pseudo_inverse_numpy
+from observers.momentum.momentum_observer import MomentumObserver
+from observers.momentum.wrench_estimator import ROUND_OFF, WrenchEstimator, pseudo_inverse_numpy
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,6 +68,29 @@ def numeric_floor(s, path) -> float:
             else:
                 pseudo_inverse_numpy(A[row:, :6], ROUND_OFF)
     return time.perf_counter() - start
+
+
+@contextlib.contextmanager
+def callbacks_without_numerics():
+    """The observers' sample and the estimates' outputs reduced to reading their inputs and writing
+    zeros (a benchmark's floor only: the numbers are meaningless)."""
+    saved = MomentumObserver._calc_sample, WrenchEstimator._calc_estimate
+
+    def sample(self, context, value):
+        for evaluate in self._input_evals:
+            evaluate(context)
+        zeros = np.zeros(6 + self.n)
+        value.set_value((zeros, zeros, self._all_healthy, zeros, zeros, True))
+
+    def estimate(self, context, output):
+        self._matrix_q.value(context), self._residuals(context), self._base_attitude(context)
+        output.get_mutable_value()[:] = 0.0
+
+    MomentumObserver._calc_sample, WrenchEstimator._calc_estimate = sample, estimate
+    try:
+        yield
+    finally:
+        MomentumObserver._calc_sample, WrenchEstimator._calc_estimate = saved
 
 
 def main() -> None:
@@ -97,6 +125,10 @@ def main() -> None:
         floor = median([numeric_floor(s, path) for _ in range(args.repeats)])
         print(f"  the observers' and estimates' numerics alone, no Drake: {floor:.3f} s "
               f"({s.duration / floor:.1f}x real time)")
+        with callbacks_without_numerics():
+            run = median([estimate_from_log(s, path)[0].run_wall_time for _ in range(args.repeats)])
+        print(f"  the whole stack's run with no numerics in its blocks (their callbacks, events and "
+              f"integrator only): {run:.3f} s ({s.duration / run:.1f}x real time)")
 
 
 if __name__ == "__main__":
