@@ -517,11 +517,11 @@ def isolation_costs(repeats: int) -> dict:
 
 def multi_contact_isolation_costs(repeats: int) -> dict:
     """Isolation updates with several contacts, microseconds per call (median, min, max over the
-    calls): a second contact with one
-    known (the decoupled rows), a third with two known (all 13 rows), and two at once
-    (``isolate_pair``, all rows). Eight draws each on distinct random bodies at the Fig. 5 ``q0``,
-    forces as in ``isolation_costs``, noise of a settled mean (0.011 N m per row; the force rows
-    0.05 N)."""
+    calls): a second contact with one known, on the decoupled rows and on all 13 rows (the
+    isolator searches a second contact's point on all rows where the force rows' noise is
+    calibrated), a third with two known (all 13 rows), and two at once (``isolate_pair``, all
+    rows). Eight draws each on distinct random bodies at the Fig. 5 ``q0``, forces as in
+    ``isolation_costs``, noise of a settled mean (0.011 N m per row; the force rows 0.05 N)."""
     from diagrams.campaigns.surface_contacts import study_locator, surface_contact
     from observers.contacts.isolation import KnownContact
     from observers.dynamics import contact_map
@@ -545,11 +545,13 @@ def multi_contact_isolation_costs(repeats: int) -> dict:
     second, third, at_once = [draw(2) for _ in range(8)], [draw(3) for _ in range(8)], [draw(2) for _ in range(8)]
     calls = {
         "second_contact_one_known": lambda c, r: locator.isolate(r, q, np.diag(sigmas[3:] ** 2), known=c[:1]),
+        "second_contact_one_known_all_rows": lambda c, r: locator.isolate(r, q, np.diag(sigmas ** 2), known=c[:1],
+                                                                          rows="all"),
         "third_contact_two_known": lambda c, r: locator.isolate(r, q, np.diag(sigmas ** 2), known=c[:2], rows="all"),
         "two_at_once": lambda c, r: locator.isolate_pair(r, q, np.diag(sigmas ** 2)),
     }
     out = {}
-    for (name, call), cases in zip(calls.items(), (second, third, at_once)):
+    for (name, call), cases in zip(calls.items(), (second, second, third, at_once)):
         times = []  # per call: an ambiguous answer searches more bodies than an isolated one
         for _ in range(repeats if name != "two_at_once" else 1):
             for contacts, residuals in cases:

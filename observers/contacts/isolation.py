@@ -64,7 +64,9 @@ import numpy as np
 from observers.dynamics import FreeFloatingDynamics, contact_map, cross
 from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, entry_points, \
     isolation_body, link_shapes, surface_area, surface_grid, within
+from observers.contacts import isolation_kernels
 from observers.contacts.residual_noise import chi2_quantile
+import observers.kernels as kernels
 
 METHODS = ("surface_fit", "decoupled", "all_residuals")
 ROWS = ("decoupled", "all")  # the residual rows a fit uses: without or with the force rows
@@ -73,6 +75,8 @@ SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
 EXACT_MARGIN = 3.0  # noise standard deviations: margins up to this are exact (every decision is), larger ones lower bounds
 GRID_SEEDS = 8  # the best grid points a body's surface search starts from
 CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
+_POLISH_ROUNDS, _POLISH_WIDTH = 5, 7  # ``_polish``'s pattern search: shrinking rounds, points a side
+_POLISH_OFFSETS = np.linspace(-1.0, 1.0, _POLISH_WIDTH)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,6 +208,13 @@ class ContactLocator:
                                        min_grid_points)
                          for body in geometry_bodies]
         self._plant, self._geometry_bodies = plant, geometry_bodies
+        # Per body: its shapes as the compiled search's arrays (None with a mesh: the numpy search).
+        self._primitive_shapes = []
+        for surface in self.surfaces:
+            kinds = isolation_kernels.primitive_shapes(surface.shapes) if surface.shapes else None
+            self._primitive_shapes.append(None if kinds is None else kinds + (
+                np.array([shape.R_LG for shape in surface.shapes], float).reshape(-1, 3, 3),
+                np.array([shape.p_LG for shape in surface.shapes], float).reshape(-1, 3)))
 
     def isolation_body(self, name: str) -> tuple[int, np.ndarray, np.ndarray]:
         """The body of the isolation's answers that the plant body ``name`` belongs to: itself, or the
@@ -328,6 +339,14 @@ class ContactLocator:
         Jacobian.
         """
         Ri = R[i]
+        compiled = self._compiled_shapes(i, near)
+        if compiled is not None:  # the same search in one compiled call (observers.contacts.isolation_kernels)
+            chi2, pts, normals, f, A, G = isolation_kernels.refine(
+                np.ascontiguousarray(Af), np.ascontiguousarray(Am), np.ascontiguousarray(r),
+                np.ascontiguousarray(seeds_L, float), np.asarray(exposed_only, bool), Ri, p[i], *compiled,
+                self.exposure_tolerance, self.iterations, self.surfaces[i].spacing, CONVERGED_CHI2, _POLISH_OFFSETS,
+                _POLISH_ROUNDS)
+            return chi2, pts, f, _largest_sigma(self._surface_jacobian(Am, Ri, normals, f, A, G)[0])
         pts, normals, ids = self._project(i, seeds_L)
         chi2, f, e, A, G = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
         chi2 = np.where(exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
@@ -372,7 +391,22 @@ class ContactLocator:
         chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         return chi2, pts, f, sigma
 
-    def _polish(self, i, Af, Am, r, pts, chi2, f, R, p, near, rounds: int = 5, width: int = 7):
+    def _compiled_shapes(self, i, near):
+        """The arguments of ``isolation_kernels.refine`` for body i's shapes and those that can cover it
+        (``near[i]``), or None where the numpy search runs: the numpy backend, or a mesh among them."""
+        own = self._primitive_shapes[i]
+        if own is None or not kernels.compiled():
+            return None
+        near_shapes = isolation_kernels.primitive_shapes([shape for _, _, _, shape in near[i]])
+        if near_shapes is None:
+            return None
+        count = len(near[i])
+        R_BG = np.array([x[1] for x in near[i]]).reshape(count, 3, 3)
+        p_BG = np.array([x[2] for x in near[i]]).reshape(count, 3)
+        owner = np.array([x[0] for x in near[i]], np.int64)
+        return own + (owner,) + near_shapes + (R_BG, p_BG)
+
+    def _polish(self, i, Af, Am, r, pts, chi2, f, R, p, near, rounds: int = _POLISH_ROUNDS, width: int = _POLISH_WIDTH):
         """Pattern search on the exposed surface around ``pts``: where the optimum lies on the edge of a
         covered region, Gauss-Newton steps point into it and stall; a shrinking grid of exposed points
         slides along the edge. Returns (points, chi2, forces)."""

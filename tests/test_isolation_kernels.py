@@ -1,0 +1,108 @@
+"""The compiled surface search (``observers.contacts.isolation_kernels``) against its numpy twin
+(``ContactLocator._refine`` / ``_polish`` and the geometry queries they call)."""
+
+import numpy as np
+import pytest
+
+import observers.kernels as kernels
+from diagrams.campaigns.surface_contacts import study_locator, surface_contact
+from observers.contacts import isolation_kernels
+from observers.dynamics import contact_map
+
+Q0 = np.radians([0, 40, 0, 110, 0, 45, 0])
+
+
+@pytest.fixture(scope="module")
+def locator():
+    return study_locator("paper_robot")
+
+
+def _numpy(monkeypatch, call):
+    monkeypatch.setattr(kernels, "BACKEND", "numpy")
+    try:
+        return call()
+    finally:
+        monkeypatch.setattr(kernels, "BACKEND", "numba")
+
+
+def test_the_paper_robot_searches_compiled(locator, monkeypatch):
+    """Every body of the paper robot is primitives: the compiled search runs on all of them, none
+    with the numpy backend."""
+    R, p = locator._poses(Q0)
+    near = locator._neighbours(R, p)
+    monkeypatch.setattr(kernels, "BACKEND", "numba")
+    assert all(locator._compiled_shapes(i, near) is not None for i in range(len(locator.bodies)))
+    monkeypatch.setattr(kernels, "BACKEND", "numpy")
+    assert all(locator._compiled_shapes(i, near) is None for i in range(len(locator.bodies)))
+
+
+def test_geometry_and_fit_match_their_numpy_twins(locator):
+    """Closest points, normals and shape ids, burial, the pushing-force fit and the surface
+    Jacobian, point by point, equal to the numpy ones to 1e-12 (ids and burial exactly)."""
+    rng = np.random.default_rng(3)
+    R, p = locator._poses(Q0)
+    near = locator._neighbours(R, p)
+    m = 13
+    for i, surface in enumerate(locator.surfaces):
+        shapes = locator._compiled_shapes(i, near)
+        own, cover = shapes[:4], shapes[4:]
+        points = np.vstack([rng.normal(0, 0.3, (40, 3)) + surface.centre, surface.points])
+        g, n, ids = locator._project(i, points)
+        buried = locator._buried(i, g, ids, R, p, near)
+        assert buried.any() or i == 7  # the burial test is exercised (the hand's sphere touches nothing)
+        Af, Am, r = rng.normal(size=(m, 3)), rng.normal(size=(m, 3)), rng.normal(size=m)
+        chi2, f, e, A, G = locator._fit(Af, Am, r, g @ R[i].T, n @ R[i].T)
+        J = locator._surface_jacobian(Am, R[i], n, f, A, G)[0]
+        for k in range(len(points)):
+            gk, nk = np.empty(3), np.empty(3)
+            assert isolation_kernels._project(points[k], *own, gk, nk) == ids[k]
+            np.testing.assert_allclose(gk, g[k], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(nk, n[k], rtol=0, atol=1e-12)
+            assert isolation_kernels._buried(g[k], ids[k], R[i], p[i], *cover, locator.exposure_tolerance) == buried[k]
+            Ak, Gk, fk, ek = np.empty((m, 3)), np.empty((3, 3)), np.empty(3), np.empty(m)
+            ck = isolation_kernels._fit(Af, Am, r, g[k] @ R[i].T, n[k] @ R[i].T, Ak, Gk, fk, ek)
+            assert ck == pytest.approx(chi2[k], rel=1e-12, abs=1e-12)
+            np.testing.assert_allclose(fk, f[k], rtol=1e-12, atol=1e-12 * np.abs(f[k]).max())
+            Jk, t1, t2 = np.empty((m, 2)), np.empty(3), np.empty(3)
+            isolation_kernels._jacobian(Am, R[i], n[k], f[k], A[k], G[k], Jk, t1, t2)
+            np.testing.assert_allclose(Jk, J[k], rtol=0, atol=1e-12 * np.abs(J[k]).max())
+
+
+@pytest.mark.parametrize("body", range(8))
+def test_the_search_matches_its_numpy_twin(locator, monkeypatch, body):
+    """The whole search (Gauss-Newton, the pattern search on burial edges, the final burial check)
+    from random free and exposed-only seeds on a noiseless contact, against the numpy search.
+
+    Not to 1e-12: a step solves a 2 x 2 system regularised at 1e-9 of its trace, which carries
+    round-off into the points far above an ulp, so the numpy search itself moves when its
+    residuals move by a few ulps. The compiled one must be as close to it as that, after one step
+    from every seed (the same trials accepted or refused) and after all steps; and the seeds that
+    reach the optimum reach the same one, the true point."""
+    rng = np.random.default_rng(body)
+    R, p = locator._poses(Q0)
+    near = locator._neighbours(R, p)
+    point, direction = surface_contact(rng, locator, locator.body_names[body], Q0)
+    A = contact_map(locator.dynamics, Q0, locator.bodies[body], np.zeros(3), "centroid_joints")[3:] / 0.011
+    Af, Am = A[:, :3], A[:, 3:]
+    r = (Af + Am @ _skew(R[body] @ point)) @ (12.0 * R[body] @ direction)
+    surface = locator.surfaces[body]
+    seeds = np.vstack([surface.points[rng.choice(len(surface.points), 16, replace=False)], point + 0.01])
+    flags = np.r_[np.zeros(12, bool), np.ones(5, bool)]
+    for iterations in (1, locator.iterations):
+        monkeypatch.setattr(locator, "iterations", iterations)
+        compiled = locator._refine(body, Af, Am, r, seeds, flags, R, p, near)
+        reference = _numpy(monkeypatch, lambda: locator._refine(body, Af, Am, r, seeds, flags, R, p, near))
+        moved = _numpy(monkeypatch, lambda: locator._refine(body, Af, Am, r * (1 + 1e-15), seeds, flags, R, p, near))
+        for a, b, c in zip(compiled, reference, moved):
+            assert np.array_equal(np.isfinite(a), np.isfinite(b))
+            finite = np.isfinite(b) & np.isfinite(c)
+            scale = 1.0 + np.abs(b[finite])
+            assert np.max(np.abs(a - b)[finite] / scale) <= 10 * np.max(np.abs(c - b)[finite] / scale) + 1e-12
+    converged = reference[0] < 1e-12
+    assert converged.any() and np.all(compiled[0][converged] < 1e-12)
+    np.testing.assert_allclose(compiled[1][converged], reference[1][converged], rtol=0, atol=1e-9)
+    assert np.linalg.norm(compiled[1][converged] - point, axis=1).max() < 1e-6
+
+
+def _skew(d):
+    return np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
