@@ -37,8 +37,8 @@ def test_the_paper_robot_searches_compiled(locator, monkeypatch):
 
 
 def test_geometry_and_fit_match_their_numpy_twins(locator):
-    """Closest points, normals and shape ids, burial, the pushing-force fit and the surface
-    Jacobian, point by point, equal to the numpy ones to 1e-12 (ids and burial exactly)."""
+    """Closest points, normals and shape ids, burial, the pushing-force fit (point by point and a
+    grid at once) and the surface Jacobian, equal to the numpy ones to 1e-12 (ids and burial exactly)."""
     rng = np.random.default_rng(3)
     R, p = locator._poses(Q0)
     near = locator._neighbours(R, p)
@@ -53,6 +53,8 @@ def test_geometry_and_fit_match_their_numpy_twins(locator):
         Af, Am, r = rng.normal(size=(m, 3)), rng.normal(size=(m, 3)), rng.normal(size=m)
         chi2, f, e, A, G = locator._fit(Af, Am, r, g @ R[i].T, n @ R[i].T)
         J = locator._surface_jacobian(Am, R[i], n, f, A, G)[0]
+        np.testing.assert_allclose(isolation_kernels.fit_chi2(Af, Am, r, g @ R[i].T, n @ R[i].T), chi2, rtol=1e-12,
+                                   atol=1e-12)
         for k in range(len(points)):
             gk, nk = np.empty(3), np.empty(3)
             assert isolation_kernels._project(points[k], *own, gk, nk) == ids[k]

@@ -920,7 +920,9 @@ class ContactLocator:
             exposed_seeds = []
             grid_fit = None
             if len(grid):
-                c = self._fit(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)[0]
+                D, N = surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T
+                c = isolation_kernels.fit_chi2(np.ascontiguousarray(Af), np.ascontiguousarray(Am), r, D, N) \
+                    if kernels.compiled() else self._fit(Af, Am, r, D, N)[0]
                 order = np.argsort(c)
                 # Several of the best: where the map is ill-conditioned (a link whose contacts only a few
                 # joints see) its valley is a thin curve, and the nearest grid points can sit in side valleys.

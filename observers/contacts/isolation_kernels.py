@@ -449,3 +449,16 @@ def _polish(Af, Am, r, touched, pts, chi2, f, Ri, pi, kinds, pars, R_LG, p_LG, n
             if best < chi2[k]:
                 pts[k], f[k], chi2[k] = best_p, best_f, best
             rad *= 0.3
+
+
+@jit
+def fit_chi2(Af, Am, r, D, N):
+    """``ContactLocator._fit``'s chi2 at each point ``D[k]`` (from the body origin, in B) with normal
+    ``N[k]`` (in B): a body's grid scored at once."""
+    m = len(r)
+    A, G = np.empty((m, 3)), np.empty((3, 3))
+    f, e = np.empty(3), np.empty(m)
+    out = np.empty(len(D))
+    for k in range(len(D)):
+        out[k] = _fit(Af, Am, r, D[k], N[k], A, G, f, e)
+    return out
