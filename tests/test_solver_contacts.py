@@ -162,7 +162,7 @@ def test_noiseless_impact_is_isolated_from_its_impulse_within_2_mm():
     """An impact of 45 ms is over long before the residuals settle: the isolator answers from
     the impulse (the running impulse's increment over the burst, which spans the whole impact),
     on link 4 within 2 mm of the solver's point (the point of the peak force, in the link's
-    frame), once, before the detector's flag falls."""
+    frame), once, before the detector's flag falls; the event is labelled identifiable."""
     from diagrams.build import simulate
     from diagrams.views.outputs import compute_metrics
 
@@ -175,6 +175,8 @@ def test_noiseless_impact_is_isolated_from_its_impulse_within_2_mm():
     assert isolation["answers"] == 1
     assert isolation["detected_s"] < event["end"] + 0.05 and isolation["end_s"] >= event["end"]
     assert isolation["point_error_m"] < 0.002
+    # The solver's impulse at its point, against the noise the answer's impulse had: identifiable.
+    assert isolation["identifiable"] and isolation["noiseless_margin"] >= 3.0
 
 
 @pytest.mark.parametrize("yaml, message", [

@@ -282,7 +282,9 @@ def _impact_isolation(result: SimulationResult, event: dict, next_start: float =
     no contact of the list but inside the impulse of an earlier one (its start before the event's,
     its end after the event's start: a second hit within the first one's burst) has that
     contact's answer, with ``within_earlier_answer`` true. Of contacts taken up at once (a pair
-    fitted on one burst), the one on the event's body answers it."""
+    fitted on one burst), the one on the event's body answers it. ``noiseless_margin`` and
+    ``identifiable``: the true impulse at the solver's point against the noise of the impulse the
+    answer came from (``noiseless_margin``), where the event has an answer of its own."""
     from observers.contacts.isolation import STATUS
     from observers.contacts.isolator import CONTACT, CONTACT_SIZE
 
@@ -317,13 +319,29 @@ def _impact_isolation(result: SimulationResult, event: dict, next_start: float =
                candidates=[locator.body_names[int(b)] for b in row[CONTACT_SIZE:] if b >= 0], answers=len(rows),
                detected_s=float(start), end_s=end if end >= 0 else None,
                point_sigma_m=float(row[CONTACT["point_sigma"][0]]) if status == "isolated" else None)
+    peak = int(np.searchsorted(t, event["peak_time"]))
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][peak])
+    X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(locator.body_names[true_index]))
+    solver_point = X_WB.inverse() @ result["solver_contact_point"][peak, :3]
     if status == "isolated" and found == true_index:
-        peak = int(np.searchsorted(t, event["peak_time"]))
-        context = plant.CreateDefaultContext()
-        plant.SetPositionsAndVelocities(context, robot.instance, result["robot_state"][peak])
-        X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(locator.body_names[true_index]))
-        solver_point = X_WB.inverse() @ result["solver_contact_point"][peak, :3]
         out["point_error_m"] = float(np.linalg.norm(row[slice(*CONTACT["point_in_body"])] - solver_point))
+    # Identifiable: the true impulse at the solver's point, against the noise the isolator gave the
+    # impulse it answered from (its mean force over the burst, with that mean's covariance: the
+    # margin does not depend on the span, as mean and noise scale alike), misses every other body
+    # by IDENTIFIABLE_MARGIN, as the study labels its contacts.
+    listed = result["isolator_contacts"].reshape(len(t), -1, slot)
+    written = np.flatnonzero(np.any((listed[:, :, 0] > 0) & (listed[:, :, CONTACT["start"][0]] == start), axis=1))
+    if len(written) and not out["within_earlier_answer"]:
+        k = int(written[0])
+        covariance = result["isolator_noise_covariance"][k].reshape(locator.m, locator.m)
+        span = float(result["isolator_window"][k, 0])
+        if np.all(np.isfinite(covariance)) and span > 0:
+            R_WB, _, q = true_configuration(robot_description(result.scenario), result["robot_state"][peak])
+            force_in_base = R_WB.T @ np.asarray(event["impulse_ns"], float) / span
+            out["noiseless_margin"] = noiseless_margin(locator, locator.body_names[true_index], solver_point,
+                                                       force_in_base, q, covariance)
+            out["identifiable"] = out["noiseless_margin"] >= IDENTIFIABLE_MARGIN
     return out
 
 
@@ -594,6 +612,8 @@ def isolation_metrics(result: SimulationResult) -> dict:
         rows = locator.fit_rows(len(known))  # as the isolator
         # The noise of its own last answer: logged just before the next listed contact took over.
         own = final if not later else max(rise, int(np.searchsorted(t, min(later) - 1e-9)) - 1)
+        if known and np.all(np.isfinite(result["isolator_noise_covariance_all"][own])):
+            rows = "all"  # the isolator searched its point on all rows (their noise calibrated)
         covariance = result["isolator_noise_covariance"][own].reshape(m, m) if rows == "decoupled" else \
             result["isolator_noise_covariance_all"][own].reshape(m + 3, m + 3)
         known = known[-locator.max_known_contacts("all"):] if rows == "all" else known

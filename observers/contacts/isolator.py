@@ -26,6 +26,7 @@ IMPULSE_SPAN = 3.0  # settling times: a burst of force that ends sooner is an im
 IMPULSE_BLOCKS_PER_SETTLING = 3  # blocks of the running impulse per settling time (one time constant each)
 IMPULSE_QUIET_BLOCKS = 1  # quiet blocks in a row that end a burst
 IMPULSE_EDGE_BLOCKS = 1  # blocks added at each end of a burst: its weak onset and tail
+HIT_SHARE = 0.2  # of the burst's strongest block's signal: a block checked as a hit of its own (_hits_within)
 IMPULSE_HISTORY_BLOCKS = 16  # blocks kept beyond the longest impact: the look-back before a detection
 RUN = {"none": 0, "acting": 1, "sustained": 2, "impact": 3}  # the running impulse's burst, by kind
 # One reported contact's slots in the ``contacts`` output (one row per contact, ``max_contacts`` rows).
@@ -121,7 +122,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
     ``candidate_bodies`` (b, the bodies of an ambiguous answer best first,
     or the isolated body; -1 pads), ``candidate_points_in_world`` (3b, m),
     ``candidate_margins`` (b); ``noise_covariance`` ((3+n)^2, the
-    covariance of the mean rows the last answer used, row-major).
+    covariance of the mean rows the last answer used, row-major);
+    ``noise_covariance_all`` ((6+n)^2: of all rows, where the last answer's fit or point search
+    used them; NaN otherwise).
 
     Several contacts (``max_contacts`` > 1, ``surface_fit``): once the newest contact of a
     detection has a fit, a change test (``_test_change``) asks, over blocks of ``change_block``
@@ -752,6 +755,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
             # over the body's surface, wider there than the local sigma (ContactLocator.surface_spread).
             spread = self.locator.surface_spread(result, mean, q_mean, covariance, workspace, fit_rows)
             result = dataclasses.replace(result, point_sigma_m=max(result.point_sigma_m, spread))
+        if impact is not None:
             result, split = self._hits_within(result, impact["blocks"], fit_rows, workspace)
 
         def in_world(body, point_in_body):
@@ -776,14 +780,14 @@ class ContactIsolator(WitnessFreeLeafSystem):
         decoupled = covariance if fit_rows == "decoupled" else covariance[3:, 3:] if impact is not None else \
             self._window_covariance(state, count, mean, noise)
         state.get_mutable_vector(self._answer_noise).SetFromVector(decoupled.ravel())
+        all_rows = covariance if fit_rows == "all" else search_covariance if search_rows == "all" else None
         state.get_mutable_vector(self._answer_noise_all).SetFromVector(
-            covariance.ravel() if fit_rows == "all" else np.full(self._M ** 2, np.nan))
+            all_rows.ravel() if all_rows is not None else np.full(self._M ** 2, np.nan))
         if newest < 0:
             return
-        if impact is not None and not known and (split or result.status == "no_fit") \
-                and newest + 2 <= self.max_contacts:
-            # Two hits in one burst (a bounce onto a neighbour within a block or two): their summed
-            # impulse fits no one point, or its blocks fit two bodies. The pair fit on all rows.
+        if impact is not None and not known and split and newest + 2 <= self.max_contacts:
+            # Two hits in one burst on two bodies (a bounce onto a neighbour within a block or two),
+            # as its blocks show: the pair fit on the burst's impulse, all rows.
             pair = self._two_contacts(mean, q_mean, impact["covariance_all"], workspace)
             if pair is not None:
                 self._write_pair(rows, newest, *pair, start, in_world, R)
@@ -804,32 +808,51 @@ class ContactIsolator(WitnessFreeLeafSystem):
             newest = 0
         self._report(state, rows, newest, known, result, mean, q_mean, covariance, workspace, in_world, R, fit_rows)
 
-    def _hits_within(self, result: IsolationResult, blocks, rows: str, workspace) -> IsolationResult:
-        """An impact's ``result``, checked against its burst's own blocks (``(mean force, q,
-        covariance)`` each): two hits within one burst sum into one impulse, whose one-point fit
-        lands between them (two on one body) or on one of two bodies.
+    def _hits_within(self, result: IsolationResult, blocks, rows: str, workspace) -> tuple[IsolationResult, bool]:
+        """An impact's ``result`` (isolated or ``no_fit``), checked against its burst's own blocks
+        (``(mean force, q, covariance)`` each): two hits within one burst sum into one impulse,
+        whose one-point fit lands between them (two on one body), on one of two bodies, or nowhere.
 
-        Each block is isolated on its own increment. One isolated on another body makes the
-        answer ``ambiguous`` between the two (the burst carries both); ones isolated on the same
-        body widen ``point_sigma`` to the farthest of their points, less that block's own sigma
-        (a single hit's blocks agree within their sigmas, and leave it as it is)."""
-        if len(blocks) < 2:
+        Each block is isolated on its own increment. Blocks isolated on the answer's body widen its
+        ``point_sigma`` to the farthest of their points, less that block's own sigma (a single
+        hit's blocks agree within their sigmas, and leave it). A block isolated on another body
+        that the answer's point does not explain (its force refitted there, the chi2 beyond the
+        ``fit_quantile`` quantile) makes the answer ``ambiguous`` between the bodies; with
+        ``no_fit``, blocks isolated on two bodies. Either is returned with True: the burst carries
+        two bodies' hits, for the pair fit. Blocks whose signal (their whitened mean) is under
+        ``HIT_SHARE`` of the strongest block's are the burst's onset and tail, not a hit of their
+        own: they move the summed impulse little, and their own fits, a few noise units from the
+        floor, are the least reliable (with ideal sensors a 5 mN tail fits the base)."""
+        if len(blocks) < 2 or result.status not in ("isolated", "no_fit"):
             return result, False
-        sigma, others = result.point_sigma_m, []
-        for mean, q, covariance in blocks:
+        answered = result.status == "isolated"
+        held = (KnownContact(result.body, result.point_in_body),) if answered else ()
+        sigma, bodies = result.point_sigma_m, set()
+        first = 6 + self._n - len(blocks[0][2])
+        signals = [np.linalg.norm(np.linalg.solve(np.linalg.cholesky(C), mean[first:])) for mean, _, C in blocks]
+        strongest = max(signals)
+        for (mean, q, covariance), signal in zip(blocks, signals):
+            if signal < HIT_SHARE * strongest:
+                continue
             block = self.locator.isolate(mean, q, covariance, self.method, workspace, rows=rows)
             if block.status != "isolated":
                 continue
-            if block.body != result.body:
-                others.append(block.body)
+            if answered and block.body == result.body:
+                distance = np.linalg.norm(block.point_in_body - result.point_in_body)
+                sigma = max(sigma, distance - block.point_sigma_m)
                 continue
-            distance = np.linalg.norm(block.point_in_body - result.point_in_body)
-            sigma = max(sigma, distance - block.point_sigma_m)
-        if others:
-            listed = [c for c in result.candidates if c.body == result.body or c.body in others]
+            if answered:
+                at_answer = self.locator.contact_forces(mean, q, held, covariance, workspace, rows)
+                if at_answer.chi2 <= chi2_quantile(self.locator.fit_quantile, max(1, at_answer.dof)):
+                    continue  # the answer's point explains this block too
+            bodies.add(block.body)
+        if answered and bodies:
+            listed = [c for c in result.candidates if c.body == result.body or c.body in bodies]
             return IsolationResult("ambiguous", result.body, result.body_name, chi2=result.chi2, margin=0.0,
                                    candidates=result.candidates, ambiguous=tuple(listed)), True
-        return dataclasses.replace(result, point_sigma_m=sigma), False
+        if answered:
+            return dataclasses.replace(result, point_sigma_m=sigma), False
+        return result, len(bodies) >= 2
 
     def _force_plausible(self, state, result, count, mean):
         """``result``, or ``ambiguous`` where its isolated force contradicts the force rows.
