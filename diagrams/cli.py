@@ -543,6 +543,24 @@ def _warm_up_mesh_queries() -> None:
     closest_surface_point(np.full((1, 3), 2.0), Shape("mesh", mesh=TriangleMesh(vertices, faces, "warm-up cube")))
 
 
+def _warm_up_isolation(scenario) -> None:
+    """One surface search with a known contact held, on the primitives of the scenario's robot: the
+    compiled body search and grid scoring (``observers.contacts.isolation_kernels``)."""
+    import numpy as np
+
+    from diagrams.campaigns.surface_contacts import study_locator
+    from diagrams.config.resolve import robot_description
+    from observers.contacts.isolation import KnownContact
+    from observers.dynamics import contact_map
+
+    locator = study_locator(robot_description(scenario))
+    q = np.zeros(locator.dynamics.n)
+    body = len(locator.bodies) - 1
+    residuals = contact_map(locator.dynamics, q, locator.bodies[body], np.zeros(3), locator.coordinates) @ \
+        np.r_[1.0, 2.0, 3.0, 0.0, 0.0, 0.0]
+    locator.isolate(residuals, q, 1e-4 * np.eye(locator.m), known=(KnownContact(body, np.zeros(3)),))
+
+
 def _compile_kernels(args) -> int:
     import time
 
@@ -557,6 +575,7 @@ def _compile_kernels(args) -> int:
     simulate(scenario)
     _warm_up_one_by_one(scenario)
     _warm_up_mesh_queries()
+    _warm_up_isolation(scenario)
     if not args.quiet:
         print(f"kernels compiled and cached (numba, {time.perf_counter() - start:.1f} s; "
               f"once per installation and change of a kernel)")

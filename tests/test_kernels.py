@@ -224,7 +224,8 @@ def test_the_warm_up_compiles_what_a_run_uses():
     """``orbital-contact compile-kernels`` (run by make) leaves nothing for a run to compile.
 
     In a fresh process, so that no other test's calls count: the kernels' signatures
-    after the warm-up must be all that the comparison scenario's run needs.
+    after the warm-up must be all that the comparison scenario's run needs, and every kernel,
+    the isolation search's too, must have one.
     """
     import subprocess
     import sys
@@ -235,9 +236,10 @@ from diagrams.build import build_diagram, make_simulator
 from diagrams.cli import main
 from diagrams.config.loading import load_scenario
 from diagrams.systems import controllers, measurements, sensors
+from observers.contacts import isolation_kernels
 assert main(["compile-kernels", "--quiet"]) == 0
 dispatchers = {f"{module.__name__}.{name}": getattr(module, name)
-               for module in (kernels, sensors, measurements, controllers) for name in dir(module)
+               for module in (kernels, sensors, measurements, controllers, isolation_kernels) for name in dir(module)
                if not name.startswith("_") and hasattr(getattr(module, name), "signatures")}
 assert any(name.startswith("diagrams.systems.sensors.") for name in dispatchers), dispatchers
 before = {name: len(d.signatures) for name, d in dispatchers.items()}
