@@ -590,3 +590,48 @@ def test_a_mesh_uri_with_an_empty_package_name_is_read_as_the_package_it_names(t
     (tmp_path / "bad").mkdir()  # another file: the plants are kept per model file
     with pytest.raises(ScenarioError, match="leaves package 'example-robot-data'"):
         load_scenario(_three_link_arm(tmp_path / "bad", link2_collision=f"<mesh filename='{bad}'/>"))
+
+
+def _panda_impacts(sensors: str, draw: int, gap: float = 0.1):
+    """``panda_on_bus_paper_sensors.yaml`` with two 40 ms half-sine impacts of 20-40 N on two
+    random Panda links, ``gap`` s apart, at exposed points pushing into their surfaces (the
+    isolation study's sampler, seed 7, the ``draw``-th pair)."""
+    from diagrams.campaigns.surface_contacts import study_locator, surface_contact
+    from diagrams.config.resolve import robot_description
+    from diagrams.config.scenario import ContactConfig
+
+    base = load_scenario(ARMS / "panda_on_bus_paper_sensors.yaml")
+    locator = study_locator(robot_description(base))
+    q = np.radians(base.initial_joint_positions_deg)
+    rng = np.random.default_rng(7)
+    links = locator.body_names[1:]
+    for _ in range(draw + 1):
+        contacts = []
+        for k, body in enumerate(rng.choice(links, 2, replace=False)):
+            point, direction = surface_contact(rng, locator, body, q)
+            R = locator.dynamics.body_pose_in_base(q, locator.bodies[locator.body_names.index(body)]).rotation().matrix()
+            start = 2.5 + k * (0.04 + gap)
+            contacts.append(ContactConfig(body=str(body), point=list(point), force=list(rng.uniform(20, 40) * R @ direction),
+                                          profile="half_sine", start=start, end=start + 0.04))
+    changes = dict(contacts=contacts, estimates=[], duration=3.4)
+    if sensors == "ideal":
+        changes |= dict(sensors="ideal", sensor_parameters=None, base_velocity="truth", attitude="truth")
+    return dataclasses.replace(base, **changes)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("draw", [1, 4])
+def test_panda_impacts_while_the_arm_swings_are_each_isolated_within_1_mm(draw):
+    """Two impacts 0.1 s apart on the Panda (ideal sensors): the second comes while the light arm
+    still swings from the first, so its impulse's map must be taken where the impulse acted (the
+    running impulse's blocks weight their joint angles by each sample's impulse). Each impact is
+    isolated on its link within 1 mm; with the blocks' mean angles the second was ``no_fit``."""
+    from diagrams.build import simulate
+    from diagrams.views.outputs import isolation_metrics
+
+    erd_share()
+    metrics = isolation_metrics(simulate(_panda_impacts("ideal", draw)))
+    assert metrics["count_reported"] == 2 and metrics["extra_isolated"] == 0, metrics
+    for entry in metrics["contacts"]:
+        assert entry["status"] == "isolated" and entry["correct_body"], entry
+        assert entry["point_error_m"] < 1e-3, entry

@@ -216,7 +216,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._impact_blocks = max(1, int(np.ceil(IMPULSE_SPAN * settling_time / block_time - 1e-9)))
         self._span_blocks = self._impact_blocks + 2 * IMPULSE_EDGE_BLOCKS + IMPULSE_QUIET_BLOCKS
         self._history = self._span_blocks + IMPULSE_HISTORY_BLOCKS
-        self._entry = 1 + (6 + n) + n  # a block boundary: [t; running impulse; joint angles]
+        self._entry = 1 + (6 + n) + n  # a block boundary: [t; running impulse; the block's joint angles]
         self.residuals_port = self.DeclareVectorInputPort("residuals", 6 + n)
         self.joint_positions_port = self.DeclareVectorInputPort("joint_positions", n)
         self.base_attitude_port = self.DeclareVectorInputPort("base_attitude", 4)
@@ -236,10 +236,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
         self._window_joint_sum = group(np.zeros(n))
         self._window_rows = group(np.zeros(self._window_capacity * self._M))  # ring of the last residuals
         # The running impulse (observers.contacts.impulse): [integral of the residuals; the previous
-        # residuals; samples in the current block; blocks written], its block boundaries (a ring of
-        # ``_entry`` each), the covariances of its increments over 1.. blocks (all rows, from the
-        # calibration; NaN until then), and its burst: [first active block, last active block, RUN kind].
-        self._impulse = group(np.r_[np.zeros(2 * self._M), 0.0, 0.0])
+        # residuals; samples in the current block; blocks written; the block's sum of per-sample impulse
+        # weights; their sum times the joint angles], its block boundaries (a ring of ``_entry`` each),
+        # the covariances of its increments over 1.. blocks (all rows, from the calibration; NaN until
+        # then), and its burst: [first active block, last active block, RUN kind].
+        self._impulse = group(np.r_[np.zeros(2 * self._M), 0.0, 0.0, 0.0, np.zeros(n)])
         self._impulse_ring = group(np.full(self._history * self._entry, np.nan))
         self._impulse_noise = group(np.full(self._span_blocks * self._M ** 2, np.nan))
         self._burst = group(np.array([-1.0, -1.0, RUN["none"]]))
@@ -325,24 +326,35 @@ class ContactIsolator(WitnessFreeLeafSystem):
 
     # -- impacts: the running impulse -------------------------------------------------------
     def _track_impulse(self, state, t, residuals, q_now) -> bool:
-        """Advance the running impulse ``I`` (``observers.contacts.impulse``) by this sample; at the end of a block, store ``[t, I, q]``. Returns whether a block ended.
+        """Advance the running impulse ``I`` (``observers.contacts.impulse``) by this sample; at the end
+        of a block, store ``[t, I, q]``. Returns whether a block ended.
 
+        ``q``: the block's joint angles weighted by each sample's impulse (its increment's moment and
+        joint rows): where the block's force acted. An impact lasts a few samples of a block, and the
+        arm may still swing from an earlier one: the map of its impulse is the one at those samples.
         A sample with NaN rows holds the previous value there (the integral must not break)."""
         M = self._M
         x = state.get_vector(self._impulse).get_value().copy()
         previous = x[M:2 * M]
         r = np.where(np.isfinite(residuals), residuals, previous)
-        x[:M] += sample_increment(r, previous, self.sample_period, self._gains)
+        increment = sample_increment(r, previous, self.sample_period, self._gains)
+        x[:M] += increment
         x[M:2 * M] = r
         x[2 * M] += 1
+        if np.all(np.isfinite(q_now)):
+            weight = np.linalg.norm(increment[3:])
+            x[2 * M + 2] += weight
+            x[2 * M + 3:] += weight * q_now
         ended = x[2 * M] >= self._impulse_block
         if ended:
             x[2 * M] = 0
             k = int(x[2 * M + 1])
             x[2 * M + 1] += 1
+            q_block = x[2 * M + 3:] / x[2 * M + 2] if x[2 * M + 2] > 0 else q_now
+            x[2 * M + 2:] = 0.0
             ring = state.get_vector(self._impulse_ring).get_value().copy()
             slot = (k % self._history) * self._entry
-            ring[slot:slot + self._entry] = np.r_[t, x[:M], q_now]
+            ring[slot:slot + self._entry] = np.r_[t, x[:M], q_block]
             state.get_mutable_vector(self._impulse_ring).SetFromVector(ring)
         state.get_mutable_vector(self._impulse).SetFromVector(x)
         return bool(ended)
@@ -437,7 +449,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         """The burst is over (at block ``last``): isolate it as an impact, on the increment of the
         running impulse from a block before its first active block to a block after its last (at
         most ``last``), with that increment's noise (``increment_covariances``) and the floor.
-        Joint angles: the blocks' mean, weighted by their increments. Returns whether it did."""
+        Joint angles: the blocks' own (where their impulse acted), weighted by their increments.
+        Returns whether it did."""
         fit = self._impulse_fit_rows(state, noise)
         burst = state.get_vector(self._burst).get_value()
         if fit is None or burst[2] != RUN["acting"]:
@@ -457,7 +470,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         for k in range(lo + 1, hi + 1):
             e0, e1 = self._boundary(state, k - 1), self._boundary(state, k)
             weights.append(np.linalg.norm((e1[1] - e0[1])[first:]))
-            angles.append(0.5 * (e0[2] + e1[2]))
+            angles.append(e1[2])
             if self._active(state, table, first, k):  # a block of the burst's own: its mean force, for _hits_within
                 block = (e1[1] - e0[1]) / (e1[0] - e0[0])
                 blocks.append((block, angles[-1], table[0][first:, first:] / (e1[0] - e0[0]) ** 2
@@ -562,7 +575,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if not active:
             return False
         workspace = self._workspace.Eval(context)
-        fit_rows, fit_noise = self._rows_for(state, len(active) - 1, noise)
+        # The rows a new contact would be fitted on with these held: it must be overdetermined on the
+        # rows tested, or it hides in the held forces' span (two held on the 10 decoupled rows leave 4).
+        fit_rows, fit_noise = self._rows_for(state, min(len(active), self.locator.max_known_contacts("all")), noise)
+        if fit_noise is None:
+            fit_rows, fit_noise = self._rows_for(state, len(active) - 1, noise)
         if fit_noise is None:
             return False
         covariance = self._window_covariance(state, count, mean, fit_noise, fit_rows)
