@@ -544,8 +544,9 @@ def _warm_up_mesh_queries() -> None:
 
 
 def _warm_up_isolation(scenario) -> None:
-    """One surface search with a known contact held, on the primitives of the scenario's robot: the
-    compiled body search and grid scoring (``observers.contacts.isolation_kernels``)."""
+    """One surface search with a known contact held and one two-at-once fit, on the primitives of the
+    scenario's robot: the compiled body search, grid scoring, pair descent and pair line seeds
+    (``observers.contacts.isolation_kernels``)."""
     import numpy as np
 
     from diagrams.campaigns.surface_contacts import study_locator
@@ -559,6 +560,7 @@ def _warm_up_isolation(scenario) -> None:
     residuals = contact_map(locator.dynamics, q, locator.bodies[body], np.zeros(3), locator.coordinates) @ \
         np.r_[1.0, 2.0, 3.0, 0.0, 0.0, 0.0]
     locator.isolate(residuals, q, 1e-4 * np.eye(locator.m), known=(KnownContact(body, np.zeros(3)),))
+    locator.isolate_pair(residuals, q, 1e-4 * np.eye(locator.rows_count("all")))  # the pair descent, line seeds
 
 
 def _compile_kernels(args) -> int:

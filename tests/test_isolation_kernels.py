@@ -108,3 +108,48 @@ def test_the_search_matches_its_numpy_twin(locator, monkeypatch, body):
 
 def _skew(d):
     return np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+
+
+@pytest.mark.parametrize("bodies", [(3, 7), (0, 5), (1, 6)])
+def test_the_pair_descent_matches_its_numpy_twin(locator, monkeypatch, bodies):
+    """Two contacts at once: the compiled Levenberg-Marquardt on both surfaces
+    (``isolation_kernels.pair_descent``) against its numpy twin (``ContactLocator._pair_steps``)
+    from random seed pairs on a noiseless pair, all 13 rows. As close to the numpy steps as they are
+    to themselves under a few-ulp change of the residuals (a step solves a damped 4 x 4 system,
+    which carries round-off far above an ulp; the twins' projections agree to 1e-12, which the steps
+    carry too), after one step and after all; the same seeds end
+    buried; the seeds that reach an exact fit reach the same points, the seed beside the true points these."""
+    a, b = bodies
+    rng = np.random.default_rng(a + 10 * b)
+    R, p = locator._poses(Q0)
+    near = locator._neighbours(R, p)
+    maps, r, truth = {}, np.zeros(13), []
+    for i in bodies:
+        point, direction = surface_contact(rng, locator, locator.body_names[i], Q0)
+        maps[i] = contact_map(locator.dynamics, Q0, locator.bodies[i], np.zeros(3), "centroid_joints") / 0.011
+        r += (maps[i][:, :3] + maps[i][:, 3:] @ _skew(R[i] @ point)) @ (12.0 * R[i] @ direction)
+        truth.append(point)
+    seeds = [np.vstack([locator.surfaces[i].points[rng.choice(len(locator.surfaces[i].points), 12, replace=False)],
+                        x + 0.01]) for i, x in zip(bodies, truth)]
+
+    def steps(iterations, residuals):
+        return locator._pair_steps(a, b, *seeds, maps, residuals, R, p, near, iterations)
+
+    for iterations in (1, 12):
+        compiled = isolation_kernels.pair_descent(
+            maps[a], R[a], p[a], *locator._compiled_shapes(a, near), maps[b], R[b], p[b],
+            *locator._compiled_shapes(b, near), r, *seeds, iterations,
+            min(locator.surfaces[a].spacing, locator.surfaces[b].spacing), 1e-3, locator.exposure_tolerance)
+        reference, moved = steps(iterations, r), steps(iterations, r * (1 + 1e-15))
+        assert np.array_equal(compiled[-1], reference[-1])
+        for x, y, z in zip(compiled[:-1], reference[:-1], moved[:-1]):
+            scale = 1.0 + np.abs(y)
+            assert np.max(np.abs(x - y) / scale) <= 10 * np.max(np.abs(z - y) / scale) + 1e-11
+    converged = reference[0] < 1e-12
+    assert converged.any() and np.all(compiled[0][converged] < 1e-12)
+    for k in (1, 3):
+        np.testing.assert_allclose(compiled[k][converged], reference[k][converged], rtol=0, atol=1e-9)
+    # (a force's line of action also leaves its body exactly: some seeds end there, free of the pushing constraint)
+    at_truth = (np.linalg.norm(compiled[1] - truth[0], axis=1) < 1e-6) & \
+        (np.linalg.norm(compiled[3] - truth[1], axis=1) < 1e-6)
+    assert np.any(at_truth & converged)

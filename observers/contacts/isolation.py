@@ -743,8 +743,11 @@ class ContactLocator:
         body's point is where its best line of action (``pure_force_fits`` on the rows projected off
         the held contact) enters its exposed surface; the grid point nearest the line where it does not."""
         points, P = held_seeds[0], held_seeds[3]
-        M = P @ maps[moving]
-        chi2, wrenches, _ = pure_force_fits(M, P @ r, check=False)
+        if kernels.compiled():
+            chi2, wrenches = isolation_kernels.projected_pure_force_fits(P, np.ascontiguousarray(maps[moving]),
+                                                                         np.ascontiguousarray(r))
+        else:
+            chi2, wrenches, _ = pure_force_fits(P @ maps[moving], P @ r, check=False)
         surface = self.surfaces[moving]
         grid = np.flatnonzero(~self._buried(moving, surface.points, surface.shape_of_point, R, p, near))
         out = []
@@ -778,6 +781,20 @@ class ContactLocator:
         (Kaufman's: the error's change at fixed forces, projected off what the forces explain).
         A fit whose point ends buried is dropped; one whose force pulls is refitted with that
         force in its tangent plane (the pushing constraint active)."""
+        compiled = [self._compiled_shapes(i, near) for i in (a, b)]
+        if compiled[0] is not None and compiled[1] is not None:  # the same descent in one compiled call
+            chi2, pa, na, pb, nb, f, buried = isolation_kernels.pair_descent(
+                np.ascontiguousarray(maps[a]), R[a], p[a], *compiled[0], np.ascontiguousarray(maps[b]), R[b], p[b],
+                *compiled[1], np.ascontiguousarray(r), np.ascontiguousarray(seeds_a, float),
+                np.ascontiguousarray(seeds_b, float), iterations,
+                min(self.surfaces[a].spacing, self.surfaces[b].spacing), CONVERGED_CHI2, self.exposure_tolerance)
+        else:
+            chi2, pa, na, pb, nb, f, buried = self._pair_steps(a, b, seeds_a, seeds_b, maps, r, R, p, near, iterations)
+        return self._pair_answers(a, b, chi2, pa, na, pb, nb, f, buried, maps, r, R, p)
+
+    def _pair_steps(self, a, b, seeds_a, seeds_b, maps, r, R, p, near, iterations):
+        """``_pair_descent``'s steps in numpy (twin of ``isolation_kernels.pair_descent``): (chi2, points and
+        normals on a, on b, the six forces, buried)."""
         pa, na, _ = self._project(a, seeds_a)
         pb, nb, _ = self._project(b, seeds_b)
         f, e, A, G = self._pair_forces(a, b, pa, pb, maps, r, R)
@@ -815,9 +832,13 @@ class ContactLocator:
             running = chi2 <= np.min(chi2) + 25.0
             if np.all((gain < CONVERGED_CHI2 * np.maximum(1.0, chi2))[running] & (damping[running] > 1.0)):
                 break
-        out = []
         ids_a, ids_b = self._project(a, pa)[2], self._project(b, pb)[2]
         buried = self._buried(a, pa, ids_a, R, p, near) | self._buried(b, pb, ids_b, R, p, near)
+        return chi2, pa, na, pb, nb, f, buried
+
+    def _pair_answers(self, a, b, chi2, pa, na, pb, nb, f, buried, maps, r, R, p) -> list:
+        """The best exposed end of ``_pair_descent``'s seeds, with the pushing constraint and sigmas."""
+        out = []
         for k in np.flatnonzero(~buried):
             forces, c = f[k], float(chi2[k])
             normals = (R[a] @ na[k], R[b] @ nb[k])

@@ -462,3 +462,360 @@ def fit_chi2(Af, Am, r, D, N):
     for k in range(len(D)):
         out[k] = _fit(Af, Am, r, D[k], N[k], A, G, f, e)
     return out
+
+
+# -- two contacts at once (``ContactLocator._pair_descent``) ---------------------------------------------------
+
+@jit
+def _solve(G, B, X):
+    """``X = G^-1 B`` (G n x n, B n x k) by LU with partial pivoting, as LAPACK's gesv."""
+    n, k = B.shape
+    a = G.copy()
+    y = B.copy()
+    for c in range(n):
+        p = c
+        for i in range(c + 1, n):
+            if abs(a[i, c]) > abs(a[p, c]):
+                p = i
+        if p != c:
+            for j in range(n):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+            for j in range(k):
+                y[c, j], y[p, j] = y[p, j], y[c, j]
+        for i in range(c + 1, n):
+            l = a[i, c] / a[c, c]
+            for j in range(c + 1, n):
+                a[i, j] -= l * a[c, j]
+            for j in range(k):
+                y[i, j] -= l * y[c, j]
+    for j in range(k):
+        for c in range(n - 1, -1, -1):
+            s = y[c, j]
+            for i in range(c + 1, n):
+                s -= a[c, i] * X[i, j]
+            X[c, j] = s / a[c, c]
+
+
+@jit
+def _pair_fit(Ma, Mb, r, Da, Db, A, G, f, e):
+    """``ContactLocator._pair_forces`` at one pair of points ``Da``, ``Db`` (from their body origins,
+    in B): fills the stacked force map ``A`` (m x 6), its normal matrix ``G``, the six forces ``f``
+    (unconstrained least squares) and the error ``e``; returns chi2."""
+    m = len(r)
+    for i in range(m):
+        A[i, 0] = Ma[i, 0] + (Ma[i, 4] * Da[2] - Ma[i, 5] * Da[1])
+        A[i, 1] = Ma[i, 1] + (-Ma[i, 3] * Da[2] + Ma[i, 5] * Da[0])
+        A[i, 2] = Ma[i, 2] + (Ma[i, 3] * Da[1] - Ma[i, 4] * Da[0])
+        A[i, 3] = Mb[i, 0] + (Mb[i, 4] * Db[2] - Mb[i, 5] * Db[1])
+        A[i, 4] = Mb[i, 1] + (-Mb[i, 3] * Db[2] + Mb[i, 5] * Db[0])
+        A[i, 5] = Mb[i, 2] + (Mb[i, 3] * Db[1] - Mb[i, 4] * Db[0])
+    g = np.empty((6, 1))
+    for a in range(6):
+        for b in range(6):
+            s = 0.0
+            for k in range(m):
+                s += A[k, a] * A[k, b]
+            G[a, b] = s
+        s = 0.0
+        for k in range(m):
+            s += A[k, a] * r[k]
+        g[a, 0] = s
+    trace = 0.0
+    for a in range(6):
+        trace += G[a, a]
+    ridge = 1e-12 + 1e-12 * trace
+    for a in range(6):
+        G[a, a] += ridge
+    x = np.empty((6, 1))
+    _solve(G, g, x)
+    chi2 = 0.0
+    for a in range(6):
+        f[a] = x[a, 0]
+    for k in range(m):
+        s = 0.0
+        for a in range(6):
+            s += A[k, a] * f[a]
+        e[k] = s - r[k]
+        chi2 += e[k] * e[k]
+    return chi2
+
+
+@jit
+def _rotate(R, x, out):
+    for j in range(3):
+        out[j] = R[j, 0] * x[0] + R[j, 1] * x[1] + R[j, 2] * x[2]
+
+
+@jit
+def pair_descent(Ma, Ra, pa0, kinds_a, pars_a, R_LG_a, p_LG_a, near_own_a, near_kinds_a, near_pars_a, near_R_a,
+                 near_p_a, Mb, Rb, pb0, kinds_b, pars_b, R_LG_b, p_LG_b, near_own_b, near_kinds_b, near_pars_b,
+                 near_R_b, near_p_b, r, seeds_a, seeds_b, iterations, limit, converged, tolerance):
+    """``ContactLocator._pair_descent``'s Levenberg-Marquardt on two bodies of primitive shapes: from
+    each seed pair (body frames), both points along their surfaces, the six forces solved at every
+    step. Returns (chi2, points a, normals a, points b, normals b, forces (n, 6), buried): ``buried``
+    where either point ends inside another shape."""
+    n, m = len(seeds_a), len(r)
+    pa, na, pb, nb = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    A, G = np.empty((n, m, 6)), np.empty((n, 6, 6))
+    f, e = np.empty((n, 6)), np.empty((n, m))
+    chi2 = np.empty(n)
+    Da, Db = np.empty(3), np.empty(3)
+    for k in range(n):
+        _project(seeds_a[k], kinds_a, pars_a, R_LG_a, p_LG_a, pa[k], na[k])
+        _project(seeds_b[k], kinds_b, pars_b, R_LG_b, p_LG_b, pb[k], nb[k])
+        _rotate(Ra, pa[k], Da)
+        _rotate(Rb, pb[k], Db)
+        chi2[k] = _pair_fit(Ma, Mb, r, Da, Db, A[k], G[k], f[k], e[k])
+    damping = np.full(n, 1e-3)
+    gain = np.zeros(n)
+    ta1, ta2, tb1, tb2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    tB, c = np.empty(3), np.empty(3)
+    J = np.empty((m, 4))
+    AJ, X = np.empty((6, 4)), np.empty((6, 4))
+    H, step = np.empty((4, 4)), np.empty((4, 1))
+    grad = np.empty((4, 1))
+    xa, xb = np.empty(3), np.empty(3)
+    qa, ma, qb, mb = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    tA, tG, tf, te = np.empty((m, 6)), np.empty((6, 6)), np.empty(6), np.empty(m)
+    for _ in range(iterations):
+        for k in range(n):
+            _tangents(na[k], ta1, ta2)
+            _tangents(nb[k], tb1, tb2)
+            # A step t of a point moves its force's moment by t x f: the moment columns of its body's map.
+            for col in range(4):
+                t = ta1 if col == 0 else ta2 if col == 1 else tb1 if col == 2 else tb2
+                R = Ra if col < 2 else Rb
+                M = Ma if col < 2 else Mb
+                o = 0 if col < 2 else 3
+                _rotate(R, t, tB)
+                c[0] = tB[1] * f[k, o + 2] - tB[2] * f[k, o + 1]
+                c[1] = tB[2] * f[k, o] - tB[0] * f[k, o + 2]
+                c[2] = tB[0] * f[k, o + 1] - tB[1] * f[k, o]
+                for i in range(m):
+                    J[i, col] = c[0] * M[i, 3] + c[1] * M[i, 4] + c[2] * M[i, 5]
+            # Variable projection: less what a change of the forces explains, J -= A G^-1 A' J.
+            for a in range(6):
+                for col in range(4):
+                    s = 0.0
+                    for i in range(m):
+                        s += A[k, i, a] * J[i, col]
+                    AJ[a, col] = s
+            _solve(G[k], AJ, X)
+            for i in range(m):
+                for col in range(4):
+                    s = 0.0
+                    for a in range(6):
+                        s += A[k, i, a] * X[a, col]
+                    J[i, col] -= s
+            for u in range(4):
+                for v in range(4):
+                    s = 0.0
+                    for i in range(m):
+                        s += J[i, u] * J[i, v]
+                    H[u, v] = s
+                s = 0.0
+                for i in range(m):
+                    s += J[i, u] * e[k, i]
+                grad[u, 0] = s
+            for u in range(4):
+                H[u, u] += damping[k] * H[u, u] + 1e-18
+            _solve(H, grad, step)
+            for half in range(2):
+                s0, s1 = -step[2 * half, 0], -step[2 * half + 1, 0]
+                norm = math.sqrt(s0 * s0 + s1 * s1)
+                scale = min(1.0, limit / max(norm, 1e-300))
+                step[2 * half, 0], step[2 * half + 1, 0] = s0 * scale, s1 * scale
+            for j in range(3):
+                xa[j] = pa[k, j] + step[0, 0] * ta1[j] + step[1, 0] * ta2[j]
+                xb[j] = pb[k, j] + step[2, 0] * tb1[j] + step[3, 0] * tb2[j]
+            _project(xa, kinds_a, pars_a, R_LG_a, p_LG_a, qa, ma)
+            _project(xb, kinds_b, pars_b, R_LG_b, p_LG_b, qb, mb)
+            _rotate(Ra, qa, Da)
+            _rotate(Rb, qb, Db)
+            trial = _pair_fit(Ma, Mb, r, Da, Db, tA, tG, tf, te)
+            if trial < chi2[k]:
+                gain[k] = chi2[k] - trial
+                pa[k], na[k], pb[k], nb[k] = qa, ma, qb, mb
+                chi2[k], f[k], e[k], A[k], G[k] = trial, tf, te, tA, tG
+                damping[k] /= 3.0
+            else:
+                gain[k] = 0.0
+                damping[k] *= 4.0
+        # Converged once the seeds still in the running (within 25 of the best) gain nothing worth a step.
+        best = np.min(chi2)
+        done = True
+        for k in range(n):
+            if chi2[k] <= best + 25.0 and not (gain[k] < converged * max(1.0, chi2[k]) and damping[k] > 1.0):
+                done = False
+        if done:
+            break
+    buried = np.zeros(n, np.bool_)
+    for k in range(n):
+        shape_a = _project(pa[k], kinds_a, pars_a, R_LG_a, p_LG_a, qa, ma)
+        shape_b = _project(pb[k], kinds_b, pars_b, R_LG_b, p_LG_b, qb, mb)
+        buried[k] = _buried(pa[k], shape_a, Ra, pa0, near_own_a, near_kinds_a, near_pars_a, near_R_a, near_p_a,
+                            tolerance) or \
+            _buried(pb[k], shape_b, Rb, pb0, near_own_b, near_kinds_b, near_pars_b, near_R_b, near_p_b, tolerance)
+    return chi2, pa, na, pb, nb, f, buried
+
+
+@jit
+def _symmetric_eigen(S, mu, V):
+    """Eigenvalues ``mu`` (ascending) and eigenvectors (columns of ``V``) of the symmetric ``S`` by
+    cyclic Jacobi rotations (accurate to round-off; ``np.linalg.eigh``'s up to signs and order)."""
+    n = len(S)
+    a = S.copy()
+    for i in range(n):
+        for j in range(n):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(50):
+        off = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                off += a[i, j] * a[i, j]
+        diagonal = 0.0
+        for i in range(n):
+            diagonal += a[i, i] * a[i, i]
+        if off <= 1e-36 * (1.0 + diagonal):
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                if a[p, q] == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * a[p, q])
+                t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p], a[k, q] = c * akp - s * akq, s * akp + c * akq
+                for k in range(n):
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k], a[q, k] = c * apk - s * aqk, s * apk + c * aqk
+                for k in range(n):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p], V[k, q] = c * vkp - s * vkq, s * vkp + c * vkq
+    for i in range(n):
+        mu[i] = a[i, i]
+    for i in range(1, n):  # ascending, the vectors along
+        j = i
+        while j > 0 and mu[j - 1] > mu[j]:
+            mu[j - 1], mu[j] = mu[j], mu[j - 1]
+            for k in range(n):
+                V[k, j - 1], V[k, j] = V[k, j], V[k, j - 1]
+            j -= 1
+
+
+@jit
+def projected_pure_force_fits(P, A, r):
+    """``isolation.pure_force_fits(P @ A, P @ r, check=False)`` for projectors ``P`` (N, m, m) of one
+    map ``A`` (m x 6) and residuals ``r``: per projector, chi2 and the best pure force ``[f; m]``
+    (the secular equation's root by the same safeguarded Newton steps)."""
+    N, m = len(P), len(r)
+    chi2, wrenches = np.empty(N), np.empty((N, 6))
+    PA, Pr = np.empty((m, 6)), np.empty(m)
+    M, L, Li = np.empty((6, 6)), np.zeros((6, 6)), np.zeros((6, 6))
+    S, V, mu = np.empty((6, 6)), np.empty((6, 6)), np.empty(6)
+    b, x, c, z, w = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    for n in range(N):
+        for i in range(m):
+            for j in range(6):
+                s = 0.0
+                for k in range(m):
+                    s += P[n, i, k] * A[k, j]
+                PA[i, j] = s
+            s = 0.0
+            for k in range(m):
+                s += P[n, i, k] * r[k]
+            Pr[i] = s
+        trace = 0.0
+        for i in range(6):
+            for j in range(6):
+                s = 0.0
+                for k in range(m):
+                    s += PA[k, i] * PA[k, j]
+                M[i, j] = s
+            trace += M[i, i]
+            s = 0.0
+            for k in range(m):
+                s += PA[k, i] * Pr[k]
+            b[i] = s
+        for i in range(6):
+            M[i, i] += 1e-12 * trace
+        # Cholesky M = L L', then Li = L^-1
+        for j in range(6):
+            s = M[j, j]
+            for k in range(j):
+                s -= L[j, k] * L[j, k]
+            L[j, j] = math.sqrt(s)
+            for i in range(j + 1, 6):
+                s = M[i, j]
+                for k in range(j):
+                    s -= L[i, k] * L[j, k]
+                L[i, j] = s / L[j, j]
+        for j in range(6):
+            Li[j, j] = 1.0 / L[j, j]
+            for i in range(j + 1, 6):
+                s = 0.0
+                for k in range(j, i):
+                    s -= L[i, k] * Li[k, j]
+                Li[i, j] = s / L[i, i]
+        # S = Li Q Li' with Q = [[0, I], [I, 0]] / 2: S_ij = (Li_i,:3 . Li_j,3: + Li_i,3: . Li_j,:3) / 2
+        for i in range(6):
+            for j in range(6):
+                s = 0.0
+                for k in range(3):
+                    s += Li[i, k] * Li[j, k + 3] + Li[i, k + 3] * Li[j, k]
+                S[i, j] = 0.5 * s
+        _symmetric_eigen(S, mu, V)
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += Li[i, k] * b[k]
+            x[i] = s
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += V[k, i] * x[k]
+            c[i] = s
+        # M + lam Q > 0 for lam in (-1 / mu_max, -1 / mu_min); mu_min < 0 < mu_max.
+        lo, hi = -1.0 / mu[5], -1.0 / mu[0]
+        lam = 0.0
+        for _ in range(100):
+            g, size, dg = 0.0, 0.0, 0.0
+            for i in range(6):
+                d = 1.0 + lam * mu[i]
+                term = mu[i] * c[i] * c[i] / d ** 2
+                g += term
+                size += abs(term)
+                dg += mu[i] * term / d
+            if abs(g) <= 1e-13 * size + 1e-300:
+                break
+            dg *= -2.0
+            if g > 0:
+                lo = lam
+            else:
+                hi = lam
+            step = lam - g / dg
+            lam = step if lo < step < hi else 0.5 * (lo + hi)
+        for i in range(6):
+            z[i] = c[i] / (1.0 + lam * mu[i])
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += V[i, k] * z[k]
+            x[i] = s
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += Li[k, i] * x[k]
+            w[i] = s
+        e2 = 0.0
+        for i in range(m):
+            s = -Pr[i]
+            for k in range(6):
+                s += PA[i, k] * w[k]
+            e2 += s * s
+        chi2[n] = e2
+        wrenches[n] = w
+    return chi2, wrenches
