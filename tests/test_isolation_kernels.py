@@ -7,6 +7,7 @@ import pytest
 import observers.kernels as kernels
 from diagrams.campaigns.surface_contacts import study_locator, surface_contact
 from observers.contacts import isolation_kernels
+from observers.contacts.isolation import pure_force_fits
 from observers.dynamics import contact_map
 
 Q0 = np.radians([0, 40, 0, 110, 0, 45, 0])
@@ -153,3 +154,40 @@ def test_the_pair_descent_matches_its_numpy_twin(locator, monkeypatch, bodies):
     at_truth = (np.linalg.norm(compiled[1] - truth[0], axis=1) < 1e-6) & \
         (np.linalg.norm(compiled[3] - truth[1], axis=1) < 1e-6)
     assert np.any(at_truth & converged)
+
+
+def test_the_pair_line_seeds_fits_match_pure_force_fits(locator):
+    """``isolation_kernels.projected_pure_force_fits`` (the pair's line seeds: a body's best pure force
+    on the rows projected off a held contact at each exposed grid point of another body, the
+    eigenvectors by Jacobi rotations) against ``pure_force_fits(P @ A, P @ r)``: chi2 and wrenches
+    as close as the numpy fits are to themselves under a few-ulp change of the residuals, or to 1e-10
+    (the products and the Cholesky factor in another order: where the held contact's map nearly
+    spans the moving body's, the projected normal matrix is regularised at 1e-12 of its trace), so
+    the same grid points rank best."""
+    rng = np.random.default_rng(5)
+    R, p = locator._poses(Q0)
+    for held, moving in ((1, 6), (4, 0), (7, 3)):
+        maps = {i: contact_map(locator.dynamics, Q0, locator.bodies[i], np.zeros(3), "centroid_joints") / 0.011
+                for i in (held, moving)}
+        D = locator.surfaces[held].points @ R[held].T
+        F = maps[held][None, :, :3] + np.einsum("ik,nkj->nij", maps[held][:, 3:], _skew_rows(D))
+        U = np.linalg.svd(F, full_matrices=False)[0]
+        P = np.eye(13)[None] - np.einsum("nik,njk->nij", U, U)
+        r = rng.normal(size=13) * 30
+        chi2, wrenches = isolation_kernels.projected_pure_force_fits(P, maps[moving], r)
+        reference = pure_force_fits(P @ maps[moving], P @ r, check=False)
+        moved = pure_force_fits(P @ maps[moving], P @ (r * (1 + 1e-15)), check=False)
+        best = np.argsort(reference[0])[:6]
+        # The wrenches where the projected normal matrix is well conditioned (where it is not, a force along
+        # what the projection leaves unseen is set by the 1e-12 ridge: round-off times its condition).
+        PA = P @ maps[moving]
+        seen = np.linalg.cond(np.einsum("kij,kil->kjl", PA, PA)) < 1e8
+        assert seen.any()
+        for x, y, z in ((chi2, reference[0], moved[0]), (wrenches[seen], reference[1][seen], moved[1][seen])):
+            scale = 1.0 + np.abs(y)
+            assert np.max(np.abs(x - y) / scale) <= 10 * np.max(np.abs(z - y) / scale) + 1e-10
+        assert np.array_equal(np.argsort(chi2)[:6], best)
+
+
+def _skew_rows(D):
+    return np.array([_skew(d) for d in D])
