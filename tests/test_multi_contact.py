@@ -445,3 +445,21 @@ def test_a_bounce_within_one_burst_is_two_contacts_never_one_answer(sensors):
     for entry in metrics["contacts"]:
         assert not entry["wrong_isolated"], entry
         assert entry["correct_body"] or entry["true_body_in_candidates"], entry
+
+
+
+@pytest.mark.slow
+def test_a_second_contact_logs_the_all_rows_noise_its_point_was_searched_with(two_contacts):
+    """The second contact of ``two_sustained_contacts.yaml`` has its point searched on all 13 rows:
+    its answer logs their covariance (``noise_covariance_all``, which its identifiability label
+    reads), finite and positive definite, while the first contact's answer, on the decoupled
+    rows alone, logs none."""
+    scenario, result, metrics = two_contacts
+    t, covariances = result.t, result["isolator_noise_covariance_all"]
+    second = metrics["contacts"][1]["detected_s"]
+    before = np.flatnonzero((t > scenario.contacts[0].start) & (t < second))
+    after = np.flatnonzero((t > second + 0.3) & (t < scenario.contacts[1].end))
+    assert len(before) and not np.isfinite(covariances[before]).any()
+    m = result.locator.m + 3
+    for k in after[::20]:
+        assert np.linalg.eigvalsh(covariances[k].reshape(m, m)).min() > 0
