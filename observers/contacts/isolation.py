@@ -654,7 +654,7 @@ class ContactLocator:
         return float(min(np.max(np.linalg.norm(alike - result.point_in_body, axis=1)), 2.0 * surface.radius))
 
     def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
-                     workspace=None, rows: str = "all", seeds_per_body: int = 16, seeds_per_pair: int = 3,
+                     workspace=None, rows: str = "all", seeds_per_body: tuple = (16, 23), seeds_per_pair: int = 3,
                      iterations: int = 12, partners: int = 4) -> "PairResult":
         """Isolate two contacts that act at once, on two distinct bodies.
 
@@ -662,8 +662,11 @@ class ContactLocator:
         every pair of bodies, ``min |W (A_a(p_a) f_a + A_b(p_b) f_b - r)|^2`` over exposed points
         ``p_a``, ``p_b`` and forces pushing into their surfaces. Ten unknowns: on a 7-joint arm
         only all 13 rows (``rows="all"``, the default; ``noise_covariance`` is theirs) leave any
-        to spare. Per pair: seeds from the best ``seeds_per_pair`` of ``seeds_per_body`` x
-        ``seeds_per_body`` exposed grid points (the six forces solved at each combination) and
+        to spare. Per pair: seeds from the best ``seeds_per_pair`` of ``n`` x ``n`` exposed grid
+        points for each ``n`` of ``seeds_per_body`` (the six forces solved at each combination;
+        two grids of different sizes restart the local search from other points, so that a pair
+        of bodies whose best fit one grid's starts miss does not lose its place, and the margin,
+        to another that they reach) and
         from the best of every exposed grid point's exact partner (``_pair_line_seeds``), then
         ``iterations`` of
         Levenberg-Marquardt on both points at once along their surfaces (variable projection:
@@ -691,7 +694,8 @@ class ContactLocator:
             exposed = np.flatnonzero(~self._buried(i, surface.points, surface.shape_of_point, R, p, near))
             if not len(exposed):
                 continue
-            pick = exposed[np.unique(np.linspace(0, len(exposed) - 1, seeds_per_body).astype(int))]
+            picks = [exposed[np.unique(np.linspace(0, len(exposed) - 1, count).astype(int))]
+                     for count in np.atleast_1d(seeds_per_body)]
             WA = W @ contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[first:]
             maps[i] = WA
             D = surface.points[exposed] @ R[i].T
@@ -699,21 +703,23 @@ class ContactLocator:
             # Every exposed grid point for the exact partners (with the projector off each one's force map), a
             # subsample for the combinations.
             U = np.linalg.svd(F, full_matrices=False)[0]
-            seeds[i] = (surface.points[exposed], F, np.searchsorted(exposed, pick),
+            seeds[i] = (surface.points[exposed], F, [np.searchsorted(exposed, pick) for pick in picks],
                         np.eye(len(r))[None] - np.einsum("nik,njk->nij", U, U))
         fits = []
         for a, b in combinations(sorted(seeds), 2):
             # Seeds: the best combinations of grid points (the six forces solved at each), and a grid point on
             # one body with the other's exact best point given it (its best line of action on what the held
             # contact leaves, where the line enters its exposed surface).
-            (Pa, Fa, ka, _), (Pb, Fb, kb, _) = seeds[a], seeds[b]
-            Pa, Fa, Pb, Fb = Pa[ka], Fa[ka], Pb[kb], Fb[kb]
-            A = np.concatenate([np.repeat(Fa, len(Fb), axis=0), np.tile(Fb, (len(Fa), 1, 1))], axis=2)
-            G = np.einsum("nki,nkj->nij", A, A)
-            G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(6)
-            g = np.einsum("nki,k->ni", A, r)
-            chi2 = r @ r - np.einsum("ni,ni->n", g, np.linalg.solve(G, g[..., None])[..., 0])
-            starts = [(Pa[k // len(Fb)], Pb[k % len(Fb)]) for k in np.argsort(chi2)[:seeds_per_pair]]
+            (Pa_all, Fa_all, kas, _), (Pb_all, Fb_all, kbs, _) = seeds[a], seeds[b]
+            starts = []
+            for ka, kb in zip(kas, kbs):  # each grid of seeds_per_body: restarts from other grid points
+                Pa, Fa, Pb, Fb = Pa_all[ka], Fa_all[ka], Pb_all[kb], Fb_all[kb]
+                A = np.concatenate([np.repeat(Fa, len(Fb), axis=0), np.tile(Fb, (len(Fa), 1, 1))], axis=2)
+                G = np.einsum("nki,nkj->nij", A, A)
+                G += (1e-12 + 1e-12 * np.trace(G, axis1=1, axis2=2))[:, None, None] * np.eye(6)
+                g = np.einsum("nki,k->ni", A, r)
+                chi2 = r @ r - np.einsum("ni,ni->n", g, np.linalg.solve(G, g[..., None])[..., 0])
+                starts += [(Pa[k // len(Fb)], Pb[k % len(Fb)]) for k in np.argsort(chi2)[:seeds_per_pair]]
             for held, moving in ((a, b), (b, a)):
                 for p_held, p_moving, _ in self._pair_line_seeds(held, moving, seeds[held], maps, r, R, p, near,
                                                                  partners):

@@ -19,6 +19,10 @@ ANSWER = {"status": (0, 1), "body": (1, 2), "point_in_body": (2, 5), "point_in_b
           "force_in_world": (11, 14), "chi2": (14, 15), "margin": (15, 16), "point_sigma": (16, 17),
           "window": (17, 18), "answer_time": (18, 19)}
 FORCE_ROWS_RELATIVE = 1.0  # of the force rows' magnitude: the allowance of the force-plausibility check
+# Of the force rows' magnitude, per axis: what the velocity filter's error during a push adds to their noise
+# in the pair fit (measured on two pushes at once: their window means off by 2-6 % of the force, up to 3.6
+# of their calibrated sigmas, 1.3 in RMS).
+PAIR_FORCE_ROWS_RELATIVE = 0.1
 WINDOW_SCATTER_SPAN = 4.0  # s: the contact window's own scatter is measured over its last 4 s
 
 
@@ -805,14 +809,15 @@ class ContactIsolator(WitnessFreeLeafSystem):
         if impact is not None and not known and split and newest + 2 <= self.max_contacts:
             # Two hits in one burst on two bodies (a bounce onto a neighbour within a block or two),
             # as its blocks show: the pair fit on the burst's impulse, all rows.
-            pair = self._two_contacts(mean, q_mean, impact["covariance_all"], workspace)
-            if pair is not None:
-                self._write_pair(rows, newest, *pair, start, in_world, R)
+            found = self._two_contacts(mean, q_mean, impact["covariance_all"], workspace)
+            if found is not None:
+                pair, forces, pair_covariance = found
+                self._write_pair(rows, newest, pair, forces, start, in_world, R)
                 rows[newest:newest + 2, CONTACT["end"][0]] = impact["end"]
                 sequence = state.get_vector(self._sequence).get_value().copy()
                 sequence[1] = newest + 1
                 state.get_mutable_vector(self._sequence).SetFromVector(sequence)
-                state.get_mutable_vector(self._answer_noise_all).SetFromVector(impact["covariance_all"].ravel())
+                state.get_mutable_vector(self._answer_noise_all).SetFromVector(pair_covariance.ravel())
                 state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
                 return
         if first_contacts and impact is None and self.max_contacts >= 2:
@@ -927,12 +932,13 @@ class ContactIsolator(WitnessFreeLeafSystem):
             return False
         sequence[4] = t
         covariance = self._window_covariance(state, count, mean, S_all.reshape(self._M, self._M), "all")
-        pair = self._two_contacts(mean, q_mean, covariance, workspace)
-        if pair is None:
+        found = self._two_contacts(mean, q_mean, covariance, workspace)
+        if found is None:
             sequence[3] = 0.0
             state.get_mutable_vector(self._sequence).SetFromVector(sequence)
             return False
-        self._write_pair(rows, 0, *pair, sequence[2], in_world, R)
+        pair, forces, covariance = found
+        self._write_pair(rows, 0, pair, forces, sequence[2], in_world, R)
         sequence[1], sequence[3] = 1.0, 1.0
         state.get_mutable_vector(self._sequence).SetFromVector(sequence)
         state.get_mutable_vector(self._answer_noise_all).SetFromVector(covariance.ravel())
@@ -940,10 +946,17 @@ class ContactIsolator(WitnessFreeLeafSystem):
         return True
 
     def _two_contacts(self, mean, q_mean, covariance, workspace):
-        """``(pair, forces)`` when two contacts explain ``mean`` (all 6+n rows, ``covariance``)
-        better than one: the pair fit's chi2 below the single fit's by more than the ``1 -
-        count_false_alarm`` quantile of a chi-square with 5 dof (the second contact's unknowns),
-        or no single contact fits and the pair does. Else None."""
+        """``(pair, forces, covariance)`` when two contacts explain ``mean`` (all 6+n rows,
+        ``covariance``) better than one: the pair fit's chi2 below the single fit's by more than the
+        ``1 - count_false_alarm`` quantile of a chi-square with 5 dof (the second contact's
+        unknowns), or no single contact fits and the pair does. Else None.
+
+        The force rows carry the velocity filter's error, which grows with the push: their noise
+        gets ``PAIR_FORCE_ROWS_RELATIVE`` of their magnitude per axis (the returned covariance). A
+        pair fit weighs them as much as the ten others, and with the calibrated noise alone it
+        isolated wrong pairs with margins of 3 to 7 where the true pair fits as well."""
+        covariance = covariance.copy()
+        covariance[:3, :3] += (PAIR_FORCE_ROWS_RELATIVE * np.linalg.norm(mean[:3])) ** 2 * np.eye(3)
         one = self.locator.isolate(mean, q_mean, covariance, self.method, workspace, rows="all")
         pair = self.locator.isolate_pair(mean, q_mean, covariance, workspace)
         two = pair.status != "no_fit" and np.isfinite(one.chi2) and \
@@ -953,7 +966,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
             return None
         forces = self.locator.contact_forces(mean, q_mean, tuple(KnownContact(c.body, c.point_in_body)
                                                                  for c in pair.contacts), covariance, workspace, "all")
-        return pair, forces
+        return pair, forces, covariance
 
     def _write_pair(self, rows, first: int, pair, forces, start: float, in_world, R) -> None:
         """Write a pair answer (``_two_contacts``) into list rows ``first`` and ``first + 1``."""
