@@ -207,6 +207,22 @@ def _solve3(G, b, x):
 
 
 @jit
+def _normal_equations(A, r, G, g):
+    """``G = A' A`` and ``g = A' r`` for the first ``len(g)`` columns of ``A``."""
+    m = len(r)
+    for a in range(len(g)):
+        for b in range(len(g)):
+            s = 0.0
+            for k in range(m):
+                s += A[k, a] * A[k, b]
+            G[a, b] = s
+        s = 0.0
+        for k in range(m):
+            s += A[k, a] * r[k]
+        g[a] = s
+
+
+@jit
 def _fit(Af, Am, r, D, N, A, G, f, e):
     """``ContactLocator._fit`` at one point ``D`` (from the body origin, in B), normal ``N`` (in B):
     fills the force map ``A``, its normal matrix ``G``, the force ``f`` and the error ``e``; returns chi2."""
@@ -216,16 +232,7 @@ def _fit(Af, Am, r, D, N, A, G, f, e):
         A[i, 1] = Af[i, 1] + (-Am[i, 0] * D[2] + Am[i, 2] * D[0])
         A[i, 2] = Af[i, 2] + (Am[i, 0] * D[1] - Am[i, 1] * D[0])
     g = np.zeros(3)
-    for a in range(3):
-        for b in range(3):
-            s = 0.0
-            for k in range(m):
-                s += A[k, a] * A[k, b]
-            G[a, b] = s
-        s = 0.0
-        for k in range(m):
-            s += A[k, a] * r[k]
-        g[a] = s
+    _normal_equations(A, r, G, g)
     ridge = 1e-12 + 1e-12 * (G[0, 0] + G[1, 1] + G[2, 2])
     for a in range(3):
         G[a, a] += ridge
@@ -510,16 +517,7 @@ def _pair_fit(Ma, Mb, r, Da, Db, A, G, f, e):
         A[i, 4] = Mb[i, 1] + (-Mb[i, 3] * Db[2] + Mb[i, 5] * Db[0])
         A[i, 5] = Mb[i, 2] + (Mb[i, 3] * Db[1] - Mb[i, 4] * Db[0])
     g = np.empty((6, 1))
-    for a in range(6):
-        for b in range(6):
-            s = 0.0
-            for k in range(m):
-                s += A[k, a] * A[k, b]
-            G[a, b] = s
-        s = 0.0
-        for k in range(m):
-            s += A[k, a] * r[k]
-        g[a, 0] = s
+    _normal_equations(A, r, G, g[:, 0])
     trace = 0.0
     for a in range(6):
         trace += G[a, a]
@@ -607,16 +605,7 @@ def pair_descent(Ma, Ra, pa0, kinds_a, pars_a, R_LG_a, p_LG_a, near_own_a, near_
                     for a in range(6):
                         s += A[k, i, a] * X[a, col]
                     J[i, col] -= s
-            for u in range(4):
-                for v in range(4):
-                    s = 0.0
-                    for i in range(m):
-                        s += J[i, u] * J[i, v]
-                    H[u, v] = s
-                s = 0.0
-                for i in range(m):
-                    s += J[i, u] * e[k, i]
-                grad[u, 0] = s
+            _normal_equations(J, e[k], H, grad[:, 0])
             for u in range(4):
                 H[u, u] += damping[k] * H[u, u] + 1e-18
             _solve(H, grad, step)
@@ -707,6 +696,17 @@ def _symmetric_eigen(S, mu, V):
 
 
 @jit
+def _times(M, v, out, transposed):
+    """``out = M v`` (or ``M' v``) for a square ``M``, without allocating."""
+    n = len(out)
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s += (M[k, i] if transposed else M[i, k]) * v[k]
+        out[i] = s
+
+
+@jit
 def projected_pure_force_fits(P, A, r):
     """``isolation.pure_force_fits(P @ A, P @ r, check=False)`` for projectors ``P`` (N, m, m) of one
     map ``A`` (m x 6) and residuals ``r``: per projector, chi2 and the best pure force ``[f; m]``
@@ -768,16 +768,8 @@ def projected_pure_force_fits(P, A, r):
                     s += Li[i, k] * Li[j, k + 3] + Li[i, k + 3] * Li[j, k]
                 S[i, j] = 0.5 * s
         _symmetric_eigen(S, mu, V)
-        for i in range(6):
-            s = 0.0
-            for k in range(6):
-                s += Li[i, k] * b[k]
-            x[i] = s
-        for i in range(6):
-            s = 0.0
-            for k in range(6):
-                s += V[k, i] * x[k]
-            c[i] = s
+        _times(Li, b, x, False)
+        _times(V, x, c, True)
         # M + lam Q > 0 for lam in (-1 / mu_max, -1 / mu_min); mu_min < 0 < mu_max.
         lo, hi = -1.0 / mu[5], -1.0 / mu[0]
         lam = 0.0
@@ -800,16 +792,8 @@ def projected_pure_force_fits(P, A, r):
             lam = step if lo < step < hi else 0.5 * (lo + hi)
         for i in range(6):
             z[i] = c[i] / (1.0 + lam * mu[i])
-        for i in range(6):
-            s = 0.0
-            for k in range(6):
-                s += V[i, k] * z[k]
-            x[i] = s
-        for i in range(6):
-            s = 0.0
-            for k in range(6):
-                s += Li[k, i] * x[k]
-            w[i] = s
+        _times(V, z, x, False)
+        _times(Li, x, w, True)
         e2 = 0.0
         for i in range(m):
             s = -Pr[i]
