@@ -303,6 +303,13 @@ class ContactLocator:
         return best[0], best[1], best[2]
 
     # -- the fit ------------------------------------------------------------------------
+    def _grid_chi2(self, Af, Am, r, D, N) -> np.ndarray:
+        """``_fit``'s chi2 alone at many grid points (in one compiled call where the kernels are)."""
+        if kernels.compiled():
+            return isolation_kernels.fit_chi2(np.ascontiguousarray(Af), np.ascontiguousarray(Am),
+                                              np.ascontiguousarray(r), D, N)
+        return self._fit(Af, Am, r, D, N)[0]
+
     @staticmethod
     def _fit(Af, Am, r, D, N):
         """Pushing force at points ``D`` (from the body origin, in B) with normals ``N`` (in B).
@@ -647,7 +654,7 @@ class ContactLocator:
         if not len(grid):
             return 0.0
         WA = W @ contact_map(self.dynamics, q, self.bodies[i], np.zeros(3), self.coordinates, workspace)[first:]
-        chi2 = self._fit(WA[:, :3], WA[:, 3:], r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)[0]
+        chi2 = self._grid_chi2(WA[:, :3], WA[:, 3:], r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)
         alike = surface.points[grid][chi2 <= result.chi2 + self.ambiguity_margin ** 2]
         if not len(alike):
             return 0.0
@@ -947,9 +954,7 @@ class ContactLocator:
             exposed_seeds = []
             grid_fit = None
             if len(grid):
-                D, N = surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T
-                c = isolation_kernels.fit_chi2(np.ascontiguousarray(Af), np.ascontiguousarray(Am), r, D, N) \
-                    if kernels.compiled() else self._fit(Af, Am, r, D, N)[0]
+                c = self._grid_chi2(Af, Am, r, surface.points[grid] @ R[i].T, surface.normals[grid] @ R[i].T)
                 order = np.argsort(c)
                 # Several of the best: where the map is ill-conditioned (a link whose contacts only a few
                 # joints see) its valley is a thin curve, and the nearest grid points can sit in side valleys.
