@@ -709,11 +709,12 @@ def test_panda_second_contact_after_an_ambiguous_first_is_not_taken_back(tmp_pat
 def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypatch):
     """The own-robot study on the Panda, two contacts in sequence with the paper's sensors, case 1
     of seed 21 (a push on link 1). Each body's search starts from its best 8 grid points, and on
-    the Panda's meshes those can all miss a valley: link 1's fit came out at a chi2 of 788 where
-    it is 6.1, which made one update ``no_fit`` (isolated on link 1 at 2.7 from 64 seeds), and
-    other updates' margins were up to twice what the data give (3.7 for 1.6). A body whose best
-    line could decide the answer is searched again from 64: at every update the answer, and its
-    margin, are those of a search that starts every body from 64."""
+    the Panda's meshes the descent from them can stall at a mesh edge: link 1's fit came out at a
+    chi2 of 788 where it is 6.1, which made one update ``no_fit``, and other updates' margins were
+    up to twice what the data give (3.7 for 1.6). A mesh body whose best line could decide the
+    answer is pattern-searched where its best seeds ended: at every update the answer, and its
+    margin, are those of a search that starts every body from 64 grid points and pattern-searches
+    every place a seed ended."""
     from diagrams.build import simulate
     from diagrams.campaigns.isolation_study import study_campaign
     from diagrams.config.loading import scenario_from_data
@@ -721,12 +722,15 @@ def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypat
 
     path = _panda_two_in_sequence(tmp_path, true_filters=False)
     case = study_campaign(2, 21, 2, "sequential", 1.0, path).cases[1]
-    isolate, compared = isolation.ContactLocator.isolate, []
+    isolate, body_fit, compared = isolation.ContactLocator.isolate, isolation.ContactLocator._body_fit, []
+
+    def widest(self, i, *args, grid_seeds=None, polish_ends=None, **kwargs):
+        return body_fit(self, i, *args, grid_seeds=64, polish_ends=10 ** 6 if self._faceted[i] else 0, **kwargs)
 
     def compare(self, *args, **kwargs):
         answer = isolate(self, *args, **kwargs)
         with monkeypatch.context() as wider:
-            wider.setattr(isolation, "GRID_SEEDS", 64)
+            wider.setattr(isolation.ContactLocator, "_body_fit", widest)
             reference = isolate(self, *args, **kwargs)
         compared.append(((answer.status, answer.body), (reference.status, reference.body),
                          answer.margin, reference.margin))

@@ -74,11 +74,16 @@ STATUS = {"not_run": 0, "isolated": 1, "ambiguous": 2, "no_fit": 3}
 SURFACE_PARAMETERS = 5  # a force (3) at a point of a surface (2)
 EXACT_MARGIN = 3.0  # noise standard deviations: margins up to this are exact (every decision is), larger ones lower bounds
 GRID_SEEDS = 8  # the best grid points a body's surface search starts from
-# ... and where its fit could decide an answer, the search again from this many. A mesh's valleys can
-# sit between grid points that its best 8 miss: on the Panda (two in sequence, seed 21, cases 0-9) the
-# search from 64 fits 11 of 415 bodies better by more than 1 in chi2 (case 1's link 1: 6.1 against
-# 788), and 7 answers differ (margins of 3.7-5.4 that are 1.6-3.0, a no_fit that is isolated).
+# ... and where its fit could decide an answer, the search again from this many (a valley between grid
+# points that the best 8 miss would overstate a margin; on the shipped robot 1-5 in 400-800 updates).
 DECIDING_GRID_SEEDS = 64
+# A mesh body that could decide is searched again from its 8, and where the best of them ended (3 places,
+# within 25 in chi2 of its best) pattern-searched: Gauss-Newton stalls at a mesh's edges (the Panda's
+# link 3: at 17.4, 6 mm from 5.8). On the Panda (two in sequence, seed 21, cases 0-7: 212 updates)
+# every answer and margin is then that of 64 seeds pattern-searched at every end; from 64 seeds alone,
+# 22 margins were too large (by up to 0.25) and a body's fit by up to 5 in chi2.
+MESH_POLISH_ENDS = 3
+MESH_POLISH_REACH = 25.0
 CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
 _POLISH_ROUNDS, _POLISH_WIDTH = 5, 7  # ``_polish``'s pattern search: shrinking rounds, points a side
 _POLISH_OFFSETS = np.linspace(-1.0, 1.0, _POLISH_WIDTH)
@@ -177,6 +182,18 @@ class _Surface:
     spacing: float
 
 
+def _distinct(points: np.ndarray, chi2: np.ndarray, reach: float, apart: float, count: int) -> np.ndarray:
+    """Which of ``points`` are within ``reach`` (chi2) of the best and no closer than ``apart`` (m) to
+    a better one of them: one per place that several seeds of a search ended at."""
+    keep = np.zeros(len(points), bool)
+    for k in np.argsort(chi2):
+        if not chi2[k] <= np.min(chi2) + reach or keep.sum() == count:
+            break
+        if not np.any(np.sum((points[keep] - points[k]) ** 2, axis=1) < apart ** 2):
+            keep[k] = True
+    return keep
+
+
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     t1 = a - np.sum(a * n, axis=1, keepdims=True) * n
@@ -221,6 +238,7 @@ class ContactLocator:
                                        min_grid_points)
                          for body in geometry_bodies]
         self._plant, self._geometry_bodies = plant, geometry_bodies
+        self._faceted = [any(shape.kind == "mesh" for shape in surface.shapes) for surface in self.surfaces]
         # Per body: its shapes as the compiled search's arrays (None with a mesh: the numpy search).
         self._primitive_shapes = []
         for surface in self.surfaces:
@@ -346,7 +364,7 @@ class ContactLocator:
         e = np.einsum("nij,nj->ni", A, f) - r
         return np.sum(e * e, axis=1), f, e, A, G
 
-    def _refine(self, i, Af, Am, r, seeds_L, exposed_only, R, p, near):
+    def _refine(self, i, Af, Am, r, seeds_L, exposed_only, R, p, near, polish_ends: int = 0, descents=None):
         """Gauss-Newton on body i's surface from ``seeds_L``: (chi2, points, forces, point covariances).
 
         Variable projection: the force is solved at each point, and the
@@ -356,6 +374,11 @@ class ContactLocator:
         they follow the burial boundary); the others step freely and get an
         infinite chi2 if they end buried. ``point covariances`` (body frame,
         3 x 3 each, rank 2 along the surface): from the same Jacobian.
+
+        ``polish_ends``: on a mesh, also pattern-search where the best this many seeds ended
+        (``_polish``; the compiled search of primitive shapes, smooth but for their edges, has no
+        need). ``descents``: a dict that keeps each descent by its body and seeds, for a second
+        search of the body within one ``isolate`` call.
         """
         Ri = R[i]
         compiled = self._compiled_shapes(i, near)
@@ -366,6 +389,29 @@ class ContactLocator:
                 self.exposure_tolerance, self.iterations, self.surfaces[i].spacing, CONVERGED_CHI2, _POLISH_OFFSETS,
                 _POLISH_ROUNDS)
             return chi2, pts, f, _point_covariances(*self._surface_jacobian(Am, Ri, normals, f, A, G))
+        key = (i, np.asarray(seeds_L, float).tobytes(), np.asarray(exposed_only, bool).tobytes())
+        if descents is not None and key in descents:
+            descent = descents[key]
+        else:
+            descent = self._descend(i, Af, Am, r, seeds_L, exposed_only, R, p, near)
+            if descents is not None:
+                descents[key] = descent
+        pts, normals, ids, chi2, f, A, G, polished = (np.copy(x) for x in descent)
+        if polish_ends:
+            # A mesh's normal jumps at its edges, and with it the pushing constraint and the tangent plane:
+            # Gauss-Newton stalls a few mm short of an optimum across an edge (the Panda's link 3: 17.4 at
+            # 6 mm from 5.8). The pattern search slides over edges.
+            k = np.flatnonzero(np.isfinite(chi2) & ~polished &
+                               _distinct(pts, chi2, MESH_POLISH_REACH, 0.5 * self.surfaces[i].spacing, polish_ends))
+            self._polish_at(k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near)
+        covariances = _point_covariances(*self._surface_jacobian(Am, Ri, normals, f, A, G))
+        chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
+        return chi2, pts, f, covariances
+
+    def _descend(self, i, Af, Am, r, seeds_L, exposed_only, R, p, near):
+        """``_refine``'s Gauss-Newton steps (numpy), and the pattern search where exposed-only seeds ran
+        into a covered region: (points, normals, shape ids, chi2, forces, maps, normal matrices, polished)."""
+        Ri = R[i]
         pts, normals, ids = self._project(i, seeds_L)
         chi2, f, e, A, G = self._fit(Af, Am, r, pts @ Ri.T, normals @ Ri.T)
         chi2 = np.where(exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
@@ -399,16 +445,17 @@ class ContactLocator:
             running = chi2 <= np.min(chi2) + 25.0
             if np.all((np.where(np.isfinite(gain), gain, np.inf) < CONVERGED_CHI2 * np.maximum(1.0, chi2))[running]):
                 break
-        if touched.any():
-            k = np.flatnonzero(touched & np.isfinite(chi2))
-            if len(k):
-                polished = self._polish(i, Af, Am, r, pts[k], chi2[k], f[k], R, p, near)
-                pts[k], chi2[k], f[k] = polished
-                normals[k] = self._project(i, pts[k])[1]
-                A[k], G[k] = self._fit(Af, Am, r, pts[k] @ Ri.T, normals[k] @ Ri.T)[3:]
-        covariances = _point_covariances(*self._surface_jacobian(Am, Ri, normals, f, A, G))
-        chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
-        return chi2, pts, f, covariances
+        polished = touched & np.isfinite(chi2)
+        self._polish_at(np.flatnonzero(polished), i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near)
+        return pts, normals, ids, chi2, f, A, G, polished
+
+    def _polish_at(self, k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near):
+        """``_polish`` the search's points ``k``, in place (their normals, shape ids, maps too)."""
+        if not len(k):
+            return
+        pts[k], chi2[k], f[k] = self._polish(i, Af, Am, r, pts[k], chi2[k], f[k], R, p, near)
+        _, normals[k], ids[k] = self._project(i, pts[k])
+        A[k], G[k] = self._fit(Af, Am, r, pts[k] @ R[i].T, normals[k] @ R[i].T)[3:]
 
     def _compiled_shapes(self, i, near):
         """The arguments of ``isolation_kernels.refine`` for body i's shapes and those that can cover it
@@ -640,9 +687,12 @@ class ContactLocator:
             runner_up = fits[1].chi2 if len(fits) > 1 else np.inf
             return max(min(runner_up, fits[0].chi2 + EXACT_MARGIN ** 2), fits[0].chi2 + self.ambiguity_margin ** 2)
 
-        def search(j, grid_seeds=GRID_SEEDS):
+        descents = {}  # a mesh body's descent from its seeds, for its deciding search
+
+        def search(j, grid_seeds=GRID_SEEDS, polish_ends=0):
             return self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace,
-                                  paper_lines=not known and rows == self.fit_rows(), grid_seeds=grid_seeds)
+                                  paper_lines=not known and rows == self.fit_rows(), grid_seeds=grid_seeds,
+                                  polish_ends=polish_ends, descents=descents)
 
         searched = set()
         while pending and bounds[pending[0]] < limit():
@@ -654,12 +704,14 @@ class ContactLocator:
                 fits.sort(key=lambda c: c.chi2)
         if method == "surface_fit" and fits:
             # A searched body that could decide the answer (its best line within MODEL_MARGIN_EXACT_BEYOND of
-            # the best fit): a valley its search missed would overstate a margin, or make another body the
-            # answer. Search it again from more of its grid.
+            # the best fit): a valley its search missed, or a mesh edge its descent stalled at, would overstate
+            # a margin, or make another body the answer. Search it again: from more of its grid, or on a mesh
+            # from where its descent ended.
             level = fits[0].chi2 + MODEL_MARGIN_EXACT_BEYOND ** 2
             for j in sorted(searched):
                 if bounds[j] < level:
-                    again = search(j, DECIDING_GRID_SEEDS)
+                    again = search(j, polish_ends=MESH_POLISH_ENDS) if self._faceted[j] \
+                        else search(j, DECIDING_GRID_SEEDS)
                     k = next((k for k, c in enumerate(fits) if c.body == j), None)
                     if again is not None and (k is None or again.chi2 < fits[k].chi2):
                         fits = [c for c in fits if c.body != j] + [again]
@@ -1148,13 +1200,15 @@ class ContactLocator:
         return _point_covariances(*self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G))[0]
 
     def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None, workspace=None,
-                  paper_lines: bool = True, grid_seeds: int = GRID_SEEDS) -> Candidate | None:
+                  paper_lines: bool = True, grid_seeds: int = GRID_SEEDS, polish_ends: int = 0,
+                  descents=None) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None.
 
         ``line``: for ``surface_fit``, the body's best pure force on any line (``pure_force_fits``),
         which seeds the search where it passes. ``paper_lines``: also seed from the paper's lines
         of action (unweighted, of the raw residuals: not with known contacts, which they ignore).
-        ``grid_seeds``: how many of the best grid points seed the search.
+        ``grid_seeds``: how many of the best grid points seed the search. ``polish_ends``,
+        ``descents``: ``_refine``'s.
         """
         surface = self.surfaces[i]
         A, WA = maps
@@ -1200,7 +1254,7 @@ class ContactLocator:
                 return None
             flags = np.r_[np.zeros(len(seeds), bool), np.ones(len(exposed_seeds), bool)]
             chi2, pts, forces, covariances = self._refine(i, Af, Am, r, np.array(seeds + exposed_seeds), flags, R, p,
-                                                          near)
+                                                          near, polish_ends, descents)
         else:
             if not seeds:
                 return None
