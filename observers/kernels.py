@@ -1029,56 +1029,157 @@ def sampled_residual(p, beta, K, x_k, r, rate):
 
 
 @jit
-def closest_faces(p, a, e1, e2, normals, d00, d01, d11, d33, inv_den, centroids, face_radius,
-                  leaf_faces, leaf_centres, leaf_radius, slack):
-    """Per point of ``p`` (N x 3), the face of a triangle mesh closest to it (the face arrays of
-    ``observers.contacts.geometry.TriangleMesh``; its leaves of faces with their bounding spheres).
+def _closest_in_leaf(x0, x1, x2, k, best, best_face, a, e1, e2, normals, d00, d01, d11, d33, inv_den, centroids,
+                     face_radius, leaf_faces, slack):
+    """``closest_faces``' search of leaf ``k`` for point ``x``: the best (squared distance, face) so far."""
+    for c in range(leaf_faces.shape[1]):
+        f = leaf_faces[k, c]
+        if f < 0:
+            break
+        h0, h1, h2 = x0 - centroids[f, 0], x1 - centroids[f, 1], x2 - centroids[f, 2]
+        if best_face >= 0 and math.sqrt(h0 * h0 + h1 * h1 + h2 * h2) - face_radius[f] > math.sqrt(best) + slack:
+            continue
+        w0, w1, w2 = x0 - a[f, 0], x1 - a[f, 1], x2 - a[f, 2]
+        pe1 = w0 * e1[f, 0] + w1 * e1[f, 1] + w2 * e1[f, 2]
+        pe2 = w0 * e2[f, 0] + w1 * e2[f, 1] + w2 * e2[f, 2]
+        ww = w0 * w0 + w1 * w1 + w2 * w2
+        s = (d11[f] * pe1 - d01[f] * pe2) * inv_den[f]
+        t = (d00[f] * pe2 - d01[f] * pe1) * inv_den[f]
+        if s >= 0 and t >= 0 and s + t <= 1:
+            wn = w0 * normals[f, 0] + w1 * normals[f, 1] + w2 * normals[f, 2]
+            value = wn * wn
+        else:
+            s1 = min(max(pe1 / d00[f], 0.0), 1.0)
+            value = ww - 2 * s1 * pe1 + s1 * s1 * d00[f]
+            t2 = min(max(pe2 / d11[f], 0.0), 1.0)
+            value = min(value, ww - 2 * t2 * pe2 + t2 * t2 * d11[f])
+            b3 = pe2 - pe1 - d01[f] + d00[f]
+            s3 = min(max(b3 / d33[f], 0.0), 1.0)
+            value = min(value, ww - 2 * pe1 + d00[f] - 2 * s3 * b3 + s3 * s3 * d33[f])
+        if value < best or (value == best and f < best_face):
+            best, best_face = value, f
+    return best, best_face
 
-    Branch and bound: leaves in the order of their spheres' lower bounds, each face skipped when
-    its own sphere is farther than the best face so far (plus ``slack``, the rounding of the
-    squared distances). Each face's value is the reference's (``geometry._closest_faces_numpy``):
-    the squared distance to its plane where the point projects inside it, else to its nearest
-    edge; ties go to the lowest face index."""
+
+@jit
+def closest_faces(p, a, e1, e2, normals, d00, d01, d11, d33, inv_den, centroids, face_radius,
+                  leaf_faces, leaf_centres, leaf_radius, node_leaves, node_centres, node_radius, slack):
+    """Per point of ``p`` (N x 3), the face of a triangle mesh closest to it (the face arrays of
+    ``observers.contacts.geometry.TriangleMesh``; its leaves of faces and nodes of leaves, with
+    their bounding spheres).
+
+    Branch and bound: the node whose sphere is nearest first, and in it the nearest leaf; then
+    every other leaf and node whose sphere comes within the best face so far (plus ``slack``, the
+    rounding of the squared distances), each face skipped when its own sphere is farther. No face
+    that could be closest, or tie, is skipped, so the answer does not depend on the order. Each
+    face's value is the reference's (``geometry._closest_faces_numpy``): the squared distance to
+    its plane where the point projects inside it, else to its nearest edge; ties go to the lowest
+    face index."""
     n = p.shape[0]
-    leaves = leaf_centres.shape[0]
+    nodes = node_centres.shape[0]
     out = np.empty(n, np.int64)
-    lower = np.empty(leaves)
+    lower = np.empty(nodes)
     for i in range(n):
         x0, x1, x2 = p[i, 0], p[i, 1], p[i, 2]
-        for k in range(leaves):
-            g0, g1, g2 = x0 - leaf_centres[k, 0], x1 - leaf_centres[k, 1], x2 - leaf_centres[k, 2]
-            lower[k] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - leaf_radius[k]
-        order = np.argsort(lower)
-        best, best_face = math.inf, -1
-        for j in range(leaves):
-            k = order[j]
-            if best_face >= 0 and lower[k] > math.sqrt(best) + slack:
-                break
-            for c in range(leaf_faces.shape[1]):
-                f = leaf_faces[k, c]
-                if f < 0:
-                    break
-                h0, h1, h2 = x0 - centroids[f, 0], x1 - centroids[f, 1], x2 - centroids[f, 2]
-                if best_face >= 0 and math.sqrt(h0 * h0 + h1 * h1 + h2 * h2) - face_radius[f] > math.sqrt(best) + slack:
-                    continue
-                w0, w1, w2 = x0 - a[f, 0], x1 - a[f, 1], x2 - a[f, 2]
-                pe1 = w0 * e1[f, 0] + w1 * e1[f, 1] + w2 * e1[f, 2]
-                pe2 = w0 * e2[f, 0] + w1 * e2[f, 1] + w2 * e2[f, 2]
-                ww = w0 * w0 + w1 * w1 + w2 * w2
-                s = (d11[f] * pe1 - d01[f] * pe2) * inv_den[f]
-                t = (d00[f] * pe2 - d01[f] * pe1) * inv_den[f]
-                if s >= 0 and t >= 0 and s + t <= 1:
-                    wn = w0 * normals[f, 0] + w1 * normals[f, 1] + w2 * normals[f, 2]
-                    value = wn * wn
-                else:
-                    s1 = min(max(pe1 / d00[f], 0.0), 1.0)
-                    value = ww - 2 * s1 * pe1 + s1 * s1 * d00[f]
-                    t2 = min(max(pe2 / d11[f], 0.0), 1.0)
-                    value = min(value, ww - 2 * t2 * pe2 + t2 * t2 * d11[f])
-                    b3 = pe2 - pe1 - d01[f] + d00[f]
-                    s3 = min(max(b3 / d33[f], 0.0), 1.0)
-                    value = min(value, ww - 2 * pe1 + d00[f] - 2 * s3 * b3 + s3 * s3 * d33[f])
-                if value < best or (value == best and f < best_face):
-                    best, best_face = value, f
+        nearest = 0
+        for k in range(nodes):
+            g0, g1, g2 = x0 - node_centres[k, 0], x1 - node_centres[k, 1], x2 - node_centres[k, 2]
+            lower[k] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - node_radius[k]
+            if lower[k] < lower[nearest]:
+                nearest = k
+        best, best_face = _closest_in_node(x0, x1, x2, nearest, math.inf, -1, a, e1, e2, normals, d00, d01, d11,
+                                           d33, inv_den, centroids, face_radius, leaf_faces, leaf_centres,
+                                           leaf_radius, node_leaves, slack)
+        for k in range(nodes):
+            if k != nearest and lower[k] <= math.sqrt(best) + slack:
+                best, best_face = _closest_in_node(x0, x1, x2, k, best, best_face, a, e1, e2, normals, d00, d01,
+                                                   d11, d33, inv_den, centroids, face_radius, leaf_faces,
+                                                   leaf_centres, leaf_radius, node_leaves, slack)
         out[i] = best_face
     return out
+
+
+@jit
+def _closest_in_node(x0, x1, x2, node, best, best_face, a, e1, e2, normals, d00, d01, d11, d33, inv_den,
+                     centroids, face_radius, leaf_faces, leaf_centres, leaf_radius, node_leaves, slack):
+    """``closest_faces``' search of one node: its nearest leaf first, then those within the best."""
+    size = node_leaves.shape[1]
+    lower = np.empty(size)
+    nearest = -1
+    for c in range(size):
+        k = node_leaves[node, c]
+        if k < 0:
+            lower[c] = math.inf
+            continue
+        g0, g1, g2 = x0 - leaf_centres[k, 0], x1 - leaf_centres[k, 1], x2 - leaf_centres[k, 2]
+        lower[c] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - leaf_radius[k]
+        if nearest < 0 or lower[c] < lower[nearest]:
+            nearest = c
+    if best_face < 0 or lower[nearest] <= math.sqrt(best) + slack:
+        best, best_face = _closest_in_leaf(x0, x1, x2, node_leaves[node, nearest], best, best_face, a, e1, e2,
+                                           normals, d00, d01, d11, d33, inv_den, centroids, face_radius,
+                                           leaf_faces, slack)
+    for c in range(size):
+        if c != nearest and node_leaves[node, c] >= 0 and lower[c] <= math.sqrt(best) + slack:
+            best, best_face = _closest_in_leaf(x0, x1, x2, node_leaves[node, c], best, best_face, a, e1, e2,
+                                               normals, d00, d01, d11, d33, inv_den, centroids, face_radius,
+                                               leaf_faces, slack)
+    return best, best_face
+
+
+@jit
+def on_faces(p, face, a, e1, e2, d00, d01, d11, d33, inv_den, normals, corners, edge_normals, vertex_normals, closed):
+    """``geometry._on_face`` in one compiled call (the same arithmetic, point by point): the closest
+    points of faces ``face`` to ``p`` (N x 3), the distances, and for a closed mesh the pseudonormal
+    of the feature each lies on (else the face normals)."""
+    n = p.shape[0]
+    points = np.empty((n, 3))
+    distance = np.empty(n)
+    normal = np.empty((n, 3))
+    c = np.empty((4, 3))
+    for i in range(n):
+        f = face[i]
+        w0, w1, w2 = p[i, 0] - a[f, 0], p[i, 1] - a[f, 1], p[i, 2] - a[f, 2]
+        we1 = w0 * e1[f, 0] + w1 * e1[f, 1] + w2 * e1[f, 2]
+        we2 = w0 * e2[f, 0] + w1 * e2[f, 1] + w2 * e2[f, 2]
+        s = (d11[f] * we1 - d01[f] * we2) * inv_den[f]
+        t = (d00[f] * we2 - d01[f] * we1) * inv_den[f]
+        interior = s >= 0 and t >= 0 and s + t <= 1
+        e30, e31, e32 = e2[f, 0] - e1[f, 0], e2[f, 1] - e1[f, 1], e2[f, 2] - e1[f, 2]
+        u0 = min(max(we1 / d00[f], 0.0), 1.0)
+        u1 = min(max(we2 / d11[f], 0.0), 1.0)
+        u2 = min(max(((w0 - e1[f, 0]) * e30 + (w1 - e1[f, 1]) * e31 + (w2 - e1[f, 2]) * e32) / d33[f], 0.0), 1.0)
+        for k in range(3):
+            e3k = e2[f, k] - e1[f, k]
+            c[0, k] = a[f, k] + s * e1[f, k] + t * e2[f, k]
+            c[1, k] = a[f, k] + u0 * e1[f, k]
+            c[2, k] = a[f, k] + u1 * e2[f, k]
+            c[3, k] = a[f, k] + e1[f, k] + u2 * e3k
+        pick, best = 0, math.inf
+        for j in range(4):
+            if j == 0 and not interior:
+                continue
+            g0, g1, g2 = p[i, 0] - c[j, 0], p[i, 1] - c[j, 1], p[i, 2] - c[j, 2]
+            gap = g0 * g0 + g1 * g1 + g2 * g2
+            if gap < best:
+                pick, best = j, gap
+        for k in range(3):
+            points[i, k] = c[pick, k]
+        g0, g1, g2 = p[i, 0] - points[i, 0], p[i, 1] - points[i, 1], p[i, 2] - points[i, 2]
+        distance[i] = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+        for k in range(3):
+            normal[i, k] = normals[f, k]
+        if closed and pick > 0:
+            # edges v0v1 (edge normal 0), v0v2 (2), v1v2 (1) by their parameter from their first vertex
+            u = u0 if pick == 1 else u1 if pick == 2 else u2
+            edge = 0 if pick == 1 else 2 if pick == 2 else 1
+            start = 0 if pick != 3 else 1
+            end = 1 if pick == 1 else 2
+            for k in range(3):
+                if 0 < u < 1:
+                    normal[i, k] = edge_normals[f, edge, k]
+                elif u == 0:
+                    normal[i, k] = vertex_normals[corners[f, start], k]
+                elif u == 1:
+                    normal[i, k] = vertex_normals[corners[f, end], k]
+    return points, distance, normal

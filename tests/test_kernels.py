@@ -554,7 +554,7 @@ def test_a_sampled_observer_refuses_a_non_finite_momentum_from_finite_inputs(bac
 @pytest.mark.slow
 @pytest.mark.parametrize("shape", ["torus", "capsule", "box"])
 def test_closest_faces_match_their_numpy_twin(shape, rng, tmp_path):
-    """``kernels.closest_faces`` (branch and bound over the leaves) picks the faces of the
+    """``kernels.closest_faces`` (branch and bound over the nodes and leaves) picks the faces of the
     vectorized reference: the same distances to 1e-12, and the same face wherever the best two
     candidates are not within round-off of each other; on a mesh of many leaves, for points near
     the surface, inside and far away."""
@@ -566,12 +566,13 @@ def test_closest_faces_match_their_numpy_twin(shape, rng, tmp_path):
             "capsule": lambda: trimesh.creation.capsule(height=0.3, radius=0.05, count=[40, 40]),
             "box": lambda: trimesh.creation.box((0.3, 0.2, 0.5))}[shape]()
     m = geometry.TriangleMesh(mesh.vertices, mesh.faces, shape)
-    assert shape == "box" or len(m.leaf_centres) > 16
+    assert shape == "box" or len(m.leaf_centres) > 16 and len(m.node_centres) > 4
     near = m.a[rng.integers(len(m.a), size=300)] + rng.normal(0, 0.01, (300, 3))
     p = np.vstack([near, rng.uniform(-0.5, 0.5, (300, 3)), rng.normal(0, 3.0, (50, 3))])
     slack = 1e-7 + 1e-9 * m.extent
     compiled = kernels.closest_faces(p, m.a, m.e1, m.e2, m.normals, m.d00, m.d01, m.d11, m.d33, m.inv_den,
-                                     m.centroids, m.face_radius, m.leaf_faces, m.leaf_centres, m.leaf_radius, slack)
+                                     m.centroids, m.face_radius, m.leaf_faces, m.leaf_centres, m.leaf_radius,
+                                     m.node_leaves, m.node_centres, m.node_radius, slack)
     reference = geometry._closest_faces_numpy(p, m, slack)
     d_compiled, d_reference = geometry._on_face(p, m, compiled)[1], geometry._on_face(p, m, reference)[1]
     close(d_compiled, d_reference)
@@ -580,3 +581,31 @@ def test_closest_faces_match_their_numpy_twin(shape, rng, tmp_path):
     close(d_compiled, every.min(axis=0))
     separated = np.sort(every, axis=0)[1] - every.min(axis=0) > 1e-12
     np.testing.assert_array_equal(compiled[separated], reference[separated])
+
+
+@pytest.mark.parametrize("shape", ["capsule", "open"])
+def test_on_faces_is_its_numpy_twin_bit_for_bit(shape, rng):
+    """``kernels.on_faces`` (the closest point of a given face, its distance and, on a closed mesh,
+    the pseudonormal of its feature) equals ``geometry._on_face_numpy`` bit for bit: for points near
+    faces, edges and vertices (where the pseudonormal switches to an edge's or a vertex's), and far."""
+    import trimesh
+
+    from observers.contacts import geometry
+
+    mesh = trimesh.creation.capsule(height=0.3, radius=0.05, count=[12, 12])
+    if shape == "open":
+        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[6:])
+    m = geometry.TriangleMesh(mesh.vertices, mesh.faces, shape)
+    assert m.closed == (shape == "capsule")
+    p = np.vstack([m.a[rng.integers(len(m.a), size=200)] + rng.normal(0, 0.01, (200, 3)),
+                   mesh.vertices + rng.normal(0, 1e-3, mesh.vertices.shape), rng.normal(0, 1.0, (50, 3))])
+    face = geometry._closest_faces_numpy(p, m, 1e-7 + 1e-9 * m.extent)
+    compiled, reference = geometry._on_face(p, m, face), geometry._on_face_numpy(p, m, face)
+    for got, want in zip(compiled[:2], reference[:2]):
+        np.testing.assert_array_equal(got, want)
+    if shape == "open":
+        assert compiled[2] is None and reference[2] is None
+    else:
+        np.testing.assert_array_equal(compiled[2], reference[2])
+        # the pseudonormal is an edge's or a vertex's somewhere, not always the face's
+        assert np.any(np.abs(compiled[2] - m.normals[face]).sum(axis=1) > 1e-6)

@@ -706,31 +706,34 @@ def test_panda_second_contact_after_an_ambiguous_first_is_not_taken_back(tmp_pat
         assert not entry["wrong_isolated"], entry
 
 
-def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypatch):
-    """The own-robot study on the Panda, two contacts in sequence with the paper's sensors, case 1
-    of seed 21 (a push on link 1). Each body's search starts from its best 8 grid points, and on
-    the Panda's meshes the descent from them can stall at a mesh edge: link 1's fit came out at a
-    chi2 of 788 where it is 6.1, which made one update ``no_fit``, and other updates' margins were
-    up to twice what the data give (3.7 for 1.6). A mesh body whose best line could decide the
-    answer is pattern-searched where its best seeds ended: at every update the answer, and its
-    margin, are those of a search that starts every body from 64 grid points and pattern-searches
-    every place a seed ended."""
+@pytest.mark.parametrize("case_index, body", [(1, "panda_link1"), (56, "bus")])
+def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypatch, case_index, body):
+    """The own-robot study on the Panda, two contacts in sequence with the paper's sensors, cases 1
+    (a push on link 1, then one on link 4) and 56 (the base, then link 4) of seed 21. Each body's
+    search starts from its best 8 grid points, and on the Panda's meshes the descent from them can
+    stall at a mesh edge, or miss a valley between grid points: case 1's link 1 came out at a chi2
+    of 788 where it is 6.1 (an update ``no_fit``, other updates' margins up to twice what the data
+    give), case 56's base at 11 where it is 7.1. A body whose best line could decide the answer is
+    searched again from 64, and on a mesh pattern-searched where its descent stalled: at every
+    update the answer, and its margin, are those of a search that starts every body from 64 grid
+    points and pattern-searches every place a seed ended."""
     from diagrams.build import simulate
     from diagrams.campaigns.isolation_study import study_campaign
     from diagrams.config.loading import scenario_from_data
     import observers.contacts.isolation as isolation
 
     path = _panda_two_in_sequence(tmp_path, true_filters=False)
-    case = study_campaign(2, 21, 2, "sequential", 1.0, path).cases[1]
+    case = study_campaign(case_index + 1, 21, 2, "sequential", 1.0, path).cases[case_index]
     isolate, body_fit, compared = isolation.ContactLocator.isolate, isolation.ContactLocator._body_fit, []
 
     def widest(self, i, *args, grid_seeds=None, polish_ends=None, **kwargs):
-        return body_fit(self, i, *args, grid_seeds=64, polish_ends=10 ** 6 if self._faceted[i] else 0, **kwargs)
+        return body_fit(self, i, *args, grid_seeds=64, polish_ends=self._faceted[i], **kwargs)
 
     def compare(self, *args, **kwargs):
         answer = isolate(self, *args, **kwargs)
         with monkeypatch.context() as wider:
             wider.setattr(isolation.ContactLocator, "_body_fit", widest)
+            wider.setattr(isolation, "STALLED_GAIN", -np.inf)
             reference = isolate(self, *args, **kwargs)
         compared.append(((answer.status, answer.body), (reference.status, reference.body),
                          answer.margin, reference.margin))
@@ -738,7 +741,7 @@ def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypat
 
     monkeypatch.setattr(isolation.ContactLocator, "isolate", compare)
     scenario = scenario_from_data(json.loads(case.scenario_json))
-    assert scenario.contacts[0].body == "panda_link1"
+    assert scenario.contacts[0].body == body
     simulate(scenario)
     assert len(compared) > 20
     for got, wider, margin, wider_margin in compared:

@@ -92,6 +92,7 @@ class TriangleMesh:
                                            np.sum((self.a + self.e1 - self.centroids) ** 2, axis=1),
                                            np.sum((self.a + self.e2 - self.centroids) ** 2, axis=1)], axis=0))
         self.leaf_faces, self.leaf_centres, self.leaf_radius = _leaves(self.centroids, self.face_radius)
+        self.node_leaves, self.node_centres, self.node_radius = _nodes(self.leaf_centres, self.leaf_radius)
         if self.closed:
             self.vertex_normals, self.edge_normals = _pseudonormals(vertices, faces, self.normals)
         # The convex hull as half-spaces n . x <= offset (for the inside of an open mesh).
@@ -122,6 +123,23 @@ def _leaves(centroids: np.ndarray, radius: np.ndarray):
         centres[k] = 0.5 * (centroids[g].min(axis=0) + centroids[g].max(axis=0))
         radii[k] = np.max(np.linalg.norm(centroids[g] - centres[k], axis=1) + radius[g])
     return faces, centres, radii
+
+
+def _nodes(leaf_centres: np.ndarray, leaf_radius: np.ndarray):
+    """The leaves grouped into about sqrt(leaves) nodes of consecutive leaves (``_leaves`` makes
+    neighbours consecutive), each with a sphere holding its leaves' spheres: a second level of the
+    tree, so that a query of a large mesh measures about 2 sqrt(leaves) spheres, not every leaf.
+    Returns (node x size leaf indices, -1 padded; node centres; node radii)."""
+    size = max(1, int(np.ceil(np.sqrt(len(leaf_centres)))))
+    groups = [np.arange(k, min(k + size, len(leaf_centres))) for k in range(0, len(leaf_centres), size)]
+    leaves = np.full((len(groups), size), -1, np.int64)
+    centres, radii = np.zeros((len(groups), 3)), np.zeros(len(groups))
+    for k, g in enumerate(groups):
+        leaves[k, :len(g)] = g
+        lo, hi = (leaf_centres[g] - leaf_radius[g, None]).min(axis=0), (leaf_centres[g] + leaf_radius[g, None]).max(axis=0)
+        centres[k] = 0.5 * (lo + hi)
+        radii[k] = np.max(np.linalg.norm(leaf_centres[g] - centres[k], axis=1) + leaf_radius[g])
+    return leaves, centres, radii
 
 
 def _closed(faces: np.ndarray) -> bool:
@@ -504,7 +522,8 @@ def _mesh_closest(p: np.ndarray, m: TriangleMesh):
     slack = 1e-7 + 1e-9 * m.extent  # the centre distances' rounding, far below any face's size
     if kernels.compiled():
         face = kernels.closest_faces(p, m.a, m.e1, m.e2, m.normals, m.d00, m.d01, m.d11, m.d33, m.inv_den,
-                                     m.centroids, m.face_radius, m.leaf_faces, m.leaf_centres, m.leaf_radius, slack)
+                                     m.centroids, m.face_radius, m.leaf_faces, m.leaf_centres, m.leaf_radius,
+                                     m.node_leaves, m.node_centres, m.node_radius, slack)
     else:
         face = _closest_faces_numpy(p, m, slack)
     points, distance, pseudonormals = _on_face(p, m, face)
@@ -562,6 +581,18 @@ def _closest_faces_numpy(p: np.ndarray, m: TriangleMesh, slack: float) -> np.nda
 def _on_face(p: np.ndarray, m: TriangleMesh, face: np.ndarray):
     """Closest points of faces ``face`` to points ``p`` (N x 3, in G), the distances, and (closed
     meshes; else None) the pseudonormal of the feature (the face, an edge or a vertex) each lies on."""
+    if kernels.compiled():  # the same arithmetic in one compiled call (kernels.on_faces)
+        edge_normals = m.edge_normals if m.closed else np.zeros((1, 3, 3))
+        vertex_normals = m.vertex_normals if m.closed else np.zeros((1, 3))
+        points, distance, normal = kernels.on_faces(np.ascontiguousarray(p, float), np.asarray(face, np.int64), m.a,
+                                                    m.e1, m.e2, m.d00, m.d01, m.d11, m.d33, m.inv_den, m.normals,
+                                                    m.faces, edge_normals, vertex_normals, m.closed)
+        return points, distance, normal if m.closed else None
+    return _on_face_numpy(p, m, face)
+
+
+def _on_face_numpy(p: np.ndarray, m: TriangleMesh, face: np.ndarray):
+    """The reference of ``kernels.on_faces``: ``_on_face`` vectorized."""
     a, e1, e2 = m.a[face], m.e1[face], m.e2[face]
     w = p - a
     we1, we2 = np.sum(w * e1, axis=1), np.sum(w * e2, axis=1)

@@ -77,13 +77,15 @@ GRID_SEEDS = 8  # the best grid points a body's surface search starts from
 # ... and where its fit could decide an answer, the search again from this many (a valley between grid
 # points that the best 8 miss would overstate a margin; on the shipped robot 1-5 in 400-800 updates).
 DECIDING_GRID_SEEDS = 64
-# A mesh body that could decide is searched again from its 8, and where the best of them ended (3 places,
-# within 25 in chi2 of its best) pattern-searched: Gauss-Newton stalls at a mesh's edges (the Panda's
-# link 3: at 17.4, 6 mm from 5.8). On the Panda (two in sequence, seed 21, cases 0-7: 212 updates)
-# every answer and margin is then that of 64 seeds pattern-searched at every end; from 64 seeds alone,
-# 22 margins were too large (by up to 0.25) and a body's fit by up to 5 in chi2.
-MESH_POLISH_ENDS = 3
+# On a mesh the normal jumps at every edge, and with it the pushing constraint and the tangent plane:
+# Gauss-Newton stalls at edges, short of the optimum (the Panda's link 3: at 17.4, 6 mm from 5.8). A
+# mesh body that could decide is searched from DECIDING_GRID_SEEDS too, and then pattern-searched
+# (``_polish``) at every place its seeds ended within MESH_POLISH_REACH in chi2 of its best where
+# Gauss-Newton still predicts a gain above STALLED_GAIN. On the Panda (two in sequence, seed 21, cases
+# 0-7, 44, 54, 56: 292 updates) every answer and margin is then that of 64 seeds on every body with
+# every end pattern-searched; with the 64 seeds alone 24 were not (2 statuses, margins by up to 2.4).
 MESH_POLISH_REACH = 25.0
+STALLED_GAIN = 0.01
 CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
 _POLISH_ROUNDS, _POLISH_WIDTH = 5, 7  # ``_polish``'s pattern search: shrinking rounds, points a side
 _POLISH_OFFSETS = np.linspace(-1.0, 1.0, _POLISH_WIDTH)
@@ -182,12 +184,12 @@ class _Surface:
     spacing: float
 
 
-def _distinct(points: np.ndarray, chi2: np.ndarray, reach: float, apart: float, count: int) -> np.ndarray:
-    """Which of ``points`` are within ``reach`` (chi2) of the best and no closer than ``apart`` (m) to
-    a better one of them: one per place that several seeds of a search ended at."""
+def _distinct(points: np.ndarray, chi2: np.ndarray, level: float, apart: float) -> np.ndarray:
+    """Which of ``points`` have a ``chi2`` of at most ``level`` and are no closer than ``apart`` (m)
+    to a better one of them: one per place that several seeds of a search ended at."""
     keep = np.zeros(len(points), bool)
     for k in np.argsort(chi2):
-        if not chi2[k] <= np.min(chi2) + reach or keep.sum() == count:
+        if not chi2[k] <= level:
             break
         if not np.any(np.sum((points[keep] - points[k]) ** 2, axis=1) < apart ** 2):
             keep[k] = True
@@ -364,7 +366,7 @@ class ContactLocator:
         e = np.einsum("nij,nj->ni", A, f) - r
         return np.sum(e * e, axis=1), f, e, A, G
 
-    def _refine(self, i, Af, Am, r, seeds_L, exposed_only, R, p, near, polish_ends: int = 0, descents=None):
+    def _refine(self, i, Af, Am, r, seeds_L, exposed_only, R, p, near, polish_ends: bool = False):
         """Gauss-Newton on body i's surface from ``seeds_L``: (chi2, points, forces, point covariances).
 
         Variable projection: the force is solved at each point, and the
@@ -375,10 +377,10 @@ class ContactLocator:
         infinite chi2 if they end buried. ``point covariances`` (body frame,
         3 x 3 each, rank 2 along the surface): from the same Jacobian.
 
-        ``polish_ends``: on a mesh, also pattern-search where the best this many seeds ended
-        (``_polish``; the compiled search of primitive shapes, smooth but for their edges, has no
-        need). ``descents``: a dict that keeps each descent by its body and seeds, for a second
-        search of the body within one ``isolate`` call.
+        ``polish_ends``: on a mesh, also pattern-search (``_polish``) every place where seeds
+        ended within ``MESH_POLISH_REACH`` of the best and Gauss-Newton still predicts a gain of
+        more than ``STALLED_GAIN`` (its steps were refused: a mesh edge); the compiled search of
+        primitive shapes has no such option.
         """
         Ri = R[i]
         compiled = self._compiled_shapes(i, near)
@@ -389,20 +391,18 @@ class ContactLocator:
                 self.exposure_tolerance, self.iterations, self.surfaces[i].spacing, CONVERGED_CHI2, _POLISH_OFFSETS,
                 _POLISH_ROUNDS)
             return chi2, pts, f, _point_covariances(*self._surface_jacobian(Am, Ri, normals, f, A, G))
-        key = (i, np.asarray(seeds_L, float).tobytes(), np.asarray(exposed_only, bool).tobytes())
-        if descents is not None and key in descents:
-            descent = descents[key]
-        else:
-            descent = self._descend(i, Af, Am, r, seeds_L, exposed_only, R, p, near)
-            if descents is not None:
-                descents[key] = descent
-        pts, normals, ids, chi2, f, A, G, polished = (np.copy(x) for x in descent)
+        pts, normals, ids, chi2, f, A, G, polished = self._descend(i, Af, Am, r, seeds_L, exposed_only, R, p, near)
         if polish_ends:
-            # A mesh's normal jumps at its edges, and with it the pushing constraint and the tangent plane:
-            # Gauss-Newton stalls a few mm short of an optimum across an edge (the Panda's link 3: 17.4 at
-            # 6 mm from 5.8). The pattern search slides over edges.
-            k = np.flatnonzero(np.isfinite(chi2) & ~polished &
-                               _distinct(pts, chi2, MESH_POLISH_REACH, 0.5 * self.surfaces[i].spacing, polish_ends))
+            # The pattern search slides over the mesh edges that Gauss-Newton stalls at: where its model
+            # still predicts a gain (g' H^-1 g, its steps refused), not where it converged.
+            e = np.einsum("nij,nj->ni", A, f) - r
+            J = self._surface_jacobian(Am, Ri, normals, f, A, G)[0]
+            g, H = np.einsum("nki,nk->ni", J, e), np.einsum("nki,nkj->nij", J, J)
+            H += (1e-9 * np.trace(H, axis1=1, axis2=2) + 1e-18)[:, None, None] * np.eye(2)
+            gain = np.einsum("ni,ni->n", g, np.linalg.solve(H, g[..., None])[..., 0])
+            stalled = np.isfinite(chi2) & ~polished & (gain > STALLED_GAIN)
+            k = np.flatnonzero(_distinct(pts, np.where(stalled, chi2, np.inf), np.min(chi2) + MESH_POLISH_REACH,
+                                         0.5 * self.surfaces[i].spacing))
             self._polish_at(k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near)
         covariances = _point_covariances(*self._surface_jacobian(Am, Ri, normals, f, A, G))
         chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
@@ -687,12 +687,10 @@ class ContactLocator:
             runner_up = fits[1].chi2 if len(fits) > 1 else np.inf
             return max(min(runner_up, fits[0].chi2 + EXACT_MARGIN ** 2), fits[0].chi2 + self.ambiguity_margin ** 2)
 
-        descents = {}  # a mesh body's descent from its seeds, for its deciding search
-
-        def search(j, grid_seeds=GRID_SEEDS, polish_ends=0):
+        def search(j, grid_seeds=GRID_SEEDS, polish_ends=False):
             return self._body_fit(j, maps[j], r, residuals, q, R, p, near, method, lines[j], workspace,
                                   paper_lines=not known and rows == self.fit_rows(), grid_seeds=grid_seeds,
-                                  polish_ends=polish_ends, descents=descents)
+                                  polish_ends=polish_ends)
 
         searched = set()
         while pending and bounds[pending[0]] < limit():
@@ -710,8 +708,7 @@ class ContactLocator:
             level = fits[0].chi2 + MODEL_MARGIN_EXACT_BEYOND ** 2
             for j in sorted(searched):
                 if bounds[j] < level:
-                    again = search(j, polish_ends=MESH_POLISH_ENDS) if self._faceted[j] \
-                        else search(j, DECIDING_GRID_SEEDS)
+                    again = search(j, DECIDING_GRID_SEEDS, polish_ends=self._faceted[j])
                     k = next((k for k, c in enumerate(fits) if c.body == j), None)
                     if again is not None and (k is None or again.chi2 < fits[k].chi2):
                         fits = [c for c in fits if c.body != j] + [again]
@@ -1200,15 +1197,15 @@ class ContactLocator:
         return _point_covariances(*self._surface_jacobian(WA[:, 3:], R[i], normals, f, A, G))[0]
 
     def _body_fit(self, i, maps, r, residuals, q, R, p, near, method, line=None, workspace=None,
-                  paper_lines: bool = True, grid_seeds: int = GRID_SEEDS, polish_ends: int = 0,
-                  descents=None) -> Candidate | None:
+                  paper_lines: bool = True, grid_seeds: int = GRID_SEEDS,
+                  polish_ends: bool = False) -> Candidate | None:
         """Body i's best pushing force on its exposed surface, or None.
 
         ``line``: for ``surface_fit``, the body's best pure force on any line (``pure_force_fits``),
         which seeds the search where it passes. ``paper_lines``: also seed from the paper's lines
         of action (unweighted, of the raw residuals: not with known contacts, which they ignore).
-        ``grid_seeds``: how many of the best grid points seed the search. ``polish_ends``,
-        ``descents``: ``_refine``'s.
+        ``grid_seeds``: how many of the best grid points seed the search. ``polish_ends``:
+        ``_refine``'s.
         """
         surface = self.surfaces[i]
         A, WA = maps
@@ -1254,7 +1251,7 @@ class ContactLocator:
                 return None
             flags = np.r_[np.zeros(len(seeds), bool), np.ones(len(exposed_seeds), bool)]
             chi2, pts, forces, covariances = self._refine(i, Af, Am, r, np.array(seeds + exposed_seeds), flags, R, p,
-                                                          near, polish_ends, descents)
+                                                          near, polish_ends)
         else:
             if not seeds:
                 return None
