@@ -65,6 +65,7 @@ from observers.dynamics import FreeFloatingDynamics, contact_map, cross
 from observers.contacts.geometry import bounding_sphere, closest_surface_point, entry_point, entry_points, \
     isolation_body, link_shapes, surface_area, surface_grid, within
 from observers.contacts import isolation_kernels
+from observers.blas_threads import one_blas_thread
 from observers.contacts.residual_noise import chi2_quantile
 import observers.kernels as kernels
 
@@ -573,6 +574,7 @@ class ContactLocator:
             C += sigma ** 2 * (J @ J.T)
         return C
 
+    @one_blas_thread
     def contact_forces(self, residuals: np.ndarray, q: np.ndarray, contacts, noise_covariance=None,
                        workspace=None, rows: str = "decoupled") -> ContactForces:
         """The forces of ``contacts`` (``KnownContact``s) that best explain the ``rows`` of
@@ -599,6 +601,7 @@ class ContactLocator:
         e = A @ g - r
         return ContactForces(g.reshape(-1, 3), inverse @ inverse.T, float(e @ e), m - rank, rank)
 
+    @one_blas_thread
     def isolate(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
                 method: str = "surface_fit", workspace=None, known: tuple = (),
                 rows: str = "decoupled") -> IsolationResult:
@@ -755,6 +758,7 @@ class ContactLocator:
             return 0.0
         return float(min(np.max(np.linalg.norm(alike - result.point_in_body, axis=1)), 2.0 * surface.radius))
 
+    @one_blas_thread
     def isolate_pair(self, residuals: np.ndarray, q: np.ndarray, noise_covariance: np.ndarray | None = None,
                      workspace=None, rows: str = "all", seeds_per_body: tuple = (16, 23), seeds_per_pair: int = 3,
                      iterations: int = 12, partners: int = 4, extra_starts: dict | None = None,
