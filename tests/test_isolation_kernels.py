@@ -241,3 +241,23 @@ def test_the_pair_grid_scores_and_sigmas_match_their_numpy_twins(locator, monkey
                                                    2.0 * locator.surfaces[b].radius)
             reference = locator._pair_sigmas(bodies, dict(zip(bodies, points)), maps, r, R, p)
             np.testing.assert_allclose(sigmas, reference, rtol=1e-7, atol=1e-12)
+
+
+def test_the_pure_force_fits_roots_are_their_numpy_twins_bit_for_bit(locator, monkeypatch, rng):
+    """``isolation_kernels.secular_roots`` (the secular equation's Newton steps, one map at a time)
+    gives ``pure_force_fits`` the very roots of its numpy loop, so chi2, wrenches and ``solved`` are
+    bit for bit the same: the robot's whitened maps at random configurations, one residual vector
+    or one per map, 13 rows and 10, signals from 1e-3 to 1e3 noise units."""
+    for trial in range(40):
+        q = rng.uniform(-np.pi, np.pi, locator.dynamics.n)
+        rows = slice(0, None) if trial % 2 else slice(3, None)
+        maps = np.array([contact_map(locator.dynamics, q, body, np.zeros(3), "centroid_joints")[rows]
+                         for body in locator.bodies])
+        maps = maps / rng.uniform(0.005, 0.05, maps.shape[1])[None, :, None]
+        r = 10.0 ** rng.uniform(-3, 3) * rng.standard_normal(maps.shape[1] if trial % 3 else (len(maps), maps.shape[1]))
+        monkeypatch.setattr(kernels, "BACKEND", "numba")
+        compiled = pure_force_fits(maps, r)
+        monkeypatch.setattr(kernels, "BACKEND", "numpy")
+        reference = pure_force_fits(maps, r)
+        for got, want in zip(compiled, reference):
+            np.testing.assert_array_equal(got, want)

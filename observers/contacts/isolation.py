@@ -1413,7 +1413,31 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray, check: bool = True):
     c = np.einsum("kji,kj->ki", V, np.einsum("kij,kj->ki", Li, b))
     # M + lam Q > 0 for lam in (-1 / mu_max, -1 / mu_min); mu_min < 0 < mu_max.
     lo, hi = -1.0 / mu[:, -1], -1.0 / mu[:, 0]
-    lam = np.zeros(len(A))
+    lam = _secular_roots(mu, c, lo, hi)
+    z = c / (1.0 + lam[:, None] * mu)
+    w = np.einsum("kji,kj->ki", Li, np.einsum("kij,kj->ki", V, z))
+    e = np.einsum("kij,kj->ki", A, w) - r
+    # Rank-deficient maps have a family of solutions, and a root on the boundary leaves the constraint unmet
+    # (``check=False``: not asked, all False).
+    if not check:
+        return np.sum(e * e, axis=1), w, np.zeros(len(A), bool)
+    solved = (np.linalg.cond(M) < 1e10) & (
+        np.abs(np.einsum("ki,ki->k", w[:, :3], w[:, 3:])) <= 1e-6 * (1.0 + np.sum(w * w, axis=1)))
+    return np.sum(e * e, axis=1), w, solved
+
+
+def _secular_roots(mu, c, lo, hi):
+    """``pure_force_fits``' roots ``lam`` (one per map; in one compiled call where the kernels are:
+    ``isolation_kernels.secular_roots``, the same steps and roots)."""
+    if kernels.compiled():
+        return isolation_kernels.secular_roots(np.ascontiguousarray(mu), np.ascontiguousarray(c),
+                                               np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+    return secular_roots_numpy(mu, c, lo, hi)
+
+
+def secular_roots_numpy(mu, c, lo, hi):
+    """The reference of ``isolation_kernels.secular_roots``: all maps at once."""
+    lam = np.zeros(len(mu))
     for _ in range(100):
         d = 1.0 + lam[:, None] * mu
         terms = mu * c * c / d ** 2
@@ -1425,16 +1449,7 @@ def pure_force_fits(A: np.ndarray, r: np.ndarray, check: bool = True):
         lo, hi = np.where(g > 0, lam, lo), np.where(g > 0, hi, lam)
         step = lam - g / dg
         lam = np.where(done, lam, np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi)))
-    z = c / (1.0 + lam[:, None] * mu)
-    w = np.einsum("kji,kj->ki", Li, np.einsum("kij,kj->ki", V, z))
-    e = np.einsum("kij,kj->ki", A, w) - r
-    # Rank-deficient maps have a family of solutions, and a root on the boundary leaves the constraint unmet
-    # (``check=False``: not asked, all False).
-    if not check:
-        return np.sum(e * e, axis=1), w, np.zeros(len(A), bool)
-    solved = (np.linalg.cond(M) < 1e10) & (
-        np.abs(np.einsum("ki,ki->k", w[:, :3], w[:, 3:])) <= 1e-6 * (1.0 + np.sum(w * w, axis=1)))
-    return np.sum(e * e, axis=1), w, solved
+    return lam
 
 
 def _line_in_body(R_Bb: np.ndarray, f: np.ndarray, m: np.ndarray):

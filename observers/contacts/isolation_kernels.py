@@ -1119,3 +1119,34 @@ def pair_sigmas(Ma, Ra, kinds_a, pars_a, R_LG_a, p_LG_a, Mb, Rb, kinds_b, pars_b
         largest = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)
         out[k] = min(math.sqrt(max(largest, 0.0)), radius_a if k == 0 else radius_b)
     return out
+
+
+@jit
+def secular_roots(mu, c, lo, hi):
+    """``isolation.pure_force_fits``' root of the secular equation for each map ``k``: ``lam`` with
+    ``sum_i mu_ki c_ki^2 / (1 + lam mu_ki)^2 = 0`` in ``(lo_k, hi_k)``, by the same safeguarded
+    Newton steps from 0 in the same arithmetic order as its numpy loop (bit for bit the same
+    roots: one map at a time, each until its own test is met, at most 100 steps)."""
+    count, size = mu.shape
+    lam = np.zeros(count)
+    for k in range(count):
+        low, high, x = lo[k], hi[k], 0.0
+        for _ in range(100):
+            g, total, dg = 0.0, 0.0, 0.0
+            for i in range(size):
+                d = 1.0 + x * mu[k, i]
+                term = mu[k, i] * c[k, i] * c[k, i] / d ** 2
+                g += term
+                total += abs(term)
+                dg += mu[k, i] * term / d
+            if abs(g) <= 1e-13 * total + 1e-300:
+                break
+            dg = -2.0 * dg
+            if g > 0:
+                low = x
+            else:
+                high = x
+            step = x - g / dg
+            x = step if (step > low) and (step < high) else 0.5 * (low + high)
+        lam[k] = x
+    return lam
