@@ -67,22 +67,28 @@ def test_run_writes_timeseries_metrics_and_plot(smoke_run):
 def test_run_prints_one_isolation_line_per_true_contact_and_the_count(tmp_path):
     """Two pushes in sequence (paper noise, seed 0): one line per true contact with its index and
     true body, the body isolated, the point error and sigma, that contact's own force error (its
-    entry of the metrics, not a pooled number) and when the isolator's list took it up; the
+    entry of the metrics, not a pooled number; for the first, also that of its force fitted on its
+    own window, before the second began) and when the isolator's list took it up; the
     second contact's detection line says the flag was already up; then the count."""
     out = tmp_path / "two"
     proc = run_cli("run", str(TWO_CONTACTS), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     entries = json.loads((out / "metrics.json").read_text())["isolation"]["contacts"]
     lines = re.findall(r"^  contact (\d+) on (\w+): isolated on (\w+), margin (?:>= )?[\d.]+ sigma, point error "
-                       r"([\d.]+) cm \(sigma ([\d.]+) cm\), force error ([\d.]+) N \(([\d.]+)%\), detected at "
-                       r"([\d.]+) s$", proc.stdout, re.M)
+                       r"([\d.]+) cm \(sigma ([\d.]+) cm\), force error ([\d.]+) N \(([\d.]+)%\)"
+                       r"(?: \(on its own window ([\d.]+) N, ([\d.]+)%\))?, detected at ([\d.]+) s$", proc.stdout, re.M)
     assert [line[:3] for line in lines] == [("0", "link4", "link4"), ("1", "link7", "link7")], proc.stdout
-    for (_, _, _, point, sigma, force, relative, detected), entry in zip(lines, entries):
+    for (_, _, _, point, sigma, force, relative, own, own_relative, detected), entry in zip(lines, entries):
         assert float(point) == pytest.approx(100 * entry["point_error_m"], abs=0.051)
         assert float(sigma) == pytest.approx(100 * entry["point_sigma_m"], abs=0.051)
         assert float(force) == pytest.approx(entry["force_error_N"], abs=0.0051)
         assert float(relative) == pytest.approx(100 * entry["force_error_relative"], abs=0.051)
         assert float(detected) == pytest.approx(entry["detected_s"], abs=5.1e-4)
+        # the first contact's force from its own window, before the second: shown where it differs
+        if own:
+            assert float(own) == pytest.approx(entry["own_force_error_N"], abs=0.0051)
+            assert float(own_relative) == pytest.approx(100 * entry["own_force_error_relative"], abs=0.051)
+    assert lines[0][7] and not lines[1][7]  # the newest's own window is the joint fit's
     assert lines[0][5] != lines[1][5]  # each contact's own force error
     assert "  contact at 3.5 s: flag already up (an earlier contact)\n" in proc.stdout
     assert "  isolation: 2 contacts reported, 2 true, 0 extra isolated\n" in proc.stdout

@@ -135,6 +135,7 @@ def test_two_contacts_in_sequence_both_isolated_with_paper_noise(two_contacts):
         assert entry["identifiable"]
         assert entry["point_error_m"] <= 3 * entry["point_sigma_m"], entry
         assert entry["force_error_relative"] < 0.05, entry
+        assert entry["own_force_error_relative"] < 0.05, entry
         assert truth.start <= entry["detected_s"] < truth.start + 0.15
     # Both end when the detector's flag falls, after the forces are released at 5.0 s.
     rows = result["isolator_contacts"][-1].reshape(-1, CONTACT_SIZE + len(result.locator.body_names))
@@ -710,3 +711,7 @@ def test_a_held_contact_is_linearised_at_its_own_force():
     metrics = isolation_metrics(result)
     assert [(e["true_body"], e["status"], e["body"]) for e in metrics["contacts"]] == [
         ("link6", "isolated", "link6"), ("link5", "isolated", "link5")]
+    # What a user acts on for link 6's force: the joint fit's is undetermined, its own window's is not.
+    first = metrics["contacts"][0]
+    assert first["force_sigma_N"] > 1000.0 and first["force_error_relative"] > 1.0, first
+    assert first["own_force_error_relative"] < 0.1, first

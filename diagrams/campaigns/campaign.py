@@ -271,7 +271,8 @@ METRICS_SCHEMA = {
         "start", "end", "true_body", "status", "body", "candidates", "margin", "chi2", "point_sigma_m", "window_s",
         "correct_body", "wrong_isolated", "true_body_in_candidates", "stability", "noiseless_margin",
         "identifiable", "noiseless_point_sigma_m", "point_within_probability", "point_error_m",
-        "point_error_world_m", "force_error_N", "force_error_relative")}]},
+        "point_error_world_m", "force_error_N", "force_error_relative", "own_force_error_N",
+        "own_force_error_relative")}]},
     # Drake's contact solver's events (objects); "+": an observer or estimate name of the scenario
     "impacts": [{**{k: None for k in ("start", "end", "duration_s", "peak_force_n", "peak_time", "impulse_ns", "body")},
                  "observers": {"+": {k: None for k in ("integrated_force_ns", "impulse_ratio", "angular_impulse_nms",

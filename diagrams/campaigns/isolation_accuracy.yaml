@@ -32,6 +32,7 @@ metrics:
   - isolation.contacts[0].point_within_probability
   - isolation.contacts[0].force_error_N
   - isolation.contacts[0].force_error_relative
+  - isolation.contacts[0].own_force_error_relative
   - isolation.contacts[0].stability
   - detection.contacts[0].delay_s
   - isolation.count_reported

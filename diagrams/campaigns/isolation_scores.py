@@ -20,7 +20,9 @@ FIELDS = ["case", "seed", "true_body", "body", "status", "candidates", "margin",
           "contact", "count", "extra_isolated", "count_reported",
           # what the contact's own data fix its point to: its label's noiseless fit's point sigma (m)
           # and the probability of an error within POINT_TOLERANCE_M under that fit's covariance
-          "noiseless_point_sigma_m", "point_within_probability"]
+          "noiseless_point_sigma_m", "point_within_probability",
+          # the relative error of its force as fitted on its own window (None where not isolated)
+          "own_force_error_relative"]
 # A case is all correct when, besides every body, every point is within this of the truth (m);
 # about the 95th percentile of the one-contact study's identifiable contacts (2.22 cm, README).
 POINT_TOLERANCE_M = 0.0225
@@ -145,6 +147,12 @@ def summarize(rows: list[dict]) -> dict:
     if any((r.get("count") or 1) > 1 for r in rows):
         return summarize_cases(rows)
     return _summarize_contacts(rows) | {"count_correct_rate": _rate_known([[r] for r in rows], _count_correct)}
+
+
+def _median(values: list):
+    """The median of the values that are not None, or None."""
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
 
 
 def _answer_statistics(rows: list[dict]):
@@ -301,6 +309,9 @@ def summarize_cases(rows: list[dict]) -> dict:
                         for i in sorted({r.get("contact") or 0 for r in rows})},
         "per_link": _per_link(rows),
         "median_force_error_relative": float(np.median(force)) if len(force) else None,
+        # of the same answers: their forces as fitted on their own windows (a later contact on a
+        # neighbouring link can leave the joint fit's undetermined)
+        "median_own_force_error_relative": _median([r.get("own_force_error_relative") for r in rows]),
         "median_detection_delay_s": float(np.median(delays)) if len(delays) else None,
         "median_stability": float(np.median(stability)) if len(stability) else None,
     }

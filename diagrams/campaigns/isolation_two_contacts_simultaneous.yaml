@@ -39,6 +39,7 @@ metrics:
   - isolation.contacts[0].point_within_probability
   - isolation.contacts[0].force_error_N
   - isolation.contacts[0].force_error_relative
+  - isolation.contacts[0].own_force_error_relative
   - isolation.contacts[0].stability
   - detection.contacts[0].delay_s
   - isolation.contacts[1].true_body
@@ -55,6 +56,7 @@ metrics:
   - isolation.contacts[1].point_within_probability
   - isolation.contacts[1].force_error_N
   - isolation.contacts[1].force_error_relative
+  - isolation.contacts[1].own_force_error_relative
   - isolation.contacts[1].stability
   - detection.contacts[1].delay_s
   # the case's: isolated answers that match no true contact, contacts the isolator reported

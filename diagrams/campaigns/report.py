@@ -152,8 +152,8 @@ def isolation_rows(rows: list[dict]) -> list[dict]:
         for i in range(count):
             row = {"case": r["case_index"], "seed": r["seed"]}
             for field in ("true_body", "body", "status", "candidates", "margin", "noiseless_margin", "identifiable",
-                          "point_error_m", "point_sigma_m", "force_error_relative", "stability",
-                          "noiseless_point_sigma_m", "point_within_probability"):
+                          "point_error_m", "point_sigma_m", "force_error_relative", "own_force_error_relative",
+                          "stability", "noiseless_point_sigma_m", "point_within_probability"):
                 row[field] = m.get(f"isolation.contacts[{i}].{field}")
             row["candidates"] = row["candidates"] or []
             row["detection_delay_s"] = m.get(f"detection.contacts[{i}].delay_s")

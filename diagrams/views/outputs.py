@@ -551,6 +551,13 @@ def noiseless_pair_margin(locator, contacts, q, noise_covariance) -> float:
     return float(fit.margin)
 
 
+def mean_contact_force(contact, times) -> np.ndarray:
+    """A scenario contact's mean force over ``times`` (s; N, in W): its force times the mean of its
+    profile there (1, or the half sine over its start to end)."""
+    return np.mean([np.sin(np.pi * (time - contact.start) / (contact.end - contact.start))
+                    if contact.profile == "half_sine" else 1.0 for time in times]) * np.asarray(contact.force, float)
+
+
 def isolation_metrics(result: SimulationResult) -> dict:
     """Per true contact: the isolator's final answer for it and what it is worth; and the count.
 
@@ -575,6 +582,9 @@ def isolation_metrics(result: SimulationResult) -> dict:
       ``point_error_world_m`` uses the isolator's own world point, which adds the navigation
       error of the measured base pose); ``force_error_N`` and ``force_error_relative`` of the
       force fitted at the listed points (jointly with the detection's other contacts);
+      ``own_force_error_N`` and ``own_force_error_relative`` of its force as fitted on its own
+      window (``own_force_in_world``: from its start until the next listed contact's), against
+      the true mean force over that window;
     - ``noiseless_margin`` (``noiseless_margin`` of the true contact, with the true earlier
       contacts that act with it held as known, and the noise covariance of its own last answer;
       a contact never listed, ``not_run``, gets that of the window the isolator averaged while it
@@ -620,8 +630,7 @@ def isolation_metrics(result: SimulationResult) -> dict:
         R_mean = np.mean([R for R, _, _ in poses], axis=0)
         q = np.mean([qj for _, _, qj in poses], axis=0)
         def mean_force(contact):  # over the settled samples, in W
-            return np.mean([np.sin(np.pi * (t[j] - contact.start) / (contact.end - contact.start))
-                            if contact.profile == "half_sine" else 1.0 for j in settled]) * np.asarray(contact.force, float)
+            return mean_contact_force(contact, t[settled])
 
         force_W = mean_force(c)
         if len(s.contacts) == 1:
@@ -755,6 +764,15 @@ def isolation_metrics(result: SimulationResult) -> dict:
             force_error = np.linalg.norm(field(row, "force_in_world") - force_W)
             entry["force_error_N"] = float(force_error)
             entry["force_error_relative"] = float(force_error / np.linalg.norm(c.force))
+            # Its force as fitted on its own window (from its start until the next listed contact's), against
+            # the true mean force there: a later contact on a neighbouring link can leave the joint fit's
+            # undetermined (force_sigma_N in kN) where its own window had it to a few per cent.
+            own_force = field(row, "own_force_in_world")
+            own_times = t[(t >= max(entry["detected_s"], c.start)) & (t < min(until, c.end))]
+            if np.all(np.isfinite(own_force)) and len(own_times):
+                own_error = np.linalg.norm(own_force - mean_contact_force(c, own_times))
+                entry["own_force_error_N"] = float(own_error)
+                entry["own_force_error_relative"] = float(own_error / np.linalg.norm(c.force))
         out.append(entry)
     reported = extra = 0
     for e, (_, final) in enumerate(episodes):

@@ -37,6 +37,9 @@ def isolation_answer(contact: dict) -> str:
             point = f"WRONG body (point {sigma_text})"
         force = (f"force error {contact['force_error_N']:.2f} N ({100 * contact['force_error_relative']:.1f}%)"
                  if contact.get("force_error_N") is not None else "no force")
+        if contact.get("own_force_error_N") is not None and contact["own_force_error_N"] != contact.get("force_error_N"):
+            force += (f" (on its own window {contact['own_force_error_N']:.2f} N, "
+                      f"{100 * contact['own_force_error_relative']:.1f}%)")
         return f"isolated on {contact['body']}, {_margin(contact)}, {point}, {force}, {detected}"
     if status == "ambiguous":
         return f"ambiguous between {', '.join(contact['candidates'])}, {_margin(contact)}, {detected}"
