@@ -418,30 +418,37 @@ class ContactLocator:
         chi2 = np.where(exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         step_limit = self.surfaces[i].spacing
         touched = np.zeros(len(pts), bool)  # exposed-only seeds whose steps ran into a covered region
+        # A seed whose step was refused at both scales would take the same step again (its state is
+        # unchanged): it stays where it is, and only the others step (the same answers, fewer queries).
+        moving = np.ones(len(pts), bool)
         for _ in range(self.iterations):
-            J, t1, t2 = self._surface_jacobian(Am, Ri, normals, f, A, G)
+            k = np.flatnonzero(moving)
+            if not len(k):
+                break
+            J, t1, t2 = self._surface_jacobian(Am, Ri, normals[k], f[k], A[k], G[k])
             H = np.einsum("nki,nkj->nij", J, J)
             delta = -np.linalg.solve(H + 1e-9 * np.eye(2) * np.trace(H, axis1=1, axis2=2)[:, None, None] + 1e-18,
-                                     np.einsum("nki,nk->ni", J, e)[..., None])[..., 0]
+                                     np.einsum("nki,nk->ni", J, e[k])[..., None])[..., 0]
             norm = np.linalg.norm(delta, axis=1, keepdims=True)
             delta *= np.minimum(1.0, step_limit / np.maximum(norm, 1e-300))
-            improved, gain = np.zeros(len(pts), bool), np.zeros(len(pts))
+            improved, gain = np.zeros(len(k), bool), np.zeros(len(pts))
             step = delta[:, :1] * t1 + delta[:, 1:] * t2
             for scale in (1.0, 0.25):
-                trial, trial_n, trial_ids = self._project(i, pts + scale * step)
-                buried = exposed_only & self._buried(i, trial, trial_ids, R, p, near)
-                touched |= buried
+                trial, trial_n, trial_ids = self._project(i, pts[k] + scale * step)
+                buried = exposed_only[k] & self._buried(i, trial, trial_ids, R, p, near)
+                touched[k] |= buried
                 c, tf, te, tA, tG = self._fit(Af, Am, r, trial @ Ri.T, trial_n @ Ri.T)
                 c = np.where(buried, np.inf, c)
-                better = (c < chi2) & ~improved
-                keep = better[:, None]
-                gain = np.where(better, chi2 - c, gain)
-                pts, normals, ids = np.where(keep, trial, pts), np.where(keep, trial_n, normals), np.where(better, trial_ids, ids)
-                chi2, f, e = np.where(better, c, chi2), np.where(keep, tf, f), np.where(keep, te, e)
-                A, G = np.where(keep[..., None], tA, A), np.where(keep[..., None], tG, G)
+                better = (c < chi2[k]) & ~improved
+                take = k[better]
+                gain[take] = chi2[take] - c[better]
+                pts[take], normals[take], ids[take] = trial[better], trial_n[better], trial_ids[better]
+                chi2[take], f[take], e[take], A[take], G[take] = c[better], tf[better], te[better], tA[better], tG[better]
                 improved |= better
-                if improved.all():
+                # With seeds at rest, scale 0.25 is tried all the same (its burial marks seeds that took 1.0).
+                if improved.all() and len(k) == len(pts):
                     break
+            moving[k] = improved
             # Converged once the seeds still in the running (within 25 of the best seed) stop improving.
             running = chi2 <= np.min(chi2) + 25.0
             if np.all((np.where(np.isfinite(gain), gain, np.inf) < CONVERGED_CHI2 * np.maximum(1.0, chi2))[running]):
