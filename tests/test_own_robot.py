@@ -716,7 +716,7 @@ def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypat
     give), case 56's base at 11 where it is 7.1. A body whose best line could decide the answer is
     searched again from 64, and on a mesh pattern-searched where its descent stalled: at every
     update the answer, and its margin, are those of a search that starts every body from 64 grid
-    points and pattern-searches every place a seed ended."""
+    points and pattern-searches every place a seed ended (one round more than the isolator's)."""
     from diagrams.build import simulate
     from diagrams.campaigns.isolation_study import study_campaign
     from diagrams.config.loading import scenario_from_data
@@ -734,6 +734,7 @@ def test_panda_answers_are_what_a_wider_surface_search_gives(tmp_path, monkeypat
         with monkeypatch.context() as wider:
             wider.setattr(isolation.ContactLocator, "_body_fit", widest)
             wider.setattr(isolation, "STALLED_GAIN", -np.inf)
+            wider.setattr(isolation, "MESH_POLISH_SHAPE", (isolation._POLISH_ROUNDS, isolation._POLISH_WIDTH))
             reference = isolate(self, *args, **kwargs)
         compared.append(((answer.status, answer.body), (reference.status, reference.body),
                          answer.margin, reference.margin))

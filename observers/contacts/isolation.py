@@ -90,6 +90,9 @@ STALLED_GAIN = 0.01
 CONVERGED_CHI2 = 1e-3  # Gauss-Newton stops once no seed lowers its chi2 by more than this (relative above 1)
 _POLISH_ROUNDS, _POLISH_WIDTH = 5, 7  # ``_polish``'s pattern search: shrinking rounds, points a side
 _POLISH_OFFSETS = np.linspace(-1.0, 1.0, _POLISH_WIDTH)
+# Where a mesh descent stalled: 4 rounds of the 7 x 7 pattern. On the Panda's 292 updates above the same
+# answers and margins as 5 rounds at every end; the mesh arm's update 46-48 ms, 50-51 with 5.
+MESH_POLISH_SHAPE = (4, _POLISH_WIDTH)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -404,7 +407,7 @@ class ContactLocator:
             stalled = np.isfinite(chi2) & ~polished & (gain > STALLED_GAIN)
             k = np.flatnonzero(_distinct(pts, np.where(stalled, chi2, np.inf), np.min(chi2) + MESH_POLISH_REACH,
                                          0.5 * self.surfaces[i].spacing))
-            self._polish_at(k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near)
+            self._polish_at(k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near, MESH_POLISH_SHAPE)
         covariances = _point_covariances(*self._surface_jacobian(Am, Ri, normals, f, A, G))
         chi2 = np.where(~exposed_only & self._buried(i, pts, ids, R, p, near), np.inf, chi2)
         return chi2, pts, f, covariances
@@ -457,11 +460,13 @@ class ContactLocator:
         self._polish_at(np.flatnonzero(polished), i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near)
         return pts, normals, ids, chi2, f, A, G, polished
 
-    def _polish_at(self, k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near):
-        """``_polish`` the search's points ``k``, in place (their normals, shape ids, maps too)."""
+    def _polish_at(self, k, i, Af, Am, r, pts, normals, ids, chi2, f, A, G, R, p, near,
+                   shape=(_POLISH_ROUNDS, _POLISH_WIDTH)):
+        """``_polish`` the search's points ``k``, in place (their normals, shape ids, maps too);
+        ``shape``: its rounds and points a side."""
         if not len(k):
             return
-        pts[k], chi2[k], f[k] = self._polish(i, Af, Am, r, pts[k], chi2[k], f[k], R, p, near)
+        pts[k], chi2[k], f[k] = self._polish(i, Af, Am, r, pts[k], chi2[k], f[k], R, p, near, *shape)
         _, normals[k], ids[k] = self._project(i, pts[k])
         A[k], G[k] = self._fit(Af, Am, r, pts[k] @ R[i].T, normals[k] @ R[i].T)[3:]
 
