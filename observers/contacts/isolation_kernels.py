@@ -797,25 +797,7 @@ def _pure_force_fit(PA, Pr, M0, trace, M, L, Li, S, V, mu, b, x, c, z, w):
     _times(Li, b, x, False)
     _times(V, x, c, True)
     # M + lam Q > 0 for lam in (-1 / mu_max, -1 / mu_min); mu_min < 0 < mu_max.
-    lo, hi = -1.0 / mu[5], -1.0 / mu[0]
-    lam = 0.0
-    for _ in range(100):
-        g, size, dg = 0.0, 0.0, 0.0
-        for i in range(6):
-            d = 1.0 + lam * mu[i]
-            term = mu[i] * c[i] * c[i] / d ** 2
-            g += term
-            size += abs(term)
-            dg += mu[i] * term / d
-        if abs(g) <= 1e-13 * size + 1e-300:
-            break
-        dg *= -2.0
-        if g > 0:
-            lo = lam
-        else:
-            hi = lam
-        step = lam - g / dg
-        lam = step if lo < step < hi else 0.5 * (lo + hi)
+    lam = _secular_root(mu, c, -1.0 / mu[5], -1.0 / mu[0])
     for i in range(6):
         z[i] = c[i] / (1.0 + lam * mu[i])
     _times(V, z, x, False)
@@ -1122,31 +1104,37 @@ def pair_sigmas(Ma, Ra, kinds_a, pars_a, R_LG_a, p_LG_a, Mb, Rb, kinds_b, pars_b
 
 
 @jit
+def _secular_root(mu, c, lo, hi):
+    """The root ``lam`` in ``(lo, hi)`` of ``sum_i mu_i c_i^2 / (1 + lam mu_i)^2 = 0`` (one map's
+    secular equation, ``isolation.pure_force_fits``): safeguarded Newton steps from 0, in the
+    arithmetic order of its numpy loop, until the sum is within 1e-13 of its terms' (at most 100)."""
+    lam = 0.0
+    for _ in range(100):
+        g, size, dg = 0.0, 0.0, 0.0
+        for i in range(len(mu)):
+            d = 1.0 + lam * mu[i]
+            term = mu[i] * c[i] * c[i] / d ** 2
+            g += term
+            size += abs(term)
+            dg += mu[i] * term / d
+        if abs(g) <= 1e-13 * size + 1e-300:
+            break
+        dg *= -2.0
+        if g > 0:
+            lo = lam
+        else:
+            hi = lam
+        step = lam - g / dg
+        lam = step if lo < step < hi else 0.5 * (lo + hi)
+    return lam
+
+
+@jit
 def secular_roots(mu, c, lo, hi):
-    """``isolation.pure_force_fits``' root of the secular equation for each map ``k``: ``lam`` with
-    ``sum_i mu_ki c_ki^2 / (1 + lam mu_ki)^2 = 0`` in ``(lo_k, hi_k)``, by the same safeguarded
-    Newton steps from 0 in the same arithmetic order as its numpy loop (bit for bit the same
-    roots: one map at a time, each until its own test is met, at most 100 steps)."""
-    count, size = mu.shape
-    lam = np.zeros(count)
-    for k in range(count):
-        low, high, x = lo[k], hi[k], 0.0
-        for _ in range(100):
-            g, total, dg = 0.0, 0.0, 0.0
-            for i in range(size):
-                d = 1.0 + x * mu[k, i]
-                term = mu[k, i] * c[k, i] * c[k, i] / d ** 2
-                g += term
-                total += abs(term)
-                dg += mu[k, i] * term / d
-            if abs(g) <= 1e-13 * total + 1e-300:
-                break
-            dg = -2.0 * dg
-            if g > 0:
-                low = x
-            else:
-                high = x
-            step = x - g / dg
-            x = step if (step > low) and (step < high) else 0.5 * (low + high)
-        lam[k] = x
+    """``isolation.pure_force_fits``' root of the secular equation for each map ``k``
+    (``_secular_root`` of row ``k``): bit for bit the roots of its numpy loop, which steps all maps
+    at once (each stops changing once its own test is met)."""
+    lam = np.zeros(mu.shape[0])
+    for k in range(mu.shape[0]):
+        lam[k] = _secular_root(mu[k], c[k], lo[k], hi[k])
     return lam
