@@ -564,7 +564,9 @@ def isolation_metrics(result: SimulationResult) -> dict:
     The isolator lists the contacts of each detection (``ContactIsolator``'s ``contacts``: the
     first from the detection, later ones from its change test). A true contact is matched to
     the earliest listed contact of the detection it falls in that started within its window
-    ``[start, end)``; the answer is the list's when the detector releases the contact (or at the
+    ``[start, end)``, or up to one of the change test's blocks (a settling time) before it: the
+    test decides per block, and a listed contact whose window holds the push is the push's
+    answer, whatever false alarm opened it; the answer is the list's when the detector releases the contact (or at the
     end of the run): it comes from all the contact's settled data. Per contact:
 
     - ``status`` (isolated | ambiguous | no_fit | not_run), ``body`` (the
@@ -615,6 +617,9 @@ def isolation_metrics(result: SimulationResult) -> dict:
     episodes = detection_episodes(t, flag)
     model = robot_description(s)
     field = lambda row, key: row[slice(*CONTACT[key])]  # noqa: E731
+    # The change test decides on blocks of a settling time: a contact it lists at the end of the block
+    # before a push began (a false alarm there; its window then holds the push) is that push's.
+    block = s.isolator.settling_time_constants * _detector_time_constant(s)
 
     def label(c, true_body, true_point, rise, final, own):
         """Contact ``c``'s ``noiseless_margin`` and ``identifiable``, from the truth over its settled part
@@ -693,7 +698,8 @@ def isolation_metrics(result: SimulationResult) -> dict:
             rows = listed[final].reshape(-1, slot)
             starts = rows[:, CONTACT["start"][0]]
             free = [int(k) for k in np.argsort(np.where(np.isfinite(starts), starts, np.inf))
-                    if (e, k) not in matched and c.start <= starts[k] < c.end + IMPACT_DETECTION_S and rows[k, 0] > 0]
+                    if (e, k) not in matched and c.start - block <= starts[k] < c.end + IMPACT_DETECTION_S
+                    and rows[k, 0] > 0]
             if not free:
                 # Two hits within one burst, answered by the pair fit on its impulse: the partner (the
                 # same start) of a row an earlier true contact took, if its impulse reaches this one.

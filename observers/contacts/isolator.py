@@ -336,8 +336,11 @@ class ContactIsolator(WitnessFreeLeafSystem):
             kind = state.get_vector(self._burst).get_value()[2]
             if kind != RUN["none"]:
                 # The flag fell: a burst still open is over now (an impact whose tail the flag cut short).
-                impact = kind == RUN["impact"] or (kind == RUN["acting"] and self._close_burst(
-                    context, state, t, q_now, noise, self._blocks_written(state) - 1))
+                # A burst that began after the newest contact's settled answers and runs into the flag's fall is
+                # the contacts' release (the arm springing back), not an impact of that contact.
+                impact = kind == RUN["impact"] or (kind == RUN["acting"] and self._burst_after_answer(state) is None
+                                                   and self._close_burst(context, state, t, q_now, noise,
+                                                                         self._blocks_written(state) - 1))
                 state.get_mutable_vector(self._burst).SetFromVector([-1.0, -1.0, RUN["none"]])
                 if impact:
                     return
@@ -480,16 +483,33 @@ class ContactIsolator(WitnessFreeLeafSystem):
         state.get_mutable_vector(self._contacts).SetFromVector(rows.ravel())
         state.get_mutable_vector(self._before_block).SetFromVector(self._empty)
 
+    def _burst_after_answer(self, state) -> float | None:
+        """When the burst began (s), if after the newest listed contact had answers from its settled
+        window: another event than that contact (its impact's burst starts before its detection,
+        looked back), which must not overwrite its answer; else None."""
+        burst = state.get_vector(self._burst).get_value()
+        onset = self._boundary(state, int(burst[0]) - 1) if burst[0] >= 1 else None
+        rows = self._rows(state)
+        newest = int(state.get_vector(self._sequence).get_value()[1])
+        if onset is None or newest < 0 or rows[newest, CONTACT["status"][0]] == 0:
+            return None
+        return onset[0] if onset[0] >= rows[newest, CONTACT["start"][0]] + self.settling_time - 1e-9 else None
+
     def _close_burst(self, context, state, t, q_now, noise, last: int) -> bool:
         """The burst is over (at block ``last``): isolate it as an impact, on the increment of the
         running impulse from a block before its first active block to a block after its last (at
         most ``last``), with that increment's noise (``increment_covariances``) and the floor.
         Joint angles: the blocks' own (where their impulse acted), weighted by their increments.
-        Returns whether it did."""
+        A burst that began after the newest contact's settled answers is a new contact of the list
+        (two in sequence, seed 47, case 8: a burst after both pushes ended was isolated into the
+        second push's row, and took its isolated answer back). Returns whether it did."""
         fit = self._impulse_fit_rows(state, noise)
         burst = state.get_vector(self._burst).get_value()
         if fit is None or burst[2] != RUN["acting"]:
             return False
+        onset = self._burst_after_answer(state)
+        if onset is not None:
+            self._new_contact(state, onset)
         _, first, table = fit
         lo = int(burst[0]) - 1 - IMPULSE_EDGE_BLOCKS
         hi = min(int(burst[1]) + IMPULSE_EDGE_BLOCKS, last)
