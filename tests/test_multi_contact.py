@@ -673,6 +673,38 @@ def test_a_first_contact_in_sequence_is_labelled_with_the_noise_of_the_answer_ke
 
 
 @pytest.mark.slow
+def test_a_burst_after_the_contacts_ended_does_not_overwrite_their_answers():
+    """Case 8 of the two-in-sequence study at seed 47 (paper noise): a push on link 6, then one on
+    link 1, both ending at 3.6 s. One block of the running impulse was active after they ended
+    (the release; the detector's flag fell 15 ms later), and at the flag's fall it was isolated
+    as an impact into the newest row: the link-1 push, isolated for 0.6 s, was taken back as a
+    false change, and the first contact's last isolation then fitted both pushes as a pair at
+    once (both ambiguous, both listed from 2.02 s). A burst that begins after the newest
+    contact's settled answers is another event: both pushes stay isolated on their bodies, each
+    listed from its own start."""
+    from diagrams.campaigns.isolation_study import run_case_rows
+
+    rows = run_case_rows(8, 47, 2, "sequential")
+    assert [(r["true_body"], r["status"], r["body"]) for r in rows] == [("link6", "isolated", "link6"),
+                                                                     ("link1", "isolated", "link1")], rows
+    assert all(r["count_reported"] == 2 and r["extra_isolated"] == 0 for r in rows)
+
+
+@pytest.mark.slow
+def test_a_contact_listed_a_block_before_its_push_is_that_push():
+    """Case 53 of the two-in-sequence study at seed 47: the change test's block ending 25 ms before
+    the link-4 push began raised a false alarm, and the new row's window then held the push,
+    isolated on link 4 (margin 100). The test decides per block: scored as the push's answer
+    (before: an extra isolated contact, and the push never listed)."""
+    from diagrams.campaigns.isolation_study import run_case_rows
+
+    first, second = run_case_rows(53, 47, 2, "sequential")
+    assert (second["true_body"], second["status"], second["body"]) == ("link4", "isolated", "link4"), second
+    assert second["point_error_m"] < 3 * second["point_sigma_m"], second
+    assert first["extra_isolated"] == 0 and first["count_reported"] == 2
+
+
+@pytest.mark.slow
 def test_a_third_contact_that_another_model_fits_as_well_is_not_isolated():
     """Case 68 of the three-in-sequence study (seed 5, paper noise): the third contact, on link 6,
     is not identifiable (link 7 fits its noiseless residuals alike). Link 7 fitted the noisy mean
