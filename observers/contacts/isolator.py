@@ -117,8 +117,10 @@ class ContactIsolator(WitnessFreeLeafSystem):
     floor; its point sigma is at least the profile of that fit over the body's surface
     (``ContactLocator.surface_spread``: an impulse is a few noise units of signal, where the local
     sigma is too optimistic). A second burst of the same detection (a bounce onto a neighbour, a second impact) is a
-    new contact of the list, isolated on its own impulse. A longer burst is a sustained contact,
-    isolated on its settled window as above.
+    new contact of the list, isolated on its own impulse; so is a burst that begins after the newest
+    contact's settled answers, which is never that contact's impact (at the flag's fall such a burst
+    is the contacts' release, and is dropped). A longer burst is a sustained contact, isolated on its
+    settled window as above.
 
     Input ports: ``residuals`` (6+n, the observer's), ``joint_positions``
     (n, rad), ``base_attitude`` (4, quaternion of ``R_WB``),
@@ -432,7 +434,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         quiet blocks) within ``IMPULSE_SPAN`` settling times of its start is an impact: isolated on
         its own impulse (``_close_burst``). Longer, it is a sustained contact, which the settled
         window isolates. A burst after an impact of the same detection is a new contact of the
-        list. Returns whether an impact was isolated now."""
+        list (and one after the newest contact's settled answers, ``_close_burst``). Returns whether
+        an impact was isolated now."""
         fit = self._impulse_fit_rows(state, noise)
         if fit is None:
             return False
