@@ -180,7 +180,9 @@ class IsolatorConfig:
     # (3 per known contact's force, 5 for the newest, one left over: 3 on the 13 rows of a 7-joint arm, the
     # force rows used only for the third)
     max_contacts: int = 0
-    change_false_alarm: float = 1e-4  # per block of a settling time: the change test's false-alarm probability
+    # per block of a settling time: the change test's false-alarm probability with the noise covariance known
+    # (a 1.5 s calibration estimates it: measured on a held push, 1e-4 is about 2e-3 a block)
+    change_false_alarm: float = 1e-4
 
     def check(self, path: str, num_joints: int, sample_rate: float) -> None:
         n = num_joints

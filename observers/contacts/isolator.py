@@ -151,7 +151,9 @@ class ContactIsolator(WitnessFreeLeafSystem):
     detection has a fit, a change test (``_test_change``) asks, over blocks of ``change_block``
     s (default: the settling time), whether the contacts found so far, at their points and with
     their forces refitted, still explain the mean residuals within the noise (false-alarm
-    probability ``change_false_alarm`` per block). When they do not, a new contact has begun: its
+    probability ``change_false_alarm`` per block with the noise covariance known; with it estimated
+    from 1.5 s of calibration the tails are heavier: measured on a held push, the design 1e-4 a
+    block is about 2e-3, see the guide's "How long to calibrate"). When they do not, a new contact has begun: its
     window starts then, and it is isolated with the earlier ones held as known
     (``ContactLocator.isolate(known=...)``: their points ride on their bodies, their forces are
     fitted with the new one's). A contact whose refitted force falls within the noise has ended;
