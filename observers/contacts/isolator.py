@@ -512,9 +512,7 @@ class ContactIsolator(WitnessFreeLeafSystem):
         burst = state.get_vector(self._burst).get_value()
         if fit is None or burst[2] != RUN["acting"]:
             return False
-        onset = self._burst_after_answer(state)
-        if onset is not None:
-            self._new_contact(state, onset)
+        onset = self._burst_after_answer(state)  # read before the burst's state is closed below
         _, first, table = fit
         lo = int(burst[0]) - 1 - IMPULSE_EDGE_BLOCKS
         hi = min(int(burst[1]) + IMPULSE_EDGE_BLOCKS, last)
@@ -542,6 +540,8 @@ class ContactIsolator(WitnessFreeLeafSystem):
         impact = dict(count=duration / self.sample_period, mean=mean, q=q_mean,
                       covariance=C + self._increment_floor(mean[first:], 1.0), blocks=blocks, end=b[0],
                       covariance_all=span_covariance(table, hi - lo) / duration ** 2 + self._increment_floor(mean, 1.0))
+        if onset is not None:  # its own row, opened only once there is an impulse to isolate into it
+            self._new_contact(state, onset)
         self._isolate(context, state, t, q_now if np.all(np.isfinite(q_now)) else b[2], noise, impact=impact)
         rows_ = self._rows(state)
         newest = int(state.get_vector(self._sequence).get_value()[1])
